@@ -1,0 +1,126 @@
+//! One backend trait, two implementations: `cpu` (the reference, multithreaded,
+//! f32 or f64) and `gpu` (wgpu compute shaders, f32). The driver in `run` only talks to
+//! [`Backend`], so both feed the same output code.
+
+use crate::domain::{Domain, Fields};
+use serde::{Deserialize, Serialize};
+
+pub mod cpu;
+pub mod gpu;
+
+/// Which backend to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum BackendKind {
+    /// A hardware GPU adapter if one exists, else the CPU path (never a software rasteriser).
+    Auto,
+    /// wgpu compute shaders; an error if no adapter exists.
+    Gpu,
+    /// The multithreaded CPU path.
+    Cpu,
+}
+
+/// Storage precision of the populations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// 32-bit (shifted populations); the only precision of the GPU backend.
+    F32,
+    /// 64-bit, the accuracy reference (CPU only).
+    F64,
+}
+
+/// A set of points (Lagrangian markers or probes) with an explicit interpolation
+/// stencil each: point `p` uses lattice nodes `node[start[p]..start[p+1]]` with the
+/// matching `weight`s. The same stencil interpolates (gather) and spreads (scatter),
+/// so the two are adjoint by construction. Weights come from `ib` (Peskin 4-point,
+/// Roma 3-point or moving least squares).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Stencils {
+    /// Offsets into `node`/`weight`, length points + 1.
+    pub start: Vec<u32>,
+    /// Lattice node indices (y * nx + x).
+    pub node: Vec<u32>,
+    /// Weights, one per entry of `node`.
+    pub weight: Vec<f64>,
+}
+
+impl Stencils {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+    /// True when there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The (node, weight) pairs of point `p`.
+    pub fn entries(&self, p: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let (a, b) = (self.start[p] as usize, self.start[p + 1] as usize);
+        self.node[a..b]
+            .iter()
+            .zip(&self.weight[a..b])
+            .map(|(n, w)| (*n as usize, *w))
+    }
+}
+
+/// Fluid values interpolated at one point.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Probe {
+    /// Density deviation rho - 1 (pressure p - p0 = cs^2 drho).
+    pub drho: f64,
+    /// Velocity (Guo-corrected).
+    pub u: [f64; 2],
+    /// Viscous (deviatoric) stress from the non-equilibrium moments:
+    /// sigma_ab = -(1 - 1/(2 tau)) sum_i (f_i - f_i^eq) e_ia e_ib; components xx, xy, yy.
+    pub stress: [f64; 3],
+}
+
+/// A snapshot of the populations, for checkpoints and for keeping the last good state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    /// Steps done when taken.
+    pub step: u64,
+    /// Shifted populations f_i - w_i as f64, direction-major: `g[i * nodes + n]`.
+    pub g: Vec<f64>,
+    /// Extra per-edge history some boundaries keep (the convective outlet's previous
+    /// populations), backend-defined but identical across backends.
+    pub extra: Vec<f64>,
+}
+
+/// What a backend is, for the start-up line and the summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BackendInfo {
+    /// "cpu" or "gpu".
+    pub kind: String,
+    /// "f32" or "f64".
+    pub precision: String,
+    /// Threads (cpu) or adapter name (gpu).
+    pub device: String,
+}
+
+/// A fluid solver the driver can step, read and couple to markers.
+pub trait Backend {
+    /// What this backend is.
+    fn info(&self) -> BackendInfo;
+    /// The problem it runs.
+    fn domain(&self) -> &Domain;
+    /// Advance `n` steps.
+    fn step(&mut self, n: u64);
+    /// Steps done since the start (or since the loaded state's step).
+    fn steps_done(&self) -> u64;
+    /// Macroscopic fields of the current state (a full pass: output steps only).
+    fn fields(&mut self) -> Fields;
+    /// Copy of the populations.
+    fn save_state(&mut self) -> State;
+    /// Restore populations saved by `save_state` (from either backend).
+    fn load_state(&mut self, state: &State);
+    /// Set the body force spread from markers: `forces[p]` is distributed over the
+    /// nodes of `stencils` point p with its weights, on top of the domain's uniform body
+    /// force, and acts on every following step until replaced. Deterministic: the same
+    /// input gives the same bits. Only the nodes of the stencils are touched (the
+    /// previous spread's nodes are cleared, nothing else).
+    fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]);
+    /// Interpolate the fluid at each point of `stencils` from the current state.
+    fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe>;
+}

@@ -1,0 +1,240 @@
+//! D2Q9 lattice: the one source of truth for velocities, weights and the per-cell
+//! operators (equilibrium, Guo forcing, BGK collision) shared by every backend.
+//!
+//! Populations are stored *shifted*: `g_i = f_i - w_i` (rho0 = 1). At the paper's Mach
+//! numbers (u ~ 1e-4) plain f32 would keep only a few digits of the velocity; the
+//! shifted form keeps them. Both precisions store shifted values so that there is one
+//! code path. The WGSL kernels get the same tables from [`wgsl_prelude`].
+
+pub mod units;
+
+/// Number of discrete velocities.
+pub const Q: usize = 9;
+
+/// Discrete velocities in the paper's order: rest, the four axes (E, N, W, S), then the
+/// diagonals (NE, NW, SW, SE).
+pub const E: [[i32; 2]; Q] = [
+    [0, 0],
+    [1, 0],
+    [0, 1],
+    [-1, 0],
+    [0, -1],
+    [1, 1],
+    [-1, 1],
+    [-1, -1],
+    [1, -1],
+];
+
+/// Quadrature weights.
+pub const W: [f64; Q] = [
+    4.0 / 9.0,
+    1.0 / 9.0,
+    1.0 / 9.0,
+    1.0 / 9.0,
+    1.0 / 9.0,
+    1.0 / 36.0,
+    1.0 / 36.0,
+    1.0 / 36.0,
+    1.0 / 36.0,
+];
+
+/// Index of the opposite velocity: `E[OPP[i]] == -E[i]`.
+pub const OPP: [usize; Q] = [0, 3, 4, 1, 2, 7, 8, 5, 6];
+
+/// Lattice speed of sound squared, cs^2 = 1/3 (dx = dt = 1).
+pub const CS2: f64 = 1.0 / 3.0;
+
+/// Floating-point type a CPU backend can run in. f64 is the accuracy reference.
+pub trait Real:
+    Copy
+    + Send
+    + Sync
+    + PartialOrd
+    + std::fmt::Debug
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+    + std::ops::AddAssign
+    + 'static
+{
+    /// Name used in reports: "f32" or "f64".
+    const NAME: &'static str;
+    /// Convert from f64 (rounding for f32).
+    fn from_f64(v: f64) -> Self;
+    /// Widen to f64.
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f32 {
+    const NAME: &'static str = "f32";
+    #[inline(always)]
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Real for f64 {
+    const NAME: &'static str = "f64";
+    #[inline(always)]
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+/// Shifted equilibrium `f_i^eq - w_i` (paper eq. 2) from the density deviation
+/// `drho = rho - 1` and the velocity `u`:
+/// `w_i [drho + rho (3 e.u + 4.5 (e.u)^2 - 1.5 u.u)]`.
+#[inline(always)]
+pub fn equilibrium_shifted(drho: f64, u: [f64; 2]) -> [f64; Q] {
+    let rho = 1.0 + drho;
+    let uu = 1.5 * (u[0] * u[0] + u[1] * u[1]);
+    let mut g = [0.0; Q];
+    for i in 0..Q {
+        let eu = E[i][0] as f64 * u[0] + E[i][1] as f64 * u[1];
+        g[i] = W[i] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
+    }
+    g
+}
+
+/// Guo forcing term (paper eq. 5) including its (1 - 1/(2 tau)) prefactor:
+/// `(1 - 1/(2 tau)) w_i [3 (e_i - u) + 9 (e_i.u) e_i] . F`.
+#[inline(always)]
+pub fn guo_source(tau: f64, u: [f64; 2], force: [f64; 2]) -> [f64; Q] {
+    let pre = 1.0 - 0.5 / tau;
+    let mut s = [0.0; Q];
+    for i in 0..Q {
+        let e = [E[i][0] as f64, E[i][1] as f64];
+        let eu = e[0] * u[0] + e[1] * u[1];
+        let cx = 3.0 * (e[0] - u[0]) + 9.0 * eu * e[0];
+        let cy = 3.0 * (e[1] - u[1]) + 9.0 * eu * e[1];
+        s[i] = pre * W[i] * (cx * force[0] + cy * force[1]);
+    }
+    s
+}
+
+/// Density deviation and velocity of shifted populations with Guo's half-force
+/// correction: `u = (sum g_i e_i + F/2) / rho`.
+#[inline(always)]
+pub fn moments_shifted(g: &[f64; Q], force: [f64; 2]) -> (f64, [f64; 2]) {
+    let mut drho = 0.0;
+    let mut jx = 0.0;
+    let mut jy = 0.0;
+    for i in 0..Q {
+        drho += g[i];
+        jx += g[i] * E[i][0] as f64;
+        jy += g[i] * E[i][1] as f64;
+    }
+    let rho = 1.0 + drho;
+    (
+        drho,
+        [(jx + 0.5 * force[0]) / rho, (jy + 0.5 * force[1]) / rho],
+    )
+}
+
+/// One BGK collision with Guo forcing on shifted populations (the reference per-cell
+/// operator; backends fuse an equivalent of it into their stepper kernels).
+#[inline(always)]
+pub fn collide_shifted(g: &[f64; Q], tau: f64, force: [f64; 2]) -> [f64; Q] {
+    let (drho, u) = moments_shifted(g, force);
+    let eq = equilibrium_shifted(drho, u);
+    let s = guo_source(tau, u, force);
+    let omega = 1.0 / tau;
+    let mut out = [0.0; Q];
+    for i in 0..Q {
+        out[i] = g[i] - omega * (g[i] - eq[i]) + s[i];
+    }
+    out
+}
+
+/// WGSL source with the lattice tables, generated from the constants above so that
+/// the shaders cannot drift from the CPU path. Prepended to every kernel.
+pub fn wgsl_prelude() -> String {
+    let ex: Vec<String> = E.iter().map(|e| format!("{}", e[0])).collect();
+    let ey: Vec<String> = E.iter().map(|e| format!("{}", e[1])).collect();
+    let w: Vec<String> = W.iter().map(|w| format!("{:.9e}", w)).collect();
+    let opp: Vec<String> = OPP.iter().map(|o| format!("{}u", o)).collect();
+    format!(
+        "// Generated by capflow::lattice::wgsl_prelude: do not edit.\n\
+         const Q: u32 = {Q}u;\n\
+         const CS2: f32 = {CS2:.9e};\n\
+         const EX = array<i32, 9>({});\n\
+         const EY = array<i32, 9>({});\n\
+         const WT = array<f32, 9>({});\n\
+         const OPP = array<u32, 9>({});\n",
+        ex.join(", "),
+        ey.join(", "),
+        w.join(", "),
+        opp.join(", ")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_are_consistent() {
+        let sw: f64 = W.iter().sum();
+        assert!((sw - 1.0).abs() < 1e-15);
+        for i in 0..Q {
+            assert_eq!(E[OPP[i]], [-E[i][0], -E[i][1]], "opposite of {i}");
+            // second moment isotropy: sum w e_a e_b = cs2 delta_ab
+        }
+        for a in 0..2 {
+            for b in 0..2 {
+                let m: f64 = (0..Q).map(|i| W[i] * (E[i][a] * E[i][b]) as f64).sum();
+                let want = if a == b { CS2 } else { 0.0 };
+                assert!((m - want).abs() < 1e-15, "second moment {a}{b}");
+            }
+        }
+    }
+
+    #[test]
+    fn equilibrium_moments() {
+        let (drho, u) = (0.02, [0.03, -0.05]);
+        let g = equilibrium_shifted(drho, u);
+        let (d2, u2) = moments_shifted(&g, [0.0, 0.0]);
+        assert!((d2 - drho).abs() < 1e-14);
+        assert!((u2[0] - u[0]).abs() < 1e-14 && (u2[1] - u[1]).abs() < 1e-14);
+    }
+
+    #[test]
+    fn collision_conserves_mass_momentum_and_fixes_equilibrium() {
+        let g = [
+            0.01, -0.002, 0.003, 0.001, -0.004, 0.0005, -0.0007, 0.0002, 0.0011,
+        ];
+        let out = collide_shifted(&g, 0.8, [0.0, 0.0]);
+        let (d0, u0) = moments_shifted(&g, [0.0; 2]);
+        let (d1, u1) = moments_shifted(&out, [0.0; 2]);
+        assert!((d0 - d1).abs() < 1e-15);
+        assert!((u0[0] - u1[0]).abs() < 1e-15 && (u0[1] - u1[1]).abs() < 1e-15);
+        let eq = equilibrium_shifted(0.01, [0.02, 0.01]);
+        let out = collide_shifted(&eq, 0.7, [0.0, 0.0]);
+        for i in 0..Q {
+            assert!((out[i] - eq[i]).abs() < 1e-16, "direction {i}");
+        }
+    }
+
+    #[test]
+    fn guo_source_moments() {
+        // sum S = 0, sum S e = (1 - 1/(2 tau)) F
+        let (tau, f) = (0.9, [1e-5, -2e-5]);
+        let s = guo_source(tau, [0.01, 0.02], f);
+        let m0: f64 = s.iter().sum();
+        let mx: f64 = (0..Q).map(|i| s[i] * E[i][0] as f64).sum();
+        let my: f64 = (0..Q).map(|i| s[i] * E[i][1] as f64).sum();
+        let pre = 1.0 - 0.5 / tau;
+        assert!(m0.abs() < 1e-20);
+        assert!((mx - pre * f[0]).abs() < 1e-18 && (my - pre * f[1]).abs() < 1e-18);
+    }
+}

@@ -1,0 +1,19 @@
+//! capflow: deformable capsules carried by a 2D channel flow into a reservoir.
+//!
+//! A D2Q9 lattice Boltzmann fluid (BGK, Guo forcing) coupled through an immersed
+//! boundary to mass-spring membranes, on wgpu compute shaders or a multithreaded CPU
+//! path with the same physics. See `DESIGN.md` in the shared folder and README.md.
+//!
+//! Layout: [`lattice`] (tables, per-cell operators, units), [`domain`] (the resolved
+//! problem), [`scene`] (TOML scenes), [`backend`] (cpu, gpu), [`membrane`] and [`ib`]
+//! (capsules), [`run`] (the driver), [`output`] (PNG, VTK, CSV, JSON), [`cli`].
+
+pub mod backend;
+pub mod cli;
+pub mod domain;
+pub mod ib;
+pub mod lattice;
+pub mod membrane;
+pub mod output;
+pub mod run;
+pub mod scene;

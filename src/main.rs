@@ -1,0 +1,5 @@
+//! The `capflow` command: a thin shell over [`capflow::cli`].
+
+fn main() -> std::process::ExitCode {
+    capflow::cli::main()
+}

@@ -1,0 +1,1 @@
+//! The driver (to be written).
