@@ -1,0 +1,345 @@
+//! Validation and construction of the lattice problem from a parsed scene.
+
+use super::{
+    invalid, Expansion, Geometry, Obstacle, Outlet, Resolved, Scene, SceneError, MA_LIMIT, MA_WARN,
+    MIN_CHANNEL_NODES,
+};
+use crate::domain::{Domain, EdgeBc, Side};
+use crate::lattice::units;
+use serde::Serialize;
+use std::path::Path;
+
+/// Where the paper's geometry put things, in nodes, after rounding.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ExpansionLayout {
+    /// Channel width d actually used (a whole number of nodes, symmetric about the axis).
+    pub d: usize,
+    /// First fluid row of the channel.
+    pub channel_y0: usize,
+    /// Channel length L_c in nodes (solid step for x < L_c outside the channel).
+    pub lc: usize,
+    /// Axis position y (nodes): (ny - 1) / 2.
+    pub axis_y: f64,
+}
+
+fn finite_positive(file: &Path, key: &str, v: f64) -> Result<(), SceneError> {
+    if !(v.is_finite() && v > 0.0) {
+        return Err(invalid(file, key, format!("must be a finite number > 0, got {v}")));
+    }
+    Ok(())
+}
+
+fn check_tau(file: &Path, tau: f64) -> Result<(), SceneError> {
+    if !tau.is_finite() || tau <= 0.5 {
+        return Err(invalid(
+            file,
+            "flow.tau",
+            format!("tau = {tau}: BGK needs tau > 1/2 (viscosity nu = (tau - 1/2)/3 must be positive)"),
+        ));
+    }
+    Ok(())
+}
+
+fn check_mach(file: &Path, key: &str, u: f64, warnings: &mut Vec<String>) -> Result<(), SceneError> {
+    let ma = units::mach(u.abs());
+    if ma > MA_LIMIT {
+        return Err(invalid(
+            file,
+            key,
+            format!(
+                "Mach number {ma:.3} (u = {u:.4} lattice units) is above the limit {MA_LIMIT}: \
+                 lower the speed or raise the resolution"
+            ),
+        ));
+    }
+    if ma > MA_WARN {
+        warnings.push(format!(
+            "{key}: Mach number {ma:.3} is above {MA_WARN}; compressibility errors grow as Ma^2"
+        ));
+    }
+    Ok(())
+}
+
+/// Validate and build.
+pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError> {
+    let mut warnings = Vec::new();
+    check_tau(file, scene.flow.tau)?;
+    let (domain, u_ref, l_ref, expansion) = match &scene.geometry {
+        Geometry::Expansion(e) => {
+            let (d, u, layout) = expansion(&scene, e, file, &mut warnings)?;
+            (d, u, layout.d as f64, Some(layout))
+        }
+        Geometry::Box(_) => {
+            let (d, u, l) = boxed(&scene, file, &mut warnings)?;
+            (d, u, l, None)
+        }
+    };
+    let (steps, frame_steps) = schedule(&scene, file, l_ref / u_ref)?;
+    for (k, q) in scene.output.quantities.iter().enumerate() {
+        if !["ux", "uy", "speed", "pressure"].contains(&q.as_str()) {
+            return Err(invalid(
+                file,
+                &format!("output.quantities[{k}]"),
+                format!("unknown quantity `{q}`: expected one of ux, uy, speed, pressure"),
+            ));
+        }
+    }
+    Ok(Resolved {
+        source: file.to_path_buf(),
+        scene,
+        domain,
+        u_ref,
+        l_ref,
+        steps,
+        frame_steps,
+        warnings,
+        expansion,
+    })
+}
+
+fn expansion(
+    scene: &Scene,
+    e: &Expansion,
+    file: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<(Domain, f64, ExpansionLayout), SceneError> {
+    let re = scene
+        .flow
+        .re
+        .ok_or_else(|| invalid(file, "flow.re", "missing: the expansion is given by its Reynolds number"))?;
+    finite_positive(file, "flow.re", re)?;
+    finite_positive(file, "geometry.l_over_d", e.l_over_d)?;
+    finite_positive(file, "geometry.lc_over_d", e.lc_over_d)?;
+    finite_positive(file, "geometry.length_over_l", e.length_over_l)?;
+    if e.l_over_d < 1.0 {
+        return Err(invalid(file, "geometry.l_over_d", format!("{} < 1: the channel cannot be wider than the domain", e.l_over_d)));
+    }
+    if scene.boundaries.is_some() {
+        return Err(invalid(file, "boundaries", "the expansion fixes its own boundaries (inlet, walls, outlet); use geometry.inlet / geometry.outlet"));
+    }
+    if scene.flow.body_force.is_some() || scene.flow.u_ref.is_some() || scene.flow.l_ref.is_some() {
+        return Err(invalid(file, "flow", "body_force, u_ref and l_ref are for box scenes; the expansion's scales are u_max and d"));
+    }
+    let l = e.l;
+    // Round d to the nearest width with the parity of l, so the channel is symmetric.
+    let d_exact = l as f64 / e.l_over_d;
+    let mut d = d_exact.round() as usize;
+    if d % 2 != l % 2 {
+        d = if (d as f64) < d_exact { d + 1 } else { d.saturating_sub(1) };
+    }
+    let d = d.min(l);
+    if d < MIN_CHANNEL_NODES {
+        return Err(invalid(
+            file,
+            "geometry.l",
+            format!(
+                "the channel would be {d} nodes wide (l = {l}, l/d = {}): at least {MIN_CHANNEL_NODES} are needed; raise l",
+                e.l_over_d
+            ),
+        ));
+    }
+    let nx = (e.length_over_l * l as f64).round() as usize;
+    // With d = l (a straight channel) there is no step and L_c plays no part.
+    let lc = if d == l { 0 } else { (e.lc_over_d * d as f64).round() as usize };
+    if lc + 2 > nx {
+        return Err(invalid(file, "geometry.lc_over_d", format!("channel length {lc} nodes leaves no reservoir in a domain {nx} nodes long")));
+    }
+    let ny = l;
+    let y0 = (l - d) / 2;
+    let nu = units::nu_from_tau(scene.flow.tau);
+    let u_max = units::u_max_from_re(re, nu, d as f64);
+    check_mach(file, "flow.re", u_max, warnings)?;
+    let outlet = match e.outlet {
+        Outlet::Convective => EdgeBc::Convective,
+        Outlet::Pressure => EdgeBc::Pressure { rho: 1.0 },
+        Outlet::ZeroGradient => EdgeBc::ZeroGradient,
+    };
+    let mut dom = Domain::new_box(
+        nx,
+        ny,
+        [EdgeBc::Velocity { u_max, profile: e.inlet }, outlet, EdgeBc::Wall, EdgeBc::Wall],
+        scene.flow.tau,
+    );
+    for y in 0..ny {
+        if y < y0 || y >= y0 + d {
+            for x in 0..lc {
+                let i = dom.idx(x, y);
+                dom.solid[i] = true;
+            }
+        }
+    }
+    let layout = ExpansionLayout { d, channel_y0: y0, lc, axis_y: (ny as f64 - 1.0) / 2.0 };
+    Ok((dom, u_max, layout))
+}
+
+fn boxed(scene: &Scene, file: &Path, warnings: &mut Vec<String>) -> Result<(Domain, f64, f64), SceneError> {
+    let Geometry::Box(b) = &scene.geometry else { unreachable!() };
+    if b.nx < 3 || b.ny < 3 {
+        return Err(invalid(file, "geometry.nx", format!("{} x {} nodes: a box needs at least 3 x 3", b.nx, b.ny)));
+    }
+    if scene.flow.re.is_some() {
+        return Err(invalid(file, "flow.re", "a box scene is given in lattice units (tau, boundary speeds, body_force), not by Re"));
+    }
+    let bc = scene
+        .boundaries
+        .ok_or_else(|| invalid(file, "boundaries", "missing: a box needs left, right, bottom and top"))?;
+    let edges: [EdgeBc; 4] = [bc.left.into(), bc.right.into(), bc.bottom.into(), bc.top.into()];
+    for (side, e) in Side::ALL.iter().zip(edges) {
+        let key = format!("boundaries.{}", side_name(*side));
+        match e {
+            EdgeBc::Periodic => {
+                let opposite = match side {
+                    Side::Left => edges[1],
+                    Side::Right => edges[0],
+                    Side::Bottom => edges[3],
+                    Side::Top => edges[2],
+                };
+                if opposite != EdgeBc::Periodic {
+                    return Err(invalid(file, &key, "periodic must be paired with a periodic opposite edge"));
+                }
+            }
+            EdgeBc::Velocity { u_max, .. } => {
+                if !u_max.is_finite() {
+                    return Err(invalid(file, &format!("{key}.u_max"), "must be finite"));
+                }
+                check_mach(file, &format!("{key}.u_max"), u_max, warnings)?;
+            }
+            EdgeBc::MovingWall { speed } => {
+                if !speed.is_finite() {
+                    return Err(invalid(file, &format!("{key}.speed"), "must be finite"));
+                }
+                check_mach(file, &format!("{key}.speed"), speed, warnings)?;
+            }
+            EdgeBc::Pressure { rho } => {
+                if !(rho.is_finite() && rho > 0.5 && rho < 1.5) {
+                    return Err(invalid(file, &format!("{key}.rho"), format!("{rho}: a density outside (0.5, 1.5) is far beyond the low-Mach regime")));
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut dom = Domain::new_box(b.nx, b.ny, edges, scene.flow.tau);
+    if let Some(f) = scene.flow.body_force {
+        if !(f[0].is_finite() && f[1].is_finite()) {
+            return Err(invalid(file, "flow.body_force", "must be finite"));
+        }
+        dom.body_force = f;
+    }
+    for (k, ob) in b.obstacles.iter().enumerate() {
+        let key = format!("geometry.obstacles[{k}]");
+        let (xa, ya, xb, yb) = match *ob {
+            Obstacle::Rect { x0, y0, x1, y1 } => {
+                if x1 < x0 || y1 < y0 {
+                    return Err(invalid(file, &key, "rect needs x0 <= x1 and y0 <= y1"));
+                }
+                (x0, y0, x1, y1)
+            }
+            Obstacle::Circle { cx, cy, r } => {
+                finite_positive(file, &format!("{key}.r"), r)?;
+                (cx - r, cy - r, cx + r, cy + r)
+            }
+        };
+        let (w, h) = ((b.nx - 1) as f64, (b.ny - 1) as f64);
+        if !(xa >= 0.0 && ya >= 0.0 && xb <= w && yb <= h) {
+            return Err(invalid(
+                file,
+                &key,
+                format!("extends over [{xa}, {xb}] x [{ya}, {yb}], outside the domain [0, {w}] x [0, {h}]"),
+            ));
+        }
+        for y in 0..b.ny {
+            for x in 0..b.nx {
+                let (px, py) = (x as f64, y as f64);
+                let inside = match *ob {
+                    Obstacle::Rect { x0, y0, x1, y1 } => px >= x0 && px <= x1 && py >= y0 && py <= y1,
+                    Obstacle::Circle { cx, cy, r } => (px - cx).powi(2) + (py - cy).powi(2) <= r * r,
+                };
+                if inside {
+                    let i = dom.idx(x, y);
+                    dom.solid[i] = true;
+                }
+            }
+        }
+    }
+    if dom.fluid_nodes() == 0 {
+        return Err(invalid(file, "geometry.obstacles", "no fluid node is left"));
+    }
+    let fastest = edges
+        .iter()
+        .map(|e| match e {
+            EdgeBc::Velocity { u_max, .. } => u_max.abs(),
+            EdgeBc::MovingWall { speed } => speed.abs(),
+            _ => 0.0,
+        })
+        .fold(0.0, f64::max);
+    let u_ref = match scene.flow.u_ref {
+        Some(u) => {
+            finite_positive(file, "flow.u_ref", u)?;
+            u
+        }
+        None if fastest > 0.0 => fastest,
+        None => {
+            return Err(invalid(
+                file,
+                "flow.u_ref",
+                "missing: no boundary moves the fluid, so give the velocity scale for u/u_ref and t*",
+            ))
+        }
+    };
+    let l_ref = scene.flow.l_ref.unwrap_or(b.ny as f64);
+    finite_positive(file, "flow.l_ref", l_ref)?;
+    Ok((dom, u_ref, l_ref))
+}
+
+/// Lower-case edge name as in the scene file.
+pub fn side_name(s: Side) -> &'static str {
+    match s {
+        Side::Left => "left",
+        Side::Right => "right",
+        Side::Bottom => "bottom",
+        Side::Top => "top",
+    }
+}
+
+fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u64>), SceneError> {
+    let r = &scene.run;
+    let steps = match (r.until, r.steps) {
+        (Some(_), Some(_)) => return Err(invalid(file, "run.steps", "give either run.until (t*) or run.steps, not both")),
+        (Some(t), None) => {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(invalid(file, "run.until", format!("{t}: must be a finite t* >= 0")));
+            }
+            (t * steps_per_t).round() as u64
+        }
+        (None, Some(s)) => s,
+        (None, None) => return Err(invalid(file, "run.until", "missing: give the end time as run.until (t*) or run.steps")),
+    };
+    if r.check_every == 0 {
+        return Err(invalid(file, "run.check_every", "must be at least 1"));
+    }
+    if !(r.rho_band.is_finite() && r.rho_band > 0.0) {
+        return Err(invalid(file, "run.rho_band", "must be a finite number > 0"));
+    }
+    let mut frames: Vec<u64> = match (&r.frames_at, r.frame_every) {
+        (Some(_), Some(_)) => return Err(invalid(file, "run.frame_every", "give either run.frames_at (t*) or run.frame_every (steps), not both")),
+        (Some(ts), None) => {
+            let mut v = Vec::new();
+            for (k, t) in ts.iter().enumerate() {
+                if !(t.is_finite() && *t >= 0.0) {
+                    return Err(invalid(file, &format!("run.frames_at[{k}]"), format!("{t}: must be a finite t* >= 0")));
+                }
+                let s = (t * steps_per_t).round() as u64;
+                if s <= steps {
+                    v.push(s);
+                }
+            }
+            v
+        }
+        (None, Some(0)) => return Err(invalid(file, "run.frame_every", "must be at least 1")),
+        (None, Some(n)) => (0..=steps).step_by(n as usize).collect(),
+        (None, None) => vec![steps],
+    };
+    frames.sort_unstable();
+    frames.dedup();
+    Ok((steps, frames))
+}

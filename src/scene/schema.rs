@@ -1,0 +1,303 @@
+//! The TOML schema of a scene. Every struct refuses unknown keys; defaults are the
+//! ones DESIGN.md fixes.
+
+use crate::domain::{EdgeBc, Profile};
+use serde::{Deserialize, Serialize};
+
+/// A whole scene file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short name, used in reports.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Free text.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Lattice and solids.
+    pub geometry: Geometry,
+    /// Fluid parameters.
+    #[serde(default)]
+    pub flow: Flow,
+    /// Edge conditions (box geometry only; the expansion fixes its own).
+    #[serde(default)]
+    pub boundaries: Option<Boundaries>,
+    /// How long and what to write.
+    #[serde(default)]
+    pub run: RunSpec,
+    /// Output choices.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// The two geometries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum Geometry {
+    /// The paper's narrow channel opening into a reservoir.
+    Expansion(Expansion),
+    /// A rectangle of nx x ny nodes with obstacles, lattice units.
+    Box(BoxGeometry),
+}
+
+/// The paper's geometry: domain height l (nodes), length `length_over_l` l, a centred
+/// channel of width d = l / l_over_d that opens into the full height at x = L_c.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Expansion {
+    /// Domain height in nodes (paper: 500).
+    pub l: usize,
+    /// Reservoir-to-channel ratio l/d (1 is a straight channel).
+    pub l_over_d: f64,
+    /// Channel length L_c in units of d.
+    #[serde(default = "default_lc")]
+    pub lc_over_d: f64,
+    /// Domain length in units of l.
+    #[serde(default = "default_length")]
+    pub length_over_l: f64,
+    /// Inlet profile over the channel.
+    #[serde(default = "default_profile")]
+    pub inlet: Profile,
+    /// Outlet condition.
+    #[serde(default = "default_outlet")]
+    pub outlet: Outlet,
+}
+
+fn default_lc() -> f64 {
+    5.0
+}
+fn default_length() -> f64 {
+    3.0
+}
+fn default_profile() -> Profile {
+    Profile::Parabolic
+}
+fn default_outlet() -> Outlet {
+    Outlet::Convective
+}
+
+/// Outlet choices of the expansion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Outlet {
+    /// Yang 2013 convective outflow (the paper's).
+    Convective,
+    /// Zou-He at rho = 1.
+    Pressure,
+    /// Copy from the neighbour inside.
+    ZeroGradient,
+}
+
+/// A general box.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxGeometry {
+    /// Nodes along x.
+    pub nx: usize,
+    /// Nodes along y.
+    pub ny: usize,
+    /// Solid shapes; node centres inside are solid.
+    #[serde(default)]
+    pub obstacles: Vec<Obstacle>,
+}
+
+/// A solid shape, in node coordinates (node (x, y) sits at (x, y)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Obstacle {
+    /// Axis-aligned rectangle, corners inclusive.
+    Rect {
+        /// Left.
+        x0: f64,
+        /// Bottom.
+        y0: f64,
+        /// Right.
+        x1: f64,
+        /// Top.
+        y1: f64,
+    },
+    /// Disc.
+    Circle {
+        /// Centre x.
+        cx: f64,
+        /// Centre y.
+        cy: f64,
+        /// Radius in nodes.
+        r: f64,
+    },
+}
+
+/// Edge conditions of a box.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Boundaries {
+    /// x = 0.
+    pub left: EdgeSpec,
+    /// x = nx - 1.
+    pub right: EdgeSpec,
+    /// y = 0.
+    pub bottom: EdgeSpec,
+    /// y = ny - 1.
+    pub top: EdgeSpec,
+}
+
+/// One edge as written in a scene, e.g. `{ type = "velocity", u_max = 0.05 }`. Every
+/// variant is a struct so that a stray key (`{ type = "wall", speed = 1 }`) is refused
+/// by name; internally tagged unit variants would silently accept it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EdgeSpec {
+    /// No slip.
+    Wall {},
+    /// Tangential wall speed (lattice units; +x on bottom/top, +y on left/right).
+    MovingWall {
+        /// Wall speed.
+        speed: f64,
+    },
+    /// Zou-He velocity: peak normal speed into the domain, and profile.
+    Velocity {
+        /// Peak normal speed into the domain.
+        u_max: f64,
+        /// Profile over each opening (default parabolic).
+        #[serde(default = "default_profile")]
+        profile: Profile,
+    },
+    /// Zou-He pressure at density rho.
+    Pressure {
+        /// Density.
+        rho: f64,
+    },
+    /// Convective outflow.
+    Convective {},
+    /// Zero gradient.
+    ZeroGradient {},
+    /// Periodic (pair with the opposite edge).
+    Periodic {},
+}
+
+impl From<EdgeSpec> for EdgeBc {
+    fn from(e: EdgeSpec) -> Self {
+        match e {
+            EdgeSpec::Wall {} => EdgeBc::Wall,
+            EdgeSpec::MovingWall { speed } => EdgeBc::MovingWall { speed },
+            EdgeSpec::Velocity { u_max, profile } => EdgeBc::Velocity { u_max, profile },
+            EdgeSpec::Pressure { rho } => EdgeBc::Pressure { rho },
+            EdgeSpec::Convective {} => EdgeBc::Convective,
+            EdgeSpec::ZeroGradient {} => EdgeBc::ZeroGradient,
+            EdgeSpec::Periodic {} => EdgeBc::Periodic,
+        }
+    }
+}
+
+/// Fluid parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Flow {
+    /// Reynolds number u_max d / nu (expansion: required).
+    #[serde(default)]
+    pub re: Option<f64>,
+    /// BGK relaxation time (paper: 1).
+    #[serde(default = "default_tau")]
+    pub tau: f64,
+    /// Uniform body force density, lattice units (box).
+    #[serde(default)]
+    pub body_force: Option<[f64; 2]>,
+    /// Velocity scale for outputs and t* (box; default: the fastest boundary speed).
+    #[serde(default)]
+    pub u_ref: Option<f64>,
+    /// Length scale for t* (box; default: ny).
+    #[serde(default)]
+    pub l_ref: Option<f64>,
+}
+
+fn default_tau() -> f64 {
+    1.0
+}
+
+impl Default for Flow {
+    fn default() -> Self {
+        Self {
+            re: None,
+            tau: default_tau(),
+            body_force: None,
+            u_ref: None,
+            l_ref: None,
+        }
+    }
+}
+
+/// Run length and frame schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// End time in t* (exclusive with `steps`).
+    #[serde(default)]
+    pub until: Option<f64>,
+    /// End time in steps.
+    #[serde(default)]
+    pub steps: Option<u64>,
+    /// Frames at these t* values.
+    #[serde(default)]
+    pub frames_at: Option<Vec<f64>>,
+    /// Or a frame every N steps.
+    #[serde(default)]
+    pub frame_every: Option<u64>,
+    /// Steps between stability checks (the last good state is kept at each).
+    #[serde(default = "default_check_every")]
+    pub check_every: u64,
+    /// Largest |rho - 1| considered sane.
+    #[serde(default = "default_rho_band")]
+    pub rho_band: f64,
+}
+
+fn default_check_every() -> u64 {
+    500
+}
+fn default_rho_band() -> f64 {
+    0.5
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        Self {
+            until: None,
+            steps: None,
+            frames_at: None,
+            frame_every: None,
+            check_every: default_check_every(),
+            rho_band: default_rho_band(),
+        }
+    }
+}
+
+/// What to write.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// PNG sequences to write (ux, uy, speed, pressure).
+    #[serde(default = "default_quantities")]
+    pub quantities: Vec<String>,
+    /// Write .vti fields for ParaView at each frame.
+    #[serde(default = "default_true")]
+    pub vtk: bool,
+    /// Pixels per node in PNG frames (0: chosen so the image is at least ~600 px wide).
+    #[serde(default)]
+    pub png_scale: u32,
+}
+
+fn default_quantities() -> Vec<String> {
+    ["ux", "uy", "speed", "pressure"].map(String::from).to_vec()
+}
+fn default_true() -> bool {
+    true
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self {
+            quantities: default_quantities(),
+            vtk: true,
+            png_scale: 0,
+        }
+    }
+}

@@ -1,0 +1,100 @@
+//! The unit table printed by `capflow check` and at the start of a run.
+
+use super::Resolved;
+use crate::domain::Side;
+use crate::lattice::units;
+use serde::Serialize;
+use std::fmt;
+
+/// Derived lattice values of a resolved scene.
+#[derive(Debug, Clone, Serialize)]
+pub struct UnitTable {
+    /// Scene name.
+    pub name: String,
+    /// Lattice size.
+    pub nx: usize,
+    /// Lattice size.
+    pub ny: usize,
+    /// Fluid nodes.
+    pub fluid_nodes: usize,
+    /// Relaxation time.
+    pub tau: f64,
+    /// Kinematic viscosity, lattice units.
+    pub nu: f64,
+    /// Velocity scale u_max (expansion) or u_ref (box), lattice units.
+    pub u_ref: f64,
+    /// Mach number of u_ref.
+    pub mach: f64,
+    /// Length scale d (expansion, as rounded) or l_ref (box), nodes.
+    pub l_ref: f64,
+    /// Reynolds number u_ref l_ref / nu.
+    pub re: f64,
+    /// Steps per time unit T = l_ref / u_ref.
+    pub steps_per_t: f64,
+    /// Steps to the end time.
+    pub steps: u64,
+    /// End time t*.
+    pub t_end: f64,
+    /// Frames to write.
+    pub frames: usize,
+    /// Membrane stretching constant k_s = rho nu u_max / Ca, when capsules are present.
+    pub k_s: Option<f64>,
+    /// Edge conditions, in words.
+    pub edges: Vec<String>,
+}
+
+impl UnitTable {
+    /// Build from a resolved scene.
+    pub fn new(r: &Resolved) -> Self {
+        let d = &r.domain;
+        let nu = units::nu_from_tau(d.tau);
+        Self {
+            name: r.scene.name.clone().unwrap_or_else(|| r.source.display().to_string()),
+            nx: d.nx,
+            ny: d.ny,
+            fluid_nodes: d.fluid_nodes(),
+            tau: d.tau,
+            nu,
+            u_ref: r.u_ref,
+            mach: units::mach(r.u_ref),
+            l_ref: r.l_ref,
+            re: r.u_ref * r.l_ref / nu,
+            steps_per_t: r.steps_per_t(),
+            steps: r.steps,
+            t_end: r.t_star(r.steps),
+            frames: r.frame_steps.len(),
+            k_s: None,
+            edges: Side::ALL
+                .iter()
+                .map(|s| format!("{}: {:?}", super::geometry::side_name(*s), d.edge(*s)))
+                .collect(),
+        }
+    }
+}
+
+impl fmt::Display for UnitTable {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let row = |f: &mut fmt::Formatter<'_>, k: &str, v: String| writeln!(f, "  {k:<28} {v}");
+        writeln!(f, "scene: {}", self.name)?;
+        row(f, "lattice nx x ny", format!("{} x {} ({} fluid nodes)", self.nx, self.ny, self.fluid_nodes))?;
+        row(f, "tau", format!("{}", self.tau))?;
+        row(f, "nu = (tau - 1/2)/3", format!("{:.6e}", self.nu))?;
+        row(f, "u_max (lattice)", format!("{:.6e}", self.u_ref))?;
+        row(f, "Ma = u_max / cs", format!("{:.3e}", self.mach))?;
+        row(f, "d (nodes)", format!("{}", self.l_ref))?;
+        row(f, "Re = u_max d / nu", format!("{:.4}", self.re))?;
+        row(
+            f,
+            "k_s = rho nu u_max / Ca",
+            self.k_s.map_or("n/a (no capsules)".into(), |k| format!("{k:.6e}")),
+        )?;
+        row(f, "T = d / u_max (steps)", format!("{:.1}", self.steps_per_t))?;
+        row(f, "steps to end", format!("{} (t* = {:.3})", self.steps, self.t_end))?;
+        row(f, "frames", format!("{}", self.frames))?;
+        row(f, "node updates", format!("{:.3e}", self.steps as f64 * self.fluid_nodes as f64))?;
+        for e in &self.edges {
+            row(f, "edge", e.clone())?;
+        }
+        Ok(())
+    }
+}

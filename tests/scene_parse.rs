@@ -1,0 +1,121 @@
+//! Scene parsing and validation: each bad input gives its own error naming the key.
+
+use capflow::scene::{self, Overrides, SceneError};
+use std::path::Path;
+
+fn resolve(text: &str) -> Result<scene::Resolved, SceneError> {
+    let f = Path::new("test.toml");
+    scene::resolve(scene::parse(text, f)?, f, &Overrides::default())
+}
+
+fn err(text: &str) -> String {
+    match resolve(text) {
+        Ok(_) => panic!("scene was accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+const EXP: &str = "[geometry]\ntype = \"expansion\"\nl = 100\nl_over_d = 5.0\n[flow]\nre = 0.1\n[run]\nuntil = 1.0\n";
+
+#[test]
+fn default_scene_resolves_with_the_paper_layout() {
+    let r = scene::default_scene(&Overrides::default()).unwrap();
+    let e = r.expansion.unwrap();
+    assert_eq!((r.domain.nx, r.domain.ny, e.d, e.lc, e.channel_y0), (300, 100, 20, 100, 40));
+    assert!((r.u_ref - 0.1 / 6.0 / 20.0).abs() < 1e-15);
+    // channel rows fluid, rows outside solid up to L_c, reservoir fluid
+    assert!(!r.domain.solid[r.domain.idx(0, 40)] && !r.domain.solid[r.domain.idx(0, 59)]);
+    assert!(r.domain.solid[r.domain.idx(0, 39)] && r.domain.solid[r.domain.idx(99, 60)]);
+    assert!(!r.domain.solid[r.domain.idx(100, 0)]);
+}
+
+#[test]
+fn channel_width_is_rounded_symmetric() {
+    // l = 101, l/d = 2.5 -> d_exact = 40.4: parity of l forces 41
+    let r = resolve(&EXP.replace("l = 100", "l = 101").replace("5.0", "2.5")).unwrap();
+    let e = r.expansion.unwrap();
+    assert_eq!(e.d % 2, 1);
+    assert_eq!(e.channel_y0 * 2 + e.d, 101);
+}
+
+#[test]
+fn l_override_keeps_groups() {
+    let f = Path::new("t.toml");
+    let r = scene::resolve(scene::parse(EXP, f).unwrap(), f, &Overrides { l: Some(50), until: None }).unwrap();
+    assert_eq!(r.expansion.unwrap().d, 10);
+    // Re kept: u_max d / nu = 0.1
+    assert!((r.u_ref * 10.0 / (1.0 / 6.0) - 0.1).abs() < 1e-12);
+}
+
+#[test]
+fn malformed_toml() {
+    let e = err("[geometry\ntype = 1");
+    assert!(e.contains("test.toml") && e.contains("line 1"), "{e}");
+}
+
+#[test]
+fn unknown_key_is_named() {
+    let e = err(&EXP.replace("re = 0.1", "re = 0.1\nviscosity = 2.0"));
+    assert!(e.contains("viscosity"), "{e}");
+    let e = err(&EXP.replace("l = 100", "l = 100\nwidth = 3"));
+    assert!(e.contains("width"), "{e}");
+}
+
+#[test]
+fn unknown_key_in_boundary_is_named() {
+    let e = err("[geometry]\ntype=\"box\"\nnx=10\nny=10\n[boundaries]\nleft={type=\"wall\", speed=1}\nright={type=\"wall\"}\nbottom={type=\"wall\"}\ntop={type=\"wall\"}\n[flow]\nu_ref=0.1\n[run]\nsteps=1\n");
+    assert!(e.contains("speed"), "{e}");
+}
+
+#[test]
+fn missing_key_is_named() {
+    let e = err(&EXP.replace("l_over_d = 5.0\n", ""));
+    assert!(e.contains("l_over_d"), "{e}");
+    let e = err(&EXP.replace("re = 0.1\n", ""));
+    assert!(e.contains("flow.re"), "{e}");
+}
+
+#[test]
+fn tau_at_or_below_half() {
+    let e = err(&EXP.replace("re = 0.1", "re = 0.1\ntau = 0.5"));
+    assert!(e.contains("flow.tau") && e.contains("1/2"), "{e}");
+}
+
+#[test]
+fn mach_above_limit() {
+    let e = err(&EXP.replace("re = 0.1", "re = 2000.0"));
+    assert!(e.contains("Mach") && e.contains("flow.re"), "{e}");
+}
+
+#[test]
+fn channel_too_narrow() {
+    let e = err(&EXP.replace("l = 100", "l = 20"));
+    assert!(e.contains("geometry.l") && e.contains("nodes wide"), "{e}");
+}
+
+#[test]
+fn obstacle_outside_domain() {
+    let e = err("[geometry]\ntype=\"box\"\nnx=50\nny=20\n[[geometry.obstacles]]\ntype=\"circle\"\ncx=48.0\ncy=10.0\nr=5.0\n[boundaries]\nleft={type=\"velocity\", u_max=0.05, profile=\"uniform\"}\nright={type=\"convective\"}\nbottom={type=\"wall\"}\ntop={type=\"wall\"}\n[run]\nsteps=10\n");
+    assert!(e.contains("geometry.obstacles[0]") && e.contains("outside"), "{e}");
+}
+
+#[test]
+fn unpaired_periodic() {
+    let e = err("[geometry]\ntype=\"box\"\nnx=10\nny=10\n[boundaries]\nleft={type=\"periodic\"}\nright={type=\"wall\"}\nbottom={type=\"wall\"}\ntop={type=\"moving_wall\", speed=0.1}\n[run]\nsteps=1\n");
+    assert!(e.contains("boundaries.left") && e.contains("periodic"), "{e}");
+}
+
+#[test]
+fn every_shipped_scene_resolves() {
+    let mut n = 0;
+    for dir in ["cases", "cases/paper"] {
+        for entry in std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(dir)).unwrap() {
+            let p = entry.unwrap().path();
+            if p.extension().is_some_and(|e| e == "toml") {
+                scene::load(&p, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+    }
+    assert!(n >= 1);
+}
