@@ -1,6 +1,149 @@
-//! Command-line interface (to be written).
+//! Command-line interface: `capflow run | check | info | bench`. A thin layer over the
+//! library; errors are reported with anyhow at this edge.
+
+use crate::backend::{BackendKind, Precision};
+use crate::run::{self, RunError, RunOptions, EXIT_UNSTABLE};
+use crate::scene::{self, Overrides, Resolved};
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+mod bench;
+
+/// Deformable capsules carried by a 2D channel flow into a reservoir: D2Q9 lattice
+/// Boltzmann + immersed boundary, on the GPU (wgpu) or the CPU.
+///
+/// Exit codes: 0 success, 1 bad input or an error (the message names the file, key and
+/// problem), 2 bad command line, 3 the run went unstable (the last good fields are kept).
+#[derive(Debug, Parser)]
+#[command(name = "capflow", version, about, long_about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a scene (default: the paper's l/d = 5 expansion at l = 100, about a minute
+    /// on two cores) and write frames, fields and summary.json into --out.
+    Run {
+        /// Scene TOML file; omit for the built-in default.
+        scene: Option<PathBuf>,
+        /// Output folder (default: out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Backend: auto takes a hardware GPU if there is one, else the CPU path.
+        #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
+        backend: BackendKind,
+        /// Population storage precision (the GPU runs f32 only).
+        #[arg(long, value_enum, default_value_t = Precision::F32)]
+        precision: Precision,
+        /// End time t* (overrides the scene's run.until / run.steps).
+        #[arg(long)]
+        until: Option<f64>,
+        /// Domain height l in nodes for the paper's expansion, keeping every
+        /// dimensionless group (e.g. run a paper scene at l = 100 on a laptop).
+        #[arg(long)]
+        l: Option<usize>,
+        /// CPU threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a scene and print its unit table without running it.
+    Check {
+        /// Scene TOML file.
+        scene: PathBuf,
+        /// Domain height override, as for `run`.
+        #[arg(long)]
+        l: Option<usize>,
+        /// End time override, as for `run`.
+        #[arg(long)]
+        until: Option<f64>,
+    },
+    /// List the compute adapters found, with backend, device type and key limits.
+    Info,
+    /// Measure MLUPs of a backend against a memory-copy roof measured in the same run.
+    Bench(bench::BenchArgs),
+}
 
 /// Entry point of the binary.
-pub fn main() -> std::process::ExitCode {
-    std::process::ExitCode::SUCCESS
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn resolve(scene: Option<&PathBuf>, ov: &Overrides) -> anyhow::Result<Resolved> {
+    Ok(match scene {
+        Some(p) => scene::load(p, ov)?,
+        None => scene::default_scene(ov)?,
+    })
+}
+
+fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Check { scene, l, until } => {
+            let r = resolve(Some(&scene), &Overrides { l, until })?;
+            print!("{}", r.unit_table());
+            for w in &r.warnings {
+                println!("warning: {w}");
+            }
+            println!("ok: {} is valid", scene.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Info => {
+            println!("capflow {}", env!("CARGO_PKG_VERSION"));
+            println!("CPU: {} threads available", crate::backend::available_threads());
+            print!("{}", crate::backend::gpu::adapter_report());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench(args) => bench::run(args),
+        Command::Run { scene, out, backend, precision, until, l, threads, quiet } => {
+            let r = resolve(scene.as_ref(), &Overrides { l, until })?;
+            let out = out.unwrap_or_else(|| {
+                let stem = scene
+                    .as_ref()
+                    .and_then(|p| p.file_stem())
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "default".into());
+                PathBuf::from("out").join(stem)
+            });
+            print!("{}", r.unit_table());
+            for w in &r.warnings {
+                eprintln!("warning: {w}");
+            }
+            let threads = threads.unwrap_or_else(crate::backend::available_threads);
+            let (mut b, why) = crate::backend::create(backend, precision, &r.domain, threads)
+                .context("cannot start the backend")?;
+            println!("backend: {why}");
+            let opts = RunOptions { out: out.clone(), progress: !quiet };
+            match run::run(&r, b.as_mut(), &opts) {
+                Ok(s) => {
+                    println!(
+                        "done: {} steps (t* = {:.3}) in {:.1} s, {:.0} MLUPs; outputs in {}",
+                        s.steps,
+                        s.t_star,
+                        s.wall_s,
+                        s.mlups,
+                        out.display()
+                    );
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(e @ RunError::Unstable { .. }) => {
+                    eprintln!("error: {e}");
+                    Ok(ExitCode::from(EXIT_UNSTABLE))
+                }
+                Err(e) => Err(e.into()),
+            }
+        }
+    }
 }

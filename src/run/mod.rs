@@ -1,1 +1,211 @@
-//! The driver (to be written).
+//! The driver: steps a backend through a resolved scene, checks stability, writes
+//! frames and the summary. Both backends go through the same code, so the same scene
+//! gives the same files whichever ran it.
+
+pub mod health;
+mod sink;
+
+pub use health::{Breach, Diagnostics};
+pub use sink::Sink;
+
+use crate::backend::{Backend, BackendInfo, State};
+use crate::domain::Fields;
+use crate::scene::{Resolved, UnitTable};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Exit code of a run that went unstable (bad input and other errors exit with 1).
+pub const EXIT_UNSTABLE: u8 = 3;
+
+/// Options of one run that are not part of the scene.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output folder (created if missing).
+    pub out: PathBuf,
+    /// Show a progress bar (on a terminal).
+    pub progress: bool,
+}
+
+/// Why a run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// An output could not be written.
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
+    /// The fields broke an invariant.
+    #[error(
+        "unstable at step {step} (t* = {t_star:.4}): {} at node ({}, {}) (rho = {:.6e}, u = ({:.3e}, {:.3e})); \
+         the last good state (step {last_good_step}) is in {}",
+        breach.invariant, breach.x, breach.y, breach.rho, breach.u[0], breach.u[1], kept.display()
+    )]
+    Unstable {
+        /// First step whose fields break the invariant.
+        step: u64,
+        /// t* of that step.
+        t_star: f64,
+        /// Where and what.
+        breach: Breach,
+        /// Step of the kept state.
+        last_good_step: u64,
+        /// Where the last good fields were written.
+        kept: PathBuf,
+    },
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// Reached the end time.
+    EndTime,
+    /// Stopped because the fields broke an invariant.
+    Unstable,
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// capflow version.
+    pub version: &'static str,
+    /// The scene as run (after overrides).
+    pub scene: crate::scene::Scene,
+    /// Scene source.
+    pub source: String,
+    /// Derived lattice values.
+    pub units: UnitTable,
+    /// Which backend ran.
+    pub backend: BackendInfo,
+    /// How it ended.
+    pub ending: Ending,
+    /// Steps done.
+    pub steps: u64,
+    /// t* reached.
+    pub t_star: f64,
+    /// Wall time of the stepping loop, seconds (outputs included).
+    pub wall_s: f64,
+    /// Wall time spent in backend steps only.
+    pub step_s: f64,
+    /// Million fluid-node updates per second of stepping.
+    pub mlups: f64,
+    /// Diagnostics of the last good fields.
+    pub diagnostics: Diagnostics,
+    /// The breach, when unstable.
+    pub breach: Option<Breach>,
+    /// Frames written (step, t*).
+    pub frames: Vec<(u64, f64)>,
+}
+
+/// Run a resolved scene on a backend, writing into `opts.out`.
+pub fn run(res: &Resolved, backend: &mut dyn Backend, opts: &RunOptions) -> Result<Summary, RunError> {
+    let mut sink = Sink::new(res, &opts.out)?;
+    let start = Instant::now();
+    let fluid = res.domain.fluid_nodes() as f64;
+    let band = res.scene.run.rho_band;
+    let check_every = res.scene.run.check_every;
+    let bar = progress_bar(res.steps, opts.progress);
+
+    let mut fields = backend.fields();
+    let mut good: (State, Fields) = (backend.save_state(), fields.clone());
+    let mut frames = res.frame_steps.iter().copied().peekable();
+    let mut step_s = 0.0;
+    let mut breach = None;
+    let mut unstable_at = None;
+    loop {
+        let s = backend.steps_done();
+        while frames.peek().is_some_and(|f| *f < s) {
+            frames.next();
+        }
+        if frames.peek() == Some(&s) {
+            sink.frame(s, res.t_star(s), &fields)?;
+            frames.next();
+        }
+        if s >= res.steps {
+            break;
+        }
+        let next_check = (s / check_every + 1) * check_every;
+        let target = next_check.min(res.steps).min(frames.peek().copied().unwrap_or(u64::MAX));
+        let t0 = Instant::now();
+        backend.step(target - s);
+        step_s += t0.elapsed().as_secs_f64();
+        fields = backend.fields();
+        if let Some(b) = health::check(&res.domain, &fields, band) {
+            // Go back to the last good state and find the exact step that broke.
+            backend.load_state(&good.0);
+            let (step, b) = find_first_bad(backend, res, band, target, &mut good).unwrap_or((target, b));
+            breach = Some(b);
+            unstable_at = Some(step);
+            break;
+        }
+        good = (backend.save_state(), fields.clone());
+        if let Some(bar) = &bar {
+            bar.set_position(target);
+            let mlups = fluid * target as f64 / step_s.max(1e-9) / 1e6;
+            bar.set_message(format!("t* {:.3}  {mlups:.0} MLUPs", res.t_star(target)));
+        }
+    }
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    let steps = backend.steps_done();
+    let summary = Summary {
+        version: env!("CARGO_PKG_VERSION"),
+        scene: res.scene.clone(),
+        source: res.source.display().to_string(),
+        units: res.unit_table(),
+        backend: backend.info(),
+        ending: if breach.is_some() { Ending::Unstable } else { Ending::EndTime },
+        steps,
+        t_star: res.t_star(steps),
+        wall_s: start.elapsed().as_secs_f64(),
+        step_s,
+        mlups: fluid * steps as f64 / step_s.max(1e-9) / 1e6,
+        diagnostics: health::diagnostics(&res.domain, &good.1, res.u_ref),
+        breach: breach.clone(),
+        frames: sink.frames_written(),
+    };
+    let kept = sink.finish(&summary, breach.as_ref().map(|_| &good.1))?;
+    match (breach, unstable_at) {
+        (Some(breach), Some(step)) => Err(RunError::Unstable {
+            step,
+            t_star: res.t_star(step),
+            breach,
+            last_good_step: good.0.step,
+            kept: kept.unwrap_or_default(),
+        }),
+        _ => Ok(summary),
+    }
+}
+
+/// Re-run one step at a time from the last good state up to `until`, returning the
+/// first bad step and its breach; `good` is advanced to the step before it.
+fn find_first_bad(
+    backend: &mut dyn Backend,
+    res: &Resolved,
+    band: f64,
+    until: u64,
+    good: &mut (State, Fields),
+) -> Option<(u64, Breach)> {
+    while backend.steps_done() < until {
+        backend.step(1);
+        let f = backend.fields();
+        if let Some(b) = health::check(&res.domain, &f, band) {
+            return Some((backend.steps_done(), b));
+        }
+        *good = (backend.save_state(), f);
+    }
+    None
+}
+
+fn progress_bar(steps: u64, on: bool) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    if !on || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(steps);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {msg}  ETA {eta}")
+            .expect("valid template"),
+    );
+    Some(bar)
+}
