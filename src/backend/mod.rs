@@ -124,3 +124,56 @@ pub trait Backend {
     /// Interpolate the fluid at each point of `stencils` from the current state.
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe>;
 }
+
+/// Why a backend could not be created.
+#[derive(Debug, thiserror::Error)]
+pub enum BackendError {
+    /// `--backend gpu` (or auto's choice) found no usable adapter or failed to start.
+    #[error("GPU backend: {0}")]
+    Gpu(String),
+    /// A combination the backends do not offer.
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// Threads the CPU path uses by default: all the cores there are.
+pub fn available_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Create the backend asked for, with a sentence saying which one and why.
+pub fn create(
+    kind: BackendKind,
+    precision: Precision,
+    domain: &Domain,
+    threads: usize,
+) -> Result<(Box<dyn Backend>, String), BackendError> {
+    let cpu = |why: String| -> (Box<dyn Backend>, String) {
+        let b: Box<dyn Backend> = match precision {
+            Precision::F32 => Box::new(cpu::CpuBackend::<f32>::new(domain, threads)),
+            Precision::F64 => Box::new(cpu::CpuBackend::<f64>::new(domain, threads)),
+        };
+        let info = b.info();
+        (b, format!("cpu ({}, {}): {why}", info.precision, info.device))
+    };
+    match kind {
+        BackendKind::Cpu => Ok(cpu("asked for with --backend cpu".into())),
+        BackendKind::Gpu | BackendKind::Auto => {
+            if precision == Precision::F64 {
+                return match kind {
+                    BackendKind::Gpu => Err(BackendError::Unsupported(
+                        "the GPU backend stores f32 only (WGSL has no f64); use --backend cpu for f64".into(),
+                    )),
+                    _ => Ok(cpu("f64 asked for, which only the CPU path offers".into())),
+                };
+            }
+            match gpu::select(kind).map_err(|e| BackendError::Gpu(e.to_string()))? {
+                gpu::Selection::Gpu { adapter, why } => {
+                    let b = gpu::GpuBackend::new(domain, adapter).map_err(|e| BackendError::Gpu(e.to_string()))?;
+                    Ok((Box::new(b), format!("gpu: {why}")))
+                }
+                gpu::Selection::Cpu { why } => Ok(cpu(why)),
+            }
+        }
+    }
+}
