@@ -1,1 +1,302 @@
-//! (to be written)
+//! The CPU backend: the reference implementation of docs/KERNELS.md, generic over f32
+//! and f64, multithreaded over a persistent pool, one file per kernel:
+//! [`stream_collide`] (fused bulk pull + BGK/Guo over row spans), [`boundary`] (edge and
+//! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`]; [`plan`] classifies
+//! the nodes once, [`pool`] holds the threads, [`bench`] measures MLUPs.
+//!
+//! A step is one hand-over to the pool: each thread owns a band of rows and runs its
+//! bulk spans and its boundary nodes (both only read the source buffer and write their
+//! own nodes of the destination), then the buffers swap. `step(n)` runs all n steps in
+//! one hand-over with a spinning barrier between them.
+
+pub mod bench;
+pub mod boundary;
+pub mod fields;
+pub mod interpolate;
+pub mod plan;
+pub mod pool;
+pub mod spread;
+pub mod stream_collide;
+
+use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
+use crate::domain::{Domain, Fields};
+use crate::lattice::{equilibrium_shifted, Real, Q};
+use boundary::{boundary_raw, Forcing};
+use plan::{Part, Plan};
+use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
+
+/// Raw pointer that may cross threads; the step's ownership rules make it sound.
+#[derive(Clone, Copy)]
+struct SendPtr<T>(*mut T);
+unsafe impl<T> Send for SendPtr<T> {}
+unsafe impl<T> Sync for SendPtr<T> {}
+
+/// The multithreaded CPU fluid solver.
+pub struct CpuBackend<R: Real> {
+    domain: Domain,
+    plan: Plan<R>,
+    parts: Vec<Part>,
+    cp: Collision<R>,
+    isa: Isa,
+    /// Span kernels without / with the per-node force field.
+    kern_base: SpanFn<R>,
+    kern_field: SpanFn<R>,
+    /// Population buffers; `cur` holds the state.
+    buf: [Vec<R>; 2],
+    /// conv_prev, double-buffered like the populations (read one, write the other).
+    conv: [Vec<R>; 2],
+    cur: usize,
+    /// Marker force field `force[2 n + c]`, allocated on the first spread.
+    force: Option<Vec<R>>,
+    /// Rows that hold a non-zero marker force (their spans use the field kernel).
+    force_rows: Vec<bool>,
+    prev_spread: Vec<u32>,
+    pool: pool::Pool,
+    steps: u64,
+}
+
+impl<R: Real> CpuBackend<R> {
+    /// Build the backend for `domain` on `threads` threads (0: one per core), at the
+    /// domain's initial state (equilibrium of `init_drho` / `init_u`, else rest).
+    pub fn new(domain: &Domain, threads: usize) -> Self {
+        let plan = Plan::<R>::new(domain);
+        let pool = pool::Pool::new(threads);
+        let parts = plan.partition(pool.threads());
+        let cp = Collision::<R>::new(domain.tau, domain.body_force);
+        let isa = Isa::detect();
+        let nodes = plan.nodes;
+        let mut g = vec![R::from_f64(0.0); Q * nodes];
+        for n in 0..nodes {
+            if domain.solid[n] {
+                continue;
+            }
+            let d = domain.init_drho.as_ref().map_or(0.0, |v| v[n]);
+            let u = domain.init_u.as_ref().map_or([0.0; 2], |v| v[n]);
+            let eq = equilibrium_shifted(d, u);
+            for i in 0..Q {
+                g[i * nodes + n] = R::from_f64(eq[i]);
+            }
+        }
+        let mut conv = vec![R::from_f64(0.0); 3 * plan.conv_nodes];
+        for (k, (n, dirs)) in plan.conv_cells.iter().enumerate() {
+            for j in 0..3 {
+                conv[3 * k + j] = g[dirs[j] * nodes + n];
+            }
+        }
+        CpuBackend {
+            kern_base: span_fn::<R>(isa, cp.base_mode()),
+            kern_field: span_fn::<R>(isa, MODE_FIELD),
+            domain: domain.clone(),
+            parts,
+            cp,
+            isa,
+            buf: [g.clone(), g],
+            conv: [conv.clone(), conv],
+            cur: 0,
+            force: None,
+            force_rows: vec![false; plan.ny],
+            prev_spread: Vec::new(),
+            plan,
+            pool,
+            steps: 0,
+        }
+    }
+
+    /// The node classification in use.
+    pub fn plan(&self) -> &Plan<R> {
+        &self.plan
+    }
+
+    /// Instruction set of the bulk kernel.
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// Current populations (shifted, `g[i * nodes + n]`, post-collision).
+    pub fn populations(&self) -> &[R] {
+        &self.buf[self.cur]
+    }
+
+    /// Current conv_prev (`State::extra` layout, see [`plan`]).
+    pub fn conv_prev(&self) -> &[R] {
+        &self.conv[self.cur]
+    }
+
+    /// The marker force field, if any spread happened.
+    pub fn force_field(&self) -> Option<&[R]> {
+        self.force.as_deref()
+    }
+
+    fn forcing(&self) -> Forcing<'_, R> {
+        Forcing {
+            body: self.cp.body,
+            field: self.force.as_deref(),
+        }
+    }
+}
+
+impl<R: Real> Backend for CpuBackend<R> {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            kind: "cpu".into(),
+            precision: R::NAME.into(),
+            device: format!("{} threads, {:?}", self.pool.threads(), self.isa),
+        }
+    }
+
+    fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    fn step(&mut self, n: u64) {
+        if n == 0 {
+            return;
+        }
+        let nodes = self.plan.nodes;
+        let off = offsets(self.plan.nx);
+        let bufs = [
+            SendPtr(self.buf[0].as_mut_ptr()),
+            SendPtr(self.buf[1].as_mut_ptr()),
+        ];
+        let convs = [
+            SendPtr(self.conv[0].as_mut_ptr()),
+            SendPtr(self.conv[1].as_mut_ptr()),
+        ];
+        let conv_len = self.conv[0].len();
+        let force: &[R] = self.force.as_deref().unwrap_or(&[]);
+        let forcing = Forcing {
+            body: self.cp.body,
+            field: self.force.as_deref(),
+        };
+        let (plan, parts, cp) = (&self.plan, &self.parts, &self.cp);
+        let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
+        let has_field = self.force.is_some();
+        let cur = self.cur;
+        let barrier = pool::Barrier::new(self.pool.threads());
+        let job = |t: usize| {
+            let part = &parts[t];
+            for s in 0..n {
+                let from = (cur + s as usize) & 1;
+                // SAFETY: during this step nobody writes buffer `from`; each thread
+                // writes only its own spans and boundary nodes of buffer `1 - from`
+                // (disjoint by construction of the plan and its partition); the
+                // barrier orders the steps.
+                let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * nodes) };
+                let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
+                let dst = bufs[1 - from].0;
+                for sp in &plan.spans[part.spans.clone()] {
+                    let field = has_field && rows[sp.start / plan.nx];
+                    let a = SpanArgs {
+                        src,
+                        dst,
+                        nodes,
+                        off,
+                        span: *sp,
+                        cp,
+                        force,
+                    };
+                    unsafe {
+                        if field {
+                            kf(&a)
+                        } else {
+                            kb(&a)
+                        }
+                    }
+                }
+                unsafe {
+                    boundary_raw(
+                        &plan.bnodes[part.bnodes.clone()],
+                        src,
+                        dst,
+                        nodes,
+                        csrc,
+                        convs[1 - from].0,
+                        cp,
+                        &forcing,
+                    )
+                };
+                if s + 1 < n {
+                    barrier.wait();
+                }
+            }
+        };
+        self.pool.run(&job);
+        self.cur = (self.cur + n as usize) & 1;
+        self.steps += n;
+    }
+
+    fn steps_done(&self) -> u64 {
+        self.steps
+    }
+
+    fn fields(&mut self) -> Fields {
+        fields::fields(
+            &self.plan,
+            &self.buf[self.cur],
+            &self.conv[self.cur],
+            &self.forcing(),
+        )
+    }
+
+    fn save_state(&mut self) -> State {
+        State {
+            step: self.steps,
+            g: self.buf[self.cur].iter().map(|v| v.to_f64()).collect(),
+            extra: self.conv[self.cur].iter().map(|v| v.to_f64()).collect(),
+        }
+    }
+
+    fn load_state(&mut self, state: &State) {
+        let nodes = self.plan.nodes;
+        assert_eq!(
+            state.g.len(),
+            Q * nodes,
+            "state has {} populations, lattice needs {}",
+            state.g.len(),
+            Q * nodes
+        );
+        assert_eq!(
+            state.extra.len(),
+            3 * self.plan.conv_nodes,
+            "state has {} convective-outlet values, this domain needs {}",
+            state.extra.len(),
+            3 * self.plan.conv_nodes
+        );
+        for b in 0..2 {
+            for (d, s) in self.buf[b].iter_mut().zip(&state.g) {
+                *d = R::from_f64(*s);
+            }
+            for (d, s) in self.conv[b].iter_mut().zip(&state.extra) {
+                *d = R::from_f64(*s);
+            }
+        }
+        self.steps = state.step;
+    }
+
+    fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]) {
+        if self.force.is_none() && stencils.is_empty() {
+            return;
+        }
+        let nodes = self.plan.nodes;
+        let field = self
+            .force
+            .get_or_insert_with(|| vec![R::from_f64(0.0); 2 * nodes]);
+        self.prev_spread = spread::spread(field, &self.prev_spread, stencils, forces);
+        self.force_rows.iter_mut().for_each(|r| *r = false);
+        for &n in &self.prev_spread {
+            self.force_rows[n as usize / self.plan.nx] = true;
+        }
+    }
+
+    fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
+        interpolate::interpolate(
+            &self.plan,
+            &self.domain.solid,
+            &self.buf[self.cur],
+            &self.conv[self.cur],
+            &self.forcing(),
+            self.domain.tau,
+            stencils,
+        )
+    }
+}

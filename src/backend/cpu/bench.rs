@@ -1,0 +1,227 @@
+//! MLUPs of the CPU path (f32/f64, 1 and 2 threads, or any thread counts) with a
+//! memory-copy roof measured in the same run: the bulk kernel moves 9 populations in
+//! and 9 out per node, 72 bytes in f32 and 144 in f64, so `roof = copy GB/s / bytes`.
+//! Timings are medians of several repetitions (the machine is shared and noisy).
+
+use super::CpuBackend;
+use crate::backend::Backend;
+use crate::domain::{Domain, EdgeBc, Profile};
+use serde::Serialize;
+use std::time::Instant;
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchOptions {
+    /// Thread counts to run (each for f32 and f64).
+    pub threads: Vec<usize>,
+    /// Repetitions per configuration (the median is reported).
+    pub reps: usize,
+    /// Target wall time of one repetition, seconds.
+    pub rep_seconds: f64,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self {
+            threads: vec![1, 2],
+            reps: 5,
+            rep_seconds: 0.5,
+        }
+    }
+}
+
+/// One configuration's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BenchRow {
+    /// "f32" or "f64".
+    pub precision: String,
+    /// Threads.
+    pub threads: usize,
+    /// Median over repetitions, million fluid-node updates per second.
+    pub mlups: f64,
+    /// Slowest and fastest repetition.
+    pub mlups_min: f64,
+    /// Fastest repetition.
+    pub mlups_max: f64,
+    /// Steps per repetition.
+    pub steps: u64,
+    /// Median as a fraction of the copy roof of its precision.
+    pub of_roof: f64,
+}
+
+/// A benchmark run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BenchReport {
+    /// Lattice size.
+    pub nx: usize,
+    /// Lattice size.
+    pub ny: usize,
+    /// Fluid nodes (what MLUPs counts).
+    pub fluid_nodes: usize,
+    /// Instruction set of the bulk kernel.
+    pub isa: String,
+    /// Memory copy bandwidth (read + write bytes per second), GB/s, with the largest
+    /// thread count, on buffers of the f32 lattice's two-buffer size.
+    pub copy_gbs: f64,
+    /// Thread count of the copy measurement.
+    pub copy_threads: usize,
+    /// Copy bandwidth on large (512 MiB in all) buffers, GB/s.
+    pub copy_gbs_large: f64,
+    /// MLUPs roof in f32: copy_gbs / 72 bytes.
+    pub roof_f32: f64,
+    /// MLUPs roof in f64: copy_gbs / 144 bytes.
+    pub roof_f64: f64,
+    /// Results.
+    pub rows: Vec<BenchRow>,
+}
+
+impl std::fmt::Display for BenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "CPU benchmark: {} x {} ({} fluid nodes), kernel {}",
+            self.nx, self.ny, self.fluid_nodes, self.isa
+        )?;
+        writeln!(
+            f,
+            "memory copy ({} threads): {:.1} GB/s at lattice size, {:.1} GB/s large; roof {:.0} MLUPs f32, {:.0} MLUPs f64",
+            self.copy_threads, self.copy_gbs, self.copy_gbs_large, self.roof_f32, self.roof_f64
+        )?;
+        writeln!(
+            f,
+            "{:>9} {:>7} {:>10} {:>10} {:>10} {:>8}",
+            "precision", "threads", "MLUPs", "min", "max", "of roof"
+        )?;
+        for r in &self.rows {
+            writeln!(
+                f,
+                "{:>9} {:>7} {:>10.1} {:>10.1} {:>10.1} {:>7.0}%",
+                r.precision,
+                r.threads,
+                r.mlups,
+                r.mlups_min,
+                r.mlups_max,
+                100.0 * r.of_roof
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The benchmark channel: walls top and bottom, parabolic velocity inlet on the left,
+/// pressure outlet on the right, tau = 0.8, u_max = 0.05.
+pub fn channel_domain(nx: usize, ny: usize) -> Domain {
+    Domain::new_box(
+        nx,
+        ny,
+        [
+            EdgeBc::Velocity {
+                u_max: 0.05,
+                profile: Profile::Parabolic,
+            },
+            EdgeBc::Pressure { rho: 1.0 },
+            EdgeBc::Wall,
+            EdgeBc::Wall,
+        ],
+        0.8,
+    )
+}
+
+/// The DESIGN.md benchmark: [`channel_domain`] of 1500 x 500 with default options.
+pub fn bench_default() -> BenchReport {
+    bench(&channel_domain(1500, 500), &BenchOptions::default())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn run_one<R: crate::lattice::Real>(d: &Domain, threads: usize, o: &BenchOptions) -> BenchRow {
+    let mut b = CpuBackend::<R>::new(d, threads);
+    let fluid = d.fluid_nodes() as f64;
+    // calibrate: warm up and size a repetition to about rep_seconds
+    b.step(5);
+    let t = Instant::now();
+    b.step(10);
+    let per = t.elapsed().as_secs_f64() / 10.0;
+    let steps = ((o.rep_seconds / per.max(1e-9)) as u64).clamp(5, 1_000_000);
+    let mut m: Vec<f64> = (0..o.reps.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            b.step(steps);
+            fluid * steps as f64 / t.elapsed().as_secs_f64() / 1e6
+        })
+        .collect();
+    let (lo, hi) = (
+        m.iter().cloned().fold(f64::MAX, f64::min),
+        m.iter().cloned().fold(0.0, f64::max),
+    );
+    BenchRow {
+        precision: R::NAME.into(),
+        threads: b.pool.threads(),
+        mlups: median(&mut m),
+        mlups_min: lo,
+        mlups_max: hi,
+        steps,
+        of_roof: 0.0,
+    }
+}
+
+/// Copy bandwidth in GB/s (bytes read + written) of `threads` threads each copying
+/// its own buffer of `bytes_per_thread` bytes; median of `reps`.
+pub fn copy_bandwidth(threads: usize, bytes_per_thread: usize, reps: usize) -> f64 {
+    let n = bytes_per_thread / 8;
+    let mut bufs: Vec<(Vec<u64>, Vec<u64>)> = (0..threads)
+        .map(|t| ((0..n as u64).map(|i| i ^ t as u64).collect(), vec![0u64; n]))
+        .collect();
+    let mut v: Vec<f64> = (0..reps.max(1) + 1)
+        .map(|_| {
+            let t = Instant::now();
+            std::thread::scope(|s| {
+                for (a, b) in bufs.iter_mut() {
+                    s.spawn(move || b.copy_from_slice(a));
+                }
+            });
+            (2 * threads * n * 8) as f64 / t.elapsed().as_secs_f64() / 1e9
+        })
+        .collect();
+    v.remove(0); // first touch
+    median(&mut v)
+}
+
+/// Measure MLUPs of `domain` for f32 and f64 at each thread count of `opts`, and the
+/// copy roof in the same run.
+pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
+    let tmax = opts.threads.iter().cloned().max().unwrap_or(1).max(1);
+    let lattice_bytes = 2 * 9 * 4 * domain.nx * domain.ny;
+    let copy_gbs = copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 7);
+    let copy_gbs_large = copy_bandwidth(tmax, (256 << 20) / tmax, 5);
+    let (roof_f32, roof_f64) = (copy_gbs * 1e3 / 72.0, copy_gbs * 1e3 / 144.0);
+    let mut rows = Vec::new();
+    for &t in &opts.threads {
+        let mut r = run_one::<f32>(domain, t, opts);
+        r.of_roof = r.mlups / roof_f32;
+        rows.push(r);
+        let mut r = run_one::<f64>(domain, t, opts);
+        r.of_roof = r.mlups / roof_f64;
+        rows.push(r);
+    }
+    BenchReport {
+        nx: domain.nx,
+        ny: domain.ny,
+        fluid_nodes: domain.fluid_nodes(),
+        isa: format!("{:?}", super::stream_collide::Isa::detect()),
+        copy_gbs,
+        copy_threads: tmax,
+        copy_gbs_large,
+        roof_f32,
+        roof_f64,
+        rows,
+    }
+}

@@ -1,0 +1,210 @@
+//! `boundary`: every fluid node outside the bulk (KERNELS.md). Pull each direction as
+//! the plan resolved it (in-lattice source, periodic wrap, half-way bounce-back off
+//! solids and walls, Ladd's moving wall), then let the open edges set their unknowns
+//! (Zou-He velocity / pressure, zero gradient, Yang's convective outflow), then collide
+//! exactly as the bulk does.
+//!
+//! Sign conventions: `n` is the inward normal and the inner neighbour is `x + n`
+//! (KERNELS.md writes `x - n` for it). Zou-He's `u_n` is the inward normal speed; the
+//! convective speed is the *outflow* speed `U = clamp(-u . n, 0, 1)` at the inner
+//! neighbour, so that fluid leaving the domain is advected out.
+
+use super::plan::{BNode, Plan, Rule, UNKNOWN};
+use super::stream_collide::{collide_cell, Collision, MODE_UNIFORM};
+use crate::lattice::{Real, E, OPP, Q};
+
+/// The force acting on a node: uniform body force plus an optional per-node field
+/// `field[2 n + c]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Forcing<'a, R> {
+    /// Uniform body force.
+    pub body: [R; 2],
+    /// Per-node force (markers), if any.
+    pub field: Option<&'a [R]>,
+}
+
+impl<R: Real> Forcing<'_, R> {
+    /// Total force at node `n`.
+    #[inline(always)]
+    pub fn at(&self, n: usize) -> [R; 2] {
+        match self.field {
+            Some(f) => [self.body[0] + f[2 * n], self.body[1] + f[2 * n + 1]],
+            None => self.body,
+        }
+    }
+}
+
+#[inline(always)]
+fn r<R: Real>(v: f64) -> R {
+    R::from_f64(v)
+}
+
+/// Index of the velocity equal to `v`.
+fn dir_of(v: [i32; 2]) -> usize {
+    E.iter().position(|e| *e == v).expect("a lattice velocity")
+}
+
+/// The populations streamed into boundary node `b` (pre-collision): pulls, then the
+/// open rules. `conv_prev` is read for convective unknowns, never written.
+pub fn stream_node<R: Real>(
+    b: &BNode<R>,
+    src: &[R],
+    nodes: usize,
+    conv_prev: &[R],
+    forcing: &Forcing<R>,
+) -> [R; Q] {
+    let zero = r::<R>(0.0);
+    let mut g = [zero; Q];
+    for (i, p) in b.pull.iter().enumerate() {
+        if p.at != UNKNOWN {
+            g[i] = src[p.at] + p.delta;
+        }
+    }
+    // Unknowns still unset read as zero (f = w), which only matters for Zou-He's
+    // knowns at a corner of two open edges; each edge then overwrites its own.
+    for o in &b.open {
+        match o.rule {
+            Rule::Velocity { .. } | Rule::Pressure { .. } => {
+                let n = o.n;
+                let mut s = zero;
+                for (i, e) in E.iter().enumerate() {
+                    let en = e[0] * n[0] + e[1] * n[1];
+                    if en == 0 {
+                        s += g[i];
+                    } else if en < 0 {
+                        s += r::<R>(2.0) * g[i];
+                    }
+                }
+                let one = r::<R>(1.0);
+                let (rho, un) = match o.rule {
+                    Rule::Velocity { u_n } => ((one + s) / (one - u_n), u_n),
+                    Rule::Pressure { rho } => (rho, one - (one + s) / rho),
+                    _ => unreachable!(),
+                };
+                let t = [-n[1], n[0]];
+                let (it, imt) = (dir_of(t), dir_of([-t[0], -t[1]]));
+                let dt = g[it] - g[imt];
+                let rhou = rho * un;
+                for k in 0..o.count {
+                    let i = o.unknown[k];
+                    let st = E[i][0] * t[0] + E[i][1] * t[1];
+                    g[i] = g[OPP[i]]
+                        + match st {
+                            0 => r::<R>(2.0 / 3.0) * rhou,
+                            1 => r::<R>(1.0 / 6.0) * rhou - r::<R>(0.5) * dt,
+                            _ => r::<R>(1.0 / 6.0) * rhou + r::<R>(0.5) * dt,
+                        };
+                }
+            }
+            Rule::ZeroGradient => {
+                for k in 0..o.count {
+                    let p = o.inner_pull[k];
+                    g[o.unknown[k]] = src[p.at] + p.delta;
+                }
+            }
+            Rule::Convective { k: kc } => {
+                // outflow speed at the inner node from its post-collision moments
+                let m = o.inner;
+                let mut drho = zero;
+                let mut j = [zero; 2];
+                for (i, e) in E.iter().enumerate() {
+                    let v = src[i * nodes + m];
+                    drho += v;
+                    j[0] += r::<R>(e[0] as f64) * v;
+                    j[1] += r::<R>(e[1] as f64) * v;
+                }
+                let f = forcing.at(m);
+                let rho = r::<R>(1.0) + drho;
+                let ux = (j[0] - r::<R>(0.5) * f[0]) / rho;
+                let uy = (j[1] - r::<R>(0.5) * f[1]) / rho;
+                let out = -(ux * r::<R>(o.n[0] as f64) + uy * r::<R>(o.n[1] as f64));
+                let u = if out < zero {
+                    zero
+                } else if out > r::<R>(1.0) {
+                    r::<R>(1.0)
+                } else {
+                    out
+                };
+                let den = r::<R>(1.0) / (r::<R>(1.0) + u);
+                for k in 0..o.count {
+                    let p = o.inner_pull[k];
+                    let prev = conv_prev[3 * kc + o.slot[k]];
+                    g[o.unknown[k]] = (prev + u * (src[p.at] + p.delta)) * den;
+                }
+            }
+        }
+    }
+    g
+}
+
+/// Call `put(slot_index, value)` for every conv_prev slot the node's convective edges
+/// update, with the streamed populations `g` of [`stream_node`].
+#[inline(always)]
+pub fn conv_update<R: Real>(b: &BNode<R>, g: &[R; Q], mut put: impl FnMut(usize, R)) {
+    for o in &b.open {
+        if let Rule::Convective { k } = o.rule {
+            for j in 0..o.count {
+                put(3 * k + o.slot[j], g[o.unknown[j]]);
+            }
+        }
+    }
+}
+
+/// Stream, collide and write one range of boundary nodes.
+///
+/// # Safety
+/// `dst` must hold `Q * nodes` elements and `conv_dst` the conv_prev length; no
+/// reference may alias the elements written (the nodes of `bnodes`, their conv slots).
+pub(crate) unsafe fn boundary_raw<R: Real>(
+    bnodes: &[BNode<R>],
+    src: &[R],
+    dst: *mut R,
+    nodes: usize,
+    conv_src: &[R],
+    conv_dst: *mut R,
+    cp: &Collision<R>,
+    forcing: &Forcing<R>,
+) {
+    for b in bnodes {
+        let g = stream_node(b, src, nodes, conv_src, forcing);
+        conv_update(b, &g, |s, v| *conv_dst.add(s) = v);
+        let o = collide_cell::<R, MODE_UNIFORM>(&g, cp, forcing.at(b.node));
+        for (i, v) in o.iter().enumerate() {
+            *dst.add(i * nodes + b.node) = *v;
+        }
+    }
+}
+
+/// One step of every boundary node of `plan`: reads `src` and `conv_src`, writes the
+/// boundary nodes of `dst` and the convective slots of `conv_dst` (unwritten slots are
+/// left as they are). `force` is the optional per-node field added to `cp.body`.
+pub fn boundary<R: Real>(
+    plan: &Plan<R>,
+    src: &[R],
+    dst: &mut [R],
+    conv_src: &[R],
+    conv_dst: &mut [R],
+    cp: &Collision<R>,
+    force: Option<&[R]>,
+) {
+    let nodes = plan.nodes;
+    assert!(src.len() >= Q * nodes && dst.len() >= Q * nodes);
+    assert!(conv_src.len() >= 3 * plan.conv_nodes && conv_dst.len() >= 3 * plan.conv_nodes);
+    let forcing = Forcing {
+        body: cp.body,
+        field: force,
+    };
+    // SAFETY: exclusive borrows of dst and conv_dst; the plan's indices are in range.
+    unsafe {
+        boundary_raw(
+            &plan.bnodes,
+            src,
+            dst.as_mut_ptr(),
+            nodes,
+            conv_src,
+            conv_dst.as_mut_ptr(),
+            cp,
+            &forcing,
+        )
+    }
+}

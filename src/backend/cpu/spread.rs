@@ -1,0 +1,36 @@
+//! `spread`: marker forces onto the per-node force field, `force(node_k) += w_k F_p`,
+//! accumulated in marker order (same input, same bits). Only the nodes of the
+//! previous spread (cleared) and of the current stencils are touched.
+
+use crate::backend::Stencils;
+use crate::lattice::Real;
+
+/// Clear the nodes of the previous spread (`prev`), then accumulate `forces[p]` with the
+/// weights of `stencils` point p into `force[2 n + c]`. Returns the nodes touched
+/// (the next call's `prev`).
+pub fn spread<R: Real>(
+    force: &mut [R],
+    prev: &[u32],
+    stencils: &Stencils,
+    forces: &[[f64; 2]],
+) -> Vec<u32> {
+    assert_eq!(
+        stencils.len(),
+        forces.len(),
+        "one force per stencil point ({} points, {} forces)",
+        stencils.len(),
+        forces.len()
+    );
+    let zero = R::from_f64(0.0);
+    for &n in prev {
+        force[2 * n as usize] = zero;
+        force[2 * n as usize + 1] = zero;
+    }
+    for (p, fp) in forces.iter().enumerate() {
+        for (n, w) in stencils.entries(p) {
+            force[2 * n] += R::from_f64(w * fp[0]);
+            force[2 * n + 1] += R::from_f64(w * fp[1]);
+        }
+    }
+    stencils.node.clone()
+}

@@ -1,0 +1,340 @@
+//! `stream_collide`: the fused bulk kernel (KERNELS.md). For every node of a bulk row
+//! span: pull the nine populations (slices shifted by a constant per direction, no
+//! branch), BGK with Guo forcing, write to the other buffer. One read and one write per
+//! population; the loop over a span is plain slice arithmetic that LLVM vectorises,
+//! compiled three times (generic, AVX2+FMA, AVX-512) and picked at run time.
+
+use super::plan::Span;
+use crate::lattice::{Real, E, Q};
+
+/// Per-step collision constants, in the backend's precision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Collision<R> {
+    /// 1 / tau.
+    pub omega: R,
+    /// Guo prefactor 1 - 1/(2 tau).
+    pub guo: R,
+    /// Uniform body force (domain), added to any per-node force.
+    pub body: [R; 2],
+}
+
+impl<R: Real> Collision<R> {
+    /// Constants for relaxation time `tau` and uniform body force `body`.
+    pub fn new(tau: f64, body: [f64; 2]) -> Self {
+        Self {
+            omega: R::from_f64(1.0 / tau),
+            guo: R::from_f64(1.0 - 0.5 / tau),
+            body: [R::from_f64(body[0]), R::from_f64(body[1])],
+        }
+    }
+    /// The forcing mode a node without a per-node force uses.
+    pub fn base_mode(&self) -> u8 {
+        if self.body[0].to_f64() == 0.0 && self.body[1].to_f64() == 0.0 {
+            MODE_NONE
+        } else {
+            MODE_UNIFORM
+        }
+    }
+}
+
+/// No force at all: the Guo term is skipped.
+pub const MODE_NONE: u8 = 0;
+/// The uniform body force only.
+pub const MODE_UNIFORM: u8 = 1;
+/// Uniform body force plus the per-node field `force[2 n + c]`.
+pub const MODE_FIELD: u8 = 2;
+
+#[inline(always)]
+fn c<R: Real>(v: f64) -> R {
+    R::from_f64(v)
+}
+
+/// BGK collision with Guo forcing of one node's shifted populations `g` under total
+/// force `f` (ignored when `MODE == MODE_NONE`). Same operator as
+/// `lattice::collide_shifted`, rearranged for speed.
+#[inline(always)]
+pub fn collide_cell<R: Real, const MODE: u8>(g: &[R; Q], cp: &Collision<R>, f: [R; 2]) -> [R; Q] {
+    let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = *g;
+    let drho = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7)) + g8;
+    let jx = (g1 - g3) + (g5 - g6) + (g8 - g7);
+    let jy = (g2 - g4) + (g5 + g6) - (g7 + g8);
+    let rho = c::<R>(1.0) + drho;
+    let inv = c::<R>(1.0) / rho;
+    let (ux, uy) = if MODE == MODE_NONE {
+        (jx * inv, jy * inv)
+    } else {
+        let h = c::<R>(0.5);
+        ((jx + h * f[0]) * inv, (jy + h * f[1]) * inv)
+    };
+    let om = cp.omega;
+    let usq = c::<R>(1.5) * (ux * ux + uy * uy);
+    let w0 = c::<R>(4.0 / 9.0);
+    let w1 = c::<R>(1.0 / 9.0);
+    let w5 = c::<R>(1.0 / 36.0);
+    let base = drho - rho * usq;
+    let eq0 = w0 * base;
+    // axis pairs: A +- B with A the even part, B = 3 rho e.u
+    let ax = base + c::<R>(4.5) * rho * ux * ux;
+    let bx = c::<R>(3.0) * rho * ux;
+    let ay = base + c::<R>(4.5) * rho * uy * uy;
+    let by = c::<R>(3.0) * rho * uy;
+    let up = ux + uy; // e5, -e7
+    let um = uy - ux; // e6, -e8
+    let ap = base + c::<R>(4.5) * rho * up * up;
+    let bp = c::<R>(3.0) * rho * up;
+    let am = base + c::<R>(4.5) * rho * um * um;
+    let bm = c::<R>(3.0) * rho * um;
+    let mut out = [
+        g0 + om * (eq0 - g0),
+        g1 + om * (w1 * (ax + bx) - g1),
+        g2 + om * (w1 * (ay + by) - g2),
+        g3 + om * (w1 * (ax - bx) - g3),
+        g4 + om * (w1 * (ay - by) - g4),
+        g5 + om * (w5 * (ap + bp) - g5),
+        g6 + om * (w5 * (am + bm) - g6),
+        g7 + om * (w5 * (ap - bp) - g7),
+        g8 + om * (w5 * (am - bm) - g8),
+    ];
+    if MODE != MODE_NONE {
+        // S_i = guo w_i [3 e.F - 3 u.F + 9 (e.u)(e.F)]
+        let (fx, fy) = (f[0], f[1]);
+        let uf = c::<R>(-3.0) * (ux * fx + uy * fy);
+        let pre0 = cp.guo * w0;
+        let pre1 = cp.guo * w1;
+        let pre5 = cp.guo * w5;
+        let nine = c::<R>(9.0);
+        let three = c::<R>(3.0);
+        let (fp, fm) = (fx + fy, fy - fx);
+        let cx = uf + nine * ux * fx;
+        let cy = uf + nine * uy * fy;
+        let cp_ = uf + nine * up * fp;
+        let cm = uf + nine * um * fm;
+        out[0] += pre0 * uf;
+        out[1] += pre1 * (cx + three * fx);
+        out[3] += pre1 * (cx - three * fx);
+        out[2] += pre1 * (cy + three * fy);
+        out[4] += pre1 * (cy - three * fy);
+        out[5] += pre5 * (cp_ + three * fp);
+        out[7] += pre5 * (cp_ - three * fp);
+        out[6] += pre5 * (cm + three * fm);
+        out[8] += pre5 * (cm - three * fm);
+    }
+    out
+}
+
+/// Pull offsets: the source of direction i at node n is `n - offset[i]`.
+pub fn offsets(nx: usize) -> [usize; Q] {
+    std::array::from_fn(|i| (E[i][0] as isize + E[i][1] as isize * nx as isize) as usize)
+}
+
+/// The span loop. `s[i]` and `d[i]` are equal-length slices, `f` the interleaved force
+/// of the span's nodes (empty unless MODE_FIELD).
+#[inline(always)]
+fn span_body<R: Real, const MODE: u8>(s: [&[R]; Q], d: [&mut [R]; Q], f: &[R], cp: &Collision<R>) {
+    let len = d[0].len();
+    let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
+    let (d0, d1, d2, d3, d4, d5, d6, d7, d8) = (
+        &mut d0[..len],
+        &mut d1[..len],
+        &mut d2[..len],
+        &mut d3[..len],
+        &mut d4[..len],
+        &mut d5[..len],
+        &mut d6[..len],
+        &mut d7[..len],
+        &mut d8[..len],
+    );
+    let (s0, s1, s2, s3, s4, s5, s6, s7, s8) = (
+        &s[0][..len],
+        &s[1][..len],
+        &s[2][..len],
+        &s[3][..len],
+        &s[4][..len],
+        &s[5][..len],
+        &s[6][..len],
+        &s[7][..len],
+        &s[8][..len],
+    );
+    let f = if MODE == MODE_FIELD { &f[..2 * len] } else { f };
+    for k in 0..len {
+        let g = [
+            s0[k], s1[k], s2[k], s3[k], s4[k], s5[k], s6[k], s7[k], s8[k],
+        ];
+        let force = match MODE {
+            MODE_NONE => [c::<R>(0.0); 2],
+            MODE_UNIFORM => cp.body,
+            _ => [cp.body[0] + f[2 * k], cp.body[1] + f[2 * k + 1]],
+        };
+        let o = collide_cell::<R, MODE>(&g, cp, force);
+        d0[k] = o[0];
+        d1[k] = o[1];
+        d2[k] = o[2];
+        d3[k] = o[3];
+        d4[k] = o[4];
+        d5[k] = o[5];
+        d6[k] = o[6];
+        d7[k] = o[7];
+        d8[k] = o[8];
+    }
+}
+
+/// Arguments of one span, as the threaded driver holds them.
+pub(crate) struct SpanArgs<'a, R> {
+    pub src: &'a [R],
+    pub dst: *mut R,
+    pub nodes: usize,
+    pub off: [usize; Q],
+    pub span: Span,
+    pub cp: &'a Collision<R>,
+    /// The whole per-node force field, or empty.
+    pub force: &'a [R],
+}
+
+/// Run one span.
+///
+/// # Safety
+/// `dst` must point to a buffer of `Q * nodes` elements, no other reference may
+/// alias `dst[i * nodes + span.start ..][..span.len]` for any i during the call, and
+/// the span's sources must lie inside the lattice (bulk nodes only).
+#[inline(always)]
+unsafe fn run_span<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
+    let (st, len, nodes) = (a.span.start, a.span.len, a.nodes);
+    let s: [&[R]; Q] =
+        std::array::from_fn(|i| &a.src[(i * nodes + st).wrapping_sub(a.off[i])..][..len]);
+    let d: [&mut [R]; Q] =
+        std::array::from_fn(|i| std::slice::from_raw_parts_mut(a.dst.add(i * nodes + st), len));
+    let f = if MODE == MODE_FIELD {
+        &a.force[2 * st..2 * (st + len)]
+    } else {
+        &a.force[..0]
+    };
+    span_body::<R, MODE>(s, d, f, a.cp)
+}
+
+unsafe fn span_generic<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
+    run_span::<R, MODE>(a)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn span_avx2<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
+    run_span::<R, MODE>(a)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn span_avx512<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
+    run_span::<R, MODE>(a)
+}
+
+/// Instruction set the bulk kernel was compiled for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Isa {
+    /// Baseline (SSE2 on x86_64).
+    Generic,
+    /// AVX2 + FMA.
+    Avx2,
+    /// AVX-512F.
+    Avx512,
+}
+
+impl Isa {
+    /// The best the running CPU supports. `CAPFLOW_ISA=generic|avx2|avx512` caps it
+    /// (for benchmarks and to rule the SIMD path out when chasing a bug).
+    pub fn detect() -> Isa {
+        let cap = std::env::var("CAPFLOW_ISA").unwrap_or_default();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if cap != "generic"
+                && cap != "avx2"
+                && std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512vl")
+                && std::is_x86_feature_detected!("fma")
+            {
+                return Isa::Avx512;
+            }
+            if cap != "generic"
+                && std::is_x86_feature_detected!("avx2")
+                && std::is_x86_feature_detected!("fma")
+            {
+                return Isa::Avx2;
+            }
+        }
+        let _ = cap;
+        Isa::Generic
+    }
+}
+
+pub(crate) type SpanFn<R> = unsafe fn(&SpanArgs<R>);
+
+/// The span kernel for an instruction set and forcing mode.
+pub(crate) fn span_fn<R: Real>(isa: Isa, mode: u8) -> SpanFn<R> {
+    macro_rules! pick {
+        ($f:ident) => {
+            match mode {
+                MODE_NONE => $f::<R, MODE_NONE> as SpanFn<R>,
+                MODE_UNIFORM => $f::<R, MODE_UNIFORM>,
+                _ => $f::<R, MODE_FIELD>,
+            }
+        };
+    }
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => pick!(span_avx512),
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => pick!(span_avx2),
+        _ => pick!(span_generic),
+    }
+}
+
+/// Check that a span holds only nodes whose pull sources are inside the lattice.
+pub(crate) fn span_in_range(s: &Span, nx: usize, nodes: usize) -> bool {
+    s.start > nx && s.start + s.len + nx < nodes
+}
+
+/// One step of the bulk: for every node of `spans`, pull from `src`, collide, write
+/// `dst` (both `Q * nodes`, `g[i * nodes + n]`). `force`, if given, is the per-node
+/// force `force[2 n + c]` added to `cp.body`. Nodes outside the spans are untouched.
+/// Panics if a span's sources leave the lattice.
+pub fn stream_collide<R: Real>(
+    src: &[R],
+    dst: &mut [R],
+    nx: usize,
+    nodes: usize,
+    spans: &[Span],
+    cp: &Collision<R>,
+    force: Option<&[R]>,
+) {
+    assert!(src.len() >= Q * nodes && dst.len() >= Q * nodes);
+    let mode = if force.is_some() {
+        MODE_FIELD
+    } else {
+        cp.base_mode()
+    };
+    if let Some(f) = force {
+        assert!(f.len() >= 2 * nodes);
+    }
+    let kernel = span_fn::<R>(Isa::detect(), mode);
+    let off = offsets(nx);
+    // spans must not overlap (they never do in a Plan); check cheaply
+    for w in spans.windows(2) {
+        assert!(
+            w[0].start + w[0].len <= w[1].start,
+            "spans overlap or unsorted"
+        );
+    }
+    for s in spans {
+        assert!(span_in_range(s, nx, nodes), "span {s:?} pulls from outside");
+        let a = SpanArgs {
+            src,
+            dst: dst.as_mut_ptr(),
+            nodes,
+            off,
+            span: *s,
+            cp,
+            force: force.unwrap_or(&[]),
+        };
+        // SAFETY: dst is exclusively borrowed, spans are disjoint and in range.
+        unsafe { kernel(&a) }
+    }
+}
