@@ -1,1 +1,111 @@
-//! (to be written)
+//! Everything a run writes to disk: PNG frames of the fields with a colour bar and
+//! capsule outlines, VTK files for ParaView, CSV time series, PNG line plots and the
+//! summary JSON.
+//!
+//! Every file goes through [`atomic`]: it is written under a temporary name in the
+//! same folder and renamed into place, so a killed run never leaves a half-written
+//! file under a final name. The one exception by design is the CSV time series (see
+//! [`csv`]), which grows row by row under `<name>.partial` and is renamed on
+//! [`csv::CsvWriter::finish`].
+//!
+//! Modules:
+//! - [`atomic`]: the write-to-temporary-and-rename rule;
+//! - [`image`], [`font`]: a small RGB canvas (lines, rectangles, text in a built-in
+//!   5x7 bitmap font) encoded as PNG;
+//! - [`colormap`]: colour maps and value ranges (fixed per sequence);
+//! - [`quantity`]: the scalar fields the driver asks for ([`Quantity`]), normalised
+//!   by u_max;
+//! - [`frame`]: a PNG frame of one scalar field with colour bar, solids and outlines;
+//! - [`vtk`]: `.vti` image data, `.vtp` capsule polygons and the `.pvd` collection;
+//! - [`csv`]: time-series CSV, flushed per row;
+//! - [`plot`]: PNG line plots of series against t*;
+//! - [`summary`]: pretty-printed `summary.json`.
+
+pub mod atomic;
+pub mod axis;
+pub mod colormap;
+pub mod csv;
+pub mod font;
+pub mod frame;
+pub mod image;
+pub mod plot;
+pub mod quantity;
+pub mod summary;
+pub mod vtk;
+
+use std::path::{Path, PathBuf};
+
+pub use atomic::{write_atomic, write_bytes_atomic};
+pub use colormap::{ColorMap, Range};
+pub use csv::CsvWriter;
+pub use frame::{render_frame, write_frame_png, Frame, FrameStyle};
+pub use image::Image;
+pub use plot::{write_plot_png, Plot, Series};
+pub use quantity::{Quantity, Scales};
+pub use summary::write_summary;
+pub use vtk::{write_vti, write_vtp, PvdWriter, VtkEncoding};
+
+/// Why an output file could not be written. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// An operating-system error while `action` (e.g. "create temporary file for").
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        /// What was being done, as a verb phrase that reads before the path.
+        action: &'static str,
+        /// The file (or folder) concerned.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The PNG encoder failed.
+    #[error("cannot encode PNG {}: {source}", path.display())]
+    Png {
+        /// The image file.
+        path: PathBuf,
+        /// The encoder's error.
+        #[source]
+        source: png::EncodingError,
+    },
+    /// A value could not be serialised to JSON.
+    #[error("cannot serialise JSON for {}: {source}", path.display())]
+    Json {
+        /// The JSON file.
+        path: PathBuf,
+        /// The serialiser's error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The data handed to a writer does not fit what the file needs (sizes that do not
+    /// match, an empty series, a CSV row of the wrong length...).
+    #[error("cannot write {}: {problem}", path.display())]
+    Invalid {
+        /// The file that was to be written.
+        path: PathBuf,
+        /// What is wrong with the input.
+        problem: String,
+    },
+}
+
+impl OutputError {
+    /// An [`OutputError::Io`] for `path`.
+    pub fn io(action: &'static str, path: &Path, source: std::io::Error) -> Self {
+        OutputError::Io {
+            action,
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// An [`OutputError::Invalid`] for `path`.
+    pub fn invalid(path: &Path, problem: impl Into<String>) -> Self {
+        OutputError::Invalid {
+            path: path.to_path_buf(),
+            problem: problem.into(),
+        }
+    }
+}
+
+/// Result of an output operation.
+pub type Result<T, E = OutputError> = std::result::Result<T, E>;
