@@ -103,8 +103,9 @@ pub fn run(res: &Resolved, backend: &mut dyn Backend, opts: &RunOptions) -> Resu
     let fluid = res.domain.fluid_nodes() as f64;
     let band = res.scene.run.rho_band;
     let check_every = res.scene.run.check_every;
-    let bar = progress_bar(res.steps, opts.progress);
+    let mut bar = Progress::new(res.steps, opts.progress);
 
+    let start_step = backend.steps_done();
     let mut fields = backend.fields();
     let mut good: (State, Fields) = (backend.save_state(), fields.clone());
     let mut frames = res.frame_steps.iter().copied().peekable();
@@ -138,15 +139,9 @@ pub fn run(res: &Resolved, backend: &mut dyn Backend, opts: &RunOptions) -> Resu
             break;
         }
         good = (backend.save_state(), fields.clone());
-        if let Some(bar) = &bar {
-            bar.set_position(target);
-            let mlups = fluid * target as f64 / step_s.max(1e-9) / 1e6;
-            bar.set_message(format!("t* {:.3}  {mlups:.0} MLUPs", res.t_star(target)));
-        }
+        bar.update(target, res.t_star(target), fluid * (target - start_step) as f64 / step_s.max(1e-9) / 1e6);
     }
-    if let Some(bar) = &bar {
-        bar.finish_and_clear();
-    }
+    bar.finish();
     let steps = backend.steps_done();
     let summary = Summary {
         version: env!("CARGO_PKG_VERSION"),
@@ -159,7 +154,7 @@ pub fn run(res: &Resolved, backend: &mut dyn Backend, opts: &RunOptions) -> Resu
         t_star: res.t_star(steps),
         wall_s: start.elapsed().as_secs_f64(),
         step_s,
-        mlups: fluid * steps as f64 / step_s.max(1e-9) / 1e6,
+        mlups: fluid * (steps - start_step) as f64 / step_s.max(1e-9) / 1e6,
         diagnostics: health::diagnostics(&res.domain, &good.1, res.u_ref),
         breach: breach.clone(),
         frames: sink.frames_written(),
@@ -197,15 +192,51 @@ fn find_first_bad(
     None
 }
 
-fn progress_bar(steps: u64, on: bool) -> Option<indicatif::ProgressBar> {
-    use std::io::IsTerminal;
-    if !on || !std::io::stderr().is_terminal() {
-        return None;
+/// Progress with ETA: a bar on a terminal, a line every 10% otherwise (CI logs).
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    on: bool,
+    total: u64,
+    next_line: u64,
+    started: Instant,
+}
+
+impl Progress {
+    fn new(total: u64, on: bool) -> Self {
+        use std::io::IsTerminal;
+        let bar = (on && std::io::stderr().is_terminal()).then(|| {
+            let bar = indicatif::ProgressBar::new(total);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40.cyan/blue} {pos}/{len} steps  {msg}  ETA {eta}",
+                )
+                .expect("valid template"),
+            );
+            bar
+        });
+        Self { bar, on, total, next_line: total / 10, started: Instant::now() }
     }
-    let bar = indicatif::ProgressBar::new(steps);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {msg}  ETA {eta}")
-            .expect("valid template"),
-    );
-    Some(bar)
+
+    fn update(&mut self, step: u64, t_star: f64, mlups: f64) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(step);
+            bar.set_message(format!("t* {t_star:.3}  {mlups:.0} MLUPs"));
+        } else if self.on && step >= self.next_line && self.total > 0 {
+            let frac = step as f64 / self.total as f64;
+            let el = self.started.elapsed().as_secs_f64();
+            let eta = el * (1.0 - frac) / frac.max(1e-9);
+            eprintln!(
+                "  {:>3.0}%  step {step}/{}  t* {t_star:.3}  {mlups:.0} MLUPs  ETA {eta:.0} s",
+                frac * 100.0,
+                self.total
+            );
+            self.next_line = step + (self.total / 10).max(1);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
 }

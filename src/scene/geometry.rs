@@ -75,13 +75,9 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
         }
     };
     let (steps, frame_steps) = schedule(&scene, file, l_ref / u_ref)?;
-    for (k, q) in scene.output.quantities.iter().enumerate() {
-        if !["ux", "uy", "speed", "pressure"].contains(&q.as_str()) {
-            return Err(invalid(
-                file,
-                &format!("output.quantities[{k}]"),
-                format!("unknown quantity `{q}`: expected one of ux, uy, speed, pressure"),
-            ));
+    for (q, r) in &scene.output.ranges {
+        if !(r[0].is_finite() && r[1].is_finite() && r[1] > r[0]) {
+            return Err(invalid(file, &format!("output.ranges.{q}"), format!("[{}, {}]: needs finite lo < hi", r[0], r[1])));
         }
     }
     Ok(Resolved {

@@ -2,6 +2,8 @@
 //! ones DESIGN.md fixes.
 
 use crate::domain::{EdgeBc, Profile};
+use crate::output::Quantity;
+use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 /// A whole scene file.
@@ -276,7 +278,12 @@ impl Default for RunSpec {
 pub struct OutputSpec {
     /// PNG sequences to write (ux, uy, speed, pressure).
     #[serde(default = "default_quantities")]
-    pub quantities: Vec<String>,
+    pub quantities: Vec<Quantity>,
+    /// Fixed colour ranges per quantity, e.g. `ux = [0.0, 1.2]`; a quantity not listed
+    /// gets a range fitted to the first frame in which it is not uniform, kept for the
+    /// whole sequence.
+    #[serde(default)]
+    pub ranges: BTreeMap<Quantity, [f64; 2]>,
     /// Write .vti fields for ParaView at each frame.
     #[serde(default = "default_true")]
     pub vtk: bool,
@@ -285,8 +292,8 @@ pub struct OutputSpec {
     pub png_scale: u32,
 }
 
-fn default_quantities() -> Vec<String> {
-    ["ux", "uy", "speed", "pressure"].map(String::from).to_vec()
+fn default_quantities() -> Vec<Quantity> {
+    Quantity::ALL.to_vec()
 }
 fn default_true() -> bool {
     true
@@ -296,6 +303,7 @@ impl Default for OutputSpec {
     fn default() -> Self {
         Self {
             quantities: default_quantities(),
+            ranges: BTreeMap::new(),
             vtk: true,
             png_scale: 0,
         }
