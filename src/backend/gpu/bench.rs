@@ -1,0 +1,1 @@
+//! `capflow bench --backend gpu` (to be written).
