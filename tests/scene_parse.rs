@@ -21,7 +21,10 @@ const EXP: &str = "[geometry]\ntype = \"expansion\"\nl = 100\nl_over_d = 5.0\n[f
 fn default_scene_resolves_with_the_paper_layout() {
     let r = scene::default_scene(&Overrides::default()).unwrap();
     let e = r.expansion.unwrap();
-    assert_eq!((r.domain.nx, r.domain.ny, e.d, e.lc, e.channel_y0), (300, 100, 20, 100, 40));
+    assert_eq!(
+        (r.domain.nx, r.domain.ny, e.d, e.lc, e.channel_y0),
+        (300, 100, 20, 100, 40)
+    );
     assert!((r.u_ref - 0.1 / 6.0 / 20.0).abs() < 1e-15);
     // channel rows fluid, rows outside solid up to L_c, reservoir fluid
     assert!(!r.domain.solid[r.domain.idx(0, 40)] && !r.domain.solid[r.domain.idx(0, 59)]);
@@ -41,7 +44,15 @@ fn channel_width_is_rounded_symmetric() {
 #[test]
 fn l_override_keeps_groups() {
     let f = Path::new("t.toml");
-    let r = scene::resolve(scene::parse(EXP, f).unwrap(), f, &Overrides { l: Some(50), until: None }).unwrap();
+    let r = scene::resolve(
+        scene::parse(EXP, f).unwrap(),
+        f,
+        &Overrides {
+            l: Some(50),
+            until: None,
+        },
+    )
+    .unwrap();
     assert_eq!(r.expansion.unwrap().d, 10);
     // Re kept: u_max d / nu = 0.1
     assert!((r.u_ref * 10.0 / (1.0 / 6.0) - 0.1).abs() < 1e-12);
@@ -96,13 +107,19 @@ fn channel_too_narrow() {
 #[test]
 fn obstacle_outside_domain() {
     let e = err("[geometry]\ntype=\"box\"\nnx=50\nny=20\n[[geometry.obstacles]]\ntype=\"circle\"\ncx=48.0\ncy=10.0\nr=5.0\n[boundaries]\nleft={type=\"velocity\", u_max=0.05, profile=\"uniform\"}\nright={type=\"convective\"}\nbottom={type=\"wall\"}\ntop={type=\"wall\"}\n[run]\nsteps=10\n");
-    assert!(e.contains("geometry.obstacles[0]") && e.contains("outside"), "{e}");
+    assert!(
+        e.contains("geometry.obstacles[0]") && e.contains("outside"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unpaired_periodic() {
     let e = err("[geometry]\ntype=\"box\"\nnx=10\nny=10\n[boundaries]\nleft={type=\"periodic\"}\nright={type=\"wall\"}\nbottom={type=\"wall\"}\ntop={type=\"moving_wall\", speed=0.1}\n[run]\nsteps=1\n");
-    assert!(e.contains("boundaries.left") && e.contains("periodic"), "{e}");
+    assert!(
+        e.contains("boundaries.left") && e.contains("periodic"),
+        "{e}"
+    );
 }
 
 #[test]

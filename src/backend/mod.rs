@@ -154,7 +154,10 @@ pub fn create(
             Precision::F64 => Box::new(cpu::CpuBackend::<f64>::new(domain, threads)),
         };
         let info = b.info();
-        (b, format!("cpu ({}, {}): {why}", info.precision, info.device))
+        (
+            b,
+            format!("cpu ({}, {}): {why}", info.precision, info.device),
+        )
     };
     match kind {
         BackendKind::Cpu => Ok(cpu("asked for with --backend cpu".into())),
@@ -167,12 +170,14 @@ pub fn create(
                     _ => Ok(cpu("f64 asked for, which only the CPU path offers".into())),
                 };
             }
-            match gpu::select(kind).map_err(|e| BackendError::Gpu(e.to_string()))? {
-                gpu::Selection::Gpu { adapter, why } => {
-                    let b = gpu::GpuBackend::new(domain, adapter).map_err(|e| BackendError::Gpu(e.to_string()))?;
-                    Ok((Box::new(b), format!("gpu: {why}")))
+            let sel = gpu::select(kind).map_err(|e| BackendError::Gpu(e.to_string()))?;
+            match sel.choice {
+                gpu::Choice::Gpu(adapter) => {
+                    let b = gpu::GpuBackend::new(domain, &adapter)
+                        .map_err(|e| BackendError::Gpu(e.to_string()))?;
+                    Ok((Box::new(b), sel.reason))
                 }
-                gpu::Selection::Cpu { why } => Ok(cpu(why)),
+                gpu::Choice::Cpu => Ok(cpu(sel.reason)),
             }
         }
     }

@@ -72,6 +72,11 @@ enum Command {
 
 /// Entry point of the binary.
 pub fn main() -> ExitCode {
+    // Mesa's device-select layer prints a harmless XDG_RUNTIME_DIR complaint on
+    // headless machines unless this is set; set it before any thread or adapter exists.
+    if std::env::var_os("NODEVICE_SELECT").is_none() {
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
     let cli = Cli::parse();
     match dispatch(cli) {
         Ok(code) => code,
@@ -102,12 +107,24 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Info => {
             println!("capflow {}", env!("CARGO_PKG_VERSION"));
-            println!("CPU: {} threads available", crate::backend::available_threads());
-            print!("{}", crate::backend::gpu::adapter_report());
+            println!(
+                "CPU: {} threads available",
+                crate::backend::available_threads()
+            );
+            print!("{}", crate::backend::gpu::describe_adapters());
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => bench::run(args),
-        Command::Run { scene, out, backend, precision, until, l, threads, quiet } => {
+        Command::Run {
+            scene,
+            out,
+            backend,
+            precision,
+            until,
+            l,
+            threads,
+            quiet,
+        } => {
             let r = resolve(scene.as_ref(), &Overrides { l, until })?;
             let out = out.unwrap_or_else(|| {
                 let stem = scene
@@ -125,7 +142,10 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             let (mut b, why) = crate::backend::create(backend, precision, &r.domain, threads)
                 .context("cannot start the backend")?;
             println!("backend: {why}");
-            let opts = RunOptions { out: out.clone(), progress: !quiet };
+            let opts = RunOptions {
+                out: out.clone(),
+                progress: !quiet,
+            };
             match run::run(&r, b.as_mut(), &opts) {
                 Ok(s) => {
                     println!(

@@ -31,7 +31,13 @@ pub fn check(domain: &Domain, f: &Fields, band: f64) -> Option<Breach> {
         } else {
             continue;
         };
-        return Some(Breach { x: n % domain.nx, y: n / domain.nx, invariant, rho: 1.0 + d, u: [ux, uy] });
+        return Some(Breach {
+            x: n % domain.nx,
+            y: n / domain.nx,
+            invariant,
+            rho: 1.0 + d,
+            u: [ux, uy],
+        });
     }
     None
 }
@@ -71,7 +77,13 @@ pub fn diagnostics(domain: &Domain, f: &Fields, u_ref: f64) -> Diagnostics {
             asym = asym.max((f.ux[n] - f.ux[m]).abs() / u_ref);
         }
     }
-    let col = |x: usize| (0..ny).map(|y| y * nx + x).filter(|n| !domain.solid[*n]).map(|n| f.ux[n]).sum::<f64>();
+    let col = |x: usize| {
+        (0..ny)
+            .map(|y| y * nx + x)
+            .filter(|n| !domain.solid[*n])
+            .map(|n| f.ux[n])
+            .sum::<f64>()
+    };
     Diagnostics {
         mass_excess: mass,
         max_speed_over_uref: umax / u_ref,

@@ -97,7 +97,11 @@ pub struct Summary {
 }
 
 /// Run a resolved scene on a backend, writing into `opts.out`.
-pub fn run(res: &Resolved, backend: &mut dyn Backend, opts: &RunOptions) -> Result<Summary, RunError> {
+pub fn run(
+    res: &Resolved,
+    backend: &mut dyn Backend,
+    opts: &RunOptions,
+) -> Result<Summary, RunError> {
     let mut sink = Sink::new(res, &opts.out)?;
     let start = Instant::now();
     let fluid = res.domain.fluid_nodes() as f64;
@@ -125,7 +129,9 @@ pub fn run(res: &Resolved, backend: &mut dyn Backend, opts: &RunOptions) -> Resu
             break;
         }
         let next_check = (s / check_every + 1) * check_every;
-        let target = next_check.min(res.steps).min(frames.peek().copied().unwrap_or(u64::MAX));
+        let target = next_check
+            .min(res.steps)
+            .min(frames.peek().copied().unwrap_or(u64::MAX));
         let t0 = Instant::now();
         backend.step(target - s);
         step_s += t0.elapsed().as_secs_f64();
@@ -133,13 +139,18 @@ pub fn run(res: &Resolved, backend: &mut dyn Backend, opts: &RunOptions) -> Resu
         if let Some(b) = health::check(&res.domain, &fields, band) {
             // Go back to the last good state and find the exact step that broke.
             backend.load_state(&good.0);
-            let (step, b) = find_first_bad(backend, res, band, target, &mut good).unwrap_or((target, b));
+            let (step, b) =
+                find_first_bad(backend, res, band, target, &mut good).unwrap_or((target, b));
             breach = Some(b);
             unstable_at = Some(step);
             break;
         }
         good = (backend.save_state(), fields.clone());
-        bar.update(target, res.t_star(target), fluid * (target - start_step) as f64 / step_s.max(1e-9) / 1e6);
+        bar.update(
+            target,
+            res.t_star(target),
+            fluid * (target - start_step) as f64 / step_s.max(1e-9) / 1e6,
+        );
     }
     bar.finish();
     let steps = backend.steps_done();
@@ -149,7 +160,11 @@ pub fn run(res: &Resolved, backend: &mut dyn Backend, opts: &RunOptions) -> Resu
         source: res.source.display().to_string(),
         units: res.unit_table(),
         backend: backend.info(),
-        ending: if breach.is_some() { Ending::Unstable } else { Ending::EndTime },
+        ending: if breach.is_some() {
+            Ending::Unstable
+        } else {
+            Ending::EndTime
+        },
         steps,
         t_star: res.t_star(steps),
         wall_s: start.elapsed().as_secs_f64(),
@@ -214,7 +229,13 @@ impl Progress {
             );
             bar
         });
-        Self { bar, on, total, next_line: total / 10, started: Instant::now() }
+        Self {
+            bar,
+            on,
+            total,
+            next_line: total / 10,
+            started: Instant::now(),
+        }
     }
 
     fn update(&mut self, step: u64, t_star: f64, mlups: f64) {

@@ -3,7 +3,9 @@
 //! fields. Every file is written atomically by `output`.
 
 use crate::domain::{EdgeBc, Fields, Side};
-use crate::output::{self, FrameStyle, OutputError, PvdWriter, Quantity, Range, Scales, VtkEncoding};
+use crate::output::{
+    self, FrameStyle, OutputError, PvdWriter, Quantity, Range, Scales, VtkEncoding,
+};
 use crate::scene::Resolved;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -49,10 +51,17 @@ impl Sink {
             nx: d.nx,
             ny: d.ny,
             solid: d.solid.clone(),
-            right_open: d.edge(Side::Right).is_open() && !matches!(d.edge(Side::Right), EdgeBc::Velocity { .. }),
+            right_open: d.edge(Side::Right).is_open()
+                && !matches!(d.edge(Side::Right), EdgeBc::Velocity { .. }),
             u_ref: res.u_ref,
             quantities: res.scene.output.quantities.clone(),
-            ranges: res.scene.output.ranges.iter().map(|(q, r)| (*q, Range::new(r[0], r[1]))).collect(),
+            ranges: res
+                .scene
+                .output
+                .ranges
+                .iter()
+                .map(|(q, r)| (*q, Range::new(r[0], r[1])))
+                .collect(),
             vtk: res.scene.output.vtk,
             style,
             pvd: PvdWriter::new(out.join("fields.pvd")),
@@ -66,7 +75,10 @@ impl Sink {
     pub fn p0(&self, f: &Fields) -> f64 {
         let (nx, ny) = (f.nx, f.ny);
         let nodes: Vec<usize> = if self.right_open {
-            (0..ny).map(|y| y * nx + nx - 1).filter(|n| !self.solid[*n]).collect()
+            (0..ny)
+                .map(|y| y * nx + nx - 1)
+                .filter(|n| !self.solid[*n])
+                .collect()
         } else {
             (0..nx * ny).filter(|n| !self.solid[*n]).collect()
         };
@@ -80,7 +92,14 @@ impl Sink {
         let p0 = self.p0(f);
         if self.vtk {
             let name = format!("fields/field_{k:04}.vti");
-            output::write_vti(&self.out.join(&name), f, Some(&self.solid), p0, Some(t), VtkEncoding::Binary)?;
+            output::write_vti(
+                &self.out.join(&name),
+                f,
+                Some(&self.solid),
+                p0,
+                Some(t),
+                VtkEncoding::Binary,
+            )?;
             self.pvd.add(t, &self.out.join(&name))?;
         }
         self.written.push((step, t));
@@ -89,8 +108,14 @@ impl Sink {
         for q in self.quantities.clone() {
             let v = q.compute(f, &scales);
             if !self.ranges.contains_key(&q) {
-                let fluid = v.iter().zip(&self.solid).filter(|(_, s)| !**s).map(|(x, _)| *x);
-                let (lo, hi) = fluid.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+                let fluid = v
+                    .iter()
+                    .zip(&self.solid)
+                    .filter(|(_, s)| !**s)
+                    .map(|(x, _)| *x);
+                let (lo, hi) = fluid.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(x), b.max(x))
+                });
                 if hi - lo > 1e-12 * (1.0 + hi.abs()) {
                     self.ranges.insert(q, q.fit_range(&v, Some(&self.solid)));
                     self.flush_pending(q)?;
@@ -134,7 +159,11 @@ impl Sink {
             caption: &caption,
             outlines: &[],
         };
-        output::write_frame_png(&self.out.join(format!("frames/{}_{k:04}.png", q.name())), &frame, &self.style)
+        output::write_frame_png(
+            &self.out.join(format!("frames/{}_{k:04}.png", q.name())),
+            &frame,
+            &self.style,
+        )
     }
 
     /// Frames written so far (step, t*).
@@ -144,7 +173,11 @@ impl Sink {
 
     /// Render frames still waiting (a field uniform throughout), write the summary and,
     /// after an instability, `last_good.vti`; returns the latter's path.
-    pub fn finish<S: serde::Serialize>(&mut self, summary: &S, last_good: Option<&Fields>) -> Result<Option<PathBuf>, OutputError> {
+    pub fn finish<S: serde::Serialize>(
+        &mut self,
+        summary: &S,
+        last_good: Option<&Fields>,
+    ) -> Result<Option<PathBuf>, OutputError> {
         for q in self.quantities.clone() {
             if !self.ranges.contains_key(&q) {
                 self.ranges.insert(q, Range::new(-1.0, 1.0));
@@ -155,7 +188,14 @@ impl Sink {
         match last_good {
             Some(f) => {
                 let p = self.out.join("last_good.vti");
-                output::write_vti(&p, f, Some(&self.solid), self.p0(f), None, VtkEncoding::Binary)?;
+                output::write_vti(
+                    &p,
+                    f,
+                    Some(&self.solid),
+                    self.p0(f),
+                    None,
+                    VtkEncoding::Binary,
+                )?;
                 Ok(Some(p))
             }
             None => Ok(None),

@@ -24,7 +24,11 @@ pub struct ExpansionLayout {
 
 fn finite_positive(file: &Path, key: &str, v: f64) -> Result<(), SceneError> {
     if !(v.is_finite() && v > 0.0) {
-        return Err(invalid(file, key, format!("must be a finite number > 0, got {v}")));
+        return Err(invalid(
+            file,
+            key,
+            format!("must be a finite number > 0, got {v}"),
+        ));
     }
     Ok(())
 }
@@ -34,13 +38,20 @@ fn check_tau(file: &Path, tau: f64) -> Result<(), SceneError> {
         return Err(invalid(
             file,
             "flow.tau",
-            format!("tau = {tau}: BGK needs tau > 1/2 (viscosity nu = (tau - 1/2)/3 must be positive)"),
+            format!(
+                "tau = {tau}: BGK needs tau > 1/2 (viscosity nu = (tau - 1/2)/3 must be positive)"
+            ),
         ));
     }
     Ok(())
 }
 
-fn check_mach(file: &Path, key: &str, u: f64, warnings: &mut Vec<String>) -> Result<(), SceneError> {
+fn check_mach(
+    file: &Path,
+    key: &str,
+    u: f64,
+    warnings: &mut Vec<String>,
+) -> Result<(), SceneError> {
     let ma = units::mach(u.abs());
     if ma > MA_LIMIT {
         return Err(invalid(
@@ -77,7 +88,11 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
     let (steps, frame_steps) = schedule(&scene, file, l_ref / u_ref)?;
     for (q, r) in &scene.output.ranges {
         if !(r[0].is_finite() && r[1].is_finite() && r[1] > r[0]) {
-            return Err(invalid(file, &format!("output.ranges.{q}"), format!("[{}, {}]: needs finite lo < hi", r[0], r[1])));
+            return Err(invalid(
+                file,
+                &format!("output.ranges.{q}"),
+                format!("[{}, {}]: needs finite lo < hi", r[0], r[1]),
+            ));
         }
     }
     Ok(Resolved {
@@ -99,16 +114,26 @@ fn expansion(
     file: &Path,
     warnings: &mut Vec<String>,
 ) -> Result<(Domain, f64, ExpansionLayout), SceneError> {
-    let re = scene
-        .flow
-        .re
-        .ok_or_else(|| invalid(file, "flow.re", "missing: the expansion is given by its Reynolds number"))?;
+    let re = scene.flow.re.ok_or_else(|| {
+        invalid(
+            file,
+            "flow.re",
+            "missing: the expansion is given by its Reynolds number",
+        )
+    })?;
     finite_positive(file, "flow.re", re)?;
     finite_positive(file, "geometry.l_over_d", e.l_over_d)?;
     finite_positive(file, "geometry.lc_over_d", e.lc_over_d)?;
     finite_positive(file, "geometry.length_over_l", e.length_over_l)?;
     if e.l_over_d < 1.0 {
-        return Err(invalid(file, "geometry.l_over_d", format!("{} < 1: the channel cannot be wider than the domain", e.l_over_d)));
+        return Err(invalid(
+            file,
+            "geometry.l_over_d",
+            format!(
+                "{} < 1: the channel cannot be wider than the domain",
+                e.l_over_d
+            ),
+        ));
     }
     if scene.boundaries.is_some() {
         return Err(invalid(file, "boundaries", "the expansion fixes its own boundaries (inlet, walls, outlet); use geometry.inlet / geometry.outlet"));
@@ -121,7 +146,11 @@ fn expansion(
     let d_exact = l as f64 / e.l_over_d;
     let mut d = d_exact.round() as usize;
     if d % 2 != l % 2 {
-        d = if (d as f64) < d_exact { d + 1 } else { d.saturating_sub(1) };
+        d = if (d as f64) < d_exact {
+            d + 1
+        } else {
+            d.saturating_sub(1)
+        };
     }
     let d = d.min(l);
     if d < MIN_CHANNEL_NODES {
@@ -136,9 +165,17 @@ fn expansion(
     }
     let nx = (e.length_over_l * l as f64).round() as usize;
     // With d = l (a straight channel) there is no step and L_c plays no part.
-    let lc = if d == l { 0 } else { (e.lc_over_d * d as f64).round() as usize };
+    let lc = if d == l {
+        0
+    } else {
+        (e.lc_over_d * d as f64).round() as usize
+    };
     if lc + 2 > nx {
-        return Err(invalid(file, "geometry.lc_over_d", format!("channel length {lc} nodes leaves no reservoir in a domain {nx} nodes long")));
+        return Err(invalid(
+            file,
+            "geometry.lc_over_d",
+            format!("channel length {lc} nodes leaves no reservoir in a domain {nx} nodes long"),
+        ));
     }
     let ny = l;
     let y0 = (l - d) / 2;
@@ -153,7 +190,15 @@ fn expansion(
     let mut dom = Domain::new_box(
         nx,
         ny,
-        [EdgeBc::Velocity { u_max, profile: e.inlet }, outlet, EdgeBc::Wall, EdgeBc::Wall],
+        [
+            EdgeBc::Velocity {
+                u_max,
+                profile: e.inlet,
+            },
+            outlet,
+            EdgeBc::Wall,
+            EdgeBc::Wall,
+        ],
         scene.flow.tau,
     );
     for y in 0..ny {
@@ -164,22 +209,50 @@ fn expansion(
             }
         }
     }
-    let layout = ExpansionLayout { d, channel_y0: y0, lc, axis_y: (ny as f64 - 1.0) / 2.0 };
+    let layout = ExpansionLayout {
+        d,
+        channel_y0: y0,
+        lc,
+        axis_y: (ny as f64 - 1.0) / 2.0,
+    };
     Ok((dom, u_max, layout))
 }
 
-fn boxed(scene: &Scene, file: &Path, warnings: &mut Vec<String>) -> Result<(Domain, f64, f64), SceneError> {
-    let Geometry::Box(b) = &scene.geometry else { unreachable!() };
+fn boxed(
+    scene: &Scene,
+    file: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<(Domain, f64, f64), SceneError> {
+    let Geometry::Box(b) = &scene.geometry else {
+        unreachable!()
+    };
     if b.nx < 3 || b.ny < 3 {
-        return Err(invalid(file, "geometry.nx", format!("{} x {} nodes: a box needs at least 3 x 3", b.nx, b.ny)));
+        return Err(invalid(
+            file,
+            "geometry.nx",
+            format!("{} x {} nodes: a box needs at least 3 x 3", b.nx, b.ny),
+        ));
     }
     if scene.flow.re.is_some() {
-        return Err(invalid(file, "flow.re", "a box scene is given in lattice units (tau, boundary speeds, body_force), not by Re"));
+        return Err(invalid(
+            file,
+            "flow.re",
+            "a box scene is given in lattice units (tau, boundary speeds, body_force), not by Re",
+        ));
     }
-    let bc = scene
-        .boundaries
-        .ok_or_else(|| invalid(file, "boundaries", "missing: a box needs left, right, bottom and top"))?;
-    let edges: [EdgeBc; 4] = [bc.left.into(), bc.right.into(), bc.bottom.into(), bc.top.into()];
+    let bc = scene.boundaries.ok_or_else(|| {
+        invalid(
+            file,
+            "boundaries",
+            "missing: a box needs left, right, bottom and top",
+        )
+    })?;
+    let edges: [EdgeBc; 4] = [
+        bc.left.into(),
+        bc.right.into(),
+        bc.bottom.into(),
+        bc.top.into(),
+    ];
     for (side, e) in Side::ALL.iter().zip(edges) {
         let key = format!("boundaries.{}", side_name(*side));
         match e {
@@ -191,7 +264,11 @@ fn boxed(scene: &Scene, file: &Path, warnings: &mut Vec<String>) -> Result<(Doma
                     Side::Top => edges[2],
                 };
                 if opposite != EdgeBc::Periodic {
-                    return Err(invalid(file, &key, "periodic must be paired with a periodic opposite edge"));
+                    return Err(invalid(
+                        file,
+                        &key,
+                        "periodic must be paired with a periodic opposite edge",
+                    ));
                 }
             }
             EdgeBc::Velocity { u_max, .. } => {
@@ -208,7 +285,13 @@ fn boxed(scene: &Scene, file: &Path, warnings: &mut Vec<String>) -> Result<(Doma
             }
             EdgeBc::Pressure { rho } => {
                 if !(rho.is_finite() && rho > 0.5 && rho < 1.5) {
-                    return Err(invalid(file, &format!("{key}.rho"), format!("{rho}: a density outside (0.5, 1.5) is far beyond the low-Mach regime")));
+                    return Err(invalid(
+                        file,
+                        &format!("{key}.rho"),
+                        format!(
+                            "{rho}: a density outside (0.5, 1.5) is far beyond the low-Mach regime"
+                        ),
+                    ));
                 }
             }
             _ => {}
@@ -247,8 +330,12 @@ fn boxed(scene: &Scene, file: &Path, warnings: &mut Vec<String>) -> Result<(Doma
             for x in 0..b.nx {
                 let (px, py) = (x as f64, y as f64);
                 let inside = match *ob {
-                    Obstacle::Rect { x0, y0, x1, y1 } => px >= x0 && px <= x1 && py >= y0 && py <= y1,
-                    Obstacle::Circle { cx, cy, r } => (px - cx).powi(2) + (py - cy).powi(2) <= r * r,
+                    Obstacle::Rect { x0, y0, x1, y1 } => {
+                        px >= x0 && px <= x1 && py >= y0 && py <= y1
+                    }
+                    Obstacle::Circle { cx, cy, r } => {
+                        (px - cx).powi(2) + (py - cy).powi(2) <= r * r
+                    }
                 };
                 if inside {
                     let i = dom.idx(x, y);
@@ -274,13 +361,11 @@ fn boxed(scene: &Scene, file: &Path, warnings: &mut Vec<String>) -> Result<(Doma
             u
         }
         None if fastest > 0.0 => fastest,
-        None => {
-            return Err(invalid(
-                file,
-                "flow.u_ref",
-                "missing: no boundary moves the fluid, so give the velocity scale for u/u_ref and t*",
-            ))
-        }
+        None => return Err(invalid(
+            file,
+            "flow.u_ref",
+            "missing: no boundary moves the fluid, so give the velocity scale for u/u_ref and t*",
+        )),
     };
     let l_ref = scene.flow.l_ref.unwrap_or(b.ny as f64);
     finite_positive(file, "flow.l_ref", l_ref)?;
@@ -300,15 +385,31 @@ pub fn side_name(s: Side) -> &'static str {
 fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u64>), SceneError> {
     let r = &scene.run;
     let steps = match (r.until, r.steps) {
-        (Some(_), Some(_)) => return Err(invalid(file, "run.steps", "give either run.until (t*) or run.steps, not both")),
+        (Some(_), Some(_)) => {
+            return Err(invalid(
+                file,
+                "run.steps",
+                "give either run.until (t*) or run.steps, not both",
+            ))
+        }
         (Some(t), None) => {
             if !(t.is_finite() && t >= 0.0) {
-                return Err(invalid(file, "run.until", format!("{t}: must be a finite t* >= 0")));
+                return Err(invalid(
+                    file,
+                    "run.until",
+                    format!("{t}: must be a finite t* >= 0"),
+                ));
             }
             (t * steps_per_t).round() as u64
         }
         (None, Some(s)) => s,
-        (None, None) => return Err(invalid(file, "run.until", "missing: give the end time as run.until (t*) or run.steps")),
+        (None, None) => {
+            return Err(invalid(
+                file,
+                "run.until",
+                "missing: give the end time as run.until (t*) or run.steps",
+            ))
+        }
     };
     if r.check_every == 0 {
         return Err(invalid(file, "run.check_every", "must be at least 1"));
@@ -317,12 +418,22 @@ fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u6
         return Err(invalid(file, "run.rho_band", "must be a finite number > 0"));
     }
     let mut frames: Vec<u64> = match (&r.frames_at, r.frame_every) {
-        (Some(_), Some(_)) => return Err(invalid(file, "run.frame_every", "give either run.frames_at (t*) or run.frame_every (steps), not both")),
+        (Some(_), Some(_)) => {
+            return Err(invalid(
+                file,
+                "run.frame_every",
+                "give either run.frames_at (t*) or run.frame_every (steps), not both",
+            ))
+        }
         (Some(ts), None) => {
             let mut v = Vec::new();
             for (k, t) in ts.iter().enumerate() {
                 if !(t.is_finite() && *t >= 0.0) {
-                    return Err(invalid(file, &format!("run.frames_at[{k}]"), format!("{t}: must be a finite t* >= 0")));
+                    return Err(invalid(
+                        file,
+                        &format!("run.frames_at[{k}]"),
+                        format!("{t}: must be a finite t* >= 0"),
+                    ));
                 }
                 let s = (t * steps_per_t).round() as u64;
                 if s <= steps {

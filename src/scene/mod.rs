@@ -135,13 +135,11 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
     if let Some(l) = ov.l {
         match &mut scene.geometry {
             Geometry::Expansion(e) => e.l = l,
-            Geometry::Box(_) => {
-                return Err(invalid(
-                    file,
-                    "geometry.l",
-                    "--l applies to the paper's expansion geometry only; a box scene sets nx and ny",
-                ))
-            }
+            Geometry::Box(_) => return Err(invalid(
+                file,
+                "geometry.l",
+                "--l applies to the paper's expansion geometry only; a box scene sets nx and ny",
+            )),
         }
     }
     if let Some(t) = ov.until {

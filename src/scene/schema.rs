@@ -3,8 +3,8 @@
 
 use crate::domain::{EdgeBc, Profile};
 use crate::output::Quantity;
-use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// A whole scene file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -49,7 +49,11 @@ impl UnitTable {
         let d = &r.domain;
         let nu = units::nu_from_tau(d.tau);
         Self {
-            name: r.scene.name.clone().unwrap_or_else(|| r.source.display().to_string()),
+            name: r
+                .scene
+                .name
+                .clone()
+                .unwrap_or_else(|| r.source.display().to_string()),
             nx: d.nx,
             ny: d.ny,
             fluid_nodes: d.fluid_nodes(),
@@ -76,7 +80,14 @@ impl fmt::Display for UnitTable {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let row = |f: &mut fmt::Formatter<'_>, k: &str, v: String| writeln!(f, "  {k:<28} {v}");
         writeln!(f, "scene: {}", self.name)?;
-        row(f, "lattice nx x ny", format!("{} x {} ({} fluid nodes)", self.nx, self.ny, self.fluid_nodes))?;
+        row(
+            f,
+            "lattice nx x ny",
+            format!(
+                "{} x {} ({} fluid nodes)",
+                self.nx, self.ny, self.fluid_nodes
+            ),
+        )?;
         row(f, "tau", format!("{}", self.tau))?;
         row(f, "nu = (tau - 1/2)/3", format!("{:.6e}", self.nu))?;
         row(f, "u_max (lattice)", format!("{:.6e}", self.u_ref))?;
@@ -86,12 +97,25 @@ impl fmt::Display for UnitTable {
         row(
             f,
             "k_s = rho nu u_max / Ca",
-            self.k_s.map_or("n/a (no capsules)".into(), |k| format!("{k:.6e}")),
+            self.k_s
+                .map_or("n/a (no capsules)".into(), |k| format!("{k:.6e}")),
         )?;
-        row(f, "T = d / u_max (steps)", format!("{:.1}", self.steps_per_t))?;
-        row(f, "steps to end", format!("{} (t* = {:.3})", self.steps, self.t_end))?;
+        row(
+            f,
+            "T = d / u_max (steps)",
+            format!("{:.1}", self.steps_per_t),
+        )?;
+        row(
+            f,
+            "steps to end",
+            format!("{} (t* = {:.3})", self.steps, self.t_end),
+        )?;
         row(f, "frames", format!("{}", self.frames))?;
-        row(f, "node updates", format!("{:.3e}", self.steps as f64 * self.fluid_nodes as f64))?;
+        row(
+            f,
+            "node updates",
+            format!("{:.3e}", self.steps as f64 * self.fluid_nodes as f64),
+        )?;
         for e in &self.edges {
             row(f, "edge", e.clone())?;
         }
