@@ -85,11 +85,11 @@ impl FrameStyle {
         }
     }
 
-    fn font_scale(&self, field_h: u32) -> u32 {
+    fn font_scale(&self, field_w: u32, field_h: u32) -> u32 {
         if self.text_scale > 0 {
             self.text_scale
         } else {
-            (field_h / 160).clamp(1, 3)
+            ((field_h.max(field_w / 3) + 40) / 120).clamp(1, 4)
         }
     }
 }
@@ -101,7 +101,7 @@ pub fn render_frame(frame: &Frame, style: &FrameStyle) -> Image {
         return field;
     }
     let (fw, fh) = (field.width as i64, field.height as i64);
-    let ts = style.font_scale(field.height);
+    let ts = style.font_scale(field.width, field.height);
     let line = (LINE_HEIGHT * ts) as i64;
     let m = 8 * ts as i64; // outer margin
     let header = if frame.title.is_empty() && frame.caption.is_empty() {

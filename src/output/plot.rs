@@ -226,7 +226,13 @@ pub fn render_plot(plot: &Plot) -> Image {
     }
     if !plot.x_label.is_empty() {
         let tw = text_width(&plot.x_label, ts) as i64;
-        img.draw_text(left + (pw - tw) / 2, h - m - th, &plot.x_label, ts, BLACK);
+        img.draw_text(
+            left + (pw - tw) / 2,
+            h - m - th + ts as i64,
+            &plot.x_label,
+            ts,
+            BLACK,
+        );
     }
     if !plot.y_label.is_empty() {
         let tw = text_width(&plot.y_label, ts) as i64;
