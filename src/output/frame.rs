@@ -89,7 +89,7 @@ impl FrameStyle {
         if self.text_scale > 0 {
             self.text_scale
         } else {
-            ((field_h.max(field_w / 3) + 40) / 120).clamp(1, 4)
+            ((field_h.max(field_w / 3) + 40) / 120).clamp(1, 3)
         }
     }
 }

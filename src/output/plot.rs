@@ -256,7 +256,31 @@ pub fn render_plot(plot: &Plot) -> Image {
         let pad = 3 * ts as i64;
         let bw = pad + sample + pad + lw_max + pad;
         let bh = pad + entries.len() as i64 * line - (line - th) + pad;
-        let (bx, by) = (right - bw - 4 * ts as i64, top + 4 * ts as i64);
+        // the corner of the axes whose box covers the fewest data points
+        let inset = 4 * ts as i64;
+        let corners = [
+            (right - bw - inset, top + inset),
+            (left + inset, top + inset),
+            (right - bw - inset, bottom - bh - inset),
+            (left + inset, bottom - bh - inset),
+        ];
+        let covered = |(cx, cy): (i64, i64)| {
+            plot.series
+                .iter()
+                .flat_map(|s| s.points.iter())
+                .filter(|p| {
+                    let (qx, qy) = (left as f64 + px(p[0]), top as f64 + py(p[1]));
+                    qx >= (cx - inset) as f64
+                        && qx <= (cx + bw + inset) as f64
+                        && qy >= (cy - inset) as f64
+                        && qy <= (cy + bh + inset) as f64
+                })
+                .count()
+        };
+        let (bx, by) = corners
+            .into_iter()
+            .min_by_key(|c| covered(*c))
+            .unwrap_or(corners[0]);
         img.fill_rect(bx, by, bw, bh, WHITE);
         img.stroke_rect(bx, by, bw, bh, 1, [160, 160, 160]);
         for (row, (k, s)) in entries.iter().enumerate() {
