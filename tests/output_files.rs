@@ -257,6 +257,7 @@ fn read_arrays(text: &str) -> (Element, HashMap<String, (usize, Vec<f64>)>) {
     (root, out)
 }
 
+#[allow(clippy::needless_range_loop)]
 fn test_fields(nx: usize, ny: usize) -> (Fields, Vec<bool>) {
     let mut f = Fields::zeros(nx, ny);
     let mut solid = vec![false; nx * ny];
@@ -344,9 +345,13 @@ fn vtp_holds_closed_polygons_with_ids() {
             arrays["connectivity"].1,
             (0..18).map(|i| i as f64).collect::<Vec<_>>()
         );
-        // the cell capsule_id comes last in document order: ids 0, 1, 2
+        // the cell capsule_id comes after the point one in document order, so it is
+        // the one kept by name: ids 0, 1, 2
         let cell = root.all("CellData")[0].all("DataArray")[0].clone();
         assert_eq!(cell.attrs["Name"], "capsule_id");
+        assert_eq!(arrays["capsule_id"].1, vec![0.0, 1.0, 2.0]);
+        let point = root.all("PointData")[0].all("DataArray")[0].clone();
+        assert_eq!(point.attrs["Name"], "capsule_id");
     }
     let err = write_vtp(
         &d.join("bad.vtp"),

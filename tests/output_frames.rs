@@ -67,7 +67,15 @@ fn scene(l: usize, d: usize) -> (Fields, Vec<bool>, Vec<Vec<[f64; 2]>>, f64) {
 #[test]
 fn sample_frames_and_plot_decode() {
     let dir = sample_dir();
-    for (l, d, style_name) in [(100usize, 20usize, "auto"), (200, 40, "one")] {
+    // the paper's l = 500 only when someone asks for samples (it is slower)
+    let big = std::env::var_os("CAPFLOW_SAMPLE_DIR").is_some();
+    let cases: &[(usize, usize, &str)] = if big {
+        &[(100, 20, "auto"), (200, 40, "one"), (500, 100, "one")]
+    } else {
+        &[(100, 20, "auto"), (200, 40, "one")]
+    };
+    for &(l, d, style_name) in cases {
+        let started = std::time::Instant::now();
         let (f, solid, caps, u_max) = scene(l, d);
         let scales = Scales::new(u_max, CS2);
         for q in Quantity::ALL {
@@ -95,6 +103,10 @@ fn sample_frames_and_plot_decode() {
             let reader = dec.read_info().unwrap();
             assert!(reader.info().width as usize >= f.nx * style.upscale as usize);
         }
+        eprintln!(
+            "l = {l}: 4 frames in {:.2} s",
+            started.elapsed().as_secs_f64()
+        );
     }
     let t: Vec<f64> = (0..=200).map(|k| k as f64 * 0.1).collect();
     let plot = Plot::new("capsule centre", "t*", "x_cm/d")
@@ -186,13 +198,16 @@ fn bare_frame_maps_values_to_the_colour_map_with_y_up() {
             ColorMap::Diverging => colorous::RED_BLUE.eval_continuous(1.0 - t).as_array(),
         };
         // node (x, y) -> pixels x*s.., rows (NY-1-y)*s..; check the block's far corner
-        for (x, y) in [(0usize, 0usize), (6, 0), (7, 1), (4, 3), (0, 3)] {
+        for (x, y) in [(0usize, 0usize), (6, 0), (7, 1), (4, 3), (6, 3)] {
             let t = (x as f64 / 7.0 + 0.01 * y as f64).clamp(0.0, 1.0);
             let (pxx, pyy) = (x as u32 * s + s - 1, (NY - 1 - y) as u32 * s + s - 1);
             assert_eq!(px(&img, pxx, pyy), expect(t), "{cmap:?} node ({x}, {y})");
         }
         // solid grey, NaN magenta
-        assert_eq!(px(&img, 5 * s + 1, (NY - 1 - 2) as u32 * s + 1), [128, 128, 128]);
+        assert_eq!(
+            px(&img, 5 * s + 1, (NY - 1 - 2) as u32 * s + 1),
+            [128, 128, 128]
+        );
         assert_eq!(px(&img, 7 * s + 1, 1), [255, 0, 255]);
         // the outline's left edge runs along x = 1 (pixel column 1.5 * s = 4.5 -> 4)
         // between y = 0.5 and 2.5 (rows 1.5 s .. 7.5 s): black on row for y = 1
@@ -240,7 +255,8 @@ fn decorated_frame_contains_the_field_and_a_colour_bar() {
             (0..bare.height).all(|y| {
                 let a = 3 * ((oy + y) * full.width + ox) as usize;
                 let b = 3 * (y * bare.width) as usize;
-                full.data[a..a + 3 * bare.width as usize] == bare.data[b..b + 3 * bare.width as usize]
+                full.data[a..a + 3 * bare.width as usize]
+                    == bare.data[b..b + 3 * bare.width as usize]
             })
         })
     });
@@ -248,9 +264,7 @@ fn decorated_frame_contains_the_field_and_a_colour_bar() {
     // the colour bar: some column holds both ends of the map
     let lo = colorous::VIRIDIS.eval_continuous(0.0).as_array();
     let hi = colorous::VIRIDIS.eval_continuous(1.0).as_array();
-    let has = |c: [u8; 3]| {
-        (0..full.height).any(|y| (0..full.width).any(|x| full.get(x, y) == c))
-    };
+    let has = |c: [u8; 3]| (0..full.height).any(|y| (0..full.width).any(|x| full.get(x, y) == c));
     assert!(has(lo) || has(colorous::VIRIDIS.eval_continuous(0.01).as_array()));
     assert!(has(hi) || has(colorous::VIRIDIS.eval_continuous(0.99).as_array()));
     // text was drawn: black pixels in the title band
@@ -284,7 +298,12 @@ fn plot_decodes_with_series_colours_and_refuses_no_data() {
     let t: Vec<f64> = (0..50).map(|k| k as f64 * 0.2).collect();
     let mut plot = Plot::new("u_cm,x/u_max", "t*", "u_cm,x/u_max")
         .with("capsule 1", t.iter().map(|t| [*t, 0.5 + 0.1 * t]).collect())
-        .with("capsule 2", t.iter().map(|t| [*t, if *t > 4.0 && *t < 5.0 { f64::NAN } else { 0.4 }]).collect());
+        .with(
+            "capsule 2",
+            t.iter()
+                .map(|t| [*t, if *t > 4.0 && *t < 5.0 { f64::NAN } else { 0.4 }])
+                .collect(),
+        );
     plot.width = 640;
     plot.height = 400;
     let path = dir.join("plot_ucm.png");
@@ -293,7 +312,10 @@ fn plot_decodes_with_series_colours_and_refuses_no_data() {
     assert_eq!((img.0, img.1), (640, 400));
     for k in 0..2 {
         let c = colorous::CATEGORY10[k].as_array();
-        let n = (0..img.1).flat_map(|y| (0..img.0).map(move |x| (x, y))).filter(|(x, y)| px(&img, *x, *y) == c).count();
+        let n = (0..img.1)
+            .flat_map(|y| (0..img.0).map(move |x| (x, y)))
+            .filter(|(x, y)| px(&img, *x, *y) == c)
+            .count();
         assert!(n > 100, "series {k} drawn ({n} pixels)");
     }
     let empty = Plot::new("", "t*", "y").with("nothing", vec![[f64::NAN, 1.0]]);

@@ -84,7 +84,7 @@ impl Range {
         let mut v: Vec<f64> = values
             .iter()
             .enumerate()
-            .filter(|(i, x)| x.is_finite() && !solid.is_some_and(|s| s.get(*i) == Some(&true)))
+            .filter(|(i, x)| x.is_finite() && solid.is_none_or(|s| s.get(*i) != Some(&true)))
             .map(|(_, x)| *x)
             .collect();
         let clip = clip.clamp(0.0, 0.49);

@@ -57,6 +57,9 @@ pub struct FrameStyle {
     pub outline_color: Rgb,
     /// Outline width in pixels (0: chosen from the upscale).
     pub outline_width: f64,
+    /// A halo drawn under the outlines, one pixel wider each side, so they show on
+    /// dark and light colours alike (None: no halo).
+    pub outline_halo: Option<Rgb>,
 }
 
 impl Default for FrameStyle {
@@ -69,6 +72,7 @@ impl Default for FrameStyle {
             nan_color: [255, 0, 255],
             outline_color: BLACK,
             outline_width: 0.0,
+            outline_halo: Some(WHITE),
         }
     }
 }
@@ -195,12 +199,21 @@ fn render_field(frame: &Frame, style: &FrameStyle) -> Image {
     let lw = if style.outline_width > 0.0 {
         style.outline_width
     } else {
-        (0.5 * s as f64).max(1.2)
+        (0.5 * s as f64).max(1.5)
     };
     let to_px = |p: &[f64; 2]| [(p[0] + 0.5) * s as f64, (ny as f64 - 0.5 - p[1]) * s as f64];
-    for outline in frame.outlines {
-        let pts: Vec<[f64; 2]> = outline.iter().map(to_px).collect();
-        img.draw_polyline(&pts, true, lw, style.outline_color);
+    let pts: Vec<Vec<[f64; 2]>> = frame
+        .outlines
+        .iter()
+        .map(|o| o.iter().map(to_px).collect())
+        .collect();
+    if let Some(halo) = style.outline_halo {
+        for p in &pts {
+            img.draw_polyline(p, true, lw + 2.0, halo);
+        }
+    }
+    for p in &pts {
+        img.draw_polyline(p, true, lw, style.outline_color);
     }
     img
 }

@@ -72,9 +72,9 @@ impl Image {
         }
         let a = a.clamp(0.0, 1.0);
         let i = 3 * (y as usize * self.width as usize + x as usize);
-        for k in 0..3 {
-            let old = self.data[i + k] as f64;
-            self.data[i + k] = (old + (c[k] as f64 - old) * a).round() as u8;
+        for (d, c) in self.data[i..i + 3].iter_mut().zip(c) {
+            let old = *d as f64;
+            *d = (old + (c as f64 - old) * a).round() as u8;
         }
     }
 
