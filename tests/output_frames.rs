@@ -321,3 +321,25 @@ fn plot_decodes_with_series_colours_and_refuses_no_data() {
     let empty = Plot::new("", "t*", "y").with("nothing", vec![[f64::NAN, 1.0]]);
     assert!(write_plot_png(&dir.join("empty.png"), &empty).is_err());
 }
+
+#[test]
+fn a_sequence_keeps_the_range_of_its_first_frame() {
+    use capflow::output::FrameSequence;
+    let dir = sample_dir().join("seq");
+    let (mut f, solid, caps, u_max) = scene(40, 8);
+    let scales = Scales::new(u_max, CS2);
+    let mut seq = FrameSequence::new(Quantity::Uy, &dir, FrameStyle::auto(f.nx, f.ny), None);
+    assert!(seq.range().is_none());
+    let p0 = seq.write(0, &f, Some(&solid), &scales, 0.0, &caps).unwrap();
+    let r = seq.range().unwrap();
+    assert_eq!(r.lo, -r.hi, "u_y is drawn symmetric");
+    for u in f.uy.iter_mut() {
+        *u *= 3.0;
+    }
+    let p1 = seq.write(1, &f, Some(&solid), &scales, 0.5, &caps).unwrap();
+    assert_eq!(seq.range(), Some(r));
+    assert_eq!(p0.file_name().unwrap(), "uy_000000.png");
+    assert_eq!(p1, dir.join("uy_000001.png"));
+    assert_eq!(seq.written(), 2);
+    decode(&p1);
+}

@@ -1,5 +1,5 @@
 //! A small 8-bit RGB canvas with just what frames and plots need: rectangles,
-//! antialiased thick line segments, text in the built-in [`font`](super::font), and PNG
+//! antialiased thick line segments, text in the built-in bitmap font, and PNG
 //! encoding (written atomically).
 //!
 //! Pixel coordinates: (0, 0) is the top-left pixel, x to the right, y down; pixel

@@ -16,6 +16,8 @@
 //! - [`quantity`]: the scalar fields the driver asks for ([`Quantity`]), normalised
 //!   by u_max;
 //! - [`frame`]: a PNG frame of one scalar field with colour bar, solids and outlines;
+//! - [`sequence`]: numbered frames of one quantity with one fixed range;
+//! - [`axis`]: nice ticks and their labels;
 //! - [`vtk`]: `.vti` image data, `.vtp` capsule polygons and the `.pvd` collection;
 //! - [`csv`]: time-series CSV, flushed per row;
 //! - [`plot`]: PNG line plots of series against t*;
@@ -30,6 +32,7 @@ pub mod frame;
 pub mod image;
 pub mod plot;
 pub mod quantity;
+pub mod sequence;
 pub mod summary;
 pub mod vtk;
 
@@ -42,6 +45,7 @@ pub use frame::{render_frame, write_frame_png, Frame, FrameStyle};
 pub use image::Image;
 pub use plot::{write_plot_png, Plot, Series};
 pub use quantity::{Quantity, Scales};
+pub use sequence::FrameSequence;
 pub use summary::write_summary;
 pub use vtk::{write_vti, write_vtp, PvdWriter, VtkEncoding};
 
