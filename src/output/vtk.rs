@@ -411,7 +411,7 @@ impl PvdWriter {
         for (t, part, file) in &self.entries {
             let _ = writeln!(
                 s,
-                "    <DataSet timestep=\"{t:e}\" group=\"\" part=\"{part}\" file=\"{}\"/>",
+                "    <DataSet timestep=\"{t}\" group=\"\" part=\"{part}\" file=\"{}\"/>",
                 xml_escape(file)
             );
         }
