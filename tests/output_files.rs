@@ -15,9 +15,7 @@ use capflow::output::{
 fn scratch(name: &str) -> PathBuf {
     let root = std::env::var_os("CAPFLOW_SAMPLE_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            std::env::temp_dir().join(format!("capflow-out-{}", std::process::id()))
-        });
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("output-files"));
     let d = root.join(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();

@@ -16,9 +16,7 @@ use capflow::output::{
 fn sample_dir() -> PathBuf {
     std::env::var_os("CAPFLOW_SAMPLE_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            std::env::temp_dir().join(format!("capflow-samples-{}", std::process::id()))
-        })
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("output-frames"))
 }
 
 /// A narrow channel of height d opening at x = lc into the full height l.
@@ -342,4 +340,15 @@ fn a_sequence_keeps_the_range_of_its_first_frame() {
     assert_eq!(p1, dir.join("uy_000001.png"));
     assert_eq!(seq.written(), 2);
     decode(&p1);
+}
+
+#[test]
+fn the_whole_font_renders() {
+    let mut img = capflow::output::Image::new(6 * 2 * 32 + 8, 9 * 2 * 3 + 8, [255; 3]);
+    let chars: Vec<char> = (32u8..127).map(|c| c as char).collect();
+    for (row, chunk) in chars.chunks(32).enumerate() {
+        let s: String = chunk.iter().collect();
+        img.draw_text(4, 4 + row as i64 * 18, &s, 2, [0; 3]);
+    }
+    img.save_png(&sample_dir().join("font.png")).unwrap();
 }
