@@ -1,5 +1,5 @@
 //! A small 8-bit RGB canvas with just what frames and plots need: rectangles,
-//! antialiased thick line segments, text in the built-in [`font`](super::font), and PNG
+//! antialiased thick line segments, text in the built-in bitmap font, and PNG
 //! encoding (written atomically).
 //!
 //! Pixel coordinates: (0, 0) is the top-left pixel, x to the right, y down; pixel
@@ -72,9 +72,9 @@ impl Image {
         }
         let a = a.clamp(0.0, 1.0);
         let i = 3 * (y as usize * self.width as usize + x as usize);
-        for k in 0..3 {
-            let old = self.data[i + k] as f64;
-            self.data[i + k] = (old + (c[k] as f64 - old) * a).round() as u8;
+        for (d, c) in self.data[i..i + 3].iter_mut().zip(c) {
+            let old = *d as f64;
+            *d = (old + (c as f64 - old) * a).round() as u8;
         }
     }
 
