@@ -1,0 +1,279 @@
+//! Fluid-membrane coupling, one lattice step at a time, over any
+//! [`Backend`] (`&mut dyn Backend`). Time step dt = 1 (lattice units).
+//!
+//! **`dynamic`** (the paper's, "dynamic IB" with direct forcing after Favier et al.).
+//! Per step, with all capsules' positions X(t):
+//! 1. one stencil set for the element markers, the vertices and (if hydrodynamic
+//!    forces are on) the probes at 1.2 dx along each element's outward normal;
+//! 2. clear the previous marker forces, then interpolate: the marker and vertex
+//!    velocities read are the fluid's own, `u* = (sum f e + F_body/2)/rho`, without the
+//!    half-force of the previous marker forcing;
+//! 3. vertex forces: internal (stretch, bending, area, repulsion) + hydrodynamic
+//!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each vertex);
+//! 4. Verlet (eqs. 12-13) per vertex from the interpolated vertex velocity:
+//!    X(t+1), U(t+1);
+//! 5. direct forcing on the markers: `F_m = (U_m - u*_m)/dt * l_m`, U_m the mean of the
+//!    element's two new vertex velocities, `l_m` the element length (the marker's
+//!    share of the membrane, times one spacing of thickness: a force density times
+//!    the marker's volume), spread with the same stencils as the interpolation
+//!    (markers at X(t)), via `set_marker_forces`;
+//! 6. `backend.step(1)`; invariant checks.
+//!
+//! Which force the fluid gets: the direct-forcing force (the membrane's no-slip
+//! reaction on the fluid), **not** minus the probe forces. The membrane feels the fluid
+//! through the probes; the fluid feels the membrane through the no-slip constraint.
+//! The two agree only approximately (they are separate estimates of one traction).
+//! Signs: `F_m` is the force on the fluid, along `U - u` (it drags the fluid toward
+//! the membrane's velocity); the probe traction `-p n + sigma.n` is the force of the
+//! outside fluid on the membrane (n outward).
+//!
+//! **`peskin`** (classic IB-LBM). Per step:
+//! 1. internal forces F(X(t)) at the vertices (the Lagrangian points of this method:
+//!    interpolation and spreading use vertex stencils, so force and torque handed to
+//!    the fluid equal the membrane's exactly);
+//! 2. spread F to the fluid (`set_marker_forces`): the membrane's elastic force
+//!    `-dE/dX` is the force it exerts on the fluid (a massless membrane in equilibrium
+//!    with the fluid's traction), so it is spread with a plus sign;
+//! 3. interpolate the velocity, now `u = (sum f e + F/2)/rho` with this step's force,
+//!    the velocity the collision uses; X(t+1) = X(t) + u dt, vertex velocity = u;
+//! 4. `backend.step(1)`; invariant checks. No probes, no membrane mass.
+
+use super::capsule::Capsule;
+use super::diagnostics::{diagnose, CapsuleDiagnostics};
+use super::forces::{add_element_forces_to_vertices, element_hydro_forces, internal_forces};
+use super::invariants::check;
+use super::params::MembraneParams;
+use super::verlet::verlet_step;
+use super::MembraneError;
+use crate::backend::{Backend, Probe, Stencils};
+use crate::ib::{build_stencils, prefix, TransferKernel};
+use serde::{Deserialize, Serialize};
+
+/// Lattice time step.
+const DT: f64 = 1.0;
+
+/// Fluid-membrane coupling method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Coupling {
+    /// The paper's: Newton + Verlet per vertex (internal + hydrodynamic forces), no
+    /// slip by direct forcing.
+    #[default]
+    Dynamic,
+    /// Classic immersed boundary: vertices move with the fluid, membrane forces are
+    /// spread as a body force.
+    Peskin,
+}
+
+/// Totals of the last step, per capsule (for diagnostics and tests).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct StepForces {
+    /// Sum of the internal forces on the vertices.
+    pub internal: Vec<[f64; 2]>,
+    /// Sum of the hydrodynamic (probe) forces on the membrane (dynamic only).
+    pub hydrodynamic: Vec<[f64; 2]>,
+    /// Sum of the forces handed to the fluid (spread).
+    pub on_fluid: Vec<[f64; 2]>,
+}
+
+/// All capsules of a run with their parameters and coupling choices.
+#[derive(Debug, Clone)]
+pub struct CapsuleSystem {
+    /// The capsules.
+    pub capsules: Vec<Capsule>,
+    /// Mechanical parameters (shared by all capsules).
+    pub params: MembraneParams,
+    /// Transfer kernel.
+    pub kernel: TransferKernel,
+    /// Coupling method.
+    pub coupling: Coupling,
+    /// Run the self-intersection check every this many steps (0: never). The other
+    /// invariants are checked every step.
+    pub intersection_check_every: u64,
+    /// Force totals of the last step.
+    pub last: StepForces,
+    steps: u64,
+}
+
+fn sum(v: &[[f64; 2]]) -> [f64; 2] {
+    v.iter().fold([0.0; 2], |a, b| [a[0] + b[0], a[1] + b[1]])
+}
+
+impl CapsuleSystem {
+    /// A system of `capsules` with the given parameters, kernel and coupling; the
+    /// self-intersection check runs every 10 steps.
+    pub fn new(
+        capsules: Vec<Capsule>,
+        params: MembraneParams,
+        kernel: TransferKernel,
+        coupling: Coupling,
+    ) -> Self {
+        Self {
+            capsules,
+            params,
+            kernel,
+            coupling,
+            intersection_check_every: 10,
+            last: StepForces::default(),
+            steps: 0,
+        }
+    }
+
+    /// Coupled steps done.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Diagnostics of every capsule.
+    pub fn diagnostics(&self) -> Vec<CapsuleDiagnostics> {
+        self.capsules.iter().map(diagnose).collect()
+    }
+
+    /// One coupled step (membrane update, marker forces, `backend.step(1)`), by the
+    /// chosen method. On an error the fluid has not been stepped.
+    pub fn step(&mut self, backend: &mut dyn Backend) -> Result<(), MembraneError> {
+        match self.coupling {
+            Coupling::Dynamic => dynamic_step(self, backend),
+            Coupling::Peskin => peskin_step(self, backend),
+        }
+    }
+
+    fn check_all(&self) -> Result<(), MembraneError> {
+        let inter = self.intersection_check_every > 0
+            && (self.steps + 1) % self.intersection_check_every == 0;
+        for (k, c) in self.capsules.iter().enumerate() {
+            check(
+                c,
+                k,
+                c.x_prev.as_deref(),
+                self.params.max_step_displacement,
+                self.params.max_area_error,
+                inter,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The empty stencil set (clears the marker forces).
+fn no_stencils() -> Stencils {
+    Stencils {
+        start: vec![0],
+        node: vec![],
+        weight: vec![],
+    }
+}
+
+/// One step of the `dynamic` coupling (see the module docs for the order).
+pub fn dynamic_step(
+    sys: &mut CapsuleSystem,
+    backend: &mut dyn Backend,
+) -> Result<(), MembraneError> {
+    let p = sys.params;
+    let caps = &mut sys.capsules;
+    let n_tot: usize = caps.iter().map(|c| c.nv()).sum();
+    // 1. points: markers (all capsules), then vertices, then probes
+    let mut pts: Vec<[f64; 2]> = Vec::with_capacity(3 * n_tot);
+    let mut lengths: Vec<f64> = Vec::with_capacity(n_tot);
+    for c in caps.iter() {
+        pts.extend(c.markers());
+        lengths.extend(c.element_normals().iter().map(|(_, l)| *l));
+    }
+    for c in caps.iter() {
+        pts.extend_from_slice(&c.x);
+    }
+    if p.hydrodynamic {
+        for c in caps.iter() {
+            pts.extend(c.probe_points(p.probe_distance));
+        }
+    }
+    let st = build_stencils(sys.kernel, &pts, backend.domain())?;
+    // 2. the fluid's own velocity: no marker force in the half-force correction
+    backend.set_marker_forces(&no_stencils(), &[]);
+    let probes = backend.interpolate(&st);
+    let (at_markers, rest) = probes.split_at(n_tot);
+    let (at_vertices, at_probes) = rest.split_at(n_tot);
+    // 3. forces
+    let mut f = internal_forces(caps, &p);
+    let mut last = StepForces::default();
+    let mut off = 0;
+    for (c, fc) in caps.iter().zip(f.iter_mut()) {
+        last.internal.push(sum(fc));
+        if p.hydrodynamic {
+            let fe = element_hydro_forces(c, &at_probes[off..off + c.nv()]);
+            last.hydrodynamic.push(sum(&fe));
+            add_element_forces_to_vertices(&fe, fc);
+        } else {
+            last.hydrodynamic.push([0.0; 2]);
+        }
+        off += c.nv();
+    }
+    // 4. Verlet from the interpolated vertex velocities
+    let mut off = 0;
+    for (c, fc) in caps.iter_mut().zip(&f) {
+        let xdot0: Vec<[f64; 2]> = at_vertices[off..off + c.nv()].iter().map(|q| q.u).collect();
+        verlet_step(c, &xdot0, fc, DT);
+        off += c.nv();
+    }
+    // 5. direct forcing at the markers (positions X(t), where u* was read)
+    let mut fm: Vec<[f64; 2]> = Vec::with_capacity(n_tot);
+    let mut off = 0;
+    for c in caps.iter() {
+        let n = c.nv();
+        let start = fm.len();
+        for e in 0..n {
+            let (a, b) = (c.v[e], c.v[(e + 1) % n]);
+            let um = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+            let q: &Probe = &at_markers[off + e];
+            let l = lengths[off + e];
+            fm.push([(um[0] - q.u[0]) / DT * l, (um[1] - q.u[1]) / DT * l]);
+        }
+        last.on_fluid.push(sum(&fm[start..]));
+        off += n;
+    }
+    sys.last = last;
+    sys.check_all()?;
+    backend.set_marker_forces(&prefix(&st, n_tot), &fm);
+    backend.step(1);
+    sys.steps += 1;
+    Ok(())
+}
+
+/// One step of the `peskin` coupling (see the module docs for the order).
+pub fn peskin_step(
+    sys: &mut CapsuleSystem,
+    backend: &mut dyn Backend,
+) -> Result<(), MembraneError> {
+    let p = sys.params;
+    let caps = &mut sys.capsules;
+    let f = internal_forces(caps, &p);
+    let mut pts = Vec::new();
+    for c in caps.iter() {
+        pts.extend_from_slice(&c.x);
+    }
+    let st = build_stencils(sys.kernel, &pts, backend.domain())?;
+    let flat: Vec<[f64; 2]> = f.iter().flatten().copied().collect();
+    backend.set_marker_forces(&st, &flat);
+    let probes = backend.interpolate(&st);
+    let mut last = StepForces::default();
+    let mut off = 0;
+    for (c, fc) in caps.iter_mut().zip(&f) {
+        last.internal.push(sum(fc));
+        last.hydrodynamic.push([0.0; 2]);
+        last.on_fluid.push(sum(fc));
+        let n = c.nv();
+        let old = c.x.clone();
+        for v in 0..n {
+            let u = probes[off + v].u;
+            c.v[v] = u;
+            c.x[v] = [c.x[v][0] + u[0] * DT, c.x[v][1] + u[1] * DT];
+        }
+        c.x_prev = Some(old);
+        off += n;
+    }
+    sys.last = last;
+    sys.check_all()?;
+    backend.step(1);
+    sys.steps += 1;
+    Ok(())
+}
