@@ -41,8 +41,12 @@ pub fn verlet_step(c: &mut Capsule, xdot0: &[[f64; 2]], f: &[[f64; 2]], dt: f64)
 }
 
 /// One step of membranes alone (no fluid), for relaxation and contact tests: internal
-/// forces plus optional `external` vertex forces, Verlet with tentative velocity
-/// `(1 - damping) v` (damping in [0, 1]: 0 is undamped, 1 overdamped-like).
+/// forces plus optional `external` vertex forces, **semi-implicit Euler with
+/// damping**: `v <- (1 - damping) (v + F/m dt)`, `x <- x + v dt` (stable for
+/// `omega dt < 2`). Not eqs. 12-13: driven by the vertex's own velocity as tentative
+/// velocity (instead of the fluid's), that scheme is unstable for any undamped
+/// spring, with a growth factor of about `1 + (omega dt)^2 / 4` per step; it is only
+/// meaningful with the fluid velocity as `xdot0`. `x_prev` is updated.
 pub fn free_step(
     caps: &mut [Capsule],
     params: &MembraneParams,
@@ -60,10 +64,14 @@ pub fn free_step(
         }
     }
     for (c, fc) in caps.iter_mut().zip(&f) {
-        let xdot0: Vec<[f64; 2]> =
-            c.v.iter()
-                .map(|u| [(1.0 - damping) * u[0], (1.0 - damping) * u[1]])
-                .collect();
-        verlet_step(c, &xdot0, fc, dt);
+        let m = c.vertex_mass;
+        let old = c.x.clone();
+        for ((x, v), g) in c.x.iter_mut().zip(c.v.iter_mut()).zip(fc) {
+            for k in 0..2 {
+                v[k] = (1.0 - damping) * (v[k] + g[k] / m * dt);
+                x[k] += v[k] * dt;
+            }
+        }
+        c.x_prev = Some(old);
     }
 }

@@ -1,0 +1,299 @@
+//! Membrane mechanics without fluid: forces are minus the gradients of their
+//! energies, internal forces carry no net force or torque, relaxation to the circle,
+//! repulsion, invariant checks and diagnostics.
+
+use capflow::membrane::capsule::circle_points;
+use capflow::membrane::forces::*;
+use capflow::membrane::invariants::{check, self_intersection};
+use capflow::membrane::verlet::free_step;
+use capflow::membrane::{diagnose, BendingForm, Capsule, Invariant, MembraneError, MembraneParams};
+use rand::{Rng, SeedableRng};
+
+/// A circle of diameter 12 (nv = 38) with every vertex jiggled by up to 0.2 dx.
+fn perturbed() -> Capsule {
+    let mut c = Capsule::circle([20.0, 15.0], 12.0, None, 1.0).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    for p in c.x.iter_mut() {
+        p[0] += rng.gen_range(-0.2..0.2);
+        p[1] += rng.gen_range(-0.2..0.2);
+    }
+    c
+}
+
+/// Max |F + grad E| over all coordinates, by central differences, relative to max |F|.
+fn gradient_error(
+    c: &Capsule,
+    force: impl Fn(&Capsule) -> Vec<[f64; 2]>,
+    energy: impl Fn(&Capsule) -> f64,
+) -> f64 {
+    let f = force(c);
+    let h = 1e-6;
+    let mut err: f64 = 0.0;
+    let mut fmax: f64 = 0.0;
+    for v in 0..c.nv() {
+        for k in 0..2 {
+            let mut a = c.clone();
+            a.x[v][k] += h;
+            let mut b = c.clone();
+            b.x[v][k] -= h;
+            let g = (energy(&a) - energy(&b)) / (2.0 * h);
+            err = err.max((f[v][k] + g).abs());
+            fmax = fmax.max(f[v][k].abs());
+        }
+    }
+    assert!(fmax > 0.0);
+    err / fmax
+}
+
+#[test]
+fn stretch_bending_and_area_forces_are_minus_energy_gradients() {
+    let c = perturbed();
+    let (ks, kb, ka, pref) = (0.03, 0.4, 1.0, 0.02);
+    let e = gradient_error(
+        &c,
+        |c| {
+            let mut f = vec![[0.0; 2]; c.nv()];
+            add_stretch(c, ks, &mut f);
+            f
+        },
+        |c| stretch_energy(c, ks),
+    );
+    assert!(e < 1e-7, "stretch: relative gradient error {e}");
+    let e = gradient_error(
+        &c,
+        |c| {
+            let mut f = vec![[0.0; 2]; c.nv()];
+            add_bending(c, kb, BendingForm::Gradient, &mut f);
+            f
+        },
+        |c| bending_energy(c, kb),
+    );
+    assert!(e < 1e-6, "bending: relative gradient error {e}");
+    let e = gradient_error(
+        &c,
+        |c| {
+            let mut f = vec![[0.0; 2]; c.nv()];
+            add_area(c, ka, pref, &mut f);
+            f
+        },
+        |c| area_energy(c, ka, pref),
+    );
+    assert!(e < 1e-6, "area: relative gradient error {e}");
+}
+
+fn net(c: &Capsule, f: &[[f64; 2]]) -> ([f64; 2], f64) {
+    let mut s = [0.0; 2];
+    let mut t = 0.0;
+    for (x, g) in c.x.iter().zip(f) {
+        s[0] += g[0];
+        s[1] += g[1];
+        t += x[0] * g[1] - x[1] * g[0];
+    }
+    (s, t)
+}
+
+#[test]
+fn internal_forces_have_zero_net_force_and_torque() {
+    let c = perturbed();
+    let p = MembraneParams {
+        k_s: 0.05,
+        ..MembraneParams::default()
+    };
+    let f = internal_forces(std::slice::from_ref(&c), &p).remove(0);
+    let fmax = f
+        .iter()
+        .map(|g| g[0].abs().max(g[1].abs()))
+        .fold(0.0, f64::max);
+    let (s, t) = net(&c, &f);
+    assert!(s[0].abs() < 1e-14 && s[1].abs() < 1e-14, "net force {s:?}");
+    // torque about the origin (capsule at ~ (20, 15)): round-off scale is 20 * fmax * eps * nv
+    assert!(
+        t.abs() < 1e-12 * fmax * 20.0,
+        "net torque {t} (fmax {fmax})"
+    );
+    // each term separately
+    for term in 0..3 {
+        let mut g = vec![[0.0; 2]; c.nv()];
+        match term {
+            0 => add_stretch(&c, 0.05, &mut g),
+            1 => add_bending(&c, 0.3, BendingForm::Gradient, &mut g),
+            _ => add_area(&c, 1.0, 0.05, &mut g),
+        }
+        let (s, t) = net(&c, &g);
+        assert!(
+            s[0].abs() < 1e-14 && s[1].abs() < 1e-14,
+            "term {term}: {s:?}"
+        );
+        assert!(t.abs() < 1e-11, "term {term}: torque {t}");
+    }
+    // eq. 8 as printed: zero net force (not torque-free in general)
+    let mut g = vec![[0.0; 2]; c.nv()];
+    add_bending(&c, 0.3, BendingForm::Paper, &mut g);
+    let (s, t) = net(&c, &g);
+    assert!(
+        s[0].abs() < 1e-14 && s[1].abs() < 1e-14,
+        "paper bending: {s:?}"
+    );
+    eprintln!("paper-form bending torque on the perturbed capsule: {t:.3e}");
+}
+
+#[test]
+fn stress_free_circle_has_zero_internal_force() {
+    let c = Capsule::circle([5.0, 5.0], 10.0, None, 1.0).unwrap();
+    assert_eq!(c.nv(), 31);
+    let f = internal_forces(std::slice::from_ref(&c), &MembraneParams::default()).remove(0);
+    assert!(f.iter().all(|g| g[0].abs() < 1e-15 && g[1].abs() < 1e-15));
+    let d = diagnose(&c);
+    assert!(d.taylor.abs() < 1e-12 && (d.area_ratio - 1.0).abs() < 1e-15 && d.stretch == 0.0);
+}
+
+#[test]
+fn elliptic_membrane_relaxes_to_the_circle_keeping_its_area() {
+    for form in [BendingForm::Gradient, BendingForm::Paper] {
+        let mut caps = vec![Capsule::ellipse([0.0, 0.0], 16.0, None, 1.0, 1.5).unwrap()];
+        let p = MembraneParams {
+            k_s: 0.05,
+            bending: form,
+            ..MembraneParams::default()
+        };
+        let d0 = diagnose(&caps[0]);
+        assert!(
+            (d0.taylor
+                - (1.5f64.sqrt() - 1.0 / 1.5f64.sqrt()) / (1.5f64.sqrt() + 1.0 / 1.5f64.sqrt()))
+            .abs()
+                < 1e-3
+        );
+        let mut steps = 0;
+        while steps < 20_000 {
+            free_step(&mut caps, &p, None, 0.05, 1.0);
+            steps += 1;
+            if steps % 100 == 0 && diagnose(&caps[0]).taylor < 1e-4 {
+                break;
+            }
+        }
+        let d = diagnose(&caps[0]);
+        eprintln!(
+            "{form:?}: D {:.2e} -> {:.2e} after {steps} steps, A/A0 {:.5}, stretch {:.2e}",
+            d0.taylor, d.taylor, d.area_ratio, d.stretch
+        );
+        assert!(d.taylor < 1e-3, "{form:?}: not round: D = {}", d.taylor);
+        assert!(
+            (d.area_ratio - 1.0).abs() < 0.01,
+            "{form:?}: area {}",
+            d.area_ratio
+        );
+        assert!(
+            d.centre[0].abs() < 1e-9 && d.centre[1].abs() < 1e-9,
+            "{form:?}: drift {:?}",
+            d.centre
+        );
+    }
+}
+
+#[test]
+fn repulsion_keeps_pushed_capsules_a_spacing_apart() {
+    // Two capsules 1.5 dx apart, each pushed toward the other by a uniform force on
+    // every vertex; the repulsion at the paper's strength must hold them off.
+    let r = 10.0;
+    let mut caps = vec![
+        Capsule::circle([0.0, 0.0], r, None, 1.0).unwrap(),
+        Capsule::circle([r + 1.5, 0.3], r, None, 1.0).unwrap(),
+    ];
+    let p = MembraneParams {
+        k_s: 0.01,
+        ..MembraneParams::default()
+    };
+    let push = 2e-7;
+    let ext: Vec<Vec<[f64; 2]>> = vec![
+        vec![[push, 0.0]; caps[0].nv()],
+        vec![[-push, 0.0]; caps[1].nv()],
+    ];
+    let mut dmin = f64::INFINITY;
+    for _ in 0..30_000 {
+        free_step(&mut caps, &p, Some(&ext), 0.02, 1.0);
+        let mut m = f64::INFINITY;
+        for a in &caps[0].x {
+            for b in &caps[1].x {
+                m = m.min(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
+            }
+        }
+        dmin = dmin.min(m);
+    }
+    let d = diagnose(&caps[1]);
+    eprintln!(
+        "closest vertex approach {dmin:.4} dx; final velocity {:?}",
+        d.velocity
+    );
+    assert!(dmin >= 1.0, "vertices came {dmin} dx close");
+    assert!(d.velocity[0].abs() < 1e-6, "still moving: {:?}", d.velocity);
+}
+
+#[test]
+fn repulsion_is_zero_beyond_the_cutoff_and_continuous_at_it() {
+    assert_eq!(repulsion_magnitude(2.0, 1e-4, 2.0), 0.0);
+    assert!(repulsion_magnitude(2.0 - 1e-9, 1e-4, 2.0) < 1e-12);
+    let at1 = repulsion_magnitude(1.0, 1e-4, 2.0);
+    let want = 1e-4 / (8.0 * 2f64.sqrt()) * (1.0 - 2f64.powf(-2.5));
+    assert!((at1 - want).abs() < 1e-18);
+    // capped below half a spacing
+    assert_eq!(
+        repulsion_magnitude(0.1, 1e-4, 2.0),
+        repulsion_magnitude(0.5, 1e-4, 2.0)
+    );
+}
+
+#[test]
+fn self_intersection_detector_catches_a_figure_eight() {
+    let n = 40;
+    let eight: Vec<[f64; 2]> = (0..n)
+        .map(|i| {
+            let t = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+            [10.0 * t.sin(), 5.0 * (2.0 * t).sin()]
+        })
+        .collect();
+    let hit = self_intersection(&eight);
+    assert!(hit.is_some(), "figure-eight not detected");
+    assert!(self_intersection(&circle_points([0.0, 0.0], 8.0, 50)).is_none());
+    // as a typed error naming capsule and invariant
+    let rest = circle_points([0.0, 0.0], 8.0, n);
+    let c = Capsule::from_shapes(&rest, eight, 8.0, 1.0).unwrap();
+    let err = check(&c, 3, None, 0.5, 10.0, true).unwrap_err();
+    assert_eq!(err.invariant(), Some((3, Invariant::SelfIntersection)));
+    assert!(err.to_string().contains("capsule 3") && err.to_string().contains("self_intersection"));
+}
+
+#[test]
+fn step_displacement_and_area_checks_name_capsule_and_invariant() {
+    let c = Capsule::circle([0.0, 0.0], 10.0, None, 1.0).unwrap();
+    let mut moved = c.x.clone();
+    moved[4][0] += 0.6;
+    let err = check(&c, 1, Some(&moved), 0.5, 0.2, false).unwrap_err();
+    assert!(matches!(
+        err,
+        MembraneError::VertexJump {
+            capsule: 1,
+            vertex: 4,
+            ..
+        }
+    ));
+    assert_eq!(err.invariant(), Some((1, Invariant::StepDisplacement)));
+    let mut small = c.clone();
+    for p in small.x.iter_mut() {
+        p[0] *= 0.8;
+        p[1] *= 0.8;
+    }
+    let err = check(&small, 2, None, 0.5, 0.2, false).unwrap_err();
+    assert_eq!(err.invariant(), Some((2, Invariant::Area)));
+    assert!(check(&c, 0, Some(&c.x), 0.5, 0.2, true).is_ok());
+}
+
+#[test]
+fn taylor_deformation_of_an_ellipse_and_mass() {
+    let c = Capsule::ellipse([3.0, -2.0], 20.0, Some(400), 2.0, 2.25).unwrap();
+    // semi-axes 10 * 1.5 and 10 / 1.5: D = (1.5 - 1/1.5)/(1.5 + 1/1.5)
+    let want = (1.5 - 1.0 / 1.5) / (1.5 + 1.0 / 1.5);
+    let d = diagnose(&c);
+    assert!((d.taylor - want).abs() < 1e-4, "{} vs {want}", d.taylor);
+    assert!(d.orientation.abs() < 1e-9);
+    assert!((c.vertex_mass * 400.0 - 2.0 * std::f64::consts::PI * 100.0).abs() < 1e-9);
+}
