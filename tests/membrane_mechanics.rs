@@ -190,42 +190,49 @@ fn elliptic_membrane_relaxes_to_the_circle_keeping_its_area() {
     }
 }
 
-#[test]
-fn repulsion_keeps_pushed_capsules_a_spacing_apart() {
-    // Two capsules 1.5 dx apart, each pushed toward the other by a uniform force on
-    // every vertex; the repulsion at the paper's strength must hold them off.
+/// Closest vertex distance over a run of two capsules pushed toward each other.
+fn push_together(p: &MembraneParams, push: f64, steps: usize) -> (f64, [f64; 2]) {
     let r = 10.0;
     let mut caps = vec![
         Capsule::circle([0.0, 0.0], r, None, 1.0).unwrap(),
-        Capsule::circle([r + 1.5, 0.3], r, None, 1.0).unwrap(),
+        Capsule::circle([r + 1.8, 0.3], r, None, 1.0).unwrap(),
     ];
-    let p = MembraneParams {
-        k_s: 0.01,
-        ..MembraneParams::default()
-    };
-    let push = 2e-7;
     let ext: Vec<Vec<[f64; 2]>> = vec![
         vec![[push, 0.0]; caps[0].nv()],
         vec![[-push, 0.0]; caps[1].nv()],
     ];
     let mut dmin = f64::INFINITY;
-    for _ in 0..30_000 {
-        free_step(&mut caps, &p, Some(&ext), 0.02, 1.0);
-        let mut m = f64::INFINITY;
+    for _ in 0..steps {
+        free_step(&mut caps, p, Some(&ext), 0.01, 1.0);
         for a in &caps[0].x {
             for b in &caps[1].x {
-                m = m.min(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
+                dmin = dmin.min(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
             }
         }
-        dmin = dmin.min(m);
     }
-    let d = diagnose(&caps[1]);
-    eprintln!(
-        "closest vertex approach {dmin:.4} dx; final velocity {:?}",
-        d.velocity
-    );
+    (dmin, diagnose(&caps[1]).velocity)
+}
+
+#[test]
+fn repulsion_keeps_pushed_capsules_a_spacing_apart() {
+    // Two capsules 1.8 dx apart, each pushed toward the other by a uniform force on
+    // every vertex (total 31 * 5e-7 = 1.6e-5 per capsule); the repulsion at the
+    // paper's strength must hold them off. Without it they overlap.
+    let p = MembraneParams {
+        k_s: 0.01,
+        ..MembraneParams::default()
+    };
+    let (dmin, vel) = push_together(&p, 5e-7, 60_000);
+    eprintln!("closest vertex approach {dmin:.4} dx; final velocity {vel:?}");
     assert!(dmin >= 1.0, "vertices came {dmin} dx close");
-    assert!(d.velocity[0].abs() < 1e-6, "still moving: {:?}", d.velocity);
+    assert!(vel[0].abs() < 1e-6, "still moving: {vel:?}");
+    let off = MembraneParams {
+        repulsion_strength: 0.0,
+        ..p
+    };
+    let (dmin_off, _) = push_together(&off, 5e-7, 60_000);
+    eprintln!("without repulsion: closest approach {dmin_off:.4} dx");
+    assert!(dmin_off < 0.5);
 }
 
 #[test]
