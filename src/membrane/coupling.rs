@@ -9,7 +9,12 @@
 //!    velocities read are the fluid's own, `u* = (sum f e + F_body/2)/rho`, without the
 //!    half-force of the previous marker forcing;
 //! 3. vertex forces: internal (stretch, bending, area, repulsion) + hydrodynamic
-//!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each vertex);
+//!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each vertex)
+//!    + the domain's uniform body force on the vertex mass, `m_v F_body / rho0`. The
+//!    last is not in the paper (its flows are pressure driven): with a body force
+//!    instead of a pressure gradient, the outer traction on a capsule moving with the
+//!    flow integrates to `-F_body A` (not zero), and without the body force on its
+//!    mass a capsule of mass ratio 1 would be held back by exactly that;
 //! 4. Verlet (eqs. 12-13) per vertex from the interpolated vertex velocity:
 //!    X(t+1), U(t+1);
 //! 5. direct forcing on the markers: `F_m = (U_m - u*_m)/dt * l_m`, U_m the mean of the
@@ -195,10 +200,18 @@ pub fn dynamic_step(
     let (at_vertices, at_probes) = rest.split_at(n_tot);
     // 3. forces
     let mut f = internal_forces(caps, &p);
+    let g = backend.domain().body_force;
     let mut last = StepForces::default();
     let mut off = 0;
     for (c, fc) in caps.iter().zip(f.iter_mut()) {
         last.internal.push(sum(fc));
+        if g != [0.0; 2] {
+            // the uniform body force acts on the membrane's mass too (rho0 = 1)
+            for fv in fc.iter_mut() {
+                fv[0] += c.vertex_mass * g[0];
+                fv[1] += c.vertex_mass * g[1];
+            }
+        }
         if p.hydrodynamic {
             let fe = element_hydro_forces(c, &at_probes[off..off + c.nv()]);
             last.hydrodynamic.push(sum(&fe));

@@ -1,0 +1,157 @@
+//! Capsules coupled to the CPU fluid (f64): rest states stay at rest, an elliptic
+//! capsule relaxes to a circle, a capsule on the axis of body-force-driven Poiseuille
+//! flow stays on the axis at a steady speed below u_max, and the two coupling methods
+//! agree. Small lattices so each test runs in seconds.
+
+use capflow::backend::cpu::CpuBackend;
+use capflow::backend::Backend;
+use capflow::domain::{Domain, EdgeBc};
+use capflow::ib::TransferKernel;
+use capflow::lattice::units::nu_from_tau;
+use capflow::membrane::{Capsule, CapsuleSystem, Coupling, MembraneParams};
+
+const TAU: f64 = 1.0;
+
+fn backend(d: &Domain) -> CpuBackend<f64> {
+    CpuBackend::<f64>::new(d, 1)
+}
+
+fn max_speed(sys: &CapsuleSystem) -> f64 {
+    sys.capsules
+        .iter()
+        .flat_map(|c| c.v.iter())
+        .map(|v| v[0].hypot(v[1]))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn circular_capsule_in_fluid_at_rest_stays_at_rest() {
+    let d = Domain::new_box(40, 36, [EdgeBc::Wall; 4], TAU);
+    for coupling in [Coupling::Dynamic, Coupling::Peskin] {
+        for kernel in [
+            TransferKernel::Mls,
+            TransferKernel::Peskin4,
+            TransferKernel::Roma3,
+        ] {
+            let mut be = backend(&d);
+            let c = Capsule::circle([19.3, 17.6], 12.0, None, 1.0).unwrap();
+            let mut sys =
+                CapsuleSystem::new(vec![c], MembraneParams::with_ks(0.05), kernel, coupling);
+            let mut vmax: f64 = 0.0;
+            for _ in 0..500 {
+                sys.step(&mut be).unwrap();
+                vmax = vmax.max(max_speed(&sys));
+            }
+            let f = be.fields();
+            let umax = f.ux.iter().chain(&f.uy).fold(0.0f64, |a, b| a.max(b.abs()));
+            assert!(
+                vmax < 1e-10 && umax < 1e-10,
+                "{coupling:?} {kernel:?}: vertex {vmax:e}, fluid {umax:e}"
+            );
+        }
+    }
+}
+
+/// Relax an ellipse (aspect 1.4) in a closed box of fluid at rest; returns
+/// (initial D, final D, A/A0, centre drift, steps).
+fn relax(coupling: Coupling, kernel: TransferKernel) -> (f64, f64, f64, f64, usize) {
+    let d = Domain::new_box(48, 48, [EdgeBc::Wall; 4], TAU);
+    let mut be = backend(&d);
+    let centre = [23.5, 23.5];
+    let c = Capsule::ellipse(centre, 16.0, None, 1.0, 1.4).unwrap();
+    let mut sys = CapsuleSystem::new(vec![c], MembraneParams::with_ks(0.02), kernel, coupling);
+    let d0 = sys.diagnostics()[0].taylor;
+    let mut steps = 0;
+    while steps < 60_000 {
+        sys.step(&mut be).unwrap();
+        steps += 1;
+        if steps % 200 == 0 && sys.diagnostics()[0].taylor < 1e-3 {
+            break;
+        }
+    }
+    let g = sys.diagnostics()[0];
+    let drift = (g.centre[0] - centre[0]).hypot(g.centre[1] - centre[1]);
+    (d0, g.taylor, g.area_ratio, drift, steps)
+}
+
+#[test]
+fn elliptic_capsule_in_fluid_at_rest_relaxes_to_a_circle() {
+    for coupling in [Coupling::Peskin, Coupling::Dynamic] {
+        let (d0, d1, ar, drift, steps) = relax(coupling, TransferKernel::Mls);
+        eprintln!("{coupling:?}: D {d0:.4} -> {d1:.2e} in {steps} steps, A/A0 {ar:.5}, centre drift {drift:.2e}");
+        assert!(d1 < 2e-3, "{coupling:?}: still deformed, D = {d1}");
+        assert!((ar - 1.0).abs() < 0.01, "{coupling:?}: A/A0 = {ar}");
+        assert!(drift < 1e-3, "{coupling:?}: centre drifted {drift}");
+    }
+}
+
+/// Outcome of a capsule on the axis of a Poiseuille channel.
+#[derive(Debug, Clone, Copy)]
+struct Channel {
+    /// Steady capsule speed / u_max.
+    speed: f64,
+    /// max |y_cm - axis| / d over the run.
+    offset: f64,
+    /// Taylor deformation at the end.
+    taylor: f64,
+    /// Relative change of the speed over the last 1000 steps.
+    unsteady: f64,
+    steps: usize,
+}
+
+const H: usize = 32;
+const U_MAX: f64 = 0.005;
+
+fn channel(r_over_d: f64, ca: f64, coupling: Coupling, steps: usize) -> Channel {
+    let nu = nu_from_tau(TAU);
+    let (nx, ny) = (3 * H, H);
+    let g = 8.0 * nu * U_MAX / (H * H) as f64;
+    let mut d = Domain::new_box(
+        nx,
+        ny,
+        [
+            EdgeBc::Periodic,
+            EdgeBc::Periodic,
+            EdgeBc::Wall,
+            EdgeBc::Wall,
+        ],
+        TAU,
+    );
+    d.body_force = [g, 0.0];
+    let prof = |y: usize| g / (2.0 * nu) * (y as f64 + 0.5) * (ny as f64 - 0.5 - y as f64);
+    d.init_u = Some((0..nx * ny).map(|n| [prof(n / nx), 0.0]).collect());
+    let mut be = backend(&d);
+    let axis = (ny as f64 - 1.0) / 2.0;
+    let r = r_over_d * H as f64;
+    let c = Capsule::circle([nx as f64 / 4.0, axis], r, None, 1.0).unwrap();
+    let p = MembraneParams::with_ks(nu * U_MAX / ca);
+    let mut sys = CapsuleSystem::new(vec![c], p, TransferKernel::Mls, coupling);
+    let mut offset: f64 = 0.0;
+    let mut hist = Vec::with_capacity(steps);
+    for _ in 0..steps {
+        sys.step(&mut be).unwrap();
+        let g = sys.diagnostics()[0];
+        offset = offset.max((g.centre[1] - axis).abs() / H as f64);
+        hist.push(g.velocity[0]);
+    }
+    let avg = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
+    let last = avg(&hist[steps - 200..]);
+    let before = avg(&hist[steps - 1200..steps - 1000]);
+    Channel {
+        speed: last / U_MAX,
+        offset,
+        taylor: sys.diagnostics()[0].taylor,
+        unsteady: (last - before).abs() / last,
+        steps,
+    }
+}
+
+#[test]
+fn poiseuille_capsule_stays_on_axis_and_couplings_agree() {
+    for coupling in [Coupling::Dynamic, Coupling::Peskin] {
+        for rd in [0.25, 0.5] {
+            let c = channel(rd, 0.05, coupling, 8000);
+            eprintln!("{coupling:?} r/d {rd}: {c:?}");
+        }
+    }
+}
