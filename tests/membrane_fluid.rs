@@ -8,7 +8,7 @@ use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc};
 use capflow::ib::TransferKernel;
 use capflow::lattice::units::nu_from_tau;
-use capflow::membrane::{Capsule, CapsuleSystem, Coupling, MembraneParams};
+use capflow::membrane::{Capsule, CapsuleSystem, Coupling, MembraneParams, Traction};
 
 const TAU: f64 = 1.0;
 
@@ -52,14 +52,14 @@ fn circular_capsule_in_fluid_at_rest_stays_at_rest() {
     }
 }
 
-/// Relax an ellipse (aspect 1.4) in a closed box of fluid at rest; returns
+/// Relax an ellipse (aspect 1.4, diameter 12, k_s 0.04) in a closed box of fluid at rest; returns
 /// (initial D, final D, A/A0, centre drift, steps).
 fn relax(coupling: Coupling, kernel: TransferKernel) -> (f64, f64, f64, f64, usize) {
-    let d = Domain::new_box(48, 48, [EdgeBc::Wall; 4], TAU);
+    let d = Domain::new_box(40, 40, [EdgeBc::Wall; 4], TAU);
     let mut be = backend(&d);
-    let centre = [23.5, 23.5];
-    let c = Capsule::ellipse(centre, 16.0, None, 1.0, 1.4).unwrap();
-    let mut sys = CapsuleSystem::new(vec![c], MembraneParams::with_ks(0.02), kernel, coupling);
+    let centre = [19.5, 19.5];
+    let c = Capsule::ellipse(centre, 12.0, None, 1.0, 1.4).unwrap();
+    let mut sys = CapsuleSystem::new(vec![c], MembraneParams::with_ks(0.04), kernel, coupling);
     let d0 = sys.diagnostics()[0].taylor;
     let mut steps = 0;
     while steps < 60_000 {
@@ -102,7 +102,14 @@ struct Channel {
 const H: usize = 32;
 const U_MAX: f64 = 0.005;
 
-fn channel(r_over_d: f64, ca: f64, coupling: Coupling, steps: usize) -> Channel {
+fn channel(
+    r_over_d: f64,
+    ca: f64,
+    coupling: Coupling,
+    traction: Traction,
+    mass_ratio: f64,
+    steps: usize,
+) -> Channel {
     let nu = nu_from_tau(TAU);
     let (nx, ny) = (3 * H, H);
     let g = 8.0 * nu * U_MAX / (H * H) as f64;
@@ -123,8 +130,11 @@ fn channel(r_over_d: f64, ca: f64, coupling: Coupling, steps: usize) -> Channel 
     let mut be = backend(&d);
     let axis = (ny as f64 - 1.0) / 2.0;
     let r = r_over_d * H as f64;
-    let c = Capsule::circle([nx as f64 / 4.0, axis], r, None, 1.0).unwrap();
-    let p = MembraneParams::with_ks(nu * U_MAX / ca);
+    let c = Capsule::circle([nx as f64 / 4.0, axis], r, None, mass_ratio).unwrap();
+    let p = MembraneParams {
+        traction,
+        ..MembraneParams::with_ks(nu * U_MAX / ca)
+    };
     let mut sys = CapsuleSystem::new(vec![c], p, TransferKernel::Mls, coupling);
     let mut offset: f64 = 0.0;
     let mut hist = Vec::with_capacity(steps);
@@ -146,12 +156,143 @@ fn channel(r_over_d: f64, ca: f64, coupling: Coupling, steps: usize) -> Channel 
     }
 }
 
+fn run(r_over_d: f64, ca: f64, coupling: Coupling) -> Channel {
+    let c = channel(r_over_d, ca, coupling, Traction::Outer, 1.0, STEPS);
+    eprintln!("{coupling:?} r/d {r_over_d} Ca {ca}: {c:?}");
+    c
+}
+
+const STEPS: usize = 12_000;
+
 #[test]
-fn poiseuille_capsule_stays_on_axis_and_couplings_agree() {
+fn poiseuille_capsule_stays_on_axis_below_u_max_and_couplings_agree() {
+    let mut speeds = Vec::new();
+    for rd in [0.25, 0.5, 0.75] {
+        let dy = run(rd, 0.05, Coupling::Dynamic);
+        let pe = run(rd, 0.05, Coupling::Peskin);
+        for c in [dy, pe] {
+            assert!(c.offset < 1e-3, "left the axis: {c:?}");
+            assert!(c.speed < 1.0 && c.speed > 0.5, "speed {c:?}");
+            assert!(c.unsteady < 5e-3, "not steady: {c:?}");
+        }
+        let rel = (dy.speed - pe.speed).abs() / pe.speed;
+        eprintln!(
+            "r/d {rd}: dynamic {:.4}, peskin {:.4}, differ by {:.2}%",
+            dy.speed,
+            pe.speed,
+            100.0 * rel
+        );
+        assert!(
+            rel < 0.02,
+            "couplings disagree at r/d {rd}: {dy:?} vs {pe:?}"
+        );
+        speeds.push((dy.speed, pe.speed));
+    }
+    for w in speeds.windows(2) {
+        assert!(
+            w[1].0 < w[0].0 && w[1].1 < w[0].1,
+            "speed must fall as r/d grows: {speeds:?}"
+        );
+    }
+}
+
+#[test]
+fn poiseuille_capsule_deforms_more_at_larger_ca() {
     for coupling in [Coupling::Dynamic, Coupling::Peskin] {
-        for rd in [0.25, 0.5] {
-            let c = channel(rd, 0.05, coupling, 8000);
-            eprintln!("{coupling:?} r/d {rd}: {c:?}");
+        let soft = run(0.5, 0.2, coupling);
+        let stiff = run(0.5, 0.05, coupling);
+        assert!(
+            soft.taylor > 1.5 * stiff.taylor,
+            "{coupling:?}: {soft:?} vs {stiff:?}"
+        );
+        assert!(soft.offset < 1e-3);
+    }
+}
+
+#[test]
+fn identical_runs_give_identical_bits() {
+    let go = || {
+        let nu = nu_from_tau(TAU);
+        let mut d = Domain::new_box(
+            48,
+            24,
+            [
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+                EdgeBc::Wall,
+                EdgeBc::Wall,
+            ],
+            TAU,
+        );
+        d.body_force = [8.0 * nu * U_MAX / (24.0 * 24.0), 0.0];
+        let mut be = CpuBackend::<f64>::new(&d, 2);
+        // off-axis, elliptic: nothing symmetric to hide behind
+        let c = Capsule::ellipse([12.3, 10.7], 9.0, None, 1.0, 1.2).unwrap();
+        let mut sys = CapsuleSystem::new(
+            vec![c],
+            MembraneParams::with_ks(0.02),
+            TransferKernel::Mls,
+            Coupling::Dynamic,
+        );
+        for _ in 0..400 {
+            sys.step(&mut be).unwrap();
+        }
+        let f = be.fields();
+        let mut bits: Vec<u64> = sys.capsules[0]
+            .x
+            .iter()
+            .flat_map(|p| [p[0].to_bits(), p[1].to_bits()])
+            .collect();
+        bits.extend(f.ux.iter().chain(&f.uy).chain(&f.drho).map(|v| v.to_bits()));
+        bits
+    };
+    assert_eq!(go(), go());
+}
+
+#[test]
+#[ignore]
+fn explore_dynamic_long() {
+    for (rd, tr, m) in [(0.5, Traction::Jump, 0.25), (0.5, Traction::Jump, 0.1), (0.5, Traction::Outer, 0.1)] {
+        for steps in [6000, 12000] {
+            let c = channel(rd, 0.05, Coupling::Dynamic, tr, m, steps);
+            eprintln!("{tr:?} m {m} r/d {rd} steps {steps}: {c:?}");
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn explore_dynamic_shape() {
+    let nu = nu_from_tau(TAU);
+    let (nx, ny) = (3 * H, H);
+    let g = 8.0 * nu * U_MAX / (H * H) as f64;
+    let mut d = Domain::new_box(nx, ny, [EdgeBc::Periodic, EdgeBc::Periodic, EdgeBc::Wall, EdgeBc::Wall], TAU);
+    d.body_force = [g, 0.0];
+    let prof = |y: usize| g / (2.0 * nu) * (y as f64 + 0.5) * (ny as f64 - 0.5 - y as f64);
+    d.init_u = Some((0..nx * ny).map(|n| [prof(n / nx), 0.0]).collect());
+    let mut be = backend(&d);
+    let axis = (ny as f64 - 1.0) / 2.0;
+    let c = Capsule::circle([nx as f64 / 4.0, axis], 16.0, None, 1.0).unwrap();
+    let p = MembraneParams { traction: Traction::Jump, ..MembraneParams::with_ks(nu * U_MAX / 0.05) };
+    let mut sys = CapsuleSystem::new(vec![c], p, TransferKernel::Mls, Coupling::Dynamic);
+    for s in 1..=24000 {
+        sys.step(&mut be).unwrap();
+        if s % 3000 == 0 {
+            let dg = sys.diagnostics()[0];
+            let c = &sys.capsules[0];
+            let l = capflow::membrane::capsule::edge_lengths(&c.x);
+            let (lmin, lmax) = l.iter().fold((9.0f64, 0.0f64), |a, b| (a.0.min(*b), a.1.max(*b)));
+            // tangential velocity of vertices relative to the centre, mean |.|
+            let n = c.nv();
+            let mut tang = 0.0;
+            for v in 0..n {
+                let t = [c.x[(v + 1) % n][0] - c.x[(v + n - 1) % n][0], c.x[(v + 1) % n][1] - c.x[(v + n - 1) % n][1]];
+                let tl = t[0].hypot(t[1]);
+                tang += ((c.v[v][0] - dg.velocity[0]) * t[0] + (c.v[v][1] - dg.velocity[1]) * t[1]).abs() / tl;
+            }
+            let bb = c.bbox();
+            eprintln!("{s}: u {:.5} D {:.4} or {:.3} stretch {:.2e} A {:.5} l [{lmin:.3},{lmax:.3}] tang {:.2e} box {:.2}x{:.2} F {:?}",
+                dg.velocity[0] / U_MAX, dg.taylor, dg.orientation, dg.stretch, dg.area_ratio, tang / n as f64 / U_MAX, bb[2]-bb[0], bb[3]-bb[1], sys.last);
         }
     }
 }

@@ -9,7 +9,8 @@
 //!    velocities read are the fluid's own, `u* = (sum f e + F_body/2)/rho`, without the
 //!    half-force of the previous marker forcing;
 //! 3. vertex forces: internal (stretch, bending, area, repulsion) + hydrodynamic
-//!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each vertex)
+//!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each vertex;
+//!    with [`Traction::Jump`] minus the same from a probe inside)
 //!    + the domain's uniform body force on the vertex mass, `m_v F_body / rho0`. The
 //!    last is not in the paper (its flows are pressure driven): with a body force
 //!    instead of a pressure gradient, the outer traction on a capsule moving with the
@@ -47,7 +48,7 @@ use super::capsule::Capsule;
 use super::diagnostics::{diagnose, CapsuleDiagnostics};
 use super::forces::{add_element_forces_to_vertices, element_hydro_forces, internal_forces};
 use super::invariants::check;
-use super::params::MembraneParams;
+use super::params::{MembraneParams, Traction};
 use super::verlet::verlet_step;
 use super::MembraneError;
 use crate::backend::{Backend, Probe, Stencils};
@@ -187,9 +188,15 @@ pub fn dynamic_step(
     for c in caps.iter() {
         pts.extend_from_slice(&c.x);
     }
+    let jump = p.hydrodynamic && p.traction == Traction::Jump;
     if p.hydrodynamic {
         for c in caps.iter() {
             pts.extend(c.probe_points(p.probe_distance));
+        }
+    }
+    if jump {
+        for c in caps.iter() {
+            pts.extend(c.probe_points(-p.probe_distance));
         }
     }
     let st = build_stencils(sys.kernel, &pts, backend.domain())?;
@@ -197,7 +204,8 @@ pub fn dynamic_step(
     backend.set_marker_forces(&no_stencils(), &[]);
     let probes = backend.interpolate(&st);
     let (at_markers, rest) = probes.split_at(n_tot);
-    let (at_vertices, at_probes) = rest.split_at(n_tot);
+    let (at_vertices, rest) = rest.split_at(n_tot);
+    let (at_probes, at_inner) = rest.split_at(if p.hydrodynamic { n_tot } else { 0 });
     // 3. forces
     let mut f = internal_forces(caps, &p);
     let g = backend.domain().body_force;
@@ -205,7 +213,7 @@ pub fn dynamic_step(
     let mut off = 0;
     for (c, fc) in caps.iter().zip(f.iter_mut()) {
         last.internal.push(sum(fc));
-        if g != [0.0; 2] {
+        if g != [0.0; 2] && p.traction == Traction::Outer {
             // the uniform body force acts on the membrane's mass too (rho0 = 1)
             for fv in fc.iter_mut() {
                 fv[0] += c.vertex_mass * g[0];
@@ -213,7 +221,14 @@ pub fn dynamic_step(
             }
         }
         if p.hydrodynamic {
-            let fe = element_hydro_forces(c, &at_probes[off..off + c.nv()]);
+            let mut fe = element_hydro_forces(c, &at_probes[off..off + c.nv()]);
+            if jump {
+                let fi = element_hydro_forces(c, &at_inner[off..off + c.nv()]);
+                for (a, b) in fe.iter_mut().zip(&fi) {
+                    a[0] -= b[0];
+                    a[1] -= b[1];
+                }
+            }
             last.hydrodynamic.push(sum(&fe));
             add_element_forces_to_vertices(&fe, fc);
         } else {

@@ -27,7 +27,7 @@ pub mod verlet;
 pub use capsule::{default_nv, Capsule, RestShape};
 pub use coupling::{CapsuleSystem, Coupling};
 pub use diagnostics::{diagnose, CapsuleDiagnostics};
-pub use params::{BendingForm, MembraneParams};
+pub use params::{BendingForm, MembraneParams, Traction};
 
 /// The invariant a failed check names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

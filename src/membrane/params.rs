@@ -18,6 +18,20 @@ pub enum BendingForm {
     Paper,
 }
 
+/// Which traction the hydrodynamic probes give the membrane (dynamic coupling).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Traction {
+    /// The paper's eq. 11: the outer fluid's traction only, from a probe outside each
+    /// element.
+    #[default]
+    Outer,
+    /// The jump across the membrane, outer minus inner traction, from a second probe
+    /// at the same distance inside: the load a membrane with fluid on both sides
+    /// carries (what the `peskin` coupling implies).
+    Jump,
+}
+
 /// Mechanical parameters of every capsule (lattice units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -47,6 +61,8 @@ pub struct MembraneParams {
     pub probe_distance: f64,
     /// Include the hydrodynamic element forces (dynamic coupling only).
     pub hydrodynamic: bool,
+    /// Outer traction (the paper) or the jump across the membrane.
+    pub traction: Traction,
     /// Largest allowed vertex displacement in one step (dx); beyond it a step fails.
     pub max_step_displacement: f64,
     /// Largest allowed |A/A0 - 1| before a step fails.
@@ -66,6 +82,7 @@ impl Default for MembraneParams {
             mass_ratio: 1.0,
             probe_distance: 1.2,
             hydrodynamic: true,
+            traction: Traction::Outer,
             max_step_displacement: 0.5,
             max_area_error: 0.2,
         }
