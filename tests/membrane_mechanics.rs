@@ -304,3 +304,66 @@ fn taylor_deformation_of_an_ellipse_and_mass() {
     assert!(d.orientation.abs() < 1e-9);
     assert!((c.vertex_mass * 400.0 - 2.0 * std::f64::consts::PI * 100.0).abs() < 1e-9);
 }
+
+#[test]
+fn hydrodynamic_element_forces_have_the_right_signs_and_totals() {
+    use capflow::backend::Probe;
+    let c = Capsule::circle([0.0, 0.0], 20.0, Some(200), 1.0).unwrap();
+    let m = c.markers();
+    // uniform overpressure: compressive, no net force
+    let probes: Vec<Probe> = m
+        .iter()
+        .map(|_| Probe {
+            drho: 0.03,
+            ..Probe::default()
+        })
+        .collect();
+    let fe = element_hydro_forces(&c, &probes);
+    let tot = fe.iter().fold([0.0; 2], |a, b| [a[0] + b[0], a[1] + b[1]]);
+    assert!(tot[0].abs() < 1e-15 && tot[1].abs() < 1e-15);
+    for (f, p) in fe.iter().zip(&m) {
+        assert!(
+            f[0] * p[0] + f[1] * p[1] < 0.0,
+            "overpressure must push inward"
+        );
+    }
+    // pressure falling along x, p - p0 = -G x: net force +G A along x (the push of
+    // a pressure gradient on the enclosed area)
+    let g = 1e-4;
+    let probes: Vec<Probe> = m
+        .iter()
+        .map(|p| Probe {
+            drho: -g * p[0] / capflow::lattice::CS2,
+            ..Probe::default()
+        })
+        .collect();
+    let tot = element_hydro_forces(&c, &probes)
+        .iter()
+        .fold([0.0; 2], |a, b| [a[0] + b[0], a[1] + b[1]]);
+    let a = c.area();
+    assert!(
+        (tot[0] - g * a).abs() < 1e-3 * g * a && tot[1].abs() < 1e-12,
+        "{tot:?} vs {}",
+        g * a
+    );
+    // a uniform viscous stress has no net traction on a closed curve; a pure shear
+    // sigma_xy = s pulls the right-hand side up (+y) and the top to the right
+    let s = 2e-3;
+    let probes: Vec<Probe> = m
+        .iter()
+        .map(|_| Probe {
+            stress: [0.0, s, 0.0],
+            ..Probe::default()
+        })
+        .collect();
+    let fe = element_hydro_forces(&c, &probes);
+    let tot = fe.iter().fold([0.0; 2], |a, b| [a[0] + b[0], a[1] + b[1]]);
+    assert!(tot[0].abs() < 1e-15 && tot[1].abs() < 1e-15);
+    let right = m.iter().position(|p| p[0] > 9.9).unwrap();
+    assert!(fe[right][1] > 0.0 && fe[right][0].abs() < 0.05 * fe[right][1]);
+    // element forces are handed half to each vertex: totals unchanged
+    let mut fv = vec![[0.0; 2]; c.nv()];
+    add_element_forces_to_vertices(&fe, &mut fv);
+    let tv = fv.iter().fold([0.0; 2], |a, b| [a[0] + b[0], a[1] + b[1]]);
+    assert!((tv[0] - tot[0]).abs() < 1e-15 && (tv[1] - tot[1]).abs() < 1e-15);
+}

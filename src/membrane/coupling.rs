@@ -18,7 +18,8 @@
 //!    mass a capsule of mass ratio 1 would be held back by exactly that;
 //! 4. Verlet (eqs. 12-13) per vertex from the interpolated vertex velocity:
 //!    X(t+1), U(t+1);
-//! 5. direct forcing on the markers: `F_m = (U_m - u*_m)/dt * l_m`, U_m the mean of the
+//! 5. direct forcing on the markers: `F_m = (U_m - u*_m)/dt * l_m` (then optionally
+//!    corrected, see [`CapsuleSystem::forcing_iterations`]), U_m the mean of the
 //!    element's two new vertex velocities, `l_m` the element length (the marker's
 //!    share of the membrane, times one spacing of thickness: a force density times
 //!    the marker's volume), spread with the same stencils as the interpolation
@@ -52,7 +53,7 @@ use super::params::{MembraneParams, Traction};
 use super::verlet::verlet_step;
 use super::MembraneError;
 use crate::backend::{Backend, Probe, Stencils};
-use crate::ib::{build_stencils, prefix, TransferKernel};
+use crate::ib::{build_stencils, gather, prefix, spread, TransferKernel};
 use serde::{Deserialize, Serialize};
 
 /// Lattice time step.
@@ -96,8 +97,17 @@ pub struct CapsuleSystem {
     /// Run the self-intersection check every this many steps (0: never). The other
     /// invariants are checked every step.
     pub intersection_check_every: u64,
+    /// Direct-forcing passes per step (dynamic coupling). 1 is the single pass of
+    /// Favier et al. (the paper's); n > 1 is multi-direct forcing (Wang, Fan & Luo
+    /// 2008): the force is corrected n - 1 times by the slip left after spreading it,
+    /// `F += (U - u* - I S F) l` (velocity change of a collision = force density,
+    /// rho ~ 1), computed on the CPU from the stencils (no extra backend calls).
+    pub forcing_iterations: u32,
     /// Force totals of the last step.
     pub last: StepForces,
+    /// Dense per-node scratch for multi-direct forcing; only stencil nodes are
+    /// touched (and zeroed again after use).
+    scratch: Vec<[f64; 2]>,
     steps: u64,
 }
 
@@ -120,7 +130,9 @@ impl CapsuleSystem {
             kernel,
             coupling,
             intersection_check_every: 10,
+            forcing_iterations: 1,
             last: StepForces::default(),
+            scratch: Vec::new(),
             steps: 0,
         }
     }
@@ -248,7 +260,6 @@ pub fn dynamic_step(
     let mut off = 0;
     for c in caps.iter() {
         let n = c.nv();
-        let start = fm.len();
         for e in 0..n {
             let (a, b) = (c.v[e], c.v[(e + 1) % n]);
             let um = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
@@ -256,12 +267,39 @@ pub fn dynamic_step(
             let l = lengths[off + e];
             fm.push([(um[0] - q.u[0]) / DT * l, (um[1] - q.u[1]) / DT * l]);
         }
-        last.on_fluid.push(sum(&fm[start..]));
         off += n;
+    }
+    let spread_st = prefix(&st, n_tot);
+    if sys.forcing_iterations > 1 {
+        let slip: Vec<[f64; 2]> = fm
+            .iter()
+            .zip(&lengths)
+            .map(|(f, l)| [f[0] / l, f[1] / l])
+            .collect();
+        let nodes = backend.domain().nx * backend.domain().ny;
+        if sys.scratch.len() != nodes {
+            sys.scratch = vec![[0.0; 2]; nodes];
+        }
+        for _ in 1..sys.forcing_iterations {
+            spread(&spread_st, &fm, &mut sys.scratch);
+            let du = gather(&spread_st, &sys.scratch);
+            for &n in &spread_st.node {
+                sys.scratch[n as usize] = [0.0; 2];
+            }
+            for m in 0..n_tot {
+                fm[m][0] += (slip[m][0] - du[m][0]) * lengths[m];
+                fm[m][1] += (slip[m][1] - du[m][1]) * lengths[m];
+            }
+        }
+    }
+    let mut off = 0;
+    for c in caps.iter() {
+        last.on_fluid.push(sum(&fm[off..off + c.nv()]));
+        off += c.nv();
     }
     sys.last = last;
     sys.check_all()?;
-    backend.set_marker_forces(&prefix(&st, n_tot), &fm);
+    backend.set_marker_forces(&spread_st, &fm);
     backend.step(1);
     sys.steps += 1;
     Ok(())
