@@ -149,7 +149,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             match run::run(&r, b.as_mut(), &opts) {
                 Ok(s) => {
                     println!(
-                        "done: {} steps (t* = {:.3}) in {:.1} s, {:.0} MLUPs; outputs in {}",
+                        "done: {}; {} steps (t* = {:.3}) in {:.1} s, {:.0} MLUPs; outputs in {}",
+                        s.ending_reason,
                         s.steps,
                         s.t_star,
                         s.wall_s,
@@ -158,7 +159,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
                     );
                     Ok(ExitCode::SUCCESS)
                 }
-                Err(e @ RunError::Unstable { .. }) => {
+                Err(e @ (RunError::Unstable { .. } | RunError::Membrane { .. })) => {
                     eprintln!("error: {e}");
                     Ok(ExitCode::from(EXIT_UNSTABLE))
                 }

@@ -2,6 +2,7 @@
 //! frames and the summary. Both backends go through the same code, so the same scene
 //! gives the same files whichever ran it.
 
+mod capsules;
 pub mod health;
 mod sink;
 
@@ -10,7 +11,9 @@ pub use sink::Sink;
 
 use crate::backend::{Backend, BackendInfo, State};
 use crate::domain::Fields;
+use crate::membrane::{CapsuleDiagnostics, CapsuleSystem, MembraneError};
 use crate::scene::{Resolved, UnitTable};
+use capsules::CapsuleRun;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -51,6 +54,18 @@ pub enum RunError {
         /// Where the last good fields were written.
         kept: PathBuf,
     },
+    /// A membrane broke an invariant.
+    #[error("membrane failure at step {step}: {error}; the last good state (step {last_good_step}) is in {}", kept.display())]
+    Membrane {
+        /// The step that failed.
+        step: u64,
+        /// Which capsule and invariant.
+        error: MembraneError,
+        /// Step of the kept state.
+        last_good_step: u64,
+        /// Where the last good fields were written.
+        kept: PathBuf,
+    },
 }
 
 /// How a run ended.
@@ -61,6 +76,10 @@ pub enum Ending {
     EndTime,
     /// Stopped because the fields broke an invariant.
     Unstable,
+    /// Stopped before a capsule's stencil reached the outlet.
+    CapsuleReachedOutlet,
+    /// Stopped because a membrane broke an invariant.
+    MembraneFailed,
 }
 
 /// What `summary.json` holds.
@@ -78,6 +97,8 @@ pub struct Summary {
     pub backend: BackendInfo,
     /// How it ended.
     pub ending: Ending,
+    /// The same, in words.
+    pub ending_reason: String,
     /// Steps done.
     pub steps: u64,
     /// t* reached.
@@ -92,6 +113,10 @@ pub struct Summary {
     pub diagnostics: Diagnostics,
     /// The breach, when unstable.
     pub breach: Option<Breach>,
+    /// The failed membrane invariant, naming the capsule.
+    pub membrane_failure: Option<String>,
+    /// Final diagnostics per capsule (lattice units).
+    pub capsules: Vec<CapsuleDiagnostics>,
     /// Frames written (step, t*).
     pub frames: Vec<(u64, f64)>,
 }
@@ -103,87 +128,186 @@ pub fn run(
     opts: &RunOptions,
 ) -> Result<Summary, RunError> {
     let mut sink = Sink::new(res, &opts.out)?;
+    let mut caps = CapsuleRun::new(res, &opts.out)?;
     let start = Instant::now();
     let fluid = res.domain.fluid_nodes() as f64;
     let band = res.scene.run.rho_band;
     let check_every = res.scene.run.check_every;
+    let series_every = res.series_every;
     let mut bar = Progress::new(res.steps, opts.progress);
 
     let start_step = backend.steps_done();
     let mut fields = backend.fields();
-    let mut good: (State, Fields) = (backend.save_state(), fields.clone());
+    let mut good = Good {
+        state: backend.save_state(),
+        fields: fields.clone(),
+        caps: caps.as_ref().map(|c| c.sys.clone()),
+    };
     let mut frames = res.frame_steps.iter().copied().peekable();
     let mut step_s = 0.0;
-    let mut breach = None;
-    let mut unstable_at = None;
+    let mut stop: Option<Stop> = None;
     loop {
         let s = backend.steps_done();
         while frames.peek().is_some_and(|f| *f < s) {
             frames.next();
         }
+        let t = res.t_star(s);
+        if let Some(c) = caps.as_mut() {
+            if s % series_every == 0 || s >= res.steps {
+                c.record(t)?;
+            }
+        }
         if frames.peek() == Some(&s) {
-            sink.frame(s, res.t_star(s), &fields)?;
+            let outlines = caps.as_ref().map(|c| c.outlines()).unwrap_or_default();
+            let k = sink.frame(s, t, &fields, &outlines)?;
+            if let Some(c) = &caps {
+                c.write_vtp(&opts.out.join(format!("fields/capsules_{k:04}.vtp")), t)?;
+            }
             frames.next();
         }
-        if s >= res.steps {
+        if s >= res.steps || stop.is_some() {
             break;
         }
         let next_check = (s / check_every + 1) * check_every;
-        let target = next_check
+        let mut target = next_check
             .min(res.steps)
             .min(frames.peek().copied().unwrap_or(u64::MAX));
+        if caps.is_some() {
+            target = target.min((s / series_every + 1) * series_every);
+        }
         let t0 = Instant::now();
-        backend.step(target - s);
+        match caps.as_mut() {
+            None => backend.step(target - s),
+            Some(c) => {
+                while backend.steps_done() < target {
+                    if let Err(e) = c.step(backend) {
+                        stop = Some(Stop::Membrane(backend.steps_done() + 1, e));
+                        break;
+                    }
+                    if let Some(k) = c.at_outlet() {
+                        stop = Some(Stop::Outlet(k));
+                        break;
+                    }
+                }
+            }
+        }
         step_s += t0.elapsed().as_secs_f64();
         fields = backend.fields();
         if let Some(b) = health::check(&res.domain, &fields, band) {
             // Go back to the last good state and find the exact step that broke.
-            backend.load_state(&good.0);
+            let now = backend.steps_done();
+            restore(backend, &mut caps, &good);
             let (step, b) =
-                find_first_bad(backend, res, band, target, &mut good).unwrap_or((target, b));
-            breach = Some(b);
-            unstable_at = Some(step);
+                find_first_bad(backend, &mut caps, res, band, now, &mut good).unwrap_or((now, b));
+            stop = Some(Stop::Fluid(step, b));
             break;
         }
-        good = (backend.save_state(), fields.clone());
+        if !matches!(stop, Some(Stop::Membrane(..))) {
+            good = Good {
+                state: backend.save_state(),
+                fields: fields.clone(),
+                caps: caps.as_ref().map(|c| c.sys.clone()),
+            };
+        }
         bar.update(
-            target,
-            res.t_star(target),
-            fluid * (target - start_step) as f64 / step_s.max(1e-9) / 1e6,
+            backend.steps_done(),
+            res.t_star(backend.steps_done()),
+            fluid * (backend.steps_done() - start_step) as f64 / step_s.max(1e-9) / 1e6,
         );
     }
     bar.finish();
     let steps = backend.steps_done();
+    let (ending, breach, membrane_failure) = match &stop {
+        None => (Ending::EndTime, None, None),
+        Some(Stop::Outlet(_)) => (Ending::CapsuleReachedOutlet, None, None),
+        Some(Stop::Fluid(_, b)) => (Ending::Unstable, Some(b.clone()), None),
+        Some(Stop::Membrane(_, e)) => (Ending::MembraneFailed, None, Some(e.to_string())),
+    };
     let summary = Summary {
         version: env!("CARGO_PKG_VERSION"),
         scene: res.scene.clone(),
         source: res.source.display().to_string(),
         units: res.unit_table(),
         backend: backend.info(),
-        ending: if breach.is_some() {
-            Ending::Unstable
-        } else {
-            Ending::EndTime
+        ending,
+        ending_reason: match &stop {
+            None => format!("reached the end time t* = {:.4}", res.t_star(res.steps)),
+            Some(Stop::Outlet(k)) => format!(
+                "capsule {k}'s stencil reached the outlet at t* = {:.4}",
+                res.t_star(steps)
+            ),
+            Some(Stop::Fluid(step, b)) => format!(
+                "unstable at step {step}: {} at node ({}, {})",
+                b.invariant, b.x, b.y
+            ),
+            Some(Stop::Membrane(step, e)) => format!("membrane failed at step {step}: {e}"),
         },
         steps,
         t_star: res.t_star(steps),
         wall_s: start.elapsed().as_secs_f64(),
         step_s,
         mlups: fluid * (steps - start_step) as f64 / step_s.max(1e-9) / 1e6,
-        diagnostics: health::diagnostics(&res.domain, &good.1, res.u_ref),
+        diagnostics: health::diagnostics(&res.domain, &good.fields, res.u_ref),
         breach: breach.clone(),
+        membrane_failure,
+        capsules: caps
+            .as_ref()
+            .map(|c| c.sys.diagnostics())
+            .unwrap_or_default(),
         frames: sink.frames_written(),
     };
-    let kept = sink.finish(&summary, breach.as_ref().map(|_| &good.1))?;
-    match (breach, unstable_at) {
-        (Some(breach), Some(step)) => Err(RunError::Unstable {
+    let failed = matches!(stop, Some(Stop::Fluid(..) | Stop::Membrane(..)));
+    if let (Some(c), true) = (&good.caps, failed) {
+        crate::output::write_vtp(
+            &opts.out.join("last_good_capsules.vtp"),
+            &c.capsules.iter().map(|c| c.x.clone()).collect::<Vec<_>>(),
+            None,
+            crate::output::VtkEncoding::Binary,
+        )?;
+    }
+    let kept = sink.finish(&summary, failed.then_some(&good.fields))?;
+    if let Some(c) = caps {
+        c.finish(&opts.out)?;
+    }
+    match stop {
+        Some(Stop::Fluid(step, breach)) => Err(RunError::Unstable {
             step,
             t_star: res.t_star(step),
             breach,
-            last_good_step: good.0.step,
+            last_good_step: good.state.step,
+            kept: kept.unwrap_or_default(),
+        }),
+        Some(Stop::Membrane(step, error)) => Err(RunError::Membrane {
+            step,
+            error,
+            last_good_step: good.state.step,
             kept: kept.unwrap_or_default(),
         }),
         _ => Ok(summary),
+    }
+}
+
+/// Why the loop stopped before the end time.
+enum Stop {
+    /// A capsule (numbered from 1) reached the outlet.
+    Outlet(usize),
+    /// The fluid broke an invariant at this step.
+    Fluid(u64, Breach),
+    /// A membrane check failed on this step (the fluid was not stepped).
+    Membrane(u64, MembraneError),
+}
+
+/// The last state that passed every check.
+struct Good {
+    state: State,
+    fields: Fields,
+    caps: Option<CapsuleSystem>,
+}
+
+fn restore(backend: &mut dyn Backend, caps: &mut Option<CapsuleRun>, good: &Good) {
+    backend.load_state(&good.state);
+    if let (Some(c), Some(g)) = (caps.as_mut(), &good.caps) {
+        c.sys = g.clone();
     }
 }
 
@@ -191,18 +315,26 @@ pub fn run(
 /// first bad step and its breach; `good` is advanced to the step before it.
 fn find_first_bad(
     backend: &mut dyn Backend,
+    caps: &mut Option<CapsuleRun>,
     res: &Resolved,
     band: f64,
     until: u64,
-    good: &mut (State, Fields),
+    good: &mut Good,
 ) -> Option<(u64, Breach)> {
     while backend.steps_done() < until {
-        backend.step(1);
+        match caps.as_mut() {
+            Some(c) => c.step(backend).ok()?,
+            None => backend.step(1),
+        }
         let f = backend.fields();
         if let Some(b) = health::check(&res.domain, &f, band) {
             return Some((backend.steps_done(), b));
         }
-        *good = (backend.save_state(), f);
+        *good = Good {
+            state: backend.save_state(),
+            fields: f,
+            caps: caps.as_ref().map(|c| c.sys.clone()),
+        };
     }
     None
 }

@@ -25,7 +25,7 @@ pub struct Sink {
     pvd: PvdWriter,
     written: Vec<(u64, f64)>,
     /// Frames whose quantity had no range yet (uniform so far), rendered once one is fixed.
-    pending: Vec<(usize, f64, Fields)>,
+    pending: Vec<(usize, f64, Fields, Vec<Vec<[f64; 2]>>)>,
 }
 
 impl Sink {
@@ -87,7 +87,13 @@ impl Sink {
     }
 
     /// Write frame `step` (time t*).
-    pub fn frame(&mut self, step: u64, t: f64, f: &Fields) -> Result<(), OutputError> {
+    pub fn frame(
+        &mut self,
+        step: u64,
+        t: f64,
+        f: &Fields,
+        outlines: &[Vec<[f64; 2]>],
+    ) -> Result<usize, OutputError> {
         let k = self.written.len();
         let p0 = self.p0(f);
         if self.vtk {
@@ -122,22 +128,22 @@ impl Sink {
                 }
             }
             if self.ranges.contains_key(&q) {
-                self.png(q, k, t, &v)?;
+                self.png(q, k, t, &v, outlines)?;
             } else {
                 waiting = true;
             }
         }
         if waiting {
-            self.pending.push((k, t, f.clone()));
+            self.pending.push((k, t, f.clone(), outlines.to_vec()));
         }
-        Ok(())
+        Ok(k)
     }
 
     fn flush_pending(&mut self, q: Quantity) -> Result<(), OutputError> {
-        for (k, t, f) in std::mem::take(&mut self.pending) {
+        for (k, t, f, o) in std::mem::take(&mut self.pending) {
             let v = q.compute(&f, &Scales::new(self.u_ref, self.p0(&f)));
-            self.png(q, k, t, &v)?;
-            self.pending.push((k, t, f));
+            self.png(q, k, t, &v, &o)?;
+            self.pending.push((k, t, f, o));
         }
         // Keep only frames some quantity still waits for.
         if self.quantities.iter().all(|q| self.ranges.contains_key(q)) {
@@ -146,7 +152,14 @@ impl Sink {
         Ok(())
     }
 
-    fn png(&self, q: Quantity, k: usize, t: f64, v: &[f64]) -> Result<(), OutputError> {
+    fn png(
+        &self,
+        q: Quantity,
+        k: usize,
+        t: f64,
+        v: &[f64],
+        outlines: &[Vec<[f64; 2]>],
+    ) -> Result<(), OutputError> {
         let caption = format!("t* = {t:.3}");
         let frame = output::Frame {
             nx: self.nx,
@@ -157,7 +170,7 @@ impl Sink {
             colormap: q.colormap(),
             title: q.title(),
             caption: &caption,
-            outlines: &[],
+            outlines,
         };
         output::write_frame_png(
             &self.out.join(format!("frames/{}_{k:04}.png", q.name())),

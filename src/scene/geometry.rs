@@ -95,7 +95,27 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
             ));
         }
     }
+    let capsules = match &scene.capsules {
+        None => None,
+        Some(spec) => {
+            let origin = match &expansion {
+                Some(e) => [0.0, e.axis_y],
+                None => [0.0, 0.0],
+            };
+            Some(super::capsules::resolve(
+                spec, &domain, origin, l_ref, u_ref, file,
+            )?)
+        }
+    };
+    let series_every = match scene.run.series_every {
+        Some(0) => return Err(invalid(file, "run.series_every", "must be at least 1")),
+        Some(n) => n,
+        // 50 rows per time unit by default.
+        None => ((l_ref / u_ref) / 50.0).round().max(1.0) as u64,
+    };
     Ok(Resolved {
+        series_every,
+        capsules,
         source: file.to_path_buf(),
         scene,
         domain,

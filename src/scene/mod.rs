@@ -6,10 +6,12 @@
 //! boundary condition per edge and rectangle/circle obstacles. Unknown keys are
 //! refused by name; every semantic error names the file, the key and the problem.
 
+mod capsules;
 mod geometry;
 mod schema;
 mod table;
 
+pub use capsules::CapsuleSetup;
 pub use geometry::ExpansionLayout;
 pub use schema::*;
 pub use table::UnitTable;
@@ -77,6 +79,10 @@ pub struct Resolved {
     pub warnings: Vec<String>,
     /// Expansion layout, for the paper's geometry.
     pub expansion: Option<ExpansionLayout>,
+    /// Capsules, when the scene has any.
+    pub capsules: Option<CapsuleSetup>,
+    /// Steps between rows of `capsules.csv`.
+    pub series_every: u64,
 }
 
 impl Resolved {

@@ -24,6 +24,9 @@ pub struct Scene {
     /// Edge conditions (box geometry only; the expansion fixes its own).
     #[serde(default)]
     pub boundaries: Option<Boundaries>,
+    /// Capsules and their coupling (none when absent).
+    #[serde(default)]
+    pub capsules: Option<Capsules>,
     /// How long and what to write.
     #[serde(default)]
     pub run: RunSpec,
@@ -244,6 +247,9 @@ pub struct RunSpec {
     /// Or a frame every N steps.
     #[serde(default)]
     pub frame_every: Option<u64>,
+    /// Steps between rows of capsules.csv (default: 50 per time unit).
+    #[serde(default)]
+    pub series_every: Option<u64>,
     /// Steps between stability checks (the last good state is kept at each).
     #[serde(default = "default_check_every")]
     pub check_every: u64,
@@ -266,6 +272,7 @@ impl Default for RunSpec {
             steps: None,
             frames_at: None,
             frame_every: None,
+            series_every: None,
             check_every: default_check_every(),
             rho_band: default_rho_band(),
         }
@@ -308,4 +315,73 @@ impl Default for OutputSpec {
             png_scale: 0,
         }
     }
+}
+
+/// The capsules of a scene: shared membrane parameters, coupling and transfer kernel,
+/// and a list of capsules or trains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Capsules {
+    /// Coupling method: `dynamic` (the paper's) or `peskin`.
+    #[serde(default)]
+    pub coupling: crate::membrane::Coupling,
+    /// Lattice-marker transfer: `mls` (the paper's), `peskin4` or `roma3`.
+    #[serde(default)]
+    pub kernel: crate::ib::TransferKernel,
+    /// Capillary number Ca = rho nu u_max / k_s.
+    pub ca: f64,
+    /// Bending number E_b = k_b / (k_s R^2).
+    #[serde(default = "default_e_b")]
+    pub e_b: f64,
+    /// Area penalty coefficient k_a (1: the paper's incompressible membrane).
+    #[serde(default = "default_k_a")]
+    pub k_a: f64,
+    /// Reference pressure of the area penalty, lattice units (default k_s).
+    #[serde(default)]
+    pub p_ref: Option<f64>,
+    /// Membrane mass over rho0 pi R^2.
+    #[serde(default = "default_mass_ratio")]
+    pub mass_ratio: f64,
+    /// Vertex spacing in dx (default 1; ignored when `nv` is given).
+    #[serde(default)]
+    pub vertex_spacing: Option<f64>,
+    /// Vertices per capsule.
+    #[serde(default)]
+    pub nv: Option<usize>,
+    /// The capsules (or trains of them).
+    pub list: Vec<CapsuleSpec>,
+}
+
+fn default_e_b() -> f64 {
+    0.05
+}
+fn default_k_a() -> f64 {
+    1.0
+}
+fn default_mass_ratio() -> f64 {
+    1.0
+}
+
+/// One capsule, or a train of `count` capsules `spacing` apart along x.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CapsuleSpec {
+    /// Diameter over the channel width d (the paper's r/d; r is a diameter).
+    pub r_over_d: f64,
+    /// Centre of the first capsule in units of d: x from the inlet, y from the axis
+    /// (expansion) or from the bottom row (box, where d is flow.l_ref).
+    pub center: [f64; 2],
+    /// Capsules in the train.
+    #[serde(default = "default_count")]
+    pub count: usize,
+    /// Centre spacing along x, in units of d.
+    #[serde(default = "default_spacing")]
+    pub spacing: f64,
+}
+
+fn default_count() -> usize {
+    1
+}
+fn default_spacing() -> f64 {
+    1.0
 }

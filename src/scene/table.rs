@@ -67,7 +67,7 @@ impl UnitTable {
             steps: r.steps,
             t_end: r.t_star(r.steps),
             frames: r.frame_steps.len(),
-            k_s: None,
+            k_s: r.capsules.as_ref().map(|c| c.params.k_s),
             edges: Side::ALL
                 .iter()
                 .map(|s| format!("{}: {:?}", super::geometry::side_name(*s), d.edge(*s)))

@@ -1,0 +1,159 @@
+//! The capsule side of a run: the coupled step, `capsules.csv`, the outlet rule, and
+//! the plot of the time series.
+
+use crate::backend::Backend;
+use crate::membrane::{CapsuleSystem, MembraneError};
+use crate::output::{self, CsvWriter, OutputError, Plot};
+use crate::scene::Resolved;
+use std::path::{Path, PathBuf};
+
+/// Columns of `capsules.csv`.
+pub const COLUMNS: [&str; 9] = [
+    "t_star",
+    "capsule",
+    "x_cm_over_d",
+    "y_cm_over_d",
+    "u_cm_x_over_u_max",
+    "u_cm_y_over_u_max",
+    "perimeter_stretch",
+    "area_ratio",
+    "taylor_deformation",
+];
+
+/// Capsules of a running scene with their time series.
+pub struct CapsuleRun {
+    /// The coupled system.
+    pub sys: CapsuleSystem,
+    csv: CsvWriter,
+    csv_path: PathBuf,
+    origin: [f64; 2],
+    d: f64,
+    u_ref: f64,
+    outlet_x: f64,
+    reach: f64,
+    /// (t*, per capsule [x_cm/d, u_cm_x/u_max, stretch]) for the plot.
+    series: Vec<(f64, Vec<[f64; 3]>)>,
+}
+
+impl CapsuleRun {
+    /// Start from a resolved scene with capsules; None when it has none.
+    pub fn new(res: &Resolved, out: &Path) -> Result<Option<Self>, OutputError> {
+        let Some(setup) = &res.capsules else {
+            return Ok(None);
+        };
+        let sys = CapsuleSystem::new(
+            setup.capsules.clone(),
+            setup.params,
+            setup.kernel,
+            setup.coupling,
+        );
+        let csv_path = out.join("capsules.csv");
+        let csv = CsvWriter::create(&csv_path, &COLUMNS)?;
+        let origin = res.expansion.map_or([0.0, 0.0], |e| [0.0, e.axis_y]);
+        Ok(Some(Self {
+            sys,
+            csv,
+            csv_path,
+            origin,
+            d: res.l_ref,
+            u_ref: res.u_ref,
+            // The outlet column, when the right edge is open.
+            outlet_x: if res.domain.edge(crate::domain::Side::Right).is_open() {
+                (res.domain.nx - 1) as f64
+            } else {
+                f64::INFINITY
+            },
+            // A capsule's stencil reaches its half-width beyond the vertices (plus the
+            // probes, 1.2 dx out, for the dynamic coupling).
+            reach: setup.kernel.half_width() + setup.params.probe_distance,
+            series: Vec::new(),
+        }))
+    }
+
+    /// One coupled step (membrane update, spreading, one fluid step).
+    pub fn step(&mut self, backend: &mut dyn Backend) -> Result<(), MembraneError> {
+        self.sys.step(backend)
+    }
+
+    /// The first capsule (numbered from 1, left to right) whose stencil would reach the
+    /// outlet column, if any.
+    pub fn at_outlet(&self) -> Option<usize> {
+        self.sys
+            .capsules
+            .iter()
+            .position(|c| {
+                c.x.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max) + self.reach
+                    >= self.outlet_x - 1.0
+            })
+            .map(|k| k + 1)
+    }
+
+    /// Outlines for frames: each capsule's vertices in lattice coordinates.
+    pub fn outlines(&self) -> Vec<Vec<[f64; 2]>> {
+        self.sys.capsules.iter().map(|c| c.x.clone()).collect()
+    }
+
+    /// Append one row per capsule at time t*.
+    pub fn record(&mut self, t: f64) -> Result<(), OutputError> {
+        let mut per = Vec::new();
+        for (k, g) in self.sys.diagnostics().iter().enumerate() {
+            let row = [
+                t,
+                (k + 1) as f64,
+                (g.centre[0] - self.origin[0]) / self.d,
+                (g.centre[1] - self.origin[1]) / self.d,
+                g.velocity[0] / self.u_ref,
+                g.velocity[1] / self.u_ref,
+                g.stretch,
+                g.area_ratio,
+                g.taylor,
+            ];
+            self.csv.row(&row)?;
+            per.push([row[2], row[4], row[6]]);
+        }
+        self.series.push((t, per));
+        Ok(())
+    }
+
+    /// Membrane vertices as VTK PolyData.
+    pub fn write_vtp(&self, path: &Path, t: f64) -> Result<(), OutputError> {
+        output::write_vtp(path, &self.outlines(), Some(t), output::VtkEncoding::Binary)
+    }
+
+    /// Close `capsules.csv` and draw `capsules.png`: x_cm/d, u_cm_x/u_max and the
+    /// perimeter stretch against t*, one line per capsule.
+    pub fn finish(self, out: &Path) -> Result<(), OutputError> {
+        self.csv.finish()?;
+        let _ = &self.csv_path;
+        if self.series.len() < 2 {
+            return Ok(());
+        }
+        let n = self.series[0].1.len();
+        let names = ["x_cm/d", "u_cm,x/u_max", "perimeter stretch (p-p0)/p0"];
+        // Three panels stacked in one image, sharing the t* axis.
+        let mut panels = Vec::new();
+        for (j, name) in names.iter().enumerate() {
+            let mut plot = Plot::new(*name, "t*", *name);
+            plot.height = 360;
+            for k in 0..n {
+                let pts: Vec<[f64; 2]> = self.series.iter().map(|(t, v)| [*t, v[k][j]]).collect();
+                plot = plot.with(format!("capsule {}", k + 1), pts);
+            }
+            panels.push(output::plot::render_plot(&plot));
+        }
+        let w = panels.iter().map(|p| p.width).max().unwrap_or(1);
+        let h: u32 = panels.iter().map(|p| p.height).sum();
+        let mut img = output::Image::new(w, h, [255, 255, 255]);
+        let mut y0 = 0;
+        for p in &panels {
+            for y in 0..p.height {
+                for x in 0..p.width {
+                    img.set(x as i64, (y0 + y) as i64, p.get(x, y));
+                }
+            }
+            y0 += p.height;
+        }
+        img.save_png(&out.join("capsules.png"))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,207 @@
+//! Capsules of a scene: positions in units of d turned into lattice coordinates,
+//! parameters from Ca, and the checks that refuse overlaps.
+
+use super::{invalid, Capsules, SceneError};
+use crate::domain::{Domain, EdgeBc, Side};
+use crate::ib::TransferKernel;
+use crate::lattice::units;
+use crate::membrane::{Capsule, Coupling, MembraneParams};
+use std::path::Path;
+
+/// The capsules of a resolved scene, ready for a [`crate::membrane::CapsuleSystem`].
+#[derive(Debug, Clone)]
+pub struct CapsuleSetup {
+    /// The capsules, numbered left to right as in the paper (capsule 1 is upstream).
+    pub capsules: Vec<Capsule>,
+    /// Shared mechanical parameters (k_s from Ca).
+    pub params: MembraneParams,
+    /// Transfer kernel.
+    pub kernel: TransferKernel,
+    /// Coupling method.
+    pub coupling: Coupling,
+    /// Capsule diameters in nodes, in the same order.
+    pub diameters: Vec<f64>,
+}
+
+/// Build and check the capsules. `origin` is the lattice point of the scene's (0, 0)
+/// (the inlet on the axis for the expansion), `d` the length unit in nodes.
+pub(super) fn resolve(
+    spec: &Capsules,
+    domain: &Domain,
+    origin: [f64; 2],
+    d: f64,
+    u_ref: f64,
+    file: &Path,
+) -> Result<CapsuleSetup, SceneError> {
+    let pos = |k: &str, v: f64| -> Result<(), SceneError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(invalid(
+                file,
+                k,
+                format!("must be a finite number > 0, got {v}"),
+            ))
+        }
+    };
+    pos("capsules.ca", spec.ca)?;
+    pos("capsules.mass_ratio", spec.mass_ratio)?;
+    for (k, v) in [("capsules.e_b", spec.e_b), ("capsules.k_a", spec.k_a)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(invalid(
+                file,
+                k,
+                format!("must be a finite number >= 0, got {v}"),
+            ));
+        }
+    }
+    if let Some(p) = spec.p_ref {
+        pos("capsules.p_ref", p)?;
+    }
+    if let Some(s) = spec.vertex_spacing {
+        pos("capsules.vertex_spacing", s)?;
+    }
+    if spec.list.is_empty() {
+        return Err(invalid(
+            file,
+            "capsules.list",
+            "is empty: give at least one capsule, or drop [capsules]",
+        ));
+    }
+    let nu = units::nu_from_tau(domain.tau);
+    let k_s = units::ks_from_ca(spec.ca, nu, u_ref);
+    let mut params = MembraneParams::with_ks(k_s);
+    params.e_b = spec.e_b;
+    params.k_a = spec.k_a;
+    params.p_ref = spec.p_ref;
+    params.mass_ratio = spec.mass_ratio;
+
+    // Centres and diameters in lattice units, with the key that placed each.
+    let mut placed: Vec<([f64; 2], f64, String)> = Vec::new();
+    for (k, c) in spec.list.iter().enumerate() {
+        let key = format!("capsules.list[{k}]");
+        pos(&format!("{key}.r_over_d"), c.r_over_d)?;
+        if c.count == 0 {
+            return Err(invalid(file, &format!("{key}.count"), "must be at least 1"));
+        }
+        if !(c.center[0].is_finite() && c.center[1].is_finite() && c.spacing.is_finite()) {
+            return Err(invalid(file, &key, "center and spacing must be finite"));
+        }
+        for j in 0..c.count {
+            let centre = [
+                origin[0] + (c.center[0] + j as f64 * c.spacing) * d,
+                origin[1] + c.center[1] * d,
+            ];
+            let what = if c.count > 1 {
+                format!("{key} (capsule {} of the train)", j + 1)
+            } else {
+                key.clone()
+            };
+            placed.push((centre, c.r_over_d * d, what));
+        }
+    }
+    placed.sort_by(|a, b| a.0[0].total_cmp(&b.0[0]));
+    for (centre, diam, what) in &placed {
+        check_inside(domain, *centre, diam / 2.0, what, file)?;
+    }
+    for i in 0..placed.len() {
+        for j in i + 1..placed.len() {
+            let (a, b) = (&placed[i], &placed[j]);
+            let dist = (a.0[0] - b.0[0]).hypot(a.0[1] - b.0[1]);
+            // Vertices of different capsules must start at least 1 dx apart.
+            if dist < (a.1 + b.1) / 2.0 + 1.0 {
+                return Err(invalid(
+                    file,
+                    &b.2,
+                    format!(
+                        "overlaps {}: centres {dist:.2} nodes apart, diameters {:.2} and {:.2} nodes (need a gap of at least 1 dx)",
+                        a.2, a.1, b.1
+                    ),
+                ));
+            }
+        }
+    }
+    let mut capsules = Vec::new();
+    let mut diameters = Vec::new();
+    for (centre, diam, what) in &placed {
+        let nv = spec.nv.or_else(|| {
+            spec.vertex_spacing
+                .map(|s| ((std::f64::consts::PI * diam / s).round() as usize).max(8))
+        });
+        let c = Capsule::circle(*centre, *diam, nv, spec.mass_ratio)
+            .map_err(|e| invalid(file, what, e.to_string()))?;
+        capsules.push(c);
+        diameters.push(*diam);
+    }
+    Ok(CapsuleSetup {
+        capsules,
+        params,
+        kernel: spec.kernel,
+        coupling: spec.coupling,
+        diameters,
+    })
+}
+
+/// A capsule must lie in the fluid with a gap of at least 1 dx to every wall (solid
+/// nodes' faces are half a spacing beyond them) and inside the lattice.
+fn check_inside(
+    domain: &Domain,
+    c: [f64; 2],
+    r: f64,
+    what: &str,
+    file: &Path,
+) -> Result<(), SceneError> {
+    let (nx, ny) = (domain.nx as f64, domain.ny as f64);
+    let wall_gap = |side: Side| {
+        if matches!(domain.edge(side), EdgeBc::Periodic) {
+            f64::NEG_INFINITY
+        } else {
+            -0.5
+        }
+    };
+    let lo_x = wall_gap(Side::Left).max(0.0);
+    let hi_x = if matches!(domain.edge(Side::Right), EdgeBc::Periodic) {
+        f64::INFINITY
+    } else {
+        nx - 1.0
+    };
+    let lo_y = wall_gap(Side::Bottom);
+    let hi_y = if matches!(domain.edge(Side::Top), EdgeBc::Periodic) {
+        f64::INFINITY
+    } else {
+        ny - 0.5
+    };
+    if c[0] - r - 1.0 < lo_x
+        || c[0] + r + 1.0 > hi_x
+        || c[1] - r - 1.0 < lo_y
+        || c[1] + r + 1.0 > hi_y
+    {
+        return Err(invalid(
+            file,
+            what,
+            format!("capsule at ({:.2}, {:.2}) nodes with radius {r:.2} overlaps a wall or leaves the domain", c[0], c[1]),
+        ));
+    }
+    let reach = r + 1.5;
+    let (x0, x1) = (
+        (c[0] - reach).floor().max(0.0) as usize,
+        ((c[0] + reach).ceil() as usize).min(domain.nx - 1),
+    );
+    let (y0, y1) = (
+        (c[1] - reach).floor().max(0.0) as usize,
+        ((c[1] + reach).ceil() as usize).min(domain.ny - 1),
+    );
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if domain.solid[domain.idx(x, y)] && (x as f64 - c[0]).hypot(y as f64 - c[1]) < r + 1.5
+            {
+                return Err(invalid(
+                    file,
+                    what,
+                    format!("capsule at ({:.2}, {:.2}) nodes with radius {r:.2} overlaps the solid node ({x}, {y})", c[0], c[1]),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
