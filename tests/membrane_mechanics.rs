@@ -21,6 +21,7 @@ fn perturbed() -> Capsule {
 }
 
 /// Max |F + grad E| over all coordinates, by central differences, relative to max |F|.
+#[allow(clippy::needless_range_loop)]
 fn gradient_error(
     c: &Capsule,
     force: impl Fn(&Capsule) -> Vec<[f64; 2]>,
@@ -366,4 +367,46 @@ fn hydrodynamic_element_forces_have_the_right_signs_and_totals() {
     add_element_forces_to_vertices(&fe, &mut fv);
     let tv = fv.iter().fold([0.0; 2], |a, b| [a[0] + b[0], a[1] + b[1]]);
     assert!((tv[0] - tot[0]).abs() < 1e-15 && (tv[1] - tot[1]).abs() < 1e-15);
+}
+
+/// Cost of the membrane side of one step at the paper's largest capsule
+/// (r = 375 nodes, nv = 1178): internal forces and the stencils of the markers,
+/// vertices and probes. Run with `--ignored --nocapture`.
+#[test]
+#[ignore]
+fn membrane_cost_per_step_at_paper_size() {
+    use capflow::domain::{Domain, EdgeBc};
+    use capflow::ib::{build_stencils, TransferKernel};
+    let d = Domain::new_box(1500, 500, [EdgeBc::Wall; 4], 1.0);
+    let c = Capsule::ellipse([500.0, 250.0], 375.0, None, 1.0, 1.1).unwrap();
+    let p = MembraneParams::default();
+    let mut pts = c.markers();
+    pts.extend_from_slice(&c.x);
+    pts.extend(c.probe_points(1.2));
+    let caps = vec![c];
+    let n = 200;
+    let t = std::time::Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(internal_forces(&caps, &p));
+    }
+    eprintln!(
+        "nv {}: internal forces {:.1} us",
+        caps[0].nv(),
+        t.elapsed().as_secs_f64() / n as f64 * 1e6
+    );
+    for k in [
+        TransferKernel::Mls,
+        TransferKernel::Peskin4,
+        TransferKernel::Roma3,
+    ] {
+        let t = std::time::Instant::now();
+        for _ in 0..n {
+            std::hint::black_box(build_stencils(k, &pts, &d).unwrap());
+        }
+        eprintln!(
+            "{k:?}: stencils of {} points {:.1} us",
+            pts.len(),
+            t.elapsed().as_secs_f64() / n as f64 * 1e6
+        );
+    }
 }

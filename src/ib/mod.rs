@@ -83,12 +83,14 @@ pub enum IbError {
     },
 }
 
-/// One candidate node of a point's support: lattice index and offset from the point.
+/// One candidate node of a point's support: lattice index, offset from the point and
+/// the kernel's (tensor-product) weight function there.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Candidate {
     pub node: u32,
     pub dx: f64,
     pub dy: f64,
+    pub w: f64,
 }
 
 /// Maps an unwrapped integer coordinate to a lattice coordinate along an axis of `n`
@@ -104,30 +106,57 @@ fn wrap(i: i64, n: usize, periodic: bool) -> Option<usize> {
     }
 }
 
+/// Most nodes per axis any kernel's support covers.
+const MAX_AXIS: usize = 5;
+
 /// The fluid nodes within `half` of `p` along both axes, in row-major order
-/// (deterministic), with their unwrapped offsets `x_k - X`.
-pub(crate) fn candidates(domain: &Domain, p: [f64; 2], half: f64, out: &mut Vec<Candidate>) {
+/// (deterministic), with their unwrapped offsets `x_k - X` and the weight
+/// `phi(dx) phi(dy)` (the 1D function evaluated once per row and column).
+pub(crate) fn candidates(
+    domain: &Domain,
+    p: [f64; 2],
+    half: f64,
+    phi: impl Fn(f64) -> f64,
+    out: &mut Vec<Candidate>,
+) {
     out.clear();
     let px = domain.edge(Side::Left) == EdgeBc::Periodic;
     let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
     let (x0, x1) = ((p[0] - half).ceil() as i64, (p[0] + half).floor() as i64);
     let (y0, y1) = ((p[1] - half).ceil() as i64, (p[1] + half).floor() as i64);
-    for iy in y0..=y1 {
+    let mut col = [(0usize, 0.0f64, 0.0f64); MAX_AXIS];
+    let mut nc = 0;
+    for ix in x0..=x1.min(x0 + MAX_AXIS as i64 - 1) {
+        let dx = ix as f64 - p[0];
+        let w = phi(dx);
+        if w == 0.0 {
+            continue;
+        }
+        if let Some(x) = wrap(ix, domain.nx, px) {
+            col[nc] = (x, dx, w);
+            nc += 1;
+        }
+    }
+    for iy in y0..=y1.min(y0 + MAX_AXIS as i64 - 1) {
+        let dy = iy as f64 - p[1];
+        let wy = phi(dy);
+        if wy == 0.0 {
+            continue;
+        }
         let Some(y) = wrap(iy, domain.ny, py) else {
             continue;
         };
-        for ix in x0..=x1 {
-            let Some(x) = wrap(ix, domain.nx, px) else {
-                continue;
-            };
-            let n = domain.idx(x, y);
+        let row = y * domain.nx;
+        for &(x, dx, wx) in &col[..nc] {
+            let n = row + x;
             if domain.solid[n] {
                 continue;
             }
             out.push(Candidate {
                 node: n as u32,
-                dx: ix as f64 - p[0],
-                dy: iy as f64 - p[1],
+                dx,
+                dy,
+                w: wx * wy,
             });
         }
     }
@@ -148,21 +177,25 @@ pub fn build_stencils(
     st.start.push(0);
     let mut cand = Vec::with_capacity(25);
     let mut w = Vec::with_capacity(25);
+    let half = kernel.half_width();
     for (i, &p) in points.iter().enumerate() {
         if !(p[0].is_finite() && p[1].is_finite()) {
             return Err(IbError::NonFinite { point: i });
         }
-        candidates(domain, p, kernel.half_width(), &mut cand);
         w.clear();
         match kernel {
-            TransferKernel::Peskin4 => w.extend(
-                cand.iter()
-                    .map(|c| delta::peskin4(c.dx) * delta::peskin4(c.dy)),
-            ),
-            TransferKernel::Roma3 => {
-                w.extend(cand.iter().map(|c| delta::roma3(c.dx) * delta::roma3(c.dy)))
+            TransferKernel::Peskin4 => {
+                candidates(domain, p, half, delta::peskin4, &mut cand);
+                w.extend(cand.iter().map(|c| c.w));
             }
-            TransferKernel::Mls => mls::shape_functions(&cand, &mut w),
+            TransferKernel::Roma3 => {
+                candidates(domain, p, half, delta::roma3, &mut cand);
+                w.extend(cand.iter().map(|c| c.w));
+            }
+            TransferKernel::Mls => {
+                candidates(domain, p, half, |r| delta::cubic_spline(r, half), &mut cand);
+                mls::shape_functions(&cand, &mut w);
+            }
         }
         let sum: f64 = w.iter().sum();
         if cand.is_empty() || sum.abs() < 1e-12 {

@@ -6,25 +6,28 @@
 //! 1. one stencil set for the element markers, the vertices and (if hydrodynamic
 //!    forces are on) the probes at 1.2 dx along each element's outward normal;
 //! 2. clear the previous marker forces, then interpolate: the marker and vertex
-//!    velocities read are the fluid's own, `u* = (sum f e + F_body/2)/rho`, without the
-//!    half-force of the previous marker forcing;
-//! 3. vertex forces: internal (stretch, bending, area, repulsion) + hydrodynamic
-//!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each vertex;
-//!    with [`Traction::Jump`] minus the same from a probe inside)
-//!    + the domain's uniform body force on the vertex mass, `m_v F_body / rho0`. The
-//!    last is not in the paper (its flows are pressure driven): with a body force
-//!    instead of a pressure gradient, the outer traction on a capsule moving with the
-//!    flow integrates to `-F_body A` (not zero), and without the body force on its
-//!    mass a capsule of mass ratio 1 would be held back by exactly that;
+//!    velocities read are the fluid's own, `u* = (sum f e + F_body/2)/rho`, without
+//!    the half-force of the previous marker forcing;
+//! 3. vertex forces: internal (stretch, bending, area, repulsion), plus hydrodynamic
+//!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each
+//!    vertex; with [`Traction::Jump`] minus the same from a probe inside), plus, with
+//!    [`Traction::Outer`], the domain's uniform body force on the vertex mass,
+//!    `m_v F_body / rho0`. The last is not in the paper (its flows are pressure
+//!    driven): with a body force in place of a pressure gradient, the outer traction
+//!    on a capsule moving with the flow integrates to `-F_body A`, and a capsule whose
+//!    mass stands for its content (mass ratio 1) would be held back by exactly that.
+//!    With the jump traction the inner fluid passes its body force on through the
+//!    inner probes, and the (zero-volume) membrane gets none;
 //! 4. Verlet (eqs. 12-13) per vertex from the interpolated vertex velocity:
 //!    X(t+1), U(t+1);
-//! 5. direct forcing on the markers: `F_m = (U_m - u*_m)/dt * l_m` (then optionally
+//! 5. direct forcing on the markers: `F_m = (U_m - u*_m)/dt * l_m` (optionally
 //!    corrected, see [`CapsuleSystem::forcing_iterations`]), U_m the mean of the
 //!    element's two new vertex velocities, `l_m` the element length (the marker's
-//!    share of the membrane, times one spacing of thickness: a force density times
+//!    share of the membrane times one spacing of thickness: a force density times
 //!    the marker's volume), spread with the same stencils as the interpolation
-//!    (markers at X(t)), via `set_marker_forces`;
-//! 6. `backend.step(1)`; invariant checks.
+//!    (markers at X(t));
+//! 6. invariant checks (on failure: error, fluid not stepped), `set_marker_forces`,
+//!    `backend.step(1)`.
 //!
 //! Which force the fluid gets: the direct-forcing force (the membrane's no-slip
 //! reaction on the fluid), **not** minus the probe forces. The membrane feels the fluid
@@ -43,7 +46,24 @@
 //!    with the fluid's traction), so it is spread with a plus sign;
 //! 3. interpolate the velocity, now `u = (sum f e + F/2)/rho` with this step's force,
 //!    the velocity the collision uses; X(t+1) = X(t) + u dt, vertex velocity = u;
-//! 4. `backend.step(1)`; invariant checks. No probes, no membrane mass.
+//! 4. invariant checks, `backend.step(1)`. No probes, no membrane mass.
+//!
+//! **How the two compare (measured, `tests/membrane_fluid.rs`).** Capsule on the axis
+//! of a body-force Poiseuille channel (d = 32 nodes, u_max = 0.005, tau = 1, Ca =
+//! 0.05, MLS): steady speed / u_max at r/d = 0.25 is 0.9569 (dynamic) and 0.9606
+//! (peskin), 0.38 % apart. At r/d = 0.5 and 0.75 the dynamic capsule keeps flattening
+//! (Taylor D 0.016 and 0.125 after 12000 steps, against 3e-4 and 0.025 for peskin) and
+//! slowing (0.836 vs 0.850; 0.609 vs 0.647). Cause: restarting the Verlet step from
+//! the interpolated fluid velocity makes each vertex carry the extra load
+//! `2 m_v (U - u*)/dt`, where `U - u*` is the slip the fluid's diffusion re-creates at
+//! the membrane every step. That slip is what sets the direct-forcing force
+//! `F_m = (U - u*) l`, so the membrane carries about `2 m_v / l = mass_ratio * R`
+//! times the force the fluid receives: a resolution-dependent extra stiffness load
+//! (R in lattice units), which also slows the relaxation of a free capsule (elliptic
+//! capsule at rest: 15200 steps to D < 1e-3 against 2400 for peskin). Lighter
+//! membranes reduce it (mass ratio 0.1: D 0.0017) but destabilise the step (0.02:
+//! vertex displacement invariant fails), five forcing passes halve it, the jump
+//! traction does not change it.
 
 use super::capsule::Capsule;
 use super::diagnostics::{diagnose, CapsuleDiagnostics};
@@ -158,7 +178,7 @@ impl CapsuleSystem {
 
     fn check_all(&self) -> Result<(), MembraneError> {
         let inter = self.intersection_check_every > 0
-            && (self.steps + 1) % self.intersection_check_every == 0;
+            && (self.steps + 1).is_multiple_of(self.intersection_check_every);
         for (k, c) in self.capsules.iter().enumerate() {
             check(
                 c,
