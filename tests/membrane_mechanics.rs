@@ -410,3 +410,39 @@ fn membrane_cost_per_step_at_paper_size() {
         );
     }
 }
+
+#[test]
+fn placement_check_refuses_walls_solids_and_overlaps() {
+    use capflow::domain::{Domain, EdgeBc};
+    use capflow::membrane::invariants::check_placement;
+    let mut d = Domain::new_box(
+        60,
+        30,
+        [
+            EdgeBc::Periodic,
+            EdgeBc::Periodic,
+            EdgeBc::Wall,
+            EdgeBc::Wall,
+        ],
+        1.0,
+    );
+    let ok = Capsule::circle([10.0, 14.5], 12.0, None, 1.0).unwrap();
+    assert!(check_placement(std::slice::from_ref(&ok), &d, 2.0).is_ok());
+    // across the periodic edge is fine
+    let wrap = Capsule::circle([1.0, 14.5], 12.0, None, 1.0).unwrap();
+    assert!(check_placement(&[wrap], &d, 2.0).is_ok());
+    // too close to the bottom wall (at y = -0.5)
+    let low = Capsule::circle([30.0, 6.5], 12.0, None, 1.0).unwrap();
+    let e = check_placement(&[ok.clone(), low], &d, 2.0).unwrap_err();
+    assert!(
+        matches!(e, MembraneError::Placement { capsule: 1, .. }),
+        "{e}"
+    );
+    // overlapping capsules
+    let over = Capsule::circle([18.0, 14.5], 12.0, None, 1.0).unwrap();
+    assert!(check_placement(&[ok.clone(), over], &d, 2.0).is_err());
+    // a solid block near the capsule
+    let i = d.idx(17, 14);
+    d.solid[i] = true;
+    assert!(check_placement(&[ok], &d, 2.0).is_err());
+}

@@ -101,3 +101,99 @@ fn segments_cross(p1: [f64; 2], p2: [f64; 2], q1: [f64; 2], q2: [f64; 2]) -> boo
     };
     on(p1, p2, q1, d1) || on(p1, p2, q2, d2) || on(q1, q2, p1, d3) || on(q1, q2, p2, d4)
 }
+
+/// Check a starting configuration against the domain: every vertex at least `margin`
+/// from walls and solid nodes (a solid node is the unit square around it; a wall edge
+/// lies half a spacing beyond the last node), no vertex of a capsule inside another
+/// capsule, and vertices of different capsules at least one spacing apart.
+pub fn check_placement(
+    caps: &[Capsule],
+    domain: &crate::domain::Domain,
+    margin: f64,
+) -> Result<(), MembraneError> {
+    use crate::domain::{EdgeBc, Side};
+    let px = domain.edge(Side::Left) == EdgeBc::Periodic;
+    let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
+    let err = |capsule: usize, reason: String| Err(MembraneError::Placement { capsule, reason });
+    for (k, c) in caps.iter().enumerate() {
+        for (v, p) in c.x.iter().enumerate() {
+            let (lo, hix, hiy) = (
+                -0.5 + margin,
+                domain.nx as f64 - 0.5 - margin,
+                domain.ny as f64 - 0.5 - margin,
+            );
+            if (!px && (p[0] < lo || p[0] > hix)) || (!py && (p[1] < lo || p[1] > hiy)) {
+                return err(k, format!("vertex {v} at ({:.2}, {:.2}) is within {margin} dx of a domain wall or outside", p[0], p[1]));
+            }
+            let r = margin + 0.5;
+            for iy in (p[1] - r).floor() as i64..=(p[1] + r).ceil() as i64 {
+                for ix in (p[0] - r).floor() as i64..=(p[0] + r).ceil() as i64 {
+                    let wrapi = |i: i64, n: usize, per: bool| {
+                        if (0..n as i64).contains(&i) {
+                            Some(i as usize)
+                        } else if per {
+                            Some(i.rem_euclid(n as i64) as usize)
+                        } else {
+                            None
+                        }
+                    };
+                    let (Some(x), Some(y)) = (wrapi(ix, domain.nx, px), wrapi(iy, domain.ny, py))
+                    else {
+                        continue;
+                    };
+                    if !domain.solid[domain.idx(x, y)] {
+                        continue;
+                    }
+                    // distance from the vertex to the node's unit square
+                    let dx = ((p[0] - ix as f64).abs() - 0.5).max(0.0);
+                    let dy = ((p[1] - iy as f64).abs() - 0.5).max(0.0);
+                    if dx.hypot(dy) < margin {
+                        return err(
+                            k,
+                            format!("vertex {v} is within {margin} dx of solid node ({x}, {y})"),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    for a in 0..caps.len() {
+        for b in 0..caps.len() {
+            if a == b {
+                continue;
+            }
+            for (v, p) in caps[a].x.iter().enumerate() {
+                if inside(&caps[b].x, *p) {
+                    return err(a, format!("vertex {v} lies inside capsule {b}"));
+                }
+                if b > a {
+                    for q in &caps[b].x {
+                        if norm(sub(*p, *q)) < 1.0 {
+                            return err(
+                                a,
+                                format!("vertex {v} is closer than 1 dx to capsule {b}"),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Point-in-polygon by the crossing number.
+fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
+    let n = poly.len();
+    let mut c = false;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+            if p[0] < x {
+                c = !c;
+            }
+        }
+    }
+    c
+}

@@ -9,9 +9,29 @@
 //!   energies of the conservative ones;
 //! - [`verlet`]: the Verlet scheme of eqs. 12-13 and a fluid-free damped stepper;
 //! - [`diagnostics`]: centre of mass, velocity, stretch, area ratio, Taylor deformation;
-//! - [`invariants`]: self-intersection, step displacement, area drift;
+//! - [`invariants`]: self-intersection, step displacement, area drift, and the
+//!   placement of a starting configuration (walls, solids, overlaps);
 //! - [`coupling`]: one coupled step over any [`crate::backend::Backend`], `dynamic`
 //!   (the paper's) or `peskin`.
+//!
+//! **Choices where the paper is silent** (each documented where it is made):
+//! - bending: exact gradient of `E = sum_v k_b/2 (theta_v - theta0_v)^2` with the
+//!   signed turning angle (default, [`BendingForm::Gradient`]); eq. 8 as printed is
+//!   [`BendingForm::Paper`] (zero net force, but not torque-free: -0.14 on a jiggled
+//!   d = 12 capsule with k_b = 0.3, and not a gradient);
+//! - k_b = E_b k_s R^2 with R the radius (the paper's r is a diameter);
+//! - area: eq. 10 with p_ref = k_s, which is exactly `-grad` of
+//!   `k_a p_ref A0/2 (1 - A/A0)^2`;
+//! - repulsion: eq. 9 along the vertex's own inward normal, shifted to vanish at the
+//!   cutoff and evaluated no closer than dx/2;
+//! - hydrodynamics: probe at 1.2 dx outside each element's centroid, MLS (or the
+//!   chosen kernel) interpolation there, p - p0 = cs^2 (rho - 1), viscous stress from
+//!   the non-equilibrium moments (`Probe::stress`), traction `-p n + sigma.n`;
+//! - Verlet: the first step uses `u = (x1 - x0)/dt` (no x(-dt) exists);
+//! - mass: `mass_ratio rho0 pi R^2 / nv` per vertex; the body force acts on it (see
+//!   [`coupling`]);
+//! - the fluid-free stepper [`verlet::free_step`] is damped semi-implicit Euler, since
+//!   eqs. 12-13 driven by the vertex's own velocity are unstable.
 
 use crate::ib::IbError;
 use serde::{Deserialize, Serialize};
@@ -88,6 +108,15 @@ pub enum MembraneError {
         a: usize,
         /// Second element.
         b: usize,
+    },
+    /// A starting configuration the scheme cannot run (see
+    /// [`invariants::check_placement`]).
+    #[error("capsule {capsule}: bad placement: {reason}")]
+    Placement {
+        /// Capsule index.
+        capsule: usize,
+        /// What is wrong.
+        reason: String,
     },
     /// Building the transfer stencils failed.
     #[error("immersed-boundary stencil: {0}")]
