@@ -51,15 +51,7 @@ fn bulk_pull_matches_a_naive_loop() {
     let f = [1e-4, -2e-4];
     let mut r = rng(3);
     let field: Vec<f64> = (0..2 * nodes).map(|_| r.gen_range(-1e-3..1e-3)).collect();
-    stream_collide(
-        &src,
-        &mut dst,
-        d.nx,
-        nodes,
-        &plan.spans,
-        &Collision::new(0.7, f),
-        Some(&field),
-    );
+    stream_collide(&plan, &src, &mut dst, &Collision::new(0.7, f), Some(&field));
     let mut count = 0;
     for s in &plan.spans {
         for n in s.start..s.start + s.len {
@@ -483,6 +475,10 @@ fn thread_count_does_not_change_a_bit_and_state_round_trips() {
     let mut one = backend_with::<f32>(&d, 1, &g);
     let mut two = backend_with::<f32>(&d, 2, &g);
     let mut three = backend_with::<f32>(&d, 3, &g);
+    let mut nt = backend_with::<f32>(&d, 2, &g);
+    nt.set_nontemporal(true);
+    one.set_nontemporal(false);
+    nt.step(30);
     one.step(30);
     for _ in 0..3 {
         two.step(10);
@@ -490,6 +486,7 @@ fn thread_count_does_not_change_a_bit_and_state_round_trips() {
     three.step(30);
     let (s1, s2, s3) = (one.save_state(), two.save_state(), three.save_state());
     assert!(s1 == s2 && s1 == s3, "1, 2 and 3 threads differ");
+    assert!(s1 == nt.save_state(), "streaming stores change the result");
     let mut back = CpuBackend::<f32>::new(&d, 2);
     back.load_state(&s1);
     assert_eq!(back.save_state(), s1);

@@ -44,12 +44,13 @@ fn dir_of(v: [i32; 2]) -> usize {
     E.iter().position(|e| *e == v).expect("a lattice velocity")
 }
 
-/// The populations streamed into boundary node `b` (pre-collision): pulls, then the
+/// The populations streamed into boundary node `b` (pre-collision; buffers laid out as
+/// `g[i * stride + n]`, the plan's stride): pulls, then the
 /// open rules. `conv_prev` is read for convective unknowns, never written.
 pub fn stream_node<R: Real>(
     b: &BNode<R>,
     src: &[R],
-    nodes: usize,
+    stride: usize,
     conv_prev: &[R],
     forcing: &Forcing<R>,
 ) -> [R; Q] {
@@ -108,7 +109,7 @@ pub fn stream_node<R: Real>(
                 let mut drho = zero;
                 let mut j = [zero; 2];
                 for (i, e) in E.iter().enumerate() {
-                    let v = src[i * nodes + m];
+                    let v = src[i * stride + m];
                     drho += v;
                     j[0] += r::<R>(e[0] as f64) * v;
                     j[1] += r::<R>(e[1] as f64) * v;
@@ -153,24 +154,24 @@ pub fn conv_update<R: Real>(b: &BNode<R>, g: &[R; Q], mut put: impl FnMut(usize,
 /// Stream, collide and write one range of boundary nodes.
 ///
 /// # Safety
-/// `dst` must hold `Q * nodes` elements and `conv_dst` the conv_prev length; no
+/// `dst` must hold `Q * stride` elements and `conv_dst` the conv_prev length; no
 /// reference may alias the elements written (the nodes of `bnodes`, their conv slots).
 pub(crate) unsafe fn boundary_raw<R: Real>(
     bnodes: &[BNode<R>],
     src: &[R],
     dst: *mut R,
-    nodes: usize,
+    stride: usize,
     conv_src: &[R],
     conv_dst: *mut R,
     cp: &Collision<R>,
     forcing: &Forcing<R>,
 ) {
     for b in bnodes {
-        let g = stream_node(b, src, nodes, conv_src, forcing);
+        let g = stream_node(b, src, stride, conv_src, forcing);
         conv_update(b, &g, |s, v| *conv_dst.add(s) = v);
         let o = collide_cell::<R, MODE_UNIFORM>(&g, cp, forcing.at(b.node));
         for (i, v) in o.iter().enumerate() {
-            *dst.add(i * nodes + b.node) = *v;
+            *dst.add(i * stride + b.node) = *v;
         }
     }
 }
@@ -187,8 +188,8 @@ pub fn boundary<R: Real>(
     cp: &Collision<R>,
     force: Option<&[R]>,
 ) {
-    let nodes = plan.nodes;
-    assert!(src.len() >= Q * nodes && dst.len() >= Q * nodes);
+    let stride = plan.stride;
+    assert!(src.len() >= Q * stride && dst.len() >= Q * stride);
     assert!(conv_src.len() >= 3 * plan.conv_nodes && conv_dst.len() >= 3 * plan.conv_nodes);
     let forcing = Forcing {
         body: cp.body,
@@ -200,7 +201,7 @@ pub fn boundary<R: Real>(
             &plan.bnodes,
             src,
             dst.as_mut_ptr(),
-            nodes,
+            stride,
             conv_src,
             conv_dst.as_mut_ptr(),
             cp,

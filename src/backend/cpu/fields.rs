@@ -22,10 +22,10 @@ pub fn streamed<R: Real>(
         return None;
     }
     let g = match plan.find_bnode(n) {
-        Some(k) => stream_node(&plan.bnodes[k], src, plan.nodes, conv_prev, forcing),
+        Some(k) => stream_node(&plan.bnodes[k], src, plan.stride, conv_prev, forcing),
         None => {
             let off = offsets(plan.nx);
-            std::array::from_fn(|i| src[(i * plan.nodes + n).wrapping_sub(off[i])])
+            std::array::from_fn(|i| src[(i * plan.stride + n).wrapping_sub(off[i])])
         }
     };
     Some(g.map(|v| v.to_f64()))
@@ -39,7 +39,7 @@ pub fn moments(g: &[f64; Q], f: [f64; 2]) -> (f64, [f64; 2]) {
 
 /// Macroscopic fields of the state `src` (+ `conv_prev`) on the whole lattice.
 pub fn fields<R: Real>(plan: &Plan<R>, src: &[R], conv_prev: &[R], forcing: &Forcing<R>) -> Fields {
-    let (nx, nodes) = (plan.nx, plan.nodes);
+    let (nx, stride) = (plan.nx, plan.stride);
     let mut out = Fields::zeros(plan.nx, plan.ny);
     let f64f = |n: usize| forcing.at(n).map(|v| v.to_f64());
     let mut put = |n: usize, g: &[f64; Q]| {
@@ -52,12 +52,12 @@ pub fn fields<R: Real>(plan: &Plan<R>, src: &[R], conv_prev: &[R], forcing: &For
     for s in &plan.spans {
         for n in s.start..s.start + s.len {
             let g: [f64; Q] =
-                std::array::from_fn(|i| src[(i * nodes + n).wrapping_sub(off[i])].to_f64());
+                std::array::from_fn(|i| src[(i * stride + n).wrapping_sub(off[i])].to_f64());
             put(n, &g);
         }
     }
     for b in &plan.bnodes {
-        let g = stream_node(b, src, nodes, conv_prev, forcing).map(|v| v.to_f64());
+        let g = stream_node(b, src, stride, conv_prev, forcing).map(|v| v.to_f64());
         put(b.node, &g);
     }
     out

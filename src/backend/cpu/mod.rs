@@ -31,6 +31,51 @@ struct SendPtr<T>(*mut T);
 unsafe impl<T> Send for SendPtr<T> {}
 unsafe impl<T> Sync for SendPtr<T> {}
 
+/// A heap buffer whose first element is 64-byte aligned (for streaming stores).
+struct AlignedBuf<R> {
+    raw: Vec<R>,
+    off: usize,
+    len: usize,
+}
+
+impl<R: Real> AlignedBuf<R> {
+    fn zeros(len: usize) -> Self {
+        let pad = 64 / std::mem::size_of::<R>();
+        let raw = vec![R::from_f64(0.0); len + pad];
+        let off = raw.as_ptr().align_offset(64).min(pad);
+        AlignedBuf { raw, off, len }
+    }
+    fn as_slice(&self) -> &[R] {
+        &self.raw[self.off..self.off + self.len]
+    }
+    fn as_mut_slice(&mut self) -> &mut [R] {
+        &mut self.raw[self.off..self.off + self.len]
+    }
+}
+
+/// Plane stride of the backend's buffers: nodes rounded up to 16 (every plane starts
+/// on a cache line), nudged off multiples of 4 KiB (cache-set aliasing of the planes).
+fn padded_stride(nodes: usize, size: usize) -> usize {
+    let mut s = nodes.div_ceil(16) * 16;
+    if (s * size) % 4096 == 0 {
+        s += 16;
+    }
+    s
+}
+
+/// Whether streaming stores pay off: when the two buffers are far beyond the caches.
+/// `CAPFLOW_NT=0|1` overrides.
+fn want_nontemporal(bytes: usize) -> bool {
+    match std::env::var("CAPFLOW_NT").as_deref() {
+        Ok("0") => false,
+        Ok("1") => true,
+        _ => bytes > NT_THRESHOLD_BYTES,
+    }
+}
+
+/// Working set (both population buffers) above which the bulk uses streaming stores.
+pub const NT_THRESHOLD_BYTES: usize = 16 << 20;
+
 /// The multithreaded CPU fluid solver.
 pub struct CpuBackend<R: Real> {
     domain: Domain,
@@ -41,8 +86,10 @@ pub struct CpuBackend<R: Real> {
     /// Span kernels without / with the per-node force field.
     kern_base: SpanFn<R>,
     kern_field: SpanFn<R>,
-    /// Population buffers; `cur` holds the state.
-    buf: [Vec<R>; 2],
+    /// Population buffers `g[i * plan.stride + n]`; `cur` holds the state.
+    buf: [AlignedBuf<R>; 2],
+    /// Streaming stores in the bulk.
+    nt: bool,
     /// conv_prev, double-buffered like the populations (read one, write the other).
     conv: [Vec<R>; 2],
     cur: usize,
@@ -59,13 +106,15 @@ impl<R: Real> CpuBackend<R> {
     /// Build the backend for `domain` on `threads` threads (0: one per core), at the
     /// domain's initial state (equilibrium of `init_drho` / `init_u`, else rest).
     pub fn new(domain: &Domain, threads: usize) -> Self {
-        let plan = Plan::<R>::new(domain);
+        let nodes = domain.nx * domain.ny;
+        let stride = padded_stride(nodes, std::mem::size_of::<R>());
+        let plan = Plan::<R>::with_stride(domain, stride);
         let pool = pool::Pool::new(threads);
         let parts = plan.partition(pool.threads());
         let cp = Collision::<R>::new(domain.tau, domain.body_force);
         let isa = Isa::detect();
-        let nodes = plan.nodes;
-        let mut g = vec![R::from_f64(0.0); Q * nodes];
+        let mut buf = [AlignedBuf::zeros(Q * stride), AlignedBuf::zeros(Q * stride)];
+        let g = buf[0].as_mut_slice();
         for n in 0..nodes {
             if domain.solid[n] {
                 continue;
@@ -74,15 +123,18 @@ impl<R: Real> CpuBackend<R> {
             let u = domain.init_u.as_ref().map_or([0.0; 2], |v| v[n]);
             let eq = equilibrium_shifted(d, u);
             for i in 0..Q {
-                g[i * nodes + n] = R::from_f64(eq[i]);
+                g[i * stride + n] = R::from_f64(eq[i]);
             }
         }
         let mut conv = vec![R::from_f64(0.0); 3 * plan.conv_nodes];
         for (k, (n, dirs)) in plan.conv_cells.iter().enumerate() {
             for j in 0..3 {
-                conv[3 * k + j] = g[dirs[j] * nodes + n];
+                conv[3 * k + j] = g[dirs[j] * stride + n];
             }
         }
+        let copy = buf[0].as_slice().to_vec();
+        buf[1].as_mut_slice().copy_from_slice(&copy);
+        let nt = want_nontemporal(2 * Q * stride * std::mem::size_of::<R>());
         CpuBackend {
             kern_base: span_fn::<R>(isa, cp.base_mode()),
             kern_field: span_fn::<R>(isa, MODE_FIELD),
@@ -90,7 +142,8 @@ impl<R: Real> CpuBackend<R> {
             parts,
             cp,
             isa,
-            buf: [g.clone(), g],
+            buf,
+            nt,
             conv: [conv.clone(), conv],
             cur: 0,
             force: None,
@@ -112,9 +165,20 @@ impl<R: Real> CpuBackend<R> {
         self.isa
     }
 
-    /// Current populations (shifted, `g[i * nodes + n]`, post-collision).
+    /// Current populations (shifted, post-collision), laid out `g[i * stride + n]`
+    /// with `stride = self.plan().stride` (padded; `save_state` gives `i * nodes + n`).
     pub fn populations(&self) -> &[R] {
-        &self.buf[self.cur]
+        self.buf[self.cur].as_slice()
+    }
+
+    /// Whether the bulk writes with streaming stores.
+    pub fn nontemporal(&self) -> bool {
+        self.nt
+    }
+
+    /// Force streaming stores on or off (default: on for lattices far beyond cache).
+    pub fn set_nontemporal(&mut self, on: bool) {
+        self.nt = on;
     }
 
     /// Current conv_prev (`State::extra` layout, see [`plan`]).
@@ -140,7 +204,12 @@ impl<R: Real> Backend for CpuBackend<R> {
         BackendInfo {
             kind: "cpu".into(),
             precision: R::NAME.into(),
-            device: format!("{} threads, {:?}", self.pool.threads(), self.isa),
+            device: format!(
+                "{} threads, {:?}{}",
+                self.pool.threads(),
+                self.isa,
+                if self.nt { ", streaming stores" } else { "" }
+            ),
         }
     }
 
@@ -152,12 +221,13 @@ impl<R: Real> Backend for CpuBackend<R> {
         if n == 0 {
             return;
         }
-        let nodes = self.plan.nodes;
+        let stride = self.plan.stride;
         let off = offsets(self.plan.nx);
         let bufs = [
-            SendPtr(self.buf[0].as_mut_ptr()),
-            SendPtr(self.buf[1].as_mut_ptr()),
+            SendPtr(self.buf[0].as_mut_slice().as_mut_ptr()),
+            SendPtr(self.buf[1].as_mut_slice().as_mut_ptr()),
         ];
+        let nt = self.nt;
         let convs = [
             SendPtr(self.conv[0].as_mut_ptr()),
             SendPtr(self.conv[1].as_mut_ptr()),
@@ -181,7 +251,7 @@ impl<R: Real> Backend for CpuBackend<R> {
                 // writes only its own spans and boundary nodes of buffer `1 - from`
                 // (disjoint by construction of the plan and its partition); the
                 // barrier orders the steps.
-                let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * nodes) };
+                let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
                 let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
                 let dst = bufs[1 - from].0;
                 for sp in &plan.spans[part.spans.clone()] {
@@ -189,11 +259,12 @@ impl<R: Real> Backend for CpuBackend<R> {
                     let a = SpanArgs {
                         src,
                         dst,
-                        nodes,
+                        stride,
                         off,
                         span: *sp,
                         cp,
                         force,
+                        nt,
                     };
                     unsafe {
                         if field {
@@ -208,13 +279,16 @@ impl<R: Real> Backend for CpuBackend<R> {
                         &plan.bnodes[part.bnodes.clone()],
                         src,
                         dst,
-                        nodes,
+                        stride,
                         csrc,
                         convs[1 - from].0,
                         cp,
                         &forcing,
                     )
                 };
+                if nt {
+                    stream_collide::store_fence();
+                }
                 if s + 1 < n {
                     barrier.wait();
                 }
@@ -232,7 +306,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn fields(&mut self) -> Fields {
         fields::fields(
             &self.plan,
-            &self.buf[self.cur],
+            self.buf[self.cur].as_slice(),
             &self.conv[self.cur],
             &self.forcing(),
         )
@@ -241,7 +315,13 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn save_state(&mut self) -> State {
         State {
             step: self.steps,
-            g: self.buf[self.cur].iter().map(|v| v.to_f64()).collect(),
+            g: {
+                let (nodes, stride) = (self.plan.nodes, self.plan.stride);
+                let b = self.buf[self.cur].as_slice();
+                (0..Q)
+                    .flat_map(|i| b[i * stride..i * stride + nodes].iter().map(|v| v.to_f64()))
+                    .collect()
+            },
             extra: self.conv[self.cur].iter().map(|v| v.to_f64()).collect(),
         }
     }
@@ -262,9 +342,18 @@ impl<R: Real> Backend for CpuBackend<R> {
             state.extra.len(),
             3 * self.plan.conv_nodes
         );
+        let stride = self.plan.stride;
         for b in 0..2 {
-            for (d, s) in self.buf[b].iter_mut().zip(&state.g) {
-                *d = R::from_f64(*s);
+            let buf = self.buf[b].as_mut_slice();
+            for i in 0..Q {
+                for n in 0..nodes {
+                    // solids hold zeros whatever the state says: they are never read
+                    buf[i * stride + n] = if self.domain.solid[n] {
+                        R::from_f64(0.0)
+                    } else {
+                        R::from_f64(state.g[i * nodes + n])
+                    };
+                }
             }
             for (d, s) in self.conv[b].iter_mut().zip(&state.extra) {
                 *d = R::from_f64(*s);
@@ -292,7 +381,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         interpolate::interpolate(
             &self.plan,
             &self.domain.solid,
-            &self.buf[self.cur],
+            self.buf[self.cur].as_slice(),
             &self.conv[self.cur],
             &self.forcing(),
             self.domain.tau,

@@ -28,7 +28,7 @@ pub enum Source {
 /// Marker for an unknown population in [`Pull::at`].
 pub const UNKNOWN: usize = usize::MAX;
 
-/// A resolved pull: `g[at] + delta`, `at = plane * nodes + node` in the source buffer.
+/// A resolved pull: `g[at] + delta`, `at = plane * stride + node` in the source buffer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pull<R> {
     /// Index into the population buffer, or [`UNKNOWN`].
@@ -111,6 +111,10 @@ pub struct Plan<R> {
     pub ny: usize,
     /// nx * ny.
     pub nodes: usize,
+    /// Distance between direction planes in a population buffer: `g[i * stride + n]`
+    /// (`nodes` for the canonical layout of KERNELS.md; the backend pads it to a
+    /// multiple of 16 so that every plane starts on a cache line).
+    pub stride: usize,
     /// Bulk spans, sorted by start.
     pub spans: Vec<Span>,
     /// Boundary nodes, sorted by node.
@@ -189,10 +193,16 @@ pub fn resolve(d: &Domain, x: usize, y: usize, i: usize) -> Source {
 }
 
 impl<R: Real> Plan<R> {
-    /// Classify every node of `d`.
+    /// Classify every node of `d`, for the canonical layout `g[i * nodes + n]`.
     pub fn new(d: &Domain) -> Self {
+        Self::with_stride(d, d.nx * d.ny)
+    }
+
+    /// Classify every node of `d`, for buffers laid out as `g[i * stride + n]`.
+    pub fn with_stride(d: &Domain, stride: usize) -> Self {
         let (nx, ny) = (d.nx, d.ny);
         let nodes = nx * ny;
+        assert!(stride >= nodes, "plane stride {stride} below {nodes} nodes");
         assert_eq!(d.solid.len(), nodes, "solid mask length");
         assert!(nx >= 2 && ny >= 2, "lattice must be at least 2 x 2");
         for (a, b) in [(Side::Left, Side::Right), (Side::Bottom, Side::Top)] {
@@ -249,7 +259,7 @@ impl<R: Real> Plan<R> {
                         });
                     }
                     if !d.solid[n] {
-                        bnodes.push(Self::bnode(d, x, y, &conv_of));
+                        bnodes.push(Self::bnode(d, stride, x, y, &conv_of));
                     }
                 }
             }
@@ -264,6 +274,7 @@ impl<R: Real> Plan<R> {
             nx,
             ny,
             nodes,
+            stride,
             spans,
             bnodes,
             conv_nodes: conv_cells.len(),
@@ -271,14 +282,14 @@ impl<R: Real> Plan<R> {
         }
     }
 
-    fn pull_of(nodes: usize, x_node: usize, i: usize, s: Source) -> Pull<R> {
+    fn pull_of(stride: usize, x_node: usize, i: usize, s: Source) -> Pull<R> {
         match s {
             Source::Node(m) => Pull {
-                at: i * nodes + m,
+                at: i * stride + m,
                 delta: R::from_f64(0.0),
             },
             Source::Bounce(dl) => Pull {
-                at: OPP[i] * nodes + x_node,
+                at: OPP[i] * stride + x_node,
                 delta: R::from_f64(dl),
             },
             Source::Unknown(_) => Pull {
@@ -290,14 +301,14 @@ impl<R: Real> Plan<R> {
 
     fn bnode(
         d: &Domain,
+        stride: usize,
         x: usize,
         y: usize,
         conv_of: &std::collections::HashMap<(usize, usize), usize>,
     ) -> BNode<R> {
-        let nodes = d.nx * d.ny;
         let n = y * d.nx + x;
         let src: Vec<Source> = (0..Q).map(|i| resolve(d, x, y, i)).collect();
-        let pull = std::array::from_fn(|i| Self::pull_of(nodes, n, i, src[i]));
+        let pull = std::array::from_fn(|i| Self::pull_of(stride, n, i, src[i]));
         let mut open = Vec::new();
         for side in Side::ALL {
             let bc = d.edge(side);
@@ -336,11 +347,11 @@ impl<R: Real> Plan<R> {
                 // the inner neighbour's pull; if solid inner, bounce from it is
                 // meaningless: fall back to src_i(x) itself
                 o.inner_pull[c] = if d.solid[inner] {
-                    Self::pull_of(nodes, n, i, Source::Node(n))
+                    Self::pull_of(stride, n, i, Source::Node(n))
                 } else {
                     match resolve(d, ix, iy, i) {
-                        Source::Unknown(_) => Self::pull_of(nodes, inner, i, Source::Node(inner)),
-                        s => Self::pull_of(nodes, inner, i, s),
+                        Source::Unknown(_) => Self::pull_of(stride, inner, i, Source::Node(inner)),
+                        s => Self::pull_of(stride, inner, i, s),
                     }
                 };
                 o.count += 1;

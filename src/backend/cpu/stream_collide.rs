@@ -4,7 +4,7 @@
 //! population; the loop over a span is plain slice arithmetic that LLVM vectorises,
 //! compiled three times (generic, AVX2+FMA, AVX-512) and picked at run time.
 
-use super::plan::Span;
+use super::plan::{Plan, Span};
 use crate::lattice::{Real, E, Q};
 
 /// Per-step collision constants, in the backend's precision.
@@ -182,49 +182,136 @@ fn span_body<R: Real, const MODE: u8>(s: [&[R]; Q], d: [&mut [R]; Q], f: &[R], c
 pub(crate) struct SpanArgs<'a, R> {
     pub src: &'a [R],
     pub dst: *mut R,
-    pub nodes: usize,
+    pub stride: usize,
     pub off: [usize; Q],
     pub span: Span,
     pub cp: &'a Collision<R>,
     /// The whole per-node force field, or empty.
     pub force: &'a [R],
+    /// Write with non-temporal (streaming) stores: no read-for-ownership of the
+    /// destination, which is then not kept in cache. Needs `dst` 64-byte aligned and
+    /// `stride` a multiple of 16.
+    pub nt: bool,
 }
+
+/// Nodes per non-temporal block: one 64-byte line of f32, two of f64.
+const BLK: usize = 16;
 
 /// Run one span.
 ///
 /// # Safety
-/// `dst` must point to a buffer of `Q * nodes` elements, no other reference may
-/// alias `dst[i * nodes + span.start ..][..span.len]` for any i during the call, and
+/// `dst` must point to a buffer of `Q * stride` elements, no other reference may
+/// alias `dst[i * stride + span.start ..][..span.len]` for any i during the call, and
 /// the span's sources must lie inside the lattice (bulk nodes only).
 #[inline(always)]
-unsafe fn run_span<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
-    let (st, len, nodes) = (a.span.start, a.span.len, a.nodes);
-    let s: [&[R]; Q] =
-        std::array::from_fn(|i| &a.src[(i * nodes + st).wrapping_sub(a.off[i])..][..len]);
-    let d: [&mut [R]; Q] =
-        std::array::from_fn(|i| std::slice::from_raw_parts_mut(a.dst.add(i * nodes + st), len));
-    let f = if MODE == MODE_FIELD {
-        &a.force[2 * st..2 * (st + len)]
-    } else {
-        &a.force[..0]
+unsafe fn run_span<R: Real, const MODE: u8, const ISA: u8>(a: &SpanArgs<R>) {
+    let (st, len, stride) = (a.span.start, a.span.len, a.stride);
+    let src = |k0: usize, l: usize| -> [&[R]; Q] {
+        std::array::from_fn(|i| &a.src[(i * stride + k0).wrapping_sub(a.off[i])..][..l])
     };
-    span_body::<R, MODE>(s, d, f, a.cp)
+    let dst = |k0: usize, l: usize| -> [&mut [R]; Q] {
+        std::array::from_fn(|i| std::slice::from_raw_parts_mut(a.dst.add(i * stride + k0), l))
+    };
+    let force = |k0: usize, l: usize| {
+        if MODE == MODE_FIELD {
+            &a.force[2 * k0..2 * (k0 + l)]
+        } else {
+            &a.force[..0]
+        }
+    };
+    #[cfg(target_arch = "x86_64")]
+    if a.nt && len >= 2 * BLK {
+        // head up to a block boundary (aligned in every plane: stride % 16 == 0),
+        // whole blocks with streaming stores, tail with plain stores
+        let head = (BLK - st % BLK) % BLK;
+        let blocks = (len - head) / BLK;
+        span_body::<R, MODE>(src(st, head), dst(st, head), force(st, head), a.cp);
+        let mut tmp = [[R::from_f64(0.0); BLK]; Q];
+        for b in 0..blocks {
+            let k0 = st + head + b * BLK;
+            {
+                let [t0, t1, t2, t3, t4, t5, t6, t7, t8] = &mut tmp;
+                span_body::<R, MODE>(
+                    src(k0, BLK),
+                    [t0, t1, t2, t3, t4, t5, t6, t7, t8].map(|t| &mut t[..]),
+                    force(k0, BLK),
+                    a.cp,
+                );
+            }
+            for (i, t) in tmp.iter().enumerate() {
+                nt_copy::<R, ISA>(a.dst.add(i * stride + k0), t);
+            }
+        }
+        let k0 = st + head + blocks * BLK;
+        let rest = len - head - blocks * BLK;
+        span_body::<R, MODE>(src(k0, rest), dst(k0, rest), force(k0, rest), a.cp);
+        return;
+    }
+    span_body::<R, MODE>(src(st, len), dst(st, len), force(st, len), a.cp)
+}
+
+const ISA_GENERIC: u8 = 0;
+const ISA_AVX2: u8 = 1;
+const ISA_AVX512: u8 = 2;
+
+/// Copy one block to 64-byte aligned `dst` with streaming stores.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn nt_copy<R: Real, const ISA: u8>(dst: *mut R, t: &[R; BLK]) {
+    use std::arch::x86_64::*;
+    let bytes = BLK * std::mem::size_of::<R>();
+    let (d, s) = (dst as *mut u8, t.as_ptr() as *const u8);
+    let mut o = 0;
+    while o < bytes {
+        match ISA {
+            ISA_AVX512 => {
+                _mm512_stream_si512(
+                    d.add(o) as *mut __m512i,
+                    _mm512_loadu_si512(s.add(o) as *const __m512i),
+                );
+                o += 64;
+            }
+            ISA_AVX2 => {
+                _mm256_stream_si256(
+                    d.add(o) as *mut __m256i,
+                    _mm256_loadu_si256(s.add(o) as *const __m256i),
+                );
+                o += 32;
+            }
+            _ => {
+                _mm_stream_si128(
+                    d.add(o) as *mut __m128i,
+                    _mm_loadu_si128(s.add(o) as *const __m128i),
+                );
+                o += 16;
+            }
+        }
+    }
+}
+
+/// Make this thread's streaming stores visible before a barrier.
+#[inline]
+pub(crate) fn store_fence() {
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    }
 }
 
 unsafe fn span_generic<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
-    run_span::<R, MODE>(a)
+    run_span::<R, MODE, ISA_GENERIC>(a)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn span_avx2<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
-    run_span::<R, MODE>(a)
+    run_span::<R, MODE, ISA_AVX2>(a)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
 unsafe fn span_avx512<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
-    run_span::<R, MODE>(a)
+    run_span::<R, MODE, ISA_AVX512>(a)
 }
 
 /// Instruction set the bulk kernel was compiled for.
@@ -287,54 +374,47 @@ pub(crate) fn span_fn<R: Real>(isa: Isa, mode: u8) -> SpanFn<R> {
     }
 }
 
-/// Check that a span holds only nodes whose pull sources are inside the lattice.
-pub(crate) fn span_in_range(s: &Span, nx: usize, nodes: usize) -> bool {
-    s.start > nx && s.start + s.len + nx < nodes
-}
-
-/// One step of the bulk: for every node of `spans`, pull from `src`, collide, write
-/// `dst` (both `Q * nodes`, `g[i * nodes + n]`). `force`, if given, is the per-node
-/// force `force[2 n + c]` added to `cp.body`. Nodes outside the spans are untouched.
-/// Panics if a span's sources leave the lattice.
+/// One step of the bulk: for every node of `plan.spans`, pull from `src`, collide,
+/// write `dst` (both laid out `g[i * plan.stride + n]`). `force`, if given, is the
+/// per-node force `force[2 n + c]` added to `cp.body`. Nodes outside the spans are
+/// untouched.
 pub fn stream_collide<R: Real>(
+    plan: &Plan<R>,
     src: &[R],
     dst: &mut [R],
-    nx: usize,
-    nodes: usize,
-    spans: &[Span],
     cp: &Collision<R>,
     force: Option<&[R]>,
 ) {
-    assert!(src.len() >= Q * nodes && dst.len() >= Q * nodes);
+    let stride = plan.stride;
+    assert!(src.len() >= Q * stride && dst.len() >= Q * stride);
     let mode = if force.is_some() {
         MODE_FIELD
     } else {
         cp.base_mode()
     };
     if let Some(f) = force {
-        assert!(f.len() >= 2 * nodes);
+        assert!(f.len() >= 2 * plan.nodes);
     }
     let kernel = span_fn::<R>(Isa::detect(), mode);
-    let off = offsets(nx);
-    // spans must not overlap (they never do in a Plan); check cheaply
-    for w in spans.windows(2) {
+    let off = offsets(plan.nx);
+    let mut end = 0;
+    for s in &plan.spans {
         assert!(
-            w[0].start + w[0].len <= w[1].start,
-            "spans overlap or unsorted"
+            s.start >= end && s.start + s.len <= plan.nodes,
+            "spans overlap or leave the lattice"
         );
-    }
-    for s in spans {
-        assert!(span_in_range(s, nx, nodes), "span {s:?} pulls from outside");
+        end = s.start + s.len;
         let a = SpanArgs {
             src,
             dst: dst.as_mut_ptr(),
-            nodes,
+            stride,
             off,
             span: *s,
             cp,
             force: force.unwrap_or(&[]),
+            nt: false,
         };
-        // SAFETY: dst is exclusively borrowed, spans are disjoint and in range.
+        // SAFETY: dst is exclusively borrowed; a plan's spans are disjoint bulk runs.
         unsafe { kernel(&a) }
     }
 }
