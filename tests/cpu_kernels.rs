@@ -306,6 +306,38 @@ fn zero_gradient_and_convective_rules() {
 }
 
 #[test]
+fn zero_gradient_at_a_corner_of_two_open_edges_copies_the_inner_source() {
+    let d = Domain::new_box(
+        6,
+        5,
+        [
+            EdgeBc::ZeroGradient,
+            EdgeBc::Wall,
+            EdgeBc::ZeroGradient,
+            EdgeBc::Wall,
+        ],
+        0.8,
+    );
+    let nodes = d.nx * d.ny;
+    let plan = Plan::<f64>::new(&d);
+    let src = random_state(&d, 12, 0.05);
+    let b = &plan.bnodes[plan.find_bnode(0).unwrap()];
+    let g = stream_node(b, &src, nodes, &[], &forcing([0.0; 2]));
+    // left owns 1, 5, 8 (5 crosses both edges); bottom gets 2, 6
+    let inner_l = 1; // (1, 0): its pull of 5 leaves through the bottom, so src_5(1, 0)
+    assert_eq!(g[5], src[5 * nodes + inner_l], "corner direction 5");
+    assert_eq!(g[1], src[nodes], "direction 1 from (0, 0) itself");
+    assert_eq!(
+        g[8],
+        src[8 * nodes + d.idx(0, 1)],
+        "direction 8 from (0, 1)"
+    );
+    let inner_b = d.idx(0, 1); // (0, 1): its pull of 6 comes from (1, 0)
+    assert_eq!(g[2], src[2 * nodes], "direction 2 from (0, 0) itself");
+    assert_eq!(g[6], src[6 * nodes + 1], "direction 6 pulled at {inner_b}");
+}
+
+#[test]
 fn fields_are_the_moments_of_the_streamed_populations() {
     let mut d = small_domain([
         EdgeBc::Velocity {
@@ -430,10 +462,7 @@ fn interpolate_weights_nodes_and_skips_solids() {
     let st = stencils(&[vec![(11, 0.5), (12, 0.5)], vec![(55, 1.0)]]);
     let p = b.interpolate(&st);
     let f = b.fields();
-    for (k, n) in [(0, 11usize), (1, 55)] {
-        let _ = n;
-        assert!((p[k].u[0] - 0.5 * (f.ux[11] + f.ux[12])).abs() < 1e-15 || k == 1);
-    }
+    assert!((p[0].u[0] - 0.5 * (f.ux[11] + f.ux[12])).abs() < 1e-15);
     assert!((p[0].drho - 0.5 * (f.drho[11] + f.drho[12])).abs() < 1e-15);
     assert!((p[1].drho - f.drho[55]).abs() < 1e-15);
     assert!((p[1].u[0] - f.ux[55]).abs() < 1e-15 && (p[1].u[1] - f.uy[55]).abs() < 1e-15);

@@ -8,10 +8,13 @@ use std::cell::UnsafeCell;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::*};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
-/// Spins of `spin_loop` before a waiter starts yielding, and yields before it parks.
-const SPINS: u32 = 20_000;
-const YIELDS: u32 = 200;
+/// How long a waiter spins before it yields, and an idle worker yields before it
+/// parks: long enough to bridge the driver's work between two `step` calls, short
+/// enough not to burn a core that someone else could use.
+const SPIN: Duration = Duration::from_micros(50);
+const IDLE: Duration = Duration::from_millis(2);
 
 type Job = &'static (dyn Fn(usize) + Sync);
 
@@ -97,9 +100,9 @@ impl Pool {
         }
         let mine = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(0)));
         let want = self.threads - 1;
-        let mut k = 0u32;
+        let mut w = Backoff::new();
         while sh.done.load(Acquire) < want {
-            k = backoff(k);
+            w.snooze();
         }
         unsafe { *sh.job.get() = None };
         if let Err(e) = mine {
@@ -112,20 +115,39 @@ impl Pool {
 }
 
 /// Spin, then yield: for short waits between threads that are both running.
-#[inline]
-fn backoff(k: u32) -> u32 {
-    if k < SPINS {
-        std::hint::spin_loop();
-    } else {
-        std::thread::yield_now();
+struct Backoff {
+    k: u32,
+    since: Option<Instant>,
+}
+
+impl Backoff {
+    fn new() -> Self {
+        Backoff { k: 0, since: None }
     }
-    k.saturating_add(1)
+    /// Time spent waiting so far (coarse: read every 64 calls).
+    fn waited(&self) -> Duration {
+        self.since.map_or(Duration::ZERO, |t| t.elapsed())
+    }
+    #[inline]
+    fn snooze(&mut self) {
+        self.k = self.k.wrapping_add(1);
+        if self.k % 64 != 0 {
+            std::hint::spin_loop();
+            return;
+        }
+        let t = *self.since.get_or_insert_with(Instant::now);
+        if t.elapsed() < SPIN {
+            std::hint::spin_loop();
+        } else {
+            std::thread::yield_now();
+        }
+    }
 }
 
 fn worker(sh: &Shared, id: usize) {
     let mut seen = 0u64;
     loop {
-        let mut k = 0u32;
+        let mut w = Backoff::new();
         loop {
             let e = sh.epoch.load(Acquire);
             if e != seen {
@@ -135,8 +157,8 @@ fn worker(sh: &Shared, id: usize) {
             if sh.quit.load(Relaxed) {
                 return;
             }
-            if k < SPINS + YIELDS {
-                k = backoff(k);
+            if w.waited() < IDLE {
+                w.snooze();
             } else {
                 let mut g = sh.lock.lock().unwrap();
                 sh.sleepers.fetch_add(1, SeqCst);
@@ -144,7 +166,7 @@ fn worker(sh: &Shared, id: usize) {
                     g = sh.wake.wait(g).unwrap();
                 }
                 sh.sleepers.fetch_sub(1, SeqCst);
-                k = 0;
+                w = Backoff::new();
             }
         }
         if sh.quit.load(Relaxed) {
@@ -200,9 +222,9 @@ impl Barrier {
             self.count.store(0, Relaxed);
             self.generation.fetch_add(1, Release);
         } else {
-            let mut k = 0u32;
+            let mut w = Backoff::new();
             while self.generation.load(Acquire) == g {
-                k = backoff(k);
+                w.snooze();
             }
         }
     }
