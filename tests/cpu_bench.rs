@@ -1,6 +1,7 @@
 //! The CPU benchmark (DESIGN.md section 3), ignored by default because timings need a
 //! quiet machine: `cargo test --release --test cpu_bench -- --ignored --nocapture`.
-//! `CAPFLOW_BENCH_SIZE=NXxNY` changes the lattice (default 1500x500).
+//! `CAPFLOW_BENCH_SIZE=NXxNY` changes the lattice (default 1500x500);
+//! `CAPFLOW_BENCH_NT=1` compares plain and streaming stores.
 
 use capflow::backend::cpu::bench::{bench, channel_domain, BenchOptions};
 
@@ -14,7 +15,11 @@ fn cpu_mlups() {
             Some((a.parse().ok()?, b.parse().ok()?))
         })
         .unwrap_or((1500, 500));
-    let r = bench(&channel_domain(nx, ny), &BenchOptions::default());
+    let mut o = BenchOptions::default();
+    if std::env::var("CAPFLOW_BENCH_NT").is_ok() {
+        o.nontemporal = vec![false, true];
+    }
+    let r = bench(&channel_domain(nx, ny), &o);
     println!("{r}");
     println!("{}", serde_json::to_string(&r).unwrap());
 }

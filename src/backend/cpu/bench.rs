@@ -18,14 +18,17 @@ pub struct BenchOptions {
     pub reps: usize,
     /// Target wall time of one repetition, seconds.
     pub rep_seconds: f64,
+    /// Store kinds to compare (`true`: streaming stores); empty: the backend's choice.
+    pub nontemporal: Vec<bool>,
 }
 
 impl Default for BenchOptions {
     fn default() -> Self {
         Self {
             threads: vec![1, 2],
-            reps: 5,
-            rep_seconds: 0.5,
+            reps: 7,
+            rep_seconds: 0.3,
+            nontemporal: Vec::new(),
         }
     }
 }
@@ -37,6 +40,8 @@ pub struct BenchRow {
     pub precision: String,
     /// Threads.
     pub threads: usize,
+    /// Whether the bulk wrote with streaming stores.
+    pub streaming_stores: bool,
     /// Median over repetitions, million fluid-node updates per second.
     pub mlups: f64,
     /// Slowest and fastest repetition.
@@ -61,7 +66,8 @@ pub struct BenchReport {
     /// Instruction set of the bulk kernel.
     pub isa: String,
     /// Memory copy bandwidth (read + write bytes per second), GB/s, with the largest
-    /// thread count, on buffers of the f32 lattice's two-buffer size.
+    /// thread count, on buffers of the f32 lattice's two-buffer size; median of copies
+    /// interleaved with the repetitions.
     pub copy_gbs: f64,
     /// Thread count of the copy measurement.
     pub copy_threads: usize,
@@ -89,15 +95,16 @@ impl std::fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
-            "{:>9} {:>7} {:>10} {:>10} {:>10} {:>8}",
-            "precision", "threads", "MLUPs", "min", "max", "of roof"
+            "{:>9} {:>7} {:>6} {:>10} {:>10} {:>10} {:>8}",
+            "precision", "threads", "stream", "MLUPs", "min", "max", "of roof"
         )?;
         for r in &self.rows {
             writeln!(
                 f,
-                "{:>9} {:>7} {:>10.1} {:>10.1} {:>10.1} {:>7.0}%",
+                "{:>9} {:>7} {:>6} {:>10.1} {:>10.1} {:>10.1} {:>7.0}%",
                 r.precision,
                 r.threads,
+                if r.streaming_stores { "yes" } else { "no" },
                 r.mlups,
                 r.mlups_min,
                 r.mlups_max,
@@ -142,34 +149,28 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-fn run_one<R: crate::lattice::Real>(d: &Domain, threads: usize, o: &BenchOptions) -> BenchRow {
+/// One configuration under test.
+struct Config {
+    b: Box<dyn Backend>,
+    precision: &'static str,
+    threads: usize,
+    nt: bool,
+    steps: u64,
+    mlups: Vec<f64>,
+}
+
+fn config<R: crate::lattice::Real>(d: &Domain, threads: usize, nt: Option<bool>) -> Config {
     let mut b = CpuBackend::<R>::new(d, threads);
-    let fluid = d.fluid_nodes() as f64;
-    // calibrate: warm up and size a repetition to about rep_seconds
-    b.step(5);
-    let t = Instant::now();
-    b.step(10);
-    let per = t.elapsed().as_secs_f64() / 10.0;
-    let steps = ((o.rep_seconds / per.max(1e-9)) as u64).clamp(5, 1_000_000);
-    let mut m: Vec<f64> = (0..o.reps.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            b.step(steps);
-            fluid * steps as f64 / t.elapsed().as_secs_f64() / 1e6
-        })
-        .collect();
-    let (lo, hi) = (
-        m.iter().cloned().fold(f64::MAX, f64::min),
-        m.iter().cloned().fold(0.0, f64::max),
-    );
-    BenchRow {
-        precision: R::NAME.into(),
+    if let Some(on) = nt {
+        b.set_nontemporal(on);
+    }
+    Config {
+        precision: R::NAME,
         threads: b.pool.threads(),
-        mlups: median(&mut m),
-        mlups_min: lo,
-        mlups_max: hi,
-        steps,
-        of_roof: 0.0,
+        nt: b.nontemporal(),
+        b: Box::new(b),
+        steps: 0,
+        mlups: Vec::new(),
     }
 }
 
@@ -196,22 +197,68 @@ pub fn copy_bandwidth(threads: usize, bytes_per_thread: usize, reps: usize) -> f
 }
 
 /// Measure MLUPs of `domain` for f32 and f64 at each thread count of `opts`, and the
-/// copy roof in the same run.
+/// copy roof in the same run. Repetitions of all configurations are interleaved, so
+/// that load from elsewhere on the machine hits them alike.
 pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
     let tmax = opts.threads.iter().cloned().max().unwrap_or(1).max(1);
     let lattice_bytes = 2 * 9 * 4 * domain.nx * domain.ny;
-    let copy_gbs = copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 7);
+    let mut copy = vec![copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 5)];
     let copy_gbs_large = copy_bandwidth(tmax, (256 << 20) / tmax, 5);
-    let (roof_f32, roof_f64) = (copy_gbs * 1e3 / 72.0, copy_gbs * 1e3 / 144.0);
-    let mut rows = Vec::new();
+    let fluid = domain.fluid_nodes() as f64;
+    let stores: Vec<Option<bool>> = if opts.nontemporal.is_empty() {
+        vec![None]
+    } else {
+        opts.nontemporal.iter().map(|b| Some(*b)).collect()
+    };
+    let mut cfgs = Vec::new();
     for &t in &opts.threads {
-        let mut r = run_one::<f32>(domain, t, opts);
-        r.of_roof = r.mlups / roof_f32;
-        rows.push(r);
-        let mut r = run_one::<f64>(domain, t, opts);
-        r.of_roof = r.mlups / roof_f64;
-        rows.push(r);
+        for &nt in &stores {
+            cfgs.push(config::<f32>(domain, t, nt));
+            cfgs.push(config::<f64>(domain, t, nt));
+        }
     }
+    for c in cfgs.iter_mut() {
+        // warm up, then size a repetition to about rep_seconds
+        c.b.step(3);
+        let t = Instant::now();
+        c.b.step(5);
+        let per = t.elapsed().as_secs_f64() / 5.0;
+        c.steps = ((opts.rep_seconds / per.max(1e-9)) as u64).clamp(3, 1_000_000);
+    }
+    for _ in 0..opts.reps.max(1) {
+        for c in cfgs.iter_mut() {
+            let t = Instant::now();
+            c.b.step(c.steps);
+            c.mlups
+                .push(fluid * c.steps as f64 / t.elapsed().as_secs_f64() / 1e6);
+        }
+        copy.push(copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 1));
+    }
+    let copy_gbs = median(&mut copy);
+    let (roof_f32, roof_f64) = (copy_gbs * 1e3 / 72.0, copy_gbs * 1e3 / 144.0);
+    let rows = cfgs
+        .into_iter()
+        .map(|mut c| {
+            let lo = c.mlups.iter().cloned().fold(f64::MAX, f64::min);
+            let hi = c.mlups.iter().cloned().fold(0.0, f64::max);
+            let m = median(&mut c.mlups);
+            let roof = if c.precision == "f32" {
+                roof_f32
+            } else {
+                roof_f64
+            };
+            BenchRow {
+                precision: c.precision.into(),
+                threads: c.threads,
+                streaming_stores: c.nt,
+                mlups: m,
+                mlups_min: lo,
+                mlups_max: hi,
+                steps: c.steps,
+                of_roof: m / roof,
+            }
+        })
+        .collect();
     BenchReport {
         nx: domain.nx,
         ny: domain.ny,
