@@ -23,3 +23,63 @@ fn cpu_mlups() {
     println!("{r}");
     println!("{}", serde_json::to_string(&r).unwrap());
 }
+
+/// Cost per node of the bulk and the boundary pass, and the step overhead on a small
+/// lattice: `cargo test --release --test cpu_bench small -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn small_lattice_costs() {
+    use capflow::backend::cpu::boundary::boundary;
+    use capflow::backend::cpu::plan::Plan;
+    use capflow::backend::cpu::stream_collide::{stream_collide, Collision};
+    use capflow::backend::cpu::CpuBackend;
+    use capflow::backend::Backend;
+    use std::time::Instant;
+    let d = channel_domain(300, 100);
+    let plan = Plan::<f32>::new(&d);
+    let cp = Collision::<f32>::new(d.tau, [0.0; 2]);
+    let n = 9 * plan.nodes;
+    let src = vec![0.001f32; n];
+    let mut dst = vec![0f32; n];
+    let (cs, mut cd) = (
+        vec![0f32; 3 * plan.conv_nodes],
+        vec![0f32; 3 * plan.conv_nodes],
+    );
+    let bulk: usize = plan.spans.iter().map(|s| s.len).sum();
+    for _ in 0..3 {
+        let t = Instant::now();
+        for _ in 0..200 {
+            stream_collide(&plan, &src, &mut dst, &cp, None);
+        }
+        let tb = t.elapsed().as_secs_f64() / 200.0;
+        let t = Instant::now();
+        for _ in 0..200 {
+            boundary(&plan, &src, &mut dst, &cs, &mut cd, &cp, None);
+        }
+        let tw = t.elapsed().as_secs_f64() / 200.0;
+        println!(
+            "bulk {} nodes {:.2} ns/node, boundary {} nodes {:.2} ns/node; boundary share {:.0}%",
+            bulk,
+            1e9 * tb / bulk as f64,
+            plan.bnodes.len(),
+            1e9 * tw / plan.bnodes.len() as f64,
+            100.0 * tw / (tb + tw)
+        );
+    }
+    for threads in [1, 2] {
+        let mut b = CpuBackend::<f32>::new(&d, threads);
+        b.step(100);
+        for (calls, per) in [(1, 2000u64), (2000, 1)] {
+            let t = Instant::now();
+            for _ in 0..calls {
+                b.step(per);
+            }
+            let dt = t.elapsed().as_secs_f64() / 2000.0;
+            println!(
+                "{threads} threads, step({per}) x {calls}: {:.1} us/step, {:.0} MLUPs",
+                1e6 * dt,
+                3e4 / dt / 1e6
+            );
+        }
+    }
+}

@@ -10,7 +10,7 @@
 //! neighbour, so that fluid leaving the domain is advected out.
 
 use super::plan::{BNode, Plan, Rule, UNKNOWN};
-use super::stream_collide::{collide_cell, Collision, MODE_UNIFORM};
+use super::stream_collide::{collide_cell, Collision, MODE_NONE, MODE_UNIFORM};
 use crate::lattice::{Real, E, OPP, Q};
 
 /// The force acting on a node: uniform body force plus an optional per-node field
@@ -39,11 +39,6 @@ fn r<R: Real>(v: f64) -> R {
     R::from_f64(v)
 }
 
-/// Index of the velocity equal to `v`.
-fn dir_of(v: [i32; 2]) -> usize {
-    E.iter().position(|e| *e == v).expect("a lattice velocity")
-}
-
 /// The populations streamed into boundary node `b` (pre-collision; buffers laid out as
 /// `g[i * stride + n]`, the plan's stride): pulls, then the
 /// open rules. `conv_prev` is read for convective unknowns, never written.
@@ -66,15 +61,9 @@ pub fn stream_node<R: Real>(
     for o in &b.open {
         match o.rule {
             Rule::Velocity { .. } | Rule::Pressure { .. } => {
-                let n = o.n;
                 let mut s = zero;
-                for (i, e) in E.iter().enumerate() {
-                    let en = e[0] * n[0] + e[1] * n[1];
-                    if en == 0 {
-                        s += g[i];
-                    } else if en < 0 {
-                        s += r::<R>(2.0) * g[i];
-                    }
+                for i in 0..Q {
+                    s += o.known_weight[i] * g[i];
                 }
                 let one = r::<R>(1.0);
                 let (rho, un) = match o.rule {
@@ -82,18 +71,16 @@ pub fn stream_node<R: Real>(
                     Rule::Pressure { rho } => (rho, one - (one + s) / rho),
                     _ => unreachable!(),
                 };
-                let t = [-n[1], n[0]];
-                let (it, imt) = (dir_of(t), dir_of([-t[0], -t[1]]));
-                let dt = g[it] - g[imt];
+                let dt = r::<R>(0.5) * (g[o.tdir[0]] - g[o.tdir[1]]);
                 let rhou = rho * un;
+                let (axis, diag) = (r::<R>(2.0 / 3.0) * rhou, r::<R>(1.0 / 6.0) * rhou);
                 for k in 0..o.count {
                     let i = o.unknown[k];
-                    let st = E[i][0] * t[0] + E[i][1] * t[1];
                     g[i] = g[OPP[i]]
-                        + match st {
-                            0 => r::<R>(2.0 / 3.0) * rhou,
-                            1 => r::<R>(1.0 / 6.0) * rhou - r::<R>(0.5) * dt,
-                            _ => r::<R>(1.0 / 6.0) * rhou + r::<R>(0.5) * dt,
+                        + match o.tsign[k] {
+                            0 => axis,
+                            1 => diag - dt,
+                            _ => diag + dt,
                         };
                 }
             }
@@ -166,10 +153,16 @@ pub(crate) unsafe fn boundary_raw<R: Real>(
     cp: &Collision<R>,
     forcing: &Forcing<R>,
 ) {
+    // skip the Guo term where no force acts (bitwise the same as adding zeros)
+    let forced = forcing.field.is_some() || cp.base_mode() != MODE_NONE;
     for b in bnodes {
         let g = stream_node(b, src, stride, conv_src, forcing);
         conv_update(b, &g, |s, v| *conv_dst.add(s) = v);
-        let o = collide_cell::<R, MODE_UNIFORM>(&g, cp, forcing.at(b.node));
+        let o = if forced {
+            collide_cell::<R, MODE_UNIFORM>(&g, cp, forcing.at(b.node))
+        } else {
+            collide_cell::<R, MODE_NONE>(&g, cp, [r::<R>(0.0); 2])
+        };
         for (i, v) in o.iter().enumerate() {
             *dst.add(i * stride + b.node) = *v;
         }

@@ -76,6 +76,12 @@ pub struct Open<R> {
     pub count: usize,
     /// conv_prev slot j (0..3) of each unknown.
     pub slot: [usize; 3],
+    /// Tangential sign s = e_i . t of each unknown (t = n rotated +90 degrees).
+    pub tsign: [i32; 3],
+    /// Directions of +t and -t (Zou-He's tangential correction).
+    pub tdir: [usize; 2],
+    /// Zou-He's weights of the knowns: 1 where e . n = 0, 2 where e . n < 0, else 0.
+    pub known_weight: [R; Q],
     /// `pull(inner, i)` of each unknown (zero gradient / convective); an unknown at the
     /// inner node too is replaced by `src_i(inner)`.
     pub inner_pull: [Pull<R>; 3],
@@ -332,6 +338,16 @@ impl<R: Real> Plan<R> {
                 unknown: [0; 3],
                 count: 0,
                 slot: [0; 3],
+                tsign: [0; 3],
+                tdir: [dir_of([-nrm[1], nrm[0]]), dir_of([nrm[1], -nrm[0]])],
+                known_weight: std::array::from_fn(|i| {
+                    let en = E[i][0] * nrm[0] + E[i][1] * nrm[1];
+                    R::from_f64(match en {
+                        0 => 1.0,
+                        e if e < 0 => 2.0,
+                        _ => 0.0,
+                    })
+                }),
                 inner_pull: [Pull {
                     at: UNKNOWN,
                     delta: R::from_f64(0.0),
@@ -344,6 +360,7 @@ impl<R: Real> Plan<R> {
                 let c = o.count;
                 o.unknown[c] = i;
                 o.slot[c] = j;
+                o.tsign[c] = E[i][0] * -nrm[1] + E[i][1] * nrm[0];
                 // the inner neighbour's pull; if solid inner, bounce from it is
                 // meaningless: fall back to src_i(x) itself
                 o.inner_pull[c] = if d.solid[inner] {
@@ -439,6 +456,11 @@ pub struct Part {
     pub spans: std::ops::Range<usize>,
     /// Range of boundary nodes.
     pub bnodes: std::ops::Range<usize>,
+}
+
+/// Index of the lattice velocity equal to `v`.
+pub fn dir_of(v: [i32; 2]) -> usize {
+    E.iter().position(|e| *e == v).expect("a lattice velocity")
 }
 
 /// Whether (x, y) lies on the given edge.
