@@ -446,3 +446,39 @@ fn placement_check_refuses_walls_solids_and_overlaps() {
     d.solid[i] = true;
     assert!(check_placement(&[ok], &d, 2.0).is_err());
 }
+
+#[test]
+fn wrap_periodic_moves_capsules_back_by_one_lattice_length() {
+    use capflow::domain::{Domain, EdgeBc};
+    use capflow::ib::TransferKernel;
+    use capflow::membrane::{CapsuleSystem, Coupling};
+    let d = Domain::new_box(
+        50,
+        30,
+        [
+            EdgeBc::Periodic,
+            EdgeBc::Periodic,
+            EdgeBc::Wall,
+            EdgeBc::Wall,
+        ],
+        1.0,
+    );
+    let mut a = Capsule::circle([53.0, 14.5], 10.0, None, 1.0).unwrap();
+    a.x_prev = Some(a.x.clone());
+    let b = Capsule::circle([-2.0, 14.5], 10.0, None, 1.0).unwrap();
+    let mut sys = CapsuleSystem::new(
+        vec![a, b],
+        MembraneParams::default(),
+        TransferKernel::Mls,
+        Coupling::Peskin,
+    );
+    sys.wrap_periodic(&d);
+    let g = sys.diagnostics();
+    assert!((g[0].centre[0] - 3.0).abs() < 1e-12 && (g[1].centre[0] - 48.0).abs() < 1e-12);
+    assert!((g[0].centre[1] - 14.5).abs() < 1e-12);
+    let xp = sys.capsules[0].x_prev.as_ref().unwrap();
+    assert!(
+        (xp[0][0] - sys.capsules[0].x[0][0]).abs() < 1e-12,
+        "history moves too"
+    );
+}

@@ -68,11 +68,12 @@
 use super::capsule::Capsule;
 use super::diagnostics::{diagnose, CapsuleDiagnostics};
 use super::forces::{add_element_forces_to_vertices, element_hydro_forces, internal_forces};
-use super::invariants::check;
+use super::invariants::{check, check_placement};
 use super::params::{MembraneParams, Traction};
 use super::verlet::verlet_step;
 use super::MembraneError;
 use crate::backend::{Backend, Probe, Stencils};
+use crate::domain::{Domain, EdgeBc, Side};
 use crate::ib::{build_stencils, gather, prefix, spread, TransferKernel};
 use serde::{Deserialize, Serialize};
 
@@ -165,6 +166,34 @@ impl CapsuleSystem {
     /// Diagnostics of every capsule.
     pub fn diagnostics(&self) -> Vec<CapsuleDiagnostics> {
         self.capsules.iter().map(diagnose).collect()
+    }
+
+    /// Check the starting configuration against `domain` (walls, solids, overlaps;
+    /// see [`crate::membrane::invariants::check_placement`]).
+    pub fn check_placement(&self, domain: &Domain, margin: f64) -> Result<(), MembraneError> {
+        check_placement(&self.capsules, domain, margin)
+    }
+
+    /// Translate every capsule whose centre of mass left the lattice across a
+    /// periodic edge by one lattice length back inside (mechanics unchanged; the
+    /// stencils wrap anyway, this only keeps coordinates and outputs in range).
+    pub fn wrap_periodic(&mut self, domain: &Domain) {
+        let px = domain.edge(Side::Left) == EdgeBc::Periodic;
+        let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
+        let (lx, ly) = (domain.nx as f64, domain.ny as f64);
+        for c in self.capsules.iter_mut() {
+            let g = diagnose(c).centre;
+            let mut d = [0.0; 2];
+            if px {
+                d[0] = -(g[0] + 0.5).div_euclid(lx) * lx;
+            }
+            if py {
+                d[1] = -(g[1] + 0.5).div_euclid(ly) * ly;
+            }
+            if d != [0.0; 2] {
+                c.translate(d);
+            }
+        }
     }
 
     /// One coupled step (membrane update, marker forces, `backend.step(1)`), by the
