@@ -101,6 +101,7 @@ struct Channel {
 const H: usize = 32;
 const U_MAX: f64 = 0.005;
 
+#[allow(clippy::too_many_arguments)]
 fn channel(
     r_over_d: f64,
     ca: f64,
@@ -110,9 +111,26 @@ fn channel(
     iters: u32,
     steps: usize,
 ) -> Channel {
+    channel_at(
+        H, U_MAX, r_over_d, ca, coupling, traction, mass_ratio, iters, steps,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn channel_at(
+    h: usize,
+    u_max: f64,
+    r_over_d: f64,
+    ca: f64,
+    coupling: Coupling,
+    traction: Traction,
+    mass_ratio: f64,
+    iters: u32,
+    steps: usize,
+) -> Channel {
     let nu = nu_from_tau(TAU);
-    let (nx, ny) = (3 * H, H);
-    let g = 8.0 * nu * U_MAX / (H * H) as f64;
+    let (nx, ny) = (3 * h, h);
+    let g = 8.0 * nu * u_max / (h * h) as f64;
     let mut d = Domain::new_box(
         nx,
         ny,
@@ -129,11 +147,11 @@ fn channel(
     d.init_u = Some((0..nx * ny).map(|n| [prof(n / nx), 0.0]).collect());
     let mut be = backend(&d);
     let axis = (ny as f64 - 1.0) / 2.0;
-    let r = r_over_d * H as f64;
+    let r = r_over_d * h as f64;
     let c = Capsule::circle([nx as f64 / 4.0, axis], r, None, mass_ratio).unwrap();
     let p = MembraneParams {
         traction,
-        ..MembraneParams::with_ks(nu * U_MAX / ca)
+        ..MembraneParams::with_ks(nu * u_max / ca)
     };
     let mut sys = CapsuleSystem::new(vec![c], p, TransferKernel::Mls, coupling);
     sys.forcing_iterations = iters;
@@ -142,14 +160,14 @@ fn channel(
     for _ in 0..steps {
         sys.step(&mut be).unwrap();
         let g = sys.diagnostics()[0];
-        offset = offset.max((g.centre[1] - axis).abs() / H as f64);
+        offset = offset.max((g.centre[1] - axis).abs() / h as f64);
         hist.push(g.velocity[0]);
     }
     let avg = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
     let last = avg(&hist[steps - 200..]);
     let before = avg(&hist[steps - 1200..steps - 1000]);
     Channel {
-        speed: last / U_MAX,
+        speed: last / u_max,
         offset,
         taylor: sys.diagnostics()[0].taylor,
         unsteady: (last - before).abs() / last,
@@ -235,6 +253,19 @@ fn poiseuille_capsule_deforms_more_at_larger_ca_dynamic() {
 /// capsule keeps flattening (Taylor D 0.004 at 8000 steps, 0.027 at 16000, 0.055 at
 /// 32000; Peskin stays at 3e-4) and slows (0.842, 0.832, 0.821 of u_max against
 /// Peskin's steady 0.850). Run with `--ignored`.
+/// The dynamic-vs-peskin gap at fixed Re, Ca, r/d and t* = t u_max / d, at two
+/// resolutions (d = 16 and 32). Run with `--ignored --nocapture`.
+#[test]
+#[ignore]
+fn explore_resolution_dependence_of_the_gap() {
+    for (h, u, steps) in [(16, 0.01, 6000), (32, 0.005, 24000)] {
+        for coupling in [Coupling::Dynamic, Coupling::Peskin] {
+            let c = channel_at(h, u, 0.5, 0.05, coupling, Traction::Outer, 1.0, 1, steps);
+            eprintln!("d {h} {coupling:?}: {c:?}");
+        }
+    }
+}
+
 #[test]
 #[ignore]
 fn known_issue_couplings_agree_at_r_over_d_half_on_long_runs() {

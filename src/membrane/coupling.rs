@@ -63,7 +63,9 @@
 //! capsule at rest: 15200 steps to D < 1e-3 against 2400 for peskin). Lighter
 //! membranes reduce it (mass ratio 0.1: D 0.0017) but destabilise the step (0.02:
 //! vertex displacement invariant fails), five forcing passes halve it, the jump
-//! traction does not change it.
+//! traction does not change it. As the R factor predicts, the gap grows with
+//! resolution at fixed Re, Ca, r/d and t*: r/d = 0.5, t* = 3.75: d = 16 gives 0.8238
+//! vs 0.8274 (0.4 %), d = 32 gives 0.8255 vs 0.8499 (2.9 %).
 
 use super::capsule::Capsule;
 use super::diagnostics::{diagnose, CapsuleDiagnostics};
