@@ -277,7 +277,7 @@ fn known_issue_couplings_agree_at_r_over_d_half_on_long_runs() {
 
 #[test]
 fn identical_runs_give_identical_bits() {
-    let go = || {
+    let go = |coupling: Coupling, kernel: TransferKernel| {
         let nu = nu_from_tau(TAU);
         let mut d = Domain::new_box(
             48,
@@ -294,12 +294,7 @@ fn identical_runs_give_identical_bits() {
         let mut be = CpuBackend::<f64>::new(&d, 2);
         // off-axis, elliptic: nothing symmetric to hide behind
         let c = Capsule::ellipse([12.3, 10.7], 9.0, None, 1.0, 1.2).unwrap();
-        let mut sys = CapsuleSystem::new(
-            vec![c],
-            MembraneParams::with_ks(0.02),
-            TransferKernel::Mls,
-            Coupling::Dynamic,
-        );
+        let mut sys = CapsuleSystem::new(vec![c], MembraneParams::with_ks(0.02), kernel, coupling);
         for _ in 0..400 {
             sys.step(&mut be).unwrap();
         }
@@ -312,5 +307,11 @@ fn identical_runs_give_identical_bits() {
         bits.extend(f.ux.iter().chain(&f.uy).chain(&f.drho).map(|v| v.to_bits()));
         bits
     };
-    assert_eq!(go(), go());
+    for (c, k) in [
+        (Coupling::Dynamic, TransferKernel::Mls),
+        (Coupling::Peskin, TransferKernel::Peskin4),
+        (Coupling::Dynamic, TransferKernel::Roma3),
+    ] {
+        assert_eq!(go(c, k), go(c, k), "{c:?} {k:?}");
+    }
 }
