@@ -21,6 +21,7 @@ fn perturbed() -> Capsule {
 }
 
 /// Max |F + grad E| over all coordinates, by central differences, relative to max |F|.
+#[allow(clippy::needless_range_loop)]
 fn gradient_error(
     c: &Capsule,
     force: impl Fn(&Capsule) -> Vec<[f64; 2]>,
@@ -366,4 +367,118 @@ fn hydrodynamic_element_forces_have_the_right_signs_and_totals() {
     add_element_forces_to_vertices(&fe, &mut fv);
     let tv = fv.iter().fold([0.0; 2], |a, b| [a[0] + b[0], a[1] + b[1]]);
     assert!((tv[0] - tot[0]).abs() < 1e-15 && (tv[1] - tot[1]).abs() < 1e-15);
+}
+
+/// Cost of the membrane side of one step at the paper's largest capsule
+/// (r = 375 nodes, nv = 1178): internal forces and the stencils of the markers,
+/// vertices and probes. Run with `--ignored --nocapture`.
+#[test]
+#[ignore]
+fn membrane_cost_per_step_at_paper_size() {
+    use capflow::domain::{Domain, EdgeBc};
+    use capflow::ib::{build_stencils, TransferKernel};
+    let d = Domain::new_box(1500, 500, [EdgeBc::Wall; 4], 1.0);
+    let c = Capsule::ellipse([500.0, 250.0], 375.0, None, 1.0, 1.1).unwrap();
+    let p = MembraneParams::default();
+    let mut pts = c.markers();
+    pts.extend_from_slice(&c.x);
+    pts.extend(c.probe_points(1.2));
+    let caps = vec![c];
+    let n = 200;
+    let t = std::time::Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(internal_forces(&caps, &p));
+    }
+    eprintln!(
+        "nv {}: internal forces {:.1} us",
+        caps[0].nv(),
+        t.elapsed().as_secs_f64() / n as f64 * 1e6
+    );
+    for k in [
+        TransferKernel::Mls,
+        TransferKernel::Peskin4,
+        TransferKernel::Roma3,
+    ] {
+        let t = std::time::Instant::now();
+        for _ in 0..n {
+            std::hint::black_box(build_stencils(k, &pts, &d).unwrap());
+        }
+        eprintln!(
+            "{k:?}: stencils of {} points {:.1} us",
+            pts.len(),
+            t.elapsed().as_secs_f64() / n as f64 * 1e6
+        );
+    }
+}
+
+#[test]
+fn placement_check_refuses_walls_solids_and_overlaps() {
+    use capflow::domain::{Domain, EdgeBc};
+    use capflow::membrane::invariants::check_placement;
+    let mut d = Domain::new_box(
+        60,
+        30,
+        [
+            EdgeBc::Periodic,
+            EdgeBc::Periodic,
+            EdgeBc::Wall,
+            EdgeBc::Wall,
+        ],
+        1.0,
+    );
+    let ok = Capsule::circle([10.0, 14.5], 12.0, None, 1.0).unwrap();
+    assert!(check_placement(std::slice::from_ref(&ok), &d, 2.0).is_ok());
+    // across the periodic edge is fine
+    let wrap = Capsule::circle([1.0, 14.5], 12.0, None, 1.0).unwrap();
+    assert!(check_placement(&[wrap], &d, 2.0).is_ok());
+    // too close to the bottom wall (at y = -0.5)
+    let low = Capsule::circle([30.0, 6.5], 12.0, None, 1.0).unwrap();
+    let e = check_placement(&[ok.clone(), low], &d, 2.0).unwrap_err();
+    assert!(
+        matches!(e, MembraneError::Placement { capsule: 1, .. }),
+        "{e}"
+    );
+    // overlapping capsules
+    let over = Capsule::circle([18.0, 14.5], 12.0, None, 1.0).unwrap();
+    assert!(check_placement(&[ok.clone(), over], &d, 2.0).is_err());
+    // a solid block near the capsule
+    let i = d.idx(17, 14);
+    d.solid[i] = true;
+    assert!(check_placement(&[ok], &d, 2.0).is_err());
+}
+
+#[test]
+fn wrap_periodic_moves_capsules_back_by_one_lattice_length() {
+    use capflow::domain::{Domain, EdgeBc};
+    use capflow::ib::TransferKernel;
+    use capflow::membrane::{CapsuleSystem, Coupling};
+    let d = Domain::new_box(
+        50,
+        30,
+        [
+            EdgeBc::Periodic,
+            EdgeBc::Periodic,
+            EdgeBc::Wall,
+            EdgeBc::Wall,
+        ],
+        1.0,
+    );
+    let mut a = Capsule::circle([53.0, 14.5], 10.0, None, 1.0).unwrap();
+    a.x_prev = Some(a.x.clone());
+    let b = Capsule::circle([-2.0, 14.5], 10.0, None, 1.0).unwrap();
+    let mut sys = CapsuleSystem::new(
+        vec![a, b],
+        MembraneParams::default(),
+        TransferKernel::Mls,
+        Coupling::Peskin,
+    );
+    sys.wrap_periodic(&d);
+    let g = sys.diagnostics();
+    assert!((g[0].centre[0] - 3.0).abs() < 1e-12 && (g[1].centre[0] - 48.0).abs() < 1e-12);
+    assert!((g[0].centre[1] - 14.5).abs() < 1e-12);
+    let xp = sys.capsules[0].x_prev.as_ref().unwrap();
+    assert!(
+        (xp[0][0] - sys.capsules[0].x[0][0]).abs() < 1e-12,
+        "history moves too"
+    );
 }

@@ -28,7 +28,7 @@ pub enum Source {
 /// Marker for an unknown population in [`Pull::at`].
 pub const UNKNOWN: usize = usize::MAX;
 
-/// A resolved pull: `g[at] + delta`, `at = plane * nodes + node` in the source buffer.
+/// A resolved pull: `g[at] + delta`, `at = plane * stride + node` in the source buffer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pull<R> {
     /// Index into the population buffer, or [`UNKNOWN`].
@@ -76,6 +76,12 @@ pub struct Open<R> {
     pub count: usize,
     /// conv_prev slot j (0..3) of each unknown.
     pub slot: [usize; 3],
+    /// Tangential sign s = e_i . t of each unknown (t = n rotated +90 degrees).
+    pub tsign: [i32; 3],
+    /// Directions of +t and -t (Zou-He's tangential correction).
+    pub tdir: [usize; 2],
+    /// Zou-He's weights of the knowns: 1 where e . n = 0, 2 where e . n < 0, else 0.
+    pub known_weight: [R; Q],
     /// `pull(inner, i)` of each unknown (zero gradient / convective); an unknown at the
     /// inner node too is replaced by `src_i(inner)`.
     pub inner_pull: [Pull<R>; 3],
@@ -111,6 +117,10 @@ pub struct Plan<R> {
     pub ny: usize,
     /// nx * ny.
     pub nodes: usize,
+    /// Distance between direction planes in a population buffer: `g[i * stride + n]`
+    /// (`nodes` for the canonical layout of KERNELS.md; the backend pads it to a
+    /// multiple of 16 so that every plane starts on a cache line).
+    pub stride: usize,
     /// Bulk spans, sorted by start.
     pub spans: Vec<Span>,
     /// Boundary nodes, sorted by node.
@@ -189,10 +199,16 @@ pub fn resolve(d: &Domain, x: usize, y: usize, i: usize) -> Source {
 }
 
 impl<R: Real> Plan<R> {
-    /// Classify every node of `d`.
+    /// Classify every node of `d`, for the canonical layout `g[i * nodes + n]`.
     pub fn new(d: &Domain) -> Self {
+        Self::with_stride(d, d.nx * d.ny)
+    }
+
+    /// Classify every node of `d`, for buffers laid out as `g[i * stride + n]`.
+    pub fn with_stride(d: &Domain, stride: usize) -> Self {
         let (nx, ny) = (d.nx, d.ny);
         let nodes = nx * ny;
+        assert!(stride >= nodes, "plane stride {stride} below {nodes} nodes");
         assert_eq!(d.solid.len(), nodes, "solid mask length");
         assert!(nx >= 2 && ny >= 2, "lattice must be at least 2 x 2");
         for (a, b) in [(Side::Left, Side::Right), (Side::Bottom, Side::Top)] {
@@ -249,7 +265,7 @@ impl<R: Real> Plan<R> {
                         });
                     }
                     if !d.solid[n] {
-                        bnodes.push(Self::bnode(d, x, y, &conv_of));
+                        bnodes.push(Self::bnode(d, stride, x, y, &conv_of));
                     }
                 }
             }
@@ -264,6 +280,7 @@ impl<R: Real> Plan<R> {
             nx,
             ny,
             nodes,
+            stride,
             spans,
             bnodes,
             conv_nodes: conv_cells.len(),
@@ -271,14 +288,14 @@ impl<R: Real> Plan<R> {
         }
     }
 
-    fn pull_of(nodes: usize, x_node: usize, i: usize, s: Source) -> Pull<R> {
+    fn pull_of(stride: usize, x_node: usize, i: usize, s: Source) -> Pull<R> {
         match s {
             Source::Node(m) => Pull {
-                at: i * nodes + m,
+                at: i * stride + m,
                 delta: R::from_f64(0.0),
             },
             Source::Bounce(dl) => Pull {
-                at: OPP[i] * nodes + x_node,
+                at: OPP[i] * stride + x_node,
                 delta: R::from_f64(dl),
             },
             Source::Unknown(_) => Pull {
@@ -290,14 +307,14 @@ impl<R: Real> Plan<R> {
 
     fn bnode(
         d: &Domain,
+        stride: usize,
         x: usize,
         y: usize,
         conv_of: &std::collections::HashMap<(usize, usize), usize>,
     ) -> BNode<R> {
-        let nodes = d.nx * d.ny;
         let n = y * d.nx + x;
         let src: Vec<Source> = (0..Q).map(|i| resolve(d, x, y, i)).collect();
-        let pull = std::array::from_fn(|i| Self::pull_of(nodes, n, i, src[i]));
+        let pull = std::array::from_fn(|i| Self::pull_of(stride, n, i, src[i]));
         let mut open = Vec::new();
         for side in Side::ALL {
             let bc = d.edge(side);
@@ -321,6 +338,16 @@ impl<R: Real> Plan<R> {
                 unknown: [0; 3],
                 count: 0,
                 slot: [0; 3],
+                tsign: [0; 3],
+                tdir: [dir_of([-nrm[1], nrm[0]]), dir_of([nrm[1], -nrm[0]])],
+                known_weight: std::array::from_fn(|i| {
+                    let en = E[i][0] * nrm[0] + E[i][1] * nrm[1];
+                    R::from_f64(match en {
+                        0 => 1.0,
+                        e if e < 0 => 2.0,
+                        _ => 0.0,
+                    })
+                }),
                 inner_pull: [Pull {
                     at: UNKNOWN,
                     delta: R::from_f64(0.0),
@@ -333,14 +360,15 @@ impl<R: Real> Plan<R> {
                 let c = o.count;
                 o.unknown[c] = i;
                 o.slot[c] = j;
+                o.tsign[c] = E[i][0] * -nrm[1] + E[i][1] * nrm[0];
                 // the inner neighbour's pull; if solid inner, bounce from it is
                 // meaningless: fall back to src_i(x) itself
                 o.inner_pull[c] = if d.solid[inner] {
-                    Self::pull_of(nodes, n, i, Source::Node(n))
+                    Self::pull_of(stride, n, i, Source::Node(n))
                 } else {
                     match resolve(d, ix, iy, i) {
-                        Source::Unknown(_) => Self::pull_of(nodes, inner, i, Source::Node(inner)),
-                        s => Self::pull_of(nodes, inner, i, s),
+                        Source::Unknown(_) => Self::pull_of(stride, inner, i, Source::Node(inner)),
+                        s => Self::pull_of(stride, inner, i, s),
                     }
                 };
                 o.count += 1;
@@ -428,6 +456,11 @@ pub struct Part {
     pub spans: std::ops::Range<usize>,
     /// Range of boundary nodes.
     pub bnodes: std::ops::Range<usize>,
+}
+
+/// Index of the lattice velocity equal to `v`.
+pub fn dir_of(v: [i32; 2]) -> usize {
+    E.iter().position(|e| *e == v).expect("a lattice velocity")
 }
 
 /// Whether (x, y) lies on the given edge.
