@@ -32,6 +32,12 @@ pub struct BenchArgs {
     /// Also write the report as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Skip the capsule overhead measurement (1 and 3 capsules against fluid only).
+    #[arg(long)]
+    no_capsules: bool,
+    /// Coupled steps timed per capsule configuration.
+    #[arg(long, default_value_t = 200)]
+    capsule_steps: u64,
 }
 
 /// Run the benchmark and print its table.
@@ -78,13 +84,105 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             threads: a.threads.clone(),
             reps: a.reps,
             rep_seconds: a.rep_seconds,
+            ..Default::default()
         };
         let rep = crate::backend::cpu::bench::bench(d, &opts);
         print!("{rep}");
         serde_json::to_string_pretty(&rep)?
     };
+    if !a.no_capsules {
+        let rep = capsule_overhead(&res, gpu, a.threads.iter().copied().max().unwrap_or(2), a.capsule_steps)?;
+        print!("{rep}");
+    }
     if let Some(p) = a.json {
         crate::output::write_bytes_atomic(&p, json.as_bytes())?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Step time with 1 and 3 capsules over the fluid-only step.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CapsuleOverhead {
+    /// Backend measured.
+    pub backend: String,
+    /// Lattice.
+    pub nx: usize,
+    /// Lattice.
+    pub ny: usize,
+    /// Median milliseconds per fluid-only step.
+    pub fluid_ms: f64,
+    /// (capsules, vertices in all, median ms per coupled step, ratio to fluid only).
+    pub rows: Vec<(usize, usize, f64, f64)>,
+}
+
+impl std::fmt::Display for CapsuleOverhead {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "capsule overhead ({}, {} x {}): fluid-only step {:.3} ms", self.backend, self.nx, self.ny, self.fluid_ms)?;
+        writeln!(f, "{:>9} {:>9} {:>10} {:>8}", "capsules", "vertices", "ms/step", "ratio")?;
+        for (n, v, ms, r) in &self.rows {
+            writeln!(f, "{n:>9} {v:>9} {ms:>10.3} {r:>7.3}x")?;
+        }
+        Ok(())
+    }
+}
+
+/// The paper's capsules (r/d = 0.5, dynamic coupling, MLS) on the benchmark lattice:
+/// time `steps` coupled steps with 1 and 3 capsules against `steps` fluid steps, each
+/// five times interleaved, medians. The lattice is the expansion's, so the capsules
+/// start in its channel.
+fn capsule_overhead(res: &scene::Resolved, gpu: bool, threads: usize, steps: u64) -> anyhow::Result<CapsuleOverhead> {
+    use crate::backend::{create, Precision};
+    use std::time::Instant;
+    let kind = if gpu { BackendKind::Gpu } else { BackendKind::Cpu };
+    let spec = |count: usize| -> anyhow::Result<crate::scene::CapsuleSetup> {
+        let mut scene = res.scene.clone();
+        scene.capsules = Some(crate::scene::Capsules {
+            coupling: Default::default(),
+            kernel: Default::default(),
+            ca: 1e-3,
+            e_b: 0.05,
+            k_a: 1.0,
+            p_ref: None,
+            mass_ratio: 1.0,
+            vertex_spacing: None,
+            nv: None,
+            list: vec![crate::scene::CapsuleSpec { r_over_d: 0.5, center: [1.0, 0.0], count, spacing: 1.0 }],
+        });
+        let r = scene::resolve(scene, &res.source, &Overrides::default())?;
+        r.capsules.ok_or_else(|| anyhow::anyhow!("no capsules resolved"))
+    };
+    let setups = [spec(1)?, spec(3)?];
+    let (mut b, _) = create(kind, Precision::F32, &res.domain, threads)?;
+    b.step(20); // warm up
+    let mut fluid = Vec::new();
+    let mut coupled: Vec<Vec<f64>> = vec![Vec::new(); setups.len()];
+    for _ in 0..5 {
+        let t = Instant::now();
+        b.step(steps);
+        fluid.push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
+        for (k, s) in setups.iter().enumerate() {
+            let mut sys = crate::membrane::CapsuleSystem::new(s.capsules.clone(), s.params, s.kernel, s.coupling);
+            let t = Instant::now();
+            for _ in 0..steps {
+                sys.step(b.as_mut())?;
+            }
+            coupled[k].push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
+            // Leave the lattice force-free for the next fluid-only timing.
+            b.set_marker_forces(&Default::default(), &[]);
+        }
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let fluid_ms = med(&mut fluid);
+    let rows = setups
+        .iter()
+        .zip(coupled.iter_mut())
+        .map(|(s, c)| {
+            let ms = med(c);
+            (s.capsules.len(), s.capsules.iter().map(|c| c.nv()).sum(), ms, ms / fluid_ms)
+        })
+        .collect();
+    Ok(CapsuleOverhead { backend: b.info().kind, nx: res.domain.nx, ny: res.domain.ny, fluid_ms, rows })
 }
