@@ -33,6 +33,7 @@ pub struct CapsuleRun {
     reach: f64,
     /// (t*, per capsule [x_cm/d, u_cm_x/u_max, stretch]) for the plot.
     series: Vec<(f64, Vec<[f64; 3]>)>,
+    domain: crate::domain::Domain,
 }
 
 impl CapsuleRun {
@@ -67,6 +68,7 @@ impl CapsuleRun {
             // probes, 1.2 dx out, for the dynamic coupling).
             reach: setup.kernel.half_width() + setup.params.probe_distance,
             series: Vec::new(),
+            domain: res.domain.clone(),
         }))
     }
 
@@ -88,9 +90,13 @@ impl CapsuleRun {
             .map(|k| k + 1)
     }
 
-    /// Outlines for frames: each capsule's vertices in lattice coordinates.
+    /// Outlines for frames: each capsule's vertices in lattice coordinates, shifted by
+    /// whole periods into the lattice across periodic edges (positions in the series
+    /// stay unwrapped, so x_cm/d keeps growing).
     pub fn outlines(&self) -> Vec<Vec<[f64; 2]>> {
-        self.sys.capsules.iter().map(|c| c.x.clone()).collect()
+        let mut sys = self.sys.clone();
+        sys.wrap_periodic(&self.domain);
+        sys.capsules.iter().map(|c| c.x.clone()).collect()
     }
 
     /// Append one row per capsule at time t*.
