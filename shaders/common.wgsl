@@ -182,15 +182,21 @@ fn pull(x: i32, y: i32, i: u32) -> Pulled {
 
 // The streamed population at (x, y) for an open-edge rule that needs the inner
 // neighbour: pull there, or its own post-collision value if that is unknown too.
-fn pull_inner(x: i32, y: i32, i: u32) -> f32 {
+// A solid inner neighbour falls back to the node's own src_i (as the CPU plan does).
+fn pull_inner(x: i32, y: i32, i: u32, own: u32) -> f32 {
+    let m = u32(y * i32(P.nx) + x);
+    if (geo[m] == FLAG_SOLID) {
+        return ld(i, own);
+    }
     let p = pull(x, y, i);
     if (p.owner >= 0) {
-        return ld(i, u32(y * i32(P.nx) + x));
+        return ld(i, m);
     }
     return p.v;
 }
 
-// Resolve the unknowns owned by side k at node (x, y).
+// Resolve the unknowns owned by side k at node (x, y). The inner neighbour is x + n
+// (n the inward normal; docs/KERNELS.md writes it "x - n", meaning one step inside).
 fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: ptr<function, array<i32, 9>>, update: bool) {
     let nrm = inward(k);
     let tng = vec2<i32>(-nrm.y, nrm.x);
@@ -199,6 +205,7 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
         along = u32(x);
     }
     let et = edge_base(k) + along;
+    let own = u32(y * i32(P.nx) + x);
     let t = P.edge_type[k];
     if (t == EDGE_VELOCITY || t == EDGE_PRESSURE) {
         var s = 0.0;
@@ -218,25 +225,26 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
         let it = dir_of(tng);
         let imt = dir_of(-tng);
         let gt = (*g)[it] - (*g)[imt];
+        let rhou = rho * un;
         for (var i = 0u; i < Q; i++) {
             if ((*owner)[i] == i32(k)) {
                 let st = EX[i] * tng.x + EY[i] * tng.y;
                 if (st == 0) {
-                    (*g)[i] = (*g)[OPP[i]] + (2.0 / 3.0) * rho * un;
+                    (*g)[i] = (*g)[OPP[i]] + (2.0 / 3.0) * rhou;
                 } else {
-                    (*g)[i] = (*g)[OPP[i]] + (1.0 / 6.0) * rho * un - f32(st) * 0.5 * gt;
+                    (*g)[i] = (*g)[OPP[i]] + ((1.0 / 6.0) * rhou - f32(st) * 0.5 * gt);
                 }
             }
         }
     } else if (t == EDGE_ZERO_GRADIENT) {
         for (var i = 0u; i < Q; i++) {
             if ((*owner)[i] == i32(k)) {
-                (*g)[i] = pull_inner(x - nrm.x, y - nrm.y, i);
+                (*g)[i] = pull_inner(x + nrm.x, y + nrm.y, i, own);
             }
         }
     } else if (t == EDGE_CONVECTIVE) {
-        let mx = x - nrm.x;
-        let my = y - nrm.y;
+        let mx = x + nrm.x;
+        let my = y + nrm.y;
         let m = u32(my * i32(P.nx) + mx);
         var drho = 0.0;
         var j = vec2<f32>(0.0, 0.0);
@@ -248,6 +256,7 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
         let u = (j - 0.5 * node_force(m)) / (1.0 + drho);
         // U is the outflow speed: the velocity along the outward normal (-nrm).
         let uc = clamp(-(u.x * f32(nrm.x) + u.y * f32(nrm.y)), 0.0, 1.0);
+        let den = 1.0 / (1.0 + uc);
         let slot = geo[P.off_cslot + et];
         var ju = 0u;
         for (var i = 0u; i < Q; i++) {
@@ -255,7 +264,7 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
             if (en > 0) {
                 if ((*owner)[i] == i32(k) && slot != NONE) {
                     let c = slot * 3u + ju;
-                    let gi = (conv_prev[c] + uc * pull_inner(mx, my, i)) / (1.0 + uc);
+                    let gi = (conv_prev[c] + uc * pull_inner(mx, my, i, own)) * den;
                     (*g)[i] = gi;
                     if (update) {
                         conv_prev[c] = gi;

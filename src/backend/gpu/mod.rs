@@ -741,6 +741,16 @@ impl GpuBackend {
         self.wait();
     }
 
+    /// Overwrite the whole marker force field `force[2 n + c]` and switch it on (tests).
+    #[doc(hidden)]
+    pub fn upload_force_field(&mut self, f: &[f32]) {
+        assert_eq!(f.len(), 2 * self.params.nodes as usize);
+        self.queue
+            .write_buffer(&self.force, 0, bytemuck::cast_slice(f));
+        self.set_use_force(true);
+        self.wait();
+    }
+
     /// The boundary node list (index order) the boundary kernel runs over.
     pub fn boundary_nodes(&self) -> Vec<u32> {
         let b = self.read_back(
