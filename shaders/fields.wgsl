@@ -11,14 +11,34 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     var drho = 0.0;
     var ux = 0.0;
     var uy = 0.0;
-    if (geo[n] != FLAG_SOLID) {
-        let g = streamed_any(n);
+    let fl = geo[n];
+    if (fl != FLAG_SOLID) {
         var jx = 0.0;
         var jy = 0.0;
-        for (var i = 0u; i < Q; i++) {
-            drho += g[i];
-            jx += g[i] * f32(EX[i]);
-            jy += g[i] * f32(EY[i]);
+        if (fl == FLAG_BULK) {
+            // straight pull, written out (registers only)
+            let N = P.nodes;
+            let nx = i32(P.nx);
+            let ni = i32(n);
+            let g0 = src[u32(ni)];
+            let g1 = src[N + u32(ni - EX[1] - EY[1] * nx)];
+            let g2 = src[2u * N + u32(ni - EX[2] - EY[2] * nx)];
+            let g3 = src[3u * N + u32(ni - EX[3] - EY[3] * nx)];
+            let g4 = src[4u * N + u32(ni - EX[4] - EY[4] * nx)];
+            let g5 = src[5u * N + u32(ni - EX[5] - EY[5] * nx)];
+            let g6 = src[6u * N + u32(ni - EX[6] - EY[6] * nx)];
+            let g7 = src[7u * N + u32(ni - EX[7] - EY[7] * nx)];
+            let g8 = src[8u * N + u32(ni - EX[8] - EY[8] * nx)];
+            drho = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7)) + g8;
+            jx = (g1 - g3) + (g5 - g6) + (g8 - g7);
+            jy = (g2 - g4) + (g5 + g6) - (g7 + g8);
+        } else {
+            let g = streamed(n, false);
+            for (var i = 0u; i < Q; i++) {
+                drho += g[i];
+                jx += g[i] * f32(EX[i]);
+                jy += g[i] * f32(EY[i]);
+            }
         }
         let f = node_force(n);
         let rho = 1.0 + drho;

@@ -1,1 +1,444 @@
-//! `capflow bench --backend gpu` (to be written).
+//! `capflow bench --backend gpu`: MLUPs per lattice size (the paper's 1500 x 500
+//! included), time per pass (GPU timestamp queries where the adapter has them, wall
+//! clock per dispatch otherwise), the per-step small upload + readback capsules need,
+//! bytes moved per node update and the ratio to a device-to-device copy roof measured
+//! in the same run. [`run`] returns a serde-serialisable [`GpuBenchReport`] whose
+//! `Display` is the table the CLI prints.
+
+use super::{adapter::AdapterSummary, DeltaKind, GpuBackend, GpuError, Kernel, STEPS_PER_SUBMIT};
+use crate::backend::{Backend, BackendKind};
+use crate::domain::{Domain, EdgeBc, Profile};
+use serde::Serialize;
+use std::time::Instant;
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Lattice sizes (nx, ny).
+    pub sizes: Vec<(usize, usize)>,
+    /// Wall-clock target per measurement, seconds.
+    pub target_s: f64,
+    /// Marker points of the coupling round trip (3 capsules of 100 vertices: 300).
+    pub markers: usize,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self {
+            sizes: vec![(300, 100), (750, 250), (1500, 500)],
+            target_s: 1.0,
+            markers: 300,
+        }
+    }
+}
+
+/// Time of one pass.
+#[derive(Debug, Clone, Serialize)]
+pub struct PassTime {
+    /// Kernel name.
+    pub kernel: String,
+    /// Threads dispatched.
+    pub threads: u32,
+    /// Microseconds per pass.
+    pub us: f64,
+    /// "timestamp" (GPU timestamp queries) or "wall" (wall clock over a batch).
+    pub method: String,
+}
+
+/// One lattice size.
+#[derive(Debug, Clone, Serialize)]
+pub struct SizeResult {
+    /// Nodes along x.
+    pub nx: usize,
+    /// Nodes along y.
+    pub ny: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Microseconds per fluid-only step (batched submits, no readback).
+    pub step_us: f64,
+    /// Million lattice updates per second (all nodes).
+    pub mlups: f64,
+    /// Bytes moved per step / step time, GB/s.
+    pub effective_gbps: f64,
+    /// Device-to-device copy of a population buffer, GB/s (read + write counted).
+    pub copy_roof_gbps: f64,
+    /// effective / roof.
+    pub roof_fraction: f64,
+    /// Per-pass times.
+    pub passes: Vec<PassTime>,
+}
+
+/// The coupling round trip capsules need each step.
+#[derive(Debug, Clone, Serialize)]
+pub struct RoundTrip {
+    /// Lattice it was measured on.
+    pub nx: usize,
+    /// Lattice it was measured on.
+    pub ny: usize,
+    /// Marker points.
+    pub points: usize,
+    /// Bytes uploaded per step (packed stencils, inverse map and forces).
+    pub upload_bytes: usize,
+    /// Bytes read back per step (interpolated probes).
+    pub readback_bytes: usize,
+    /// Microseconds of the upload + spread + interpolate + readback alone (no step).
+    pub round_trip_us: f64,
+    /// Microseconds of a fluid-only step (batched).
+    pub fluid_step_us: f64,
+    /// Microseconds of a step with the upload, spread, interpolation and readback.
+    pub coupled_step_us: f64,
+    /// coupled / fluid.
+    pub ratio: f64,
+}
+
+/// Everything `capflow bench --backend gpu` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct GpuBenchReport {
+    /// The adapter measured.
+    pub adapter: AdapterSummary,
+    /// Whether per-pass times come from GPU timestamps.
+    pub timestamps: bool,
+    /// Explanation when they do not.
+    pub timestamp_note: String,
+    /// Bytes moved per bulk node update: 9 f32 read + 9 written + the u32 node flag.
+    pub bytes_per_node_update: f64,
+    /// The same with the marker force field active (+ 2 f32 read).
+    pub bytes_per_node_update_with_force: f64,
+    /// Per lattice size.
+    pub sizes: Vec<SizeResult>,
+    /// The coupling round trip on the largest size.
+    pub round_trip: Option<RoundTrip>,
+}
+
+/// Bytes per bulk node update.
+pub const BYTES_PER_NODE: f64 = (9 * 4 * 2 + 4) as f64;
+
+/// A paper-like expansion (l/d = 2.5, L_c = 5 d capped at a third of the length) of
+/// the given size: velocity inlet, convective outlet, walls.
+pub fn bench_domain(nx: usize, ny: usize) -> Domain {
+    let mut dom = Domain::new_box(
+        nx,
+        ny,
+        [
+            EdgeBc::Velocity {
+                u_max: 0.01,
+                profile: Profile::Parabolic,
+            },
+            EdgeBc::Convective,
+            EdgeBc::Wall,
+            EdgeBc::Wall,
+        ],
+        1.0,
+    );
+    let d = ((ny as f64 / 2.5).round() as usize).max(2);
+    let lo = (ny - d) / 2;
+    let lc = (5 * d).min(nx / 3);
+    for y in 0..ny {
+        for x in 0..lc {
+            if y < lo || y >= lo + d {
+                let i = dom.idx(x, y);
+                dom.solid[i] = true;
+            }
+        }
+    }
+    dom
+}
+
+fn time_steps(b: &mut GpuBackend, target_s: f64) -> (u64, f64) {
+    b.step(4);
+    b.wait();
+    let t = Instant::now();
+    b.step(STEPS_PER_SUBMIT);
+    b.wait();
+    let one = t.elapsed().as_secs_f64() / STEPS_PER_SUBMIT as f64;
+    let steps = ((target_s / one.max(1e-7)) as u64).clamp(STEPS_PER_SUBMIT, 200_000);
+    let t = Instant::now();
+    b.step(steps);
+    b.wait();
+    (steps, t.elapsed().as_secs_f64() / steps as f64)
+}
+
+fn copy_roof(b: &GpuBackend, target_s: f64) -> f64 {
+    let size = b.g[0].size();
+    let run = |k: u32| {
+        let mut enc = b.device.create_command_encoder(&Default::default());
+        for j in 0..k {
+            let (s, d) = if j % 2 == 0 {
+                (&b.g[0], &b.g[1])
+            } else {
+                (&b.g[1], &b.g[0])
+            };
+            enc.copy_buffer_to_buffer(s, 0, d, 0, size);
+        }
+        let t = Instant::now();
+        b.queue.submit(Some(enc.finish()));
+        b.wait();
+        t.elapsed().as_secs_f64()
+    };
+    run(2);
+    let one = run(4) / 4.0;
+    let k = ((target_s / one.max(1e-7)) as u32).clamp(4, 2000);
+    // leaves the populations as they were (even number of copies of identical data is
+    // not guaranteed, but the bench state is disposable)
+    let t = run(k);
+    2.0 * size as f64 * k as f64 / t / 1e9
+}
+
+/// Per-pass wall time: `k` dispatches of one kernel in one pass, submitted and waited.
+fn pass_wall(b: &mut GpuBackend, kernel: Kernel, count: u32, target_s: f64) -> f64 {
+    let run = |b: &GpuBackend, k: u32| {
+        let mut enc = b.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            for _ in 0..k {
+                b.record_kernel(&mut pass, kernel, count);
+            }
+        }
+        let t = Instant::now();
+        b.queue.submit(Some(enc.finish()));
+        b.wait();
+        t.elapsed().as_secs_f64()
+    };
+    run(b, 1);
+    let one = run(b, 4) / 4.0;
+    let k = ((target_s / one.max(1e-7)) as u32).clamp(4, 64);
+    run(b, k) / k as f64 * 1e6
+}
+
+/// Per-pass GPU time from timestamp queries (one pass per kernel, begin/end stamps).
+fn pass_timestamps(b: &GpuBackend, kernels: &[(Kernel, u32)]) -> Vec<f64> {
+    let n = kernels.len() as u32;
+    let qs = b.device.create_query_set(&wgpu::QuerySetDescriptor {
+        label: Some("bench"),
+        ty: wgpu::QueryType::Timestamp,
+        count: 2 * n,
+    });
+    let bytes = 16 * n as u64;
+    let resolve = b.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("ts"),
+        size: bytes,
+        usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let mut enc = b.device.create_command_encoder(&Default::default());
+    for (j, (k, count)) in kernels.iter().enumerate() {
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(k.name()),
+            timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                query_set: &qs,
+                beginning_of_pass_write_index: Some(2 * j as u32),
+                end_of_pass_write_index: Some(2 * j as u32 + 1),
+            }),
+        });
+        b.record_kernel(&mut pass, *k, *count);
+    }
+    enc.resolve_query_set(&qs, 0..2 * n, &resolve, 0);
+    let raw = b.read_back(enc, &resolve, bytes);
+    let ticks: &[u64] = bytemuck::cast_slice(&raw);
+    let period = b.queue.get_timestamp_period() as f64;
+    (0..n as usize)
+        .map(|j| ticks[2 * j + 1].saturating_sub(ticks[2 * j]) as f64 * period / 1e3)
+        .collect()
+}
+
+fn ring_markers(d: &Domain, m: usize) -> (crate::backend::Stencils, Vec<[f64; 2]>) {
+    // three capsules of m/3 vertices in the reservoir
+    let per = (m / 3).max(1);
+    let mut pts = Vec::new();
+    for c in 0..3 {
+        let (cx, cy, r) = (
+            d.nx as f64 * (0.45 + 0.15 * c as f64),
+            d.ny as f64 * 0.5 + 0.25,
+            (d.ny as f64 * 0.08).max(3.0),
+        );
+        for k in 0..per {
+            let a = 2.0 * std::f64::consts::PI * k as f64 / per as f64;
+            pts.push([cx + r * a.cos(), cy + r * a.sin()]);
+        }
+    }
+    let st = DeltaKind::Peskin4.stencils(d.nx, d.ny, &pts);
+    let f = pts
+        .iter()
+        .map(|p| [1e-6 * p[1].sin(), 1e-6 * p[0].cos()])
+        .collect();
+    (st, f)
+}
+
+/// Run the benchmark on an adapter.
+pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchReport, GpuError> {
+    let summary = AdapterSummary::of(adapter);
+    let timestamps = summary.timestamp_query;
+    let timestamp_note = if timestamps {
+        "per-pass times from GPU timestamp queries".to_string()
+    } else {
+        format!(
+            "{} has no TIMESTAMP_QUERY feature: per-pass times are wall clock over a batch of dispatches (they include submit and wait overhead)",
+            summary.name
+        )
+    };
+    let mut sizes = Vec::new();
+    let mut round_trip = None;
+    for (k, &(nx, ny)) in opts.sizes.iter().enumerate() {
+        let d = bench_domain(nx, ny);
+        let mut b = GpuBackend::new(&d, adapter)?;
+        let (steps, t_step) = time_steps(&mut b, opts.target_s);
+        let nodes = (nx * ny) as f64;
+        let roof = copy_roof(&b, opts.target_s / 4.0);
+        let eff = BYTES_PER_NODE * nodes / t_step / 1e9;
+        let (st, forces) = ring_markers(&d, opts.markers);
+        let kernels = [
+            (Kernel::StreamCollide, b.params.nodes),
+            (Kernel::Boundary, b.params.n_bnd),
+            (Kernel::Fields, b.params.nodes),
+        ];
+        let mut passes: Vec<PassTime> = Vec::new();
+        if timestamps {
+            // prime the marker buffer so spread/interpolate have real work
+            b.set_marker_forces(&st, &forces);
+            let _ = b.interpolate(&st);
+            let touched = b.prev_touched.len() as u32;
+            let mut ks = kernels.to_vec();
+            ks.push((Kernel::Interpolate, st.len() as u32));
+            // the first dispatch of a pipeline may include its compilation: warm up
+            let _ = pass_timestamps(&b, &ks);
+            let times = pass_timestamps(&b, &ks);
+            for ((kk, c), us) in ks.iter().zip(times) {
+                passes.push(PassTime {
+                    kernel: kk.name().into(),
+                    threads: *c,
+                    us,
+                    method: "timestamp".into(),
+                });
+            }
+            // spread needs its own upload (interpolate replaced the marker buffer)
+            b.set_marker_forces(&st, &forces);
+            let _ = pass_timestamps(&b, &[(Kernel::Spread, touched)]);
+            let t = pass_timestamps(&b, &[(Kernel::Spread, touched)]);
+            passes.push(PassTime {
+                kernel: "spread".into(),
+                threads: touched,
+                us: t[0],
+                method: "timestamp".into(),
+            });
+        } else {
+            for (kk, c) in kernels {
+                let us = pass_wall(&mut b, kk, c, opts.target_s / 8.0);
+                passes.push(PassTime {
+                    kernel: kk.name().into(),
+                    threads: c,
+                    us,
+                    method: "wall".into(),
+                });
+            }
+        }
+        sizes.push(SizeResult {
+            nx,
+            ny,
+            steps,
+            step_us: t_step * 1e6,
+            mlups: nodes / t_step / 1e6,
+            effective_gbps: eff,
+            copy_roof_gbps: roof,
+            roof_fraction: eff / roof,
+            passes,
+        });
+        if k + 1 == opts.sizes.len() {
+            // Coupling round trip on the largest lattice.
+            let words = b.pack(0, &st, &[], &forces, true);
+            let upload_bytes = words.len() * 4;
+            let readback_bytes = 24 * st.len();
+            let _ = b.coupled_steps(&st, &forces, 1);
+            let reps = ((opts.target_s / (t_step * 3.0).max(1e-4)) as u32).clamp(5, 2000);
+            let t = Instant::now();
+            for _ in 0..reps {
+                let _ = b.coupled_steps(&st, &forces, 0);
+            }
+            let rt = t.elapsed().as_secs_f64() / reps as f64;
+            let t = Instant::now();
+            for _ in 0..reps {
+                let _ = b.coupled_steps(&st, &forces, 1);
+            }
+            let cs = t.elapsed().as_secs_f64() / reps as f64;
+            round_trip = Some(RoundTrip {
+                nx,
+                ny,
+                points: st.len(),
+                upload_bytes,
+                readback_bytes,
+                round_trip_us: rt * 1e6,
+                fluid_step_us: t_step * 1e6,
+                coupled_step_us: cs * 1e6,
+                ratio: cs / t_step,
+            });
+        }
+    }
+    Ok(GpuBenchReport {
+        adapter: summary,
+        timestamps,
+        timestamp_note,
+        bytes_per_node_update: BYTES_PER_NODE,
+        bytes_per_node_update_with_force: BYTES_PER_NODE + 8.0,
+        sizes,
+        round_trip,
+    })
+}
+
+/// `capflow bench --backend gpu`: select the adapter as `--backend gpu` does and run.
+pub fn run_selected(opts: &BenchOptions) -> Result<GpuBenchReport, GpuError> {
+    let sel = super::select(BackendKind::Gpu)?;
+    match sel.choice {
+        super::Choice::Gpu(a) => run(&a, opts),
+        super::Choice::Cpu => Err(GpuError::NoAdapter { found: vec![] }),
+    }
+}
+
+impl std::fmt::Display for GpuBenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "GPU benchmark on {} [{} / {}]",
+            self.adapter.name, self.adapter.backend, self.adapter.device_type
+        )?;
+        writeln!(
+            f,
+            "bytes per node update: {} (bulk: 9 f32 read + 9 written + u32 flag), {} with the marker force field",
+            self.bytes_per_node_update, self.bytes_per_node_update_with_force
+        )?;
+        writeln!(
+            f,
+            "{:>11} {:>8} {:>11} {:>9} {:>10} {:>10} {:>7}",
+            "lattice", "steps", "us/step", "MLUPs", "GB/s", "copy GB/s", "roof %"
+        )?;
+        for s in &self.sizes {
+            writeln!(
+                f,
+                "{:>11} {:>8} {:>11.1} {:>9.1} {:>10.2} {:>10.2} {:>6.1}%",
+                format!("{}x{}", s.nx, s.ny),
+                s.steps,
+                s.step_us,
+                s.mlups,
+                s.effective_gbps,
+                s.copy_roof_gbps,
+                100.0 * s.roof_fraction
+            )?;
+        }
+        writeln!(f, "time per pass ({}):", self.timestamp_note)?;
+        for s in &self.sizes {
+            let p: Vec<String> = s
+                .passes
+                .iter()
+                .map(|p| format!("{} {:.1} us ({} threads)", p.kernel, p.us, p.threads))
+                .collect();
+            writeln!(f, "  {}x{}: {}", s.nx, s.ny, p.join(", "))?;
+        }
+        if let Some(r) = &self.round_trip {
+            writeln!(
+                f,
+                "coupling round trip on {}x{} ({} markers, {} B up, {} B down): alone {:.1} us; \
+                 fluid step {:.1} us, step with upload + spread + interpolate + readback {:.1} us: {:.2}x",
+                r.nx, r.ny, r.points, r.upload_bytes, r.readback_bytes, r.round_trip_us, r.fluid_step_us, r.coupled_step_us, r.ratio
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -25,6 +25,8 @@ use wgpu::util::DeviceExt;
 
 /// Steps encoded per submit: lavapipe gets slow with encoders of hundreds of passes.
 pub const STEPS_PER_SUBMIT: u64 = 32;
+/// Submits of `step` allowed in flight before the host waits for the oldest.
+const MAX_IN_FLIGHT: usize = 3;
 const WG: u32 = 64;
 
 /// Delta function whose weights the kernels compute from marker positions.
@@ -119,7 +121,7 @@ pub struct GpuBackend {
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,
     pub(crate) summary: AdapterSummary,
-    params: Params,
+    pub(crate) params: Params,
     params_buf: wgpu::Buffer,
     pub(crate) g: [wgpu::Buffer; 2],
     geo: wgpu::Buffer,
@@ -133,7 +135,8 @@ pub struct GpuBackend {
     pub(crate) cur: usize,
     steps: u64,
     n_conv: usize,
-    prev_touched: Vec<u32>,
+    pub(crate) prev_touched: Vec<u32>,
+    in_flight: std::collections::VecDeque<wgpu::SubmissionIndex>,
 }
 
 fn storage(
@@ -399,6 +402,7 @@ impl GpuBackend {
             steps: 0,
             n_conv,
             prev_touched: Vec::new(),
+            in_flight: Default::default(),
         })
     }
 
@@ -447,6 +451,7 @@ impl GpuBackend {
 
     /// Block until the queue is idle.
     pub fn wait(&self) {
+        // (stale entries of `in_flight` are harmless: waiting on a finished submit returns)
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
     }
 
@@ -522,7 +527,7 @@ impl GpuBackend {
 
     /// Pack marker data; `with_inverse` adds the spreading gather map (and, for it,
     /// the clearing of the previous stencils' nodes).
-    fn pack(
+    pub(crate) fn pack(
         &mut self,
         kind: u32,
         stencils: &Stencils,
@@ -946,8 +951,16 @@ impl Backend for GpuBackend {
                     self.cur ^= 1;
                 }
             }
-            self.queue.submit(Some(enc.finish()));
-            let _ = self.device.poll(wgpu::PollType::Poll);
+            let idx = self.queue.submit(Some(enc.finish()));
+            // Bound the work in flight (and the host running ahead) to a few submits.
+            self.in_flight.push_back(idx);
+            if self.in_flight.len() > MAX_IN_FLIGHT {
+                let old = self.in_flight.pop_front().unwrap();
+                let _ = self.device.poll(wgpu::PollType::Wait {
+                    submission_index: Some(old),
+                    timeout: None,
+                });
+            }
             left -= k;
         }
         self.steps += n;
