@@ -203,7 +203,10 @@ pub fn compare(
         for &k in idx {
             let (a, b) = (gpu[c * count + k], cpu[c * count + k]);
             let rel = (a - b).abs() / scale;
-            if !(rel <= worst.max_rel) {
+            // written so that a NaN counts as the worst difference
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let worse = !(rel <= worst.max_rel);
+            if worse {
                 worst = Diff {
                     max_rel: if rel.is_nan() { f64::INFINITY } else { rel },
                     at: format!(

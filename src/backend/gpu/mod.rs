@@ -547,8 +547,9 @@ impl GpuBackend {
         };
         let mut data: Vec<u32> = Vec::new();
         h.off_pts = 0;
+        #[allow(clippy::needless_range_loop)]
         for p in 0..np {
-            let x = if kind == 0 { [0.0, 0.0] } else { points[p] };
+            let x = if kind == 0 { [0.0, 0.0] } else { points[p] }; // (p also indexes forces)
             let c = [x[0].floor(), x[1].floor()];
             let f = forces.get(p).copied().unwrap_or([0.0; 2]);
             data.extend_from_slice(&[
