@@ -42,7 +42,9 @@ struct Setup {
 
 fn setup(a: &wgpu::Adapter, d: &Domain, seed: u64, with_force: bool, opts: GpuOptions) -> Setup {
     let mut gpu = GpuBackend::with_options(d, a, opts).expect("gpu backend");
+    // canonical layout g[i * nodes + n], as the GPU stores it
     let plan = Plan::<f32>::new(d);
+    assert_eq!(plan.stride, d.nx * d.ny);
     assert_eq!(plan.conv_nodes, gpu.conv_slots(), "convective slot count");
     let (g, conv) = random_state(d, gpu.conv_slots(), seed);
     gpu.upload_raw(&g, &conv);
@@ -79,15 +81,7 @@ fn check_stream_collide(
     let out = s.gpu.buffer("next");
     let nodes = d.nx * d.ny;
     let mut dst = vec![0f32; Q * nodes];
-    stream_collide(
-        &s.g,
-        &mut dst,
-        d.nx,
-        nodes,
-        &s.plan.spans,
-        &s.cp,
-        s.force.as_deref(),
-    );
+    stream_collide(&s.plan, &s.g, &mut dst, &s.cp, s.force.as_deref());
     let bulk = bulk_nodes(&s.plan);
     compare(
         "stream_collide",
