@@ -9,10 +9,5 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if (k >= P.n_bnd) {
         return;
     }
-    let n = geo[P.off_bnd + k];
-    var g = streamed(n, true);
-    collide(&g, node_force(n));
-    for (var i = 0u; i < Q; i++) {
-        dst[i * P.nodes + n] = g[i];
-    }
+    boundary_node(k);
 }

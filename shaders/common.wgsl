@@ -419,3 +419,13 @@ fn point_weight(kind: u32, p: u32, n: u32) -> f32 {
     return delta_w(kind, d);
 }
 
+
+// One step of boundary node k of the list: stream with all rules, collide, write.
+fn boundary_node(k: u32) {
+    let n = geo[P.off_bnd + k];
+    var g = streamed(n, true);
+    collide(&g, node_force(n));
+    for (var i = 0u; i < Q; i++) {
+        dst[i * P.nodes + n] = g[i];
+    }
+}

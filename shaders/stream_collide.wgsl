@@ -4,12 +4,7 @@
 // indices into the generated tables, no loops over a local array) so that every
 // compiler keeps the nine populations in registers.
 
-@compute @workgroup_size(64)
-fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
-    let n = lin_id(wid, nwg, lid);
-    if (n >= P.nodes || geo[n] != FLAG_BULK) {
-        return;
-    }
+fn bulk_node(n: u32) {
     let N = P.nodes;
     let nx = i32(P.nx);
     let ni = i32(n);
@@ -58,4 +53,30 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let e8 = f32(EX[8]) * ux + f32(EY[8]) * uy;
     let s8 = P.pre * WT[8] * ((3.0 * (f32(EX[8]) - ux) + 9.0 * e8 * f32(EX[8])) * f.x + (3.0 * (f32(EY[8]) - uy) + 9.0 * e8 * f32(EY[8])) * f.y);
     dst[8u * N + n] = g8 - om * (g8 - WT[8] * (drho + rho * (3.0 * e8 + 4.5 * e8 * e8 - uu))) + s8;
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let n = lin_id(wid, nwg, lid);
+    if (n >= P.nodes || geo[n] != FLAG_BULK) {
+        return;
+    }
+    bulk_node(n);
+}
+
+// The whole step in one dispatch (GpuOptions::fused_step): the first workgroups
+// cover the nodes (bulk only), the following ones the boundary node list, so no
+// workgroup mixes the two paths and no barrier separates them. Costs the register
+// budget of the boundary path for every thread; the benchmark measures both.
+@compute @workgroup_size(64)
+fn fused(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let t = lin_id(wid, nwg, lid);
+    let pad = ((P.nodes + WG - 1u) / WG) * WG;
+    if (t < pad) {
+        if (t < P.nodes && geo[t] == FLAG_BULK) {
+            bulk_node(t);
+        }
+    } else if (t - pad < P.n_bnd) {
+        boundary_node(t - pad);
+    }
 }

@@ -430,6 +430,7 @@ fn perturbed_kernel_is_caught() {
                 src
             }
         })),
+        ..Default::default()
     };
     match check_stream_collide(&a, &d, false, opts) {
         Ok(m) => panic!("perturbed stream_collide was NOT caught (max rel diff {m:e})"),

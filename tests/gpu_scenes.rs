@@ -152,6 +152,19 @@ fn expansion_with_markers_matches_cpu_after_2000_steps() {
     run_compare("expansion", &d, true, &a, GpuOptions::default()).unwrap();
 }
 
+/// The one-dispatch step (bulk and boundary workgroups in one dispatch) gives the same
+/// run.
+#[test]
+fn fused_step_matches_cpu_after_2000_steps() {
+    let Some(a) = adapter("fused") else { return };
+    let d = expansion(96, 40, 16, 30, 0.05, 0.8);
+    let opts = GpuOptions {
+        fused_step: true,
+        ..Default::default()
+    };
+    run_compare("expansion (fused step)", &d, true, &a, opts).unwrap();
+}
+
 /// The whole-run comparison can fail too: the same perturbed weight as the kernel test.
 #[test]
 fn perturbed_kernel_is_caught_over_a_run() {
@@ -169,6 +182,7 @@ fn perturbed_kernel_is_caught_over_a_run() {
                 src
             }
         })),
+        ..Default::default()
     };
     match run_compare("perturbed expansion", &d, false, &a, opts) {
         Ok(m) => panic!("perturbed run NOT caught (max rel {m:e})"),

@@ -64,6 +64,10 @@ pub struct SizeResult {
     pub copy_roof_gbps: f64,
     /// effective / roof.
     pub roof_fraction: f64,
+    /// Microseconds per step with the one-dispatch step (`GpuOptions::fused_step`).
+    pub fused_step_us: f64,
+    /// MLUPs of the one-dispatch step.
+    pub fused_mlups: f64,
     /// Per-pass times.
     pub passes: Vec<PassTime>,
 }
@@ -282,6 +286,17 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
         let d = bench_domain(nx, ny);
         let mut b = GpuBackend::new(&d, adapter)?;
         let (steps, t_step) = time_steps(&mut b, opts.target_s);
+        let t_fused = {
+            let mut f = GpuBackend::with_options(
+                &d,
+                adapter,
+                super::GpuOptions {
+                    fused_step: true,
+                    ..Default::default()
+                },
+            )?;
+            time_steps(&mut f, opts.target_s).1
+        };
         let nodes = (nx * ny) as f64;
         let roof = copy_roof(&b, opts.target_s / 4.0);
         let eff = BYTES_PER_NODE * nodes / t_step / 1e9;
@@ -340,6 +355,8 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
             effective_gbps: eff,
             copy_roof_gbps: roof,
             roof_fraction: eff / roof,
+            fused_step_us: t_fused * 1e6,
+            fused_mlups: nodes / t_fused / 1e6,
             passes,
         });
         if k + 1 == opts.sizes.len() {
@@ -406,20 +423,30 @@ impl std::fmt::Display for GpuBenchReport {
         )?;
         writeln!(
             f,
-            "{:>11} {:>8} {:>11} {:>9} {:>10} {:>10} {:>7}",
-            "lattice", "steps", "us/step", "MLUPs", "GB/s", "copy GB/s", "roof %"
+            "{:>11} {:>8} {:>11} {:>9} {:>10} {:>10} {:>7} {:>13} {:>11}",
+            "lattice",
+            "steps",
+            "us/step",
+            "MLUPs",
+            "GB/s",
+            "copy GB/s",
+            "roof %",
+            "fused us/step",
+            "fused MLUPs"
         )?;
         for s in &self.sizes {
             writeln!(
                 f,
-                "{:>11} {:>8} {:>11.1} {:>9.1} {:>10.2} {:>10.2} {:>6.1}%",
+                "{:>11} {:>8} {:>11.1} {:>9.1} {:>10.2} {:>10.2} {:>6.1}% {:>13.1} {:>11.1}",
                 format!("{}x{}", s.nx, s.ny),
                 s.steps,
                 s.step_us,
                 s.mlups,
                 s.effective_gbps,
                 s.copy_roof_gbps,
-                100.0 * s.roof_fraction
+                100.0 * s.roof_fraction,
+                s.fused_step_us,
+                s.fused_mlups
             )?;
         }
         writeln!(f, "time per pass ({}):", self.timestamp_note)?;

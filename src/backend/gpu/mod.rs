@@ -113,6 +113,9 @@ pub struct GpuOptions {
     /// Rewrites a kernel's full WGSL source before compilation (test-only use).
     #[allow(clippy::type_complexity)]
     pub shader_patch: Option<Box<dyn Fn(Kernel, String) -> String>>,
+    /// Run a step as one dispatch (entry `fused` of stream_collide.wgsl: bulk and
+    /// boundary workgroups side by side) instead of two (bulk, then boundary).
+    pub fused_step: bool,
 }
 
 /// The wgpu backend.
@@ -131,6 +134,7 @@ pub struct GpuBackend {
     pub(crate) out: wgpu::Buffer,
     layout: wgpu::BindGroupLayout,
     pub(crate) pipelines: Vec<wgpu::ComputePipeline>,
+    fused: Option<wgpu::ComputePipeline>,
     pub(crate) bind: [wgpu::BindGroup; 2],
     pub(crate) cur: usize,
     steps: u64,
@@ -351,6 +355,7 @@ impl GpuBackend {
             immediate_size: 0,
         });
         let mut pipelines = Vec::new();
+        let mut fused = None;
         for k in Kernel::ALL {
             let mut src = params::shader_source(k);
             if let Some(p) = &opts.shader_patch {
@@ -360,16 +365,20 @@ impl GpuBackend {
                 label: Some(k.name()),
                 source: wgpu::ShaderSource::Wgsl(src.into()),
             });
-            pipelines.push(
+            let make = |entry: &str| {
                 device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(k.name()),
                     layout: Some(&pl),
                     module: &module,
-                    entry_point: Some("main"),
+                    entry_point: Some(entry),
                     compilation_options: Default::default(),
                     cache: None,
-                }),
-            );
+                })
+            };
+            pipelines.push(make("main"));
+            if k == Kernel::StreamCollide && opts.fused_step {
+                fused = Some(make("fused"));
+            }
         }
         let bind = make_bind(
             &device,
@@ -397,6 +406,7 @@ impl GpuBackend {
             out,
             layout,
             pipelines,
+            fused,
             bind,
             cur: 0,
             steps: 0,
@@ -429,9 +439,17 @@ impl GpuBackend {
         &self.pipelines[Kernel::ALL.iter().position(|x| *x == k).unwrap()]
     }
 
-    /// Record one lattice step (two dispatches) into a pass, reading `parity`.
+    /// Record one lattice step (two dispatches, or one when fused) into a pass,
+    /// reading `parity`.
     pub(crate) fn record_step(&self, pass: &mut wgpu::ComputePass<'_>, parity: usize) {
         pass.set_bind_group(0, &self.bind[parity], &[]);
+        if let Some(f) = &self.fused {
+            pass.set_pipeline(f);
+            let pad = self.params.nodes.div_ceil(WG) * WG;
+            let (x, y) = workgroups(pad + self.params.n_bnd);
+            pass.dispatch_workgroups(x, y, 1);
+            return;
+        }
         pass.set_pipeline(self.pipeline(Kernel::StreamCollide));
         let (x, y) = workgroups(self.params.nodes);
         pass.dispatch_workgroups(x, y, 1);
