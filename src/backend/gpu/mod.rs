@@ -135,6 +135,7 @@ pub struct GpuBackend {
     layout: wgpu::BindGroupLayout,
     pub(crate) pipelines: Vec<wgpu::ComputePipeline>,
     fused: Option<wgpu::ComputePipeline>,
+    fields_edge: wgpu::ComputePipeline,
     pub(crate) bind: [wgpu::BindGroup; 2],
     pub(crate) cur: usize,
     steps: u64,
@@ -356,6 +357,7 @@ impl GpuBackend {
         });
         let mut pipelines = Vec::new();
         let mut fused = None;
+        let mut fields_edge = None;
         for k in Kernel::ALL {
             let mut src = params::shader_source(k);
             if let Some(p) = &opts.shader_patch {
@@ -378,6 +380,9 @@ impl GpuBackend {
             pipelines.push(make("main"));
             if k == Kernel::StreamCollide && opts.fused_step {
                 fused = Some(make("fused"));
+            }
+            if k == Kernel::Fields {
+                fields_edge = Some(make("edge"));
             }
         }
         let bind = make_bind(
@@ -407,6 +412,7 @@ impl GpuBackend {
             layout,
             pipelines,
             fused,
+            fields_edge: fields_edge.expect("fields edge pipeline"),
             bind,
             cur: 0,
             steps: 0,
@@ -460,11 +466,18 @@ impl GpuBackend {
         }
     }
 
+    /// Record one kernel over `count` threads on the current state (`Fields` adds its
+    /// boundary-list dispatch).
     pub(crate) fn record_kernel(&self, pass: &mut wgpu::ComputePass<'_>, k: Kernel, count: u32) {
         pass.set_bind_group(0, &self.bind[self.cur], &[]);
         pass.set_pipeline(self.pipeline(k));
         let (x, y) = workgroups(count);
         pass.dispatch_workgroups(x, y, 1);
+        if k == Kernel::Fields && self.params.n_bnd > 0 {
+            pass.set_pipeline(&self.fields_edge);
+            let (x, y) = workgroups(self.params.n_bnd);
+            pass.dispatch_workgroups(x, y, 1);
+        }
     }
 
     /// Block until the queue is idle.
