@@ -24,6 +24,13 @@ struct Params {
     off_cslot: u32,
     // 1 when the per-node force field `force` is active.
     use_force: u32,
+    // Word offset of the boundary pull table: per boundary node k, 19 words at
+    // off_tab + 19 k: 9 source indices into src, 9 deltas (f32 bits, moving wall),
+    // 1 owner word (3 bits per direction: 0 known, 1 + side for an open edge's unknown).
+    off_tab: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // Mirrors capflow::backend::gpu::params::MarkerHeader.
@@ -276,8 +283,45 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
     }
 }
 
-// All nine streamed populations at a fluid node, open edges resolved in the order
-// left, right, bottom, top. `update`: write the convective history (the step only).
+// The open rules of side 0..3 wherever `has` says, in the order left, right, bottom, top.
+fn apply_all_open(x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: ptr<function, array<i32, 9>>, has: vec4<bool>, update: bool) {
+    for (var k = 0u; k < 4u; k++) {
+        if (has[k]) {
+            apply_open(k, x, y, g, owner, update);
+        }
+    }
+}
+
+// Streamed populations of boundary node k of the list, from the precomputed pull table
+// (the pull rules resolved once on the CPU by the same function the CPU backend uses),
+// then the open rules. `update`: write the convective history (the step only).
+fn streamed_tab(k: u32, update: bool) -> array<f32, 9> {
+    let n = geo[P.off_bnd + k];
+    let b = P.off_tab + 19u * k;
+    let own = geo[b + 18u];
+    var g: array<f32, 9>;
+    var owner: array<i32, 9>;
+    var has = vec4<bool>(false, false, false, false);
+    for (var i = 0u; i < Q; i++) {
+        let o = (own >> (3u * i)) & 7u;
+        if (o == 0u) {
+            g[i] = src[geo[b + i]] + bitcast<f32>(geo[b + 9u + i]);
+            owner[i] = -1;
+        } else {
+            g[i] = 0.0;
+            owner[i] = i32(o) - 1;
+            has[o - 1u] = true;
+        }
+    }
+    if (any(has)) {
+        apply_all_open(i32(n % P.nx), i32(n / P.nx), &g, &owner, has, update);
+    }
+    return g;
+}
+
+// All nine streamed populations at any fluid node, resolved geometrically (used by
+// interpolation, which visits arbitrary nodes); open edges in the order left, right,
+// bottom, top. `update`: write the convective history.
 fn streamed(n: u32, update: bool) -> array<f32, 9> {
     let x = i32(n % P.nx);
     let y = i32(n / P.nx);
@@ -292,11 +336,7 @@ fn streamed(n: u32, update: bool) -> array<f32, 9> {
             has[p.owner] = true;
         }
     }
-    for (var k = 0u; k < 4u; k++) {
-        if (has[k]) {
-            apply_open(k, x, y, &g, &owner, update);
-        }
-    }
+    apply_all_open(x, y, &g, &owner, has, update);
     return g;
 }
 
@@ -423,7 +463,7 @@ fn point_weight(kind: u32, p: u32, n: u32) -> f32 {
 // One step of boundary node k of the list: stream with all rules, collide, write.
 fn boundary_node(k: u32) {
     let n = geo[P.off_bnd + k];
-    var g = streamed(n, true);
+    var g = streamed_tab(k, true);
     collide(&g, node_force(n));
     for (var i = 0u; i < Q; i++) {
         dst[i * P.nodes + n] = g[i];

@@ -54,7 +54,7 @@ fn edge(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     let n = geo[P.off_bnd + k];
-    let g = streamed(n, false);
+    let g = streamed_tab(k, false);
     var drho = 0.0;
     var jx = 0.0;
     var jy = 0.0;

@@ -17,9 +17,10 @@ pub use adapter::{
 };
 pub use params::{Kernel, MarkerHeader, Params};
 
+use crate::backend::cpu::plan::{resolve, Source};
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, EdgeBc, Fields, Side};
-use crate::lattice::{equilibrium_shifted, E, Q};
+use crate::lattice::{equilibrium_shifted, E, OPP, Q};
 use params::{edge_code, flag};
 use wgpu::util::DeviceExt;
 
@@ -264,6 +265,30 @@ impl GpuBackend {
         geo.extend(slots.iter().map(|s| s.map_or(u32::MAX, |v| v as u32)));
         let n_conv = slots.iter().filter(|s| s.is_some()).count();
 
+        // Boundary pull table: the pull rules resolved once, by the CPU plan's resolver
+        // (one implementation of the corner rule for both backends).
+        let off_tab = geo.len() as u32;
+        for &bn in &bnd {
+            let n = bn as usize;
+            let (x, y) = (n % nx, n / nx);
+            let mut idx = [0u32; Q];
+            let mut delta = [0u32; Q];
+            let mut own = 0u32;
+            for i in 0..Q {
+                match resolve(domain, x, y, i) {
+                    Source::Node(s) => idx[i] = (i * nodes + s) as u32,
+                    Source::Bounce(dl) => {
+                        idx[i] = (OPP[i] * nodes + n) as u32;
+                        delta[i] = (dl as f32).to_bits();
+                    }
+                    Source::Unknown(side) => own |= (side as u32 + 1) << (3 * i),
+                }
+            }
+            geo.extend_from_slice(&idx);
+            geo.extend_from_slice(&delta);
+            geo.push(own);
+        }
+
         let mut edge_type = [0u32; 4];
         let mut edge_val = [0f32; 4];
         for (k, e) in domain.edges.iter().enumerate() {
@@ -294,6 +319,8 @@ impl GpuBackend {
             off_espeed,
             off_cslot,
             use_force: 0,
+            off_tab,
+            ..Default::default()
         };
 
         // Initial state: equilibrium of the initial fields.

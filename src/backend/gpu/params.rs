@@ -65,6 +65,14 @@ pub struct Params {
     pub off_cslot: u32,
     /// 1 when the marker force field is active.
     pub use_force: u32,
+    /// Word offset of the boundary pull table (19 words per boundary node).
+    pub off_tab: u32,
+    /// Padding (uniform structs are 16-byte multiples).
+    pub _pad0: u32,
+    /// Padding.
+    pub _pad1: u32,
+    /// Padding.
+    pub _pad2: u32,
 }
 
 /// Header of the marker buffer (WGSL `MarkerHeader`), uploaded with the marker data.
@@ -234,6 +242,10 @@ mod tests {
             ("off_espeed", offset_of!(Params, off_espeed)),
             ("off_cslot", offset_of!(Params, off_cslot)),
             ("use_force", offset_of!(Params, use_force)),
+            ("off_tab", offset_of!(Params, off_tab)),
+            ("_pad0", offset_of!(Params, _pad0)),
+            ("_pad1", offset_of!(Params, _pad1)),
+            ("_pad2", offset_of!(Params, _pad2)),
         ];
         assert_eq!(members.len(), rust.len(), "Params member count");
         for ((wn, wo), (rn, ro)) in members.iter().zip(&rust) {
