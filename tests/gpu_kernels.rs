@@ -485,34 +485,3 @@ fn adapter_selection_rules() {
         }
     }
 }
-
-#[test]
-#[ignore]
-fn debug_conv() {
-    let a = adapter("dbg").unwrap();
-    let d = expansion(40, 24, 10, 12, 0.05, 0.8);
-    let mut s = setup(&a, &d, 21, false, GpuOptions::default());
-    s.gpu.run_kernel(Kernel::Boundary);
-    let out = s.gpu.buffer("next");
-    let nodes = d.nx * d.ny;
-    let mut dst = vec![0f32; Q * nodes];
-    let mut conv_dst = s.conv.clone();
-    boundary(&s.plan, &s.g, &mut dst, &s.conv, &mut conv_dst, &s.cp, None);
-    let cg = s.gpu.buffer("conv");
-    for y in [0usize, 1, 7, 23] {
-        let n = y * d.nx + 39;
-        for i in 0..Q {
-            eprintln!(
-                "y {y} i {i}: gpu {:e} cpu {:e}",
-                out[i * nodes + n],
-                dst[i * nodes + n]
-            );
-        }
-    }
-    for k in 0..12 {
-        eprintln!(
-            "conv {k}: gpu {:e} cpu {:e} init {:e}",
-            cg[k], conv_dst[k], s.conv[k]
-        );
-    }
-}

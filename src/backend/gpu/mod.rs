@@ -2,11 +2,28 @@
 //! on the GPU, structure of arrays `g[i * nodes + n]`, double-buffered pull (a step
 //! reads buffer `cur` and writes the other). See docs/KERNELS.md for the contract.
 //!
-//! Per step: one compute pass segment with two dispatches (`stream_collide` over all
-//! nodes, routing non-bulk nodes away by flag, and `boundary` over the boundary node
-//! list); steps are batched [`STEPS_PER_SUBMIT`] to an encoder. Nothing is read back
-//! unless asked: `fields()` and `interpolate()` do one readback each; marker coupling
-//! does one upload (the packed marker buffer) per call.
+//! - **Kernels** (one WGSL file each, all prefixed by `lattice::wgsl_prelude()` and
+//!   `shaders/common.wgsl`, one bind group layout for all): `stream_collide` (bulk
+//!   nodes: straight pull + BGK + Guo, written out per direction), `boundary` (the
+//!   boundary node list: a pull table resolved once on the CPU by
+//!   `backend::cpu::plan::resolve`, the same corner rule the CPU path uses, then the
+//!   open-edge rules and the same collision), `fields` (output steps only: a lean bulk
+//!   entry plus a boundary-list entry), `spread` and `interpolate` (markers).
+//! - **A step** is two dispatches (bulk, then boundary list) in a compute pass that
+//!   holds [`STEPS_PER_SUBMIT`] steps; at most [`MAX_IN_FLIGHT`] submits are in
+//!   flight. `GpuOptions::fused_step` runs it as one dispatch instead (bulk and
+//!   boundary workgroups side by side, no barrier between them); the benchmark
+//!   measures both (on lavapipe the fused kernel is several times slower).
+//! - **Transfers**: nothing leaves the GPU unless asked. `fields()` and
+//!   `interpolate()` do one readback each; marker coupling uploads one packed buffer
+//!   per call; [`GpuBackend::coupled_steps`] does spread + n steps + interpolate in one
+//!   upload and one readback, the per-step round trip capsules need.
+//! - **Deterministic spreading** is a gather: per touched node, its contributions
+//!   summed in marker order from a CPU-built inverse map (see `shaders/spread.wgsl`
+//!   for why not fixed-point atomics). Same input, same bits; bit-identical to the
+//!   CPU's f32 accumulation order.
+//! - Parameter structs ([`Params`], [`MarkerHeader`]) are defined once in
+//!   [`params`] and mirrored in WGSL; tests check them against naga's reflection.
 
 pub mod adapter;
 pub mod bench;
@@ -27,7 +44,7 @@ use wgpu::util::DeviceExt;
 /// Steps encoded per submit: lavapipe gets slow with encoders of hundreds of passes.
 pub const STEPS_PER_SUBMIT: u64 = 32;
 /// Submits of `step` allowed in flight before the host waits for the oldest.
-const MAX_IN_FLIGHT: usize = 3;
+pub const MAX_IN_FLIGHT: usize = 3;
 const WG: u32 = 64;
 
 /// Delta function whose weights the kernels compute from marker positions.
@@ -143,6 +160,7 @@ pub struct GpuBackend {
     n_conv: usize,
     pub(crate) prev_touched: Vec<u32>,
     in_flight: std::collections::VecDeque<wgpu::SubmissionIndex>,
+    staging: std::cell::RefCell<Option<wgpu::Buffer>>,
 }
 
 fn storage(
@@ -446,6 +464,7 @@ impl GpuBackend {
             n_conv,
             prev_touched: Vec::new(),
             in_flight: Default::default(),
+            staging: Default::default(),
         })
     }
 
@@ -521,16 +540,21 @@ impl GpuBackend {
         bytes: u64,
     ) -> Vec<u8> {
         let mut encoder = encoder;
-        let bytes = bytes.max(4);
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        encoder.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
+        let bytes = bytes.max(4).next_multiple_of(4);
+        // One persistent staging buffer, grown on demand (no allocation per readback).
+        let mut cache = self.staging.borrow_mut();
+        if cache.as_ref().is_none_or(|b| b.size() < bytes) {
+            *cache = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: bytes.next_power_of_two().max(4096),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let staging = cache.as_ref().unwrap();
+        encoder.copy_buffer_to_buffer(buf, 0, staging, 0, bytes);
         self.queue.submit(Some(encoder.finish()));
-        let slice = staging.slice(..);
+        let slice = staging.slice(..bytes);
         slice.map_async(wgpu::MapMode::Read, |_| {});
         self.wait();
         let v = slice.get_mapped_range().expect("mapped readback").to_vec();
@@ -632,15 +656,22 @@ impl GpuBackend {
             st_owned = dk.stencils(self.domain.nx, self.domain.ny, points);
             &st_owned
         };
+        // Explicit stencils only: delta kinds compute supports and weights in-kernel.
         h.off_start = data.len() as u32;
-        data.extend_from_slice(&st.start);
-        if st.start.is_empty() {
-            data.push(0);
+        if kind == 0 {
+            data.extend_from_slice(&st.start);
+            if st.start.is_empty() {
+                data.push(0);
+            }
         }
         h.off_node = data.len() as u32;
-        data.extend_from_slice(&st.node);
+        if kind == 0 {
+            data.extend_from_slice(&st.node);
+        }
         h.off_weight = data.len() as u32;
-        data.extend(st.weight.iter().map(|w| (*w as f32).to_bits()));
+        if kind == 0 {
+            data.extend(st.weight.iter().map(|w| (*w as f32).to_bits()));
+        }
         if with_inverse {
             // (node, point, entry) in marker order, stably grouped by node.
             let mut ent: Vec<(u32, u32, u32)> = Vec::with_capacity(st.node.len());
