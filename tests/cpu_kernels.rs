@@ -523,3 +523,39 @@ fn thread_count_does_not_change_a_bit_and_state_round_trips() {
     one.step(5);
     assert_eq!(back.save_state(), one.save_state());
 }
+
+#[test]
+fn reference_step_equals_the_backend_step() {
+    use capflow::backend::cpu::reference_step;
+    let mut d = Domain::new_box(
+        50,
+        30,
+        [
+            EdgeBc::Velocity {
+                u_max: 0.03,
+                profile: Profile::Parabolic,
+            },
+            EdgeBc::Convective,
+            EdgeBc::Wall,
+            EdgeBc::MovingWall { speed: 0.02 },
+        ],
+        0.75,
+    );
+    for y in 10..20 {
+        d.solid[y * 50 + 20] = true;
+    }
+    d.body_force = [1e-5, 2e-6];
+    let g = random_state(&d, 13, 0.03);
+    let mut b = backend_with::<f64>(&d, 2, &g);
+    let s0 = b.save_state();
+    b.step(1);
+    let plan = Plan::<f64>::new(&d);
+    let mut dst = vec![0.0; g.len()];
+    let mut conv = s0.extra.clone();
+    let cp = Collision::new(d.tau, d.body_force);
+    reference_step(&plan, &g, &mut dst, &s0.extra, &mut conv, &cp, None);
+    let s1 = b.save_state();
+    assert_eq!(s1.g, dst, "populations after one step");
+    assert_eq!(s1.extra, conv, "convective history after one step");
+    assert_ne!(conv, s0.extra, "convective history advanced");
+}

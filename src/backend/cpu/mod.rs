@@ -2,7 +2,17 @@
 //! and f64, multithreaded over a persistent pool, one file per kernel:
 //! [`stream_collide`] (fused bulk pull + BGK/Guo over row spans), [`boundary`] (edge and
 //! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`]; [`plan`] classifies
-//! the nodes once, [`pool`] holds the threads, [`bench`] measures MLUPs.
+//! the nodes once, [`pool`] holds the threads, [`bench`](mod@bench) measures MLUPs.
+//!
+//! Public entry points (all pure functions over slices, one step):
+//! - [`CpuBackend::new`]`(&domain, threads)`: the [`Backend`] (threads 0 = all cores);
+//! - [`plan::Plan::new`]`(&domain)`: node classification, canonical layout;
+//! - [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)`: the bulk;
+//! - [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and the
+//!   per-node [`boundary::stream_node`]: everything else;
+//! - [`reference_step`]: both; [`fields::fields`], [`interpolate::interpolate`],
+//!   [`spread::spread`]; [`stream_collide::collide_cell`]: the per-node collision;
+//! - [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and `bench_default()`).
 //!
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their
@@ -24,6 +34,25 @@ use crate::lattice::{equilibrium_shifted, Real, Q};
 use boundary::{boundary_raw, Forcing};
 use plan::{Part, Plan};
 use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
+
+/// One whole step on one thread, for comparisons with the GPU kernels: the bulk
+/// ([`stream_collide::stream_collide`]) and the boundary nodes ([`boundary::boundary`])
+/// of `plan`, reading `src` / `conv_src` and writing `dst` / `conv_dst` (layout
+/// `g[i * plan.stride + n]`, `conv[3 k + j]`; `Plan::new` gives the canonical
+/// `stride = nodes`). `force` is the optional per-node field `force[2 n + c]`.
+/// Solid nodes of `dst` are not written.
+pub fn reference_step<R: Real>(
+    plan: &Plan<R>,
+    src: &[R],
+    dst: &mut [R],
+    conv_src: &[R],
+    conv_dst: &mut [R],
+    cp: &Collision<R>,
+    force: Option<&[R]>,
+) {
+    stream_collide::stream_collide(plan, src, dst, cp, force);
+    boundary::boundary(plan, src, dst, conv_src, conv_dst, cp, force);
+}
 
 /// Raw pointer that may cross threads; the step's ownership rules make it sound.
 #[derive(Clone, Copy)]
