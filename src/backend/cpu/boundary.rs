@@ -10,7 +10,7 @@
 //! neighbour, so that fluid leaving the domain is advected out.
 
 use super::plan::{BNode, Plan, Rule, UNKNOWN};
-use super::stream_collide::{collide_cell, Collision, MODE_NONE, MODE_UNIFORM};
+use super::stream_collide::{span_body, Collision, MODE_FIELD, MODE_NONE, MODE_UNIFORM};
 use crate::lattice::{Real, E, OPP, Q};
 
 /// The force acting on a node: uniform body force plus an optional per-node field
@@ -153,21 +153,48 @@ pub(crate) unsafe fn boundary_raw<R: Real>(
     cp: &Collision<R>,
     forcing: &Forcing<R>,
 ) {
-    // skip the Guo term where no force acts (bitwise the same as adding zeros)
-    let forced = forcing.field.is_some() || cp.base_mode() != MODE_NONE;
-    for b in bnodes {
-        let g = stream_node(b, src, stride, conv_src, forcing);
-        conv_update(b, &g, |s, v| *conv_dst.add(s) = v);
-        let o = if forced {
-            collide_cell::<R, MODE_UNIFORM>(&g, cp, forcing.at(b.node))
-        } else {
-            collide_cell::<R, MODE_NONE>(&g, cp, [r::<R>(0.0); 2])
-        };
-        for (i, v) in o.iter().enumerate() {
-            *dst.add(i * stride + b.node) = *v;
+    // Stream node by node, then collide in batches through the bulk's vectorised
+    // loop (bitwise the same operator), then scatter.
+    let mode = if forcing.field.is_some() {
+        MODE_FIELD
+    } else {
+        cp.base_mode()
+    };
+    let zero = r::<R>(0.0);
+    for chunk in bnodes.chunks(BATCH) {
+        let m = chunk.len();
+        let mut pre = [[zero; BATCH]; Q];
+        let mut post = [[zero; BATCH]; Q];
+        let mut f = [zero; 2 * BATCH];
+        for (k, b) in chunk.iter().enumerate() {
+            let g = stream_node(b, src, stride, conv_src, forcing);
+            conv_update(b, &g, |s, v| *conv_dst.add(s) = v);
+            for i in 0..Q {
+                pre[i][k] = g[i];
+            }
+            if let Some(field) = forcing.field {
+                f[2 * k] = field[2 * b.node];
+                f[2 * k + 1] = field[2 * b.node + 1];
+            }
+        }
+        let s: [&[R]; Q] = std::array::from_fn(|i| &pre[i][..m]);
+        let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = &mut post;
+        let d = [d0, d1, d2, d3, d4, d5, d6, d7, d8].map(|t| &mut t[..m]);
+        match mode {
+            MODE_NONE => span_body::<R, MODE_NONE>(s, d, &f, cp),
+            MODE_UNIFORM => span_body::<R, MODE_UNIFORM>(s, d, &f, cp),
+            _ => span_body::<R, MODE_FIELD>(s, d, &f[..2 * m], cp),
+        }
+        for (k, b) in chunk.iter().enumerate() {
+            for (i, p) in post.iter().enumerate() {
+                *dst.add(i * stride + b.node) = p[k];
+            }
         }
     }
 }
+
+/// Boundary nodes collided together.
+const BATCH: usize = 16;
 
 /// One step of every boundary node of `plan`: reads `src` and `conv_src`, writes the
 /// boundary nodes of `dst` and the convective slots of `conv_dst` (unwritten slots are

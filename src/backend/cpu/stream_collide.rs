@@ -130,7 +130,12 @@ pub fn offsets(nx: usize) -> [usize; Q] {
 /// The span loop. `s[i]` and `d[i]` are equal-length slices, `f` the interleaved force
 /// of the span's nodes (empty unless MODE_FIELD).
 #[inline(always)]
-fn span_body<R: Real, const MODE: u8>(s: [&[R]; Q], d: [&mut [R]; Q], f: &[R], cp: &Collision<R>) {
+pub(crate) fn span_body<R: Real, const MODE: u8>(
+    s: [&[R]; Q],
+    d: [&mut [R]; Q],
+    f: &[R],
+    cp: &Collision<R>,
+) {
     let len = d[0].len();
     let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
     let (d0, d1, d2, d3, d4, d5, d6, d7, d8) = (
