@@ -83,3 +83,16 @@ fn small_lattice_costs() {
         }
     }
 }
+
+/// Copy bandwidth against buffer size (where the caches end):
+/// `cargo test --release --test cpu_bench copy_sizes -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn copy_sizes() {
+    use capflow::backend::cpu::bench::copy_bandwidth;
+    for mb in [1usize, 4, 16, 32, 64, 128, 256] {
+        let one = copy_bandwidth(1, mb << 20, 5);
+        let two = copy_bandwidth(2, mb << 20, 5);
+        println!("{mb:>4} MiB per thread: 1 thread {one:.1} GB/s, 2 threads {two:.1} GB/s");
+    }
+}

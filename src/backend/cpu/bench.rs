@@ -175,24 +175,40 @@ fn config<R: crate::lattice::Real>(d: &Domain, threads: usize, nt: Option<bool>)
 }
 
 /// Copy bandwidth in GB/s (bytes read + written) of `threads` threads each copying
-/// its own buffer of `bytes_per_thread` bytes; median of `reps`.
+/// its own buffer of `bytes_per_thread` bytes, repeated to about 20 ms per sample;
+/// median of `reps` samples. Threads are started once and meet at a barrier before
+/// and after each sample.
 pub fn copy_bandwidth(threads: usize, bytes_per_thread: usize, reps: usize) -> f64 {
-    let n = bytes_per_thread / 8;
-    let mut bufs: Vec<(Vec<u64>, Vec<u64>)> = (0..threads)
-        .map(|t| ((0..n as u64).map(|i| i ^ t as u64).collect(), vec![0u64; n]))
-        .collect();
-    let mut v: Vec<f64> = (0..reps.max(1) + 1)
-        .map(|_| {
-            let t = Instant::now();
-            std::thread::scope(|s| {
-                for (a, b) in bufs.iter_mut() {
-                    s.spawn(move || b.copy_from_slice(a));
+    let n = (bytes_per_thread / 8).max(1);
+    let iters = ((20usize << 20) / (n * 8 * threads)).clamp(1, 10_000);
+    let reps = reps.max(1);
+    let start = std::sync::Barrier::new(threads + 1);
+    let stop = std::sync::Barrier::new(threads + 1);
+    let mut v = Vec::with_capacity(reps);
+    std::thread::scope(|s| {
+        for t in 0..threads {
+            let (start, stop) = (&start, &stop);
+            s.spawn(move || {
+                let a: Vec<u64> = (0..n as u64).map(|i| i ^ t as u64).collect();
+                let mut b = vec![0u64; n];
+                b.copy_from_slice(&a); // first touch
+                for _ in 0..reps {
+                    start.wait();
+                    for _ in 0..iters {
+                        b.copy_from_slice(&a);
+                        std::hint::black_box(&mut b);
+                    }
+                    stop.wait();
                 }
             });
-            (2 * threads * n * 8) as f64 / t.elapsed().as_secs_f64() / 1e9
-        })
-        .collect();
-    v.remove(0); // first touch
+        }
+        for _ in 0..reps {
+            start.wait();
+            let t = Instant::now();
+            stop.wait();
+            v.push((2 * threads * n * 8 * iters) as f64 / t.elapsed().as_secs_f64() / 1e9);
+        }
+    });
     median(&mut v)
 }
 

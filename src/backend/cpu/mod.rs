@@ -103,7 +103,7 @@ fn want_nontemporal(bytes: usize) -> bool {
 }
 
 /// Working set (both population buffers) above which the bulk uses streaming stores.
-pub const NT_THRESHOLD_BYTES: usize = 16 << 20;
+pub const NT_THRESHOLD_BYTES: usize = 192 << 20;
 
 /// The multithreaded CPU fluid solver.
 pub struct CpuBackend<R: Real> {
