@@ -1,6 +1,6 @@
-//! Unsteady and recirculating flows: Taylor-Green decay, a density pulse leaving
-//! through the convective outlet (against zero gradient), and the lid-driven cavity at
-//! Re = 100 against Ghia et al. (1982).
+//! Unsteady and recirculating flows: Taylor-Green decay, a density pulse and a vortex
+//! leaving through the convective outlet (against zero gradient), and the lid-driven
+//! cavity at Re = 100 against Ghia et al. (1982).
 
 mod cpu_util;
 
@@ -195,5 +195,100 @@ fn lid_driven_cavity_re_100_matches_ghia() {
     assert!(
         (cx - gx).abs() < 0.01 && (cy - gy).abs() < 0.01,
         "vortex centre ({cx:.4}, {cy:.4}) vs Ghia ({gx}, {gy})"
+    );
+}
+
+/// Max velocity error (over the vortex's peak speed) left in an nx x 100 channel
+/// after a vortex carried by a uniform flow has left through `outlet`, against the
+/// same flow on a domain twice as long.
+fn vortex_exit_error(outlet: EdgeBc) -> f64 {
+    let (ny, u0, ut, rc, x0) = (100usize, 0.05, 0.005, 8.0, 140.0);
+    let y0 = ny as f64 / 2.0;
+    let run = |nx: usize, outlet: EdgeBc| {
+        let mut d = Domain::new_box(
+            nx,
+            ny,
+            [
+                EdgeBc::Velocity {
+                    u_max: u0,
+                    profile: capflow::domain::Profile::Uniform,
+                },
+                outlet,
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+            ],
+            0.6,
+        );
+        // Lamb-Oseen-like vortex, u_theta peaking at about ut, with the pressure
+        // that balances it (p' = rho u_theta^2 / r), so that little sound is launched
+        let k = ut / 0.638 * rc; // u_theta = k (1 - exp(-r^2/rc^2)) / r
+        let uth = |r: f64| {
+            if r < 1e-9 {
+                0.0
+            } else {
+                k * (1.0 - (-(r * r) / (rc * rc)).exp()) / r
+            }
+        };
+        let p_of = |r: f64| {
+            let (mut p, mut s, ds) = (0.0, r, 0.05);
+            while s < 10.0 * rc {
+                let m = s + 0.5 * ds;
+                p -= uth(m).powi(2) / m * ds;
+                s += ds;
+            }
+            p
+        };
+        let mut u = Vec::new();
+        let mut drho = Vec::new();
+        for y in 0..ny {
+            for x in 0..nx {
+                let (dx, dy) = (x as f64 - x0, y as f64 - y0);
+                let r = (dx * dx + dy * dy).sqrt();
+                let v = uth(r);
+                let (c, s) = if r > 0.0 {
+                    (dx / r, dy / r)
+                } else {
+                    (0.0, 0.0)
+                };
+                u.push([u0 - v * s, v * c]);
+                drho.push(3.0 * p_of(r));
+            }
+        }
+        d.init_u = Some(u);
+        d.init_drho = Some(drho);
+        let mut b = CpuBackend::<f64>::new(&d, 1);
+        b.step(2600); // the centre is now at x = 270
+        b.fields()
+    };
+    let short = run(200, outlet);
+    let long = run(400, EdgeBc::ZeroGradient);
+    let mut err: f64 = 0.0;
+    for y in 0..ny {
+        for x in 0..200 {
+            let (a, b) = (y * 200 + x, y * 400 + x);
+            err = err.max(
+                (short.ux[a] - long.ux[b])
+                    .abs()
+                    .max((short.uy[a] - long.uy[b]).abs()),
+            );
+        }
+    }
+    err / ut
+}
+
+/// What the convective outlet is for: a convected structure leaving the domain.
+#[test]
+fn a_vortex_leaves_through_the_convective_outlet_more_cleanly_than_through_zero_gradient() {
+    let conv = vortex_exit_error(EdgeBc::Convective);
+    let zg = vortex_exit_error(EdgeBc::ZeroGradient);
+    eprintln!("vortex exit: max velocity error / peak vortex speed: convective {conv:.4}, zero gradient {zg:.4}, ratio {:.3}", conv / zg);
+    // measured: convective 0.0060, zero gradient 0.0211 (ratio 0.285)
+    assert!(
+        conv < 0.02,
+        "convective outlet leaves {conv:.4} of the vortex speed behind"
+    );
+    assert!(
+        conv < 0.5 * zg,
+        "convective {conv:.4} not clearly better than zero gradient {zg:.4}"
     );
 }
