@@ -14,6 +14,24 @@
 //!   [`spread::spread`]; [`stream_collide::collide_cell`]: the per-node collision;
 //! - [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and `bench_default()`).
 //!
+//! Choices where docs/KERNELS.md is open or loose (the GPU twin must match):
+//! - the inner neighbour of an open-edge node is `x + n` (n inward; KERNELS.md writes
+//!   `x - n`), and the convective speed is the *outflow* speed
+//!   `U = clamp(-u(x + n) . n, 0, 1)`;
+//! - `conv_prev` (`State::extra`) layout: see [`plan`]; a slot another open edge owns
+//!   keeps its initial value;
+//! - at a corner of two open edges the edges act in the order left, right, bottom,
+//!   top; Zou-He reads not-yet-set unknowns of a later edge as 0 (f = w);
+//! - an open-edge node whose inner neighbour is solid uses `src_i(x)` for the inner
+//!   pull;
+//! - buffers inside the backend are padded (`plan.stride` >= nodes, planes 64-byte
+//!   aligned); [`Backend::save_state`] and the pure kernels with `Plan::new` use the
+//!   canonical `g[i * nodes + n]`;
+//! - the bulk writes with streaming stores when both buffers exceed
+//!   [`NT_THRESHOLD_BYTES`] (measured here: they lose while the lattice fits in the
+//!   last-level cache, win by 1.2-1.5x beyond it); `CAPFLOW_NT=0|1` overrides;
+//!   `CAPFLOW_ISA=generic|avx2` caps the instruction set.
+//!
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their
 //! own nodes of the destination), then the buffers swap. `step(n)` runs all n steps in
