@@ -10,7 +10,7 @@
 //! neighbour, so that fluid leaving the domain is advected out.
 
 use super::plan::{BNode, Plan, Rule, UNKNOWN};
-use super::stream_collide::{collide_cell, Collision, MODE_UNIFORM};
+use super::stream_collide::{span_body, Collision, MODE_FIELD, MODE_NONE, MODE_UNIFORM};
 use crate::lattice::{Real, E, OPP, Q};
 
 /// The force acting on a node: uniform body force plus an optional per-node field
@@ -39,11 +39,6 @@ fn r<R: Real>(v: f64) -> R {
     R::from_f64(v)
 }
 
-/// Index of the velocity equal to `v`.
-fn dir_of(v: [i32; 2]) -> usize {
-    E.iter().position(|e| *e == v).expect("a lattice velocity")
-}
-
 /// The populations streamed into boundary node `b` (pre-collision; buffers laid out as
 /// `g[i * stride + n]`, the plan's stride): pulls, then the
 /// open rules. `conv_prev` is read for convective unknowns, never written.
@@ -66,15 +61,9 @@ pub fn stream_node<R: Real>(
     for o in &b.open {
         match o.rule {
             Rule::Velocity { .. } | Rule::Pressure { .. } => {
-                let n = o.n;
                 let mut s = zero;
-                for (i, e) in E.iter().enumerate() {
-                    let en = e[0] * n[0] + e[1] * n[1];
-                    if en == 0 {
-                        s += g[i];
-                    } else if en < 0 {
-                        s += r::<R>(2.0) * g[i];
-                    }
+                for i in 0..Q {
+                    s += o.known_weight[i] * g[i];
                 }
                 let one = r::<R>(1.0);
                 let (rho, un) = match o.rule {
@@ -82,18 +71,16 @@ pub fn stream_node<R: Real>(
                     Rule::Pressure { rho } => (rho, one - (one + s) / rho),
                     _ => unreachable!(),
                 };
-                let t = [-n[1], n[0]];
-                let (it, imt) = (dir_of(t), dir_of([-t[0], -t[1]]));
-                let dt = g[it] - g[imt];
+                let dt = r::<R>(0.5) * (g[o.tdir[0]] - g[o.tdir[1]]);
                 let rhou = rho * un;
+                let (axis, diag) = (r::<R>(2.0 / 3.0) * rhou, r::<R>(1.0 / 6.0) * rhou);
                 for k in 0..o.count {
                     let i = o.unknown[k];
-                    let st = E[i][0] * t[0] + E[i][1] * t[1];
                     g[i] = g[OPP[i]]
-                        + match st {
-                            0 => r::<R>(2.0 / 3.0) * rhou,
-                            1 => r::<R>(1.0 / 6.0) * rhou - r::<R>(0.5) * dt,
-                            _ => r::<R>(1.0 / 6.0) * rhou + r::<R>(0.5) * dt,
+                        + match o.tsign[k] {
+                            0 => axis,
+                            1 => diag - dt,
+                            _ => diag + dt,
                         };
                 }
             }
@@ -166,15 +153,48 @@ pub(crate) unsafe fn boundary_raw<R: Real>(
     cp: &Collision<R>,
     forcing: &Forcing<R>,
 ) {
-    for b in bnodes {
-        let g = stream_node(b, src, stride, conv_src, forcing);
-        conv_update(b, &g, |s, v| *conv_dst.add(s) = v);
-        let o = collide_cell::<R, MODE_UNIFORM>(&g, cp, forcing.at(b.node));
-        for (i, v) in o.iter().enumerate() {
-            *dst.add(i * stride + b.node) = *v;
+    // Stream node by node, then collide in batches through the bulk's vectorised
+    // loop (bitwise the same operator), then scatter.
+    let mode = if forcing.field.is_some() {
+        MODE_FIELD
+    } else {
+        cp.base_mode()
+    };
+    let zero = r::<R>(0.0);
+    for chunk in bnodes.chunks(BATCH) {
+        let m = chunk.len();
+        let mut pre = [[zero; BATCH]; Q];
+        let mut post = [[zero; BATCH]; Q];
+        let mut f = [zero; 2 * BATCH];
+        for (k, b) in chunk.iter().enumerate() {
+            let g = stream_node(b, src, stride, conv_src, forcing);
+            conv_update(b, &g, |s, v| *conv_dst.add(s) = v);
+            for i in 0..Q {
+                pre[i][k] = g[i];
+            }
+            if let Some(field) = forcing.field {
+                f[2 * k] = field[2 * b.node];
+                f[2 * k + 1] = field[2 * b.node + 1];
+            }
+        }
+        let s: [&[R]; Q] = std::array::from_fn(|i| &pre[i][..m]);
+        let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = &mut post;
+        let d = [d0, d1, d2, d3, d4, d5, d6, d7, d8].map(|t| &mut t[..m]);
+        match mode {
+            MODE_NONE => span_body::<R, MODE_NONE>(s, d, &f, cp),
+            MODE_UNIFORM => span_body::<R, MODE_UNIFORM>(s, d, &f, cp),
+            _ => span_body::<R, MODE_FIELD>(s, d, &f[..2 * m], cp),
+        }
+        for (k, b) in chunk.iter().enumerate() {
+            for (i, p) in post.iter().enumerate() {
+                *dst.add(i * stride + b.node) = p[k];
+            }
         }
     }
 }
+
+/// Boundary nodes collided together.
+const BATCH: usize = 16;
 
 /// One step of every boundary node of `plan`: reads `src` and `conv_src`, writes the
 /// boundary nodes of `dst` and the convective slots of `conv_dst` (unwritten slots are

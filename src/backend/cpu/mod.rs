@@ -2,7 +2,35 @@
 //! and f64, multithreaded over a persistent pool, one file per kernel:
 //! [`stream_collide`] (fused bulk pull + BGK/Guo over row spans), [`boundary`] (edge and
 //! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`]; [`plan`] classifies
-//! the nodes once, [`pool`] holds the threads, [`bench`] measures MLUPs.
+//! the nodes once, [`pool`] holds the threads, [`bench`](mod@bench) measures MLUPs.
+//!
+//! Public entry points (all pure functions over slices, one step):
+//! - [`CpuBackend::new`]`(&domain, threads)`: the [`Backend`] (threads 0 = all cores);
+//! - [`plan::Plan::new`]`(&domain)`: node classification, canonical layout;
+//! - [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)`: the bulk;
+//! - [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and the
+//!   per-node [`boundary::stream_node`]: everything else;
+//! - [`reference_step`]: both; [`fields::fields`], [`interpolate::interpolate`],
+//!   [`spread::spread`]; [`stream_collide::collide_cell`]: the per-node collision;
+//! - [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and `bench_default()`).
+//!
+//! Choices where docs/KERNELS.md is open or loose (the GPU twin must match):
+//! - the inner neighbour of an open-edge node is `x + n` (n inward; KERNELS.md writes
+//!   `x - n`), and the convective speed is the *outflow* speed
+//!   `U = clamp(-u(x + n) . n, 0, 1)`;
+//! - `conv_prev` (`State::extra`) layout: see [`plan`]; a slot another open edge owns
+//!   keeps its initial value;
+//! - at a corner of two open edges the edges act in the order left, right, bottom,
+//!   top; Zou-He reads not-yet-set unknowns of a later edge as 0 (f = w);
+//! - an open-edge node whose inner neighbour is solid uses `src_i(x)` for the inner
+//!   pull;
+//! - buffers inside the backend are padded (`plan.stride` >= nodes, planes 64-byte
+//!   aligned); [`Backend::save_state`] and the pure kernels with `Plan::new` use the
+//!   canonical `g[i * nodes + n]`;
+//! - the bulk writes with streaming stores when both buffers exceed
+//!   [`NT_THRESHOLD_BYTES`] (measured here: they lose while the lattice fits in the
+//!   last-level cache, win by 1.2-1.5x beyond it); `CAPFLOW_NT=0|1` overrides;
+//!   `CAPFLOW_ISA=generic|avx2` caps the instruction set.
 //!
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their
@@ -24,6 +52,25 @@ use crate::lattice::{equilibrium_shifted, Real, Q};
 use boundary::{boundary_raw, Forcing};
 use plan::{Part, Plan};
 use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
+
+/// One whole step on one thread, for comparisons with the GPU kernels: the bulk
+/// ([`stream_collide::stream_collide`]) and the boundary nodes ([`boundary::boundary`])
+/// of `plan`, reading `src` / `conv_src` and writing `dst` / `conv_dst` (layout
+/// `g[i * plan.stride + n]`, `conv[3 k + j]`; `Plan::new` gives the canonical
+/// `stride = nodes`). `force` is the optional per-node field `force[2 n + c]`.
+/// Solid nodes of `dst` are not written.
+pub fn reference_step<R: Real>(
+    plan: &Plan<R>,
+    src: &[R],
+    dst: &mut [R],
+    conv_src: &[R],
+    conv_dst: &mut [R],
+    cp: &Collision<R>,
+    force: Option<&[R]>,
+) {
+    stream_collide::stream_collide(plan, src, dst, cp, force);
+    boundary::boundary(plan, src, dst, conv_src, conv_dst, cp, force);
+}
 
 /// Raw pointer that may cross threads; the step's ownership rules make it sound.
 #[derive(Clone, Copy)]
@@ -74,7 +121,7 @@ fn want_nontemporal(bytes: usize) -> bool {
 }
 
 /// Working set (both population buffers) above which the bulk uses streaming stores.
-pub const NT_THRESHOLD_BYTES: usize = 16 << 20;
+pub const NT_THRESHOLD_BYTES: usize = 192 << 20;
 
 /// The multithreaded CPU fluid solver.
 pub struct CpuBackend<R: Real> {
