@@ -28,7 +28,30 @@ fn domains() -> Vec<(&'static str, Domain)> {
         ("expansion", e),
         ("box_mixed", box_mixed(20, 16)),
         ("periodic_couette", periodic_couette(18, 12)),
+        ("open_corners", open_corners(16, 12)),
     ]
+}
+
+/// Open edges meeting at every corner (the corner rule's ordering of two open edges):
+/// velocity left, convective right, pressure bottom, zero gradient top.
+fn open_corners(nx: usize, ny: usize) -> Domain {
+    use capflow::domain::{EdgeBc, Profile};
+    let mut d = Domain::new_box(
+        nx,
+        ny,
+        [
+            EdgeBc::Velocity {
+                u_max: 0.03,
+                profile: Profile::Uniform,
+            },
+            EdgeBc::Convective,
+            EdgeBc::Pressure { rho: 0.998 },
+            EdgeBc::ZeroGradient,
+        ],
+        0.75,
+    );
+    d.body_force = [1e-6, 3e-6];
+    d
 }
 
 struct Setup {
@@ -154,6 +177,10 @@ fn boundary_matches_cpu() {
                 m.max_rel
             );
             if !conv_dst.is_empty() {
+                assert!(
+                    conv_dst.iter().zip(&s.conv).any(|(a, b)| a != b),
+                    "[{name}] the step must update conv_prev (random input gives outflow somewhere)"
+                );
                 let m = compare(
                     "boundary (conv_prev)",
                     &widen(&conv_gpu),
