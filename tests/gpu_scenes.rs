@@ -234,3 +234,20 @@ fn states_move_between_backends() {
     .unwrap();
     eprintln!("GPU state -> CPU: max rel diff {:.3e}", m.max_rel);
 }
+
+/// The CLI entry point: `--backend gpu` builds a GPU backend, `cpu` none.
+#[test]
+fn open_follows_the_backend_choice() {
+    use capflow::backend::BackendKind;
+    let Some(_a) = adapter("open") else { return };
+    let d = lid_box();
+    let (g, why) = capflow::backend::gpu::open(&d, BackendKind::Gpu).unwrap();
+    eprintln!("--backend gpu: {why}");
+    let mut g = g.expect("a GPU backend");
+    g.step(10);
+    assert_eq!(g.steps_done(), 10);
+    assert_eq!(g.info().kind, "gpu");
+    let (c, why) = capflow::backend::gpu::open(&d, BackendKind::Cpu).unwrap();
+    eprintln!("--backend cpu: {why}");
+    assert!(c.is_none());
+}

@@ -125,6 +125,20 @@ impl DeltaKind {
     }
 }
 
+/// For the CLI: resolve `--backend` and, when the GPU is chosen, build the GPU backend
+/// for `domain`. Returns `(Some(gpu), sentence)` or `(None, sentence)` when the CPU path
+/// should run; the sentence says which backend and why (print it at start-up).
+pub fn open(
+    domain: &Domain,
+    kind: crate::backend::BackendKind,
+) -> Result<(Option<GpuBackend>, String), GpuError> {
+    let sel = select(kind)?;
+    match sel.choice {
+        Choice::Gpu(a) => Ok((Some(GpuBackend::new(domain, &a)?), sel.reason)),
+        Choice::Cpu => Ok((None, sel.reason)),
+    }
+}
+
 /// Construction options (tests use `shader_patch` to build perturbed kernels).
 #[derive(Default)]
 pub struct GpuOptions {
