@@ -47,5 +47,5 @@ grep -h "perturbed kernel caught" "$OUT/kernels.log" | cut -c1-160 || true
 echo "-- whole runs (2000 steps, tolerance 1e-4 vs CPU f32)"
 grep -hE "after 2000 steps" "$OUT/scenes.log" | grep -v perturbed | cut -c1-200 || true
 echo "-- benchmark"
-sed -n '/^GPU benchmark on/,/^coupling round trip/p' "$OUT/bench.log" || true
+sed -n '/^GPU benchmark on/,/hiding it by/p' "$OUT/bench.log" || true
 exit $status

@@ -93,6 +93,9 @@ pub struct RoundTrip {
     pub coupled_step_us: f64,
     /// coupled / fluid.
     pub ratio: f64,
+    /// Hiding the round trip by several fluid steps per coupling: (fluid steps per
+    /// round trip, microseconds per fluid step).
+    pub amortized: Vec<(u64, f64)>,
 }
 
 /// Everything `capflow bench --backend gpu` reports.
@@ -376,6 +379,15 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
                 let _ = b.coupled_steps(&st, &forces, 1);
             }
             let cs = t.elapsed().as_secs_f64() / reps as f64;
+            let mut amortized = Vec::new();
+            for m in [4u64, 16] {
+                let r2 = (reps / m as u32).max(2);
+                let t = Instant::now();
+                for _ in 0..r2 {
+                    let _ = b.coupled_steps(&st, &forces, m);
+                }
+                amortized.push((m, t.elapsed().as_secs_f64() / (r2 as u64 * m) as f64 * 1e6));
+            }
             round_trip = Some(RoundTrip {
                 nx,
                 ny,
@@ -386,6 +398,7 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
                 fluid_step_us: t_step * 1e6,
                 coupled_step_us: cs * 1e6,
                 ratio: cs / t_step,
+                amortized,
             });
         }
     }
@@ -464,6 +477,21 @@ impl std::fmt::Display for GpuBenchReport {
                 "coupling round trip on {}x{} ({} markers, {} B up, {} B down): alone {:.1} us; \
                  fluid step {:.1} us, step with upload + spread + interpolate + readback {:.1} us: {:.2}x",
                 r.nx, r.ny, r.points, r.upload_bytes, r.readback_bytes, r.round_trip_us, r.fluid_step_us, r.coupled_step_us, r.ratio
+            )?;
+            let a: Vec<String> = r
+                .amortized
+                .iter()
+                .map(|(m, us)| {
+                    format!(
+                        "{m} steps per round trip: {us:.1} us/step ({:.2}x)",
+                        us / r.fluid_step_us
+                    )
+                })
+                .collect();
+            writeln!(
+                f,
+                "  hiding it by several fluid steps per coupling: {}",
+                a.join(", ")
             )?;
         }
         Ok(())
