@@ -24,6 +24,13 @@ struct Params {
     off_cslot: u32,
     // 1 when the per-node force field `force` is active.
     use_force: u32,
+    // Word offset of the boundary pull table: per boundary node k, 19 words at
+    // off_tab + 19 k: 9 source indices into src, 9 deltas (f32 bits, moving wall),
+    // 1 owner word (3 bits per direction: 0 known, 1 + side for an open edge's unknown).
+    off_tab: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // Mirrors capflow::backend::gpu::params::MarkerHeader.
@@ -182,15 +189,21 @@ fn pull(x: i32, y: i32, i: u32) -> Pulled {
 
 // The streamed population at (x, y) for an open-edge rule that needs the inner
 // neighbour: pull there, or its own post-collision value if that is unknown too.
-fn pull_inner(x: i32, y: i32, i: u32) -> f32 {
+// A solid inner neighbour falls back to the node's own src_i (as the CPU plan does).
+fn pull_inner(x: i32, y: i32, i: u32, own: u32) -> f32 {
+    let m = u32(y * i32(P.nx) + x);
+    if (geo[m] == FLAG_SOLID) {
+        return ld(i, own);
+    }
     let p = pull(x, y, i);
     if (p.owner >= 0) {
-        return ld(i, u32(y * i32(P.nx) + x));
+        return ld(i, m);
     }
     return p.v;
 }
 
-// Resolve the unknowns owned by side k at node (x, y).
+// Resolve the unknowns owned by side k at node (x, y). The inner neighbour is x + n
+// (n the inward normal; docs/KERNELS.md writes it "x - n", meaning one step inside).
 fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: ptr<function, array<i32, 9>>, update: bool) {
     let nrm = inward(k);
     let tng = vec2<i32>(-nrm.y, nrm.x);
@@ -199,6 +212,7 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
         along = u32(x);
     }
     let et = edge_base(k) + along;
+    let own = u32(y * i32(P.nx) + x);
     let t = P.edge_type[k];
     if (t == EDGE_VELOCITY || t == EDGE_PRESSURE) {
         var s = 0.0;
@@ -218,25 +232,26 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
         let it = dir_of(tng);
         let imt = dir_of(-tng);
         let gt = (*g)[it] - (*g)[imt];
+        let rhou = rho * un;
         for (var i = 0u; i < Q; i++) {
             if ((*owner)[i] == i32(k)) {
                 let st = EX[i] * tng.x + EY[i] * tng.y;
                 if (st == 0) {
-                    (*g)[i] = (*g)[OPP[i]] + (2.0 / 3.0) * rho * un;
+                    (*g)[i] = (*g)[OPP[i]] + (2.0 / 3.0) * rhou;
                 } else {
-                    (*g)[i] = (*g)[OPP[i]] + (1.0 / 6.0) * rho * un - f32(st) * 0.5 * gt;
+                    (*g)[i] = (*g)[OPP[i]] + ((1.0 / 6.0) * rhou - f32(st) * 0.5 * gt);
                 }
             }
         }
     } else if (t == EDGE_ZERO_GRADIENT) {
         for (var i = 0u; i < Q; i++) {
             if ((*owner)[i] == i32(k)) {
-                (*g)[i] = pull_inner(x - nrm.x, y - nrm.y, i);
+                (*g)[i] = pull_inner(x + nrm.x, y + nrm.y, i, own);
             }
         }
     } else if (t == EDGE_CONVECTIVE) {
-        let mx = x - nrm.x;
-        let my = y - nrm.y;
+        let mx = x + nrm.x;
+        let my = y + nrm.y;
         let m = u32(my * i32(P.nx) + mx);
         var drho = 0.0;
         var j = vec2<f32>(0.0, 0.0);
@@ -248,6 +263,7 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
         let u = (j - 0.5 * node_force(m)) / (1.0 + drho);
         // U is the outflow speed: the velocity along the outward normal (-nrm).
         let uc = clamp(-(u.x * f32(nrm.x) + u.y * f32(nrm.y)), 0.0, 1.0);
+        let den = 1.0 / (1.0 + uc);
         let slot = geo[P.off_cslot + et];
         var ju = 0u;
         for (var i = 0u; i < Q; i++) {
@@ -255,7 +271,7 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
             if (en > 0) {
                 if ((*owner)[i] == i32(k) && slot != NONE) {
                     let c = slot * 3u + ju;
-                    let gi = (conv_prev[c] + uc * pull_inner(mx, my, i)) / (1.0 + uc);
+                    let gi = (conv_prev[c] + uc * pull_inner(mx, my, i, own)) * den;
                     (*g)[i] = gi;
                     if (update) {
                         conv_prev[c] = gi;
@@ -267,8 +283,45 @@ fn apply_open(k: u32, x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: pt
     }
 }
 
-// All nine streamed populations at a fluid node, open edges resolved in the order
-// left, right, bottom, top. `update`: write the convective history (the step only).
+// The open rules of side 0..3 wherever `has` says, in the order left, right, bottom, top.
+fn apply_all_open(x: i32, y: i32, g: ptr<function, array<f32, 9>>, owner: ptr<function, array<i32, 9>>, has: vec4<bool>, update: bool) {
+    for (var k = 0u; k < 4u; k++) {
+        if (has[k]) {
+            apply_open(k, x, y, g, owner, update);
+        }
+    }
+}
+
+// Streamed populations of boundary node k of the list, from the precomputed pull table
+// (the pull rules resolved once on the CPU by the same function the CPU backend uses),
+// then the open rules. `update`: write the convective history (the step only).
+fn streamed_tab(k: u32, update: bool) -> array<f32, 9> {
+    let n = geo[P.off_bnd + k];
+    let b = P.off_tab + 19u * k;
+    let own = geo[b + 18u];
+    var g: array<f32, 9>;
+    var owner: array<i32, 9>;
+    var has = vec4<bool>(false, false, false, false);
+    for (var i = 0u; i < Q; i++) {
+        let o = (own >> (3u * i)) & 7u;
+        if (o == 0u) {
+            g[i] = src[geo[b + i]] + bitcast<f32>(geo[b + 9u + i]);
+            owner[i] = -1;
+        } else {
+            g[i] = 0.0;
+            owner[i] = i32(o) - 1;
+            has[o - 1u] = true;
+        }
+    }
+    if (any(has)) {
+        apply_all_open(i32(n % P.nx), i32(n / P.nx), &g, &owner, has, update);
+    }
+    return g;
+}
+
+// All nine streamed populations at any fluid node, resolved geometrically (used by
+// interpolation, which visits arbitrary nodes); open edges in the order left, right,
+// bottom, top. `update`: write the convective history.
 fn streamed(n: u32, update: bool) -> array<f32, 9> {
     let x = i32(n % P.nx);
     let y = i32(n / P.nx);
@@ -283,11 +336,7 @@ fn streamed(n: u32, update: bool) -> array<f32, 9> {
             has[p.owner] = true;
         }
     }
-    for (var k = 0u; k < 4u; k++) {
-        if (has[k]) {
-            apply_open(k, x, y, &g, &owner, update);
-        }
-    }
+    apply_all_open(x, y, &g, &owner, has, update);
     return g;
 }
 
@@ -410,3 +459,13 @@ fn point_weight(kind: u32, p: u32, n: u32) -> f32 {
     return delta_w(kind, d);
 }
 
+
+// One step of boundary node k of the list: stream with all rules, collide, write.
+fn boundary_node(k: u32) {
+    let n = geo[P.off_bnd + k];
+    var g = streamed_tab(k, true);
+    collide(&g, node_force(n));
+    for (var i = 0u; i < Q; i++) {
+        dst[i * P.nodes + n] = g[i];
+    }
+}

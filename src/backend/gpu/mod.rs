@@ -2,11 +2,28 @@
 //! on the GPU, structure of arrays `g[i * nodes + n]`, double-buffered pull (a step
 //! reads buffer `cur` and writes the other). See docs/KERNELS.md for the contract.
 //!
-//! Per step: one compute pass segment with two dispatches (`stream_collide` over all
-//! nodes, routing non-bulk nodes away by flag, and `boundary` over the boundary node
-//! list); steps are batched [`STEPS_PER_SUBMIT`] to an encoder. Nothing is read back
-//! unless asked: `fields()` and `interpolate()` do one readback each; marker coupling
-//! does one upload (the packed marker buffer) per call.
+//! - **Kernels** (one WGSL file each, all prefixed by `lattice::wgsl_prelude()` and
+//!   `shaders/common.wgsl`, one bind group layout for all): `stream_collide` (bulk
+//!   nodes: straight pull + BGK + Guo, written out per direction), `boundary` (the
+//!   boundary node list: a pull table resolved once on the CPU by
+//!   `backend::cpu::plan::resolve`, the same corner rule the CPU path uses, then the
+//!   open-edge rules and the same collision), `fields` (output steps only: a lean bulk
+//!   entry plus a boundary-list entry), `spread` and `interpolate` (markers).
+//! - **A step** is two dispatches (bulk, then boundary list) in a compute pass that
+//!   holds [`STEPS_PER_SUBMIT`] steps; at most [`MAX_IN_FLIGHT`] submits are in
+//!   flight. `GpuOptions::fused_step` runs it as one dispatch instead (bulk and
+//!   boundary workgroups side by side, no barrier between them); the benchmark
+//!   measures both (on lavapipe the fused kernel is several times slower).
+//! - **Transfers**: nothing leaves the GPU unless asked. `fields()` and
+//!   `interpolate()` do one readback each; marker coupling uploads one packed buffer
+//!   per call; [`GpuBackend::coupled_steps`] does spread + n steps + interpolate in one
+//!   upload and one readback, the per-step round trip capsules need.
+//! - **Deterministic spreading** is a gather: per touched node, its contributions
+//!   summed in marker order from a CPU-built inverse map (see `shaders/spread.wgsl`
+//!   for why not fixed-point atomics). Same input, same bits; bit-identical to the
+//!   CPU's f32 accumulation order.
+//! - Parameter structs ([`Params`], [`MarkerHeader`]) are defined once in
+//!   [`params`] and mirrored in WGSL; tests check them against naga's reflection.
 
 pub mod adapter;
 pub mod bench;
@@ -17,14 +34,17 @@ pub use adapter::{
 };
 pub use params::{Kernel, MarkerHeader, Params};
 
+use crate::backend::cpu::plan::{resolve, Source};
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, EdgeBc, Fields, Side};
-use crate::lattice::{equilibrium_shifted, E, Q};
+use crate::lattice::{equilibrium_shifted, E, OPP, Q};
 use params::{edge_code, flag};
 use wgpu::util::DeviceExt;
 
 /// Steps encoded per submit: lavapipe gets slow with encoders of hundreds of passes.
 pub const STEPS_PER_SUBMIT: u64 = 32;
+/// Submits of `step` allowed in flight before the host waits for the oldest.
+pub const MAX_IN_FLIGHT: usize = 3;
 const WG: u32 = 64;
 
 /// Delta function whose weights the kernels compute from marker positions.
@@ -105,12 +125,29 @@ impl DeltaKind {
     }
 }
 
+/// For the CLI: resolve `--backend` and, when the GPU is chosen, build the GPU backend
+/// for `domain`. Returns `(Some(gpu), sentence)` or `(None, sentence)` when the CPU path
+/// should run; the sentence says which backend and why (print it at start-up).
+pub fn open(
+    domain: &Domain,
+    kind: crate::backend::BackendKind,
+) -> Result<(Option<GpuBackend>, String), GpuError> {
+    let sel = select(kind)?;
+    match sel.choice {
+        Choice::Gpu(a) => Ok((Some(GpuBackend::new(domain, &a)?), sel.reason)),
+        Choice::Cpu => Ok((None, sel.reason)),
+    }
+}
+
 /// Construction options (tests use `shader_patch` to build perturbed kernels).
 #[derive(Default)]
 pub struct GpuOptions {
     /// Rewrites a kernel's full WGSL source before compilation (test-only use).
     #[allow(clippy::type_complexity)]
     pub shader_patch: Option<Box<dyn Fn(Kernel, String) -> String>>,
+    /// Run a step as one dispatch (entry `fused` of stream_collide.wgsl: bulk and
+    /// boundary workgroups side by side) instead of two (bulk, then boundary).
+    pub fused_step: bool,
 }
 
 /// The wgpu backend.
@@ -119,7 +156,7 @@ pub struct GpuBackend {
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,
     pub(crate) summary: AdapterSummary,
-    params: Params,
+    pub(crate) params: Params,
     params_buf: wgpu::Buffer,
     pub(crate) g: [wgpu::Buffer; 2],
     geo: wgpu::Buffer,
@@ -129,11 +166,15 @@ pub struct GpuBackend {
     pub(crate) out: wgpu::Buffer,
     layout: wgpu::BindGroupLayout,
     pub(crate) pipelines: Vec<wgpu::ComputePipeline>,
+    fused: Option<wgpu::ComputePipeline>,
+    fields_edge: wgpu::ComputePipeline,
     pub(crate) bind: [wgpu::BindGroup; 2],
     pub(crate) cur: usize,
     steps: u64,
     n_conv: usize,
-    prev_touched: Vec<u32>,
+    pub(crate) prev_touched: Vec<u32>,
+    in_flight: std::collections::VecDeque<wgpu::SubmissionIndex>,
+    staging: std::cell::RefCell<Option<wgpu::Buffer>>,
 }
 
 fn storage(
@@ -256,6 +297,30 @@ impl GpuBackend {
         geo.extend(slots.iter().map(|s| s.map_or(u32::MAX, |v| v as u32)));
         let n_conv = slots.iter().filter(|s| s.is_some()).count();
 
+        // Boundary pull table: the pull rules resolved once, by the CPU plan's resolver
+        // (one implementation of the corner rule for both backends).
+        let off_tab = geo.len() as u32;
+        for &bn in &bnd {
+            let n = bn as usize;
+            let (x, y) = (n % nx, n / nx);
+            let mut idx = [0u32; Q];
+            let mut delta = [0u32; Q];
+            let mut own = 0u32;
+            for i in 0..Q {
+                match resolve(domain, x, y, i) {
+                    Source::Node(s) => idx[i] = (i * nodes + s) as u32,
+                    Source::Bounce(dl) => {
+                        idx[i] = (OPP[i] * nodes + n) as u32;
+                        delta[i] = (dl as f32).to_bits();
+                    }
+                    Source::Unknown(side) => own |= (side as u32 + 1) << (3 * i),
+                }
+            }
+            geo.extend_from_slice(&idx);
+            geo.extend_from_slice(&delta);
+            geo.push(own);
+        }
+
         let mut edge_type = [0u32; 4];
         let mut edge_val = [0f32; 4];
         for (k, e) in domain.edges.iter().enumerate() {
@@ -286,6 +351,8 @@ impl GpuBackend {
             off_espeed,
             off_cslot,
             use_force: 0,
+            off_tab,
+            ..Default::default()
         };
 
         // Initial state: equilibrium of the initial fields.
@@ -348,6 +415,8 @@ impl GpuBackend {
             immediate_size: 0,
         });
         let mut pipelines = Vec::new();
+        let mut fused = None;
+        let mut fields_edge = None;
         for k in Kernel::ALL {
             let mut src = params::shader_source(k);
             if let Some(p) = &opts.shader_patch {
@@ -357,16 +426,23 @@ impl GpuBackend {
                 label: Some(k.name()),
                 source: wgpu::ShaderSource::Wgsl(src.into()),
             });
-            pipelines.push(
+            let make = |entry: &str| {
                 device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(k.name()),
                     layout: Some(&pl),
                     module: &module,
-                    entry_point: Some("main"),
+                    entry_point: Some(entry),
                     compilation_options: Default::default(),
                     cache: None,
-                }),
-            );
+                })
+            };
+            pipelines.push(make("main"));
+            if k == Kernel::StreamCollide && opts.fused_step {
+                fused = Some(make("fused"));
+            }
+            if k == Kernel::Fields {
+                fields_edge = Some(make("edge"));
+            }
         }
         let bind = make_bind(
             &device,
@@ -394,11 +470,15 @@ impl GpuBackend {
             out,
             layout,
             pipelines,
+            fused,
+            fields_edge: fields_edge.expect("fields edge pipeline"),
             bind,
             cur: 0,
             steps: 0,
             n_conv,
             prev_touched: Vec::new(),
+            in_flight: Default::default(),
+            staging: Default::default(),
         })
     }
 
@@ -425,9 +505,17 @@ impl GpuBackend {
         &self.pipelines[Kernel::ALL.iter().position(|x| *x == k).unwrap()]
     }
 
-    /// Record one lattice step (two dispatches) into a pass, reading `parity`.
+    /// Record one lattice step (two dispatches, or one when fused) into a pass,
+    /// reading `parity`.
     pub(crate) fn record_step(&self, pass: &mut wgpu::ComputePass<'_>, parity: usize) {
         pass.set_bind_group(0, &self.bind[parity], &[]);
+        if let Some(f) = &self.fused {
+            pass.set_pipeline(f);
+            let pad = self.params.nodes.div_ceil(WG) * WG;
+            let (x, y) = workgroups(pad + self.params.n_bnd);
+            pass.dispatch_workgroups(x, y, 1);
+            return;
+        }
         pass.set_pipeline(self.pipeline(Kernel::StreamCollide));
         let (x, y) = workgroups(self.params.nodes);
         pass.dispatch_workgroups(x, y, 1);
@@ -438,15 +526,23 @@ impl GpuBackend {
         }
     }
 
+    /// Record one kernel over `count` threads on the current state (`Fields` adds its
+    /// boundary-list dispatch).
     pub(crate) fn record_kernel(&self, pass: &mut wgpu::ComputePass<'_>, k: Kernel, count: u32) {
         pass.set_bind_group(0, &self.bind[self.cur], &[]);
         pass.set_pipeline(self.pipeline(k));
         let (x, y) = workgroups(count);
         pass.dispatch_workgroups(x, y, 1);
+        if k == Kernel::Fields && self.params.n_bnd > 0 {
+            pass.set_pipeline(&self.fields_edge);
+            let (x, y) = workgroups(self.params.n_bnd);
+            pass.dispatch_workgroups(x, y, 1);
+        }
     }
 
     /// Block until the queue is idle.
     pub fn wait(&self) {
+        // (stale entries of `in_flight` are harmless: waiting on a finished submit returns)
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
     }
 
@@ -458,16 +554,21 @@ impl GpuBackend {
         bytes: u64,
     ) -> Vec<u8> {
         let mut encoder = encoder;
-        let bytes = bytes.max(4);
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        encoder.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
+        let bytes = bytes.max(4).next_multiple_of(4);
+        // One persistent staging buffer, grown on demand (no allocation per readback).
+        let mut cache = self.staging.borrow_mut();
+        if cache.as_ref().is_none_or(|b| b.size() < bytes) {
+            *cache = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: bytes.next_power_of_two().max(4096),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let staging = cache.as_ref().unwrap();
+        encoder.copy_buffer_to_buffer(buf, 0, staging, 0, bytes);
         self.queue.submit(Some(encoder.finish()));
-        let slice = staging.slice(..);
+        let slice = staging.slice(..bytes);
         slice.map_async(wgpu::MapMode::Read, |_| {});
         self.wait();
         let v = slice.get_mapped_range().expect("mapped readback").to_vec();
@@ -522,7 +623,7 @@ impl GpuBackend {
 
     /// Pack marker data; `with_inverse` adds the spreading gather map (and, for it,
     /// the clearing of the previous stencils' nodes).
-    fn pack(
+    pub(crate) fn pack(
         &mut self,
         kind: u32,
         stencils: &Stencils,
@@ -542,8 +643,9 @@ impl GpuBackend {
         };
         let mut data: Vec<u32> = Vec::new();
         h.off_pts = 0;
+        #[allow(clippy::needless_range_loop)]
         for p in 0..np {
-            let x = if kind == 0 { [0.0, 0.0] } else { points[p] };
+            let x = if kind == 0 { [0.0, 0.0] } else { points[p] }; // (p also indexes forces)
             let c = [x[0].floor(), x[1].floor()];
             let f = forces.get(p).copied().unwrap_or([0.0; 2]);
             data.extend_from_slice(&[
@@ -568,15 +670,22 @@ impl GpuBackend {
             st_owned = dk.stencils(self.domain.nx, self.domain.ny, points);
             &st_owned
         };
+        // Explicit stencils only: delta kinds compute supports and weights in-kernel.
         h.off_start = data.len() as u32;
-        data.extend_from_slice(&st.start);
-        if st.start.is_empty() {
-            data.push(0);
+        if kind == 0 {
+            data.extend_from_slice(&st.start);
+            if st.start.is_empty() {
+                data.push(0);
+            }
         }
         h.off_node = data.len() as u32;
-        data.extend_from_slice(&st.node);
+        if kind == 0 {
+            data.extend_from_slice(&st.node);
+        }
         h.off_weight = data.len() as u32;
-        data.extend(st.weight.iter().map(|w| (*w as f32).to_bits()));
+        if kind == 0 {
+            data.extend(st.weight.iter().map(|w| (*w as f32).to_bits()));
+        }
         if with_inverse {
             // (node, point, entry) in marker order, stably grouped by node.
             let mut ent: Vec<(u32, u32, u32)> = Vec::with_capacity(st.node.len());
@@ -738,6 +847,16 @@ impl GpuBackend {
             self.queue
                 .write_buffer(&self.conv, 0, bytemuck::cast_slice(conv));
         }
+        self.wait();
+    }
+
+    /// Overwrite the whole marker force field `force[2 n + c]` and switch it on (tests).
+    #[doc(hidden)]
+    pub fn upload_force_field(&mut self, f: &[f32]) {
+        assert_eq!(f.len(), 2 * self.params.nodes as usize);
+        self.queue
+            .write_buffer(&self.force, 0, bytemuck::cast_slice(f));
+        self.set_use_force(true);
         self.wait();
     }
 
@@ -936,8 +1055,16 @@ impl Backend for GpuBackend {
                     self.cur ^= 1;
                 }
             }
-            self.queue.submit(Some(enc.finish()));
-            let _ = self.device.poll(wgpu::PollType::Poll);
+            let idx = self.queue.submit(Some(enc.finish()));
+            // Bound the work in flight (and the host running ahead) to a few submits.
+            self.in_flight.push_back(idx);
+            if self.in_flight.len() > MAX_IN_FLIGHT {
+                let old = self.in_flight.pop_front().unwrap();
+                let _ = self.device.poll(wgpu::PollType::Wait {
+                    submission_index: Some(old),
+                    timeout: None,
+                });
+            }
             left -= k;
         }
         self.steps += n;
