@@ -137,7 +137,8 @@ fn every_shipped_scene_resolves() {
     assert!(n >= 1);
 }
 
-const CAPS: &str = "\n[capsules]\nca = 1e-3\n[[capsules.list]]\nr_over_d = 0.5\ncenter = [1.0, 0.0]\ncount = 3\n";
+const CAPS: &str =
+    "\n[capsules]\nca = 1e-3\n[[capsules.list]]\nr_over_d = 0.5\ncenter = [1.0, 0.0]\ncount = 3\n";
 
 #[test]
 fn paper_train_is_placed_and_numbered_left_to_right() {
@@ -147,7 +148,10 @@ fn paper_train_is_placed_and_numbered_left_to_right() {
     let d = r.expansion.unwrap().d as f64;
     for (k, cap) in c.capsules.iter().enumerate() {
         let cx = cap.x.iter().map(|p| p[0]).sum::<f64>() / cap.nv() as f64;
-        assert!((cx - (k + 1) as f64 * d).abs() < 1e-9, "capsule {k} at {cx}");
+        assert!(
+            (cx - (k + 1) as f64 * d).abs() < 1e-9,
+            "capsule {k} at {cx}"
+        );
     }
     // k_s = nu u_max / Ca
     assert!((c.params.k_s - (1.0 / 6.0) * r.u_ref / 1e-3).abs() < 1e-15);
@@ -156,25 +160,48 @@ fn paper_train_is_placed_and_numbered_left_to_right() {
 
 #[test]
 fn overlapping_capsules_are_refused() {
-    let e = err(&format!("{EXP}{}", CAPS.replace("count = 3", "count = 2\nspacing = 0.4")));
-    assert!(e.contains("capsules.list[0]") && e.contains("overlaps capsules.list[0]"), "{e}");
+    let e = err(&format!(
+        "{EXP}{}",
+        CAPS.replace("count = 3", "count = 2\nspacing = 0.4")
+    ));
+    assert!(
+        e.contains("capsules.list[0]") && e.contains("overlaps capsules.list[0]"),
+        "{e}"
+    );
 }
 
 #[test]
 fn capsule_overlapping_a_wall_is_refused() {
-    let e = err(&format!("{EXP}{}", CAPS.replace("center = [1.0, 0.0]", "center = [1.0, 0.3]")));
-    assert!(e.contains("capsules.list[0]") && e.contains("overlaps the solid node"), "{e}");
+    let e = err(&format!(
+        "{EXP}{}",
+        CAPS.replace("center = [1.0, 0.0]", "center = [1.0, 0.3]")
+    ));
+    assert!(
+        e.contains("capsules.list[0]") && e.contains("overlaps the solid node"),
+        "{e}"
+    );
     // against the domain's top wall in the reservoir
-    let e = err(&format!("{EXP}{}", CAPS.replace("center = [1.0, 0.0]", "center = [8.0, 2.3]").replace("count = 3", "count = 1")));
+    let e = err(&format!(
+        "{EXP}{}",
+        CAPS.replace("center = [1.0, 0.0]", "center = [8.0, 2.3]")
+            .replace("count = 3", "count = 1")
+    ));
     assert!(e.contains("overlaps a wall"), "{e}");
     // in the reservoir, against the step's solid face
-    let e = err(&format!("{EXP}{}", CAPS.replace("center = [1.0, 0.0]", "center = [5.2, 0.6]").replace("count = 3", "count = 1")));
+    let e = err(&format!(
+        "{EXP}{}",
+        CAPS.replace("center = [1.0, 0.0]", "center = [5.2, 0.6]")
+            .replace("count = 3", "count = 1")
+    ));
     assert!(e.contains("overlaps the solid node"), "{e}");
 }
 
 #[test]
 fn capsule_keys_are_checked() {
-    let e = err(&format!("{EXP}{}", CAPS.replace("ca = 1e-3", "ca = 1e-3\nstiffness = 2")));
+    let e = err(&format!(
+        "{EXP}{}",
+        CAPS.replace("ca = 1e-3", "ca = 1e-3\nstiffness = 2")
+    ));
     assert!(e.contains("stiffness"), "{e}");
     let e = err(&format!("{EXP}{}", CAPS.replace("ca = 1e-3", "ca = -1.0")));
     assert!(e.contains("capsules.ca"), "{e}");

@@ -77,8 +77,14 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         BackendKind::Auto => crate::backend::gpu::select(BackendKind::Auto)?.is_gpu(),
     };
     let json = if gpu {
-        // TODO(merge): gpu::bench lands with the GPU branch.
-        anyhow::bail!("GPU benchmark not wired yet")
+        let mut opts = crate::backend::gpu::bench::BenchOptions::default();
+        if a.scene.is_some() || a.l.is_some() {
+            opts.sizes = vec![(d.nx, d.ny)];
+        }
+        opts.target_s = a.rep_seconds.max(0.2);
+        let rep = crate::backend::gpu::bench::run_selected(&opts)?;
+        print!("{rep}");
+        serde_json::to_string_pretty(&rep)?
     } else {
         let opts = crate::backend::cpu::bench::BenchOptions {
             threads: a.threads.clone(),
@@ -91,7 +97,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         serde_json::to_string_pretty(&rep)?
     };
     if !a.no_capsules {
-        let rep = capsule_overhead(&res, gpu, a.threads.iter().copied().max().unwrap_or(2), a.capsule_steps)?;
+        let rep = capsule_overhead(
+            &res,
+            gpu,
+            a.threads.iter().copied().max().unwrap_or(2),
+            a.capsule_steps,
+        )?;
         print!("{rep}");
     }
     if let Some(p) = a.json {
@@ -117,8 +128,16 @@ pub struct CapsuleOverhead {
 
 impl std::fmt::Display for CapsuleOverhead {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "capsule overhead ({}, {} x {}): fluid-only step {:.3} ms", self.backend, self.nx, self.ny, self.fluid_ms)?;
-        writeln!(f, "{:>9} {:>9} {:>10} {:>8}", "capsules", "vertices", "ms/step", "ratio")?;
+        writeln!(
+            f,
+            "capsule overhead ({}, {} x {}): fluid-only step {:.3} ms",
+            self.backend, self.nx, self.ny, self.fluid_ms
+        )?;
+        writeln!(
+            f,
+            "{:>9} {:>9} {:>10} {:>8}",
+            "capsules", "vertices", "ms/step", "ratio"
+        )?;
         for (n, v, ms, r) in &self.rows {
             writeln!(f, "{n:>9} {v:>9} {ms:>10.3} {r:>7.3}x")?;
         }
@@ -130,10 +149,19 @@ impl std::fmt::Display for CapsuleOverhead {
 /// time `steps` coupled steps with 1 and 3 capsules against `steps` fluid steps, each
 /// five times interleaved, medians. The lattice is the expansion's, so the capsules
 /// start in its channel.
-fn capsule_overhead(res: &scene::Resolved, gpu: bool, threads: usize, steps: u64) -> anyhow::Result<CapsuleOverhead> {
+fn capsule_overhead(
+    res: &scene::Resolved,
+    gpu: bool,
+    threads: usize,
+    steps: u64,
+) -> anyhow::Result<CapsuleOverhead> {
     use crate::backend::{create, Precision};
     use std::time::Instant;
-    let kind = if gpu { BackendKind::Gpu } else { BackendKind::Cpu };
+    let kind = if gpu {
+        BackendKind::Gpu
+    } else {
+        BackendKind::Cpu
+    };
     let spec = |count: usize| -> anyhow::Result<crate::scene::CapsuleSetup> {
         let mut scene = res.scene.clone();
         scene.capsules = Some(crate::scene::Capsules {
@@ -146,10 +174,16 @@ fn capsule_overhead(res: &scene::Resolved, gpu: bool, threads: usize, steps: u64
             mass_ratio: 1.0,
             vertex_spacing: None,
             nv: None,
-            list: vec![crate::scene::CapsuleSpec { r_over_d: 0.5, center: [1.0, 0.0], count, spacing: 1.0 }],
+            list: vec![crate::scene::CapsuleSpec {
+                r_over_d: 0.5,
+                center: [1.0, 0.0],
+                count,
+                spacing: 1.0,
+            }],
         });
         let r = scene::resolve(scene, &res.source, &Overrides::default())?;
-        r.capsules.ok_or_else(|| anyhow::anyhow!("no capsules resolved"))
+        r.capsules
+            .ok_or_else(|| anyhow::anyhow!("no capsules resolved"))
     };
     let setups = [spec(1)?, spec(3)?];
     let (mut b, _) = create(kind, Precision::F32, &res.domain, threads)?;
@@ -161,7 +195,12 @@ fn capsule_overhead(res: &scene::Resolved, gpu: bool, threads: usize, steps: u64
         b.step(steps);
         fluid.push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
         for (k, s) in setups.iter().enumerate() {
-            let mut sys = crate::membrane::CapsuleSystem::new(s.capsules.clone(), s.params, s.kernel, s.coupling);
+            let mut sys = crate::membrane::CapsuleSystem::new(
+                s.capsules.clone(),
+                s.params,
+                s.kernel,
+                s.coupling,
+            );
             let t = Instant::now();
             for _ in 0..steps {
                 sys.step(b.as_mut())?;
@@ -181,8 +220,19 @@ fn capsule_overhead(res: &scene::Resolved, gpu: bool, threads: usize, steps: u64
         .zip(coupled.iter_mut())
         .map(|(s, c)| {
             let ms = med(c);
-            (s.capsules.len(), s.capsules.iter().map(|c| c.nv()).sum(), ms, ms / fluid_ms)
+            (
+                s.capsules.len(),
+                s.capsules.iter().map(|c| c.nv()).sum(),
+                ms,
+                ms / fluid_ms,
+            )
         })
         .collect();
-    Ok(CapsuleOverhead { backend: b.info().kind, nx: res.domain.nx, ny: res.domain.ny, fluid_ms, rows })
+    Ok(CapsuleOverhead {
+        backend: b.info().kind,
+        nx: res.domain.nx,
+        ny: res.domain.ny,
+        fluid_ms,
+        rows,
+    })
 }
