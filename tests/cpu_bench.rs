@@ -66,8 +66,9 @@ fn small_lattice_costs() {
             100.0 * tw / (tb + tw)
         );
     }
-    for threads in [1, 2] {
+    for (threads, chunks) in [(1, 1), (2, 2), (2, 8), (2, 2), (2, 8)] {
         let mut b = CpuBackend::<f32>::new(&d, threads);
+        b.set_chunks(chunks);
         b.step(100);
         for (calls, per) in [(1, 2000u64), (2000, 1)] {
             let t = Instant::now();
@@ -76,7 +77,7 @@ fn small_lattice_costs() {
             }
             let dt = t.elapsed().as_secs_f64() / 2000.0;
             println!(
-                "{threads} threads, step({per}) x {calls}: {:.1} us/step, {:.0} MLUPs",
+                "{threads} threads, {chunks} chunks, step({per}) x {calls}: {:.1} us/step, {:.0} MLUPs",
                 1e6 * dt,
                 3e4 / dt / 1e6
             );

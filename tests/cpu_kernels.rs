@@ -516,6 +516,13 @@ fn thread_count_does_not_change_a_bit_and_state_round_trips() {
     let (s1, s2, s3) = (one.save_state(), two.save_state(), three.save_state());
     assert!(s1 == s2 && s1 == s3, "1, 2 and 3 threads differ");
     assert!(s1 == nt.save_state(), "streaming stores change the result");
+    // many short steps with more threads than cores and chunks of one row
+    let mut many = backend_with::<f32>(&d, 4, &g);
+    many.set_chunks(40);
+    for _ in 0..6 {
+        many.step(5);
+    }
+    assert!(s1 == many.save_state(), "4 threads, 40 chunks differ");
     let mut back = CpuBackend::<f32>::new(&d, 2);
     back.load_state(&s1);
     assert_eq!(back.save_state(), s1);

@@ -51,6 +51,7 @@ use crate::domain::{Domain, Fields};
 use crate::lattice::{equilibrium_shifted, Real, Q};
 use boundary::{boundary_raw, Forcing};
 use plan::{Part, Plan};
+use std::sync::atomic::{AtomicUsize, Ordering::*};
 use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
 
 /// One whole step on one thread, for comparisons with the GPU kernels: the bulk
@@ -157,7 +158,13 @@ impl<R: Real> CpuBackend<R> {
         let stride = padded_stride(nodes, std::mem::size_of::<R>());
         let plan = Plan::<R>::with_stride(domain, stride);
         let pool = pool::Pool::new(threads);
-        let parts = plan.partition(pool.threads());
+        // several chunks per thread so that a late thread delays only a small one
+        let chunks = if pool.threads() == 1 {
+            1
+        } else {
+            (4 * pool.threads()).min(plan.ny)
+        };
+        let parts = plan.partition(chunks);
         let cp = Collision::<R>::new(domain.tau, domain.body_force);
         let isa = Isa::detect();
         let mut buf = [AlignedBuf::zeros(Q * stride), AlignedBuf::zeros(Q * stride)];
@@ -216,6 +223,17 @@ impl<R: Real> CpuBackend<R> {
     /// with `stride = self.plan().stride` (padded; `save_state` gives `i * nodes + n`).
     pub fn populations(&self) -> &[R] {
         self.buf[self.cur].as_slice()
+    }
+
+    /// Split the work of a step into `chunks` row bands handed out to the threads on
+    /// demand (default: 4 per thread; 1 thread: one).
+    pub fn set_chunks(&mut self, chunks: usize) {
+        self.parts = self.plan.partition(chunks.clamp(1, self.plan.ny));
+    }
+
+    /// Number of work chunks per step.
+    pub fn chunks(&self) -> usize {
+        self.parts.len()
     }
 
     /// Whether the bulk writes with streaming stores.
@@ -289,55 +307,80 @@ impl<R: Real> Backend for CpuBackend<R> {
         let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
         let has_field = self.force.is_some();
         let cur = self.cur;
-        let barrier = pool::Barrier::new(self.pool.threads());
-        let job = |t: usize| {
-            let part = &parts[t];
-            for s in 0..n {
-                let from = (cur + s as usize) & 1;
-                // SAFETY: during this step nobody writes buffer `from`; each thread
-                // writes only its own spans and boundary nodes of buffer `1 - from`
-                // (disjoint by construction of the plan and its partition); the
-                // barrier orders the steps.
-                let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
-                let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
-                let dst = bufs[1 - from].0;
-                for sp in &plan.spans[part.spans.clone()] {
-                    let field = has_field && rows[sp.start / plan.nx];
-                    let a = SpanArgs {
-                        src,
-                        dst,
-                        stride,
-                        off,
-                        span: *sp,
-                        cp,
-                        force,
-                        nt,
-                    };
-                    unsafe {
-                        if field {
-                            kf(&a)
-                        } else {
-                            kb(&a)
-                        }
+        // Work is handed out in row-band chunks by ticket (a counter over all steps:
+        // ticket t is chunk t % C of step t / C), and a step is over when C chunks are
+        // done. A thread that gets descheduled then holds up at most one chunk instead
+        // of half the lattice, which matters on a machine shared with other work.
+        let c = parts.len();
+        let next = AtomicUsize::new(0);
+        let done = AtomicUsize::new(0);
+        let run_chunk = |from: usize, part: &Part| {
+            // SAFETY: during a step nobody writes buffer `from`; each chunk writes only
+            // its own spans and boundary nodes of buffer `1 - from` (disjoint row bands)
+            // and their conv slots; a step starts only once the previous one is done
+            // (Release on `done`, Acquire by the waiters).
+            let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
+            let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
+            let dst = bufs[1 - from].0;
+            for sp in &plan.spans[part.spans.clone()] {
+                let field = has_field && rows[sp.start / plan.nx];
+                let a = SpanArgs {
+                    src,
+                    dst,
+                    stride,
+                    off,
+                    span: *sp,
+                    cp,
+                    force,
+                    nt,
+                };
+                unsafe {
+                    if field {
+                        kf(&a)
+                    } else {
+                        kb(&a)
                     }
                 }
-                unsafe {
-                    boundary_raw(
-                        &plan.bnodes[part.bnodes.clone()],
-                        src,
-                        dst,
-                        stride,
-                        csrc,
-                        convs[1 - from].0,
-                        cp,
-                        &forcing,
-                    )
-                };
-                if nt {
-                    stream_collide::store_fence();
+            }
+            unsafe {
+                boundary_raw(
+                    &plan.bnodes[part.bnodes.clone()],
+                    src,
+                    dst,
+                    stride,
+                    csrc,
+                    convs[1 - from].0,
+                    cp,
+                    &forcing,
+                )
+            };
+            if nt {
+                // streaming stores are not ordered by the Release below
+                stream_collide::store_fence();
+            }
+        };
+        let job = |_t: usize| {
+            let mut ticket = next.fetch_add(1, Relaxed);
+            for s in 0..n as usize {
+                let (lo, hi) = (s * c, (s + 1) * c);
+                let from = (cur + s) & 1;
+                while ticket < hi {
+                    run_chunk(from, &parts[ticket - lo]);
+                    done.fetch_add(1, Release);
+                    // take a ticket of this step only: holding one of the next step
+                    // while descheduled would stall everyone
+                    ticket = if next.load(Relaxed) < hi {
+                        next.fetch_add(1, Relaxed)
+                    } else {
+                        usize::MAX
+                    };
                 }
-                if s + 1 < n {
-                    barrier.wait();
+                let mut w = pool::Backoff::new();
+                while done.load(Acquire) < hi {
+                    w.snooze();
+                }
+                if ticket == usize::MAX {
+                    ticket = next.fetch_add(1, Relaxed);
                 }
             }
         };

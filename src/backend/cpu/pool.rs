@@ -115,21 +115,29 @@ impl Pool {
 }
 
 /// Spin, then yield: for short waits between threads that are both running.
-struct Backoff {
+pub struct Backoff {
     k: u32,
     since: Option<Instant>,
 }
 
+impl Default for Backoff {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl Backoff {
-    fn new() -> Self {
+    /// A fresh wait.
+    pub fn new() -> Self {
         Backoff { k: 0, since: None }
     }
     /// Time spent waiting so far (coarse: read every 64 calls).
     fn waited(&self) -> Duration {
         self.since.map_or(Duration::ZERO, |t| t.elapsed())
     }
+    /// One round of waiting: spin for the first 50 us, then yield.
     #[inline]
-    fn snooze(&mut self) {
+    pub fn snooze(&mut self) {
         self.k = self.k.wrapping_add(1);
         if self.k % 64 != 0 {
             std::hint::spin_loop();
