@@ -367,7 +367,8 @@ fn fields_are_the_moments_of_the_streamed_populations() {
         let s = match plan.find_bnode(n) {
             Some(k) => stream_node(&plan.bnodes[k], &g, nodes, &conv, &forcing(d.body_force)),
             None => std::array::from_fn(|i| {
-                g[i * nodes + n - E[i][0] as usize - E[i][1] as usize * d.nx]
+                g[((i * nodes + n) as i64 - (E[i][0] as i64 + E[i][1] as i64 * d.nx as i64))
+                    as usize]
             }),
         };
         let (dr, u) = moments_shifted(&s, d.body_force);
