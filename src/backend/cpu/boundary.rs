@@ -62,8 +62,8 @@ pub fn stream_node<R: Real>(
         match o.rule {
             Rule::Velocity { .. } | Rule::Pressure { .. } => {
                 let mut s = zero;
-                for i in 0..Q {
-                    s += o.known_weight[i] * g[i];
+                for (w, v) in o.known_weight.iter().zip(&g) {
+                    s += *w * *v;
                 }
                 let one = r::<R>(1.0);
                 let (rho, un) = match o.rule {
@@ -143,6 +143,7 @@ pub fn conv_update<R: Real>(b: &BNode<R>, g: &[R; Q], mut put: impl FnMut(usize,
 /// # Safety
 /// `dst` must hold `Q * stride` elements and `conv_dst` the conv_prev length; no
 /// reference may alias the elements written (the nodes of `bnodes`, their conv slots).
+#[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn boundary_raw<R: Real>(
     bnodes: &[BNode<R>],
     src: &[R],

@@ -105,7 +105,7 @@ impl<R: Real> AlignedBuf<R> {
 /// on a cache line), nudged off multiples of 4 KiB (cache-set aliasing of the planes).
 fn padded_stride(nodes: usize, size: usize) -> usize {
     let mut s = nodes.div_ceil(16) * 16;
-    if (s * size) % 4096 == 0 {
+    if (s * size).is_multiple_of(4096) {
         s += 16;
     }
     s

@@ -139,7 +139,7 @@ impl Backoff {
     #[inline]
     pub fn snooze(&mut self) {
         self.k = self.k.wrapping_add(1);
-        if self.k % 64 != 0 {
+        if !self.k.is_multiple_of(64) {
             std::hint::spin_loop();
             return;
         }
@@ -259,7 +259,7 @@ mod tests {
                 v[id].store(s + 1, Relaxed);
                 b.wait();
                 for w in &v {
-                    assert!(w.load(Relaxed) >= s + 1);
+                    assert!(w.load(Relaxed) > s);
                 }
                 b.wait();
             }
