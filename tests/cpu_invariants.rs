@@ -138,3 +138,43 @@ fn f32_and_f64_agree_on_a_short_channel_run() {
     assert!(du < 1e-6, "f32 and f64 velocities differ by {du}");
     assert!(dr < 1e-6, "f32 and f64 densities differ by {dr}");
 }
+
+/// At the paper's Mach numbers (u_max ~ 1.7e-4) the shifted f32 populations still
+/// carry the velocity to a small relative error (measured 3.8e-6 of u_max).
+#[test]
+fn f32_keeps_the_velocity_at_the_papers_mach_number() {
+    let mut d = channel_domain(100, 21);
+    d.tau = 1.0;
+    d.edges[0] = EdgeBc::Velocity {
+        u_max: 1.7e-4,
+        profile: Profile::Parabolic,
+    };
+    d.edges[1] = EdgeBc::Convective;
+    let mut a = CpuBackend::<f32>::new(&d, 1);
+    let mut b = CpuBackend::<f64>::new(&d, 1);
+    a.step(3000);
+    b.step(3000);
+    assert!(
+        a.force_field().is_none(),
+        "a fluid-only run has no force field"
+    );
+    let (fa, fb) = (a.fields(), b.fields());
+    let umax = fb.ux.iter().cloned().fold(0.0, f64::max);
+    let du = fa
+        .ux
+        .iter()
+        .zip(&fb.ux)
+        .chain(fa.uy.iter().zip(&fb.uy))
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "f32 vs f64 at u_max 1.7e-4 after 3000 steps: max |du| / u_max = {:.2e}",
+        du / umax
+    );
+    assert!(umax > 1.5e-4, "the flow developed (u_max {umax:.3e})");
+    assert!(
+        du / umax < 1e-3,
+        "f32 velocity error {:.3e} of u_max",
+        du / umax
+    );
+}
