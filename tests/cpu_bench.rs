@@ -97,3 +97,22 @@ fn copy_sizes() {
         println!("{mb:>4} MiB per thread: 1 thread {one:.1} GB/s, 2 threads {two:.1} GB/s");
     }
 }
+
+/// Time of one `fields()` and one `step(1)` on the benchmark lattice.
+#[test]
+#[ignore]
+fn fields_cost() {
+    use capflow::backend::cpu::CpuBackend;
+    use capflow::backend::Backend;
+    use std::time::Instant;
+    let d = channel_domain(1500, 500);
+    let mut b = CpuBackend::<f32>::new(&d, 2);
+    b.step(2);
+    let t = Instant::now();
+    b.step(5);
+    let ts = t.elapsed().as_secs_f64() / 5.0;
+    let t = Instant::now();
+    let f = b.fields();
+    let tf = t.elapsed().as_secs_f64();
+    println!("step {:.2} ms, fields {:.2} ms ({} nodes)", 1e3 * ts, 1e3 * tf, f.ux.len());
+}
