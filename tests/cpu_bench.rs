@@ -114,5 +114,10 @@ fn fields_cost() {
     let t = Instant::now();
     let f = b.fields();
     let tf = t.elapsed().as_secs_f64();
-    println!("step {:.2} ms, fields {:.2} ms ({} nodes)", 1e3 * ts, 1e3 * tf, f.ux.len());
+    println!(
+        "step {:.2} ms, fields {:.2} ms ({} nodes)",
+        1e3 * ts,
+        1e3 * tf,
+        f.ux.len()
+    );
 }

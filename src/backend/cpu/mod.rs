@@ -51,7 +51,7 @@ use crate::domain::{Domain, Fields};
 use crate::lattice::{equilibrium_shifted, Real, Q};
 use boundary::{boundary_raw, Forcing};
 use plan::{Part, Plan};
-use std::sync::atomic::{AtomicUsize, Ordering::*};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
 use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
 
 /// One whole step on one thread, for comparisons with the GPU kernels: the bulk
@@ -71,6 +71,17 @@ pub fn reference_step<R: Real>(
 ) {
     stream_collide::stream_collide(plan, src, dst, cp, force);
     boundary::boundary(plan, src, dst, conv_src, conv_dst, cp, force);
+}
+
+/// Sets its flag when dropped during a panic.
+struct PanicFlag<'a>(&'a AtomicBool);
+
+impl Drop for PanicFlag<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, Relaxed);
+        }
+    }
 }
 
 /// Raw pointer that may cross threads; the step's ownership rules make it sound.
@@ -359,7 +370,11 @@ impl<R: Real> Backend for CpuBackend<R> {
                 stream_collide::store_fence();
             }
         };
+        // a panicking thread raises `poison` so that the others stop waiting for it
+        // (the pool then re-raises the panic on the caller)
+        let poison = AtomicBool::new(false);
         let job = |_t: usize| {
+            let _flag = PanicFlag(&poison);
             let mut ticket = next.fetch_add(1, Relaxed);
             for s in 0..n as usize {
                 let (lo, hi) = (s * c, (s + 1) * c);
@@ -377,6 +392,9 @@ impl<R: Real> Backend for CpuBackend<R> {
                 }
                 let mut w = pool::Backoff::new();
                 while done.load(Acquire) < hi {
+                    if poison.load(Relaxed) {
+                        return;
+                    }
                     w.snooze();
                 }
                 if ticket == usize::MAX {

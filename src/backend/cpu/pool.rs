@@ -252,6 +252,19 @@ mod tests {
             });
         }
         assert_eq!(hits.load(Relaxed), 1000 * 6);
+        // a panic on a worker reaches the caller, and the pool stays usable
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.run(&|id| {
+                if id == 2 {
+                    panic!("worker 2 fails on purpose");
+                }
+            })
+        }));
+        assert!(r.is_err(), "worker panic was swallowed");
+        pool.run(&|id| {
+            hits.fetch_add(id, Relaxed);
+        });
+        assert_eq!(hits.load(Relaxed), 1000 * 6 + 3);
         let b = Barrier::new(3);
         let v: Vec<AtomicUsize> = (0..3).map(|_| AtomicUsize::new(0)).collect();
         pool.run(&|id| {
