@@ -99,9 +99,24 @@ struct AlignedBuf<R> {
 
 impl<R: Real> AlignedBuf<R> {
     fn zeros(len: usize) -> Self {
-        let pad = 64 / std::mem::size_of::<R>();
+        // large buffers start on a 2 MiB boundary and ask for transparent huge pages
+        // (before the first touch, so that the kernel can back them with 2 MiB pages)
+        let huge = len * std::mem::size_of::<R>() >= HUGE_MIN_BYTES && want_huge_pages();
+        let align = if huge { 2 << 20 } else { 64 };
+        let pad = align / std::mem::size_of::<R>();
         let raw = vec![R::from_f64(0.0); len + pad];
-        let off = raw.as_ptr().align_offset(64).min(pad);
+        let off = raw.as_ptr().align_offset(align).min(pad);
+        #[cfg(target_os = "linux")]
+        if huge {
+            // SAFETY: advice on memory we own; failure is harmless
+            unsafe {
+                libc::madvise(
+                    raw.as_ptr().add(off) as *mut libc::c_void,
+                    len * std::mem::size_of::<R>(),
+                    libc::MADV_HUGEPAGE,
+                );
+            }
+        }
         AlignedBuf { raw, off, len }
     }
     fn as_slice(&self) -> &[R] {
@@ -130,6 +145,14 @@ fn want_nontemporal(bytes: usize) -> bool {
         Ok("1") => true,
         _ => bytes > NT_THRESHOLD_BYTES,
     }
+}
+
+/// Buffers from this size on ask for transparent huge pages.
+const HUGE_MIN_BYTES: usize = 8 << 20;
+
+/// `CAPFLOW_THP=0` turns the huge-page advice off.
+fn want_huge_pages() -> bool {
+    std::env::var("CAPFLOW_THP").as_deref() != Ok("0")
 }
 
 /// Working set (both population buffers) above which the bulk uses streaming stores.
