@@ -131,7 +131,10 @@ fn huge_pages_in_use() {
     let mut b = CpuBackend::<f32>::new(&channel_domain(1500, 500), 1);
     b.step(1);
     let s = std::fs::read_to_string("/proc/self/smaps_rollup").unwrap_or_default();
-    for l in s.lines().filter(|l| l.starts_with("AnonHugePages") || l.starts_with("Rss")) {
+    for l in s
+        .lines()
+        .filter(|l| l.starts_with("AnonHugePages") || l.starts_with("Rss"))
+    {
         println!("{l}");
     }
 }
