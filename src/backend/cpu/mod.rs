@@ -98,14 +98,16 @@ struct AlignedBuf<R> {
 }
 
 impl<R: Real> AlignedBuf<R> {
-    fn zeros(len: usize) -> Self {
+    /// `skew` bytes (a multiple of 64) past the alignment boundary.
+    fn zeros(len: usize, skew: usize) -> Self {
         // large buffers start on a 2 MiB boundary and ask for transparent huge pages
         // (before the first touch, so that the kernel can back them with 2 MiB pages)
         let huge = len * std::mem::size_of::<R>() >= HUGE_MIN_BYTES && want_huge_pages();
         let align = if huge { 2 << 20 } else { 64 };
-        let pad = align / std::mem::size_of::<R>();
+        let size = std::mem::size_of::<R>();
+        let pad = (align + skew) / size;
         let raw = vec![R::from_f64(0.0); len + pad];
-        let off = raw.as_ptr().align_offset(align).min(pad);
+        let off = raw.as_ptr().align_offset(align).min(align / size) + skew / size;
         #[cfg(target_os = "linux")]
         if huge {
             // SAFETY: advice on memory we own; failure is harmless
@@ -146,6 +148,9 @@ fn want_nontemporal(bytes: usize) -> bool {
         _ => bytes > NT_THRESHOLD_BYTES,
     }
 }
+
+/// Offset of the second population buffer past its alignment boundary, bytes.
+const BUFFER_SKEW: usize = 17 * 64;
 
 /// Buffers from this size on ask for transparent huge pages.
 const HUGE_MIN_BYTES: usize = 8 << 20;
@@ -201,7 +206,17 @@ impl<R: Real> CpuBackend<R> {
         let parts = plan.partition(chunks);
         let cp = Collision::<R>::new(domain.tau, domain.body_force);
         let isa = Isa::detect();
-        let mut buf = [AlignedBuf::zeros(Q * stride), AlignedBuf::zeros(Q * stride)];
+        // The second buffer starts BUFFER_SKEW bytes later modulo 4 KiB, so that a
+        // load from one and the store to the same node of the other never alias in
+        // the low 12 address bits (4K aliasing stalls the pull loop).
+        let skew: usize = std::env::var("CAPFLOW_SKEW")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(BUFFER_SKEW);
+        let mut buf = [
+            AlignedBuf::zeros(Q * stride, 0),
+            AlignedBuf::zeros(Q * stride, skew),
+        ];
         let g = buf[0].as_mut_slice();
         for n in 0..nodes {
             if domain.solid[n] {
