@@ -66,8 +66,9 @@ fn small_lattice_costs() {
             100.0 * tw / (tb + tw)
         );
     }
-    for threads in [1, 2] {
+    for (threads, chunks) in [(1, 1), (2, 2), (2, 8), (2, 2), (2, 8)] {
         let mut b = CpuBackend::<f32>::new(&d, threads);
+        b.set_chunks(chunks);
         b.step(100);
         for (calls, per) in [(1, 2000u64), (2000, 1)] {
             let t = Instant::now();
@@ -76,7 +77,7 @@ fn small_lattice_costs() {
             }
             let dt = t.elapsed().as_secs_f64() / 2000.0;
             println!(
-                "{threads} threads, step({per}) x {calls}: {:.1} us/step, {:.0} MLUPs",
+                "{threads} threads, {chunks} chunks, step({per}) x {calls}: {:.1} us/step, {:.0} MLUPs",
                 1e6 * dt,
                 3e4 / dt / 1e6
             );
@@ -94,5 +95,46 @@ fn copy_sizes() {
         let one = copy_bandwidth(1, mb << 20, 5);
         let two = copy_bandwidth(2, mb << 20, 5);
         println!("{mb:>4} MiB per thread: 1 thread {one:.1} GB/s, 2 threads {two:.1} GB/s");
+    }
+}
+
+/// Time of one `fields()` and one `step(1)` on the benchmark lattice.
+#[test]
+#[ignore]
+fn fields_cost() {
+    use capflow::backend::cpu::CpuBackend;
+    use capflow::backend::Backend;
+    use std::time::Instant;
+    let d = channel_domain(1500, 500);
+    let mut b = CpuBackend::<f32>::new(&d, 2);
+    b.step(2);
+    let t = Instant::now();
+    b.step(5);
+    let ts = t.elapsed().as_secs_f64() / 5.0;
+    let t = Instant::now();
+    let f = b.fields();
+    let tf = t.elapsed().as_secs_f64();
+    println!(
+        "step {:.2} ms, fields {:.2} ms ({} nodes)",
+        1e3 * ts,
+        1e3 * tf,
+        f.ux.len()
+    );
+}
+
+/// Whether the population buffers got transparent huge pages (Linux).
+#[test]
+#[ignore]
+fn huge_pages_in_use() {
+    use capflow::backend::cpu::CpuBackend;
+    use capflow::backend::Backend;
+    let mut b = CpuBackend::<f32>::new(&channel_domain(1500, 500), 1);
+    b.step(1);
+    let s = std::fs::read_to_string("/proc/self/smaps_rollup").unwrap_or_default();
+    for l in s
+        .lines()
+        .filter(|l| l.starts_with("AnonHugePages") || l.starts_with("Rss"))
+    {
+        println!("{l}");
     }
 }

@@ -51,6 +51,7 @@ use crate::domain::{Domain, Fields};
 use crate::lattice::{equilibrium_shifted, Real, Q};
 use boundary::{boundary_raw, Forcing};
 use plan::{Part, Plan};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
 use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
 
 /// One whole step on one thread, for comparisons with the GPU kernels: the bulk
@@ -72,6 +73,17 @@ pub fn reference_step<R: Real>(
     boundary::boundary(plan, src, dst, conv_src, conv_dst, cp, force);
 }
 
+/// Sets its flag when dropped during a panic.
+struct PanicFlag<'a>(&'a AtomicBool);
+
+impl Drop for PanicFlag<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, Relaxed);
+        }
+    }
+}
+
 /// Raw pointer that may cross threads; the step's ownership rules make it sound.
 #[derive(Clone, Copy)]
 struct SendPtr<T>(*mut T);
@@ -86,10 +98,27 @@ struct AlignedBuf<R> {
 }
 
 impl<R: Real> AlignedBuf<R> {
-    fn zeros(len: usize) -> Self {
-        let pad = 64 / std::mem::size_of::<R>();
+    /// `skew` bytes (a multiple of 64) past the alignment boundary.
+    fn zeros(len: usize, skew: usize) -> Self {
+        // large buffers start on a 2 MiB boundary and ask for transparent huge pages
+        // (before the first touch, so that the kernel can back them with 2 MiB pages)
+        let huge = len * std::mem::size_of::<R>() >= HUGE_MIN_BYTES && want_huge_pages();
+        let align = if huge { 2 << 20 } else { 64 };
+        let size = std::mem::size_of::<R>();
+        let pad = (align + skew) / size;
         let raw = vec![R::from_f64(0.0); len + pad];
-        let off = raw.as_ptr().align_offset(64).min(pad);
+        let off = raw.as_ptr().align_offset(align).min(align / size) + skew / size;
+        #[cfg(target_os = "linux")]
+        if huge {
+            // SAFETY: advice on memory we own; failure is harmless
+            unsafe {
+                libc::madvise(
+                    raw.as_ptr().add(off) as *mut libc::c_void,
+                    len * std::mem::size_of::<R>(),
+                    libc::MADV_HUGEPAGE,
+                );
+            }
+        }
         AlignedBuf { raw, off, len }
     }
     fn as_slice(&self) -> &[R] {
@@ -104,7 +133,7 @@ impl<R: Real> AlignedBuf<R> {
 /// on a cache line), nudged off multiples of 4 KiB (cache-set aliasing of the planes).
 fn padded_stride(nodes: usize, size: usize) -> usize {
     let mut s = nodes.div_ceil(16) * 16;
-    if (s * size) % 4096 == 0 {
+    if (s * size).is_multiple_of(4096) {
         s += 16;
     }
     s
@@ -118,6 +147,17 @@ fn want_nontemporal(bytes: usize) -> bool {
         Ok("1") => true,
         _ => bytes > NT_THRESHOLD_BYTES,
     }
+}
+
+/// Offset of the second population buffer past its alignment boundary, bytes.
+const BUFFER_SKEW: usize = 17 * 64;
+
+/// Buffers from this size on ask for transparent huge pages.
+const HUGE_MIN_BYTES: usize = 8 << 20;
+
+/// `CAPFLOW_THP=0` turns the huge-page advice off.
+fn want_huge_pages() -> bool {
+    std::env::var("CAPFLOW_THP").as_deref() != Ok("0")
 }
 
 /// Working set (both population buffers) above which the bulk uses streaming stores.
@@ -157,10 +197,26 @@ impl<R: Real> CpuBackend<R> {
         let stride = padded_stride(nodes, std::mem::size_of::<R>());
         let plan = Plan::<R>::with_stride(domain, stride);
         let pool = pool::Pool::new(threads);
-        let parts = plan.partition(pool.threads());
+        // several chunks per thread so that a late thread delays only a small one
+        let chunks = if pool.threads() == 1 {
+            1
+        } else {
+            (4 * pool.threads()).min(plan.ny)
+        };
+        let parts = plan.partition(chunks);
         let cp = Collision::<R>::new(domain.tau, domain.body_force);
         let isa = Isa::detect();
-        let mut buf = [AlignedBuf::zeros(Q * stride), AlignedBuf::zeros(Q * stride)];
+        // The second buffer starts BUFFER_SKEW bytes later modulo 4 KiB, so that a
+        // load from one and the store to the same node of the other never alias in
+        // the low 12 address bits (4K aliasing stalls the pull loop).
+        let skew: usize = std::env::var("CAPFLOW_SKEW")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(BUFFER_SKEW);
+        let mut buf = [
+            AlignedBuf::zeros(Q * stride, 0),
+            AlignedBuf::zeros(Q * stride, skew),
+        ];
         let g = buf[0].as_mut_slice();
         for n in 0..nodes {
             if domain.solid[n] {
@@ -216,6 +272,17 @@ impl<R: Real> CpuBackend<R> {
     /// with `stride = self.plan().stride` (padded; `save_state` gives `i * nodes + n`).
     pub fn populations(&self) -> &[R] {
         self.buf[self.cur].as_slice()
+    }
+
+    /// Split the work of a step into `chunks` row bands handed out to the threads on
+    /// demand (default: 4 per thread; 1 thread: one).
+    pub fn set_chunks(&mut self, chunks: usize) {
+        self.parts = self.plan.partition(chunks.clamp(1, self.plan.ny));
+    }
+
+    /// Number of work chunks per step.
+    pub fn chunks(&self) -> usize {
+        self.parts.len()
     }
 
     /// Whether the bulk writes with streaming stores.
@@ -289,55 +356,87 @@ impl<R: Real> Backend for CpuBackend<R> {
         let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
         let has_field = self.force.is_some();
         let cur = self.cur;
-        let barrier = pool::Barrier::new(self.pool.threads());
-        let job = |t: usize| {
-            let part = &parts[t];
-            for s in 0..n {
-                let from = (cur + s as usize) & 1;
-                // SAFETY: during this step nobody writes buffer `from`; each thread
-                // writes only its own spans and boundary nodes of buffer `1 - from`
-                // (disjoint by construction of the plan and its partition); the
-                // barrier orders the steps.
-                let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
-                let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
-                let dst = bufs[1 - from].0;
-                for sp in &plan.spans[part.spans.clone()] {
-                    let field = has_field && rows[sp.start / plan.nx];
-                    let a = SpanArgs {
-                        src,
-                        dst,
-                        stride,
-                        off,
-                        span: *sp,
-                        cp,
-                        force,
-                        nt,
-                    };
-                    unsafe {
-                        if field {
-                            kf(&a)
-                        } else {
-                            kb(&a)
-                        }
+        // Work is handed out in row-band chunks by ticket (a counter over all steps:
+        // ticket t is chunk t % C of step t / C), and a step is over when C chunks are
+        // done. A thread that gets descheduled then holds up at most one chunk instead
+        // of half the lattice, which matters on a machine shared with other work.
+        let c = parts.len();
+        let next = AtomicUsize::new(0);
+        let done = AtomicUsize::new(0);
+        let run_chunk = |from: usize, part: &Part| {
+            // SAFETY: during a step nobody writes buffer `from`; each chunk writes only
+            // its own spans and boundary nodes of buffer `1 - from` (disjoint row bands)
+            // and their conv slots; a step starts only once the previous one is done
+            // (Release on `done`, Acquire by the waiters).
+            let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
+            let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
+            let dst = bufs[1 - from].0;
+            for sp in &plan.spans[part.spans.clone()] {
+                let field = has_field && rows[sp.start / plan.nx];
+                let a = SpanArgs {
+                    src,
+                    dst,
+                    stride,
+                    off,
+                    span: *sp,
+                    cp,
+                    force,
+                    nt,
+                };
+                unsafe {
+                    if field {
+                        kf(&a)
+                    } else {
+                        kb(&a)
                     }
                 }
-                unsafe {
-                    boundary_raw(
-                        &plan.bnodes[part.bnodes.clone()],
-                        src,
-                        dst,
-                        stride,
-                        csrc,
-                        convs[1 - from].0,
-                        cp,
-                        &forcing,
-                    )
-                };
-                if nt {
-                    stream_collide::store_fence();
+            }
+            unsafe {
+                boundary_raw(
+                    &plan.bnodes[part.bnodes.clone()],
+                    src,
+                    dst,
+                    stride,
+                    csrc,
+                    convs[1 - from].0,
+                    cp,
+                    &forcing,
+                )
+            };
+            if nt {
+                // streaming stores are not ordered by the Release below
+                stream_collide::store_fence();
+            }
+        };
+        // a panicking thread raises `poison` so that the others stop waiting for it
+        // (the pool then re-raises the panic on the caller)
+        let poison = AtomicBool::new(false);
+        let job = |_t: usize| {
+            let _flag = PanicFlag(&poison);
+            let mut ticket = next.fetch_add(1, Relaxed);
+            for s in 0..n as usize {
+                let (lo, hi) = (s * c, (s + 1) * c);
+                let from = (cur + s) & 1;
+                while ticket < hi {
+                    run_chunk(from, &parts[ticket - lo]);
+                    done.fetch_add(1, Release);
+                    // take a ticket of this step only: holding one of the next step
+                    // while descheduled would stall everyone
+                    ticket = if next.load(Relaxed) < hi {
+                        next.fetch_add(1, Relaxed)
+                    } else {
+                        usize::MAX
+                    };
                 }
-                if s + 1 < n {
-                    barrier.wait();
+                let mut w = pool::Backoff::new();
+                while done.load(Acquire) < hi {
+                    if poison.load(Relaxed) {
+                        return;
+                    }
+                    w.snooze();
+                }
+                if ticket == usize::MAX {
+                    ticket = next.fetch_add(1, Relaxed);
                 }
             }
         };

@@ -115,23 +115,31 @@ impl Pool {
 }
 
 /// Spin, then yield: for short waits between threads that are both running.
-struct Backoff {
+pub struct Backoff {
     k: u32,
     since: Option<Instant>,
 }
 
+impl Default for Backoff {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl Backoff {
-    fn new() -> Self {
+    /// A fresh wait.
+    pub fn new() -> Self {
         Backoff { k: 0, since: None }
     }
     /// Time spent waiting so far (coarse: read every 64 calls).
     fn waited(&self) -> Duration {
         self.since.map_or(Duration::ZERO, |t| t.elapsed())
     }
+    /// One round of waiting: spin for the first 50 us, then yield.
     #[inline]
-    fn snooze(&mut self) {
+    pub fn snooze(&mut self) {
         self.k = self.k.wrapping_add(1);
-        if self.k % 64 != 0 {
+        if !self.k.is_multiple_of(64) {
             std::hint::spin_loop();
             return;
         }
@@ -244,6 +252,19 @@ mod tests {
             });
         }
         assert_eq!(hits.load(Relaxed), 1000 * 6);
+        // a panic on a worker reaches the caller, and the pool stays usable
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.run(&|id| {
+                if id == 2 {
+                    panic!("worker 2 fails on purpose");
+                }
+            })
+        }));
+        assert!(r.is_err(), "worker panic was swallowed");
+        pool.run(&|id| {
+            hits.fetch_add(id, Relaxed);
+        });
+        assert_eq!(hits.load(Relaxed), 1000 * 6 + 3);
         let b = Barrier::new(3);
         let v: Vec<AtomicUsize> = (0..3).map(|_| AtomicUsize::new(0)).collect();
         pool.run(&|id| {
@@ -251,7 +272,7 @@ mod tests {
                 v[id].store(s + 1, Relaxed);
                 b.wait();
                 for w in &v {
-                    assert!(w.load(Relaxed) >= s + 1);
+                    assert!(w.load(Relaxed) > s);
                 }
                 b.wait();
             }
