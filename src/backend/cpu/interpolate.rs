@@ -40,14 +40,62 @@ pub fn interpolate<R: Real>(
     tau: f64,
     stencils: &Stencils,
 ) -> Vec<Probe> {
-    (0..stencils.len())
+    let mut map = NodeMap::default();
+    interpolate_with(
+        plan, is_solid, src, conv_prev, forcing, tau, stencils, &mut map,
+    )
+}
+
+/// Scratch of [`interpolate_with`]: a lattice-sized map from node to its slot among the
+/// distinct stencil nodes, all `u32::MAX` between calls (only touched entries are reset).
+#[derive(Debug, Default, Clone)]
+pub struct NodeMap {
+    slot: Vec<u32>,
+}
+
+/// [`interpolate`] computing each distinct stencil node's moments once: neighbouring
+/// markers and probes share most of their nodes, so this visits ~4x fewer nodes. The
+/// per-point sums run in the same order over the same per-node values, so the result
+/// is bit-identical to evaluating every entry on its own.
+#[allow(clippy::too_many_arguments)]
+pub fn interpolate_with<R: Real>(
+    plan: &Plan<R>,
+    is_solid: &[bool],
+    src: &[R],
+    conv_prev: &[R],
+    forcing: &Forcing<R>,
+    tau: f64,
+    stencils: &Stencils,
+    map: &mut NodeMap,
+) -> Vec<Probe> {
+    if map.slot.len() != is_solid.len() {
+        map.slot = vec![u32::MAX; is_solid.len()];
+    }
+    // Distinct nodes in order of first use, and each one's probe (None: solid).
+    let mut nodes: Vec<u32> = Vec::new();
+    for &n in &stencils.node {
+        let s = &mut map.slot[n as usize];
+        if *s == u32::MAX {
+            *s = nodes.len() as u32;
+            nodes.push(n);
+        }
+    }
+    let values: Vec<Option<Probe>> = nodes
+        .iter()
+        .map(|&n| {
+            let n = n as usize;
+            streamed(plan, is_solid, src, conv_prev, forcing, n)
+                .map(|g| node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau))
+        })
+        .collect();
+    let out = (0..stencils.len())
         .map(|p| {
             let mut acc = Probe::default();
-            for (n, w) in stencils.entries(p) {
-                let Some(g) = streamed(plan, is_solid, src, conv_prev, forcing, n) else {
+            let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
+            for (n, w) in stencils.node[a..b].iter().zip(&stencils.weight[a..b]) {
+                let Some(q) = &values[map.slot[*n as usize] as usize] else {
                     continue;
                 };
-                let q = node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau);
                 acc.drho += w * q.drho;
                 acc.u[0] += w * q.u[0];
                 acc.u[1] += w * q.u[1];
@@ -57,5 +105,65 @@ pub fn interpolate<R: Real>(
             }
             acc
         })
-        .collect()
+        .collect();
+    for &n in &nodes {
+        map.slot[n as usize] = u32::MAX;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::cpu::CpuBackend;
+    use crate::backend::Backend;
+    use crate::domain::{Domain, EdgeBc};
+
+    /// The deduplicating path gives the same bits as evaluating every entry alone
+    /// (`interpolate` with a fresh map per point), with overlapping stencils.
+    #[test]
+    fn dedup_matches_per_entry_evaluation_bit_for_bit() {
+        let mut d = Domain::new_box(
+            24,
+            16,
+            [
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+                EdgeBc::Wall,
+                EdgeBc::Wall,
+            ],
+            0.8,
+        );
+        d.init_u = Some(
+            (0..24 * 16)
+                .map(|n| [0.01 * ((n % 7) as f64 - 3.0), 0.003 * ((n % 5) as f64)])
+                .collect(),
+        );
+        let mut b = CpuBackend::<f64>::new(&d, 1);
+        b.step(3);
+        // 30 points whose 3x3 stencils overlap, one touching the wall row.
+        let mut st = Stencils {
+            start: vec![0],
+            ..Default::default()
+        };
+        for p in 0..30u32 {
+            for k in 0..9u32 {
+                st.node.push((p % 5) + 3 + (k % 3) + 24 * (p / 5 + k / 3));
+                st.weight.push(0.1 + 0.01 * (p + k) as f64);
+            }
+            st.start.push(st.node.len() as u32);
+        }
+        let got = b.interpolate(&st);
+        for p in 0..st.len() {
+            let one = Stencils {
+                start: vec![0, 9],
+                node: st.node[9 * p..9 * p + 9].to_vec(),
+                weight: st.weight[9 * p..9 * p + 9].to_vec(),
+            };
+            let want = b.interpolate(&one)[0];
+            assert_eq!(got[p], want, "point {p}");
+        }
+        // and a second call with the same scratch gives the same again
+        assert_eq!(b.interpolate(&st), got);
+    }
 }

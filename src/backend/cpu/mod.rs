@@ -185,6 +185,8 @@ pub struct CpuBackend<R: Real> {
     /// Rows that hold a non-zero marker force (their spans use the field kernel).
     force_rows: Vec<bool>,
     prev_spread: Vec<u32>,
+    /// Scratch of the deduplicating interpolation.
+    node_map: interpolate::NodeMap,
     pool: pool::Pool,
     steps: u64,
 }
@@ -252,6 +254,7 @@ impl<R: Real> CpuBackend<R> {
             force: None,
             force_rows: vec![false; plan.ny],
             prev_spread: Vec::new(),
+            node_map: Default::default(),
             plan,
             pool,
             steps: 0,
@@ -524,7 +527,8 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
-        interpolate::interpolate(
+        let mut map = std::mem::take(&mut self.node_map);
+        let out = interpolate::interpolate_with(
             &self.plan,
             &self.domain.solid,
             self.buf[self.cur].as_slice(),
@@ -532,6 +536,9 @@ impl<R: Real> Backend for CpuBackend<R> {
             &self.forcing(),
             self.domain.tau,
             stencils,
-        )
+            &mut map,
+        );
+        self.node_map = map;
+        out
     }
 }
