@@ -59,6 +59,14 @@ pub struct PaperUnits {
 
 impl PaperUnits {
     /// Derive from Re, Ca, tau and the channel width d in nodes.
+    ///
+    /// ```
+    /// use capflow::lattice::units::PaperUnits;
+    /// // The paper's groups at d = 100 nodes: u_max = Re nu / d = 0.1 / 600.
+    /// let u = PaperUnits::new(0.1, 1e-3, 1.0, 100.0);
+    /// assert!((u.u_max - 0.1 / 600.0).abs() < 1e-15);
+    /// assert!((u.steps_per_t - 600_000.0).abs() < 1e-6); // T = 6 d^2 / Re
+    /// ```
     pub fn new(re: f64, ca: f64, tau: f64, d: f64) -> Self {
         let nu = nu_from_tau(tau);
         let u_max = u_max_from_re(re, nu, d);

@@ -114,6 +114,19 @@ pub struct Overrides {
 }
 
 /// Parse scene text; `file` names it in errors.
+///
+/// ```
+/// use capflow::scene::{parse, resolve, Overrides};
+/// use std::path::Path;
+/// let text = "[geometry]\ntype = \"expansion\"\nl = 100\nl_over_d = 5.0\n\
+///             [flow]\nre = 0.1\n[run]\nuntil = 1.0\n";
+/// let f = Path::new("example.toml");
+/// let r = resolve(parse(text, f).unwrap(), f, &Overrides::default()).unwrap();
+/// assert_eq!((r.domain.nx, r.domain.ny, r.expansion.unwrap().d), (300, 100, 20));
+/// // an unknown key is refused by name
+/// let e = parse(&text.replace("re = 0.1", "re = 0.1\nmu = 1"), f).unwrap_err();
+/// assert!(e.to_string().contains("mu"));
+/// ```
 pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
     toml::from_str(text).map_err(|e| SceneError::Parse {
         file: file.to_path_buf(),
