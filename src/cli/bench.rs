@@ -187,12 +187,24 @@ fn capsule_overhead(
     };
     let setups = [spec(1)?, spec(3)?];
     let (mut b, _) = create(kind, Precision::F32, &res.domain, threads)?;
+    // A one-point interpolation reads back from the device: it waits for every step
+    // submitted before it (the GPU backend's `step` only submits).
+    let probe = crate::backend::Stencils {
+        start: vec![0, 1],
+        node: vec![0],
+        weight: vec![1.0],
+    };
+    let sync = |b: &mut Box<dyn crate::backend::Backend>| {
+        let _ = b.interpolate(&probe);
+    };
     b.step(20); // warm up
+    sync(&mut b);
     let mut fluid = Vec::new();
     let mut coupled: Vec<Vec<f64>> = vec![Vec::new(); setups.len()];
     for _ in 0..5 {
         let t = Instant::now();
         b.step(steps);
+        sync(&mut b);
         fluid.push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
         for (k, s) in setups.iter().enumerate() {
             let mut sys = crate::membrane::CapsuleSystem::new(
@@ -205,6 +217,7 @@ fn capsule_overhead(
             for _ in 0..steps {
                 sys.step(b.as_mut())?;
             }
+            sync(&mut b);
             coupled[k].push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
             // Leave the lattice force-free for the next fluid-only timing.
             b.set_marker_forces(&Default::default(), &[]);
