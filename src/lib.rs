@@ -6,7 +6,8 @@
 //!
 //! Layout: [`lattice`] (tables, per-cell operators, units), [`domain`] (the resolved
 //! problem), [`scene`] (TOML scenes), [`backend`] (cpu, gpu), [`membrane`] and [`ib`]
-//! (capsules), [`run`] (the driver), [`output`] (PNG, VTK, CSV, JSON), [`cli`].
+//! (capsules), [`run`] (the driver), [`output`] (PNG, VTK, CSV, JSON), [`study`]
+//! (accuracy against cost), [`cli`].
 
 pub mod backend;
 pub mod cli;
@@ -17,3 +18,4 @@ pub mod membrane;
 pub mod output;
 pub mod run;
 pub mod scene;
+pub mod study;

@@ -15,7 +15,7 @@ mod bench;
 /// Boltzmann + immersed boundary, on the GPU (wgpu) or the CPU.
 ///
 /// Exit codes: 0 success, 1 bad input or an error (the message names the file, key and
-/// problem), 2 bad command line, 3 the run went unstable (the last good fields are kept).
+/// problem), 2 bad command line, 3 the run went unstable or a membrane broke an invariant (the message names the step, node or capsule; the last good fields are kept).
 #[derive(Debug, Parser)]
 #[command(name = "capflow", version, about, long_about)]
 pub struct Cli {
@@ -68,6 +68,27 @@ enum Command {
     Info,
     /// Measure MLUPs of a backend against a memory-copy roof measured in the same run.
     Bench(bench::BenchArgs),
+    /// What accuracy costs in time: run an expansion scene at several resolutions and
+    /// precisions and print each one's error against the finest next to its wall time.
+    Converge {
+        /// Expansion scene without capsules (default: the built-in default scene).
+        scene: Option<PathBuf>,
+        /// Domain heights l to run, e.g. `--l 40,60,80,120` (the finest is the reference).
+        #[arg(long, value_delimiter = ',', default_values_t = [40usize, 60, 80, 120])]
+        l: Vec<usize>,
+        /// Precisions to run at each height.
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Precision::F32, Precision::F64])]
+        precision: Vec<Precision>,
+        /// Compare at this t* (default 2).
+        #[arg(long, default_value_t = 2.0)]
+        until: f64,
+        /// Backend.
+        #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
+        backend: BackendKind,
+        /// Also write the table as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
 }
 
 /// Entry point of the binary.
@@ -115,6 +136,22 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => bench::run(args),
+        Command::Converge {
+            scene,
+            l,
+            precision,
+            until,
+            backend,
+            json,
+        } => {
+            let threads = crate::backend::available_threads();
+            let s = crate::study::run(scene.as_deref(), &l, &precision, until, backend, threads)?;
+            print!("{s}");
+            if let Some(p) = json {
+                crate::output::write_summary(&p, &s)?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Run {
             scene,
             out,
