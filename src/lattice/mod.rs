@@ -179,6 +179,7 @@ pub fn wgsl_prelude() -> String {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 

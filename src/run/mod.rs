@@ -153,7 +153,7 @@ pub fn run(
         }
         let t = res.t_star(s);
         if let Some(c) = caps.as_mut() {
-            if s % series_every == 0 || s >= res.steps {
+            if s.is_multiple_of(series_every) || s >= res.steps {
                 c.record(t)?;
             }
         }

@@ -10,6 +10,9 @@ use crate::scene::Resolved;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// A frame held back until every quantity has a range: (index, t*, fields, outlines).
+type Pending = (usize, f64, Fields, Vec<Vec<[f64; 2]>>);
+
 /// Writes the outputs of one run.
 pub struct Sink {
     out: PathBuf,
@@ -25,7 +28,7 @@ pub struct Sink {
     pvd: PvdWriter,
     written: Vec<(u64, f64)>,
     /// Frames whose quantity had no range yet (uniform so far), rendered once one is fixed.
-    pending: Vec<(usize, f64, Fields, Vec<Vec<[f64; 2]>>)>,
+    pending: Vec<Pending>,
 }
 
 impl Sink {
@@ -192,8 +195,9 @@ impl Sink {
         last_good: Option<&Fields>,
     ) -> Result<Option<PathBuf>, OutputError> {
         for q in self.quantities.clone() {
-            if !self.ranges.contains_key(&q) {
-                self.ranges.insert(q, Range::new(-1.0, 1.0));
+            if let std::collections::btree_map::Entry::Vacant(e) = self.ranges.entry(q) {
+                // Uniform throughout (e.g. a fluid at rest): any range shows it.
+                e.insert(Range::new(-1.0, 1.0));
                 self.flush_pending(q)?;
             }
         }

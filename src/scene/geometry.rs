@@ -303,16 +303,14 @@ fn boxed(
                 }
                 check_mach(file, &format!("{key}.speed"), speed, warnings)?;
             }
-            EdgeBc::Pressure { rho } => {
-                if !(rho.is_finite() && rho > 0.5 && rho < 1.5) {
-                    return Err(invalid(
-                        file,
-                        &format!("{key}.rho"),
-                        format!(
-                            "{rho}: a density outside (0.5, 1.5) is far beyond the low-Mach regime"
-                        ),
-                    ));
-                }
+            EdgeBc::Pressure { rho } if !(rho.is_finite() && rho > 0.5 && rho < 1.5) => {
+                return Err(invalid(
+                    file,
+                    &format!("{key}.rho"),
+                    format!(
+                        "{rho}: a density outside (0.5, 1.5) is far beyond the low-Mach regime"
+                    ),
+                ));
             }
             _ => {}
         }

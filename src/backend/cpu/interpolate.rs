@@ -113,6 +113,7 @@ pub fn interpolate_with<R: Real>(
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::backend::cpu::CpuBackend;
