@@ -128,6 +128,25 @@ fn channel_at(
     iters: u32,
     steps: usize,
 ) -> Channel {
+    channel_cfg(h, u_max, r_over_d, ca, coupling, steps, &|p, sys| {
+        p.traction = traction;
+        let _ = sys;
+        (mass_ratio, iters)
+    })
+}
+
+/// Configurable channel run: `cfg` edits the parameters and returns (mass ratio,
+/// forcing iterations); it is called once with `sys = None`.
+#[allow(clippy::type_complexity)]
+fn channel_cfg(
+    h: usize,
+    u_max: f64,
+    r_over_d: f64,
+    ca: f64,
+    coupling: Coupling,
+    steps: usize,
+    cfg: &dyn Fn(&mut MembraneParams, Option<&mut CapsuleSystem>) -> (f64, u32),
+) -> Channel {
     let nu = nu_from_tau(TAU);
     let (nx, ny) = (3 * h, h);
     let g = 8.0 * nu * u_max / (h * h) as f64;
@@ -148,13 +167,12 @@ fn channel_at(
     let mut be = backend(&d);
     let axis = (ny as f64 - 1.0) / 2.0;
     let r = r_over_d * h as f64;
+    let mut p = MembraneParams::with_ks(nu * u_max / ca);
+    let (mass_ratio, iters) = cfg(&mut p, None);
     let c = Capsule::circle([nx as f64 / 4.0, axis], r, None, mass_ratio).unwrap();
-    let p = MembraneParams {
-        traction,
-        ..MembraneParams::with_ks(nu * u_max / ca)
-    };
     let mut sys = CapsuleSystem::new(vec![c], p, TransferKernel::Mls, coupling);
     sys.forcing_iterations = iters;
+    cfg(&mut p, Some(&mut sys));
     let mut offset: f64 = 0.0;
     let mut hist = Vec::with_capacity(steps);
     for _ in 0..steps {
@@ -162,6 +180,28 @@ fn channel_at(
         let g = sys.diagnostics()[0];
         offset = offset.max((g.centre[1] - axis).abs() / h as f64);
         hist.push(g.velocity[0]);
+        if std::env::var("TRACE").is_ok() && hist.len() % 2000 == 0 {
+            eprintln!(
+                "   {} u {:.5} D {:.5} A {:.5} ",
+                hist.len(),
+                g.velocity[0] / u_max,
+                g.taylor,
+                g.area_ratio
+            );
+        }
+    }
+    if std::env::var("FORCES").is_ok() {
+        let c = &sys.capsules[0];
+        let m: f64 = c.vertex_mass * c.nv() as f64;
+        eprintln!(
+            "  forces: internal {:?} hydro {:?} on_fluid {:?} Mg {:e} gA {:e} R {}",
+            sys.last.internal,
+            sys.last.hydrodynamic,
+            sys.last.on_fluid,
+            m * d.body_force[0],
+            d.body_force[0] * c.area(),
+            c.radius
+        );
     }
     let avg = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
     let last = avg(&hist[steps - 200..]);
@@ -313,5 +353,52 @@ fn identical_runs_give_identical_bits() {
         (Coupling::Dynamic, TransferKernel::Roma3),
     ] {
         assert_eq!(go(c, k), go(c, k), "{c:?} {k:?}");
+    }
+}
+
+#[test]
+#[ignore]
+fn explore_variants() {
+    let which = std::env::var("V").unwrap_or_default();
+    let steps: usize = std::env::var("STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(12000);
+    let rds: Vec<f64> = std::env::var("RD")
+        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or(vec![0.25, 0.5, 0.75]);
+    for rd in rds {
+        let r = rd * H as f64 / 2.0;
+        let c = channel_cfg(H, U_MAX, rd, 0.05, Coupling::Dynamic, steps, &|p, sys| {
+            let mut mr = 1.0;
+            if let Some(sys) = sys {
+                if std::env::var("LENGTH").is_ok() {
+                    sys.direct_forcing = capflow::membrane::DirectForcing::Length;
+                }
+            }
+            for w in which.split(',') {
+                match w {
+                    "jump" => p.traction = Traction::Jump,
+                    "nohydro" => p.hydrodynamic = false,
+                    "light" => mr = 1.0 / r,
+                    "thin" => mr = 2.0 / r,
+                    "probe2" => p.probe_distance = 2.0,
+                    "probe3" => p.probe_distance = 3.0,
+                    _ => {}
+                }
+            }
+            (
+                mr,
+                std::env::var("IT")
+                    .ok()
+                    .and_then(|s| s.parse().ok())
+                    .unwrap_or(1),
+            )
+        });
+        eprintln!("{which} r/d {rd}: {c:?}");
+        if std::env::var("PESKIN").is_ok() {
+            let c = channel(rd, 0.05, Coupling::Peskin, Traction::Outer, 1.0, 1, steps);
+            eprintln!("peskin r/d {rd}: {c:?}");
+        }
     }
 }

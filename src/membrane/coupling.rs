@@ -95,6 +95,27 @@ pub enum Coupling {
     Peskin,
 }
 
+/// How the `dynamic` coupling turns the membrane's step into the direct-forcing force
+/// (see the module docs, "Which force the fluid gets").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum DirectForcing {
+    /// The consistent reading (default): the fluid velocity is read as the lattice
+    /// defines it, with the marker force in place; the marker force is the marker's
+    /// mass times the velocity change the Newton step gives it relative to the fluid,
+    /// `F_e = m_e (U_e(t+1) - u_e(t))/dt`, `U(t+1) = u(t) + F_tot dt/m` at the vertices
+    /// and both velocities taken at the vertices (so the fluid gets, marker by marker,
+    /// exactly the force that moved the membrane: action = reaction).
+    #[default]
+    Newton,
+    /// The previous reading, kept for comparison: velocities read without the marker
+    /// force, `F_e = l_e (U_e - u*_e)/dt` with `U_e` the mean of eq. 13's velocities of
+    /// the element's vertices and `u*_e` read at the marker, `l_e` the element length.
+    /// The membrane then carries `2 m_v / l_e` (about mass_ratio R) times the force the
+    /// fluid gets; see the module docs for what that does.
+    Length,
+}
+
 /// Totals of the last step, per capsule (for diagnostics and tests).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct StepForces {
@@ -120,7 +141,11 @@ pub struct CapsuleSystem {
     /// Run the self-intersection check every this many steps (0: never). The other
     /// invariants are checked every step.
     pub intersection_check_every: u64,
-    /// Direct-forcing passes per step (dynamic coupling). 1 is the single pass of
+    /// Direct-forcing force of the dynamic coupling (default [`DirectForcing::Newton`]).
+    pub direct_forcing: DirectForcing,
+    /// Direct-forcing passes per step (dynamic coupling with
+    /// [`DirectForcing::Length`] only; the Newton force is fixed by the membrane's step).
+    /// 1 is the single pass of
     /// Favier et al. (the paper's); n > 1 is multi-direct forcing (Wang, Fan & Luo
     /// 2008): the force is corrected n - 1 times by the slip left after spreading it,
     /// `F += (U - u* - I S F) l` (velocity change of a collision = force density,
@@ -153,6 +178,7 @@ impl CapsuleSystem {
             kernel,
             coupling,
             intersection_check_every: 10,
+            direct_forcing: DirectForcing::Newton,
             forcing_iterations: 1,
             last: StepForces::default(),
             scratch: Vec::new(),
@@ -239,6 +265,7 @@ pub fn dynamic_step(
     backend: &mut dyn Backend,
 ) -> Result<(), MembraneError> {
     let p = sys.params;
+    let newton = sys.direct_forcing == DirectForcing::Newton;
     let caps = &mut sys.capsules;
     let n_tot: usize = caps.iter().map(|c| c.nv()).sum();
     // 1. points: markers (all capsules), then vertices, then probes
@@ -263,8 +290,12 @@ pub fn dynamic_step(
         }
     }
     let st = build_stencils(sys.kernel, &pts, backend.domain())?;
-    // 2. the fluid's own velocity: no marker force in the half-force correction
-    backend.set_marker_forces(&no_stencils(), &[]);
+    // 2. interpolate. Newton: the lattice's own velocity u = (sum f e + F/2)/rho with
+    //    the force the fluid is under, the previous marker force included. Length: the
+    //    previous marker force cleared first.
+    if !newton {
+        backend.set_marker_forces(&no_stencils(), &[]);
+    }
     let probes = backend.interpolate(&st);
     let (at_markers, rest) = probes.split_at(n_tot);
     let (at_vertices, rest) = rest.split_at(n_tot);
@@ -299,29 +330,45 @@ pub fn dynamic_step(
         }
         off += c.nv();
     }
-    // 4. Verlet from the interpolated vertex velocities
+    // 4. Verlet (eqs. 12-13) from the interpolated vertex velocities
     let mut off = 0;
     for (c, fc) in caps.iter_mut().zip(&f) {
         let xdot0: Vec<[f64; 2]> = at_vertices[off..off + c.nv()].iter().map(|q| q.u).collect();
         verlet_step(c, &xdot0, fc, DT);
         off += c.nv();
     }
-    // 5. direct forcing at the markers (positions X(t), where u* was read)
+    // 5. direct forcing on the markers (spread at X(t), where u was read)
     let mut fm: Vec<[f64; 2]> = Vec::with_capacity(n_tot);
     let mut off = 0;
     for c in caps.iter() {
         let n = c.nv();
+        let xp = c.x_prev.as_deref().expect("verlet_step sets x_prev");
         for e in 0..n {
-            let (a, b) = (c.v[e], c.v[(e + 1) % n]);
-            let um = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
-            let q: &Probe = &at_markers[off + e];
-            let l = lengths[off + e];
-            fm.push([(um[0] - q.u[0]) / DT * l, (um[1] - q.u[1]) / DT * l]);
+            let b = (e + 1) % n;
+            if newton {
+                // U(t+1) - u(t) = 2 (x(t+1) - x(t))/dt - 2 u(t) at each vertex (eq. 12's
+                // constant-acceleration step: F_tot dt / m), the marker's the mean of its
+                // two vertices', times the marker's mass share m_v
+                let du = |v: usize, k: usize| {
+                    2.0 * ((c.x[v][k] - xp[v][k]) / DT - at_vertices[off + v].u[k])
+                };
+                let m = c.vertex_mass;
+                fm.push([
+                    m * 0.5 * (du(e, 0) + du(b, 0)) / DT,
+                    m * 0.5 * (du(e, 1) + du(b, 1)) / DT,
+                ]);
+            } else {
+                let (ua, ub) = (c.v[e], c.v[b]);
+                let um = [0.5 * (ua[0] + ub[0]), 0.5 * (ua[1] + ub[1])];
+                let q: &Probe = &at_markers[off + e];
+                let l = lengths[off + e];
+                fm.push([(um[0] - q.u[0]) / DT * l, (um[1] - q.u[1]) / DT * l]);
+            }
         }
         off += n;
     }
     let spread_st = prefix(&st, n_tot);
-    if sys.forcing_iterations > 1 {
+    if !newton && sys.forcing_iterations > 1 {
         let slip: Vec<[f64; 2]> = fm
             .iter()
             .zip(&lengths)

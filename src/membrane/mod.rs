@@ -45,7 +45,7 @@ pub mod params;
 pub mod verlet;
 
 pub use capsule::{default_nv, Capsule, RestShape};
-pub use coupling::{CapsuleSystem, Coupling};
+pub use coupling::{CapsuleSystem, Coupling, DirectForcing};
 pub use diagnostics::{diagnose, CapsuleDiagnostics};
 pub use params::{BendingForm, MembraneParams, Traction};
 
