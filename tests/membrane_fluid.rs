@@ -8,7 +8,9 @@ use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc};
 use capflow::ib::TransferKernel;
 use capflow::lattice::units::nu_from_tau;
-use capflow::membrane::{Capsule, CapsuleSystem, Coupling, MembraneParams, Traction};
+use capflow::membrane::{
+    Capsule, CapsuleSystem, Coupling, DirectForcing, MembraneParams, Traction,
+};
 
 const TAU: f64 = 1.0;
 
@@ -94,58 +96,56 @@ struct Channel {
     offset: f64,
     /// Taylor deformation at the end.
     taylor: f64,
+    /// Taylor deformation at a quarter of the run.
+    taylor_quarter: f64,
     /// Relative change of the speed over the last 1000 steps.
     unsteady: f64,
+    /// A / A0 at the end.
+    area_ratio: f64,
+    /// Smallest and largest element length / rest length at the end.
+    spacing: [f64; 2],
+    /// |sum of the forces handed to the fluid - sum of the membrane's total force| at
+    /// the last step (dynamic: internal + hydrodynamic + body force on the mass).
+    imbalance: f64,
 }
 
 const H: usize = 32;
 const U_MAX: f64 = 0.005;
 
-#[allow(clippy::too_many_arguments)]
-fn channel(
-    r_over_d: f64,
-    ca: f64,
-    coupling: Coupling,
+/// Run options of [`channel_at`].
+#[derive(Debug, Clone, Copy)]
+struct Opts {
     traction: Traction,
     mass_ratio: f64,
+    forcing: DirectForcing,
     iters: u32,
-    steps: usize,
-) -> Channel {
-    channel_at(
-        H, U_MAX, r_over_d, ca, coupling, traction, mass_ratio, iters, steps,
-    )
 }
 
-#[allow(clippy::too_many_arguments)]
+impl Default for Opts {
+    fn default() -> Self {
+        Self {
+            traction: Traction::Outer,
+            mass_ratio: 1.0,
+            forcing: DirectForcing::Newton,
+            iters: 1,
+        }
+    }
+}
+
+fn channel(r_over_d: f64, ca: f64, coupling: Coupling, o: Opts, steps: usize) -> Channel {
+    channel_at(H, U_MAX, r_over_d, ca, coupling, o, steps)
+}
+
+/// A capsule of diameter `r_over_d d` on the axis of a body-force Poiseuille channel of
+/// height `h` (length 3 h, periodic), tau = 1, MLS, run for `steps`.
 fn channel_at(
     h: usize,
     u_max: f64,
     r_over_d: f64,
     ca: f64,
     coupling: Coupling,
-    traction: Traction,
-    mass_ratio: f64,
-    iters: u32,
+    o: Opts,
     steps: usize,
-) -> Channel {
-    channel_cfg(h, u_max, r_over_d, ca, coupling, steps, &|p, sys| {
-        p.traction = traction;
-        let _ = sys;
-        (mass_ratio, iters)
-    })
-}
-
-/// Configurable channel run: `cfg` edits the parameters and returns (mass ratio,
-/// forcing iterations); it is called once with `sys = None`.
-#[allow(clippy::type_complexity)]
-fn channel_cfg(
-    h: usize,
-    u_max: f64,
-    r_over_d: f64,
-    ca: f64,
-    coupling: Coupling,
-    steps: usize,
-    cfg: &dyn Fn(&mut MembraneParams, Option<&mut CapsuleSystem>) -> (f64, u32),
 ) -> Channel {
     let nu = nu_from_tau(TAU);
     let (nx, ny) = (3 * h, h);
@@ -167,78 +167,93 @@ fn channel_cfg(
     let mut be = backend(&d);
     let axis = (ny as f64 - 1.0) / 2.0;
     let r = r_over_d * h as f64;
-    let mut p = MembraneParams::with_ks(nu * u_max / ca);
-    let (mass_ratio, iters) = cfg(&mut p, None);
-    let c = Capsule::circle([nx as f64 / 4.0, axis], r, None, mass_ratio).unwrap();
+    let c = Capsule::circle([nx as f64 / 4.0, axis], r, None, o.mass_ratio).unwrap();
+    let p = MembraneParams {
+        traction: o.traction,
+        ..MembraneParams::with_ks(nu * u_max / ca)
+    };
     let mut sys = CapsuleSystem::new(vec![c], p, TransferKernel::Mls, coupling);
-    sys.forcing_iterations = iters;
-    cfg(&mut p, Some(&mut sys));
+    sys.direct_forcing = o.forcing;
+    sys.forcing_iterations = o.iters;
     let mut offset: f64 = 0.0;
+    let mut taylor_quarter = 0.0;
     let mut hist = Vec::with_capacity(steps);
-    for _ in 0..steps {
+    for k in 0..steps {
         sys.step(&mut be).unwrap();
         let g = sys.diagnostics()[0];
         offset = offset.max((g.centre[1] - axis).abs() / h as f64);
         hist.push(g.velocity[0]);
-        if std::env::var("TRACE").is_ok() && hist.len() % 2000 == 0 {
-            eprintln!(
-                "   {} u {:.5} D {:.5} A {:.5} ",
-                hist.len(),
-                g.velocity[0] / u_max,
-                g.taylor,
-                g.area_ratio
-            );
+        if k + 1 == steps / 4 {
+            taylor_quarter = g.taylor;
         }
-    }
-    if std::env::var("FORCES").is_ok() {
-        let c = &sys.capsules[0];
-        let m: f64 = c.vertex_mass * c.nv() as f64;
-        eprintln!(
-            "  forces: internal {:?} hydro {:?} on_fluid {:?} Mg {:e} gA {:e} R {}",
-            sys.last.internal,
-            sys.last.hydrodynamic,
-            sys.last.on_fluid,
-            m * d.body_force[0],
-            d.body_force[0] * c.area(),
-            c.radius
-        );
     }
     let avg = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
     let last = avg(&hist[steps - 200..]);
     let before = avg(&hist[steps - 1200..steps - 1000]);
+    let c = &sys.capsules[0];
+    let n = c.nv();
+    let ratios: Vec<f64> = (0..n)
+        .map(|e| {
+            let (a, b) = (c.x[e], c.x[(e + 1) % n]);
+            (b[0] - a[0]).hypot(b[1] - a[1]) / c.rest.l0[e]
+        })
+        .collect();
+    let spacing = [
+        ratios.iter().copied().fold(f64::INFINITY, f64::min),
+        ratios.iter().copied().fold(0.0, f64::max),
+    ];
+    let l = &sys.last;
+    let body = if coupling == Coupling::Dynamic && o.traction == Traction::Outer {
+        c.vertex_mass * n as f64 * g
+    } else {
+        0.0
+    };
+    let imbalance = (l.on_fluid[0][0] - l.internal[0][0] - l.hydrodynamic[0][0] - body)
+        .hypot(l.on_fluid[0][1] - l.internal[0][1] - l.hydrodynamic[0][1]);
+    let g = sys.diagnostics()[0];
     Channel {
         speed: last / u_max,
         offset,
-        taylor: sys.diagnostics()[0].taylor,
+        taylor: g.taylor,
+        taylor_quarter,
         unsteady: (last - before).abs() / last,
+        area_ratio: g.area_ratio,
+        spacing,
+        imbalance,
     }
 }
 
 fn run(r_over_d: f64, ca: f64, coupling: Coupling, steps: usize) -> Channel {
-    let c = channel(r_over_d, ca, coupling, Traction::Outer, 1.0, 1, steps);
+    let c = channel(r_over_d, ca, coupling, Opts::default(), steps);
     eprintln!("{coupling:?} r/d {r_over_d} Ca {ca}: {c:?}");
     c
 }
 
 const STEPS: usize = 12_000;
 
+/// Issue 4: on the axis, steady speed below u_max, and the two couplings agree on it
+/// within 2 % at r/d = 0.25, 0.5 and 0.75.
 #[test]
 fn poiseuille_capsule_stays_on_axis_and_couplings_agree_on_its_steady_speed() {
-    let dy = run(0.25, 0.05, Coupling::Dynamic, STEPS);
-    let pe = run(0.25, 0.05, Coupling::Peskin, STEPS);
-    for c in [dy, pe] {
-        assert!(c.offset < 1e-3, "left the axis: {c:?}");
-        assert!(c.speed < 1.0 && c.speed > 0.5, "speed {c:?}");
-        assert!(c.unsteady < 1e-4, "not steady: {c:?}");
+    // steadiness over the last 1000 steps of 12000: r/d 0.75 is the slowest to settle
+    // for both couplings (measured 3.8e-3 dynamic, 1.6e-3 peskin)
+    for (rd, steady) in [(0.25, 1e-4), (0.5, 1e-4), (0.75, 5e-3)] {
+        let dy = run(rd, 0.05, Coupling::Dynamic, STEPS);
+        let pe = run(rd, 0.05, Coupling::Peskin, STEPS);
+        for c in [dy, pe] {
+            assert!(c.offset < 1e-3, "r/d {rd}: left the axis: {c:?}");
+            assert!(c.speed < 1.0 && c.speed > 0.5, "r/d {rd}: speed {c:?}");
+            assert!(c.unsteady < steady, "r/d {rd}: not steady: {c:?}");
+        }
+        let rel = (dy.speed - pe.speed).abs() / pe.speed;
+        eprintln!(
+            "r/d {rd}: dynamic {:.4}, peskin {:.4} (of u_max), differ by {:.2}%",
+            dy.speed,
+            pe.speed,
+            100.0 * rel
+        );
+        assert!(rel < 0.02, "r/d {rd}: couplings disagree: {dy:?} vs {pe:?}");
     }
-    let rel = (dy.speed - pe.speed).abs() / pe.speed;
-    eprintln!(
-        "r/d 0.25: dynamic {:.4}, peskin {:.4} (of u_max), differ by {:.2}%",
-        dy.speed,
-        pe.speed,
-        100.0 * rel
-    );
-    assert!(rel < 0.02, "couplings disagree: {dy:?} vs {pe:?}");
 }
 
 fn speed_falls_as_r_over_d_grows(coupling: Coupling, steady: f64) {
@@ -261,12 +276,11 @@ fn poiseuille_speed_falls_as_r_over_d_grows_peskin() {
     speed_falls_as_r_over_d_grows(Coupling::Peskin, 2e-3);
 }
 
-/// The dynamic coupling creeps (slowly growing deformation, see the report in
-/// `membrane::coupling`): at r/d = 0.75 the speed still changes by ~1% per 1000 steps
-/// after 12000, so only the trend is checked at this length.
+/// At r/d = 0.75 the speed still changes by ~0.4 % over the last 1000 of 12000 steps
+/// (peskin: 0.16 %), hence the looser steadiness bound here.
 #[test]
 fn poiseuille_speed_falls_as_r_over_d_grows_dynamic() {
-    speed_falls_as_r_over_d_grows(Coupling::Dynamic, 1.5e-2);
+    speed_falls_as_r_over_d_grows(Coupling::Dynamic, 5e-3);
 }
 
 fn deforms_more_at_larger_ca(coupling: Coupling) {
@@ -289,30 +303,109 @@ fn poiseuille_capsule_deforms_more_at_larger_ca_dynamic() {
     deforms_more_at_larger_ca(Coupling::Dynamic);
 }
 
-/// Known disagreement, kept as a failing check: at r/d = 0.5 the dynamic coupling's
-/// capsule keeps flattening (Taylor D 0.004 at 8000 steps, 0.027 at 16000, 0.055 at
-/// 32000; Peskin stays at 3e-4) and slows (0.842, 0.832, 0.821 of u_max against
-/// Peskin's steady 0.850). Run with `--ignored`.
-/// The dynamic-vs-peskin gap at fixed Re, Ca, r/d and t* = t u_max / d, at two
-/// resolutions (d = 16 and 32). Run with `--ignored --nocapture`.
+/// Formerly a known issue (with [`DirectForcing::Length`] the dynamic capsule kept
+/// flattening: Taylor D 0.004 at 8000 steps, 0.055 at 32000, vertex spacing 0.73-1.29
+/// dx, speed 0.821 against peskin's 0.850). Now: the same speed within 2 % after 32000
+/// steps, no creep of the deformation, the area and the vertex spacing held.
 #[test]
-#[ignore]
-fn explore_resolution_dependence_of_the_gap() {
-    for (h, u, steps) in [(16, 0.01, 6000), (32, 0.005, 24000)] {
-        for coupling in [Coupling::Dynamic, Coupling::Peskin] {
-            let c = channel_at(h, u, 0.5, 0.05, coupling, Traction::Outer, 1.0, 1, steps);
-            eprintln!("d {h} {coupling:?}: {c:?}");
-        }
-    }
-}
-
-#[test]
-#[ignore]
-fn known_issue_couplings_agree_at_r_over_d_half_on_long_runs() {
+fn couplings_agree_at_r_over_d_half_on_long_runs_without_drift() {
     let dy = run(0.5, 0.05, Coupling::Dynamic, 32_000);
     let pe = run(0.5, 0.05, Coupling::Peskin, 32_000);
     let rel = (dy.speed - pe.speed).abs() / pe.speed;
+    eprintln!("r/d 0.5, 32000 steps: differ by {:.2}%", 100.0 * rel);
     assert!(rel < 0.02, "differ by {:.2}%", 100.0 * rel);
+    for c in [dy, pe] {
+        assert!(c.unsteady < 1e-4, "not steady: {c:?}");
+        assert!(c.taylor < 2e-3, "flattened: {c:?}");
+        assert!(
+            (c.taylor - c.taylor_quarter).abs() < 2e-4,
+            "deformation still creeping: {c:?}"
+        );
+        assert!((c.area_ratio - 1.0).abs() < 1e-3, "area drift: {c:?}");
+        assert!(
+            c.spacing[0] > 0.93 && c.spacing[1] < 1.07,
+            "vertex spacing drift: {c:?}"
+        );
+    }
+}
+
+/// Action = reaction in the dynamic coupling: the fluid receives, in total, exactly
+/// the force the membrane's Newton step applied (internal + hydrodynamic + body force
+/// on the membrane mass); peskin hands over the internal force.
+#[test]
+fn dynamic_coupling_hands_the_fluid_the_membranes_total_force() {
+    for coupling in [Coupling::Dynamic, Coupling::Peskin] {
+        let c = channel(0.5, 0.05, coupling, Opts::default(), 1200);
+        // round-off of F = m (U - u)/dt with m ~ 4 and velocities ~ 4e-3
+        assert!(c.imbalance < 1e-10, "{coupling:?}: {c:?}");
+    }
+    // the previous reading does not (it hands the fluid about 1/(mass_ratio R) of it)
+    let o = Opts {
+        forcing: DirectForcing::Length,
+        ..Opts::default()
+    };
+    let c = channel(0.5, 0.05, Coupling::Dynamic, o, 1200);
+    eprintln!("length: imbalance {:e}", c.imbalance);
+    assert!(c.imbalance > 1e-6, "{c:?}");
+}
+
+/// The dynamic-vs-peskin gap at fixed Re, Ca, r/d = 0.5 and t* = t u_max / d = 3.75,
+/// at d = 16 and d = 32: it must not grow with resolution (with the previous reading,
+/// [`DirectForcing::Length`], it did: 0.4 % at d = 16, 2.9 % at d = 32).
+#[test]
+fn gap_does_not_grow_with_resolution() {
+    let mut gaps = Vec::new();
+    for (h, u, steps) in [(16, 0.01, 6000), (32, 0.005, 24000)] {
+        let dy = channel_at(h, u, 0.5, 0.05, Coupling::Dynamic, Opts::default(), steps);
+        let pe = channel_at(h, u, 0.5, 0.05, Coupling::Peskin, Opts::default(), steps);
+        let rel = (dy.speed - pe.speed).abs() / pe.speed;
+        eprintln!(
+            "d {h}: dynamic {dy:?}\n      peskin {pe:?}\n      gap {:.2}%",
+            100.0 * rel
+        );
+        gaps.push(rel);
+    }
+    assert!(gaps.iter().all(|&g| g < 0.02), "{gaps:?}");
+    assert!(
+        gaps[1] < gaps[0] + 0.005,
+        "gap grows with resolution: {gaps:?}"
+    );
+}
+
+/// The previous reading ([`DirectForcing::Length`], optionally with the jump traction,
+/// other masses or more forcing passes) against the default, over r/d. Run with
+/// `--ignored --nocapture`; set STEPS to change the run length.
+#[test]
+#[ignore]
+fn explore_direct_forcing_variants() {
+    let steps: usize = std::env::var("STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(STEPS);
+    for rd in [0.25, 0.5, 0.75] {
+        for (name, o) in [
+            ("newton outer", Opts::default()),
+            (
+                "newton jump",
+                Opts {
+                    traction: Traction::Jump,
+                    ..Opts::default()
+                },
+            ),
+            (
+                "length outer",
+                Opts {
+                    forcing: DirectForcing::Length,
+                    ..Opts::default()
+                },
+            ),
+        ] {
+            let c = channel(rd, 0.05, Coupling::Dynamic, o, steps);
+            eprintln!("{name} r/d {rd}: {c:?}");
+        }
+        let c = channel(rd, 0.05, Coupling::Peskin, Opts::default(), steps);
+        eprintln!("peskin r/d {rd}: {c:?}");
+    }
 }
 
 #[test]
@@ -353,52 +446,5 @@ fn identical_runs_give_identical_bits() {
         (Coupling::Dynamic, TransferKernel::Roma3),
     ] {
         assert_eq!(go(c, k), go(c, k), "{c:?} {k:?}");
-    }
-}
-
-#[test]
-#[ignore]
-fn explore_variants() {
-    let which = std::env::var("V").unwrap_or_default();
-    let steps: usize = std::env::var("STEPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(12000);
-    let rds: Vec<f64> = std::env::var("RD")
-        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
-        .unwrap_or(vec![0.25, 0.5, 0.75]);
-    for rd in rds {
-        let r = rd * H as f64 / 2.0;
-        let c = channel_cfg(H, U_MAX, rd, 0.05, Coupling::Dynamic, steps, &|p, sys| {
-            let mut mr = 1.0;
-            if let Some(sys) = sys {
-                if std::env::var("LENGTH").is_ok() {
-                    sys.direct_forcing = capflow::membrane::DirectForcing::Length;
-                }
-            }
-            for w in which.split(',') {
-                match w {
-                    "jump" => p.traction = Traction::Jump,
-                    "nohydro" => p.hydrodynamic = false,
-                    "light" => mr = 1.0 / r,
-                    "thin" => mr = 2.0 / r,
-                    "probe2" => p.probe_distance = 2.0,
-                    "probe3" => p.probe_distance = 3.0,
-                    _ => {}
-                }
-            }
-            (
-                mr,
-                std::env::var("IT")
-                    .ok()
-                    .and_then(|s| s.parse().ok())
-                    .unwrap_or(1),
-            )
-        });
-        eprintln!("{which} r/d {rd}: {c:?}");
-        if std::env::var("PESKIN").is_ok() {
-            let c = channel(rd, 0.05, Coupling::Peskin, Traction::Outer, 1.0, 1, steps);
-            eprintln!("peskin r/d {rd}: {c:?}");
-        }
     }
 }
