@@ -5,9 +5,11 @@
 //! Per step, with all capsules' positions X(t):
 //! 1. one stencil set for the element markers, the vertices and (if hydrodynamic
 //!    forces are on) the probes at 1.2 dx along each element's outward normal;
-//! 2. clear the previous marker forces, then interpolate: the marker and vertex
-//!    velocities read are the fluid's own, `u* = (sum f e + F_body/2)/rho`, without
-//!    the half-force of the previous marker forcing;
+//! 2. interpolate the fluid: with [`DirectForcing::Newton`] (default) the velocity is
+//!    the lattice's own, `u = (sum f e + F/2)/rho` with the force the fluid is under
+//!    (body force and the previous step's marker force), i.e. the velocity the
+//!    collision uses; with [`DirectForcing::Length`] the previous marker force is
+//!    cleared first (`u* = (sum f e + F_body/2)/rho`);
 //! 3. vertex forces: internal (stretch, bending, area, repulsion), plus hydrodynamic
 //!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each
 //!    vertex; with [`Traction::Jump`] minus the same from a probe inside), plus, with
@@ -18,24 +20,72 @@
 //!    mass stands for its content (mass ratio 1) would be held back by exactly that.
 //!    With the jump traction the inner fluid passes its body force on through the
 //!    inner probes, and the (zero-volume) membrane gets none;
-//! 4. Verlet (eqs. 12-13) per vertex from the interpolated vertex velocity:
-//!    X(t+1), U(t+1);
-//! 5. direct forcing on the markers: `F_m = (U_m - u*_m)/dt * l_m` (optionally
-//!    corrected, see [`CapsuleSystem::forcing_iterations`]), U_m the mean of the
-//!    element's two new vertex velocities, `l_m` the element length (the marker's
-//!    share of the membrane times one spacing of thickness: a force density times
-//!    the marker's volume), spread with the same stencils as the interpolation
-//!    (markers at X(t));
+//! 4. Verlet (eqs. 12-13) per vertex from the interpolated vertex velocity u(t):
+//!    `X(t+1) = X(t) + u dt + F_tot dt^2 / (2 m_v)`, U(t+1) by eq. 13;
+//! 5. direct forcing on the markers (spread with the marker stencils at X(t)):
+//!    - `Newton` (default): `F_e = m_v (U_e(t+1) - u_e(t)) / dt`, where at each vertex
+//!      `U(t+1) - u(t) = 2 (X(t+1) - X(t))/dt - 2 u(t) = F_tot dt / m_v` is the
+//!      velocity change relative to the fluid that eq. 12's constant-acceleration step
+//!      gives the vertex, and the marker's is the mean of its two vertices'. A force
+//!      density (U - u)/dt times the marker's fluid mass share: the fluid receives,
+//!      marker by marker, exactly the force that moved the membrane;
+//!    - `Length` (previous reading): `F_e = (U_e - u*_e)/dt * l_e`, U_e the mean of the
+//!      element's two eq.-13 velocities, u*_e read at the marker, l_e its length
+//!      (optionally corrected, see [`CapsuleSystem::forcing_iterations`]);
 //! 6. invariant checks (on failure: error, fluid not stepped), `set_marker_forces`,
 //!    `backend.step(1)`.
 //!
-//! Which force the fluid gets: the direct-forcing force (the membrane's no-slip
-//! reaction on the fluid), **not** minus the probe forces. The membrane feels the fluid
-//! through the probes; the fluid feels the membrane through the no-slip constraint.
-//! The two agree only approximately (they are separate estimates of one traction).
-//! Signs: `F_m` is the force on the fluid, along `U - u` (it drags the fluid toward
+//! Signs: `F_e` is the force on the fluid, along `U - u` (it drags the fluid toward
 //! the membrane's velocity); the probe traction `-p n + sigma.n` is the force of the
 //! outside fluid on the membrane (n outward).
+//!
+//! **Which force the fluid gets, and why `Newton` (the fix of issue 4).** Starting
+//! every Verlet step from the fluid velocity slaves the vertex to the fluid: its own
+//! momentum is replaced by `m_v u` each step, so the vertex does not accumulate
+//! velocity and `m_v` acts as a mobility: the vertex moves relative to the fluid by
+//! `F_tot dt / (2 m_v)` per step (eq. 12). Momentum balance then asks that the fluid
+//! receives what the membrane's Newton step received, `F_tot`: the no-slip reaction of
+//! a marker whose mass is `m_v` and whose velocity the step changed by `F_tot dt/m_v`.
+//! The previous reading (`Length`) gave the fluid `l_e (U - u*)`, i.e. `l_e / (2 m_v)`
+//! of it, and with mass ratio 1 (`m_v = rho0 pi R^2 / nv ~ R l_e / 2`, the capsule's
+//! whole mass, whose interior is also fluid on the lattice) that is about `1/R`: the
+//! membrane had to build up R times the elastic force the flow needs before the
+//! fluid felt it. That is the measured problem: a resolution-dependent gap (0.4 % at
+//! d = 16, 2.9 % at d = 32, r/d 0.5), a slow creep of the deformation and of the
+//! vertex spacing (Taylor D 0.004 -> 0.055 from 8000 to 32000 steps, spacing 0.73 to
+//! 1.29 dx at r/d 0.5), an R-times slower shape relaxation, and a gap of 5.9 % at
+//! r/d 0.75. Two smaller defects of that reading added a spurious net force on the
+//! capsule (peskin's is zero): the slip compared vertex velocities (started from u*
+//! at the vertices) with u* read at the centroid, and the element length weighted
+//! the vertices' forces unevenly once the spacing drifted; both are gone with
+//! `Newton` (the vertex velocities and their fluid velocities are compared at the
+//! same points, and the weight is the constant vertex mass).
+//!
+//! Three details of `Newton` are needed for it to work, each measured:
+//! - the fluid velocity must be the one the lattice uses, with the marker force in
+//!   place. Read without it, the fluid at the membrane lags the membrane by the half
+//!   force `F/(2 rho)` every step; starting the Verlet step there then adds a load
+//!   `~ m_v F / l` and the area of the capsule drifts away exponentially (A/A0 1.0 ->
+//!   1.14 in 16000 steps at r/d 0.5, past the 20 % bound soon after). With it, A/A0 stays within 1.3e-4 over 32000
+//!   steps;
+//! - `U(t+1)` must be the velocity of eq. 12's step, not eq. 13's second-order
+//!   difference: eq. 13 carries `(u(t) - u(t-1))/2`, the fluid's own acceleration,
+//!   which the mass-weighted force would hand back to the fluid amplified by
+//!   `m_v / l_e` (unstable within a few hundred steps);
+//! - `Length` with `m_v` replaced by `l_e / 2` (a light membrane: the same
+//!   force-to-slip ratio as `Newton`) is not an alternative: the fluid then gets the
+//!   membrane's force but the vertex mobility `1 / l_e` is unstable at r/d 0.75
+//!   (bending stiffness grows as R^2), and the speeds are off by 1.5-6 %.
+//!
+//! What `Newton` does not fix: the fluid also gets the probe traction back, so the
+//! membrane's load is the outer traction on top of the no-slip reaction (the two are
+//! estimates of one force; the paper's scheme has both). The capsule deforms 1.6-3
+//! times as much as with peskin (Taylor D below), which costs well under 2 % of
+//! speed. With the jump traction D is closer at r/d 0.5 and 0.75 (5.2e-4, 0.044) but
+//! the capsule runs 1.4-1.6 % slower than peskin at r/d 0.25 and 0.5: the probes,
+//! 1.2 dx off the membrane, sample rings that enclose `pi (R +- 1.2)^2` rather than
+//! `pi R^2`, which leaves a net drag on the capsule in a driven flow. So `Outer` (the
+//! paper's) stays the default.
 //!
 //! **`peskin`** (classic IB-LBM). Per step:
 //! 1. internal forces F(X(t)) at the vertices (the Lagrangian points of this method:
@@ -50,22 +100,19 @@
 //!
 //! **How the two compare (measured, `tests/membrane_fluid.rs`).** Capsule on the axis
 //! of a body-force Poiseuille channel (d = 32 nodes, u_max = 0.005, tau = 1, Ca =
-//! 0.05, MLS): steady speed / u_max at r/d = 0.25 is 0.9569 (dynamic) and 0.9606
-//! (peskin), 0.38 % apart. At r/d = 0.5 and 0.75 the dynamic capsule keeps flattening
-//! (Taylor D 0.016 and 0.125 after 12000 steps, against 3e-4 and 0.025 for peskin) and
-//! slowing (0.836 vs 0.850; 0.609 vs 0.647). Cause: restarting the Verlet step from
-//! the interpolated fluid velocity makes each vertex carry the extra load
-//! `2 m_v (U - u*)/dt`, where `U - u*` is the slip the fluid's diffusion re-creates at
-//! the membrane every step. That slip is what sets the direct-forcing force
-//! `F_m = (U - u*) l`, so the membrane carries about `2 m_v / l = mass_ratio * R`
-//! times the force the fluid receives: a resolution-dependent extra stiffness load
-//! (R in lattice units), which also slows the relaxation of a free capsule (elliptic
-//! capsule at rest: 15200 steps to D < 1e-3 against 2400 for peskin). Lighter
-//! membranes reduce it (mass ratio 0.1: D 0.0017) but destabilise the step (0.02:
-//! vertex displacement invariant fails), five forcing passes halve it, the jump
-//! traction does not change it. As the R factor predicts, the gap grows with
-//! resolution at fixed Re, Ca, r/d and t*: r/d = 0.5, t* = 3.75: d = 16 gives 0.8238
-//! vs 0.8274 (0.4 %), d = 32 gives 0.8255 vs 0.8499 (2.9 %).
+//! 0.05, MLS, f64 CPU, 12000 steps), steady speed / u_max, dynamic (`Newton`) vs
+//! peskin, and Taylor D at the end:
+//! - r/d 0.25: 0.9553 vs 0.9606 (0.55 %), D 3.4e-4 vs 2.1e-4;
+//! - r/d 0.5: 0.8443 vs 0.8499 (0.66 %), D 9.6e-4 vs 3.3e-4;
+//! - r/d 0.75: 0.6560 vs 0.6466 (1.45 %), D 0.054 vs 0.025 (both still settling:
+//!   speed change over the last 1000 steps 0.37 % and 0.16 %).
+//!
+//! (`Length`: 0.9569, 0.836, 0.609; 0.38 %, 1.6 %, 5.9 %.) At r/d 0.5 after 32000
+//! steps: 0.8443 vs 0.8499, D 9.6e-4 (8.6e-4 at 8000 steps), A/A0 - 1 = -1.3e-4,
+//! spacing 0.951-1.049 l0 (peskin 0.963-1.036). At fixed Re, Ca, r/d = 0.5 and t* =
+//! 3.75 the gap is 0.60 % at d = 16 and 0.66 % at d = 32 (`Length`: 0.4 %, 2.9 %).
+//! An elliptic capsule (aspect 1.4) at rest in a box relaxes to D < 1e-3 in 3400 steps
+//! (peskin 2400, `Length` 15200).
 
 use super::capsule::Capsule;
 use super::diagnostics::{diagnose, CapsuleDiagnostics};

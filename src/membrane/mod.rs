@@ -30,6 +30,11 @@
 //! - Verlet: the first step uses `u = (x1 - x0)/dt` (no x(-dt) exists);
 //! - mass: `mass_ratio rho0 pi R^2 / nv` per vertex; the body force acts on it (see
 //!   [`coupling`]);
+//! - direct forcing (dynamic coupling): the marker force is the vertex mass times the
+//!   velocity change the Verlet step gives it relative to the fluid, read with the
+//!   marker force in place, so the fluid receives exactly the membrane's total force
+//!   ([`DirectForcing::Newton`]; the previous `l_e (U - u*)` reading, which handed the
+//!   fluid about `1/(mass_ratio R)` of it, is [`DirectForcing::Length`]);
 //! - the fluid-free stepper [`verlet::free_step`] is damped semi-implicit Euler, since
 //!   eqs. 12-13 driven by the vertex's own velocity are unstable.
 
