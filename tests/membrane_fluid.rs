@@ -374,7 +374,7 @@ fn gap_does_not_grow_with_resolution() {
 
 /// The previous reading ([`DirectForcing::Length`], optionally with the jump traction,
 /// other masses or more forcing passes) against the default, over r/d. Run with
-/// `--ignored --nocapture`; set STEPS to change the run length.
+/// `--ignored --nocapture`; set STEPS and CA to change the run length and Ca.
 #[test]
 #[ignore]
 fn explore_direct_forcing_variants() {
@@ -382,6 +382,10 @@ fn explore_direct_forcing_variants() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(STEPS);
+    let ca: f64 = std::env::var("CA")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.05);
     for rd in [0.25, 0.5, 0.75] {
         for (name, o) in [
             ("newton outer", Opts::default()),
@@ -400,10 +404,10 @@ fn explore_direct_forcing_variants() {
                 },
             ),
         ] {
-            let c = channel(rd, 0.05, Coupling::Dynamic, o, steps);
+            let c = channel(rd, ca, Coupling::Dynamic, o, steps);
             eprintln!("{name} r/d {rd}: {c:?}");
         }
-        let c = channel(rd, 0.05, Coupling::Peskin, Opts::default(), steps);
+        let c = channel(rd, ca, Coupling::Peskin, Opts::default(), steps);
         eprintln!("peskin r/d {rd}: {c:?}");
     }
 }

@@ -113,6 +113,14 @@
 //! 3.75 the gap is 0.60 % at d = 16 and 0.66 % at d = 32 (`Length`: 0.4 %, 2.9 %).
 //! An elliptic capsule (aspect 1.4) at rest in a box relaxes to D < 1e-3 in 3400 steps
 //! (peskin 2400, `Length` 15200).
+//!
+//! **Stiffness limit.** Handing the fluid the whole membrane force makes `Newton` as
+//! explicit in the elastic force as peskin, and it shares peskin's stability limit:
+//! at Ca = 0.005 (k_s 10 times the above, k_b ~ 1.2 at r/d 0.75) peskin fails the
+//! step-displacement check at r/d 0.75 and `Newton` starts to deform without bound
+//! (D 6.5e-4 at 1000 steps, 0.14 at 4000), while at r/d 0.25 and 0.5 the two agree
+//! within 0.7 %. `Length` survives there only because the fluid feels about 1/R of
+//! the membrane force.
 
 use super::capsule::Capsule;
 use super::diagnostics::{diagnose, CapsuleDiagnostics};
