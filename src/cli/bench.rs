@@ -167,6 +167,7 @@ fn capsule_overhead(
         scene.capsules = Some(crate::scene::Capsules {
             coupling: Default::default(),
             kernel: Default::default(),
+            direct_forcing: Default::default(),
             ca: 1e-3,
             e_b: 0.05,
             k_a: 1.0,
@@ -207,12 +208,7 @@ fn capsule_overhead(
         sync(&mut b);
         fluid.push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
         for (k, s) in setups.iter().enumerate() {
-            let mut sys = crate::membrane::CapsuleSystem::new(
-                s.capsules.clone(),
-                s.params,
-                s.kernel,
-                s.coupling,
-            );
+            let mut sys = s.system();
             let t = Instant::now();
             for _ in 0..steps {
                 sys.step(b.as_mut())?;

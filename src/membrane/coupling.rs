@@ -5,11 +5,11 @@
 //! Per step, with all capsules' positions X(t):
 //! 1. one stencil set for the element markers, the vertices and (if hydrodynamic
 //!    forces are on) the probes at 1.2 dx along each element's outward normal;
-//! 2. interpolate the fluid: with [`DirectForcing::Newton`] (default) the velocity is
+//! 2. interpolate the fluid: with [`DirectForcing::Newton`] the velocity is
 //!    the lattice's own, `u = (sum f e + F/2)/rho` with the force the fluid is under
 //!    (body force and the previous step's marker force), i.e. the velocity the
-//!    collision uses; with [`DirectForcing::Length`] the previous marker force is
-//!    cleared first (`u* = (sum f e + F_body/2)/rho`);
+//!    collision uses; with [`DirectForcing::Length`] (default) the previous marker
+//!    force is cleared first (`u* = (sum f e + F_body/2)/rho`);
 //! 3. vertex forces: internal (stretch, bending, area, repulsion), plus hydrodynamic
 //!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each
 //!    vertex; with [`Traction::Jump`] minus the same from a probe inside), plus, with
@@ -23,13 +23,13 @@
 //! 4. Verlet (eqs. 12-13) per vertex from the interpolated vertex velocity u(t):
 //!    `X(t+1) = X(t) + u dt + F_tot dt^2 / (2 m_v)`, U(t+1) by eq. 13;
 //! 5. direct forcing on the markers (spread with the marker stencils at X(t)):
-//!    - `Newton` (default): `F_e = m_v (U_e(t+1) - u_e(t)) / dt`, where at each vertex
+//!    - `Newton`: `F_e = m_v (U_e(t+1) - u_e(t)) / dt`, where at each vertex
 //!      `U(t+1) - u(t) = 2 (X(t+1) - X(t))/dt - 2 u(t) = F_tot dt / m_v` is the
 //!      velocity change relative to the fluid that eq. 12's constant-acceleration step
 //!      gives the vertex, and the marker's is the mean of its two vertices'. A force
 //!      density (U - u)/dt times the marker's fluid mass share: the fluid receives,
 //!      marker by marker, exactly the force that moved the membrane;
-//!    - `Length` (previous reading): `F_e = (U_e - u*_e)/dt * l_e`, U_e the mean of the
+//!    - `Length` (default, the paper's form): `F_e = (U_e - u*_e)/dt * l_e`, U_e the mean of the
 //!      element's two eq.-13 velocities, u*_e read at the marker, l_e its length
 //!      (optionally corrected, see [`CapsuleSystem::forcing_iterations`]);
 //! 6. invariant checks (on failure: error, fluid not stepped), `set_marker_forces`,
@@ -39,7 +39,10 @@
 //! the membrane's velocity); the probe traction `-p n + sigma.n` is the force of the
 //! outside fluid on the membrane (n outward).
 //!
-//! **Which force the fluid gets, and why `Newton` (the fix of issue 4).** Starting
+//! **Which force the fluid gets, and why `Newton` exists.** (Why it is nonetheless not
+//! the default: it is stiffness-limited like `peskin`; on the paper's scenes at
+//! r/d = 0.75, Ca = 1e-3 it goes unstable at l = 100, 200 and 500 (at l = 500 within
+//! 600 steps), where `Length` runs; see [`DirectForcing`].) Starting
 //! every Verlet step from the fluid velocity slaves the vertex to the fluid: its own
 //! momentum is replaced by `m_v u` each step, so the vertex does not accumulate
 //! velocity and `m_v` acts as a mobility: the vertex moves relative to the fluid by
@@ -155,19 +158,25 @@ pub enum Coupling {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum DirectForcing {
-    /// The consistent reading (default): the fluid velocity is read as the lattice
-    /// defines it, with the marker force in place; the marker force is the marker's
-    /// mass times the velocity change the Newton step gives it relative to the fluid,
+    /// The consistent reading: the fluid velocity is read as the lattice defines it,
+    /// with the marker force in place; the marker force is the marker's mass times the
+    /// velocity change the Newton step gives it relative to the fluid,
     /// `F_e = m_e (U_e(t+1) - u_e(t))/dt`, `U(t+1) = u(t) + F_tot dt/m` at the vertices
     /// and both velocities taken at the vertices (so the fluid gets, marker by marker,
-    /// exactly the force that moved the membrane: action = reaction).
-    #[default]
+    /// exactly the force that moved the membrane: action = reaction). It agrees with
+    /// `peskin` within 2% in Poiseuille flow at r/d up to 0.75, but, like `peskin`, it
+    /// is limited by the membrane's stiffness: on the paper's scenes (Ca = 1e-3) at
+    /// r/d = 0.75 it goes unstable within a few hundred to twenty thousand steps at
+    /// l = 100, 200 and 500, so it is not the default.
     Newton,
-    /// The previous reading, kept for comparison: velocities read without the marker
-    /// force, `F_e = l_e (U_e - u*_e)/dt` with `U_e` the mean of eq. 13's velocities of
-    /// the element's vertices and `u*_e` read at the marker, `l_e` the element length.
-    /// The membrane then carries `2 m_v / l_e` (about mass_ratio R) times the force the
-    /// fluid gets; see the module docs for what that does.
+    /// The paper's form as Favier et al. write it (default): velocities read without
+    /// the marker force, `F_e = l_e (U_e - u*_e)/dt` with `U_e` the mean of eq. 13's
+    /// velocities of the element's vertices and `u*_e` read at the marker, `l_e` the
+    /// element length. The membrane then carries `2 m_v / l_e` (about mass_ratio R)
+    /// times the force the fluid gets (see the module docs): stable on every paper
+    /// scene tried, but its steady speed in Poiseuille flow is below `peskin`'s by 0.4%,
+    /// 1.6% and 5.9% at r/d = 0.25, 0.5 and 0.75.
+    #[default]
     Length,
 }
 
@@ -233,7 +242,7 @@ impl CapsuleSystem {
             kernel,
             coupling,
             intersection_check_every: 10,
-            direct_forcing: DirectForcing::Newton,
+            direct_forcing: DirectForcing::Length,
             forcing_iterations: 1,
             last: StepForces::default(),
             scratch: Vec::new(),

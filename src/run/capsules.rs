@@ -42,12 +42,7 @@ impl CapsuleRun {
         let Some(setup) = &res.capsules else {
             return Ok(None);
         };
-        let sys = CapsuleSystem::new(
-            setup.capsules.clone(),
-            setup.params,
-            setup.kernel,
-            setup.coupling,
-        );
+        let sys = setup.system();
         let csv_path = out.join("capsules.csv");
         let csv = CsvWriter::create(&csv_path, &COLUMNS)?;
         let origin = res.expansion.map_or([0.0, 0.0], |e| [0.0, e.axis_y]);

@@ -19,6 +19,8 @@ pub struct CapsuleSetup {
     pub kernel: TransferKernel,
     /// Coupling method.
     pub coupling: Coupling,
+    /// Direct-forcing variant of the dynamic coupling.
+    pub direct_forcing: crate::membrane::coupling::DirectForcing,
     /// Capsule diameters in nodes, in the same order.
     pub diameters: Vec<f64>,
 }
@@ -138,6 +140,7 @@ pub(super) fn resolve(
         params,
         kernel: spec.kernel,
         coupling: spec.coupling,
+        direct_forcing: spec.direct_forcing,
         diameters,
     })
 }
@@ -204,4 +207,18 @@ fn check_inside(
         }
     }
     Ok(())
+}
+
+impl CapsuleSetup {
+    /// The coupled system of these capsules, as the scene configures it.
+    pub fn system(&self) -> crate::membrane::CapsuleSystem {
+        let mut s = crate::membrane::CapsuleSystem::new(
+            self.capsules.clone(),
+            self.params,
+            self.kernel,
+            self.coupling,
+        );
+        s.direct_forcing = self.direct_forcing;
+        s
+    }
 }

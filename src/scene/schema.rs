@@ -328,6 +328,10 @@ pub struct Capsules {
     /// Lattice-marker transfer: `mls` (the paper's), `peskin4` or `roma3`.
     #[serde(default)]
     pub kernel: crate::ib::TransferKernel,
+    /// How the `dynamic` coupling forms the direct-forcing force: `newton` (the fluid
+    /// gets exactly the force that moved the membrane) or `length` (l_e (U - u)/dt).
+    #[serde(default)]
+    pub direct_forcing: crate::membrane::coupling::DirectForcing,
     /// Capillary number Ca = rho nu u_max / k_s.
     pub ca: f64,
     /// Bending number E_b = k_b / (k_s R^2).
