@@ -68,10 +68,27 @@ pub fn interpolate_with<R: Real>(
     stencils: &Stencils,
     map: &mut NodeMap,
 ) -> Vec<Probe> {
-    if map.slot.len() != is_solid.len() {
-        map.slot = vec![u32::MAX; is_solid.len()];
+    let nodes = distinct_nodes(stencils, map, is_solid.len());
+    let mut values = vec![None; nodes.len()];
+    node_values(
+        plan,
+        is_solid,
+        src,
+        conv_prev,
+        forcing,
+        tau,
+        &nodes,
+        &mut values,
+    );
+    gather_values(stencils, map, &nodes, &values)
+}
+
+/// The distinct nodes of `stencils` in order of first use; `map` then holds each one's
+/// slot (reset by [`gather_values`]).
+pub fn distinct_nodes(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usize) -> Vec<u32> {
+    if map.slot.len() != lattice_nodes {
+        map.slot = vec![u32::MAX; lattice_nodes];
     }
-    // Distinct nodes in order of first use, and each one's probe (None: solid).
     let mut nodes: Vec<u32> = Vec::new();
     for &n in &stencils.node {
         let s = &mut map.slot[n as usize];
@@ -80,14 +97,36 @@ pub fn interpolate_with<R: Real>(
             nodes.push(n);
         }
     }
-    let values: Vec<Option<Probe>> = nodes
-        .iter()
-        .map(|&n| {
-            let n = n as usize;
-            streamed(plan, is_solid, src, conv_prev, forcing, n)
-                .map(|g| node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau))
-        })
-        .collect();
+    nodes
+}
+
+/// The probe of each node of `nodes` (None: solid) into `out` (same length): the part
+/// that can run on several threads, each on its own slice.
+#[allow(clippy::too_many_arguments)]
+pub fn node_values<R: Real>(
+    plan: &Plan<R>,
+    is_solid: &[bool],
+    src: &[R],
+    conv_prev: &[R],
+    forcing: &Forcing<R>,
+    tau: f64,
+    nodes: &[u32],
+    out: &mut [Option<Probe>],
+) {
+    for (o, &n) in out.iter_mut().zip(nodes) {
+        let n = n as usize;
+        *o = streamed(plan, is_solid, src, conv_prev, forcing, n)
+            .map(|g| node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau));
+    }
+}
+
+/// Sum the node values into every point with its weights, then reset `map`.
+pub fn gather_values(
+    stencils: &Stencils,
+    map: &mut NodeMap,
+    nodes: &[u32],
+    values: &[Option<Probe>],
+) -> Vec<Probe> {
     let out = (0..stencils.len())
         .map(|p| {
             let mut acc = Probe::default();
@@ -106,7 +145,7 @@ pub fn interpolate_with<R: Real>(
             acc
         })
         .collect();
-    for &n in &nodes {
+    for &n in nodes {
         map.slot[n as usize] = u32::MAX;
     }
     out
@@ -166,5 +205,43 @@ mod tests {
         }
         // and a second call with the same scratch gives the same again
         assert_eq!(b.interpolate(&st), got);
+    }
+
+    /// The threaded path (>= 256 distinct nodes on 2 threads) gives the same bits as
+    /// one thread.
+    #[test]
+    fn threaded_matches_one_thread() {
+        let mut d = Domain::new_box(
+            64,
+            48,
+            [
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+                EdgeBc::Wall,
+                EdgeBc::Wall,
+            ],
+            0.8,
+        );
+        d.init_u = Some(
+            (0..64 * 48)
+                .map(|n| [0.01 * ((n % 11) as f64 - 5.0), 0.002 * ((n % 7) as f64)])
+                .collect(),
+        );
+        let mut one = CpuBackend::<f32>::new(&d, 1);
+        let mut two = CpuBackend::<f32>::new(&d, 2);
+        one.step(2);
+        two.step(2);
+        let mut st = Stencils {
+            start: vec![0],
+            ..Default::default()
+        };
+        for p in 0..400u32 {
+            for k in 0..9u32 {
+                st.node.push((p * 7 + k * 13) % (64 * 48));
+                st.weight.push(0.05 + 0.001 * ((p + k) % 17) as f64);
+            }
+            st.start.push(st.node.len() as u32);
+        }
+        assert_eq!(one.interpolate(&st), two.interpolate(&st));
     }
 }

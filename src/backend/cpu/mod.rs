@@ -528,16 +528,55 @@ impl<R: Real> Backend for CpuBackend<R> {
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
         let mut map = std::mem::take(&mut self.node_map);
-        let out = interpolate::interpolate_with(
-            &self.plan,
-            &self.domain.solid,
-            self.buf[self.cur].as_slice(),
-            &self.conv[self.cur],
-            &self.forcing(),
-            self.domain.tau,
-            stencils,
-            &mut map,
-        );
+        let nodes = interpolate::distinct_nodes(stencils, &mut map, self.plan.nodes);
+        let mut values = vec![None; nodes.len()];
+        {
+            // The per-node moments on every thread, each on its own contiguous slice.
+            let (plan, solid, forcing) = (&self.plan, &self.domain.solid, self.forcing());
+            let (src, conv, tau) = (
+                self.buf[self.cur].as_slice(),
+                &self.conv[self.cur][..],
+                self.domain.tau,
+            );
+            let t = self.pool.threads();
+            if t == 1 || nodes.len() < 256 {
+                interpolate::node_values(
+                    plan,
+                    solid,
+                    src,
+                    conv,
+                    &forcing,
+                    tau,
+                    &nodes,
+                    &mut values,
+                );
+            } else {
+                let chunk = nodes.len().div_ceil(t);
+                let len = values.len();
+                let out = SendPtr(values.as_mut_ptr());
+                let out = &out;
+                let nodes = &nodes;
+                let job = move |id: usize| {
+                    let a = (id * chunk).min(len);
+                    let b = ((id + 1) * chunk).min(len);
+                    // SAFETY: thread `id` alone writes values[a..b]; `values` outlives
+                    // the job (pool.run returns only when every thread is done).
+                    let mine = unsafe { std::slice::from_raw_parts_mut(out.0.add(a), b - a) };
+                    interpolate::node_values(
+                        plan,
+                        solid,
+                        src,
+                        conv,
+                        &forcing,
+                        tau,
+                        &nodes[a..b],
+                        mine,
+                    );
+                };
+                self.pool.run(&job);
+            }
+        }
+        let out = interpolate::gather_values(stencils, &mut map, &nodes, &values);
         self.node_map = map;
         out
     }
