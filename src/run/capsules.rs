@@ -33,7 +33,6 @@ pub struct CapsuleRun {
     reach: f64,
     /// (t*, per capsule [x_cm/d, u_cm_x/u_max, stretch]) for the plot.
     series: Vec<(f64, Vec<[f64; 3]>)>,
-    domain: crate::domain::Domain,
 }
 
 impl CapsuleRun {
@@ -63,7 +62,6 @@ impl CapsuleRun {
             // probes, 1.2 dx out, for the dynamic coupling).
             reach: setup.kernel.half_width() + setup.params.probe_distance,
             series: Vec::new(),
-            domain: res.domain.clone(),
         }))
     }
 
@@ -88,9 +86,9 @@ impl CapsuleRun {
     /// Outlines for frames: each capsule's vertices in lattice coordinates, shifted by
     /// whole periods into the lattice across periodic edges (positions in the series
     /// stay unwrapped, so x_cm/d keeps growing).
-    pub fn outlines(&self) -> Vec<Vec<[f64; 2]>> {
+    pub fn outlines(&self, domain: &crate::domain::Domain) -> Vec<Vec<[f64; 2]>> {
         let mut sys = self.sys.clone();
-        sys.wrap_periodic(&self.domain);
+        sys.wrap_periodic(domain);
         sys.capsules.iter().map(|c| c.x.clone()).collect()
     }
 
@@ -114,11 +112,6 @@ impl CapsuleRun {
         }
         self.series.push((t, per));
         Ok(())
-    }
-
-    /// Membrane vertices as VTK PolyData.
-    pub fn write_vtp(&self, path: &Path, t: f64) -> Result<(), OutputError> {
-        output::write_vtp(path, &self.outlines(), Some(t), output::VtkEncoding::Binary)
     }
 
     /// Close `capsules.csv` and draw `capsules.png`: x_cm/d, u_cm_x/u_max and the

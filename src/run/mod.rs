@@ -158,10 +158,19 @@ pub fn run(
             }
         }
         if frames.peek() == Some(&s) {
-            let outlines = caps.as_ref().map(|c| c.outlines()).unwrap_or_default();
+            let outlines = caps
+                .as_ref()
+                .map(|c| c.outlines(&res.domain))
+                .unwrap_or_default();
             let k = sink.frame(s, t, &fields, &outlines)?;
-            if let Some(c) = &caps {
-                c.write_vtp(&opts.out.join(format!("fields/capsules_{k:04}.vtp")), t)?;
+            if caps.is_some() {
+                let path = opts.out.join(format!("fields/capsules_{k:04}.vtp"));
+                crate::output::write_vtp(
+                    &path,
+                    &outlines,
+                    Some(t),
+                    crate::output::VtkEncoding::Binary,
+                )?;
             }
             frames.next();
         }

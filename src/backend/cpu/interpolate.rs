@@ -159,13 +159,11 @@ mod tests {
     use crate::backend::Backend;
     use crate::domain::{Domain, EdgeBc};
 
-    /// The deduplicating path gives the same bits as evaluating every entry alone
-    /// (`interpolate` with a fresh map per point), with overlapping stencils.
-    #[test]
-    fn dedup_matches_per_entry_evaluation_bit_for_bit() {
+    /// A periodic channel between walls with a patterned, non-trivial initial velocity.
+    fn sheared_channel(nx: usize, ny: usize, px: usize, py: usize) -> Domain {
         let mut d = Domain::new_box(
-            24,
-            16,
+            nx,
+            ny,
             [
                 EdgeBc::Periodic,
                 EdgeBc::Periodic,
@@ -174,11 +172,21 @@ mod tests {
             ],
             0.8,
         );
-        d.init_u = Some(
-            (0..24 * 16)
-                .map(|n| [0.01 * ((n % 7) as f64 - 3.0), 0.003 * ((n % 5) as f64)])
-                .collect(),
-        );
+        let u = |n: usize| {
+            [
+                0.01 * ((n % px) as f64 - (px / 2) as f64),
+                0.002 * ((n % py) as f64),
+            ]
+        };
+        d.init_u = Some((0..nx * ny).map(u).collect());
+        d
+    }
+
+    /// The deduplicating path gives the same bits as evaluating every entry alone
+    /// (`interpolate` with a fresh map per point), with overlapping stencils.
+    #[test]
+    fn dedup_matches_per_entry_evaluation_bit_for_bit() {
+        let d = sheared_channel(24, 16, 7, 5);
         let mut b = CpuBackend::<f64>::new(&d, 1);
         b.step(3);
         // 30 points whose 3x3 stencils overlap, one touching the wall row.
@@ -211,22 +219,7 @@ mod tests {
     /// one thread.
     #[test]
     fn threaded_matches_one_thread() {
-        let mut d = Domain::new_box(
-            64,
-            48,
-            [
-                EdgeBc::Periodic,
-                EdgeBc::Periodic,
-                EdgeBc::Wall,
-                EdgeBc::Wall,
-            ],
-            0.8,
-        );
-        d.init_u = Some(
-            (0..64 * 48)
-                .map(|n| [0.01 * ((n % 11) as f64 - 5.0), 0.002 * ((n % 7) as f64)])
-                .collect(),
-        );
+        let d = sheared_channel(64, 48, 11, 7);
         let mut one = CpuBackend::<f32>::new(&d, 1);
         let mut two = CpuBackend::<f32>::new(&d, 2);
         one.step(2);

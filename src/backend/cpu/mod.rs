@@ -538,41 +538,28 @@ impl<R: Real> Backend for CpuBackend<R> {
                 &self.conv[self.cur][..],
                 self.domain.tau,
             );
-            let t = self.pool.threads();
-            if t == 1 || nodes.len() < 256 {
-                interpolate::node_values(
-                    plan,
-                    solid,
-                    src,
-                    conv,
-                    &forcing,
-                    tau,
-                    &nodes,
-                    &mut values,
-                );
+            // Few nodes: not worth waking the pool.
+            let parts = if nodes.len() < 256 {
+                1
             } else {
-                let chunk = nodes.len().div_ceil(t);
-                let len = values.len();
-                let out = SendPtr(values.as_mut_ptr());
-                let out = &out;
-                let nodes = &nodes;
-                let job = move |id: usize| {
-                    let a = (id * chunk).min(len);
-                    let b = ((id + 1) * chunk).min(len);
-                    // SAFETY: thread `id` alone writes values[a..b]; `values` outlives
-                    // the job (pool.run returns only when every thread is done).
-                    let mine = unsafe { std::slice::from_raw_parts_mut(out.0.add(a), b - a) };
-                    interpolate::node_values(
-                        plan,
-                        solid,
-                        src,
-                        conv,
-                        &forcing,
-                        tau,
-                        &nodes[a..b],
-                        mine,
-                    );
-                };
+                self.pool.threads()
+            };
+            let chunk = nodes.len().div_ceil(parts).max(1);
+            let len = values.len();
+            let out = SendPtr(values.as_mut_ptr());
+            let out = &out;
+            let nodes = &nodes;
+            let job = move |id: usize| {
+                let a = (id * chunk).min(len);
+                let b = ((id + 1) * chunk).min(len);
+                // SAFETY: thread `id` alone writes values[a..b]; `values` outlives the
+                // job (it runs on this thread or pool.run returns when all are done).
+                let mine = unsafe { std::slice::from_raw_parts_mut(out.0.add(a), b - a) };
+                interpolate::node_values(plan, solid, src, conv, &forcing, tau, &nodes[a..b], mine);
+            };
+            if parts == 1 {
+                job(0);
+            } else {
                 self.pool.run(&job);
             }
         }
