@@ -58,7 +58,7 @@ pub enum Profile {
     Uniform,
 }
 
-/// Boundary condition on one domain edge (DESIGN.md section 2).
+/// Boundary condition on one domain edge (docs/PHYSICS.md, boundaries).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum EdgeBc {

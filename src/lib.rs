@@ -2,15 +2,16 @@
 //!
 //! A D2Q9 lattice Boltzmann fluid (BGK, Guo forcing) coupled through an immersed
 //! boundary to mass-spring membranes, on wgpu compute shaders or a multithreaded CPU
-//! path with the same physics. See `DESIGN.md` in the shared folder and README.md.
+//! path with the same physics. See docs/PHYSICS.md and README.md.
 //!
 //! Layout: [`lattice`] (tables, per-cell operators, units), [`domain`] (the resolved
 //! problem), [`scene`] (TOML scenes), [`backend`] (cpu, gpu), [`membrane`] and [`ib`]
-//! (capsules), [`run`] (the driver), [`output`] (PNG, VTK, CSV, JSON), [`study`]
+//! (capsules), [`run`] (the driver), [`output`] (PNG, VTK, CSV, JSON), [`converge`]
 //! (accuracy against cost), [`cli`].
 
 pub mod backend;
 pub mod cli;
+pub mod converge;
 pub mod domain;
 pub mod ib;
 pub mod lattice;
@@ -18,4 +19,3 @@ pub mod membrane;
 pub mod output;
 pub mod run;
 pub mod scene;
-pub mod study;

@@ -145,7 +145,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             json,
         } => {
             let threads = crate::backend::available_threads();
-            let s = crate::study::run(scene.as_deref(), &l, &precision, until, backend, threads)?;
+            let s =
+                crate::converge::run(scene.as_deref(), &l, &precision, until, backend, threads)?;
             print!("{s}");
             if let Some(p) = json {
                 crate::output::write_summary(&p, &s)?;

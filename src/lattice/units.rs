@@ -88,7 +88,7 @@ mod tests {
 
     #[test]
     fn paper_numbers() {
-        // DESIGN.md: Re = 0.1, tau = 1, d = 100 gives u_max = Re/(6 d) ~ 1.7e-4, T = 6 d^2 / Re.
+        // The paper: Re = 0.1, tau = 1, d = 100 gives u_max = Re/(6 d) ~ 1.7e-4, T = 6 d^2 / Re.
         let u = PaperUnits::new(0.1, 1e-3, 1.0, 100.0);
         assert!((u.nu - 1.0 / 6.0).abs() < 1e-15);
         assert!((u.u_max - 0.1 / 600.0).abs() < 1e-15);

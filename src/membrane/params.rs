@@ -1,4 +1,4 @@
-//! Membrane parameters (paper eqs. 6-13; DESIGN.md section 2) and the choices the
+//! Membrane parameters (paper eqs. 6-13; docs/PHYSICS.md, membrane) and the choices the
 //! paper leaves open.
 
 use serde::{Deserialize, Serialize};
@@ -39,7 +39,7 @@ pub struct MembraneParams {
     /// Stretching constant k_s (eq. 6); the caller derives it from Ca:
     /// `k_s = rho nu u_max / Ca` (see `lattice::units::ks_from_ca`).
     pub k_s: f64,
-    /// Bending number E_b = k_b / (k_s R^2), R the radius (DESIGN.md default 0.05).
+    /// Bending number E_b = k_b / (k_s R^2), R the radius (default 0.05, docs/PHYSICS.md).
     /// Zero switches bending off.
     pub e_b: f64,
     /// Bending formulation.

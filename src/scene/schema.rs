@@ -1,5 +1,5 @@
 //! The TOML schema of a scene. Every struct refuses unknown keys; defaults are the
-//! ones DESIGN.md fixes.
+//! ones docs/PHYSICS.md fixes.
 
 use crate::domain::{EdgeBc, Profile};
 use crate::output::Quantity;

@@ -134,7 +134,7 @@ pub fn channel_domain(nx: usize, ny: usize) -> Domain {
     )
 }
 
-/// The DESIGN.md benchmark: [`channel_domain`] of 1500 x 500 with default options.
+/// The reference benchmark: [`channel_domain`] of 1500 x 500 with default options.
 pub fn bench_default() -> BenchReport {
     bench(&channel_domain(1500, 500), &BenchOptions::default())
 }

@@ -5,7 +5,7 @@ use capflow::backend::{BackendKind, Precision};
 
 #[test]
 fn error_falls_with_resolution_and_f32_tracks_f64() {
-    let s = capflow::study::run(
+    let s = capflow::converge::run(
         None,
         &[30, 40, 60],
         &[Precision::F32, Precision::F64],
