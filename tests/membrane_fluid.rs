@@ -124,7 +124,7 @@ struct Opts {
 impl Default for Opts {
     fn default() -> Self {
         Self {
-            traction: Traction::Outer,
+            traction: Traction::Outside,
             mass_ratio: 1.0,
             forcing: DirectForcing::Newton,
             iters: 1,
@@ -203,7 +203,7 @@ fn channel_at(
         ratios.iter().copied().fold(0.0, f64::max),
     ];
     let l = &sys.last;
-    let body = if coupling == Coupling::Dynamic && o.traction == Traction::Outer {
+    let body = if coupling == Coupling::Dynamic && o.traction == Traction::Outside {
         c.vertex_mass * n as f64 * g
     } else {
         0.0

@@ -170,6 +170,7 @@ fn capsule_overhead(
         scene.capsules = Some(crate::scene::Capsules {
             coupling: Default::default(),
             kernel: Default::default(),
+            traction: Default::default(),
             direct_forcing: Default::default(),
             ca: 1e-3,
             e_b: 0.05,

@@ -188,6 +188,20 @@ pub fn element_hydro_forces(c: &Capsule, probes: &[Probe]) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// Element loads from several probe sets: `sum_k w_k F_e(probes_k)` with the
+/// element forces of [`element_hydro_forces`] and `sets[k]` read at the k-th entry
+/// `(distance, w_k)` of `weights` (see [`crate::membrane::Traction::probes`]).
+pub fn element_loads(c: &Capsule, weights: &[(f64, f64)], sets: &[&[Probe]]) -> Vec<[f64; 2]> {
+    let mut fe = vec![[0.0; 2]; c.nv()];
+    for (&(_, w), probes) in weights.iter().zip(sets) {
+        for (a, b) in fe.iter_mut().zip(element_hydro_forces(c, probes)) {
+            a[0] += w * b[0];
+            a[1] += w * b[1];
+        }
+    }
+    fe
+}
+
 /// Add the element hydrodynamic forces to the vertices, half to each end.
 pub fn add_element_forces_to_vertices(fe: &[[f64; 2]], f: &mut [[f64; 2]]) {
     let n = f.len();

@@ -18,18 +18,60 @@ pub enum BendingForm {
     Paper,
 }
 
-/// Which traction the hydrodynamic probes give the membrane (dynamic coupling).
+/// Which load the hydrodynamic probes give the membrane (dynamic coupling). `h` is
+/// [`MembraneParams::probe_distance`] (paper: 1.2 dx); `t(s)` the traction
+/// `-(p - p0) n + sigma.n` of the fluid read at distance `s` along the element's
+/// outward normal `n`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Traction {
-    /// The paper's eq. 11: the outer fluid's traction only, from a probe outside each
-    /// element.
+    /// The jump of the traction across the membrane, each side's traction
+    /// extrapolated linearly to the membrane from two probes on that side:
+    /// `[2 t(h) - t(2h)] - [2 t(-h) - t(-2h)]` (default). Fluid on both sides, so a
+    /// uniform pressure offset gives no load, and neither does any pressure or
+    /// viscous-stress field linear across the membrane (element by element, exactly):
+    /// the load is the discontinuity the membrane itself sustains. No body force acts
+    /// on the membrane's mass (the enclosed fluid carries its own).
     #[default]
-    Outer,
-    /// The jump across the membrane, outer minus inner traction, from a second probe
-    /// at the same distance inside: the load a membrane with fluid on both sides
-    /// carries (what the `peskin` coupling implies).
     Jump,
+    /// The plain difference of one probe on each side, `t(h) - t(-h)`: gauge-free,
+    /// but a field linear across the membrane leaves `2 h (n.grad) t` on each element
+    /// (a net drag `-2 h sum_e (n n l)_e . grad p` in a pressure gradient). For
+    /// comparison.
+    JumpAtProbes,
+    /// The paper's eq. 11: the outside fluid's traction only, `t(h)`, with p0 = cs^2
+    /// (rho = 1) and the domain's body force on the membrane mass, which stands for the
+    /// capsule's content. The load depends on the pressure gauge: a uniform offset
+    /// `dp` squeezes the capsule like an inner pressure `-dp`.
+    Outside,
+}
+
+impl Traction {
+    /// The probes this load reads, as (distance along the outward normal in units of
+    /// `h`, weight): the element load is `sum weight * t(distance h)`.
+    pub fn probes(self) -> &'static [(f64, f64)] {
+        match self {
+            Traction::Jump => &[(1.0, 2.0), (2.0, -1.0), (-1.0, -2.0), (-2.0, 1.0)],
+            Traction::JumpAtProbes => &[(1.0, 1.0), (-1.0, -1.0)],
+            Traction::Outside => &[(1.0, 1.0)],
+        }
+    }
+
+    /// Whether the domain's body force acts on the membrane mass (only where the mass
+    /// stands for the content, i.e. without an inner probe).
+    pub fn body_force_on_mass(self) -> bool {
+        self == Traction::Outside
+    }
+
+    /// Farthest reach of the probes outside the membrane, in units of `h`.
+    pub fn outer_reach(self) -> f64 {
+        self.probes().iter().map(|p| p.0).fold(0.0, f64::max)
+    }
+
+    /// Deepest reach of the probes inside the membrane, in units of `h` (0: none).
+    pub fn inner_reach(self) -> f64 {
+        self.probes().iter().map(|p| -p.0).fold(0.0, f64::max)
+    }
 }
 
 /// Mechanical parameters of every capsule (lattice units).
@@ -61,7 +103,8 @@ pub struct MembraneParams {
     pub probe_distance: f64,
     /// Include the hydrodynamic element forces (dynamic coupling only).
     pub hydrodynamic: bool,
-    /// Outer traction (the paper) or the jump across the membrane.
+    /// The load the probes give: the jump across the membrane (default) or the
+    /// paper's outside traction.
     pub traction: Traction,
     /// Largest allowed vertex displacement in one step (dx); beyond it a step fails.
     pub max_step_displacement: f64,
@@ -82,7 +125,7 @@ impl Default for MembraneParams {
             mass_ratio: 1.0,
             probe_distance: 1.2,
             hydrodynamic: true,
-            traction: Traction::Outer,
+            traction: Traction::Jump,
             max_step_displacement: 0.5,
             max_area_error: 0.2,
         }

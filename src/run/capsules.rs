@@ -59,8 +59,9 @@ impl CapsuleRun {
                 f64::INFINITY
             },
             // A capsule's stencil reaches its half-width beyond the vertices (plus the
-            // probes, 1.2 dx out, for the dynamic coupling).
-            reach: setup.kernel.half_width() + setup.params.probe_distance,
+            // outermost probe for the dynamic coupling: 2.4 dx with the jump).
+            reach: setup.kernel.half_width()
+                + setup.params.traction.outer_reach() * setup.params.probe_distance,
             series: Vec::new(),
         }))
     }

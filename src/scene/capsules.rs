@@ -71,12 +71,15 @@ pub(super) fn resolve(
         ));
     }
     let nu = units::nu_from_tau(domain.tau);
-    let k_s = units::ks_from_ca(spec.ca, nu, u_ref);
+    // Ca = rho nu u_max / k_s and the mass ratio refer to the fluid's density
+    let rho = reference_density(domain);
+    let k_s = rho * units::ks_from_ca(spec.ca, nu, u_ref);
     let mut params = MembraneParams::with_ks(k_s);
     params.e_b = spec.e_b;
     params.k_a = spec.k_a;
     params.p_ref = spec.p_ref;
     params.mass_ratio = spec.mass_ratio;
+    params.traction = spec.traction;
 
     // Centres and diameters in lattice units, with the key that placed each.
     let mut placed: Vec<([f64; 2], f64, String)> = Vec::new();
@@ -130,7 +133,7 @@ pub(super) fn resolve(
             spec.vertex_spacing
                 .map(|s| ((std::f64::consts::PI * diam / s).round() as usize).max(8))
         });
-        let c = Capsule::circle(*centre, *diam, nv, spec.mass_ratio)
+        let c = Capsule::circle(*centre, *diam, nv, rho * spec.mass_ratio)
             .map_err(|e| invalid(file, what, e.to_string()))?;
         capsules.push(c);
         diameters.push(*diam);
@@ -143,6 +146,19 @@ pub(super) fn resolve(
         direct_forcing: spec.direct_forcing,
         diameters,
     })
+}
+
+/// The fluid's reference density: that of the first pressure edge (left, right,
+/// bottom, top), else 1. With the jump traction a capsule then sees the same
+/// dimensionless problem, and so does the same thing, at any mean density.
+pub fn reference_density(domain: &Domain) -> f64 {
+    Side::ALL
+        .iter()
+        .find_map(|&s| match domain.edge(s) {
+            EdgeBc::Pressure { rho } => Some(rho),
+            _ => None,
+        })
+        .unwrap_or(1.0)
 }
 
 /// A capsule must lie in the fluid with a gap of at least 1 dx to every wall (solid

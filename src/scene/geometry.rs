@@ -202,9 +202,27 @@ fn expansion(
     let nu = units::nu_from_tau(scene.flow.tau);
     let u_max = units::u_max_from_re(re, nu, d as f64);
     check_mach(file, "flow.re", u_max, warnings)?;
+    let outlet_rho = match (e.outlet, e.outlet_rho) {
+        (_, None) => 1.0,
+        (Outlet::Pressure, Some(r)) if r.is_finite() && r > 0.5 && r < 1.5 => r,
+        (Outlet::Pressure, Some(r)) => {
+            return Err(invalid(
+                file,
+                "geometry.outlet_rho",
+                format!("must be a finite density in (0.5, 1.5), got {r}"),
+            ))
+        }
+        (_, Some(_)) => {
+            return Err(invalid(
+                file,
+                "geometry.outlet_rho",
+                "only applies to outlet = \"pressure\"",
+            ))
+        }
+    };
     let outlet = match e.outlet {
         Outlet::Convective => EdgeBc::Convective,
-        Outlet::Pressure => EdgeBc::Pressure { rho: 1.0 },
+        Outlet::Pressure => EdgeBc::Pressure { rho: outlet_rho },
         Outlet::ZeroGradient => EdgeBc::ZeroGradient,
     };
     let mut dom = Domain::new_box(
@@ -228,6 +246,10 @@ fn expansion(
                 dom.solid[i] = true;
             }
         }
+    }
+    if outlet_rho != 1.0 {
+        // start at rest at the outlet's density, not with a pressure step there
+        dom.init_drho = Some(vec![outlet_rho - 1.0; nx * ny]);
     }
     let layout = ExpansionLayout {
         d,

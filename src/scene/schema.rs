@@ -66,6 +66,10 @@ pub struct Expansion {
     /// Outlet condition.
     #[serde(default = "default_outlet")]
     pub outlet: Outlet,
+    /// Density of the `pressure` outlet (default 1); the fluid starts at rest at this
+    /// density. Only with `outlet = "pressure"`.
+    #[serde(default)]
+    pub outlet_rho: Option<f64>,
 }
 
 fn default_lc() -> f64 {
@@ -332,6 +336,10 @@ pub struct Capsules {
     /// gets exactly the force that moved the membrane) or `length` (l_e (U - u)/dt).
     #[serde(default)]
     pub direct_forcing: crate::membrane::coupling::DirectForcing,
+    /// Load of the fluid on the membrane (dynamic coupling): `jump` across it
+    /// (default, gauge-free), `jump_at_probes` or the paper's `outside`.
+    #[serde(default)]
+    pub traction: crate::membrane::Traction,
     /// Capillary number Ca = rho nu u_max / k_s.
     pub ca: f64,
     /// Bending number E_b = k_b / (k_s R^2).

@@ -5,10 +5,7 @@ use super::{stencils, sum, CapsuleSystem, DirectForcing, StepForces, DT};
 use crate::backend::{Backend, Probe, Stencils};
 use crate::domain::Domain;
 use crate::ib::{gather_range, prefix, spread};
-use crate::membrane::forces::{
-    add_element_forces_to_vertices, element_hydro_forces, internal_forces,
-};
-use crate::membrane::params::Traction;
+use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
 use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;
 
@@ -44,15 +41,15 @@ pub fn dynamic_step(
     for c in caps.iter() {
         pts.extend_from_slice(&c.x);
     }
-    let jump = p.hydrodynamic && p.traction == Traction::Jump;
-    if p.hydrodynamic {
+    // probe sets in the order of `Traction::probes`, each over all capsules
+    let probe_sets: &[(f64, f64)] = if p.hydrodynamic {
+        p.traction.probes()
+    } else {
+        &[]
+    };
+    for &(s, _) in probe_sets {
         for c in caps.iter() {
-            pts.extend(c.probe_points(p.probe_distance));
-        }
-    }
-    if jump {
-        for c in caps.iter() {
-            pts.extend(c.probe_points(-p.probe_distance));
+            pts.extend(c.probe_points(s * p.probe_distance));
         }
     }
     // 2. interpolate. Newton: the lattice's own velocity u = (sum f e + F/2)/rho with
@@ -74,7 +71,7 @@ pub fn dynamic_step(
     let v0 = if newton { 0 } else { n_tot };
     let (at_markers, rest) = probes.split_at(v0);
     let (at_vertices, rest) = rest.split_at(n_tot);
-    let (at_probes, at_inner) = rest.split_at(if p.hydrodynamic { n_tot } else { 0 });
+    let at_probes: Vec<&[Probe]> = rest.chunks(n_tot.max(1)).collect();
     // 3. forces
     let mut f = internal_forces(caps, &p);
     let g = backend.domain().body_force;
@@ -82,7 +79,7 @@ pub fn dynamic_step(
     let mut off = 0;
     for (c, fc) in caps.iter().zip(f.iter_mut()) {
         last.internal.push(sum(fc));
-        if g != [0.0; 2] && p.traction == Traction::Outer {
+        if g != [0.0; 2] && p.traction.body_force_on_mass() {
             // the uniform body force acts on the membrane's mass too (rho0 = 1)
             for fv in fc.iter_mut() {
                 fv[0] += c.vertex_mass * g[0];
@@ -90,14 +87,8 @@ pub fn dynamic_step(
             }
         }
         if p.hydrodynamic {
-            let mut fe = element_hydro_forces(c, &at_probes[off..off + c.nv()]);
-            if jump {
-                let fi = element_hydro_forces(c, &at_inner[off..off + c.nv()]);
-                for (a, b) in fe.iter_mut().zip(&fi) {
-                    a[0] -= b[0];
-                    a[1] -= b[1];
-                }
-            }
+            let sets: Vec<&[Probe]> = at_probes.iter().map(|a| &a[off..off + c.nv()]).collect();
+            let fe = element_loads(c, probe_sets, &sets);
             last.hydrodynamic.push(sum(&fe));
             add_element_forces_to_vertices(&fe, fc);
         } else {
