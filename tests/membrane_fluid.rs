@@ -256,6 +256,38 @@ fn poiseuille_capsule_stays_on_axis_and_couplings_agree_on_its_steady_speed() {
     }
 }
 
+/// The default load, the jump across the membrane, against peskin (whose massless
+/// membrane has fluid on both sides too) and against the paper's outside traction,
+/// in the same channel: the jump leaves no drag of its own (see
+/// `membrane::coupling`, "The fluid's load"). Measured (f64): 0.24 %, 0.34 % and
+/// 1.63 % from peskin at r/d = 0.25, 0.5 and 0.75; the plain probe difference
+/// (`JumpAtProbes`) is slower by 1.39 % and 1.67 % at the first two, which the 1 %
+/// bound there catches.
+#[test]
+fn poiseuille_jump_traction_agrees_with_peskin() {
+    let jump = Opts {
+        traction: Traction::Jump,
+        ..Opts::default()
+    };
+    for (rd, bound) in [(0.25, 0.01), (0.5, 0.01), (0.75, 0.02)] {
+        let j = channel(rd, 0.05, Coupling::Dynamic, jump, STEPS);
+        let pe = channel(rd, 0.05, Coupling::Peskin, jump, STEPS);
+        let rel = (j.speed - pe.speed).abs() / pe.speed;
+        eprintln!(
+            "r/d {rd}: jump {:.4} (D {:.2e}, A/A0 {:.6}), peskin {:.4} (D {:.2e}), differ by {:.2}%",
+            j.speed,
+            j.taylor,
+            j.area_ratio,
+            pe.speed,
+            pe.taylor,
+            100.0 * rel
+        );
+        assert!(j.offset < 1e-3, "r/d {rd}: left the axis: {j:?}");
+        assert!(j.imbalance < 1e-10, "r/d {rd}: {j:?}");
+        assert!(rel < bound, "r/d {rd}: {j:?} vs {pe:?}");
+    }
+}
+
 fn speed_falls_as_r_over_d_grows(coupling: Coupling, steady: f64) {
     let mut speeds = Vec::new();
     for rd in [0.25, 0.5, 0.75] {

@@ -4,22 +4,18 @@
 //! **`dynamic`** (the paper's, "dynamic IB" with direct forcing after Favier et al.).
 //! Per step, with all capsules' positions X(t):
 //! 1. one stencil set for the element markers, the vertices and (if hydrodynamic
-//!    forces are on) the probes at 1.2 dx along each element's outward normal;
+//!    forces are on) the probes along each element's normal that the
+//!    [`Traction`](crate::membrane::Traction) reads (default: at 1.2 and 2.4 dx on
+//!    each side);
 //! 2. interpolate the fluid: with [`DirectForcing::Newton`] the velocity is
 //!    the lattice's own, `u = (sum f e + F/2)/rho` with the force the fluid is under
 //!    (body force and the previous step's marker force), i.e. the velocity the
 //!    collision uses; with [`DirectForcing::Length`] the previous marker
 //!    force is cleared first (`u* = (sum f e + F_body/2)/rho`);
-//! 3. vertex forces: internal (stretch, bending, area, repulsion), plus hydrodynamic
-//!    (eq. 11: `F_e = (-cs^2 drho n + sigma.n) l_e` at each probe, half to each
-//!    vertex; with [`Traction::Jump`](crate::membrane::Traction::Jump) minus the same from a probe inside), plus, with
-//!    [`Traction::Outer`](crate::membrane::Traction::Outer), the domain's uniform body force on the vertex mass,
-//!    `m_v F_body / rho0`. The last is not in the paper (its flows are pressure
-//!    driven): with a body force in place of a pressure gradient, the outer traction
-//!    on a capsule moving with the flow integrates to `-F_body A`, and a capsule whose
-//!    mass stands for its content (mass ratio 1) would be held back by exactly that.
-//!    With the jump traction the inner fluid passes its body force on through the
-//!    inner probes, and the (zero-volume) membrane gets none;
+//! 3. vertex forces: internal (stretch, bending, area, repulsion), plus the
+//!    hydrodynamic load on each element, half to each vertex (see "The fluid's load"
+//!    below), plus, with [`Traction::Outside`](crate::membrane::Traction::Outside)
+//!    only, the domain's uniform body force on the vertex mass, `m_v F_body / rho0`;
 //! 4. `Newton`: the marker force is fixed, `F_e = (F_tot,a + F_tot,b)/2` from the
 //!    element's two vertices (see 5), and the vertex velocities read in 2 are brought
 //!    to the ones this step's collision will use: `u(t) = u_read + I_v (S F(t) -
@@ -77,13 +73,45 @@
 //!   which the mass-weighted force would hand back to the fluid amplified by
 //!   `m_v / l_e` (unstable within a few hundred steps).
 //!
-//! What `Newton` does not change: the fluid also gets the probe traction back, so the
-//! membrane's load is the outer traction on top of the no-slip reaction (the paper's
-//! scheme has both). The capsule deforms up to twice as much as with peskin, which
-//! costs well under 2 % of speed. The jump traction ([`Traction::Jump`](crate::membrane::Traction::Jump)) leaves a net
-//! drag in a driven flow (the probes, 1.2 dx off the membrane, sample rings enclosing
-//! `pi (R +- 1.2)^2` rather than `pi R^2`), so the paper's outer traction stays the
-//! default.
+//! What `Newton` does not change: the fluid also gets the probe load back, so the
+//! membrane's load is the hydrodynamic load on top of the no-slip reaction (the
+//! paper's scheme has both). With the paper's outside traction the capsule deforms up
+//! to twice as much as with peskin, which costs well under 2 % of speed.
+//!
+//! **The fluid's load** ([`Traction`](crate::membrane::Traction)). The membrane has
+//! fluid on both sides, so its load is the jump of the traction `t = -(p - p0) n +
+//! sigma.n` across it. The probes cannot sit on the membrane (the lattice there
+//! carries the membrane's own, smeared, forcing), so each side's traction is
+//! extrapolated to it from two probes on that side, `t(0+) = 2 t(h) - t(2h)`,
+//! `t(0-) = 2 t(-h) - t(-2h)` (h = 1.2 dx), and the load is `(t(0+) - t(0-)) l_e`.
+//! This is exact, element by element, for every field linear across the membrane: a
+//! uniform pressure offset (the gauge), a uniform pressure gradient and a linear
+//! viscous stress give no load at all, so a neutrally buoyant capsule in a fluid at
+//! hydrostatic rest, or carried by a smooth flow it does not disturb, feels nothing;
+//! what is left is the discontinuity the membrane itself sustains
+//! (`tests/membrane_traction.rs`). The plain difference `t(h) - t(-h)`
+//! ([`Traction::JumpAtProbes`](crate::membrane::Traction::JumpAtProbes)) is also
+//! gauge-free but reads `2 h (n.grad) t` from a linear field: on a circle in a
+//! pressure gradient a net `-h P grad p` (P the perimeter), a drag in a driven flow,
+//! and an element-by-element pattern that deforms the capsule (Taylor D 4x that of
+//! the jump on the paper's r/d = 0.5 scene). The paper's eq. 11 reads the outside
+//! fluid alone ([`Traction::Outside`](crate::membrane::Traction::Outside)) with
+//! `p0 = cs^2 (rho = 1)`: a uniform pressure offset then squeezes the capsule, and
+//! the area and perimeter follow the mean density (docs/CHOICES.md has the numbers).
+//!
+//! **Mass and body force under the jump.** The enclosed fluid is lattice fluid: it
+//! carries its own mass and its own body force, and what it exerts on the membrane
+//! reaches it through the inner probes. The membrane itself has zero thickness and is
+//! neutrally buoyant, so no body force acts on the vertex mass. That mass (mass_ratio
+//! `rho0 pi R^2 / nv`) is not inertia the membrane keeps: every step the vertex starts
+//! from the fluid's velocity and the fluid receives the whole force that moved it
+//! (`Newton`), so `m_v` only sets how far the vertex moves relative to the fluid under
+//! an unbalanced force (`F dt / (2 m_v)` per step). Putting the body force on it as
+//! well would push the fluid at the membrane with an extra `m F_body`: in the
+//! hydrostatic test a capsule then sinks by 0.22 dx in 1500 steps, where under the
+//! jump it does not move at all. With the outside traction the mass instead stands
+//! for the content, whose body force then has to be put on it (without it a
+//! body-force-driven capsule is held back by `-F_body A`).
 //!
 //! **Stiffness.** Handing the fluid the whole membrane force makes `Newton` as
 //! explicit in the elastic force as peskin. On the paper's scenes (Ca = 1e-3,
