@@ -141,3 +141,90 @@ fn convective_and_pressure_outlets_agree(
     // 5.6e-4 apart at t* = 1.5, A/A0 7.0e-4 apart)
     assert!(dp_o > 1e-4 && da_o > 1e-4, "outside: {dp_o:e} {da_o:e}");
 }
+
+const KEYS: &str = "[geometry]\ntype = \"expansion\"\nl = 100\nl_over_d = 5.0\noutlet = \"pressure\"\n[flow]\nre = 0.1\n[capsules]\nca = 1e-3\n[[capsules.list]]\nr_over_d = 0.5\ncenter = [1.0, 0.0]\n[run]\nuntil = 1.0\n";
+
+fn resolve_text(text: &str) -> Result<scene::Resolved, scene::SceneError> {
+    let f = Path::new("keys.toml");
+    scene::resolve(scene::parse(text, f)?, f, &Overrides::default())
+}
+
+/// The keys this needs: `capsules.traction` (default `jump`) and the pressure
+/// outlet's `outlet_rho`, which also sets the starting density and the density Ca and
+/// the mass ratio refer to.
+#[test]
+fn traction_and_outlet_density_keys() {
+    use capflow::domain::{EdgeBc, Side};
+    use capflow::membrane::Traction;
+    let r = resolve_text(KEYS).unwrap();
+    let c = r.capsules.as_ref().unwrap();
+    assert_eq!(c.params.traction, Traction::Jump);
+    assert_eq!(r.domain.edge(Side::Right), EdgeBc::Pressure { rho: 1.0 });
+    assert!(r.domain.init_drho.is_none());
+    for (v, t) in [
+        ("jump", Traction::Jump),
+        ("jump_at_probes", Traction::JumpAtProbes),
+        ("outside", Traction::Outside),
+    ] {
+        let text = KEYS.replace("ca = 1e-3", &format!("ca = 1e-3\ntraction = \"{v}\""));
+        assert_eq!(
+            resolve_text(&text)
+                .unwrap()
+                .capsules
+                .unwrap()
+                .params
+                .traction,
+            t
+        );
+    }
+    let e = resolve_text(&KEYS.replace("ca = 1e-3", "ca = 1e-3\ntraction = \"outer\""))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("outer"), "{e}");
+    let shifted = resolve_text(&KEYS.replace(
+        "outlet = \"pressure\"",
+        "outlet = \"pressure\"\noutlet_rho = 1.01",
+    ))
+    .unwrap();
+    assert_eq!(
+        shifted.domain.edge(Side::Right),
+        EdgeBc::Pressure { rho: 1.01 }
+    );
+    assert!(shifted
+        .domain
+        .init_drho
+        .as_ref()
+        .unwrap()
+        .iter()
+        .all(|d| (d - 0.01).abs() < 1e-15));
+    let cs = shifted.capsules.as_ref().unwrap();
+    assert!((cs.params.k_s / c.params.k_s - 1.01).abs() < 1e-12);
+    assert!((cs.capsules[0].vertex_mass / c.capsules[0].vertex_mass - 1.01).abs() < 1e-12);
+    for bad in [
+        "outlet_rho = 1.01\noutlet = \"convective\"",
+        "outlet = \"pressure\"\noutlet_rho = 2.0",
+    ] {
+        let e = resolve_text(&KEYS.replace("outlet = \"pressure\"", bad))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("geometry.outlet_rho"), "{e}");
+    }
+}
+
+/// `capflow check` says how many nodes a capsule spans and warns below the minimum.
+#[test]
+fn check_reports_the_capsule_size_and_warns_when_it_is_small() {
+    let r = resolve_text(&KEYS.replace("r_over_d = 0.5", "r_over_d = 0.25")).unwrap();
+    let lines = r.capsules.as_ref().unwrap().resolution_report();
+    assert!(lines[0].contains("5.0"), "{lines:?}");
+    assert!(lines.iter().any(|l| l.starts_with("warning:")), "{lines:?}");
+    let r = resolve_text(&KEYS.replace("r_over_d = 0.5", "r_over_d = 0.75")).unwrap();
+    let lines = r.capsules.as_ref().unwrap().resolution_report();
+    assert!(lines[0].contains("15.0"), "{lines:?}");
+    assert!(
+        !lines.iter().any(|l| l.starts_with("warning:")),
+        "{lines:?}"
+    );
+}

@@ -7,7 +7,7 @@ mod support;
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::gpu::GpuBackend;
 use capflow::backend::Backend;
-use capflow::membrane::CapsuleSystem;
+use capflow::membrane::{CapsuleSystem, Traction};
 use capflow::run::{self, RunOptions};
 use capflow::scene::{self, Overrides, Resolved};
 use std::collections::BTreeSet;
@@ -42,34 +42,38 @@ fn capsule_vertices_match_cpu_f32_after_500_steps() {
         return;
     };
     let r = resolve(CAPSULE_SCENE);
-    let c = r.capsules.clone().unwrap();
-    let mut cpu = CpuBackend::<f32>::new(&r.domain, 2);
-    let mut gpu = GpuBackend::new(&r.domain, &adapter).unwrap();
-    let mut a = CapsuleSystem::new(c.capsules.clone(), c.params, c.kernel, c.coupling);
-    let mut b = CapsuleSystem::new(c.capsules.clone(), c.params, c.kernel, c.coupling);
-    for _ in 0..500 {
-        a.step(&mut cpu).unwrap();
-        b.step(&mut gpu).unwrap();
-    }
-    let moved = (a.capsules[0].x[0][0] - c.capsules[0].x[0][0]).abs();
-    assert!(
-        moved > 0.05,
-        "the capsule should have moved (moved {moved} dx)"
-    );
-    let mut worst = (0.0f64, 0);
-    for (v, (p, q)) in a.capsules[0].x.iter().zip(&b.capsules[0].x).enumerate() {
-        let d = (p[0] - q[0]).hypot(p[1] - q[1]);
-        if d > worst.0 {
-            worst = (d, v);
+    // the default jump load (four probe sets) and the paper's outside traction
+    for traction in [Traction::Jump, Traction::Outside] {
+        let mut c = r.capsules.clone().unwrap();
+        c.params.traction = traction;
+        let mut cpu = CpuBackend::<f32>::new(&r.domain, 2);
+        let mut gpu = GpuBackend::new(&r.domain, &adapter).unwrap();
+        let mut a = CapsuleSystem::new(c.capsules.clone(), c.params, c.kernel, c.coupling);
+        let mut b = CapsuleSystem::new(c.capsules.clone(), c.params, c.kernel, c.coupling);
+        for _ in 0..500 {
+            a.step(&mut cpu).unwrap();
+            b.step(&mut gpu).unwrap();
         }
+        let moved = (a.capsules[0].x[0][0] - c.capsules[0].x[0][0]).abs();
+        assert!(
+            moved > 0.05,
+            "the capsule should have moved (moved {moved} dx)"
+        );
+        let mut worst = (0.0f64, 0);
+        for (v, (p, q)) in a.capsules[0].x.iter().zip(&b.capsules[0].x).enumerate() {
+            let d = (p[0] - q[0]).hypot(p[1] - q[1]);
+            if d > worst.0 {
+                worst = (d, v);
+            }
+        }
+        eprintln!("{traction:?}: capsule after 500 steps: moved {moved:.4} dx; max vertex distance gpu-cpu {:.3e} dx at vertex {}", worst.0, worst.1);
+        assert!(
+            worst.0 < 1e-5,
+            "{traction:?}: vertex {} differs by {:.3e} dx between GPU and CPU f32",
+            worst.1,
+            worst.0
+        );
     }
-    eprintln!("capsule after 500 steps: moved {moved:.4} dx; max vertex distance gpu-cpu {:.3e} dx at vertex {}", worst.0, worst.1);
-    assert!(
-        worst.0 < 1e-5,
-        "vertex {} differs by {:.3e} dx between GPU and CPU f32",
-        worst.1,
-        worst.0
-    );
 }
 
 #[test]

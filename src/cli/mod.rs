@@ -123,6 +123,10 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             for w in &r.warnings {
                 println!("warning: {w}");
             }
+            r.capsules
+                .iter()
+                .flat_map(|c| c.resolution_report())
+                .for_each(|l| println!("{l}"));
             println!("ok: {} is valid", scene.display());
             Ok(ExitCode::SUCCESS)
         }

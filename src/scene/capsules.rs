@@ -238,3 +238,35 @@ impl CapsuleSetup {
         s
     }
 }
+
+/// Smallest capsule diameter, in nodes, below which `capflow check` warns. The jump
+/// load reads the fluid 2.4 dx inside the membrane through stencils 2 dx wide, so
+/// below ~6.4 nodes those stencils reach the membrane's forcing on the far side; and
+/// the channel perimeter stretch changes by more than 10 % on doubling l below
+/// this (see docs/CHOICES.md, "Resolution of a capsule").
+pub const MIN_DIAMETER_NODES: f64 = 10.0;
+
+impl CapsuleSetup {
+    /// Lines for `capflow check`: how many nodes each capsule spans and, below
+    /// [`MIN_DIAMETER_NODES`], a warning that says why that is too few.
+    pub fn resolution_report(&self) -> Vec<String> {
+        let mut sizes: Vec<f64> = self.diameters.clone();
+        sizes.sort_by(f64::total_cmp);
+        sizes.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+        let mut out = vec![format!(
+            "capsule diameter (nodes)     {}",
+            sizes
+                .iter()
+                .map(|d| format!("{d:.1}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )];
+        for d in sizes.iter().filter(|d| **d < MIN_DIAMETER_NODES) {
+            out.push(format!(
+                "warning: a capsule spans {d:.1} nodes, fewer than {MIN_DIAMETER_NODES}: its perimeter stretch is not resolved (it changes by more than 10 % on doubling l; the inner probes, 2.4 dx deep, read the forcing of the far side); raise --l by {:.1}x or more",
+                MIN_DIAMETER_NODES / d
+            ));
+        }
+        out
+    }
+}
