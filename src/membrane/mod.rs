@@ -24,12 +24,17 @@
 //!   `k_a p_ref A0/2 (1 - A/A0)^2`;
 //! - repulsion: eq. 9 along the vertex's own inward normal, shifted to vanish at the
 //!   cutoff and evaluated no closer than dx/2;
-//! - hydrodynamics: probe at 1.2 dx outside each element's centroid, MLS (or the
-//!   chosen kernel) interpolation there, p - p0 = cs^2 (rho - 1), viscous stress from
-//!   the non-equilibrium moments (`Probe::stress`), traction `-p n + sigma.n`;
+//! - hydrodynamics: the jump of the traction `-p n + sigma.n` across the membrane
+//!   ([`Traction::Jump`], default), each side extrapolated to the membrane from
+//!   probes at 1.2 and 2.4 dx along the element's normal, MLS (or the chosen kernel)
+//!   interpolation there, p = cs^2 rho, viscous stress from the non-equilibrium
+//!   moments (`Probe::stress`); zero in any field linear across the membrane. The
+//!   paper's single outside probe with p - p0 = cs^2 (rho - 1) is
+//!   [`Traction::Outside`];
 //! - Verlet: the first step uses `u = (x1 - x0)/dt` (no x(-dt) exists);
-//! - mass: `mass_ratio rho0 pi R^2 / nv` per vertex; the body force acts on it (see
-//!   [`coupling`]);
+//! - mass: `mass_ratio rho0 pi R^2 / nv` per vertex (rho0 the fluid's reference
+//!   density); the body force acts on it only with [`Traction::Outside`], where the
+//!   mass stands for the content (see [`coupling`], "Mass and body force");
 //! - direct forcing (dynamic coupling): the marker force is the vertex mass times the
 //!   velocity change the Verlet step gives it relative to the fluid, read with the
 //!   marker force in place, so the fluid receives exactly the membrane's total force

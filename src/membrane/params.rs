@@ -98,8 +98,8 @@ pub struct MembraneParams {
     pub repulsion_strength: f64,
     /// Total membrane mass over rho0 pi R^2 (spread evenly over the vertices).
     pub mass_ratio: f64,
-    /// Probe distance along each element's outward normal for the hydrodynamic
-    /// stresses (eq. 11; paper: 1.2 dx).
+    /// Probe distance h along each element's normal for the hydrodynamic stresses
+    /// (eq. 11; paper: 1.2 dx); the jump also reads at 2h and on the inside.
     pub probe_distance: f64,
     /// Include the hydrodynamic element forces (dynamic coupling only).
     pub hydrodynamic: bool,
