@@ -10,7 +10,9 @@ use capflow::domain::{Domain, EdgeBc};
 use capflow::ib::TransferKernel;
 use capflow::lattice::CS2;
 use capflow::membrane::forces::element_loads;
-use capflow::membrane::{Capsule, CapsuleSystem, Coupling, MembraneParams, Traction};
+use capflow::membrane::{
+    Capsule, CapsuleSystem, Coupling, DirectForcing, MembraneParams, Traction,
+};
 use rand::{Rng, SeedableRng};
 
 /// An elongated capsule (aspect 1.5, diameter 12) with every vertex jiggled by up to
@@ -99,7 +101,7 @@ fn jump_load_vanishes_in_fields_linear_across_the_membrane() {
 /// at hydrostatic rest under a body force (`grad p = F`, set up from the start and
 /// settled first). Returns the centre's drift and the
 /// largest vertex displacement after `steps`, in dx.
-fn hydrostatic(traction: Traction, steps: usize) -> (f64, f64) {
+fn hydrostatic(traction: Traction, forcing: DirectForcing, steps: usize) -> (f64, f64) {
     let (nx, ny) = (40, 44);
     let mut d = Domain::new_box(nx, ny, [EdgeBc::Wall; 4], 1.0);
     let f = [4e-6, -1e-5];
@@ -124,6 +126,7 @@ fn hydrostatic(traction: Traction, steps: usize) -> (f64, f64) {
         ..MembraneParams::with_ks(0.02)
     };
     let mut sys = CapsuleSystem::new(vec![c], p, TransferKernel::Mls, Coupling::Dynamic);
+    sys.direct_forcing = forcing;
     for _ in 0..steps {
         sys.step(&mut be).unwrap();
     }
@@ -145,13 +148,20 @@ fn hydrostatic(traction: Traction, steps: usize) -> (f64, f64) {
 #[test]
 fn neutrally_buoyant_capsule_in_hydrostatic_fluid_does_not_feel_the_gradient() {
     let steps = 1500;
-    let (drift, moved) = hydrostatic(Traction::Jump, steps);
-    let (drift_p, moved_p) = hydrostatic(Traction::JumpAtProbes, steps);
-    let (drift_o, moved_o) = hydrostatic(Traction::Outside, steps);
+    let newton = DirectForcing::Newton;
+    let (drift, moved) = hydrostatic(Traction::Jump, newton, steps);
+    let (drift_p, moved_p) = hydrostatic(Traction::JumpAtProbes, newton, steps);
+    let (drift_o, moved_o) = hydrostatic(Traction::Outside, newton, steps);
+    // the paper's direct forcing reads the same load
+    let (drift_l, moved_l) = hydrostatic(Traction::Jump, DirectForcing::Length, steps);
     eprintln!(
         "after {steps} steps, centre drift / largest vertex displacement (dx): jump {drift:.2e} / {moved:.2e}, jump_at_probes {drift_p:.2e} / {moved_p:.2e}, outside {drift_o:.2e} / {moved_o:.2e}"
     );
     assert!(drift < 1e-10 && moved < 1e-10, "jump: {drift:e}, {moved:e}");
+    assert!(
+        drift_l < 1e-10 && moved_l < 1e-10,
+        "jump, length: {drift_l:e}, {moved_l:e}"
+    );
     assert!(drift_p > 1e-4, "jump_at_probes: {drift_p:e}");
     assert!(drift_o > 1e-4, "outside: {drift_o:e}");
 }
