@@ -220,9 +220,9 @@ fn check_reports_the_capsule_size_and_warns_when_it_is_small() {
     let lines = r.capsules.as_ref().unwrap().resolution_report();
     assert!(lines[0].contains("5.0"), "{lines:?}");
     assert!(lines.iter().any(|l| l.starts_with("warning:")), "{lines:?}");
-    let r = resolve_text(&KEYS.replace("r_over_d = 0.5", "r_over_d = 0.75")).unwrap();
+    let r = resolve_text(&KEYS.replace("l = 100", "l = 200")).unwrap();
     let lines = r.capsules.as_ref().unwrap().resolution_report();
-    assert!(lines[0].contains("15.0"), "{lines:?}");
+    assert!(lines[0].contains("20.0"), "{lines:?}");
     assert!(
         !lines.iter().any(|l| l.starts_with("warning:")),
         "{lines:?}"

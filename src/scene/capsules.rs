@@ -244,7 +244,7 @@ impl CapsuleSetup {
 /// below ~6.4 nodes those stencils reach the membrane's forcing on the far side; and
 /// the channel perimeter stretch changes by more than 10 % on doubling l below
 /// this (see docs/CHOICES.md, "Resolution of a capsule").
-pub const MIN_DIAMETER_NODES: f64 = 10.0;
+pub const MIN_DIAMETER_NODES: f64 = 20.0;
 
 impl CapsuleSetup {
     /// Lines for `capflow check`: how many nodes each capsule spans and, below
