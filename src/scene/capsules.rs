@@ -71,12 +71,15 @@ pub(super) fn resolve(
         ));
     }
     let nu = units::nu_from_tau(domain.tau);
-    let k_s = units::ks_from_ca(spec.ca, nu, u_ref);
+    // Ca = rho nu u_max / k_s and the mass ratio refer to the fluid's density
+    let rho = reference_density(domain);
+    let k_s = rho * units::ks_from_ca(spec.ca, nu, u_ref);
     let mut params = MembraneParams::with_ks(k_s);
     params.e_b = spec.e_b;
     params.k_a = spec.k_a;
     params.p_ref = spec.p_ref;
     params.mass_ratio = spec.mass_ratio;
+    params.traction = spec.traction;
 
     // Centres and diameters in lattice units, with the key that placed each.
     let mut placed: Vec<([f64; 2], f64, String)> = Vec::new();
@@ -130,7 +133,7 @@ pub(super) fn resolve(
             spec.vertex_spacing
                 .map(|s| ((std::f64::consts::PI * diam / s).round() as usize).max(8))
         });
-        let c = Capsule::circle(*centre, *diam, nv, spec.mass_ratio)
+        let c = Capsule::circle(*centre, *diam, nv, rho * spec.mass_ratio)
             .map_err(|e| invalid(file, what, e.to_string()))?;
         capsules.push(c);
         diameters.push(*diam);
@@ -143,6 +146,19 @@ pub(super) fn resolve(
         direct_forcing: spec.direct_forcing,
         diameters,
     })
+}
+
+/// The fluid's reference density: that of the first pressure edge (left, right,
+/// bottom, top), else 1. With the jump traction a capsule then sees the same
+/// dimensionless problem, and so does the same thing, at any mean density.
+pub fn reference_density(domain: &Domain) -> f64 {
+    Side::ALL
+        .iter()
+        .find_map(|&s| match domain.edge(s) {
+            EdgeBc::Pressure { rho } => Some(rho),
+            _ => None,
+        })
+        .unwrap_or(1.0)
 }
 
 /// A capsule must lie in the fluid with a gap of at least 1 dx to every wall (solid
@@ -220,5 +236,37 @@ impl CapsuleSetup {
         );
         s.direct_forcing = self.direct_forcing;
         s
+    }
+}
+
+/// Smallest capsule diameter, in nodes, below which `capflow check` warns. The jump
+/// load reads the fluid 2.4 dx inside the membrane through stencils 2 dx wide, so
+/// below ~6.4 nodes those stencils reach the membrane's forcing on the far side; and
+/// the channel perimeter stretch changes by more than 10 % on doubling l below
+/// this (see docs/CHOICES.md, "Resolution of a capsule").
+pub const MIN_DIAMETER_NODES: f64 = 20.0;
+
+impl CapsuleSetup {
+    /// Lines for `capflow check`: how many nodes each capsule spans and, below
+    /// [`MIN_DIAMETER_NODES`], a warning that says why that is too few.
+    pub fn resolution_report(&self) -> Vec<String> {
+        let mut sizes: Vec<f64> = self.diameters.clone();
+        sizes.sort_by(f64::total_cmp);
+        sizes.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+        let mut out = vec![format!(
+            "capsule diameter (nodes)     {}",
+            sizes
+                .iter()
+                .map(|d| format!("{d:.1}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )];
+        for d in sizes.iter().filter(|d| **d < MIN_DIAMETER_NODES) {
+            out.push(format!(
+                "warning: a capsule spans {d:.1} nodes, fewer than {MIN_DIAMETER_NODES}: its perimeter stretch is not resolved (it changes by more than 10 % on doubling l; the inner probes, 2.4 dx deep, read the forcing of the far side); raise --l by {:.1}x or more",
+                MIN_DIAMETER_NODES / d
+            ));
+        }
+        out
     }
 }
