@@ -87,6 +87,7 @@ fn both_backends_write_the_same_files_with_the_same_values() {
     let opts = |name: &str| RunOptions {
         out: root.join(name),
         progress: false,
+        ..Default::default()
     };
     let mut cpu = CpuBackend::<f32>::new(&r.domain, 2);
     let mut gpu = GpuBackend::new(&r.domain, &adapter).unwrap();

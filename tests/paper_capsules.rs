@@ -32,6 +32,7 @@ fn run_paper_at(case: &str, until: f64, l: usize) -> (run::Summary, PathBuf) {
         &RunOptions {
             out: out.clone(),
             progress: false,
+            ..Default::default()
         },
     )
     .unwrap_or_else(|e| panic!("{case}: {e}"));

@@ -23,11 +23,11 @@ pub struct BenchArgs {
     /// Thread counts to measure on the CPU path, e.g. `--threads 1,2`.
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
     threads: Vec<usize>,
-    /// Repetitions per configuration (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    /// Repetitions per configuration (the median is reported), at least 1.
+    #[arg(long, default_value_t = 5, value_parser = at_least_one)]
     reps: usize,
-    /// Seconds per repetition.
-    #[arg(long, default_value_t = 0.5)]
+    /// Seconds per repetition (finite, > 0).
+    #[arg(long, default_value_t = 0.5, value_parser = positive_seconds)]
     rep_seconds: f64,
     /// Also write the report as JSON here.
     #[arg(long)]
@@ -42,8 +42,22 @@ pub struct BenchArgs {
     capsule_steps: u64,
 }
 
+fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("{s}: give a whole number >= 1")),
+    }
+}
+
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s}: give finite seconds > 0")),
+    }
+}
+
 /// Run the benchmark and print its table.
-pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
+pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
     let ov = Overrides {
         l: Some(a.l.unwrap_or(500)),
         until: Some(0.0),
@@ -66,13 +80,13 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         )?,
     };
     let d = &res.domain;
-    println!(
-        "lattice {} x {} ({} fluid nodes) from {}",
+    con.out(format_args!(
+        "lattice {} x {} ({} fluid nodes) from {}\n",
         d.nx,
         d.ny,
         d.fluid_nodes(),
         res.source.display()
-    );
+    ));
     let gpu = match a.backend {
         BackendKind::Cpu => false,
         BackendKind::Gpu => true,
@@ -85,7 +99,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         }
         opts.target_s = a.rep_seconds.max(0.2);
         let rep = crate::backend::gpu::bench::run_selected(&opts)?;
-        print!("{rep}");
+        con.out(format_args!("{rep}"));
         serde_json::to_string_pretty(&rep)?
     } else {
         let opts = crate::backend::cpu::bench::BenchOptions {
@@ -95,7 +109,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             ..Default::default()
         };
         let rep = crate::backend::cpu::bench::bench(d, &opts);
-        print!("{rep}");
+        con.out(format_args!("{rep}"));
         serde_json::to_string_pretty(&rep)?
     };
     if !a.no_capsules {
@@ -105,7 +119,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             a.threads.iter().copied().max().unwrap_or(2),
             a.capsule_steps,
         )?;
-        print!("{rep}");
+        con.out(format_args!("{rep}"));
     }
     if let Some(p) = a.json {
         crate::output::write_bytes_atomic(&p, json.as_bytes())?;

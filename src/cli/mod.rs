@@ -2,20 +2,24 @@
 //! library; errors are reported with anyhow at this edge.
 
 use crate::backend::{BackendKind, Precision};
-use crate::run::{self, RunError, RunOptions, EXIT_UNSTABLE};
 use crate::scene::{self, Overrides, Resolved};
-use anyhow::Context;
 use clap::{Parser, Subcommand};
+use console::{note, say, Console};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 mod bench;
+pub mod console;
+mod run;
 
 /// Deformable capsules carried by a 2D channel flow into a reservoir: D2Q9 lattice
 /// Boltzmann + immersed boundary, on the GPU (wgpu) or the CPU.
 ///
 /// Exit codes: 0 success, 1 bad input or an error (the message names the file, key and
-/// problem), 2 bad command line, 3 the run went unstable or a membrane broke an invariant (the message names the step, node or capsule; the last good fields are kept).
+/// problem), 2 bad command line, 3 the run went unstable or a membrane broke an
+/// invariant (the message names the step, node or capsule; the last good fields are
+/// kept), 4 interrupted by SIGINT, SIGTERM or SIGHUP (checkpoint and summary written;
+/// `capflow resume DIR` continues the run).
 #[derive(Debug, Parser)]
 #[command(name = "capflow", version, about, long_about)]
 pub struct Cli {
@@ -46,12 +50,42 @@ enum Command {
         /// dimensionless group (e.g. run a paper scene at l = 100 on a laptop).
         #[arg(long)]
         l: Option<usize>,
-        /// CPU threads (default: all cores).
+        /// CPU threads, 1 to the cores available (default: all of them).
         #[arg(long)]
         threads: Option<usize>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Clear the files of an earlier run in --out (only files capflow writes;
+        /// others stay) instead of refusing the folder.
+        #[arg(long)]
+        force: bool,
+        /// Minutes of wall time between checkpoints (checkpoint.capflow in --out);
+        /// 0: only when a signal stops the run.
+        #[arg(long, default_value_t = 10.0, value_parser = run::minutes)]
+        checkpoint_every: f64,
+    },
+    /// Continue an interrupted run in DIR from its checkpoint to its end (the same
+    /// files and bits as an uninterrupted run).
+    Resume {
+        /// The run's output folder.
+        dir: PathBuf,
+        /// Backend (default: the one that wrote the checkpoint; the other one is
+        /// accepted at the same precision, f32, and said to be not bit-identical).
+        #[arg(long, value_enum)]
+        backend: Option<BackendKind>,
+        /// Refuse the checkpoint unless it is of this scene file.
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// CPU threads, as for `run`.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Minutes between checkpoints, as for `run`.
+        #[arg(long, default_value_t = 10.0, value_parser = run::minutes)]
+        checkpoint_every: f64,
     },
     /// Validate a scene and print its unit table without running it.
     Check {
@@ -98,12 +132,32 @@ pub fn main() -> ExitCode {
     if std::env::var_os("NODEVICE_SELECT").is_none() {
         std::env::set_var("NODEVICE_SELECT", "1");
     }
-    let cli = Cli::parse();
-    match dispatch(cli) {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // --help and --version are not errors; a closed stdout is not either
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    let mut con = Console::default();
+    let code = match dispatch(cli, &mut con) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(1)
+            note!("error: {}", console::error_message(&e));
+            return ExitCode::from(1);
+        }
+    };
+    match con.check() {
+        Ok(()) => code,
+        Err(e) => {
+            note!("error: {e}");
+            // a run that stopped for its own reason keeps its code
+            if code == ExitCode::SUCCESS {
+                ExitCode::from(1)
+            } else {
+                code
+            }
         }
     }
 }
@@ -115,27 +169,32 @@ fn resolve(scene: Option<&PathBuf>, ov: &Overrides) -> anyhow::Result<Resolved> 
     })
 }
 
-fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
+fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Check { scene, l, until } => {
             let r = resolve(Some(&scene), &Overrides { l, until })?;
-            print!("{}", r.unit_table());
+            con.out(format_args!("{}", r.unit_table()));
+            let est = crate::scene::memory::Estimate::of(&r, Precision::F32);
+            est.check(crate::scene::memory::machine_memory())
+                .map_err(|e| anyhow::anyhow!("{}: {e}", r.source.display()))?;
+            say!(con, "{est}");
             for w in &r.warnings {
-                println!("warning: {w}");
+                note!("warning: {w}");
             }
-            println!("ok: {} is valid", scene.display());
+            say!(con, "ok: {} is valid", scene.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Info => {
-            println!("capflow {}", env!("CARGO_PKG_VERSION"));
-            println!(
+            say!(con, "capflow {}", env!("CARGO_PKG_VERSION"));
+            say!(
+                con,
                 "CPU: {} threads available",
                 crate::backend::available_threads()
             );
-            print!("{}", crate::backend::gpu::describe_adapters());
+            con.out(format_args!("{}", crate::backend::gpu::describe_adapters()));
             Ok(ExitCode::SUCCESS)
         }
-        Command::Bench(args) => bench::run(args),
+        Command::Bench(args) => bench::run(args, con),
         Command::Converge {
             scene,
             l,
@@ -147,7 +206,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             let threads = crate::backend::available_threads();
             let s =
                 crate::converge::run(scene.as_deref(), &l, &precision, until, backend, threads)?;
-            print!("{s}");
+            con.out(format_args!("{s}"));
             if let Some(p) = json {
                 crate::output::write_summary(&p, &s)?;
             }
@@ -162,6 +221,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             l,
             threads,
             quiet,
+            force,
+            checkpoint_every,
         } => {
             let r = resolve(scene.as_ref(), &Overrides { l, until })?;
             let out = out.unwrap_or_else(|| {
@@ -172,37 +233,29 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
                     .unwrap_or_else(|| "default".into());
                 PathBuf::from("out").join(stem)
             });
-            print!("{}", r.unit_table());
-            for w in &r.warnings {
-                eprintln!("warning: {w}");
-            }
-            let threads = threads.unwrap_or_else(crate::backend::available_threads);
-            let (mut b, why) = crate::backend::create(backend, precision, &r.domain, threads)
-                .context("cannot start the backend")?;
-            println!("backend: {why}");
-            let opts = RunOptions {
-                out: out.clone(),
-                progress: !quiet,
+            let args = run::Common {
+                backend,
+                threads,
+                quiet,
+                checkpoint_every,
             };
-            match run::run(&r, b.as_mut(), &opts) {
-                Ok(s) => {
-                    println!(
-                        "done: {}; {} steps (t* = {:.3}) in {:.1} s, {:.0} MLUPs; outputs in {}",
-                        s.ending_reason,
-                        s.steps,
-                        s.t_star,
-                        s.wall_s,
-                        s.mlups,
-                        out.display()
-                    );
-                    Ok(ExitCode::SUCCESS)
-                }
-                Err(e @ (RunError::Unstable { .. } | RunError::Membrane { .. })) => {
-                    eprintln!("error: {e}");
-                    Ok(ExitCode::from(EXIT_UNSTABLE))
-                }
-                Err(e) => Err(e.into()),
-            }
+            run::run(con, &r, precision, &out, force, &args)
+        }
+        Command::Resume {
+            dir,
+            backend,
+            scene,
+            threads,
+            quiet,
+            checkpoint_every,
+        } => {
+            let args = run::Common {
+                backend: backend.unwrap_or(BackendKind::Auto),
+                threads,
+                quiet,
+                checkpoint_every,
+            };
+            run::resume(con, &dir, backend.is_some(), scene.as_ref(), &args)
         }
     }
 }

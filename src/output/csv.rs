@@ -145,6 +145,74 @@ impl CsvWriter {
         Self::start(path, header, kept, rows)
     }
 
+    /// The byte length of `<path>.partial` after syncing it to disk: where
+    /// [`CsvWriter::reopen`] continues after a restart from a checkpoint.
+    pub fn position(&self) -> Result<u64> {
+        self.file
+            .sync_data()
+            .map_err(|e| OutputError::io("flush", &self.partial, e))?;
+        self.file
+            .metadata()
+            .map(|m| m.len())
+            .map_err(|e| OutputError::io("read the length of", &self.partial, e))
+    }
+
+    /// Continue `<path>.partial` from a checkpoint: cut it back to `bytes` (as
+    /// [`CsvWriter::position`] gave them, with `rows` rows), dropping rows written
+    /// after the checkpoint, and append from there. The header must match; a file
+    /// shorter than `bytes` (rows lost) is an error.
+    pub fn reopen(
+        path: impl Into<PathBuf>,
+        header: &[&str],
+        bytes: u64,
+        rows: usize,
+    ) -> Result<Self> {
+        let path = path.into();
+        let partial = partial_path(&path);
+        let file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&partial)
+            .map_err(|e| OutputError::io("open", &partial, e))?;
+        let len = file
+            .metadata()
+            .map_err(|e| OutputError::io("read the length of", &partial, e))?
+            .len();
+        if len < bytes {
+            return Err(OutputError::invalid(
+                &partial,
+                format!("it holds {len} bytes, the checkpoint needs {bytes}: rows were lost"),
+            ));
+        }
+        let mut head = String::new();
+        {
+            use std::io::{BufRead, BufReader};
+            BufReader::new(&file)
+                .read_line(&mut head)
+                .map_err(|e| OutputError::io("read", &partial, e))?;
+        }
+        if head != header_line(header) {
+            return Err(OutputError::invalid(
+                &partial,
+                format!("its header is not {:?}", header_line(header).trim_end()),
+            ));
+        }
+        file.set_len(bytes)
+            .map_err(|e| OutputError::io("cut back", &partial, e))?;
+        drop(file);
+        let file = OpenOptions::new()
+            .append(true)
+            .open(&partial)
+            .map_err(|e| OutputError::io("open", &partial, e))?;
+        Ok(Self {
+            path,
+            partial,
+            file,
+            columns: header.len(),
+            rows,
+        })
+    }
+
     /// Append a row of numbers (as many as columns), written through at once.
     pub fn row(&mut self, values: &[f64]) -> Result<()> {
         let cells: Vec<String> = values.iter().map(|v| format_number(*v)).collect();

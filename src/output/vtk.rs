@@ -373,6 +373,26 @@ impl PvdWriter {
         Ok(Self { path, entries })
     }
 
+    /// The entries listed: (t*, part, file relative to the collection's folder), e.g.
+    /// for a checkpoint.
+    pub fn entries(&self) -> &[(f64, u32, String)] {
+        &self.entries
+    }
+
+    /// A collection at `path` listing `entries` (as [`PvdWriter::entries`] gave them),
+    /// written at once, so a file left with later entries by a killed run is cut back.
+    pub fn with_entries(
+        path: impl Into<PathBuf>,
+        entries: Vec<(f64, u32, String)>,
+    ) -> Result<Self> {
+        let w = Self {
+            path: path.into(),
+            entries,
+        };
+        w.write()?;
+        Ok(w)
+    }
+
     /// The collection's path.
     pub fn path(&self) -> &Path {
         &self.path

@@ -1,6 +1,7 @@
 //! The capsule side of a run: the coupled step, `capsules.csv`, the outlet rule, and
 //! the plot of the time series.
 
+use super::checkpoint::CapsulesState;
 use crate::backend::Backend;
 use crate::membrane::{CapsuleSystem, MembraneError};
 use crate::output::{self, CsvWriter, OutputError, Plot};
@@ -37,13 +38,22 @@ pub struct CapsuleRun {
 
 impl CapsuleRun {
     /// Start from a resolved scene with capsules; None when it has none.
-    pub fn new(res: &Resolved, out: &Path) -> Result<Option<Self>, OutputError> {
+    /// `resume`: the checkpoint's state, whose `capsules.csv.partial` is continued
+    /// (cut back to the checkpoint's rows) instead of a new file started.
+    pub fn new(
+        res: &Resolved,
+        out: &Path,
+        resume: Option<&CapsulesState>,
+    ) -> Result<Option<Self>, OutputError> {
         let Some(setup) = &res.capsules else {
             return Ok(None);
         };
         let sys = setup.system();
         let csv_path = out.join("capsules.csv");
-        let csv = CsvWriter::create(&csv_path, &COLUMNS)?;
+        let csv = match resume {
+            None => CsvWriter::create(&csv_path, &COLUMNS)?,
+            Some(st) => CsvWriter::reopen(&csv_path, &COLUMNS, st.csv_bytes, st.csv_rows as usize)?,
+        };
         let origin = res.expansion.map_or([0.0, 0.0], |e| [0.0, e.axis_y]);
         Ok(Some(Self {
             sys,
@@ -63,6 +73,59 @@ impl CapsuleRun {
             reach: setup.kernel.half_width() + setup.params.probe_distance,
             series: Vec::new(),
         }))
+    }
+
+    /// What a checkpoint keeps of the capsules (syncs `capsules.csv.partial`).
+    pub fn state(&self) -> Result<CapsulesState, OutputError> {
+        let (spread, steps) = self.sys.spread_state();
+        Ok(CapsulesState {
+            x: self.sys.capsules.iter().map(|c| c.x.clone()).collect(),
+            v: self.sys.capsules.iter().map(|c| c.v.clone()).collect(),
+            x_prev: self.sys.capsules.iter().map(|c| c.x_prev.clone()).collect(),
+            spread: spread.cloned(),
+            steps,
+            series: self.series.clone(),
+            csv_bytes: self.csv.position()?,
+            csv_rows: self.csv.rows() as u64,
+        })
+    }
+
+    /// Continue from a checkpoint: vertices, Verlet history, the marker force field
+    /// (set into `backend`, whose populations must already be restored), the series
+    /// (`capsules.csv.partial` was reopened by [`CapsuleRun::new`]).
+    pub fn restore(
+        &mut self,
+        st: &CapsulesState,
+        backend: &mut dyn Backend,
+        out: &Path,
+    ) -> Result<(), OutputError> {
+        let n = self.sys.capsules.len();
+        if st.x.len() != n || st.v.len() != n || st.x_prev.len() != n {
+            return Err(OutputError::invalid(
+                &out.join(super::checkpoint::CHECKPOINT_FILE),
+                format!("it holds {} capsules, the scene {n}", st.x.len()),
+            ));
+        }
+        for (k, c) in self.sys.capsules.iter_mut().enumerate() {
+            if st.x[k].len() != c.x.len() {
+                return Err(OutputError::invalid(
+                    &out.join(super::checkpoint::CHECKPOINT_FILE),
+                    format!(
+                        "capsule {} has {} vertices there, {} in the scene",
+                        k + 1,
+                        st.x[k].len(),
+                        c.x.len()
+                    ),
+                ));
+            }
+            c.x = st.x[k].clone();
+            c.v = st.v[k].clone();
+            c.x_prev = st.x_prev[k].clone();
+        }
+        self.sys.set_spread_state(st.spread.clone(), st.steps);
+        self.sys.restore_marker_forces(backend);
+        self.series = st.series.clone();
+        Ok(())
     }
 
     /// One coupled step (membrane update, spreading, one fluid step).
@@ -112,6 +175,11 @@ impl CapsuleRun {
         }
         self.series.push((t, per));
         Ok(())
+    }
+
+    /// Sync `capsules.csv.partial` and leave it under that name (an interrupted run).
+    pub fn suspend(self) -> Result<(), OutputError> {
+        self.csv.position().map(|_| ())
     }
 
     /// Close `capsules.csv` and draw `capsules.png`: x_cm/d, u_cm_x/u_max and the

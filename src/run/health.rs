@@ -1,6 +1,28 @@
-//! Stability checks: NaN anywhere, or a density outside the sane band.
+//! Stability checks: NaN anywhere, a density outside the sane band, or a Mach number
+//! above the scene's limit. The driver applies them to the fields of either backend
+//! (read back in f64), so both stop a run at the same step.
 
 use crate::domain::{Domain, Fields};
+use crate::lattice::units;
+
+/// What the fields must stay within.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Largest |rho - 1|.
+    pub rho_band: f64,
+    /// Largest lattice Mach number |u| / cs.
+    pub mach: f64,
+}
+
+impl Limits {
+    /// The limits a resolved scene sets (`run.rho_band`, `run.mach_limit`).
+    pub fn of(res: &crate::scene::Resolved) -> Self {
+        Self {
+            rho_band: res.scene.run.rho_band,
+            mach: res.scene.run.mach_limit,
+        }
+    }
+}
 
 /// The first node found that breaks an invariant.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -9,7 +31,8 @@ pub struct Breach {
     pub x: usize,
     /// Node y.
     pub y: usize,
-    /// Which invariant: "NaN in rho or u" or "rho outside [1 - band, 1 + band]".
+    /// Which invariant: "NaN or infinity in rho or u", "rho outside [1 - band, 1 +
+    /// band]" or "Mach number ... above the limit ...".
     pub invariant: String,
     /// rho at the node.
     pub rho: f64,
@@ -17,8 +40,12 @@ pub struct Breach {
     pub u: [f64; 2],
 }
 
-/// Check every fluid node; `None` when all are finite with |rho - 1| <= band.
-pub fn check(domain: &Domain, f: &Fields, band: f64) -> Option<Breach> {
+/// Check every fluid node; `None` when all are finite with |rho - 1| <= band and
+/// |u| / cs <= the Mach limit.
+pub fn check(domain: &Domain, f: &Fields, limits: &Limits) -> Option<Breach> {
+    let band = limits.rho_band;
+    // compare squared speeds: no square root per node
+    let u2_max = limits.mach * limits.mach * crate::lattice::CS2;
     for n in 0..domain.nx * domain.ny {
         if domain.solid[n] {
             continue;
@@ -28,6 +55,12 @@ pub fn check(domain: &Domain, f: &Fields, band: f64) -> Option<Breach> {
             "NaN or infinity in rho or u".to_string()
         } else if d.abs() > band {
             format!("rho outside [{}, {}]", 1.0 - band, 1.0 + band)
+        } else if ux * ux + uy * uy > u2_max {
+            format!(
+                "Mach number {:.3} above the limit {} (run.mach_limit)",
+                units::mach(ux.hypot(uy)),
+                limits.mach
+            )
         } else {
             continue;
         };

@@ -1,25 +1,46 @@
 //! The driver: steps a backend through a resolved scene, checks stability, writes
-//! frames and the summary. Both backends go through the same code, so the same scene
-//! gives the same files whichever ran it.
+//! frames, the summary and checkpoints, and resumes from a checkpoint. Both backends
+//! go through the same code, so the same scene gives the same files whichever ran it.
+//!
+//! A run owns its output folder ([`folder`]): it locks it, and refuses one holding
+//! another run's files unless [`RunOptions::force`]. It writes `checkpoint.capflow`
+//! ([`checkpoint`]) at the start, every [`RunOptions::checkpoint_every`] of wall time
+//! and when a signal asks it to stop ([`signal`]); [`resume`] continues it to the same
+//! bits as an uninterrupted run. A finished run (any ending but
+//! [`Ending::Interrupted`]) removes its checkpoint.
 
 mod capsules;
+pub mod checkpoint;
+mod driver;
+pub mod folder;
 pub mod health;
+mod progress;
+pub mod signal;
 mod sink;
+mod summary;
 
-pub use health::{Breach, Diagnostics};
+pub use checkpoint::{Checkpoint, CheckpointError, CHECKPOINT_FILE};
+pub use folder::FolderError;
+pub use health::{Breach, Diagnostics, Limits};
 pub use sink::Sink;
+pub use summary::{Ending, Summary};
 
-use crate::backend::{Backend, BackendInfo, State};
-use crate::domain::Fields;
-use crate::membrane::{CapsuleDiagnostics, CapsuleSystem, MembraneError};
-use crate::scene::{Resolved, UnitTable};
-use capsules::CapsuleRun;
-use serde::Serialize;
-use std::path::PathBuf;
-use std::time::Instant;
+use crate::backend::{Backend, BackendError, BackendKind, Precision};
+use crate::membrane::MembraneError;
+use crate::scene::{Overrides, Resolved, SceneError};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
-/// Exit code of a run that went unstable (bad input and other errors exit with 1).
+/// Exit code of a run that went unstable (bad input and other errors exit with 1, a
+/// bad command line with 2).
 pub const EXIT_UNSTABLE: u8 = 3;
+/// Exit code of a run stopped by SIGINT, SIGTERM or SIGHUP after writing its
+/// checkpoint and `summary.json` (`"ending": "interrupted"`): `capflow resume`
+/// continues it.
+pub const EXIT_INTERRUPTED: u8 = 4;
+
+/// Default wall-clock interval between checkpoints.
+pub const DEFAULT_CHECKPOINT_EVERY: Duration = Duration::from_secs(600);
 
 /// Options of one run that are not part of the scene.
 #[derive(Debug, Clone)]
@@ -28,14 +49,60 @@ pub struct RunOptions {
     pub out: PathBuf,
     /// Show a progress bar (on a terminal).
     pub progress: bool,
+    /// Clear the files of an earlier run in `out` (only capflow's) instead of
+    /// refusing the folder.
+    pub force: bool,
+    /// Wall time between checkpoints (`None`: only at a signal).
+    pub checkpoint_every: Option<Duration>,
+    /// Stop at a signal (see [`signal::install`]); `None`: signals are not watched.
+    pub signals: Option<signal::Watch>,
+    /// Stop at this step as if a signal had come (checkpoint, summary,
+    /// [`RunError::Interrupted`]): cuts a run at an exact step, for tests and scripts.
+    pub interrupt_at: Option<u64>,
 }
 
-/// Why a run stopped early.
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            out: PathBuf::from("out"),
+            progress: false,
+            force: false,
+            checkpoint_every: Some(DEFAULT_CHECKPOINT_EVERY),
+            signals: None,
+            interrupt_at: None,
+        }
+    }
+}
+
+/// Why a run stopped early or could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// An output could not be written.
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
+    /// The output folder is locked or holds another run's files.
+    #[error(transparent)]
+    Folder(#[from] FolderError),
+    /// The checkpoint could not be read or does not fit.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// The checkpoint's scene no longer resolves.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The backend to resume on could not be created.
+    #[error(transparent)]
+    Backend(#[from] BackendError),
+    /// A signal (or [`RunOptions::interrupt_at`]) stopped the run; the checkpoint
+    /// and `summary.json` are written.
+    #[error("interrupted by {signal} at step {step}; checkpoint written to {}: `capflow resume {}` continues the run", checkpoint.display(), checkpoint.parent().unwrap_or(Path::new(".")).display())]
+    Interrupted {
+        /// "SIGTERM", "SIGINT", "SIGHUP" (or "interrupt_at").
+        signal: String,
+        /// Step of the checkpoint.
+        step: u64,
+        /// The checkpoint file.
+        checkpoint: PathBuf,
+    },
     /// The fields broke an invariant.
     #[error(
         "unstable at step {step} (t* = {t_star:.4}): {} at node ({}, {}) (rho = {:.6e}, u = ({:.3e}, {:.3e})); \
@@ -68,339 +135,193 @@ pub enum RunError {
     },
 }
 
-/// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Ending {
-    /// Reached the end time.
-    EndTime,
-    /// Stopped because the fields broke an invariant.
-    Unstable,
-    /// Stopped before a capsule's stencil reached the outlet.
-    CapsuleReachedOutlet,
-    /// Stopped because a membrane broke an invariant.
-    MembraneFailed,
-}
-
-/// What `summary.json` holds.
-#[derive(Debug, Clone, Serialize)]
-pub struct Summary {
-    /// capflow version.
-    pub version: &'static str,
-    /// The scene as run (after overrides).
-    pub scene: crate::scene::Scene,
-    /// Scene source.
-    pub source: String,
-    /// Derived lattice values.
-    pub units: UnitTable,
-    /// Which backend ran.
-    pub backend: BackendInfo,
-    /// How it ended.
-    pub ending: Ending,
-    /// The same, in words.
-    pub ending_reason: String,
-    /// Steps done.
-    pub steps: u64,
-    /// t* reached.
-    pub t_star: f64,
-    /// Wall time of the stepping loop, seconds (outputs included).
-    pub wall_s: f64,
-    /// Wall time spent in backend steps only.
-    pub step_s: f64,
-    /// Million fluid-node updates per second of stepping.
-    pub mlups: f64,
-    /// Diagnostics of the last good fields.
-    pub diagnostics: Diagnostics,
-    /// The breach, when unstable.
-    pub breach: Option<Breach>,
-    /// The failed membrane invariant, naming the capsule.
-    pub membrane_failure: Option<String>,
-    /// Final diagnostics per capsule (lattice units).
-    pub capsules: Vec<CapsuleDiagnostics>,
-    /// Frames written (step, t*).
-    pub frames: Vec<(u64, f64)>,
-}
-
-/// Run a resolved scene on a backend, writing into `opts.out`.
+/// Run a resolved scene on a backend from its start, writing into `opts.out` (locked
+/// for the run; refused when it holds another run's files, unless `opts.force`).
 pub fn run(
     res: &Resolved,
     backend: &mut dyn Backend,
     opts: &RunOptions,
 ) -> Result<Summary, RunError> {
-    let mut sink = Sink::new(res, &opts.out)?;
-    let mut caps = CapsuleRun::new(res, &opts.out)?;
-    let start = Instant::now();
-    let fluid = res.domain.fluid_nodes() as f64;
-    let band = res.scene.run.rho_band;
-    let check_every = res.scene.run.check_every;
-    let series_every = res.series_every;
-    let mut bar = Progress::new(res.steps, opts.progress);
-
-    let start_step = backend.steps_done();
-    let mut fields = backend.fields();
-    let mut good = Good {
-        state: backend.save_state(),
-        fields: fields.clone(),
-        caps: caps.as_ref().map(|c| c.sys.clone()),
-    };
-    let mut frames = res.frame_steps.iter().copied().peekable();
-    let mut step_s = 0.0;
-    let mut stop: Option<Stop> = None;
-    loop {
-        let s = backend.steps_done();
-        while frames.peek().is_some_and(|f| *f < s) {
-            frames.next();
-        }
-        let t = res.t_star(s);
-        if let Some(c) = caps.as_mut() {
-            if s.is_multiple_of(series_every) || s >= res.steps {
-                c.record(t)?;
-            }
-        }
-        if frames.peek() == Some(&s) {
-            let outlines = caps
-                .as_ref()
-                .map(|c| c.outlines(&res.domain))
-                .unwrap_or_default();
-            let k = sink.frame(s, t, &fields, &outlines)?;
-            if caps.is_some() {
-                let path = opts.out.join(format!("fields/capsules_{k:04}.vtp"));
-                crate::output::write_vtp(
-                    &path,
-                    &outlines,
-                    Some(t),
-                    crate::output::VtkEncoding::Binary,
-                )?;
-            }
-            frames.next();
-        }
-        if s >= res.steps || stop.is_some() {
-            break;
-        }
-        let next_check = (s / check_every + 1) * check_every;
-        let mut target = next_check
-            .min(res.steps)
-            .min(frames.peek().copied().unwrap_or(u64::MAX));
-        if caps.is_some() {
-            target = target.min((s / series_every + 1) * series_every);
-        }
-        let t0 = Instant::now();
-        match caps.as_mut() {
-            None => backend.step(target - s),
-            Some(c) => {
-                while backend.steps_done() < target {
-                    if let Err(e) = c.step(backend) {
-                        stop = Some(Stop::Membrane(backend.steps_done() + 1, e));
-                        break;
-                    }
-                    if let Some(k) = c.at_outlet() {
-                        stop = Some(Stop::Outlet(k));
-                        break;
-                    }
-                }
-            }
-        }
-        step_s += t0.elapsed().as_secs_f64();
-        fields = backend.fields();
-        if let Some(b) = health::check(&res.domain, &fields, band) {
-            // Go back to the last good state and find the exact step that broke.
-            let now = backend.steps_done();
-            restore(backend, &mut caps, &good);
-            let (step, b) =
-                find_first_bad(backend, &mut caps, res, band, now, &mut good).unwrap_or((now, b));
-            stop = Some(Stop::Fluid(step, b));
-            break;
-        }
-        if !matches!(stop, Some(Stop::Membrane(..))) {
-            good = Good {
-                state: backend.save_state(),
-                fields: fields.clone(),
-                caps: caps.as_ref().map(|c| c.sys.clone()),
-            };
-        }
-        bar.update(
-            backend.steps_done(),
-            res.t_star(backend.steps_done()),
-            fluid * (backend.steps_done() - start_step) as f64 / step_s.max(1e-9) / 1e6,
-        );
-    }
-    bar.finish();
-    let steps = backend.steps_done();
-    let (ending, breach, membrane_failure) = match &stop {
-        None => (Ending::EndTime, None, None),
-        Some(Stop::Outlet(_)) => (Ending::CapsuleReachedOutlet, None, None),
-        Some(Stop::Fluid(_, b)) => (Ending::Unstable, Some(b.clone()), None),
-        Some(Stop::Membrane(_, e)) => (Ending::MembraneFailed, None, Some(e.to_string())),
-    };
-    let summary = Summary {
-        version: env!("CARGO_PKG_VERSION"),
-        scene: res.scene.clone(),
-        source: res.source.display().to_string(),
-        units: res.unit_table(),
-        backend: backend.info(),
-        ending,
-        ending_reason: match &stop {
-            None => format!("reached the end time t* = {:.4}", res.t_star(res.steps)),
-            Some(Stop::Outlet(k)) => format!(
-                "capsule {k}'s stencil reached the outlet at t* = {:.4}",
-                res.t_star(steps)
-            ),
-            Some(Stop::Fluid(step, b)) => format!(
-                "unstable at step {step}: {} at node ({}, {})",
-                b.invariant, b.x, b.y
-            ),
-            Some(Stop::Membrane(step, e)) => format!("membrane failed at step {step}: {e}"),
-        },
-        steps,
-        t_star: res.t_star(steps),
-        wall_s: start.elapsed().as_secs_f64(),
-        step_s,
-        mlups: fluid * (steps - start_step) as f64 / step_s.max(1e-9) / 1e6,
-        diagnostics: health::diagnostics(&res.domain, &good.fields, res.u_ref),
-        breach: breach.clone(),
-        membrane_failure,
-        capsules: caps
-            .as_ref()
-            .map(|c| c.sys.diagnostics())
-            .unwrap_or_default(),
-        frames: sink.frames_written(),
-    };
-    let failed = matches!(stop, Some(Stop::Fluid(..) | Stop::Membrane(..)));
-    if let (Some(c), true) = (&good.caps, failed) {
-        crate::output::write_vtp(
-            &opts.out.join("last_good_capsules.vtp"),
-            &c.capsules.iter().map(|c| c.x.clone()).collect::<Vec<_>>(),
-            None,
-            crate::output::VtkEncoding::Binary,
-        )?;
-    }
-    let kept = sink.finish(&summary, failed.then_some(&good.fields))?;
-    if let Some(c) = caps {
-        c.finish(&opts.out)?;
-    }
-    match stop {
-        Some(Stop::Fluid(step, breach)) => Err(RunError::Unstable {
-            step,
-            t_star: res.t_star(step),
-            breach,
-            last_good_step: good.state.step,
-            kept: kept.unwrap_or_default(),
-        }),
-        Some(Stop::Membrane(step, error)) => Err(RunError::Membrane {
-            step,
-            error,
-            last_good_step: good.state.step,
-            kept: kept.unwrap_or_default(),
-        }),
-        _ => Ok(summary),
-    }
-}
-
-/// Why the loop stopped before the end time.
-enum Stop {
-    /// A capsule (numbered from 1) reached the outlet.
-    Outlet(usize),
-    /// The fluid broke an invariant at this step.
-    Fluid(u64, Breach),
-    /// A membrane check failed on this step (the fluid was not stepped).
-    Membrane(u64, MembraneError),
-}
-
-/// The last state that passed every check.
-struct Good {
-    state: State,
-    fields: Fields,
-    caps: Option<CapsuleSystem>,
-}
-
-fn restore(backend: &mut dyn Backend, caps: &mut Option<CapsuleRun>, good: &Good) {
-    backend.load_state(&good.state);
-    if let (Some(c), Some(g)) = (caps.as_mut(), &good.caps) {
-        c.sys = g.clone();
-        // the marker force field is not part of the saved state
-        c.sys.restore_marker_forces(backend);
-    }
-}
-
-/// Re-run one step at a time from the last good state up to `until`, returning the
-/// first bad step and its breach; `good` is advanced to the step before it.
-fn find_first_bad(
-    backend: &mut dyn Backend,
-    caps: &mut Option<CapsuleRun>,
-    res: &Resolved,
-    band: f64,
-    until: u64,
-    good: &mut Good,
-) -> Option<(u64, Breach)> {
-    while backend.steps_done() < until {
-        match caps.as_mut() {
-            Some(c) => c.step(backend).ok()?,
-            None => backend.step(1),
-        }
-        let f = backend.fields();
-        if let Some(b) = health::check(&res.domain, &f, band) {
-            return Some((backend.steps_done(), b));
-        }
-        *good = Good {
-            state: backend.save_state(),
-            fields: f,
-            caps: caps.as_ref().map(|c| c.sys.clone()),
-        };
-    }
-    None
-}
-
-/// Progress with ETA: a bar on a terminal, a line every 10% otherwise (CI logs).
-struct Progress {
-    bar: Option<indicatif::ProgressBar>,
-    on: bool,
-    total: u64,
-    next_line: u64,
-    started: Instant,
-}
-
-impl Progress {
-    fn new(total: u64, on: bool) -> Self {
-        use std::io::IsTerminal;
-        let bar = (on && std::io::stderr().is_terminal()).then(|| {
-            let bar = indicatif::ProgressBar::new(total);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40.cyan/blue} {pos}/{len} steps  {msg}  ETA {eta}",
+    let _lock = folder::lock(&opts.out)?;
+    let files = folder::capflow_files(&opts.out);
+    if !files.is_empty() {
+        if !opts.force {
+            let interrupted = files.iter().any(|f| f == Path::new(CHECKPOINT_FILE))
+                && finished(&opts.out).is_none();
+            let hint = if interrupted {
+                format!(
+                    "it stopped before its end: `capflow resume {}` continues it, --force starts again",
+                    opts.out.display()
                 )
-                .expect("valid template"),
-            );
-            bar
-        });
-        Self {
-            bar,
-            on,
-            total,
-            next_line: total / 10,
-            started: Instant::now(),
+            } else {
+                "--force clears them (only files capflow writes), or choose another --out".into()
+            };
+            return Err(FolderError::Occupied {
+                dir: opts.out.clone(),
+                files,
+                hint,
+            }
+            .into());
         }
+        folder::clear(&opts.out, &files)?;
     }
+    driver::drive(res, backend, opts, None)
+}
 
-    fn update(&mut self, step: u64, t_star: f64, mlups: f64) {
-        if let Some(bar) = &self.bar {
-            bar.set_position(step);
-            bar.set_message(format!("t* {t_star:.3}  {mlups:.0} MLUPs"));
-        } else if self.on && step >= self.next_line && self.total > 0 {
-            let frac = step as f64 / self.total as f64;
-            let el = self.started.elapsed().as_secs_f64();
-            let eta = el * (1.0 - frac) / frac.max(1e-9);
-            eprintln!(
-                "  {:>3.0}%  step {step}/{}  t* {t_star:.3}  {mlups:.0} MLUPs  ETA {eta:.0} s",
-                frac * 100.0,
-                self.total
-            );
-            self.next_line = step + (self.total / 10).max(1);
-        }
-    }
+/// How the run in `dir` ended, from its `summary.json`, when it is finished (`None`
+/// when there is no summary or the run was interrupted).
+pub fn finished(dir: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let ending = v.get("ending")?.as_str()?;
+    (ending != "interrupted").then(|| ending.to_string())
+}
 
-    fn finish(&self) {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
+/// Read the checkpoint in `dir` and resolve its scene. Refused, with the reason: a
+/// damaged file, another format or capflow version, a scene that does not match its
+/// hash or the run's `summary.json`.
+pub fn load(dir: &Path) -> Result<(Checkpoint, Resolved), RunError> {
+    let ck = Checkpoint::read(dir)?;
+    let path = dir.join(CHECKPOINT_FILE);
+    let mismatch = |problem: String| CheckpointError::Mismatch {
+        path: path.clone(),
+        problem,
+    };
+    let scene: crate::scene::Scene = toml::from_str(&ck.scene_toml)
+        .map_err(|e| mismatch(format!("its scene does not parse: {e}")))?;
+    let hash = crate::scene::scene_hash(&scene);
+    if hash != ck.scene_hash {
+        return Err(mismatch(format!(
+            "its scene hashes to {hash}, the checkpoint says {}",
+            ck.scene_hash
+        ))
+        .into());
+    }
+    if let Some(h) = summary_hash(dir) {
+        if h != ck.scene_hash {
+            return Err(mismatch(format!(
+                "it is of another scene (hash {}) than the run in {} (summary.json: {h})",
+                ck.scene_hash,
+                dir.display()
+            ))
+            .into());
         }
     }
+    let res = crate::scene::resolve(scene, Path::new(&ck.source), &Overrides::default())?;
+    Ok((ck, res))
+}
+
+fn summary_hash(dir: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    Some(v.get("scene_hash")?.as_str()?.to_string())
+}
+
+/// Refuse `scene` when it is not the checkpoint's (a scene given to `capflow resume`).
+pub fn check_scene(ck: &Checkpoint, scene: &Resolved) -> Result<(), CheckpointError> {
+    let h = crate::scene::scene_hash(&scene.scene);
+    if h == ck.scene_hash {
+        return Ok(());
+    }
+    Err(CheckpointError::Mismatch {
+        path: PathBuf::from(CHECKPOINT_FILE),
+        problem: format!(
+            "it is of another scene: hash {}, {} hashes to {h}",
+            ck.scene_hash,
+            scene.source.display()
+        ),
+    })
+}
+
+/// Whether `backend` can continue `ck` exactly: the same precision is required (an
+/// f64 state does not fit f32, and a run continued in another precision would not
+/// be the run it was). Another backend of the same precision (cpu f32 <-> gpu) is
+/// allowed: the f32 populations move bit for bit; the returned note says so.
+pub fn backend_fits(ck: &Checkpoint, backend: &dyn Backend) -> Result<Option<String>, RunError> {
+    let info = backend.info();
+    let prec = match ck.precision {
+        Precision::F32 => "f32",
+        Precision::F64 => "f64",
+    };
+    let mismatch = |problem: String| CheckpointError::Mismatch {
+        path: PathBuf::from(CHECKPOINT_FILE),
+        problem,
+    };
+    if info.precision != prec {
+        return Err(mismatch(format!(
+            "it holds {prec} populations and the backend runs {}; resume with --precision {prec}",
+            info.precision
+        ))
+        .into());
+    }
+    Ok((info.kind != ck.backend).then(|| {
+        format!(
+            "the checkpoint was written by the {} backend and continues on the {} one: the {prec} state moves exactly, \
+             the steps after it round as the {} backend does (not bit-identical to an uninterrupted {} run)",
+            ck.backend, info.kind, info.kind, ck.backend
+        )
+    }))
+}
+
+/// Continue the run of `ck` (loaded by [`load`]) on `backend` in `opts.out` to its
+/// end: the same files and bits as an uninterrupted run on that backend.
+pub fn resume_on(
+    res: &Resolved,
+    ck: Checkpoint,
+    backend: &mut dyn Backend,
+    opts: &RunOptions,
+) -> Result<Summary, RunError> {
+    backend_fits(&ck, backend)?;
+    let fresh = backend.save_state();
+    if fresh.g.len() != ck.state.g.len() || fresh.extra.len() != ck.state.extra.len() {
+        return Err(CheckpointError::Mismatch {
+            path: opts.out.join(CHECKPOINT_FILE),
+            problem: format!(
+                "it holds {} + {} values, the scene's lattice needs {} + {}",
+                ck.state.g.len(),
+                ck.state.extra.len(),
+                fresh.g.len(),
+                fresh.extra.len()
+            ),
+        }
+        .into());
+    }
+    let _lock = folder::lock(&opts.out)?;
+    driver::drive(res, backend, opts, Some(ck))
+}
+
+/// How [`resume`] continues a run.
+#[derive(Debug, Clone)]
+pub struct ResumeOptions {
+    /// Backend (default: the one that wrote the checkpoint).
+    pub backend: Option<BackendKind>,
+    /// CPU threads.
+    pub threads: usize,
+    /// Progress bar.
+    pub progress: bool,
+    /// Wall time between checkpoints.
+    pub checkpoint_every: Option<Duration>,
+    /// Watch for signals.
+    pub signals: Option<signal::Watch>,
+}
+
+/// Continue the run in `dir` from its checkpoint to its end (the library form of
+/// `capflow resume DIR`).
+pub fn resume(dir: &Path, ro: &ResumeOptions) -> Result<Summary, RunError> {
+    let (ck, res) = load(dir)?;
+    let kind = ro.backend.unwrap_or(if ck.backend == "gpu" {
+        BackendKind::Gpu
+    } else {
+        BackendKind::Cpu
+    });
+    let (mut b, _) = crate::backend::create(kind, ck.precision, &res.domain, ro.threads)?;
+    let opts = RunOptions {
+        out: dir.to_path_buf(),
+        progress: ro.progress,
+        force: false,
+        checkpoint_every: ro.checkpoint_every,
+        signals: ro.signals,
+        interrupt_at: None,
+    };
+    resume_on(&res, ck, b.as_mut(), &opts)
 }

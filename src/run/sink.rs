@@ -2,6 +2,7 @@
 //! fields with a .pvd collection, the summary and, after an instability, the last good
 //! fields. Every file is written atomically by `output`.
 
+use super::checkpoint::WriterState;
 use crate::domain::{EdgeBc, Fields, Side};
 use crate::output::{
     self, FrameStyle, OutputError, PvdWriter, Quantity, Range, Scales, VtkEncoding,
@@ -185,6 +186,56 @@ impl Sink {
     /// Frames written so far (step, t*).
     pub fn frames_written(&self) -> Vec<(u64, f64)> {
         self.written.clone()
+    }
+
+    /// What a checkpoint keeps of the writers.
+    pub fn state(&self) -> WriterState {
+        WriterState {
+            frames: self.written.clone(),
+            ranges: self
+                .ranges
+                .iter()
+                .map(|(q, r)| (q.name().to_string(), r.lo, r.hi))
+                .collect(),
+            pvd: self.pvd.entries().to_vec(),
+            pending: self
+                .pending
+                .iter()
+                .map(|(k, t, f, o)| (*k as u64, *t, f.clone(), o.clone()))
+                .collect(),
+        }
+    }
+
+    /// Continue from a checkpoint's writer state; `fields.pvd` is rewritten with the
+    /// entries the checkpoint knew.
+    pub fn restore(&mut self, w: &WriterState) -> Result<(), OutputError> {
+        self.written = w.frames.clone();
+        self.ranges.clear();
+        for (name, lo, hi) in &w.ranges {
+            let q = Quantity::ALL
+                .into_iter()
+                .find(|q| q.name() == name)
+                .ok_or_else(|| {
+                    OutputError::invalid(&self.out, format!("unknown quantity {name:?}"))
+                })?;
+            // Range::new may widen a degenerate range: store the fields as they were
+            self.ranges.insert(q, Range { lo: *lo, hi: *hi });
+        }
+        self.pending = w
+            .pending
+            .iter()
+            .map(|(k, t, f, o)| (*k as usize, *t, f.clone(), o.clone()))
+            .collect();
+        if self.vtk {
+            self.pvd = PvdWriter::with_entries(self.out.join("fields.pvd"), w.pvd.clone())?;
+        }
+        Ok(())
+    }
+
+    /// Write `summary.json` alone (an interrupted run: frames waiting for a range
+    /// stay waiting, in the checkpoint).
+    pub fn write_summary<S: serde::Serialize>(&self, summary: &S) -> Result<(), OutputError> {
+        output::write_summary(&self.out.join("summary.json"), summary)
     }
 
     /// Render frames still waiting (a field uniform throughout), write the summary and,

@@ -85,7 +85,16 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
             (d, u, l, None)
         }
     };
-    let (steps, frame_steps) = schedule(&scene, file, l_ref / u_ref)?;
+    let (steps, frame_steps) = schedule(
+        &scene,
+        file,
+        l_ref / u_ref,
+        domain.fluid_nodes(),
+        &mut warnings,
+    )?;
+    if !scene.output.quantities.is_empty() {
+        super::memory::frame_scale(file, domain.nx, domain.ny, scene.output.png_scale)?;
+    }
     for (q, r) in &scene.output.ranges {
         if !(r[0].is_finite() && r[1].is_finite() && r[1] > r[0]) {
             return Err(invalid(
@@ -98,6 +107,7 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
     let capsules = match &scene.capsules {
         None => None,
         Some(spec) => {
+            super::memory::membranes(file, spec, l_ref)?;
             let origin = match &expansion {
                 Some(e) => [0.0, e.axis_y],
                 None => [0.0, 0.0],
@@ -184,13 +194,14 @@ fn expansion(
         ));
     }
     let nx = (e.length_over_l * l as f64).round() as usize;
+    super::memory::lattice(file, "geometry.l", nx, l)?;
     // With d = l (a straight channel) there is no step and L_c plays no part.
     let lc = if d == l {
         0
     } else {
         (e.lc_over_d * d as f64).round() as usize
     };
-    if lc + 2 > nx {
+    if lc.saturating_add(2) > nx {
         return Err(invalid(
             file,
             "geometry.lc_over_d",
@@ -201,7 +212,24 @@ fn expansion(
     let y0 = (l - d) / 2;
     let nu = units::nu_from_tau(scene.flow.tau);
     let u_max = units::u_max_from_re(re, nu, d as f64);
-    check_mach(file, "flow.re", u_max, warnings)?;
+    // u_max = Re nu / d: blame tau when it is the one far from the paper's 1
+    let key = if scene.flow.tau > 1.0 {
+        "flow.tau"
+    } else {
+        "flow.re"
+    };
+    check_mach(file, key, u_max, warnings).map_err(|_| {
+        invalid(
+            file,
+            key,
+            format!(
+                "u_max = Re nu / d = {re} x {nu:.4e} / {d} = {u_max:.4e} (nu = (tau - 1/2)/3 with tau = {}) \
+                 is Mach {:.3}, above the limit {MA_LIMIT}: lower flow.re or flow.tau, or raise geometry.l",
+                scene.flow.tau,
+                units::mach(u_max)
+            ),
+        )
+    })?;
     let outlet = match e.outlet {
         Outlet::Convective => EdgeBc::Convective,
         Outlet::Pressure => EdgeBc::Pressure { rho: 1.0 },
@@ -249,10 +277,24 @@ fn boxed(
     if b.nx < 3 || b.ny < 3 {
         return Err(invalid(
             file,
-            "geometry.nx",
+            if b.nx < 3 {
+                "geometry.nx"
+            } else {
+                "geometry.ny"
+            },
             format!("{} x {} nodes: a box needs at least 3 x 3", b.nx, b.ny),
         ));
     }
+    super::memory::lattice(
+        file,
+        if b.nx >= b.ny {
+            "geometry.nx"
+        } else {
+            "geometry.ny"
+        },
+        b.nx,
+        b.ny,
+    )?;
     if scene.flow.re.is_some() {
         return Err(invalid(
             file,
@@ -294,6 +336,13 @@ fn boxed(
             EdgeBc::Velocity { u_max, .. } => {
                 if !u_max.is_finite() {
                     return Err(invalid(file, &format!("{key}.u_max"), "must be finite"));
+                }
+                if u_max < 0.0 {
+                    return Err(invalid(
+                        file,
+                        &format!("{key}.u_max"),
+                        format!("{u_max}: the peak speed into the domain must be >= 0 (an outflow is a pressure, convective or zero_gradient edge)"),
+                    ));
                 }
                 check_mach(file, &format!("{key}.u_max"), u_max, warnings)?;
             }
@@ -400,8 +449,30 @@ pub fn side_name(s: Side) -> &'static str {
     }
 }
 
-fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u64>), SceneError> {
+/// Most steps a run may have: 1e12 is weeks of a fast GPU on a small lattice.
+pub const MAX_STEPS: u64 = 1_000_000_000_000;
+/// Most frames a run may write.
+pub const MAX_FRAMES: u64 = 1_000_000;
+
+fn schedule(
+    scene: &Scene,
+    file: &Path,
+    steps_per_t: f64,
+    fluid_nodes: usize,
+    warnings: &mut Vec<String>,
+) -> Result<(u64, Vec<u64>), SceneError> {
     let r = &scene.run;
+    let too_long = |key: &str, steps: f64| {
+        invalid(
+            file,
+            key,
+            format!(
+                "{steps:.3e} steps ({:.3e} node updates, {:.1e} hours at 1000 MLUPs) is more than the {MAX_STEPS:.0e} steps a run may have",
+                steps * fluid_nodes as f64,
+                steps * fluid_nodes as f64 / 1e9 / 3600.0
+            ),
+        )
+    };
     let steps = match (r.until, r.steps) {
         (Some(_), Some(_)) => {
             return Err(invalid(
@@ -418,8 +489,13 @@ fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u6
                     format!("{t}: must be a finite t* >= 0"),
                 ));
             }
-            (t * steps_per_t).round() as u64
+            let s = (t * steps_per_t).round();
+            if s > MAX_STEPS as f64 {
+                return Err(too_long("run.until", s));
+            }
+            s as u64
         }
+        (None, Some(s)) if s > MAX_STEPS => return Err(too_long("run.steps", s as f64)),
         (None, Some(s)) => s,
         (None, None) => {
             return Err(invalid(
@@ -435,6 +511,13 @@ fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u6
     if !(r.rho_band.is_finite() && r.rho_band > 0.0) {
         return Err(invalid(file, "run.rho_band", "must be a finite number > 0"));
     }
+    if !(r.mach_limit.is_finite() && r.mach_limit > 0.0) {
+        return Err(invalid(
+            file,
+            "run.mach_limit",
+            "must be a finite number > 0",
+        ));
+    }
     let mut frames: Vec<u64> = match (&r.frames_at, r.frame_every) {
         (Some(_), Some(_)) => {
             return Err(invalid(
@@ -445,6 +528,7 @@ fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u6
         }
         (Some(ts), None) => {
             let mut v = Vec::new();
+            let mut late = Vec::new();
             for (k, t) in ts.iter().enumerate() {
                 if !(t.is_finite() && *t >= 0.0) {
                     return Err(invalid(
@@ -453,15 +537,42 @@ fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u6
                         format!("{t}: must be a finite t* >= 0"),
                     ));
                 }
-                let s = (t * steps_per_t).round() as u64;
-                if s <= steps {
-                    v.push(s);
+                let s = (t * steps_per_t).round();
+                if s <= steps as f64 {
+                    v.push(s as u64);
+                } else {
+                    late.push(*t);
+                }
+            }
+            if !late.is_empty() {
+                let end = steps as f64 / steps_per_t;
+                warnings.push(format!(
+                    "run.frames_at: {} frame(s) after the end time t* = {end:.4} are not written ({late:?}){}",
+                    late.len(),
+                    if v.is_empty() { "; a frame is written at the end instead" } else { "" }
+                ));
+                if v.is_empty() {
+                    v.push(steps);
                 }
             }
             v
         }
         (None, Some(0)) => return Err(invalid(file, "run.frame_every", "must be at least 1")),
-        (None, Some(n)) => (0..=steps).step_by(n as usize).collect(),
+        (None, Some(n)) => {
+            if steps / n >= MAX_FRAMES {
+                return Err(invalid(
+                    file,
+                    "run.frame_every",
+                    format!(
+                        "{n} steps between frames makes {} frames over {steps} steps; at most {MAX_FRAMES}",
+                        steps / n + 1
+                    ),
+                ));
+            }
+            (0..=steps)
+                .step_by(usize::try_from(n).unwrap_or(usize::MAX))
+                .collect()
+        }
         (None, None) => vec![steps],
     };
     frames.sort_unstable();

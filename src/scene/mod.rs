@@ -8,11 +8,12 @@
 
 mod capsules;
 mod geometry;
+pub mod memory;
 mod schema;
 mod table;
 
 pub use capsules::CapsuleSetup;
-pub use geometry::ExpansionLayout;
+pub use geometry::{ExpansionLayout, MAX_FRAMES, MAX_STEPS};
 pub use schema::*;
 pub use table::UnitTable;
 
@@ -166,6 +167,27 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
         scene.run.steps = None;
     }
     geometry::resolve(scene, file)
+}
+
+/// The scene in TOML, as a checkpoint stores it (after overrides; parses back to
+/// the same scene).
+pub fn scene_toml(scene: &Scene) -> String {
+    toml::to_string(scene).expect("a parsed scene serialises to TOML")
+}
+
+/// The scene's hash: FNV-1a (64 bit) of [`scene_toml`], 16 hex digits.
+pub fn scene_hash(scene: &Scene) -> String {
+    hash_hex(scene_toml(scene).as_bytes())
+}
+
+/// FNV-1a (64 bit) of `bytes`, as 16 hex digits.
+pub fn hash_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
 }
 
 pub(crate) fn invalid(file: &Path, key: &str, problem: impl Into<String>) -> SceneError {

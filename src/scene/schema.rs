@@ -256,6 +256,14 @@ pub struct RunSpec {
     /// Largest |rho - 1| considered sane.
     #[serde(default = "default_rho_band")]
     pub rho_band: f64,
+    /// Largest lattice Mach number |u| / cs a run may reach before it is stopped as
+    /// unstable (default 0.3, the limit the scene's speeds are checked against).
+    #[serde(default = "default_mach_limit")]
+    pub mach_limit: f64,
+}
+
+fn default_mach_limit() -> f64 {
+    super::MA_LIMIT
 }
 
 fn default_check_every() -> u64 {
@@ -275,6 +283,7 @@ impl Default for RunSpec {
             series_every: None,
             check_every: default_check_every(),
             rho_band: default_rho_band(),
+            mach_limit: default_mach_limit(),
         }
     }
 }

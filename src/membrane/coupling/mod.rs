@@ -270,6 +270,19 @@ impl CapsuleSystem {
         }
     }
 
+    /// The marker stencils and forces this system last set and its step count: what
+    /// a checkpoint needs besides the capsules to repeat the run bit for bit.
+    pub fn spread_state(&self) -> (Option<&(Stencils, Vec<[f64; 2]>)>, u64) {
+        (self.prev_spread.as_ref(), self.steps)
+    }
+
+    /// Put back what [`CapsuleSystem::spread_state`] gave (then call
+    /// [`CapsuleSystem::restore_marker_forces`] on the restored backend).
+    pub fn set_spread_state(&mut self, spread: Option<(Stencils, Vec<[f64; 2]>)>, steps: u64) {
+        self.prev_spread = spread;
+        self.steps = steps;
+    }
+
     /// Coupled steps done.
     pub fn steps(&self) -> u64 {
         self.steps

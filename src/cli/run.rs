@@ -1,0 +1,165 @@
+//! `capflow run` and `capflow resume`: checks before anything is allocated (threads,
+//! memory), the backend, signals, and the exit code of how the run ended.
+
+use super::console::{note, say, Console};
+use crate::backend::{BackendKind, Precision};
+use crate::run::{self, RunError, RunOptions, EXIT_INTERRUPTED, EXIT_UNSTABLE};
+use crate::scene::{self, Overrides, Resolved};
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Options `run` and `resume` share.
+pub(super) struct Common {
+    pub backend: BackendKind,
+    pub threads: Option<usize>,
+    pub quiet: bool,
+    pub checkpoint_every: f64,
+}
+
+/// `--checkpoint-every`: finite minutes >= 0.
+pub(super) fn minutes(s: &str) -> Result<f64, String> {
+    let m: f64 = s.parse().map_err(|e| format!("{s:?}: {e}"))?;
+    if !(m.is_finite() && m >= 0.0) {
+        return Err(format!(
+            "{s}: give finite minutes >= 0 (0 turns periodic checkpoints off)"
+        ));
+    }
+    // a year: beyond it the interval means "never"
+    Ok(m.min(525_600.0))
+}
+
+fn interval(minutes: f64) -> Option<Duration> {
+    (minutes > 0.0).then(|| Duration::from_secs_f64(minutes * 60.0))
+}
+
+/// `--threads`: 1 to the cores this process may use (more only slows the
+/// barrier-synchronised pool).
+fn threads(t: Option<usize>) -> anyhow::Result<usize> {
+    let cores = crate::backend::available_threads();
+    match t {
+        None => Ok(cores),
+        Some(n) if (1..=cores).contains(&n) => Ok(n),
+        Some(n) => {
+            anyhow::bail!("--threads {n}: give 1 to {cores} (the cores available to this process)")
+        }
+    }
+}
+
+/// The memory the run needs, refused when the machine does not have it.
+fn check_memory(r: &Resolved, precision: Precision) -> anyhow::Result<()> {
+    let est = scene::memory::Estimate::of(r, precision);
+    est.check(scene::memory::machine_memory())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", r.source.display()))
+}
+
+fn options(out: &Path, force: bool, c: &Common) -> RunOptions {
+    RunOptions {
+        out: out.to_path_buf(),
+        progress: !c.quiet,
+        force,
+        checkpoint_every: interval(c.checkpoint_every),
+        signals: Some(run::signal::install()),
+        interrupt_at: None,
+    }
+}
+
+/// `capflow run`.
+pub(super) fn run(
+    con: &mut Console,
+    r: &Resolved,
+    precision: Precision,
+    out: &Path,
+    force: bool,
+    c: &Common,
+) -> anyhow::Result<ExitCode> {
+    con.out(format_args!("{}", r.unit_table()));
+    for w in &r.warnings {
+        note!("warning: {w}");
+    }
+    let threads = threads(c.threads)?;
+    check_memory(r, precision)?;
+    let (mut b, why) = crate::backend::create(c.backend, precision, &r.domain, threads)
+        .context("cannot start the backend")?;
+    say!(con, "backend: {why}");
+    let opts = options(out, force, c);
+    finish(con, run::run(r, b.as_mut(), &opts), out)
+}
+
+/// `capflow resume`.
+pub(super) fn resume(
+    con: &mut Console,
+    dir: &Path,
+    backend_given: bool,
+    scene_file: Option<&PathBuf>,
+    c: &Common,
+) -> anyhow::Result<ExitCode> {
+    if let Some(ending) = run::finished(dir) {
+        say!(
+            con,
+            "the run in {} is finished (ending: {ending}); nothing to resume",
+            dir.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let (ck, r) = run::load(dir)?;
+    if let Some(p) = scene_file {
+        run::check_scene(&ck, &scene::load(p, &Overrides::default())?)?;
+    }
+    con.out(format_args!("{}", r.unit_table()));
+    say!(
+        con,
+        "resuming {} at step {} of {} (t* = {:.4})",
+        dir.display(),
+        ck.state.step,
+        r.steps,
+        r.t_star(ck.state.step)
+    );
+    let threads = threads(c.threads)?;
+    check_memory(&r, ck.precision)?;
+    let kind = match (backend_given, ck.backend.as_str()) {
+        (true, _) => c.backend,
+        (false, "gpu") => BackendKind::Gpu,
+        (false, _) => BackendKind::Cpu,
+    };
+    let (mut b, why) = crate::backend::create(kind, ck.precision, &r.domain, threads)
+        .context("cannot start the backend")?;
+    say!(con, "backend: {why}");
+    if let Some(note) = run::backend_fits(&ck, b.as_ref())? {
+        note!("note: {note}");
+    }
+    let opts = options(dir, false, c);
+    finish(con, run::resume_on(&r, ck, b.as_mut(), &opts), dir)
+}
+
+fn finish(
+    con: &mut Console,
+    result: Result<run::Summary, RunError>,
+    out: &Path,
+) -> anyhow::Result<ExitCode> {
+    match result {
+        Ok(s) => {
+            say!(
+                con,
+                "done: {}; {} steps (t* = {:.3}) in {:.1} s, {:.0} MLUPs; outputs in {}",
+                s.ending_reason,
+                s.steps,
+                s.t_star,
+                s.wall_s,
+                s.mlups,
+                out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e @ (RunError::Unstable { .. } | RunError::Membrane { .. })) => {
+            note!("error: {e}");
+            Ok(ExitCode::from(EXIT_UNSTABLE))
+        }
+        Err(e @ RunError::Interrupted { .. }) => {
+            note!("stopped: {e}");
+            Ok(ExitCode::from(EXIT_INTERRUPTED))
+        }
+        Err(e) => Err(e.into()),
+    }
+}

@@ -1,0 +1,364 @@
+//! The stepping loop shared by a fresh run and a resumed one.
+//!
+//! Per chunk of steps (up to the next stability check, frame, series row or the end):
+//! step, check the fields, keep the state as the last good one. At each chunk
+//! boundary, in this order: the series row and frame due at this step, the end test,
+//! a stop request (signal or [`RunOptions::interrupt_at`]) and the checkpoint when its
+//! interval has passed. A checkpoint at step s therefore follows everything written
+//! for step s, and a resumed run starts by stepping; the chunk grid (multiples of
+//! `check_every`, frames, rows) does not depend on where a run was cut, so a resumed
+//! run repeats the uninterrupted one bit for bit.
+
+use super::capsules::CapsuleRun;
+use super::checkpoint::{Checkpoint, CHECKPOINT_FILE};
+use super::progress::Progress;
+use super::{health, Breach, Ending, RunError, RunOptions, Sink, Summary};
+use crate::backend::{Backend, Precision, State};
+use crate::domain::Fields;
+use crate::membrane::{CapsuleSystem, MembraneError};
+use crate::scene::Resolved;
+use std::time::Instant;
+
+/// Run `res` on `backend` from its start or from `from`.
+pub(super) fn drive(
+    res: &Resolved,
+    backend: &mut dyn Backend,
+    opts: &RunOptions,
+    from: Option<Checkpoint>,
+) -> Result<Summary, RunError> {
+    let scene_toml = crate::scene::scene_toml(&res.scene);
+    let scene_hash = crate::scene::hash_hex(scene_toml.as_bytes());
+    let mut sink = Sink::new(res, &opts.out)?;
+    let mut caps = CapsuleRun::new(
+        res,
+        &opts.out,
+        from.as_ref().and_then(|c| c.capsules.as_ref()),
+    )?;
+    let (mut wall0, mut step_s) = (0.0, 0.0);
+    if let Some(ck) = &from {
+        backend.load_state(&ck.state);
+        sink.restore(&ck.writer)?;
+        if let (Some(c), Some(st)) = (caps.as_mut(), &ck.capsules) {
+            c.restore(st, backend, &opts.out)?;
+        }
+        wall0 = ck.wall_s;
+        step_s = ck.step_s;
+    }
+    let start = Instant::now();
+    let fluid = res.domain.fluid_nodes() as f64;
+    let limits = health::Limits::of(res);
+    let check_every = res.scene.run.check_every;
+    let series_every = res.series_every;
+    let mut bar = Progress::new(res.steps, opts.progress);
+
+    let start_step = backend.steps_done();
+    let mut seg_step_s = 0.0;
+    let mut fields = backend.fields();
+    let mut good = Good {
+        state: backend.save_state(),
+        fields: fields.clone(),
+        caps: caps.as_ref().map(|c| c.sys.clone()),
+    };
+    let mut frames = res.frame_steps.iter().copied().peekable();
+    let mut stop: Option<Stop> = None;
+    let mut last_checkpoint = Instant::now();
+    // A resumed run wrote this step's row and frame before its checkpoint.
+    let mut resumed = from.is_some();
+    let signalled = || opts.signals.and_then(|w| w.pending()).map(|s| s.name());
+    loop {
+        let s = backend.steps_done();
+        while frames.peek().is_some_and(|f| *f < s) {
+            frames.next();
+        }
+        let t = res.t_star(s);
+        if resumed {
+            if frames.peek() == Some(&s) {
+                frames.next();
+            }
+        } else {
+            if let Some(c) = caps.as_mut() {
+                if s.is_multiple_of(series_every) || s >= res.steps {
+                    c.record(t)?;
+                }
+            }
+            if frames.peek() == Some(&s) {
+                let outlines = caps
+                    .as_ref()
+                    .map(|c| c.outlines(&res.domain))
+                    .unwrap_or_default();
+                let k = sink.frame(s, t, &fields, &outlines)?;
+                if caps.is_some() {
+                    let path = opts.out.join(format!("fields/capsules_{k:04}.vtp"));
+                    crate::output::write_vtp(
+                        &path,
+                        &outlines,
+                        Some(t),
+                        crate::output::VtkEncoding::Binary,
+                    )?;
+                }
+                frames.next();
+            }
+        }
+        if s >= res.steps || stop.is_some() {
+            break;
+        }
+        let asked = signalled().or_else(|| {
+            (opts.interrupt_at == Some(s) && s > start_step).then(|| "interrupt_at".to_string())
+        });
+        let due = opts.checkpoint_every.is_some_and(|every| {
+            (s == start_step && !resumed) || last_checkpoint.elapsed() >= every
+        });
+        if asked.is_some() || due {
+            let wall = wall0 + start.elapsed().as_secs_f64();
+            let ck = checkpoint(res, &scene_toml, &scene_hash, backend, &good, &caps, &sink);
+            ck?.with_times(wall, step_s).write(&opts.out)?;
+            last_checkpoint = Instant::now();
+        }
+        resumed = false;
+        if let Some(sig) = asked {
+            stop = Some(Stop::Interrupted(sig));
+            break;
+        }
+        let next_check = (s / check_every + 1) * check_every;
+        let mut target = next_check
+            .min(res.steps)
+            .min(frames.peek().copied().unwrap_or(u64::MAX))
+            .min(opts.interrupt_at.filter(|i| *i > s).unwrap_or(u64::MAX));
+        if caps.is_some() {
+            target = target.min((s / series_every + 1) * series_every);
+        }
+        let t0 = Instant::now();
+        match caps.as_mut() {
+            None => backend.step(target - s),
+            Some(c) => {
+                while backend.steps_done() < target {
+                    if let Err(e) = c.step(backend) {
+                        stop = Some(Stop::Membrane(backend.steps_done() + 1, e));
+                        break;
+                    }
+                    if let Some(k) = c.at_outlet() {
+                        stop = Some(Stop::Outlet(k));
+                        break;
+                    }
+                    if opts.signals.is_some_and(|w| w.pending().is_some()) {
+                        break;
+                    }
+                }
+            }
+        }
+        let dt = t0.elapsed().as_secs_f64();
+        step_s += dt;
+        seg_step_s += dt;
+        fields = backend.fields();
+        if let Some(b) = health::check(&res.domain, &fields, &limits) {
+            // Go back to the last good state and find the exact step that broke.
+            let now = backend.steps_done();
+            restore(backend, &mut caps, &good);
+            let (step, b) = find_first_bad(backend, &mut caps, res, &limits, now, &mut good)
+                .unwrap_or((now, b));
+            stop = Some(Stop::Fluid(step, b));
+            break;
+        }
+        if !matches!(stop, Some(Stop::Membrane(..))) {
+            good = Good {
+                state: backend.save_state(),
+                fields: fields.clone(),
+                caps: caps.as_ref().map(|c| c.sys.clone()),
+            };
+        }
+        bar.update(
+            backend.steps_done(),
+            res.t_star(backend.steps_done()),
+            fluid * (backend.steps_done() - start_step) as f64 / seg_step_s.max(1e-9) / 1e6,
+        );
+    }
+    bar.finish();
+    let steps = backend.steps_done();
+    let (ending, breach, membrane_failure) = match &stop {
+        None => (Ending::EndTime, None, None),
+        Some(Stop::Outlet(_)) => (Ending::CapsuleReachedOutlet, None, None),
+        Some(Stop::Fluid(_, b)) => (Ending::Unstable, Some(b.clone()), None),
+        Some(Stop::Membrane(_, e)) => (Ending::MembraneFailed, None, Some(e.to_string())),
+        Some(Stop::Interrupted(_)) => (Ending::Interrupted, None, None),
+    };
+    let summary = Summary {
+        version: env!("CARGO_PKG_VERSION"),
+        scene: res.scene.clone(),
+        scene_hash,
+        source: res.source.display().to_string(),
+        units: res.unit_table(),
+        backend: backend.info(),
+        ending,
+        ending_reason: match &stop {
+            None => format!("reached the end time t* = {:.4}", res.t_star(res.steps)),
+            Some(Stop::Outlet(k)) => format!(
+                "capsule {k}'s stencil reached the outlet at t* = {:.4}",
+                res.t_star(steps)
+            ),
+            Some(Stop::Fluid(step, b)) => format!(
+                "unstable at step {step}: {} at node ({}, {})",
+                b.invariant, b.x, b.y
+            ),
+            Some(Stop::Membrane(step, e)) => format!("membrane failed at step {step}: {e}"),
+            Some(Stop::Interrupted(sig)) => format!(
+                "interrupted by {sig} at step {steps} (t* = {:.4}); `capflow resume {}` continues it",
+                res.t_star(steps),
+                opts.out.display()
+            ),
+        },
+        signal: match &stop {
+            Some(Stop::Interrupted(sig)) => Some(sig.clone()),
+            _ => None,
+        },
+        steps,
+        t_star: res.t_star(steps),
+        resumed_from_step: start_step,
+        wall_s: wall0 + start.elapsed().as_secs_f64(),
+        step_s,
+        mlups: fluid * (steps - start_step) as f64 / seg_step_s.max(1e-9) / 1e6,
+        diagnostics: health::diagnostics(&res.domain, &good.fields, res.u_ref),
+        breach: breach.clone(),
+        membrane_failure,
+        capsules: caps
+            .as_ref()
+            .map(|c| c.sys.diagnostics())
+            .unwrap_or_default(),
+        frames: sink.frames_written(),
+    };
+    if let Some(Stop::Interrupted(signal)) = stop {
+        sink.write_summary(&summary)?;
+        if let Some(c) = caps {
+            c.suspend()?;
+        }
+        return Err(RunError::Interrupted {
+            signal,
+            step: steps,
+            checkpoint: opts.out.join(CHECKPOINT_FILE),
+        });
+    }
+    let failed = matches!(stop, Some(Stop::Fluid(..) | Stop::Membrane(..)));
+    if let (Some(c), true) = (&good.caps, failed) {
+        crate::output::write_vtp(
+            &opts.out.join("last_good_capsules.vtp"),
+            &c.capsules.iter().map(|c| c.x.clone()).collect::<Vec<_>>(),
+            None,
+            crate::output::VtkEncoding::Binary,
+        )?;
+    }
+    let kept = sink.finish(&summary, failed.then_some(&good.fields))?;
+    if let Some(c) = caps {
+        c.finish(&opts.out)?;
+    }
+    // The run is over: its checkpoint would only resume a finished run.
+    let _ = std::fs::remove_file(opts.out.join(CHECKPOINT_FILE));
+    match stop {
+        Some(Stop::Fluid(step, breach)) => Err(RunError::Unstable {
+            step,
+            t_star: res.t_star(step),
+            breach,
+            last_good_step: good.state.step,
+            kept: kept.unwrap_or_default(),
+        }),
+        Some(Stop::Membrane(step, error)) => Err(RunError::Membrane {
+            step,
+            error,
+            last_good_step: good.state.step,
+            kept: kept.unwrap_or_default(),
+        }),
+        _ => Ok(summary),
+    }
+}
+
+/// The checkpoint of the last good state (the current one at a chunk boundary).
+fn checkpoint(
+    res: &Resolved,
+    scene_toml: &str,
+    scene_hash: &str,
+    backend: &dyn Backend,
+    good: &Good,
+    caps: &Option<CapsuleRun>,
+    sink: &Sink,
+) -> Result<Checkpoint, RunError> {
+    let info = backend.info();
+    Ok(Checkpoint {
+        version: env!("CARGO_PKG_VERSION").into(),
+        scene_hash: scene_hash.into(),
+        scene_toml: scene_toml.into(),
+        source: res.source.display().to_string(),
+        precision: if info.precision == "f64" {
+            Precision::F64
+        } else {
+            Precision::F32
+        },
+        backend: info.kind,
+        state: good.state.clone(),
+        capsules: caps.as_ref().map(|c| c.state()).transpose()?,
+        writer: sink.state(),
+        wall_s: 0.0,
+        step_s: 0.0,
+    })
+}
+
+impl Checkpoint {
+    fn with_times(mut self, wall_s: f64, step_s: f64) -> Self {
+        self.wall_s = wall_s;
+        self.step_s = step_s;
+        self
+    }
+}
+
+/// Why the loop stopped before the end time.
+enum Stop {
+    /// A capsule (numbered from 1) reached the outlet.
+    Outlet(usize),
+    /// The fluid broke an invariant at this step.
+    Fluid(u64, Breach),
+    /// A membrane check failed on this step (the fluid was not stepped).
+    Membrane(u64, MembraneError),
+    /// A signal (by name) asked to stop; the checkpoint is written.
+    Interrupted(String),
+}
+
+/// The last state that passed every check.
+struct Good {
+    state: State,
+    fields: Fields,
+    caps: Option<CapsuleSystem>,
+}
+
+fn restore(backend: &mut dyn Backend, caps: &mut Option<CapsuleRun>, good: &Good) {
+    backend.load_state(&good.state);
+    if let (Some(c), Some(g)) = (caps.as_mut(), &good.caps) {
+        c.sys = g.clone();
+        // the marker force field is not part of the saved state
+        c.sys.restore_marker_forces(backend);
+    }
+}
+
+/// Re-run one step at a time from the last good state up to `until`, returning the
+/// first bad step and its breach; `good` is advanced to the step before it.
+fn find_first_bad(
+    backend: &mut dyn Backend,
+    caps: &mut Option<CapsuleRun>,
+    res: &Resolved,
+    limits: &health::Limits,
+    until: u64,
+    good: &mut Good,
+) -> Option<(u64, Breach)> {
+    while backend.steps_done() < until {
+        match caps.as_mut() {
+            Some(c) => c.step(backend).ok()?,
+            None => backend.step(1),
+        }
+        let f = backend.fields();
+        if let Some(b) = health::check(&res.domain, &f, limits) {
+            return Some((backend.steps_done(), b));
+        }
+        *good = Good {
+            state: backend.save_state(),
+            fields: f,
+            caps: caps.as_ref().map(|c| c.sys.clone()),
+        };
+    }
+    None
+}

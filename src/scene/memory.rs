@@ -1,0 +1,251 @@
+//! What a scene costs in memory, checked before anything is allocated.
+//!
+//! The lattice size is checked first (before the domain's own per-node arrays exist)
+//! with checked arithmetic; then the whole run is estimated: populations (two
+//! buffers of nine, the force field, the outlet history), the f64 fields and saved
+//! states the driver keeps (current and last good fields, last good state, the
+//! checkpoint being written), one PNG frame at its scale, and the membranes. `check`
+//! and `run` refuse a scene whose estimate exceeds the machine's memory (the cgroup
+//! limit when there is one), naming both numbers.
+
+use super::{invalid, Capsules, Resolved, SceneError};
+use crate::backend::Precision;
+use std::fmt;
+use std::path::Path;
+
+/// Node indices are u32 on both backends (stencils, GPU buffers).
+pub const MAX_NODES: u64 = u32::MAX as u64;
+/// Bytes per node that any run needs at least: f32 populations, fields, a state.
+const MIN_BYTES_PER_NODE: u64 = 2 * 9 * 4 + 3 * 8 + 9 * 8;
+/// Bytes per membrane vertex: positions, velocities, history, forces, and three
+/// stencils (marker, vertex, probe) of up to 16 nodes with u32 index and f64 weight.
+const BYTES_PER_VERTEX: u64 = 8 * 2 * 8 + 3 * 16 * 12;
+
+/// The memory of one run, by part (bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Estimate {
+    /// Populations, force field and outlet history in the backend.
+    pub populations: u64,
+    /// f64 fields and saved states in the driver, and the checkpoint being written.
+    pub driver: u64,
+    /// One PNG frame at the scene's scale (canvas and encoder).
+    pub frames: u64,
+    /// Capsule vertices with their stencils.
+    pub membranes: u64,
+    /// Precision the estimate is for.
+    pub precision: Precision,
+}
+
+fn mb(b: u64) -> String {
+    if b >= 1 << 40 {
+        format!("{:.1} TB", b as f64 / (1u64 << 40) as f64)
+    } else if b >= 1 << 30 {
+        format!("{:.1} GB", b as f64 / (1u64 << 30) as f64)
+    } else {
+        format!("{:.0} MB", (b as f64 / (1u64 << 20) as f64).ceil())
+    }
+}
+
+/// Pixels of one frame at `scale` pixels per node (canvas plus colour bar and text),
+/// saturating.
+pub fn frame_pixels(nx: usize, ny: usize, scale: u32) -> u64 {
+    let w = (nx as u64)
+        .saturating_mul(u64::from(scale))
+        .saturating_add(400);
+    let h = (ny as u64)
+        .saturating_mul(u64::from(scale))
+        .saturating_add(120);
+    w.saturating_mul(h)
+}
+
+impl Estimate {
+    /// The estimate for `res` run at `precision`.
+    pub fn of(res: &Resolved, precision: Precision) -> Self {
+        let nodes = (res.domain.nx as u64).saturating_mul(res.domain.ny as u64);
+        let b = match precision {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        };
+        let scale = match res.scene.output.png_scale {
+            0 => crate::output::FrameStyle::auto(res.domain.nx, res.domain.ny).upscale,
+            s => s,
+        };
+        let frames = if res.scene.output.quantities.is_empty() {
+            0
+        } else {
+            // the field canvas and the framed image, 3 bytes a pixel, and the encoder
+            frame_pixels(res.domain.nx, res.domain.ny, scale).saturating_mul(9)
+        };
+        let vertices: u64 = res
+            .capsules
+            .as_ref()
+            .map_or(0, |c| c.capsules.iter().map(|c| c.x.len() as u64).sum());
+        Self {
+            populations: nodes.saturating_mul((2 * 9 + 2) * b),
+            // fields x2 and a state (f64) kept, a state and its encoding per checkpoint
+            driver: nodes.saturating_mul(2 * 3 * 8 + 3 * 9 * 8),
+            frames,
+            membranes: vertices.saturating_mul(BYTES_PER_VERTEX),
+            precision,
+        }
+    }
+
+    /// Sum of the parts (saturating).
+    pub fn total(&self) -> u64 {
+        self.populations
+            .saturating_add(self.driver)
+            .saturating_add(self.frames)
+            .saturating_add(self.membranes)
+    }
+
+    /// Refuse when the total exceeds `limit` bytes.
+    pub fn check(&self, limit: u64) -> Result<(), String> {
+        if self.total() <= limit {
+            return Ok(());
+        }
+        Err(format!(
+            "the run needs about {} of memory and this machine has {}: {self}",
+            mb(self.total()),
+            mb(limit)
+        ))
+    }
+}
+
+impl fmt::Display for Estimate {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "memory (estimate, {:?}): {} = populations {} + fields and states {} + a frame {} + membranes {}",
+            self.precision,
+            mb(self.total()),
+            mb(self.populations),
+            mb(self.driver),
+            mb(self.frames),
+            mb(self.membranes)
+        )
+    }
+}
+
+/// The machine's memory in bytes: physical memory, or the cgroup's limit when lower
+/// (a batch job's allocation).
+pub fn machine_memory() -> u64 {
+    // SAFETY: sysconf has no preconditions.
+    let (pages, size) = unsafe {
+        (
+            libc::sysconf(libc::_SC_PHYS_PAGES),
+            libc::sysconf(libc::_SC_PAGESIZE),
+        )
+    };
+    let phys = if pages > 0 && size > 0 {
+        (pages as u64).saturating_mul(size as u64)
+    } else {
+        u64::MAX
+    };
+    let cgroup = [
+        "/sys/fs/cgroup/memory.max",
+        "/sys/fs/cgroup/memory/memory.limit_in_bytes",
+    ]
+    .iter()
+    .filter_map(|p| std::fs::read_to_string(p).ok())
+    .filter_map(|s| s.trim().parse::<u64>().ok())
+    .min()
+    .unwrap_or(u64::MAX);
+    phys.min(cgroup)
+}
+
+/// Nodes of an nx x ny lattice, refused (with `key` named) when the count overflows,
+/// passes [`MAX_NODES`] or cannot fit the machine's memory even at f32: called before
+/// the lattice's arrays are allocated.
+pub(super) fn lattice(file: &Path, key: &str, nx: usize, ny: usize) -> Result<u64, SceneError> {
+    let nodes = (nx as u64)
+        .checked_mul(ny as u64)
+        .filter(|n| *n <= MAX_NODES);
+    let Some(nodes) = nodes else {
+        return Err(invalid(
+            file,
+            key,
+            format!("a {nx} x {ny} lattice has more than {MAX_NODES} nodes (u32 node indices)"),
+        ));
+    };
+    let need = nodes.saturating_mul(MIN_BYTES_PER_NODE);
+    let have = machine_memory();
+    if need > have {
+        return Err(invalid(
+            file,
+            key,
+            format!(
+                "a {nx} x {ny} lattice needs at least {} of memory ({MIN_BYTES_PER_NODE} bytes a node) and this machine has {}",
+                mb(need),
+                mb(have)
+            ),
+        ));
+    }
+    Ok(nodes)
+}
+
+/// Vertices the capsules of `spec` will have, estimated before they are built (as
+/// f64, so that absurd counts do not overflow); `l_ref` the length unit in nodes.
+pub(super) fn vertices(spec: &Capsules, l_ref: f64) -> f64 {
+    spec.list
+        .iter()
+        .map(|c| {
+            let diameter = c.r_over_d * l_ref;
+            let nv = match (spec.nv, spec.vertex_spacing) {
+                (Some(n), _) => n as f64,
+                (None, Some(s)) => std::f64::consts::PI * diameter / s,
+                (None, None) if diameter.is_finite() && diameter > 0.0 => {
+                    crate::membrane::capsule::default_nv(diameter) as f64
+                }
+                _ => 0.0,
+            };
+            c.count as f64 * nv
+        })
+        .sum()
+}
+
+/// Refuse capsules whose vertices cannot fit in memory, before they are built.
+pub(super) fn membranes(file: &Path, spec: &Capsules, l_ref: f64) -> Result<(), SceneError> {
+    let v = vertices(spec, l_ref);
+    let need = v * BYTES_PER_VERTEX as f64;
+    let have = machine_memory();
+    if !v.is_finite() || need > have as f64 {
+        let key = if spec.nv.is_some() {
+            "capsules.nv"
+        } else {
+            "capsules.vertex_spacing"
+        };
+        return Err(invalid(
+            file,
+            key,
+            format!(
+                "{v:.3e} membrane vertices in all need about {} of memory ({BYTES_PER_VERTEX} bytes each) and this machine has {}",
+                mb(need.min(u64::MAX as f64) as u64),
+                mb(have)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Refuse a frame scale whose images cannot be made: a side beyond what PNG and the
+/// canvas hold (2^31 - 1 pixels... in practice the canvas' u32 sides) or a frame
+/// whose canvas does not fit in memory.
+pub(super) fn frame_scale(file: &Path, nx: usize, ny: usize, scale: u32) -> Result<(), SceneError> {
+    let side = (nx.max(ny) as u64).saturating_mul(u64::from(scale));
+    let bytes = frame_pixels(nx, ny, scale).saturating_mul(9);
+    let have = machine_memory();
+    if side > i32::MAX as u64 || bytes > have {
+        return Err(invalid(
+            file,
+            "output.png_scale",
+            format!(
+                "{scale} pixels a node makes {} x {} pixel frames, about {} each, and this machine has {}",
+                (nx as u64).saturating_mul(u64::from(scale)),
+                (ny as u64).saturating_mul(u64::from(scale)),
+                mb(bytes),
+                mb(have)
+            ),
+        ));
+    }
+    Ok(())
+}
