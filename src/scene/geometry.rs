@@ -467,9 +467,8 @@ fn schedule(
             file,
             key,
             format!(
-                "{steps:.3e} steps ({:.3e} node updates, {:.1e} hours at 1000 MLUPs) is more than the {MAX_STEPS:.0e} steps a run may have",
-                steps * fluid_nodes as f64,
-                steps * fluid_nodes as f64 / 1e9 / 3600.0
+                "{steps:.3e} steps over {fluid_nodes} fluid nodes ({:.1e} hours at 1000 MLUPs) is more than the {MAX_STEPS:.0e} steps a run may have",
+                steps / 1e9 / 3600.0 * fluid_nodes as f64
             ),
         )
     };

@@ -129,10 +129,54 @@ pub struct Overrides {
 /// assert!(e.to_string().contains("mu"));
 /// ```
 pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
-    toml::from_str(text).map_err(|e| SceneError::Parse {
-        file: file.to_path_buf(),
-        message: e.to_string().trim_end().to_string(),
+    toml::from_str(text).map_err(|e| {
+        let message = geometry_error(text).unwrap_or_else(|| e.to_string());
+        SceneError::Parse {
+            file: file.to_path_buf(),
+            message: message.trim_end().to_string(),
+        }
     })
+}
+
+/// The error inside `[geometry]` located at its key. `geometry` is a tagged enum,
+/// which serde reads into a buffer first, so the parser can only point at the table
+/// header; parsed again as the variant its `type` names (that line blanked, the
+/// line numbers kept), the same error points at the key's line.
+fn geometry_error(text: &str) -> Option<String> {
+    #[derive(serde::Deserialize)]
+    struct Exp {
+        #[serde(rename = "geometry")]
+        _geometry: Expansion,
+    }
+    #[derive(serde::Deserialize)]
+    struct Bx {
+        #[serde(rename = "geometry")]
+        _geometry: BoxGeometry,
+    }
+    let table: toml::Table = toml::from_str(text).ok()?;
+    let kind = table.get("geometry")?.get("type")?.as_str()?.to_string();
+    let mut blanked = String::with_capacity(text.len());
+    let mut inside = false;
+    for line in text.split_inclusive('\n') {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            inside = t.starts_with("[geometry]");
+        }
+        let is_type = t
+            .strip_prefix("type")
+            .is_some_and(|r| r.trim_start().starts_with('='));
+        if inside && is_type {
+            blanked.push('\n');
+        } else {
+            blanked.push_str(line);
+        }
+    }
+    let e = match kind.as_str() {
+        "expansion" => toml::from_str::<Exp>(&blanked).err()?,
+        "box" => toml::from_str::<Bx>(&blanked).err()?,
+        _ => return None,
+    };
+    Some(e.to_string())
 }
 
 /// Read, parse, override and validate a scene file.

@@ -1,0 +1,270 @@
+//! Inputs that used to crash or mislead, through the binary: sizes that cannot fit are
+//! refused with the number and the limit before anything is allocated, `--threads`
+//! and `until` are bounded, a closed or full stdout never panics, a Mach number past
+//! the scene's limit stops the run, and the small message fixes.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn capflow(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_capflow"))
+        .args(args)
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .expect("run capflow")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("capflow-limits-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scene(dir: &Path, text: &str) -> String {
+    let p = dir.join("scene.toml");
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+fn err(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit 1, no panic, no allocation abort, and every needle in stderr.
+fn refused(o: &Output, needles: &[&str]) {
+    let e = err(o);
+    assert_eq!(o.status.code(), Some(1), "exit code; stderr:\n{e}");
+    assert!(
+        !e.contains("panicked") && !e.contains("memory allocation"),
+        "{e}"
+    );
+    for n in needles {
+        assert!(e.contains(n), "stderr lacks `{n}`:\n{e}");
+    }
+}
+
+const EXP: &str = "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 5.0\n[flow]\nre = 0.1\n[run]\nuntil = 0.01\n";
+
+fn boxed(nx: u64, ny: u64) -> String {
+    format!(
+        "[geometry]\ntype=\"box\"\nnx={nx}\nny={ny}\n[boundaries]\nleft={{type=\"periodic\"}}\nright={{type=\"periodic\"}}\n\
+         bottom={{type=\"wall\"}}\ntop={{type=\"wall\"}}\n[flow]\nbody_force=[1e-6,0.0]\nu_ref=0.01\n[run]\nsteps=10\n"
+    )
+}
+
+#[test]
+fn sizes_that_cannot_fit_are_refused_before_allocating() {
+    let d = tmp("sizes");
+    let s = scene(&d, &EXP.replace("l = 40", "l = 1000000"));
+    refused(&capflow(&["check", &s]), &["geometry.l", "lattice"]);
+    for l in ["1000000", "18446744073709551615"] {
+        refused(
+            &capflow(&["check", "cases/default.toml", "--l", l]),
+            &["geometry.l", "u32 node indices"],
+        );
+    }
+    for (nx, ny) in [(1_000_000, 1_000_000), (100_000, 100_000), (60_000, 60_000)] {
+        let s = scene(&d, &boxed(nx, ny));
+        refused(&capflow(&["check", &s]), &["geometry.nx"]);
+        refused(
+            &capflow(&[
+                "run",
+                &s,
+                "--backend",
+                "cpu",
+                "--out",
+                d.join("o").to_str().unwrap(),
+            ]),
+            &["geometry.nx"],
+        );
+    }
+    // 60000 x 60000 fits the node indices but not the memory: the number and the limit
+    let s = scene(&d, &boxed(60_000, 60_000));
+    refused(&capflow(&["check", &s]), &["of memory", "this machine has"]);
+    let caps = EXP.to_string()
+        + "[capsules]\nca = 1e-3\nnv = 100000000\n[[capsules.list]]\nr_over_d = 0.5\ncenter = [1.0, 0.0]\n";
+    let s = scene(&d, &caps);
+    refused(&capflow(&["check", &s]), &["capsules.nv", "of memory"]);
+    let s = scene(&d, &(EXP.to_string() + "[output]\npng_scale = 100000\n"));
+    refused(
+        &capflow(&["check", &s]),
+        &["output.png_scale", "pixel frames"],
+    );
+}
+
+#[test]
+fn threads_and_until_are_bounded() {
+    let d = tmp("bounds");
+    let o = d.join("o");
+    let o = o.to_str().unwrap();
+    for t in ["0", "1000", "100000000"] {
+        refused(
+            &capflow(&[
+                "run",
+                "--backend",
+                "cpu",
+                "--until",
+                "0",
+                "--threads",
+                t,
+                "--out",
+                o,
+            ]),
+            &[&format!("--threads {t}"), "give 1 to"],
+        );
+    }
+    refused(
+        &capflow(&["check", "cases/default.toml", "--until", "1e300"]),
+        &["run.until", "steps over", "hours at 1000 MLUPs"],
+    );
+    let s = scene(&d, &EXP.replace("until = 0.01", "until = 1e300"));
+    refused(&capflow(&["check", &s]), &["run.until", "1e12 steps"]);
+    let s = scene(&d, &EXP.replace("until = 0.01", "steps = 10000000000000"));
+    refused(&capflow(&["check", &s]), &["run.steps"]);
+}
+
+/// Run with stdout a pipe whose reading end is closed at once.
+fn closed_stdout(args: &[&str]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_capflow"))
+        .args(args)
+        .env("NODEVICE_SELECT", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(c.stdout.take());
+    let mut e = String::new();
+    c.stderr.take().unwrap().read_to_string(&mut e).unwrap();
+    let status = c.wait().unwrap();
+    Output {
+        status,
+        stdout: Vec::new(),
+        stderr: e.into_bytes(),
+    }
+}
+
+fn full_stdout(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_capflow"))
+        .args(args)
+        .env("NODEVICE_SELECT", "1")
+        .stdout(std::fs::File::create("/dev/full").unwrap())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_closed_or_full_stdout_never_panics() {
+    let d = tmp("stdout");
+    let out = d.join("o");
+    let o = out.to_str().unwrap();
+    for args in [vec!["check", "cases/cavity.toml"], vec!["info"]] {
+        let r = closed_stdout(&args);
+        assert_eq!(r.status.code(), Some(0), "{args:?}: {}", err(&r));
+        assert!(!err(&r).contains("panicked"), "{}", err(&r));
+        refused(&full_stdout(&args), &["cannot write to standard output"]);
+    }
+    // a run goes on and writes its files whatever happens to stdout
+    let run = [
+        "run",
+        "cases/cavity.toml",
+        "--backend",
+        "cpu",
+        "--until",
+        "0.01",
+        "--out",
+        o,
+    ];
+    let r = closed_stdout(&run);
+    assert_eq!(r.status.code(), Some(0), "{}", err(&r));
+    assert!(out.join("summary.json").is_file());
+    let r = full_stdout(&[&run[..], &["--force"]].concat());
+    refused(&r, &["cannot write to standard output"]);
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"ending\": \"end_time\""));
+    // warnings of check go to stderr
+    let r = capflow(&["check", "cases/cavity.toml"]);
+    assert!(String::from_utf8_lossy(&r.stdout).contains("ok:"));
+    if err(&r).is_empty() {
+        assert!(!String::from_utf8_lossy(&r.stdout).contains("warning"));
+    }
+}
+
+/// The issue's scene: a fully periodic box accelerated by a body force far past the
+/// Mach limit (the CPU path used to report success with max_mach = 34.6).
+pub const MACH: &str =
+    "[geometry]\ntype=\"box\"\nnx=32\nny=32\n[boundaries]\nleft={type=\"periodic\"}\n\
+right={type=\"periodic\"}\nbottom={type=\"periodic\"}\ntop={type=\"periodic\"}\n[flow]\ntau=1.0\n\
+body_force=[1e-2,0.0]\nu_ref=0.01\n[run]\nsteps=2000\n";
+
+#[test]
+fn a_mach_number_past_the_limit_stops_the_run_naming_step_and_node() {
+    let d = tmp("mach");
+    let s = scene(&d, MACH);
+    let out = d.join("o");
+    let r = capflow(&[
+        "run",
+        &s,
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = err(&r);
+    assert_eq!(r.status.code(), Some(3), "{e}");
+    // u grows by 1e-2 a step: Mach 0.3 (u = 0.173) is passed at step 17
+    assert!(
+        e.contains("unstable at step 17") && e.contains("Mach number"),
+        "{e}"
+    );
+    assert!(e.contains("at node ("), "{e}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"ending\": \"unstable\""), "{summary}");
+}
+
+#[test]
+fn message_fixes() {
+    let d = tmp("messages");
+    // a key inside [geometry] is located at its own line
+    let s = scene(
+        &d,
+        &EXP.replace("l_over_d = 5.0", "l_over_d = 5.0\nfoo = 3"),
+    );
+    refused(
+        &capflow(&["check", &s]),
+        &["line 5", "foo = 3", "unknown field `foo`"],
+    );
+    let s = scene(&d, &EXP.replace("l_over_d = 5.0", "l_over_d = \"five\""));
+    refused(&capflow(&["check", &s]), &["line 4", "l_over_d = \"five\""]);
+    // tau = 1e9 is blamed on tau
+    let s = scene(&d, &EXP.replace("re = 0.1", "re = 0.1\ntau = 1e9"));
+    refused(&capflow(&["check", &s]), &["flow.tau", "Mach"]);
+    // a wrong ny is reported as ny
+    let s = scene(&d, &boxed(10, 2));
+    refused(&capflow(&["check", &s]), &["geometry.ny"]);
+    // a negative inlet speed
+    let neg = boxed(10, 10).replace(
+        "left={type=\"periodic\"}\nright={type=\"periodic\"}",
+        "left={type=\"velocity\", u_max=-0.01}\nright={type=\"pressure\", rho=1.0}",
+    );
+    let s = scene(&d, &neg);
+    refused(&capflow(&["check", &s]), &["boundaries.left.u_max", ">= 0"]);
+    // an I/O error prints its cause once
+    let r = capflow(&["check", "/nonexistent/scene.toml"]);
+    refused(&r, &["No such file"]);
+    assert_eq!(err(&r).matches("No such file").count(), 1, "{}", err(&r));
+    // frames after the end time are named, and a frame is written at the end
+    let r = capflow(&["check", "cases/default.toml", "--until", "0.5"]);
+    assert!(
+        err(&r).contains("run.frames_at") && err(&r).contains("not written"),
+        "{}",
+        err(&r)
+    );
+    // bench refuses zero repetitions and NaN seconds (bad command line: 2)
+    for a in [["--reps", "0"], ["--rep-seconds", "nan"]] {
+        let r = capflow(&["bench", a[0], a[1]]);
+        assert_eq!(r.status.code(), Some(2), "{}", err(&r));
+    }
+}
