@@ -206,3 +206,31 @@ fn capsule_keys_are_checked() {
     let e = err(&format!("{EXP}{}", CAPS.replace("ca = 1e-3", "ca = -1.0")));
     assert!(e.contains("capsules.ca"), "{e}");
 }
+
+/// Every scene in cases/ survives the TOML form a checkpoint stores: it parses back
+/// to the same scene, so a resumed run resolves the same problem (and hash).
+#[test]
+fn every_case_round_trips_through_the_checkpoint_form() {
+    let mut n = 0;
+    let mut dirs = vec![std::path::PathBuf::from("cases")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                let text = std::fs::read_to_string(&p).unwrap();
+                let s = capflow::scene::parse(&text, &p).unwrap();
+                let t = capflow::scene::scene_toml(&s);
+                let back = capflow::scene::parse(&t, &p).unwrap_or_else(|e| panic!("{e}\n{t}"));
+                assert_eq!(back, s, "{}", p.display());
+                assert_eq!(
+                    capflow::scene::scene_hash(&back),
+                    capflow::scene::scene_hash(&s)
+                );
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 30, "{n} scenes");
+}

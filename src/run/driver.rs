@@ -62,6 +62,7 @@ pub(super) fn drive(
     let mut frames = res.frame_steps.iter().copied().peekable();
     let mut stop: Option<Stop> = None;
     let mut last_checkpoint = Instant::now();
+    let mut checkpoint_s = None;
     // A resumed run wrote this step's row and frame before its checkpoint.
     let mut resumed = from.is_some();
     let signalled = || opts.signals.and_then(|w| w.pending()).map(|s| s.name());
@@ -109,9 +110,11 @@ pub(super) fn drive(
             (s == start_step && !resumed) || last_checkpoint.elapsed() >= every
         });
         if asked.is_some() || due {
+            let t0 = Instant::now();
             let wall = wall0 + start.elapsed().as_secs_f64();
             let ck = checkpoint(res, &scene_toml, &scene_hash, backend, &good, &caps, &sink);
             ck?.with_times(wall, step_s).write(&opts.out)?;
+            checkpoint_s = Some(t0.elapsed().as_secs_f64());
             last_checkpoint = Instant::now();
         }
         resumed = false;
@@ -129,6 +132,18 @@ pub(super) fn drive(
         }
         let t0 = Instant::now();
         match caps.as_mut() {
+            None if opts.signals.is_some() => {
+                // Pieces of ~5e7 node updates (under a second on two cores), so a
+                // signal is answered soon on a large lattice too; the bits do not
+                // depend on how the steps are grouped.
+                let piece = (5e7 / fluid.max(1.0)).max(1.0) as u64;
+                while backend.steps_done() < target {
+                    backend.step((target - backend.steps_done()).min(piece));
+                    if signalled().is_some() {
+                        break;
+                    }
+                }
+            }
             None => backend.step(target - s),
             Some(c) => {
                 while backend.steps_done() < target {
@@ -213,6 +228,7 @@ pub(super) fn drive(
         steps,
         t_star: res.t_star(steps),
         resumed_from_step: start_step,
+        checkpoint_s,
         wall_s: wall0 + start.elapsed().as_secs_f64(),
         step_s,
         mlups: fluid * (steps - start_step) as f64 / seg_step_s.max(1e-9) / 1e6,

@@ -59,6 +59,8 @@ pub struct Summary {
     pub t_star: f64,
     /// Step the last segment started from (0, or the checkpoint's step when resumed).
     pub resumed_from_step: u64,
+    /// Seconds the last checkpoint of this segment took to build, write and sync.
+    pub checkpoint_s: Option<f64>,
     /// Wall time of the stepping loop, seconds (outputs included; all segments of a
     /// resumed run).
     pub wall_s: f64,
