@@ -28,6 +28,8 @@ echo "== tests"
 run_tests naga_layout --lib backend::gpu
 run_tests kernels --test gpu_kernels
 run_tests scenes --test gpu_scenes
+run_tests resume --test resume
+run_tests health --test gpu_health
 
 echo "== benchmark"
 if CAPFLOW_BENCH_JSON="$OUT/bench.json" cargo test --release --test gpu_bench bench_full \

@@ -11,7 +11,8 @@ use capflow::run::{self, RunError, RunOptions};
 use capflow::scene::{self, Overrides};
 use std::path::{Path, PathBuf};
 
-const MACH: &str = "[geometry]\ntype=\"box\"\nnx=32\nny=32\n[boundaries]\nleft={type=\"periodic\"}\n\
+const MACH: &str =
+    "[geometry]\ntype=\"box\"\nnx=32\nny=32\n[boundaries]\nleft={type=\"periodic\"}\n\
 right={type=\"periodic\"}\nbottom={type=\"periodic\"}\ntop={type=\"periodic\"}\n[flow]\ntau=1.0\n\
 body_force=[1e-2,0.0]\nu_ref=0.01\n[run]\nsteps=2000\n";
 

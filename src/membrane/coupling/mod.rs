@@ -188,6 +188,9 @@ pub struct StepForces {
     pub on_fluid: Vec<[f64; 2]>,
 }
 
+/// Marker stencils with the forces spread through them.
+pub type MarkerSpread = (Stencils, Vec<[f64; 2]>);
+
 /// All capsules of a run with their parameters and coupling choices.
 #[derive(Debug, Clone)]
 pub struct CapsuleSystem {
@@ -272,13 +275,13 @@ impl CapsuleSystem {
 
     /// The marker stencils and forces this system last set and its step count: what
     /// a checkpoint needs besides the capsules to repeat the run bit for bit.
-    pub fn spread_state(&self) -> (Option<&(Stencils, Vec<[f64; 2]>)>, u64) {
+    pub fn spread_state(&self) -> (Option<&MarkerSpread>, u64) {
         (self.prev_spread.as_ref(), self.steps)
     }
 
     /// Put back what [`CapsuleSystem::spread_state`] gave (then call
     /// [`CapsuleSystem::restore_marker_forces`] on the restored backend).
-    pub fn set_spread_state(&mut self, spread: Option<(Stencils, Vec<[f64; 2]>)>, steps: u64) {
+    pub fn set_spread_state(&mut self, spread: Option<MarkerSpread>, steps: u64) {
         self.prev_spread = spread;
         self.steps = steps;
     }
