@@ -54,13 +54,13 @@ fn check_memory(r: &Resolved, precision: Precision) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("{}: {e}", r.source.display()))
 }
 
-fn options(out: &Path, force: bool, c: &Common) -> RunOptions {
+fn options(out: &Path, force: bool, c: &Common, signals: run::signal::Watch) -> RunOptions {
     RunOptions {
         out: out.to_path_buf(),
         progress: !c.quiet,
         force,
         checkpoint_every: interval(c.checkpoint_every),
-        signals: Some(run::signal::install()),
+        signals: Some(signals),
         interrupt_at: None,
     }
 }
@@ -74,6 +74,9 @@ pub(super) fn run(
     force: bool,
     c: &Common,
 ) -> anyhow::Result<ExitCode> {
+    // From here a signal stops the run cleanly (at its first step boundary if it comes
+    // while the backend starts).
+    let signals = run::signal::install();
     con.out(format_args!("{}", r.unit_table()));
     for w in &r.warnings {
         note!("warning: {w}");
@@ -83,7 +86,7 @@ pub(super) fn run(
     let (mut b, why) = crate::backend::create(c.backend, precision, &r.domain, threads)
         .context("cannot start the backend")?;
     say!(con, "backend: {why}");
-    let opts = options(out, force, c);
+    let opts = options(out, force, c, signals);
     finish(con, run::run(r, b.as_mut(), &opts), out)
 }
 
@@ -103,6 +106,7 @@ pub(super) fn resume(
         );
         return Ok(ExitCode::SUCCESS);
     }
+    let signals = run::signal::install();
     let (ck, r) = run::load(dir)?;
     if let Some(p) = scene_file {
         run::check_scene(&ck, &scene::load(p, &Overrides::default())?)?;
@@ -129,7 +133,7 @@ pub(super) fn resume(
     if let Some(note) = run::backend_fits(&ck, b.as_ref())? {
         note!("note: {note}");
     }
-    let opts = options(dir, false, c);
+    let opts = options(dir, false, c, signals);
     finish(con, run::resume_on(&r, ck, b.as_mut(), &opts), dir)
 }
 
