@@ -275,3 +275,24 @@ fn an_earlier_runs_files_are_refused_and_force_clears_only_them() {
     );
     assert!(out.join("frames/my_plot.png").is_file());
 }
+
+#[test]
+fn a_second_sigint_exits_at_once() {
+    let d = tmp("sigint2");
+    // a large lattice: the first SIGINT is answered after a piece of steps and a
+    // checkpoint, long enough for the second to come first
+    let text = long(4_000_000, 1_000_000).replace("nx=100\nny=50", "nx=1000\nny=500");
+    let s = scene(&d, &text);
+    let out = d.join("out");
+    let o = out.to_str().unwrap();
+    let mut child = spawn(&["run", &s, "--backend", "cpu", "--quiet", "--out", o]);
+    wait_for(&out.join("checkpoint.capflow"), &mut child);
+    signal(&child, libc::SIGINT);
+    std::thread::sleep(Duration::from_millis(20));
+    signal(&child, libc::SIGINT);
+    let r = child.wait_with_output().unwrap();
+    let e = stderr(&r);
+    assert_eq!(r.status.code(), Some(130), "{e}");
+    assert!(e.contains("second interrupt"), "{e}");
+    assert!(!out.join("summary.json").exists());
+}
