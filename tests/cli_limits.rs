@@ -183,12 +183,18 @@ fn a_closed_or_full_stdout_never_panics() {
     refused(&r, &["cannot write to standard output"]);
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(summary.contains("\"ending\": \"end_time\""));
-    // warnings of check go to stderr
+    // warnings of check go to stderr (the cavity's lid is above Mach 0.1)
     let r = capflow(&["check", "cases/cavity.toml"]);
-    assert!(String::from_utf8_lossy(&r.stdout).contains("ok:"));
-    if err(&r).is_empty() {
-        assert!(!String::from_utf8_lossy(&r.stdout).contains("warning"));
-    }
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        stdout.contains("ok:") && !stdout.contains("warning"),
+        "{stdout}"
+    );
+    assert!(
+        err(&r).contains("warning: boundaries.top.speed"),
+        "{}",
+        err(&r)
+    );
 }
 
 /// The scene: a fully periodic box accelerated by a body force far past the

@@ -189,6 +189,39 @@ fn gpu_resume_bit_identical_with_and_without_capsules() {
     });
     same_run(CAPSULES, &*make, "gpu-caps", &[137]);
     same_run(FLUID, &*make, "gpu-fluid", &[163]);
+    // a GPU checkpoint continues on the CPU f32 path (the state moves exactly) and
+    // says that the steps after it are the CPU's
+    let res = resolve(CAPSULES);
+    let d = dir("gpu-to-cpu");
+    let mut g = make(&res);
+    let opts = RunOptions {
+        out: d.clone(),
+        interrupt_at: Some(120),
+        ..Default::default()
+    };
+    assert!(matches!(
+        run::run(&res, g.as_mut(), &opts),
+        Err(RunError::Interrupted { .. })
+    ));
+    let (ck, r2) = run::load(&d).unwrap();
+    let mut c = CpuBackend::<f32>::new(&r2.domain, 2);
+    let note = run::backend_fits(&ck, &c).unwrap().expect("a note");
+    assert!(
+        note.contains("gpu backend") && note.contains("not bit-identical"),
+        "{note}"
+    );
+    let state = ck.state.clone();
+    c.load_state(&state);
+    assert!(
+        bits(&c.save_state()) == bits(&state),
+        "the f32 state moves exactly"
+    );
+    let opts = RunOptions {
+        out: d,
+        ..Default::default()
+    };
+    let s = run::resume_on(&r2, ck, &mut c, &opts).unwrap();
+    assert_eq!((s.steps, s.backend.kind.as_str()), (300, "cpu"));
 }
 
 #[test]

@@ -83,6 +83,8 @@ pub(super) fn run(
     }
     let threads = threads(c.threads)?;
     check_memory(r, precision)?;
+    // refuse a locked or occupied folder before a backend is started
+    drop(run::claim(out, force)?);
     let (mut b, why) = crate::backend::create(c.backend, precision, &r.domain, threads)
         .context("cannot start the backend")?;
     say!(con, "backend: {why}");

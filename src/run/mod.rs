@@ -142,30 +142,38 @@ pub fn run(
     backend: &mut dyn Backend,
     opts: &RunOptions,
 ) -> Result<Summary, RunError> {
-    let _lock = folder::lock(&opts.out)?;
-    let files = folder::capflow_files(&opts.out);
+    let _lock = claim(&opts.out, opts.force)?;
+    driver::drive(res, backend, opts, None)
+}
+
+/// Take `out` for a new run: lock it, and refuse it when it holds another run's
+/// files unless `force`, which removes them (only files capflow writes). The CLI
+/// calls it before starting a backend, to refuse early; [`run`] calls it again.
+pub fn claim(out: &Path, force: bool) -> Result<folder::FolderLock, RunError> {
+    let lock = folder::lock(out)?;
+    let files = folder::capflow_files(out);
     if !files.is_empty() {
-        if !opts.force {
-            let interrupted = files.iter().any(|f| f == Path::new(CHECKPOINT_FILE))
-                && finished(&opts.out).is_none();
+        if !force {
+            let interrupted =
+                files.iter().any(|f| f == Path::new(CHECKPOINT_FILE)) && finished(out).is_none();
             let hint = if interrupted {
                 format!(
                     "it stopped before its end: `capflow resume {}` continues it, --force starts again",
-                    opts.out.display()
+                    out.display()
                 )
             } else {
                 "--force clears them (only files capflow writes), or choose another --out".into()
             };
             return Err(FolderError::Occupied {
-                dir: opts.out.clone(),
+                dir: out.to_path_buf(),
                 files,
                 hint,
             }
             .into());
         }
-        folder::clear(&opts.out, &files)?;
+        folder::clear(out, &files)?;
     }
-    driver::drive(res, backend, opts, None)
+    Ok(lock)
 }
 
 /// How the run in `dir` ended, from its `summary.json`, when it is finished (`None`
