@@ -268,6 +268,23 @@ fn message_fixes() {
         "{}",
         err(&r)
     );
+    let out = d.join("frames-out");
+    let o = out.to_str().unwrap();
+    let r = capflow(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--until",
+        "0.01",
+        "--quiet",
+        "--out",
+        o,
+    ]);
+    assert_eq!(r.status.code(), Some(0), "{}", err(&r));
+    assert!(
+        out.join("frames/ux_0000.png").is_file(),
+        "no frame at the end"
+    );
     // bench refuses zero repetitions and NaN seconds (bad command line: 2)
     for a in [["--reps", "0"], ["--rep-seconds", "nan"]] {
         let r = capflow(&["bench", a[0], a[1]]);
