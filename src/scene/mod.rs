@@ -130,7 +130,15 @@ pub struct Overrides {
 /// ```
 pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
     toml::from_str(text).map_err(|e| {
-        let message = geometry_error(text).unwrap_or_else(|| e.to_string());
+        // only an error the parser placed on the `[geometry]` header is re-located
+        let on_header = e.span().is_some_and(|r| {
+            text.get(r.start..)
+                .is_some_and(|t| t.starts_with("[geometry]"))
+        });
+        let message = on_header
+            .then(|| geometry_error(text))
+            .flatten()
+            .unwrap_or_else(|| e.to_string());
         SceneError::Parse {
             file: file.to_path_buf(),
             message: message.trim_end().to_string(),
