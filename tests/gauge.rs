@@ -55,6 +55,7 @@ fn run_scene(outlet: &str, rho: Option<f64>, traction: &str) -> (CapsuleDiagnost
         &RunOptions {
             out,
             progress: false,
+            ..Default::default()
         },
     )
     .unwrap();

@@ -8,11 +8,12 @@
 
 mod capsules;
 mod geometry;
+pub mod memory;
 mod schema;
 mod table;
 
 pub use capsules::CapsuleSetup;
-pub use geometry::ExpansionLayout;
+pub use geometry::{ExpansionLayout, MAX_FRAMES, MAX_STEPS};
 pub use schema::*;
 pub use table::UnitTable;
 
@@ -128,10 +129,62 @@ pub struct Overrides {
 /// assert!(e.to_string().contains("mu"));
 /// ```
 pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
-    toml::from_str(text).map_err(|e| SceneError::Parse {
-        file: file.to_path_buf(),
-        message: e.to_string().trim_end().to_string(),
+    toml::from_str(text).map_err(|e| {
+        // only an error the parser placed on the `[geometry]` header is re-located
+        let on_header = e.span().is_some_and(|r| {
+            text.get(r.start..)
+                .is_some_and(|t| t.starts_with("[geometry]"))
+        });
+        let message = on_header
+            .then(|| geometry_error(text))
+            .flatten()
+            .unwrap_or_else(|| e.to_string());
+        SceneError::Parse {
+            file: file.to_path_buf(),
+            message: message.trim_end().to_string(),
+        }
     })
+}
+
+/// The error inside `[geometry]` located at its key. `geometry` is a tagged enum,
+/// which serde reads into a buffer first, so the parser can only point at the table
+/// header; parsed again as the variant its `type` names (that line blanked, the
+/// line numbers kept), the same error points at the key's line.
+fn geometry_error(text: &str) -> Option<String> {
+    #[derive(serde::Deserialize)]
+    struct Exp {
+        #[serde(rename = "geometry")]
+        _geometry: Expansion,
+    }
+    #[derive(serde::Deserialize)]
+    struct Bx {
+        #[serde(rename = "geometry")]
+        _geometry: BoxGeometry,
+    }
+    let table: toml::Table = toml::from_str(text).ok()?;
+    let kind = table.get("geometry")?.get("type")?.as_str()?.to_string();
+    let mut blanked = String::with_capacity(text.len());
+    let mut inside = false;
+    for line in text.split_inclusive('\n') {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            inside = t.starts_with("[geometry]");
+        }
+        let is_type = t
+            .strip_prefix("type")
+            .is_some_and(|r| r.trim_start().starts_with('='));
+        if inside && is_type {
+            blanked.push('\n');
+        } else {
+            blanked.push_str(line);
+        }
+    }
+    let e = match kind.as_str() {
+        "expansion" => toml::from_str::<Exp>(&blanked).err()?,
+        "box" => toml::from_str::<Bx>(&blanked).err()?,
+        _ => return None,
+    };
+    Some(e.to_string())
 }
 
 /// Read, parse, override and validate a scene file.
@@ -166,6 +219,27 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
         scene.run.steps = None;
     }
     geometry::resolve(scene, file)
+}
+
+/// The scene in TOML, as a checkpoint stores it (after overrides; parses back to
+/// the same scene).
+pub fn scene_toml(scene: &Scene) -> String {
+    toml::to_string(scene).expect("a parsed scene serialises to TOML")
+}
+
+/// The scene's hash: FNV-1a (64 bit) of [`scene_toml`], 16 hex digits.
+pub fn scene_hash(scene: &Scene) -> String {
+    hash_hex(scene_toml(scene).as_bytes())
+}
+
+/// FNV-1a (64 bit) of `bytes`, as 16 hex digits.
+pub fn hash_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
 }
 
 pub(crate) fn invalid(file: &Path, key: &str, problem: impl Into<String>) -> SceneError {
