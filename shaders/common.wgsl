@@ -68,6 +68,16 @@ const FLAG_SOLID: u32 = 0u;
 const FLAG_BULK: u32 = 1u;
 const FLAG_BOUNDARY: u32 = 2u;
 
+// Pipeline constants of the stepping kernels (stream_collide, boundary): the
+// collision operator and whether any force acts. Other kernels keep the defaults.
+// TRT: two relaxation times; the even rate is P.omega, the odd rate TRT_OM, the odd
+// Guo prefactor TRT_PRE_M = 1 - TRT_OM / 2 (lattice::collide_trt_shifted).
+override TRT: bool = false;
+override TRT_OM: f32 = 1.0;
+override TRT_PRE_M: f32 = 0.5;
+// No body force and no marker field: skip the force reads and the Guo term.
+override NO_FORCE: bool = false;
+
 const NONE: u32 = 0xffffffffu;
 const WG: u32 = 64u;
 
@@ -101,6 +111,9 @@ fn ld(i: u32, n: u32) -> f32 {
 
 // Total body force at a node: uniform part plus the marker field where active.
 fn node_force(n: u32) -> vec2<f32> {
+    if (NO_FORCE) {
+        return vec2<f32>(0.0, 0.0);
+    }
     var f = vec2<f32>(P.fx, P.fy);
     if (P.use_force != 0u) {
         f += vec2<f32>(force[2u * n], force[2u * n + 1u]);
@@ -377,10 +390,49 @@ fn collide(g: ptr<function, array<f32, 9>>, f: vec2<f32>) {
         let ey = f32(EY[i]);
         let eu = ex * ux + ey * uy;
         let eq = WT[i] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
-        let cx = 3.0 * (ex - ux) + 9.0 * eu * ex;
-        let cy = 3.0 * (ey - uy) + 9.0 * eu * ey;
-        let s = P.pre * WT[i] * (cx * f.x + cy * f.y);
+        var s = 0.0;
+        if (!NO_FORCE) {
+            let cx = 3.0 * (ex - ux) + 9.0 * eu * ex;
+            let cy = 3.0 * (ey - uy) + 9.0 * eu * ey;
+            s = P.pre * WT[i] * (cx * f.x + cy * f.y);
+        }
         (*g)[i] = (*g)[i] - P.omega * ((*g)[i] - eq) + s;
+    }
+}
+
+// TRT with Guo forcing on shifted populations (lattice::collide_trt_shifted), in
+// place: even parts of g - g^eq relax at P.omega, odd parts at TRT_OM.
+fn collide_trt(g: ptr<function, array<f32, 9>>, f: vec2<f32>) {
+    var drho = 0.0;
+    var jx = 0.0;
+    var jy = 0.0;
+    for (var i = 0u; i < Q; i++) {
+        let v = (*g)[i];
+        drho += v;
+        jx += v * f32(EX[i]);
+        jy += v * f32(EY[i]);
+    }
+    let rho = 1.0 + drho;
+    let ux = (jx + 0.5 * f.x) / rho;
+    let uy = (jy + 0.5 * f.y) / rho;
+    let uu = 1.5 * (ux * ux + uy * uy);
+    var neq: array<f32, 9>;
+    for (var i = 0u; i < Q; i++) {
+        let eu = f32(EX[i]) * ux + f32(EY[i]) * uy;
+        neq[i] = (*g)[i] - WT[i] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
+    }
+    let uf = ux * f.x + uy * f.y;
+    for (var i = 0u; i < Q; i++) {
+        let j = OPP[i];
+        var s = 0.0;
+        if (!NO_FORCE) {
+            let eu = f32(EX[i]) * ux + f32(EY[i]) * uy;
+            let ef = f32(EX[i]) * f.x + f32(EY[i]) * f.y;
+            s = P.pre * WT[i] * (9.0 * eu * ef - 3.0 * uf) + TRT_PRE_M * WT[i] * 3.0 * ef;
+        }
+        let np = 0.5 * (neq[i] + neq[j]);
+        let nm = 0.5 * (neq[i] - neq[j]);
+        (*g)[i] = (*g)[i] - P.omega * np - TRT_OM * nm + s;
     }
 }
 
@@ -464,7 +516,11 @@ fn point_weight(kind: u32, p: u32, n: u32) -> f32 {
 fn boundary_node(k: u32) {
     let n = geo[P.off_bnd + k];
     var g = streamed_tab(k, true);
-    collide(&g, node_force(n));
+    if (TRT) {
+        collide_trt(&g, node_force(n));
+    } else {
+        collide(&g, node_force(n));
+    }
     for (var i = 0u; i < Q; i++) {
         dst[i * P.nodes + n] = g[i];
     }

@@ -116,8 +116,10 @@ pub struct Domain {
     pub solid: Vec<bool>,
     /// Boundary conditions, indexed like [`Side::ALL`]: left, right, bottom, top.
     pub edges: [EdgeBc; 4],
-    /// BGK relaxation time.
+    /// Relaxation time of the viscous (even) moments: nu = (tau - 1/2) / 3.
     pub tau: f64,
+    /// Collision operator (BGK, the paper's, unless a scene asks for TRT).
+    pub collision: crate::lattice::CollisionModel,
     /// Uniform body force density (Guo forcing), lattice units; applied on fluid nodes.
     pub body_force: [f64; 2],
     /// Initial density deviation rho - 1 per node (None: zero everywhere).
@@ -135,6 +137,7 @@ impl Domain {
             solid: vec![false; nx * ny],
             edges,
             tau,
+            collision: Default::default(),
             body_force: [0.0; 2],
             init_drho: None,
             init_u: None,

@@ -1,5 +1,5 @@
 //! D2Q9 lattice: the one source of truth for velocities, weights and the per-cell
-//! operators (equilibrium, Guo forcing, BGK collision) shared by every backend.
+//! operators (equilibrium, Guo forcing, BGK and TRT collision) shared by every backend.
 //!
 //! Populations are stored *shifted*: `g_i = f_i - w_i` (rho0 = 1). At the paper's Mach
 //! numbers (u ~ 1e-4) plain f32 would keep only a few digits of the velocity; the
@@ -156,6 +156,94 @@ pub fn collide_shifted(g: &[f64; Q], tau: f64, force: [f64; 2]) -> [f64; Q] {
     out
 }
 
+/// The collision operator (docs/PHYSICS.md, collision).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionKind {
+    /// Single relaxation time (the paper's): every moment relaxes at 1/tau.
+    #[default]
+    Bgk,
+    /// Two relaxation times: even moments at 1/tau (viscosity), odd ones at a rate
+    /// set by the magic parameter, which fixes where a bounce-back wall lies.
+    Trt,
+}
+
+/// Ginzburg's magic parameter Lambda = (tau+ - 1/2)(tau- - 1/2) that places a
+/// half-way bounce-back wall exactly for plane Poiseuille flow at any tau.
+pub const MAGIC_EXACT_WALL: f64 = 3.0 / 16.0;
+
+/// A collision operator with its parameter.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CollisionModel {
+    /// BGK or TRT.
+    pub kind: CollisionKind,
+    /// TRT magic parameter (ignored by BGK).
+    pub magic: f64,
+}
+
+impl Default for CollisionModel {
+    fn default() -> Self {
+        Self {
+            kind: CollisionKind::Bgk,
+            magic: MAGIC_EXACT_WALL,
+        }
+    }
+}
+
+impl CollisionModel {
+    /// TRT with magic parameter `magic`.
+    pub fn trt(magic: f64) -> Self {
+        Self {
+            kind: CollisionKind::Trt,
+            magic,
+        }
+    }
+}
+
+/// TRT relaxation rates `(omega+, omega-)` for relaxation time `tau` (viscosity) and
+/// magic parameter `magic`: `tau- = 1/2 + magic / (tau - 1/2)`.
+#[inline]
+pub fn trt_rates(tau: f64, magic: f64) -> (f64, f64) {
+    let tau_m = 0.5 + magic / (tau - 0.5);
+    (1.0 / tau, 1.0 / tau_m)
+}
+
+/// One TRT collision with Guo forcing on shifted populations (the reference per-cell
+/// operator of `stream_collide_trt`). The even parts of `g - g^eq` relax at omega+,
+/// the odd parts at omega-; the Guo source is split the same way, each part with its
+/// own `(1 - omega/2)` prefactor, so that `omega- = omega+` is BGK.
+#[inline(always)]
+pub fn collide_trt_shifted(g: &[f64; Q], tau: f64, magic: f64, force: [f64; 2]) -> [f64; Q] {
+    let (op, om) = trt_rates(tau, magic);
+    let (drho, u) = moments_shifted(g, force);
+    let eq = equilibrium_shifted(drho, u);
+    let mut out = [0.0; Q];
+    for i in 0..Q {
+        let j = OPP[i];
+        let e = [E[i][0] as f64, E[i][1] as f64];
+        let eu = e[0] * u[0] + e[1] * u[1];
+        let ef = e[0] * force[0] + e[1] * force[1];
+        let uf = u[0] * force[0] + u[1] * force[1];
+        let s_even = W[i] * (9.0 * eu * ef - 3.0 * uf);
+        let s_odd = W[i] * 3.0 * ef;
+        let neq_p = 0.5 * ((g[i] - eq[i]) + (g[j] - eq[j]));
+        let neq_m = 0.5 * ((g[i] - eq[i]) - (g[j] - eq[j]));
+        out[i] =
+            g[i] - op * neq_p - om * neq_m + (1.0 - 0.5 * op) * s_even + (1.0 - 0.5 * om) * s_odd;
+    }
+    out
+}
+
 /// WGSL source with the lattice tables, generated from the constants above so that
 /// the shaders cannot drift from the CPU path. Prepended to every kernel.
 pub fn wgsl_prelude() -> String {
@@ -237,5 +325,47 @@ mod tests {
         let pre = 1.0 - 0.5 / tau;
         assert!(m0.abs() < 1e-20);
         assert!((mx - pre * f[0]).abs() < 1e-18 && (my - pre * f[1]).abs() < 1e-18);
+    }
+
+    #[test]
+    fn trt_conserves_mass_and_momentum_and_equals_bgk_at_equal_rates() {
+        let g = [
+            0.01, -0.002, 0.003, 0.001, -0.004, 0.0005, -0.0007, 0.0002, 0.0011,
+        ];
+        let f = [2e-5, -1e-5];
+        for tau in [0.51, 0.8, 2.0, 3.0] {
+            let out = collide_trt_shifted(&g, tau, MAGIC_EXACT_WALL, [0.0; 2]);
+            let (d0, u0) = moments_shifted(&g, [0.0; 2]);
+            let (d1, u1) = moments_shifted(&out, [0.0; 2]);
+            assert!((d0 - d1).abs() < 1e-15, "mass at tau {tau}");
+            assert!((u0[0] - u1[0]).abs() < 1e-15 && (u0[1] - u1[1]).abs() < 1e-15);
+            // with a force: momentum gains exactly F (Guo: j' = j + F)
+            let out = collide_trt_shifted(&g, tau, MAGIC_EXACT_WALL, f);
+            let sum =
+                |v: &[f64; Q], c: usize| -> f64 { (0..Q).map(|i| v[i] * E[i][c] as f64).sum() };
+            assert!(
+                (sum(&out, 0) - sum(&g, 0) - f[0]).abs() < 1e-17,
+                "x momentum at {tau}"
+            );
+            assert!(
+                (sum(&out, 1) - sum(&g, 1) - f[1]).abs() < 1e-17,
+                "y momentum at {tau}"
+            );
+        }
+        // magic = (tau - 1/2)^2 gives tau- = tau: TRT is BGK
+        let tau = 0.9;
+        let a = collide_trt_shifted(&g, tau, (tau - 0.5) * (tau - 0.5), f);
+        let b = collide_shifted(&g, tau, f);
+        for i in 0..Q {
+            assert!(
+                (a[i] - b[i]).abs() < 1e-16,
+                "direction {i}: {} vs {}",
+                a[i],
+                b[i]
+            );
+        }
+        // and another magic is not
+        let c = collide_trt_shifted(&g, tau, MAGIC_EXACT_WALL, f);
+        assert!((0..Q).any(|i| (c[i] - b[i]).abs() > 1e-6));
     }
 }

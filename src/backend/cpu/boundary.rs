@@ -11,6 +11,7 @@
 
 use super::plan::{BNode, Plan, Rule, UNKNOWN};
 use super::stream_collide::{span_body, Collision, MODE_FIELD, MODE_NONE, MODE_UNIFORM};
+use super::stream_collide_trt::{span_body_trt, Trt};
 use crate::lattice::{Real, E, OPP, Q};
 
 /// The force acting on a node: uniform body force plus an optional per-node field
@@ -152,6 +153,7 @@ pub(crate) unsafe fn boundary_raw<R: Real>(
     conv_src: &[R],
     conv_dst: *mut R,
     cp: &Collision<R>,
+    trt: Option<&Trt<R>>,
     forcing: &Forcing<R>,
 ) {
     // Stream node by node, then collide in batches through the bulk's vectorised
@@ -181,10 +183,13 @@ pub(crate) unsafe fn boundary_raw<R: Real>(
         let s: [&[R]; Q] = std::array::from_fn(|i| &pre[i][..m]);
         let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = &mut post;
         let d = [d0, d1, d2, d3, d4, d5, d6, d7, d8].map(|t| &mut t[..m]);
-        match mode {
-            MODE_NONE => span_body::<R, MODE_NONE>(s, d, &f, cp),
-            MODE_UNIFORM => span_body::<R, MODE_UNIFORM>(s, d, &f, cp),
-            _ => span_body::<R, MODE_FIELD>(s, d, &f[..2 * m], cp),
+        match (mode, trt) {
+            (MODE_NONE, None) => span_body::<R, MODE_NONE>(s, d, &f, cp),
+            (MODE_UNIFORM, None) => span_body::<R, MODE_UNIFORM>(s, d, &f, cp),
+            (_, None) => span_body::<R, MODE_FIELD>(s, d, &f[..2 * m], cp),
+            (MODE_NONE, Some(t)) => span_body_trt::<R, MODE_NONE>(s, d, &f, t),
+            (MODE_UNIFORM, Some(t)) => span_body_trt::<R, MODE_UNIFORM>(s, d, &f, t),
+            (_, Some(t)) => span_body_trt::<R, MODE_FIELD>(s, d, &f[..2 * m], t),
         }
         for (k, b) in chunk.iter().enumerate() {
             for (i, p) in post.iter().enumerate() {
@@ -226,6 +231,46 @@ pub fn boundary<R: Real>(
             conv_src,
             conv_dst.as_mut_ptr(),
             cp,
+            None,
+            &forcing,
+        )
+    }
+}
+
+/// [`boundary`] with the TRT collision `t` (its body force is the one applied).
+pub fn boundary_trt<R: Real>(
+    plan: &Plan<R>,
+    src: &[R],
+    dst: &mut [R],
+    conv_src: &[R],
+    conv_dst: &mut [R],
+    t: &Trt<R>,
+    force: Option<&[R]>,
+) {
+    let stride = plan.stride;
+    assert!(src.len() >= Q * stride && dst.len() >= Q * stride);
+    assert!(conv_src.len() >= 3 * plan.conv_nodes && conv_dst.len() >= 3 * plan.conv_nodes);
+    let forcing = Forcing {
+        body: t.body,
+        field: force,
+    };
+    // the BGK constants only pick the forcing mode (from the same body force)
+    let cp = Collision::<R> {
+        omega: t.op,
+        guo: t.gp,
+        body: t.body,
+    };
+    // SAFETY: exclusive borrows of dst and conv_dst; the plan's indices are in range.
+    unsafe {
+        boundary_raw(
+            &plan.bnodes,
+            src,
+            dst.as_mut_ptr(),
+            stride,
+            conv_src,
+            conv_dst.as_mut_ptr(),
+            &cp,
+            Some(t),
             &forcing,
         )
     }

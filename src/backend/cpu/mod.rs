@@ -45,6 +45,7 @@ pub mod plan;
 pub mod pool;
 pub mod spread;
 pub mod stream_collide;
+pub mod stream_collide_trt;
 
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, Fields};
@@ -53,6 +54,15 @@ use boundary::{boundary_raw, Forcing};
 use plan::{Part, Plan};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
 use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
+use stream_collide_trt::{trt_span_fn, Trt, TrtFn, TrtSpan};
+
+/// The TRT collision of a backend: constants and span kernels without / with the
+/// per-node force field.
+struct TrtKernels<R> {
+    t: Trt<R>,
+    base: TrtFn<R>,
+    field: TrtFn<R>,
+}
 
 /// One whole step on one thread, for comparisons with the GPU kernels: the bulk
 /// ([`stream_collide::stream_collide`]) and the boundary nodes ([`boundary::boundary`])
@@ -71,6 +81,20 @@ pub fn reference_step<R: Real>(
 ) {
     stream_collide::stream_collide(plan, src, dst, cp, force);
     boundary::boundary(plan, src, dst, conv_src, conv_dst, cp, force);
+}
+
+/// [`reference_step`] with the TRT collision.
+pub fn reference_step_trt<R: Real>(
+    plan: &Plan<R>,
+    src: &[R],
+    dst: &mut [R],
+    conv_src: &[R],
+    conv_dst: &mut [R],
+    t: &stream_collide_trt::Trt<R>,
+    force: Option<&[R]>,
+) {
+    stream_collide_trt::stream_collide_trt(plan, src, dst, t, force);
+    boundary::boundary_trt(plan, src, dst, conv_src, conv_dst, t, force);
 }
 
 /// Sets its flag when dropped during a panic.
@@ -173,6 +197,8 @@ pub struct CpuBackend<R: Real> {
     /// Span kernels without / with the per-node force field.
     kern_base: SpanFn<R>,
     kern_field: SpanFn<R>,
+    /// TRT constants and span kernels (base, field) when the domain asks for TRT.
+    trt: Option<TrtKernels<R>>,
     /// Population buffers `g[i * plan.stride + n]`; `cur` holds the state.
     buf: [AlignedBuf<R>; 2],
     /// Streaming stores in the bulk.
@@ -240,7 +266,16 @@ impl<R: Real> CpuBackend<R> {
         let copy = buf[0].as_slice().to_vec();
         buf[1].as_mut_slice().copy_from_slice(&copy);
         let nt = want_nontemporal(2 * Q * stride * std::mem::size_of::<R>());
+        let trt = (domain.collision.kind == crate::lattice::CollisionKind::Trt).then(|| {
+            let t = Trt::<R>::new(domain.tau, domain.collision.magic, domain.body_force);
+            TrtKernels {
+                base: trt_span_fn::<R>(isa, stream_collide_trt::base_mode(&t)),
+                field: trt_span_fn::<R>(isa, MODE_FIELD),
+                t,
+            }
+        });
         CpuBackend {
+            trt,
             kern_base: span_fn::<R>(isa, cp.base_mode()),
             kern_field: span_fn::<R>(isa, MODE_FIELD),
             domain: domain.clone(),
@@ -357,6 +392,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         };
         let (plan, parts, cp) = (&self.plan, &self.parts, &self.cp);
         let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
+        let trt = self.trt.as_ref();
         let has_field = self.force.is_some();
         let cur = self.cur;
         // Work is handed out in row-band chunks by ticket (a counter over all steps:
@@ -376,6 +412,19 @@ impl<R: Real> Backend for CpuBackend<R> {
             let dst = bufs[1 - from].0;
             for sp in &plan.spans[part.spans.clone()] {
                 let field = has_field && rows[sp.start / plan.nx];
+                if let Some(k) = trt {
+                    let a = TrtSpan {
+                        src,
+                        dst,
+                        stride,
+                        off,
+                        span: *sp,
+                        force,
+                    };
+                    // SAFETY: as for the BGK spans below
+                    unsafe { (if field { k.field } else { k.base })(&a, &k.t) };
+                    continue;
+                }
                 let a = SpanArgs {
                     src,
                     dst,
@@ -403,6 +452,7 @@ impl<R: Real> Backend for CpuBackend<R> {
                     csrc,
                     convs[1 - from].0,
                     cp,
+                    trt.map(|k| &k.t),
                     &forcing,
                 )
             };

@@ -167,6 +167,9 @@ pub struct GpuBackend {
     layout: wgpu::BindGroupLayout,
     pub(crate) pipelines: Vec<wgpu::ComputePipeline>,
     fused: Option<wgpu::ComputePipeline>,
+    /// Stepping pipelines built with NO_FORCE (no force reads, no Guo term), used
+    /// while no force acts: present when the domain has no body force.
+    noforce: Option<NoForcePipelines>,
     fields_edge: wgpu::ComputePipeline,
     pub(crate) bind: [wgpu::BindGroup; 2],
     pub(crate) cur: usize,
@@ -417,6 +420,13 @@ impl GpuBackend {
         let mut pipelines = Vec::new();
         let mut fused = None;
         let mut fields_edge = None;
+        let mut noforce = None;
+        // the stepping kernels' pipeline constants (shaders/common.wgsl)
+        let step_consts = step_constants(domain);
+        let mut nf_consts = step_consts.clone();
+        nf_consts.push(("NO_FORCE", 1.0));
+        let want_nf = domain.body_force == [0.0; 2];
+        let mut nf_sc = None;
         for k in Kernel::ALL {
             let mut src = params::shader_source(k);
             if let Some(p) = &opts.shader_patch {
@@ -426,19 +436,31 @@ impl GpuBackend {
                 label: Some(k.name()),
                 source: wgpu::ShaderSource::Wgsl(src.into()),
             });
-            let make = |entry: &str| {
+            let stepping = matches!(k, Kernel::StreamCollide | Kernel::Boundary);
+            let make_with = |entry: &str, consts: &[(&str, f64)]| {
                 device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(k.name()),
                     layout: Some(&pl),
                     module: &module,
                     entry_point: Some(entry),
-                    compilation_options: Default::default(),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: consts,
+                        ..Default::default()
+                    },
                     cache: None,
                 })
             };
+            let make = |entry: &str| make_with(entry, if stepping { &step_consts } else { &[] });
             pipelines.push(make("main"));
             if k == Kernel::StreamCollide && opts.fused_step {
                 fused = Some(make("fused"));
+            }
+            if want_nf && k == Kernel::StreamCollide {
+                let f = opts.fused_step.then(|| make_with("fused", &nf_consts));
+                nf_sc = Some((make_with("main", &nf_consts), f));
+            }
+            if want_nf && k == Kernel::Boundary {
+                noforce = Some(make_with("main", &nf_consts));
             }
             if k == Kernel::Fields {
                 fields_edge = Some(make("edge"));
@@ -471,6 +493,10 @@ impl GpuBackend {
             layout,
             pipelines,
             fused,
+            noforce: match (nf_sc, noforce) {
+                (Some((sc, fused)), Some(bnd)) => Some(NoForcePipelines { sc, bnd, fused }),
+                _ => None,
+            },
             fields_edge: fields_edge.expect("fields edge pipeline"),
             bind,
             cur: 0,
@@ -509,6 +535,10 @@ impl GpuBackend {
     /// reading `parity`.
     pub(crate) fn record_step(&self, pass: &mut wgpu::ComputePass<'_>, parity: usize) {
         pass.set_bind_group(0, &self.bind[parity], &[]);
+        if let Some(nf) = self.noforce.as_ref().filter(|_| self.params.use_force == 0) {
+            record_noforce(self, nf, pass);
+            return;
+        }
         if let Some(f) = &self.fused {
             pass.set_pipeline(f);
             let pad = self.params.nodes.div_ceil(WG) * WG;
@@ -1117,5 +1147,51 @@ impl Backend for GpuBackend {
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
         self.interpolate_impl(0, stencils, &[])
+    }
+}
+
+/// The stepping pipelines compiled with `NO_FORCE` (see [`GpuBackend::step_uses_force`]).
+struct NoForcePipelines {
+    sc: wgpu::ComputePipeline,
+    bnd: wgpu::ComputePipeline,
+    fused: Option<wgpu::ComputePipeline>,
+}
+
+/// Pipeline constants of stream_collide and boundary for a domain: the collision
+/// operator (TRT's odd rate and prefactor; BGK keeps the shader defaults).
+fn step_constants(domain: &Domain) -> Vec<(&'static str, f64)> {
+    match domain.collision.kind {
+        crate::lattice::CollisionKind::Bgk => Vec::new(),
+        crate::lattice::CollisionKind::Trt => {
+            let (_, om) = crate::lattice::trt_rates(domain.tau, domain.collision.magic);
+            vec![("TRT", 1.0), ("TRT_OM", om), ("TRT_PRE_M", 1.0 - 0.5 * om)]
+        }
+    }
+}
+
+/// One step with the no-force pipelines (bind group already set).
+fn record_noforce(b: &GpuBackend, nf: &NoForcePipelines, pass: &mut wgpu::ComputePass<'_>) {
+    if let Some(f) = &nf.fused {
+        pass.set_pipeline(f);
+        let pad = b.params.nodes.div_ceil(WG) * WG;
+        let (x, y) = workgroups(pad + b.params.n_bnd);
+        pass.dispatch_workgroups(x, y, 1);
+        return;
+    }
+    pass.set_pipeline(&nf.sc);
+    let (x, y) = workgroups(b.params.nodes);
+    pass.dispatch_workgroups(x, y, 1);
+    if b.params.n_bnd > 0 {
+        pass.set_pipeline(&nf.bnd);
+        let (x, y) = workgroups(b.params.n_bnd);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+}
+
+impl GpuBackend {
+    /// Whether the next step runs the pipelines that read a force and add the Guo
+    /// term (false: the `NO_FORCE` specialisation, no body force and no marker field).
+    pub fn step_uses_force(&self) -> bool {
+        !(self.noforce.is_some() && self.params.use_force == 0)
     }
 }
