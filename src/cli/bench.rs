@@ -167,24 +167,15 @@ fn capsule_overhead(
     };
     let spec = |count: usize| -> anyhow::Result<crate::scene::CapsuleSetup> {
         let mut scene = res.scene.clone();
-        scene.capsules = Some(crate::scene::Capsules {
-            coupling: Default::default(),
-            kernel: Default::default(),
-            direct_forcing: Default::default(),
-            ca: 1e-3,
-            e_b: 0.05,
-            k_a: 1.0,
-            p_ref: None,
-            mass_ratio: 1.0,
-            vertex_spacing: None,
-            nv: None,
-            list: vec![crate::scene::CapsuleSpec {
+        scene.capsules = Some(crate::scene::Capsules::new(
+            1e-3,
+            vec![crate::scene::CapsuleSpec {
                 r_over_d: 0.5,
                 center: [1.0, 0.0],
                 count,
                 spacing: 1.0,
             }],
-        });
+        ));
         let r = scene::resolve(scene, &res.source, &Overrides::default())?;
         r.capsules
             .ok_or_else(|| anyhow::anyhow!("no capsules resolved"))

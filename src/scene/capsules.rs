@@ -77,6 +77,7 @@ pub(super) fn resolve(
     params.k_a = spec.k_a;
     params.p_ref = spec.p_ref;
     params.mass_ratio = spec.mass_ratio;
+    set_effects(spec, &mut params, file)?;
 
     // Centres and diameters in lattice units, with the key that placed each.
     let mut placed: Vec<([f64; 2], f64, String)> = Vec::new();
@@ -143,6 +144,33 @@ pub(super) fn resolve(
         direct_forcing: spec.direct_forcing,
         diameters,
     })
+}
+
+/// The optional effects of `[capsules]`: bending form, probes, repulsion.
+fn set_effects(spec: &Capsules, p: &mut MembraneParams, file: &Path) -> Result<(), SceneError> {
+    let check = |k: &str, v: f64, zero_ok: bool| {
+        if v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) {
+            Ok(())
+        } else {
+            Err(invalid(
+                file,
+                k,
+                format!(
+                    "must be a finite number {} 0, got {v}",
+                    if zero_ok { ">=" } else { ">" }
+                ),
+            ))
+        }
+    };
+    check("capsules.probe_distance", spec.probe_distance, false)?;
+    check("capsules.repulsion_strength", spec.repulsion_strength, true)?;
+    check("capsules.repulsion_cutoff", spec.repulsion_cutoff, false)?;
+    p.bending = spec.bending;
+    p.hydrodynamic = spec.hydrodynamic_probes;
+    p.probe_distance = spec.probe_distance;
+    p.repulsion_strength = spec.repulsion_strength;
+    p.repulsion_cutoff = spec.repulsion_cutoff;
+    Ok(())
 }
 
 /// A capsule must lie in the fluid with a gap of at least 1 dx to every wall (solid

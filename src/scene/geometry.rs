@@ -75,7 +75,17 @@ fn check_mach(
 pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError> {
     let mut warnings = Vec::new();
     check_tau(file, scene.flow.tau)?;
-    let (domain, u_ref, l_ref, expansion) = match &scene.geometry {
+    if !(scene.flow.magic.is_finite() && scene.flow.magic > 0.0) {
+        return Err(invalid(
+            file,
+            "flow.magic",
+            format!(
+                "{}: the TRT magic parameter must be a finite number > 0",
+                scene.flow.magic
+            ),
+        ));
+    }
+    let (mut domain, u_ref, l_ref, expansion) = match &scene.geometry {
         Geometry::Expansion(e) => {
             let (d, u, layout) = expansion(&scene, e, file, &mut warnings)?;
             (d, u, layout.d as f64, Some(layout))
@@ -84,6 +94,10 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
             let (d, u, l) = boxed(&scene, file, &mut warnings)?;
             (d, u, l, None)
         }
+    };
+    domain.collision = crate::lattice::CollisionModel {
+        kind: scene.flow.collision,
+        magic: scene.flow.magic,
     };
     let (steps, frame_steps) = schedule(&scene, file, l_ref / u_ref)?;
     for (q, r) in &scene.output.ranges {

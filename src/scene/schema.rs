@@ -213,6 +213,18 @@ pub struct Flow {
     /// Length scale for t* (box; default: ny).
     #[serde(default)]
     pub l_ref: Option<f64>,
+    /// Collision operator: `bgk` (the paper's) or `trt` (two relaxation times; with
+    /// the default magic the bounce-back walls stay where they belong at any tau).
+    #[serde(default)]
+    pub collision: crate::lattice::CollisionKind,
+    /// TRT magic parameter (tau+ - 1/2)(tau- - 1/2); 3/16 places a half-way
+    /// bounce-back wall exactly for Poiseuille flow. Ignored by BGK.
+    #[serde(default = "default_magic")]
+    pub magic: f64,
+}
+
+fn default_magic() -> f64 {
+    crate::lattice::MAGIC_EXACT_WALL
 }
 
 fn default_tau() -> f64 {
@@ -227,6 +239,8 @@ impl Default for Flow {
             body_force: None,
             u_ref: None,
             l_ref: None,
+            collision: Default::default(),
+            magic: default_magic(),
         }
     }
 }
@@ -352,8 +366,50 @@ pub struct Capsules {
     /// Vertices per capsule.
     #[serde(default)]
     pub nv: Option<usize>,
+    /// Bending force: `gradient` (exact gradient of the bending energy, conserves
+    /// momentum) or `paper` (eq. 8 as printed).
+    #[serde(default)]
+    pub bending: crate::membrane::BendingForm,
+    /// Hydrodynamic element forces from probes (dynamic coupling; the paper's eq. 11).
+    /// `false` leaves the membrane to direct forcing alone and skips the probe pass.
+    #[serde(default = "default_true")]
+    pub hydrodynamic_probes: bool,
+    /// Probe distance along each element's outward normal, dx (paper: 1.2).
+    #[serde(default = "default_probe_distance")]
+    pub probe_distance: f64,
+    /// Repulsion amplitude between vertices of different capsules (eq. 9's 1e-4);
+    /// 0 switches repulsion off.
+    #[serde(default = "default_repulsion_strength")]
+    pub repulsion_strength: f64,
+    /// Repulsion cutoff distance, dx (default 2).
+    #[serde(default = "default_repulsion_cutoff")]
+    pub repulsion_cutoff: f64,
     /// The capsules (or trains of them).
     pub list: Vec<CapsuleSpec>,
+}
+
+impl Capsules {
+    /// `[capsules]` with every key at its default but Ca and the list.
+    pub fn new(ca: f64, list: Vec<CapsuleSpec>) -> Self {
+        Self {
+            coupling: Default::default(),
+            kernel: Default::default(),
+            direct_forcing: Default::default(),
+            ca,
+            e_b: default_e_b(),
+            k_a: default_k_a(),
+            p_ref: None,
+            mass_ratio: default_mass_ratio(),
+            vertex_spacing: None,
+            nv: None,
+            bending: Default::default(),
+            hydrodynamic_probes: true,
+            probe_distance: default_probe_distance(),
+            repulsion_strength: default_repulsion_strength(),
+            repulsion_cutoff: default_repulsion_cutoff(),
+            list,
+        }
+    }
 }
 
 fn default_e_b() -> f64 {
@@ -364,6 +420,15 @@ fn default_k_a() -> f64 {
 }
 fn default_mass_ratio() -> f64 {
     1.0
+}
+fn default_probe_distance() -> f64 {
+    1.2
+}
+fn default_repulsion_strength() -> f64 {
+    1e-4
+}
+fn default_repulsion_cutoff() -> f64 {
+    2.0
 }
 
 /// One capsule, or a train of `count` capsules `spacing` apart along x.

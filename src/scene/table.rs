@@ -19,6 +19,8 @@ pub struct UnitTable {
     pub fluid_nodes: usize,
     /// Relaxation time.
     pub tau: f64,
+    /// Collision operator, in words ("bgk", "trt (magic 0.1875)").
+    pub collision: String,
     /// Kinematic viscosity, lattice units.
     pub nu: f64,
     /// Velocity scale u_max (expansion) or u_ref (box), lattice units.
@@ -58,6 +60,10 @@ impl UnitTable {
             ny: d.ny,
             fluid_nodes: d.fluid_nodes(),
             tau: d.tau,
+            collision: match d.collision.kind {
+                crate::lattice::CollisionKind::Bgk => "bgk".into(),
+                crate::lattice::CollisionKind::Trt => format!("trt (magic {})", d.collision.magic),
+            },
             nu,
             u_ref: r.u_ref,
             mach: units::mach(r.u_ref),
@@ -89,6 +95,7 @@ impl fmt::Display for UnitTable {
             ),
         )?;
         row(f, "tau", format!("{}", self.tau))?;
+        row(f, "collision", self.collision.clone())?;
         row(f, "nu = (tau - 1/2)/3", format!("{:.6e}", self.nu))?;
         row(f, "u_max (lattice)", format!("{:.6e}", self.u_ref))?;
         row(f, "Ma = u_max / cs", format!("{:.3e}", self.mach))?;
