@@ -41,3 +41,53 @@ fn error_falls_with_resolution_and_f32_tracks_f64() {
         "f32 at l = 60 differs from f64 by {f32_60:e} (discretisation error {e40:e})"
     );
 }
+
+#[test]
+fn capsule_scene_compares_capsule_observables_and_reports_orders() {
+    use capflow::converge::{sweep, Sweep};
+    let s = sweep(&Sweep {
+        scene: Some("cases/paper/ld5.0_rd0.50_one.toml".into()),
+        ls: vec![40, 50, 60],
+        precisions: vec![Precision::F64],
+        taus: vec![],
+        collisions: vec![],
+        couplings: vec![],
+        kernels: vec![],
+        until: 0.2,
+        samples: 4,
+        kind: BackendKind::Cpu,
+        threads: 2,
+    })
+    .unwrap();
+    print!("{s}");
+    assert_eq!(s.samples.len(), 5, "t* samples 0, 0.05, ..., 0.2");
+    let last = s.rows.last().unwrap();
+    assert!(last.reference && last.l == 60 && last.capsules.is_none());
+    let caps = |l: usize| {
+        let r = s.rows.iter().find(|r| r.l == l).unwrap();
+        assert!(r.failure.is_none(), "l = {l}: {:?}", r.failure);
+        assert!(r.wall_s > 0.0 && r.steps > 0 && r.memory_mib > 0.0);
+        r.capsules.unwrap()
+    };
+    let (c40, c50) = (caps(40), caps(50));
+    for j in 0..4 {
+        let (m40, r40) = c40.get(j);
+        let (_, r50) = c50.get(j);
+        assert!(
+            m40 >= r40 && r40 > 0.0,
+            "observable {j}: max {m40:e} rms {r40:e}"
+        );
+        if j < 2 {
+            // the centre's position and speed converge monotonically here
+            assert!(r40 > r50, "observable {j}: l=40 {r40:e}, l=50 {r50:e}");
+        }
+    }
+    let o = &s.orders[0];
+    assert_eq!(o.ls, [40, 50, 60]);
+    let p = o.field.expect("field order");
+    assert!((1.0..3.0).contains(&p), "field order {p}");
+    let tmp = std::env::temp_dir().join(format!("capflow-converge-{}", std::process::id()));
+    let files = capflow::converge::report::write_plots(&s, &tmp).unwrap();
+    assert_eq!(files.len(), 3, "field, x_cm and stretch plots: {files:?}");
+    std::fs::remove_dir_all(&tmp).ok();
+}

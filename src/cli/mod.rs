@@ -71,7 +71,7 @@ enum Command {
     /// What accuracy costs in time: run an expansion scene at several resolutions and
     /// precisions and print each one's error against the finest next to its wall time.
     Converge {
-        /// Expansion scene without capsules (default: the built-in default scene).
+        /// Expansion scene, with or without capsules (default: the built-in default scene).
         scene: Option<PathBuf>,
         /// Domain heights l to run, e.g. `--l 40,60,80,120` (the finest is the reference).
         #[arg(long, value_delimiter = ',', default_values_t = [40usize, 60, 80, 120])]
@@ -79,15 +79,33 @@ enum Command {
         /// Precisions to run at each height.
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Precision::F32, Precision::F64])]
         precision: Vec<Precision>,
+        /// Relaxation times to run (Re kept; default: the scene's).
+        #[arg(long, value_delimiter = ',')]
+        tau: Vec<f64>,
+        /// Collision operators to run (default: the scene's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        collision: Vec<crate::lattice::CollisionKind>,
+        /// Capsule couplings to run (capsule scenes; default: the scene's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        coupling: Vec<crate::membrane::Coupling>,
+        /// Transfer kernels to run (capsule scenes; default: the scene's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        kernel: Vec<crate::ib::TransferKernel>,
         /// Compare at this t* (default 2).
         #[arg(long, default_value_t = 2.0)]
         until: f64,
+        /// Capsule observables are compared at this many t* intervals.
+        #[arg(long, default_value_t = 20)]
+        samples: usize,
         /// Backend.
         #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
         backend: BackendKind,
         /// Also write the table as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Write the error-against-wall-time plots (PNG) into this folder.
+        #[arg(long)]
+        plots: Option<PathBuf>,
     },
 }
 
@@ -140,16 +158,37 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             scene,
             l,
             precision,
+            tau,
+            collision,
+            coupling,
+            kernel,
             until,
+            samples,
             backend,
             json,
+            plots,
         } => {
-            let threads = crate::backend::available_threads();
-            let s =
-                crate::converge::run(scene.as_deref(), &l, &precision, until, backend, threads)?;
+            let s = crate::converge::sweep(&crate::converge::Sweep {
+                scene,
+                ls: l,
+                precisions: precision,
+                taus: tau,
+                collisions: collision,
+                couplings: coupling,
+                kernels: kernel,
+                until,
+                samples,
+                kind: backend,
+                threads: crate::backend::available_threads(),
+            })?;
             print!("{s}");
             if let Some(p) = json {
                 crate::output::write_summary(&p, &s)?;
+            }
+            if let Some(dir) = plots {
+                for p in crate::converge::report::write_plots(&s, &dir)? {
+                    println!("wrote {}", p.display());
+                }
             }
             Ok(ExitCode::SUCCESS)
         }
