@@ -19,3 +19,4 @@ pub mod membrane;
 pub mod output;
 pub mod run;
 pub mod scene;
+pub mod stability;

@@ -68,6 +68,9 @@ enum Command {
     Info,
     /// Measure MLUPs of a backend against a memory-copy roof measured in the same run.
     Bench(bench::BenchArgs),
+    /// For each coupling, the largest membrane k_s and k_b (lattice units) a capsule
+    /// scene holds for a fixed number of steps.
+    Stability(StabilityArgs),
     /// What accuracy costs in time: run an expansion scene at several resolutions and
     /// precisions and print each one's error against the finest next to its wall time.
     Converge {
@@ -107,6 +110,53 @@ enum Command {
         #[arg(long)]
         plots: Option<PathBuf>,
     },
+}
+
+/// Arguments of `capflow stability`.
+#[derive(Debug, clap::Args)]
+struct StabilityArgs {
+    /// Scene with capsules.
+    scene: PathBuf,
+    /// Domain height override, as for `run`.
+    #[arg(long)]
+    l: Option<usize>,
+    /// Couplings to map.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [crate::membrane::Coupling::Dynamic, crate::membrane::Coupling::Peskin])]
+    coupling: Vec<crate::membrane::Coupling>,
+    /// Steps each trial must hold.
+    #[arg(long, default_value_t = 2000)]
+    steps: u64,
+    /// Bisection rounds per search.
+    #[arg(long, default_value_t = 8)]
+    rounds: usize,
+    /// Also write the map as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+fn stability(a: StabilityArgs) -> anyhow::Result<ExitCode> {
+    let r = resolve(
+        Some(&a.scene),
+        &Overrides {
+            l: a.l,
+            until: None,
+        },
+    )?;
+    let m = crate::stability::map(
+        &r,
+        &crate::stability::Options {
+            couplings: a.coupling,
+            steps: a.steps,
+            rounds: a.rounds,
+            threads: crate::backend::available_threads(),
+            ..Default::default()
+        },
+    )?;
+    print!("{m}");
+    if let Some(p) = a.json {
+        crate::output::write_summary(&p, &m)?;
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Entry point of the binary.
@@ -154,6 +204,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => bench::run(args),
+        Command::Stability(args) => stability(args),
         Command::Converge {
             scene,
             l,
