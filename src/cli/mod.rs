@@ -63,6 +63,9 @@ enum Command {
         /// End time override, as for `run`.
         #[arg(long)]
         until: Option<f64>,
+        /// Backend whose passes to list (auto: the one `run` would take).
+        #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
+        backend: BackendKind,
     },
     /// List the compute adapters found, with backend, device type and key limits.
     Info,
@@ -185,9 +188,23 @@ fn resolve(scene: Option<&PathBuf>, ov: &Overrides) -> anyhow::Result<Resolved> 
 
 fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
-        Command::Check { scene, l, until } => {
+        Command::Check {
+            scene,
+            l,
+            until,
+            backend,
+        } => {
             let r = resolve(Some(&scene), &Overrides { l, until })?;
             print!("{}", r.unit_table());
+            let path = match backend {
+                BackendKind::Cpu => scene::passes::Path::Cpu,
+                BackendKind::Gpu => scene::passes::Path::Gpu,
+                BackendKind::Auto => match crate::backend::gpu::select(backend).map(|s| s.choice) {
+                    Ok(crate::backend::gpu::Choice::Gpu(_)) => scene::passes::Path::Gpu,
+                    _ => scene::passes::Path::Cpu,
+                },
+            };
+            print!("{}", scene::passes::describe(&r, path));
             for w in &r.warnings {
                 println!("warning: {w}");
             }

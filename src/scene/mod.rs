@@ -8,6 +8,7 @@
 
 mod capsules;
 mod geometry;
+pub mod passes;
 mod schema;
 mod table;
 
