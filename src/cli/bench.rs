@@ -7,6 +7,9 @@ use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+#[path = "bench_effects.rs"]
+mod bench_effects;
+
 /// Options of `capflow bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -106,6 +109,15 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             a.capsule_steps,
         )?;
         print!("{rep}");
+        print!(
+            "{}",
+            bench_effects::effects(
+                &res,
+                gpu,
+                a.threads.iter().copied().max().unwrap_or(2),
+                a.capsule_steps
+            )?
+        );
     }
     if let Some(p) = a.json {
         crate::output::write_bytes_atomic(&p, json.as_bytes())?;
