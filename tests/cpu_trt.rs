@@ -140,8 +140,8 @@ fn threaded_backend_matches_the_reference_step_and_thread_count_changes_no_bit()
                     s0.g[i * nodes + m as usize]
                 });
                 let want = collide_trt_shifted(&pulled, d.tau, d.collision.magic, d.body_force);
-                for i in 0..Q {
-                    cell = cell.max((want[i] - a.g[i * nodes + n]).abs());
+                for (i, w) in want.iter().enumerate() {
+                    cell = cell.max((w - a.g[i * nodes + n]).abs());
                 }
             }
         }

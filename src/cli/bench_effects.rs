@@ -98,7 +98,7 @@ pub fn effects(res: &Resolved, gpu: bool, threads: usize, steps: u64) -> anyhow:
     fluid.body_force = [0.0; 2];
     let mut body = fluid.clone();
     body.body_force = [1e-9, 0.0];
-    let mut configs = vec![
+    let mut configs = [
         Config {
             name: "bare fused kernel (periodic box)",
             backend: mk(&bare)?,
