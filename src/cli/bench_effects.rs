@@ -11,6 +11,9 @@ use crate::membrane::CapsuleSystem;
 use crate::scene::{self, CapsuleSpec, Capsules, Overrides, Resolved};
 use std::time::Instant;
 
+/// Steps of the warm-up round.
+const WARM_UP: u64 = 1500;
+
 /// One row: name, median ms per step, ratio to the bare kernel.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct EffectRow {
@@ -146,17 +149,25 @@ pub fn effects(res: &Resolved, gpu: bool, threads: usize, steps: u64) -> anyhow:
     let mut times = vec![Vec::new(); configs.len()];
     for round in 0..=rounds {
         for (k, c) in configs.iter_mut().enumerate() {
+            // round 0 warms up (pages, pipelines, caches) and runs past the start-up
+            // transient, whose f32 populations pass through subnormal values far from
+            // the inlet (measured at 600 x 200: 21 000 after 400 steps, none after
+            // 800; those steps ran 2.4x slower)
+            let n = if round == 0 {
+                steps.max(WARM_UP)
+            } else {
+                steps
+            };
             let t = Instant::now();
             match &mut c.sys {
-                None => c.backend.step(steps),
+                None => c.backend.step(n),
                 Some(s) => {
-                    for _ in 0..steps {
+                    for _ in 0..n {
                         s.step(&mut *c.backend)?;
                     }
                 }
             }
             c.backend.interpolate(&probe);
-            // round 0 warms up (pages, pipelines, caches)
             if round > 0 {
                 times[k].push(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
             }
