@@ -19,4 +19,5 @@ pub mod membrane;
 pub mod output;
 pub mod run;
 pub mod scene;
+pub mod stability;
 pub mod study;

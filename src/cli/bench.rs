@@ -7,6 +7,9 @@ use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+#[path = "bench_effects.rs"]
+mod bench_effects;
+
 /// Options of `capflow bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -120,6 +123,15 @@ pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
             a.capsule_steps,
         )?;
         con.out(format_args!("{rep}"));
+        con.out(format_args!(
+            "{}",
+            bench_effects::effects(
+                &res,
+                gpu,
+                a.threads.iter().copied().max().unwrap_or(2),
+                a.capsule_steps
+            )?
+        ));
     }
     if let Some(p) = a.json {
         crate::output::write_bytes_atomic(&p, json.as_bytes())?;
@@ -181,25 +193,15 @@ fn capsule_overhead(
     };
     let spec = |count: usize| -> anyhow::Result<crate::scene::CapsuleSetup> {
         let mut scene = res.scene.clone();
-        scene.capsules = Some(crate::scene::Capsules {
-            coupling: Default::default(),
-            kernel: Default::default(),
-            traction: Default::default(),
-            direct_forcing: Default::default(),
-            ca: 1e-3,
-            e_b: 0.05,
-            k_a: 1.0,
-            p_ref: None,
-            mass_ratio: 1.0,
-            vertex_spacing: None,
-            nv: None,
-            list: vec![crate::scene::CapsuleSpec {
+        scene.capsules = Some(crate::scene::Capsules::new(
+            1e-3,
+            vec![crate::scene::CapsuleSpec {
                 r_over_d: 0.5,
                 center: [1.0, 0.0],
                 count,
                 spacing: 1.0,
             }],
-        });
+        ));
         let r = scene::resolve(scene, &res.source, &Overrides::default())?;
         r.capsules
             .ok_or_else(|| anyhow::anyhow!("no capsules resolved"))

@@ -97,15 +97,21 @@ enum Command {
         /// End time override, as for `run`.
         #[arg(long)]
         until: Option<f64>,
+        /// Backend whose passes to list (auto: the one `run` would take).
+        #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
+        backend: BackendKind,
     },
     /// List the compute adapters found, with backend, device type and key limits.
     Info,
     /// Measure MLUPs of a backend against a memory-copy roof measured in the same run.
     Bench(bench::BenchArgs),
+    /// For each coupling, the largest membrane k_s and k_b (lattice units) a capsule
+    /// scene holds for a fixed number of steps.
+    Stability(StabilityArgs),
     /// What accuracy costs in time: run an expansion scene at several resolutions and
     /// precisions and print each one's error against the finest next to its wall time.
     Converge {
-        /// Expansion scene without capsules (default: the built-in default scene).
+        /// Expansion scene, with or without capsules (default: the built-in default scene).
         scene: Option<PathBuf>,
         /// Domain heights l to run, e.g. `--l 40,60,80,120` (the finest is the reference).
         #[arg(long, value_delimiter = ',', default_values_t = [40usize, 60, 80, 120])]
@@ -113,16 +119,81 @@ enum Command {
         /// Precisions to run at each height.
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Precision::F32, Precision::F64])]
         precision: Vec<Precision>,
+        /// Relaxation times to run (Re kept; default: the scene's).
+        #[arg(long, value_delimiter = ',')]
+        tau: Vec<f64>,
+        /// Collision operators to run (default: the scene's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        collision: Vec<crate::lattice::CollisionKind>,
+        /// Capsule couplings to run (capsule scenes; default: the scene's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        coupling: Vec<crate::membrane::Coupling>,
+        /// Transfer kernels to run (capsule scenes; default: the scene's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        kernel: Vec<crate::ib::TransferKernel>,
         /// Compare at this t* (default 2).
         #[arg(long, default_value_t = 2.0)]
         until: f64,
+        /// Capsule observables are compared at this many t* intervals.
+        #[arg(long, default_value_t = 20)]
+        samples: usize,
         /// Backend.
         #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
         backend: BackendKind,
         /// Also write the table as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Write the error-against-wall-time plots (PNG) into this folder.
+        #[arg(long)]
+        plots: Option<PathBuf>,
     },
+}
+
+/// Arguments of `capflow stability`.
+#[derive(Debug, clap::Args)]
+struct StabilityArgs {
+    /// Scene with capsules.
+    scene: PathBuf,
+    /// Domain height override, as for `run`.
+    #[arg(long)]
+    l: Option<usize>,
+    /// Couplings to map.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [crate::membrane::Coupling::Dynamic, crate::membrane::Coupling::Peskin])]
+    coupling: Vec<crate::membrane::Coupling>,
+    /// Steps each trial must hold.
+    #[arg(long, default_value_t = 2000)]
+    steps: u64,
+    /// Bisection rounds per search.
+    #[arg(long, default_value_t = 8)]
+    rounds: usize,
+    /// Also write the map as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+fn stability(a: StabilityArgs, con: &mut Console) -> anyhow::Result<ExitCode> {
+    let r = resolve(
+        Some(&a.scene),
+        &Overrides {
+            l: a.l,
+            until: None,
+        },
+    )?;
+    let m = crate::stability::map(
+        &r,
+        &crate::stability::Options {
+            couplings: a.coupling,
+            steps: a.steps,
+            rounds: a.rounds,
+            threads: crate::backend::available_threads(),
+            ..Default::default()
+        },
+    )?;
+    con.out(format_args!("{m}"));
+    if let Some(p) = a.json {
+        crate::output::write_summary(&p, &m)?;
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Entry point of the binary.
@@ -171,13 +242,27 @@ fn resolve(scene: Option<&PathBuf>, ov: &Overrides) -> anyhow::Result<Resolved> 
 
 fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
     match cli.command {
-        Command::Check { scene, l, until } => {
+        Command::Check {
+            scene,
+            l,
+            until,
+            backend,
+        } => {
             let r = resolve(Some(&scene), &Overrides { l, until })?;
             con.out(format_args!("{}", r.unit_table()));
             let est = crate::scene::memory::Estimate::of(&r, Precision::F32);
             est.check(crate::scene::memory::machine_memory())
                 .map_err(|e| anyhow::anyhow!("{}: {e}", r.source.display()))?;
             say!(con, "{est}");
+            let path = match backend {
+                BackendKind::Cpu => scene::passes::Path::Cpu,
+                BackendKind::Gpu => scene::passes::Path::Gpu,
+                BackendKind::Auto => match crate::backend::gpu::select(backend).map(|s| s.choice) {
+                    Ok(crate::backend::gpu::Choice::Gpu(_)) => scene::passes::Path::Gpu,
+                    _ => scene::passes::Path::Cpu,
+                },
+            };
+            con.out(format_args!("{}", scene::passes::describe(&r, path)));
             for w in &r.warnings {
                 note!("warning: {w}");
             }
@@ -202,20 +287,42 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => bench::run(args, con),
+        Command::Stability(args) => stability(args, con),
         Command::Converge {
             scene,
             l,
             precision,
+            tau,
+            collision,
+            coupling,
+            kernel,
             until,
+            samples,
             backend,
             json,
+            plots,
         } => {
-            let threads = crate::backend::available_threads();
-            let s =
-                crate::converge::run(scene.as_deref(), &l, &precision, until, backend, threads)?;
+            let s = crate::converge::sweep(&crate::converge::Sweep {
+                scene,
+                ls: l,
+                precisions: precision,
+                taus: tau,
+                collisions: collision,
+                couplings: coupling,
+                kernels: kernel,
+                until,
+                samples,
+                kind: backend,
+                threads: crate::backend::available_threads(),
+            })?;
             con.out(format_args!("{s}"));
             if let Some(p) = json {
                 crate::output::write_summary(&p, &s)?;
+            }
+            if let Some(dir) = plots {
+                for p in crate::converge::report::write_plots(&s, &dir)? {
+                    say!(con, "wrote {}", p.display());
+                }
             }
             Ok(ExitCode::SUCCESS)
         }

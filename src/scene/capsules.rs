@@ -80,6 +80,7 @@ pub(super) fn resolve(
     params.p_ref = spec.p_ref;
     params.mass_ratio = spec.mass_ratio;
     params.traction = spec.traction;
+    set_effects(spec, &mut params, file)?;
 
     // Centres and diameters in lattice units, with the key that placed each.
     let mut placed: Vec<([f64; 2], f64, String)> = Vec::new();
@@ -159,6 +160,33 @@ pub fn reference_density(domain: &Domain) -> f64 {
             _ => None,
         })
         .unwrap_or(1.0)
+}
+
+/// The optional effects of `[capsules]`: bending form, probes, repulsion.
+fn set_effects(spec: &Capsules, p: &mut MembraneParams, file: &Path) -> Result<(), SceneError> {
+    let check = |k: &str, v: f64, zero_ok: bool| {
+        if v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) {
+            Ok(())
+        } else {
+            Err(invalid(
+                file,
+                k,
+                format!(
+                    "must be a finite number {} 0, got {v}",
+                    if zero_ok { ">=" } else { ">" }
+                ),
+            ))
+        }
+    };
+    check("capsules.probe_distance", spec.probe_distance, false)?;
+    check("capsules.repulsion_strength", spec.repulsion_strength, true)?;
+    check("capsules.repulsion_cutoff", spec.repulsion_cutoff, false)?;
+    p.bending = spec.bending;
+    p.hydrodynamic = spec.hydrodynamic_probes;
+    p.probe_distance = spec.probe_distance;
+    p.repulsion_strength = spec.repulsion_strength;
+    p.repulsion_cutoff = spec.repulsion_cutoff;
+    Ok(())
 }
 
 /// A capsule must lie in the fluid with a gap of at least 1 dx to every wall (solid

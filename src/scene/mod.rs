@@ -9,6 +9,7 @@
 mod capsules;
 mod geometry;
 pub mod memory;
+pub mod passes;
 mod schema;
 mod table;
 
