@@ -220,6 +220,15 @@ fn check_reports_the_capsule_size_and_warns_when_it_is_small() {
     let lines = r.capsules.as_ref().unwrap().resolution_report();
     assert!(lines[0].contains("5.0"), "{lines:?}");
     assert!(lines.iter().any(|l| l.starts_with("warning:")), "{lines:?}");
+    // 5 nodes: the jump's inner probes (2.4 dx deep, MLS 2 dx wide) reach the far side
+    assert!(lines.iter().any(|l| l.contains("far side")), "{lines:?}");
+    let r = resolve_text(&KEYS.replace("r_over_d = 0.5", "r_over_d = 0.4")).unwrap();
+    let lines = r.capsules.as_ref().unwrap().resolution_report();
+    assert!(
+        lines.iter().any(|l| l.starts_with("warning:"))
+            && !lines.iter().any(|l| l.contains("far side")),
+        "{lines:?}"
+    );
     let r = resolve_text(&KEYS.replace("l = 100", "l = 200")).unwrap();
     let lines = r.capsules.as_ref().unwrap().resolution_report();
     assert!(lines[0].contains("20.0"), "{lines:?}");

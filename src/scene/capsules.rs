@@ -261,9 +261,22 @@ impl CapsuleSetup {
                 .collect::<Vec<_>>()
                 .join(", ")
         )];
+        // the deepest inner probe's stencil meets the far side's forcing band below
+        // 2 (depth + kernel half-width) nodes (6.4 for the jump with MLS)
+        let far = if self.coupling == Coupling::Dynamic && self.params.hydrodynamic {
+            2.0 * (self.params.traction.inner_reach() * self.params.probe_distance
+                + self.kernel.half_width())
+        } else {
+            0.0
+        };
         for d in sizes.iter().filter(|d| **d < MIN_DIAMETER_NODES) {
+            let why = if *d < far {
+                format!("; below {far:.1} nodes the inner probes' stencils also reach the forcing of the far side")
+            } else {
+                String::new()
+            };
             out.push(format!(
-                "warning: a capsule spans {d:.1} nodes, fewer than {MIN_DIAMETER_NODES}: its perimeter stretch is not resolved (it changes by more than 10 % on doubling l; the inner probes, 2.4 dx deep, read the forcing of the far side); raise --l by {:.1}x or more",
+                "warning: a capsule spans {d:.1} nodes, fewer than {MIN_DIAMETER_NODES}: its perimeter stretch is not resolved (it changes by more than 10 % on doubling l{why}); raise --l by {:.1}x or more",
                 MIN_DIAMETER_NODES / d
             ));
         }

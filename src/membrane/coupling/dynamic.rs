@@ -80,7 +80,8 @@ pub fn dynamic_step(
     for (c, fc) in caps.iter().zip(f.iter_mut()) {
         last.internal.push(sum(fc));
         if g != [0.0; 2] && p.traction.body_force_on_mass() {
-            // the uniform body force acts on the membrane's mass too (rho0 = 1)
+            // outside traction: the mass stands for the content, whose body force
+            // the outside probes do not see
             for fv in fc.iter_mut() {
                 fv[0] += c.vertex_mass * g[0];
                 fv[1] += c.vertex_mass * g[1];
