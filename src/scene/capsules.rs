@@ -261,11 +261,12 @@ impl CapsuleSetup {
                 .collect::<Vec<_>>()
                 .join(", ")
         )];
-        // the deepest inner probe's stencil meets the far side's forcing band below
-        // 2 (depth + kernel half-width) nodes (6.4 for the jump with MLS)
+        // the deepest inner probe's stencil (depth + half-width) meets the far side's
+        // forcing band (a half-width inside it) below depth + 2 half-widths across
+        // (6.4 nodes for the jump with MLS)
         let far = if self.coupling == Coupling::Dynamic && self.params.hydrodynamic {
-            2.0 * (self.params.traction.inner_reach() * self.params.probe_distance
-                + self.kernel.half_width())
+            self.params.traction.inner_reach() * self.params.probe_distance
+                + 2.0 * self.kernel.half_width()
         } else {
             0.0
         };
