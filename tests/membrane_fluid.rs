@@ -419,7 +419,7 @@ fn explore_direct_forcing_variants() {
         .unwrap_or(0.05);
     for rd in [0.25, 0.5, 0.75] {
         for (name, o) in [
-            ("newton outer", Opts::default()),
+            ("newton outside", Opts::default()),
             (
                 "newton jump",
                 Opts {
@@ -428,7 +428,7 @@ fn explore_direct_forcing_variants() {
                 },
             ),
             (
-                "length outer",
+                "length outside",
                 Opts {
                     forcing: DirectForcing::Length,
                     ..Opts::default()

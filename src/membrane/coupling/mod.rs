@@ -144,6 +144,10 @@
 //! - r/d 0.5: 0.8391 vs 0.8444 (0.63 %), D 1.2e-3 vs 3.6e-4;
 //! - r/d 0.75: 0.6477 vs 0.6379 (1.5 %), D 0.057 vs 0.028 (both still settling).
 //!
+//! Those are with the paper's outside traction (`Opts::default()` there). With the
+//! jump (default): 0.9598, 0.8473, 0.6484, i.e. 0.24 %, 0.34 %, 1.63 % from peskin,
+//! D 4.4e-4, 7.8e-4, 0.040.
+//!
 //! `Length`: 0.9549, 0.8319, 0.6009 (0.27 %, 1.5 %, 5.8 %), with D 0.016 and 0.13 at
 //! r/d 0.5 and 0.75 and element lengths spread over 0.31-1.86 l0 at r/d 0.75.
 //! On the paper's l/d = 5, r/d = 0.75 scene at l = 100 (Ca = 1e-3, t* = 1) the three
