@@ -242,8 +242,9 @@ impl CapsuleSetup {
 /// Smallest capsule diameter, in nodes, below which `capflow check` warns. The jump
 /// load reads the fluid 2.4 dx inside the membrane through stencils 2 dx wide, so
 /// below ~6.4 nodes those stencils reach the membrane's forcing on the far side; and
-/// the channel perimeter stretch changes by more than 10 % on doubling l below
-/// this (see docs/CHOICES.md, "Resolution of a capsule").
+/// the channel perimeter stretch changes by more than 10 % on doubling l below this
+/// (measured at r/d = 0.5: -39 % from 5 to 10 nodes, -20 % from 10 to 20; the
+/// ejection peak -17 % and -9 %; see docs/CHOICES.md, "Resolution of a capsule").
 pub const MIN_DIAMETER_NODES: f64 = 20.0;
 
 impl CapsuleSetup {
