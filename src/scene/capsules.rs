@@ -270,8 +270,9 @@ impl CapsuleSetup {
 /// Smallest capsule diameter, in nodes, below which `capflow check` warns. The jump
 /// load reads the fluid 2.4 dx inside the membrane through stencils 2 dx wide, so
 /// below ~6.4 nodes those stencils reach the membrane's forcing on the far side; and
-/// the channel perimeter stretch changes by more than 10 % on doubling l below
-/// this (see docs/CHOICES.md, "Resolution of a capsule").
+/// the channel perimeter stretch changes by more than 10 % on doubling l below this
+/// (measured at r/d = 0.5: -39 % from 5 to 10 nodes, -20 % from 10 to 20; the
+/// ejection peak -17 % and -9 %; see docs/CHOICES.md, "Resolution of a capsule").
 pub const MIN_DIAMETER_NODES: f64 = 20.0;
 
 impl CapsuleSetup {
@@ -289,9 +290,23 @@ impl CapsuleSetup {
                 .collect::<Vec<_>>()
                 .join(", ")
         )];
+        // the deepest inner probe's stencil (depth + half-width) meets the far side's
+        // forcing band (a half-width inside it) below depth + 2 half-widths across
+        // (6.4 nodes for the jump with MLS)
+        let far = if self.coupling == Coupling::Dynamic && self.params.hydrodynamic {
+            self.params.traction.inner_reach() * self.params.probe_distance
+                + 2.0 * self.kernel.half_width()
+        } else {
+            0.0
+        };
         for d in sizes.iter().filter(|d| **d < MIN_DIAMETER_NODES) {
+            let why = if *d < far {
+                format!("; below {far:.1} nodes the inner probes' stencils also reach the forcing of the far side")
+            } else {
+                String::new()
+            };
             out.push(format!(
-                "warning: a capsule spans {d:.1} nodes, fewer than {MIN_DIAMETER_NODES}: its perimeter stretch is not resolved (it changes by more than 10 % on doubling l; the inner probes, 2.4 dx deep, read the forcing of the far side); raise --l by {:.1}x or more",
+                "warning: a capsule spans {d:.1} nodes, fewer than {MIN_DIAMETER_NODES}: its perimeter stretch is not resolved (it changes by more than 10 % on doubling l{why}); raise --l by {:.1}x or more",
                 MIN_DIAMETER_NODES / d
             ));
         }
