@@ -46,6 +46,9 @@ enum Command {
         /// dimensionless group (e.g. run a paper scene at l = 100 on a laptop).
         #[arg(long)]
         l: Option<usize>,
+        /// A frame every T in t* (the scene's frames_at times stay in).
+        #[arg(long, value_name = "T")]
+        frame_every: Option<f64>,
         /// CPU threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -118,7 +121,14 @@ fn resolve(scene: Option<&PathBuf>, ov: &Overrides) -> anyhow::Result<Resolved> 
 fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Check { scene, l, until } => {
-            let r = resolve(Some(&scene), &Overrides { l, until })?;
+            let r = resolve(
+                Some(&scene),
+                &Overrides {
+                    l,
+                    until,
+                    ..Overrides::default()
+                },
+            )?;
             print!("{}", r.unit_table());
             for w in &r.warnings {
                 println!("warning: {w}");
@@ -160,10 +170,16 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             precision,
             until,
             l,
+            frame_every,
             threads,
             quiet,
         } => {
-            let r = resolve(scene.as_ref(), &Overrides { l, until })?;
+            let ov = Overrides {
+                l,
+                until,
+                frame_every,
+            };
+            let r = resolve(scene.as_ref(), &ov)?;
             let out = out.unwrap_or_else(|| {
                 let stem = scene
                     .as_ref()

@@ -19,6 +19,68 @@ use std::path::{Path, PathBuf};
 use super::atomic::{ensure_dir, write_bytes_atomic};
 use super::{OutputError, Result};
 
+/// A numeric CSV series read back: the header and the rows (as written by
+/// [`CsvWriter::row`]; `nan`, `inf`, `-inf` read as such).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CsvTable {
+    /// Column names.
+    pub header: Vec<String>,
+    /// Rows, each as long as the header.
+    pub rows: Vec<Vec<f64>>,
+    /// False when read from `<name>.partial` (the series of a run that stopped early).
+    pub complete: bool,
+}
+
+impl CsvTable {
+    /// Index of column `name`.
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+}
+
+/// Read a numeric series written by [`CsvWriter`]: `path`, or when it is missing its
+/// `.partial` (then [`CsvTable::complete`] is false). A torn last line is dropped; a
+/// row that is not numbers is an error naming the file and line.
+pub fn read_csv(path: &Path) -> Result<CsvTable> {
+    let (source, complete) = if path.exists() {
+        (path.to_path_buf(), true)
+    } else {
+        (partial_path(path), false)
+    };
+    let text = std::fs::read_to_string(&source).map_err(|e| OutputError::io("read", &source, e))?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .ok_or_else(|| OutputError::invalid(&source, "empty file, no header"))?
+        .split(',')
+        .map(|h| h.trim().to_string())
+        .collect();
+    let mut rows = Vec::new();
+    let torn_ok = !complete || !text.ends_with('\n');
+    let n = text.lines().count();
+    for (k, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        let parsed: Option<Vec<f64>> = (cells.len() == header.len())
+            .then(|| cells.iter().map(|c| c.trim().parse::<f64>().ok()).collect())
+            .flatten();
+        match parsed {
+            Some(r) => rows.push(r),
+            None if k + 2 == n && torn_ok => {}
+            None => {
+                return Err(OutputError::invalid(
+                    &source,
+                    format!("line {}: {line:?} is not {} numbers", k + 2, header.len()),
+                ))
+            }
+        }
+    }
+    Ok(CsvTable {
+        header,
+        rows,
+        complete,
+    })
+}
+
 /// Appends rows to `<path>.partial`, renamed to `path` by [`CsvWriter::finish`].
 #[derive(Debug)]
 pub struct CsvWriter {

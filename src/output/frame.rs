@@ -100,7 +100,18 @@ impl FrameStyle {
 
 /// Render a frame to an image (see the module docs for the layout).
 pub fn render_frame(frame: &Frame, style: &FrameStyle) -> Image {
-    let field = render_field(frame, style);
+    render_frame_over(frame, style, |_| {})
+}
+
+/// [`render_frame`] with `overlay` drawn on the field image (pixel coordinates of
+/// [`lattice_to_px`]) before the title and colour bar are added, e.g. arrows.
+pub fn render_frame_over(
+    frame: &Frame,
+    style: &FrameStyle,
+    overlay: impl FnOnce(&mut Image),
+) -> Image {
+    let mut field = render_field(frame, style);
+    overlay(&mut field);
     if !style.decorations {
         return field;
     }
@@ -170,8 +181,15 @@ pub fn render_frame(frame: &Frame, style: &FrameStyle) -> Image {
     img
 }
 
+/// Pixel position (in the field image of [`render_field`]) of the lattice point p, for
+/// `upscale` pixels per node and `ny` rows.
+pub fn lattice_to_px(p: [f64; 2], upscale: u32, ny: usize) -> [f64; 2] {
+    let s = upscale.max(1) as f64;
+    [(p[0] + 0.5) * s, (ny as f64 - 0.5 - p[1]) * s]
+}
+
 /// The field alone, one block per node, with solids, NaNs and outlines.
-fn render_field(frame: &Frame, style: &FrameStyle) -> Image {
+pub fn render_field(frame: &Frame, style: &FrameStyle) -> Image {
     let s = style.upscale.max(1) as usize;
     let (nx, ny) = (frame.nx, frame.ny);
     let mut img = Image::new((nx * s) as u32, (ny * s) as u32, WHITE);
@@ -201,7 +219,7 @@ fn render_field(frame: &Frame, style: &FrameStyle) -> Image {
     } else {
         (0.5 * s as f64).max(1.5)
     };
-    let to_px = |p: &[f64; 2]| [(p[0] + 0.5) * s as f64, (ny as f64 - 0.5 - p[1]) * s as f64];
+    let to_px = |p: &[f64; 2]| lattice_to_px(*p, s as u32, ny);
     let pts: Vec<Vec<[f64; 2]>> = frame
         .outlines
         .iter()

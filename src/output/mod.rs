@@ -19,14 +19,19 @@
 //! - [`sequence`]: numbered frames of one quantity with one fixed range;
 //! - [`axis`]: nice ticks and their labels;
 //! - [`vtk`]: `.vti` image data, `.vtp` capsule polygons and the `.pvd` collection;
+//! - [`vtk_read`]: reading those back (the study's report works from finished runs);
 //! - [`csv`]: time-series CSV, flushed per row;
 //! - [`plot`]: PNG line plots of series against t*;
+//! - [`figure`]: multi-panel figures with shared colour bars, arrows on a field;
+//! - [`apng`]: animated PNG of a frame sequence;
 //! - [`summary`]: pretty-printed `summary.json`.
 
+pub mod apng;
 pub mod atomic;
 pub mod axis;
 pub mod colormap;
 pub mod csv;
+pub mod figure;
 pub mod font;
 pub mod frame;
 pub mod image;
@@ -35,19 +40,21 @@ pub mod quantity;
 pub mod sequence;
 pub mod summary;
 pub mod vtk;
+pub mod vtk_read;
 
 use std::path::{Path, PathBuf};
 
 pub use atomic::{write_atomic, write_bytes_atomic};
 pub use colormap::{ColorMap, Range};
-pub use csv::CsvWriter;
-pub use frame::{render_frame, write_frame_png, Frame, FrameStyle};
+pub use csv::{read_csv, CsvTable, CsvWriter};
+pub use frame::{render_frame, render_frame_over, write_frame_png, Frame, FrameStyle};
 pub use image::Image;
 pub use plot::{write_plot_png, Plot, Series};
 pub use quantity::{Quantity, Scales};
 pub use sequence::FrameSequence;
 pub use summary::write_summary;
-pub use vtk::{write_vti, write_vtp, PvdWriter, VtkEncoding};
+pub use vtk::{write_vti, write_vti_with, write_vtp, PvdWriter, VtkEncoding};
+pub use vtk_read::{read_pvd, read_vti, read_vtp_polygons, VtiImage};
 
 /// Why an output file could not be written. Every variant names the file.
 #[derive(Debug, thiserror::Error)]

@@ -212,6 +212,24 @@ pub fn write_vti(
     time: Option<f64>,
     enc: VtkEncoding,
 ) -> Result<()> {
+    write_vti_with(path, fields, solid, p0, time, enc, &[])
+}
+
+/// An extra point array for [`write_vti_with`]: name, components, values (tuple after
+/// tuple, `components * nx * ny` of them).
+pub type ExtraArray<'a> = (&'a str, usize, &'a [f64]);
+
+/// [`write_vti`] with extra Float64 point arrays after the standard ones (e.g. the
+/// study's relative velocity u - u_NoC).
+pub fn write_vti_with(
+    path: &Path,
+    fields: &Fields,
+    solid: Option<&[bool]>,
+    p0: f64,
+    time: Option<f64>,
+    enc: VtkEncoding,
+    extra: &[ExtraArray],
+) -> Result<()> {
     let (nx, ny) = (fields.nx, fields.ny);
     let n = nx * ny;
     if n == 0 {
@@ -235,6 +253,14 @@ pub fn write_vti(
     for i in 0..n {
         vel.extend_from_slice(&[fields.ux[i], fields.uy[i], 0.0]);
     }
+    for (name, comps, v) in extra {
+        if v.len() != comps * n || *comps == 0 {
+            return Err(OutputError::invalid(
+                path,
+                format!("array `{name}` does not hold {comps} x {nx} x {ny} values"),
+            ));
+        }
+    }
     let mask: Vec<u8> = match solid {
         Some(s) => s.iter().map(|b| *b as u8).collect(),
         None => vec![0; n],
@@ -253,6 +279,9 @@ pub fn write_vti(
     doc.array(4, "velocity", 3, Data::F64(&vel));
     doc.array(4, "pressure", 1, Data::F64(&p));
     doc.array(4, "solid", 1, Data::U8(&mask));
+    for (name, comps, v) in extra {
+        doc.array(4, name, *comps, Data::F64(v));
+    }
     doc.line(3, "</PointData>");
     doc.line(3, "<CellData>");
     doc.line(3, "</CellData>");

@@ -111,6 +111,10 @@ pub struct Overrides {
     pub l: Option<usize>,
     /// End time t*.
     pub until: Option<f64>,
+    /// A frame every this many t* (`--frame-every`), added to the scene's own frame
+    /// schedule (its `run.frames_at` times, e.g. the paper's snapshot times, stay in),
+    /// together with the last step.
+    pub frame_every: Option<f64>,
 }
 
 /// Parse scene text; `file` names it in errors.
@@ -165,7 +169,38 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
         scene.run.until = Some(t);
         scene.run.steps = None;
     }
-    geometry::resolve(scene, file)
+    let mut res = geometry::resolve(scene, file)?;
+    if let Some(every) = ov.frame_every {
+        add_frame_interval(&mut res, every, file)?;
+    }
+    Ok(res)
+}
+
+/// Merge frames every `every` t* (0, every, 2 every, ..., and the last step) into the
+/// resolved frame schedule.
+fn add_frame_interval(res: &mut Resolved, every: f64, file: &Path) -> Result<(), SceneError> {
+    let per_t = res.steps_per_t();
+    if !(every.is_finite() && every > 0.0) {
+        return Err(invalid(
+            file,
+            "--frame-every",
+            format!("{every}: must be a finite t* > 0"),
+        ));
+    }
+    let n = (res.t_star(res.steps) / every + 1e-9).floor() as u64;
+    if n > 100_000 {
+        return Err(invalid(
+            file,
+            "--frame-every",
+            format!("{every}: gives {n} frames; at most 100000"),
+        ));
+    }
+    let grid = (0..=n).map(|k| ((k as f64 * every * per_t).round() as u64).min(res.steps));
+    res.frame_steps.extend(grid);
+    res.frame_steps.push(res.steps);
+    res.frame_steps.sort_unstable();
+    res.frame_steps.dedup();
+    Ok(())
 }
 
 pub(crate) fn invalid(file: &Path, key: &str, problem: impl Into<String>) -> SceneError {
