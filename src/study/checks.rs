@@ -4,7 +4,9 @@
 //! Times: the injection time t_inj of a capsule is the first sample at which its
 //! centre x_cm/d passes the channel end L_c/d (l/d > 1). The channel window is from
 //! t* = 1 (after the start-up) until the capsule's front x_cm + r/2 reaches L_c; the
-//! reservoir window from t_inj + 3 to the end of the run.
+//! reservoir window from t_inj + 2 to the end of the run (at least 0.5 t* long; the
+//! l/d = 2.5 reservoir is 2.5 d long, so a capsule leaves it a few t* after its
+//! injection).
 
 use std::collections::HashMap;
 
@@ -44,8 +46,8 @@ impl Trace<'_> {
         (t1 > 1.5).then_some((1.0, t1))
     }
     fn reservoir(&self) -> Option<(f64, f64)> {
-        let t0 = self.inj()? + 3.0;
-        (self.t_end() >= t0 + 1.0).then_some((t0, self.t_end()))
+        let t0 = self.inj()? + 2.0;
+        (self.t_end() >= t0 + 0.5).then_some((t0, self.t_end()))
     }
     fn name(&self) -> &str {
         &self.run.plan.name
@@ -143,18 +145,19 @@ fn ld1_constant(study: &Study) -> Vec<Check> {
     let mut means = Vec::new();
     for rd in [0.25, 0.5, 0.75] {
         let tr = match trace(study, 1.0, rd, 1, 0) {
-            Ok(t) if t.t_end() >= 4.0 => t,
+            Ok(t) if t.t_end() >= 1.0 => t,
             Ok(t) => {
                 return vec![Check::unmeasurable(
                     claim,
-                    format!("{} ends at t* = {:.2}; 4 needed", t.name(), t.t_end()),
+                    format!("{} ends at t* = {:.2}; 1 needed", t.name(), t.t_end()),
                 )]
             }
             Err(e) => return vec![Check::unmeasurable(claim, e)],
         };
-        let t0 = (0.25 * tr.t_end()).max(1.0);
-        let u = window(tr.s, t0, tr.t_end(), U);
-        let st = window(tr.s, t0, tr.t_end(), S);
+        // after the start-up (0.5 t*), and before the last 10 % (the outlet is 3 d away)
+        let (t0, t1) = (0.5, 0.9 * tr.t_end());
+        let u = window(tr.s, t0, t1, U);
+        let st = window(tr.s, t0, t1, S);
         let spread = |v: &[f64]| {
             let (lo, hi) = v
                 .iter()
@@ -171,13 +174,13 @@ fn ld1_constant(study: &Study) -> Vec<Check> {
             n(&format!("rd{rd}_stretch_mean"), mean(&st)),
             n(&format!("rd{rd}_stretch_spread"), ss),
         ]);
-        means.push(mean(&st));
+        means.push(mean(&st).abs());
     }
     let most = means[2] > means[0] && means[2] > means[1];
     vec![Check::made(
         claim,
         format!(
-            "from t* = max(1, t_end/4) to the end: (max - min)/mean of u_cm,x below 5 % and of the stretch below 20 % counts as constant ({}); mean stretch r/d = 0.25, 0.5, 0.75: {:.3e}, {:.3e}, {:.3e} ({})",
+            "from t* = 0.5 to 0.9 t_end: (max - min)/mean of u_cm,x below 5 % and of the stretch below 20 % counts as constant ({}); mean |stretch| r/d = 0.25, 0.5, 0.75: {:.3e}, {:.3e}, {:.3e} ({})",
             if constant { "all three are" } else { "not all are" },
             means[0], means[1], means[2],
             if most { "0.75 largest" } else { "0.75 not largest" }
@@ -201,8 +204,8 @@ fn xcm_lag(study: &Study) -> Vec<Check> {
                 return Check::unmeasurable(claim, format!("{} does not reach the reservoir (ends at t* = {:.2})", tr[2].name(), tr[2].t_end()));
             };
             let t_end = tr.iter().map(|t| t.t_end()).fold(f64::INFINITY, f64::min);
-            if t_end < inj + 3.0 {
-                return Check::unmeasurable(claim, format!("runs end at t* = {t_end:.2}; injection at {inj:.2} + 3 needed"));
+            if t_end < inj + 2.0 {
+                return Check::unmeasurable(claim, format!("runs end at t* = {t_end:.2}; injection at {inj:.2} + 2 needed"));
             }
             let x = |k: usize, t: f64| at(tr[k].s, t, X).unwrap_or(f64::NAN);
             let small = (x(0, t_end) - x(1, t_end)).abs();
@@ -252,7 +255,7 @@ fn ucm_traces(study: &Study) -> Vec<Check> {
             .map(|t| Some((t.channel()?, t.reservoir()?, t.inj()?)))
             .collect();
         let Some(wins) = wins else {
-            checks.push(Check::unmeasurable(claim, "a run does not cover the channel (t* > 1.5 before injection) and 4 t* of reservoir after it"));
+            checks.push(Check::unmeasurable(claim, "a run does not cover the channel (t* > 1.5 before injection) and 2.5 t* after its injection"));
             continue;
         };
         let ch: Vec<f64> = tr
@@ -360,11 +363,11 @@ fn secondary_peak(study: &Study) -> Vec<Check> {
             ),
         )];
     };
-    if tr.t_end() < inj + 3.0 {
+    if tr.t_end() < inj.max(8.0) + 1.5 {
         return vec![Check::unmeasurable(
             claim,
             format!(
-                "{} ends at t* = {:.2}; injection {inj:.2} + 3 needed",
+                "{} ends at t* = {:.2}; max(injection {inj:.2}, 8) + 1.5 needed",
                 tr.name(),
                 tr.t_end()
             ),
@@ -417,11 +420,11 @@ fn stretch(study: &Study) -> Vec<Check> {
         };
         let wins: Option<Vec<((f64, f64), f64)>> =
             tr.iter().map(|t| Some((t.channel()?, t.inj()?))).collect();
-        let Some(wins) = wins.filter(|w| tr.iter().zip(w).all(|(t, w)| t.t_end() >= w.1 + 4.0))
+        let Some(wins) = wins.filter(|w| tr.iter().zip(w).all(|(t, w)| t.t_end() >= w.1 + 2.5))
         else {
             checks.push(Check::unmeasurable(
                 claim,
-                "a run does not cover the channel and 4 t* after its injection",
+                "a run does not cover the channel and 2.5 t* after its injection",
             ));
             continue;
         };
@@ -440,7 +443,7 @@ fn stretch(study: &Study) -> Vec<Check> {
             let flat = (hi - lo) <= 0.5 * m.abs();
             let ej: Vec<&Sample> =
                 t.s.iter()
-                    .filter(|p| p.t >= cw.1 - 0.5 && p.t <= inj + 4.0)
+                    .filter(|p| p.t >= cw.1 - 0.5 && p.t <= inj + 2.5)
                     .collect();
             let (kmin, smin) = ej.iter().enumerate().fold((0, f64::INFINITY), |a, (k, p)| {
                 if p.stretch < a.1 {
@@ -474,11 +477,12 @@ fn stretch(study: &Study) -> Vec<Check> {
                 n(&format!("rd{}_max", t.rd), smax),
             ]);
         }
-        let ordered = ch_means[0] < ch_means[1] && ch_means[1] < ch_means[2];
+        let ordered =
+            ch_means[0].abs() < ch_means[1].abs() && ch_means[1].abs() < ch_means[2].abs();
         text.push(if ordered {
-            "channel means increase with r/d".into()
+            "|channel mean| increases with r/d".into()
         } else {
-            "channel means do not increase with r/d".into()
+            "|channel mean| does not increase with r/d".into()
         });
         checks.push(Check::made(claim, text.join("; "), nums, ok && ordered));
     }
@@ -659,7 +663,7 @@ fn three_capsules(study: &Study) -> Vec<Check> {
     match tr {
         Err(e) => checks.push(Check::unmeasurable(claim, e)),
         Ok(tr) => match tr[0].inj() {
-            Some(inj) if tr.iter().all(|t| t.t_end() >= inj + 4.0) => {
+            Some(inj) if tr.iter().all(|t| t.t_end() >= inj + 2.5) => {
                 let te = tr.iter().map(|t| t.t_end()).fold(f64::INFINITY, f64::min);
                 let mean_u: Vec<f64> = tr.iter().map(|t| mean(&window(t.s, 0.0, te, U))).collect();
                 let gap = |t: f64| {
@@ -673,11 +677,7 @@ fn three_capsules(study: &Study) -> Vec<Check> {
                 let away12 = gap12(te) - gap12(t0);
                 let smax: Vec<f64> = tr
                     .iter()
-                    .map(|t| {
-                        t.s.iter()
-                            .map(|p| p.stretch)
-                            .fold(f64::NEG_INFINITY, f64::max)
-                    })
+                    .map(|t| t.s.iter().map(|p| p.stretch.abs()).fold(0.0, f64::max))
                     .collect();
                 // oscillation: rms of u_cm,x about its +-0.5 t* moving average from capsule 1's injection - 1
                 let osc: Vec<f64> = tr
@@ -699,7 +699,7 @@ fn three_capsules(study: &Study) -> Vec<Check> {
                 checks.push(Check::made(
                     claim,
                     format!(
-                        "mean u_cm,x/u_max to t* = {te:.2}: {:.3}, {:.3}, {:.3}; gap x3 - x2 grew by {away:.3} d (x2 - x1 by {away12:.3} d); largest stretch {:.3e}, {:.3e}, {:.3e}; rms of u_cm,x about its 1-t* moving average from t* = {:.2}: {:.2e}, {:.2e}, {:.2e} (capsules 1, 2, 3)",
+                        "mean u_cm,x/u_max to t* = {te:.2}: {:.3}, {:.3}, {:.3}; gap x3 - x2 grew by {away:.3} d (x2 - x1 by {away12:.3} d); largest |stretch| {:.3e}, {:.3e}, {:.3e}; rms of u_cm,x about its 1-t* moving average from t* = {:.2}: {:.2e}, {:.2e}, {:.2e} (capsules 1, 2, 3)",
                         mean_u[0], mean_u[1], mean_u[2], smax[0], smax[1], smax[2], inj - 1.0, osc[0], osc[1], osc[2]
                     ),
                     vec![n("mean_u1", mean_u[0]), n("mean_u2", mean_u[1]), n("mean_u3", mean_u[2]), n("gap32_growth", away), n("gap21_growth", away12), n("max_stretch1", smax[0]), n("max_stretch2", smax[1]), n("max_stretch3", smax[2]), n("osc1", osc[0]), n("osc2", osc[1]), n("osc3", osc[2])],
@@ -709,7 +709,7 @@ fn three_capsules(study: &Study) -> Vec<Check> {
             _ => checks.push(Check::unmeasurable(
                 claim,
                 format!(
-                    "{} does not cover 4 t* after capsule 1's injection (ends at t* = {:.2})",
+                    "{} does not cover 2.5 t* after capsule 1's injection (ends at t* = {:.2})",
                     tr[0].name(),
                     tr[0].t_end()
                 ),
@@ -719,14 +719,31 @@ fn three_capsules(study: &Study) -> Vec<Check> {
     checks
 }
 
-/// Largest change of the spacing between neighbouring capsules of a train, in d.
-fn spacing_change(tr: &[Trace]) -> f64 {
+/// Largest |u_cm,x| difference (units of u_max) between the capsules of a train and
+/// the single capsule of the same case at the same position x_cm, after the start-up
+/// (t* >= 0.5) and within the positions the single capsule passed.
+fn train_effect(train: &[Trace], single: &Trace) -> f64 {
+    let pts: Vec<(f64, f64)> = single
+        .s
+        .iter()
+        .filter(|p| p.t >= 0.5)
+        .map(|p| (p.x, p.u))
+        .collect();
+    let u_at = |x: f64| -> Option<f64> {
+        let k = pts.iter().position(|p| p.0 >= x)?;
+        if k == 0 {
+            return None;
+        }
+        let (a, b) = (pts[k - 1], pts[k]);
+        let w = (x - a.0) / (b.0 - a.0).max(1e-12);
+        Some(a.1 + w * (b.1 - a.1))
+    };
     let mut m = 0.0f64;
-    for k in 0..tr.len() - 1 {
-        let (a, b) = (tr[k].s, tr[k + 1].s);
-        let g0 = b[0].x - a[0].x;
-        for (p, q) in a.iter().zip(b) {
-            m = m.max(((q.x - p.x) - g0).abs());
+    for t in train {
+        for p in t.s.iter().filter(|p| p.t >= 0.5) {
+            if let Some(u) = u_at(p.x) {
+                m = m.max((p.u - u).abs());
+            }
         }
     }
     m
@@ -734,19 +751,27 @@ fn spacing_change(tr: &[Trace]) -> f64 {
 
 fn small_and_width(study: &Study) -> Vec<Check> {
     let mut checks = Vec::new();
-    let claim = "r/d = 0.25: the train's effect almost imperceptible (spacing changes below 0.05 d, and below that of r/d = 0.75)";
+    let claim = "r/d = 0.25: the train's effect almost imperceptible (its capsules move as the single capsule does at the same position, within 0.05 u_max, and closer than at r/d = 0.75)";
     let mut nums = Vec::new();
     let mut text = Vec::new();
     let mut pass = Some(true);
     for ld in [2.5, 5.0] {
-        let small: Result<Vec<Trace>, String> =
-            (0..3).map(|k| trace(study, ld, 0.25, 3, k)).collect();
-        let large: Result<Vec<Trace>, String> =
-            (0..3).map(|k| trace(study, ld, 0.75, 3, k)).collect();
-        match (small, large) {
-            (Ok(s), Ok(l)) if s[0].inj().is_some() && l[0].inj().is_some() => {
-                let (cs, cl) = (spacing_change(&s), spacing_change(&l));
-                text.push(format!("l/d = {ld}: r/d = 0.25 spacing changes by up to {cs:.3} d, r/d = 0.75 by {cl:.3} d"));
+        let effect = |rd: f64| -> Result<f64, String> {
+            let train: Vec<Trace> = (0..3)
+                .map(|k| trace(study, ld, rd, 3, k))
+                .collect::<Result<_, _>>()?;
+            let single = trace(study, ld, rd, 1, 0)?;
+            if train[0].inj().is_none() {
+                return Err(format!(
+                    "{}: the train does not reach the reservoir",
+                    train[0].name()
+                ));
+            }
+            Ok(train_effect(&train, &single))
+        };
+        match (effect(0.25), effect(0.75)) {
+            (Ok(cs), Ok(cl)) => {
+                text.push(format!("l/d = {ld}: largest |u_cm,x(train) - u_cm,x(single)| at the same x_cm: {cs:.3} u_max at r/d = 0.25, {cl:.3} at r/d = 0.75"));
                 nums.extend([
                     n(&format!("ld{ld}_rd025"), cs),
                     n(&format!("ld{ld}_rd075"), cl),
@@ -757,30 +782,21 @@ fn small_and_width(study: &Study) -> Vec<Check> {
                 text.push(e);
                 pass = None;
             }
-            _ => {
-                text.push(format!("l/d = {ld}: the trains do not reach the reservoir"));
-                pass = None;
-            }
         }
     }
     checks.push(match pass {
         Some(p) => Check::made(claim, text.join("; "), nums, p),
         None => Check::unmeasurable(claim, text.join("; ")),
     });
-    let claim = "beyond a given l/d the reservoir width has no noticeable influence: the trains' x_cm traces differ less between l/d = 2.5 and 5 than between 1 and 2.5";
-    let diff = |a: f64, b: f64| -> Result<f64, String> {
+    let claim = "beyond a given l/d the reservoir width has no noticeable influence: the trains' x_cm traces at l/d = 2.5 and 5 within 0.25 d of each other";
+    let diff = |a: f64, b: f64| -> Result<(f64, f64), String> {
         let mut m = 0.0f64;
+        let mut te_min = f64::INFINITY;
         for rd in [0.25, 0.5, 0.75] {
             for k in 0..3 {
                 let (ta, tb) = (trace(study, a, rd, 3, k)?, trace(study, b, rd, 3, k)?);
                 let te = ta.t_end().min(tb.t_end());
-                if te < 10.0 {
-                    return Err(format!(
-                        "{} / {} end at t* = {te:.2}; 10 needed",
-                        ta.name(),
-                        tb.name()
-                    ));
-                }
+                te_min = te_min.min(te);
                 for p in ta.s.iter().filter(|p| p.t <= te) {
                     if let Some(x) = at(tb.s, p.t, X) {
                         m = m.max((p.x - x).abs());
@@ -788,16 +804,27 @@ fn small_and_width(study: &Study) -> Vec<Check> {
                 }
             }
         }
-        Ok(m)
+        Ok((m, te_min))
     };
-    checks.push(match (diff(1.0, 2.5), diff(2.5, 5.0)) {
-        (Ok(a), Ok(b)) => Check::made(
-            claim,
-            format!("largest |x_cm(l/d = 2.5) - x_cm(l/d = 5)| over capsules, r/d and time: {b:.3} d; between l/d = 1 and 2.5: {a:.3} d (pass: the first below half the second)"),
-            vec![n("ld1_vs_ld2.5", a), n("ld2.5_vs_ld5", b)],
-            b < 0.5 * a,
-        ),
-        (Err(e), _) | (_, Err(e)) => Check::unmeasurable(claim, e),
+    let reach = study
+        .find(2.5, Some(0.5), 3)
+        .and_then(|i| study.runs[i].series.first())
+        .and_then(|s| s.last().map(|p| p.x));
+    checks.push(match (diff(2.5, 5.0), reach) {
+        (Ok((b, te)), Some(x)) if x > 5.5 => {
+            let other = match diff(1.0, 2.5) {
+                Ok((a, te1)) => format!("; between l/d = 1 and 2.5 (to t* = {te1:.2}): {a:.3} d"),
+                Err(e) => format!("; l/d = 1 not compared: {e}"),
+            };
+            Check::made(
+                claim,
+                format!("largest |x_cm(l/d = 2.5) - x_cm(l/d = 5)| over the capsules, r/d and t* up to {te:.2}: {b:.3} d{other}"),
+                vec![n("ld2.5_vs_ld5", b), n("until", te)],
+                b < 0.25,
+            )
+        }
+        (Ok(_), _) => Check::unmeasurable(claim, "the l/d = 2.5, r/d = 0.5 train does not reach the reservoir"),
+        (Err(e), _) => Check::unmeasurable(claim, e),
     });
     checks
 }

@@ -8,8 +8,9 @@ use std::path::{Path, PathBuf};
 use super::animate::SNAPSHOTS;
 use super::data::{RunData, Sample, Study};
 use super::relative::{self, baseline_frame};
-use super::render::{draw, u_max, Field, StudyRanges};
+use super::render::{draw, drawn_size, u_max, Field, StudyRanges};
 use crate::output::figure::{compose, Block, Panel};
+use crate::output::font::text_width;
 use crate::output::plot::{palette, render_plot};
 use crate::output::{ColorMap, Image, OutputError, Plot, Range};
 
@@ -91,12 +92,29 @@ pub fn write_all(
     Ok(written)
 }
 
-/// A grey panel with a message, in place of a missing field.
+/// A grey panel with a message, in place of a missing field or plot.
 fn placeholder(msg: &str, w: usize) -> Image {
-    let h = (w / 3).max(60) as u32;
-    let mut img = Image::new(w as u32, h, [235, 235, 235]);
+    placeholder_sized(msg, w, (w / 3).max(60))
+}
+
+/// The size of a field panel of `run` (from its first frame), or a default.
+fn panel_dims(run: Option<&RunData>) -> (usize, usize) {
+    run.and_then(|r| r.frames.first())
+        .and_then(|(_, p)| crate::output::read_vti(p).ok())
+        .map_or((PANEL_W, PANEL_W / 3), |img| {
+            drawn_size(img.nx, img.ny, PANEL_W)
+        })
+}
+
+fn placeholder_sized(msg: &str, w: usize, h: usize) -> Image {
+    let mut img = Image::new(w as u32, h as u32, [235, 235, 235]);
     img.stroke_rect(0, 0, w as i64, h as i64, 1, [150, 150, 150]);
-    img.draw_text(10, h as i64 / 2 - 7, msg, TS, [90, 90, 90]);
+    let ts = if text_width(msg, TS) + 20 <= w as u32 {
+        TS
+    } else {
+        1
+    };
+    img.draw_text(10, h as i64 / 2 - 4 * ts as i64, msg, ts, [90, 90, 90]);
     img
 }
 
@@ -133,6 +151,12 @@ fn field_panel(run: &RunData, k: usize, q: Q, cm: ColorMap, range: Range, umax: 
 
 /// Fig. 2 / A1: u_x, u_y and p - p0 of the baselines at their last frame.
 fn flow_figure(study: &Study, r: &StudyRanges, lds: &[f64], title: &str) -> Image {
+    let present = lds
+        .iter()
+        .filter_map(|ld| study.find(*ld, None, 0))
+        .map(|i| &study.runs[i])
+        .find(|r| !r.frames.is_empty());
+    let (pw, ph) = panel_dims(present);
     let quantities = [
         ("a  u_x/u_max", Q::Ux, ColorMap::Viridis, r.ux),
         ("b  u_y/u_max", Q::Uy, ColorMap::Diverging, r.uy),
@@ -163,7 +187,7 @@ fn flow_figure(study: &Study, r: &StudyRanges, lds: &[f64], title: &str) -> Imag
                         }
                         _ => Panel {
                             label: format!("l/d = {ld}"),
-                            image: placeholder("no baseline run", PANEL_W),
+                            image: placeholder_sized("no baseline run", pw, ph),
                         },
                     },
                 )
@@ -177,6 +201,8 @@ fn flow_figure(study: &Study, r: &StudyRanges, lds: &[f64], title: &str) -> Imag
 fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize, title: &str) -> Image {
     let run = study.find(5.0, Some(0.5), n).map(|i| &study.runs[i]);
     let base = run.and_then(|r| study.baseline_of(r));
+    let (pw, ph) = panel_dims(run);
+    let placeholder = |msg: &str, _w: usize| placeholder_sized(msg, pw, ph);
     let mut a = Vec::new();
     let mut b = Vec::new();
     for t in SNAPSHOTS {
@@ -247,11 +273,12 @@ fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize, title: &str) -> Ima
     compose(title, &blocks, TS)
 }
 
-/// The three traces of a series: x_cm/d, u_cm,x/u_max, stretch.
-const TRACES: [(&str, fn(&Sample) -> f64); 3] = [
-    ("x_cm/d", |s| s.x),
-    ("u_cm,x/u_max", |s| s.u),
-    ("perimeter stretch (p-p0)/p0", |s| s.stretch),
+/// The three traces of a series: title, short axis label, value.
+type Trace = (&'static str, &'static str, fn(&Sample) -> f64);
+const TRACES: [Trace; 3] = [
+    ("x_cm/d", "x_cm/d", |s| s.x),
+    ("u_cm,x/u_max", "u_cm,x/u_max", |s| s.u),
+    ("perimeter stretch (p-p0)/p0", "stretch", |s| s.stretch),
 ];
 
 fn points(s: &[Sample], f: fn(&Sample) -> f64) -> Vec<[f64; 2]> {
@@ -261,7 +288,7 @@ fn points(s: &[Sample], f: fn(&Sample) -> f64) -> Vec<[f64; 2]> {
 /// Fig. 4: the one-capsule traces of every l/d and r/d on one figure.
 fn traces_figure(study: &Study) -> Image {
     let mut panels = Vec::new();
-    for (name, f) in TRACES {
+    for (name, _, f) in TRACES {
         let mut plot = Plot::new(name, "t*", name);
         plot.width = 1000;
         plot.height = 420;
@@ -304,16 +331,16 @@ fn train_figure(study: &Study, lds: &[f64], all: bool, title: &str) -> Image {
     let blocks: Vec<Block> = traces
         .iter()
         .zip(["a", "b", "c"])
-        .map(|((name, f), letter)| {
+        .map(|((name, short, f), letter)| {
             let mut panels = Vec::new();
             for ld in lds {
                 for rd in RD {
                     let label = format!("l/d = {ld}, r/d = {rd:.2}");
                     let run = study.find(*ld, Some(rd), 3).map(|k| &study.runs[k]);
                     let image = match run.filter(|r| r.series.iter().any(|s| !s.is_empty())) {
-                        None => placeholder("no three-capsule run", 520),
+                        None => placeholder_sized("no three-capsule run", 520, 330),
                         Some(run) => {
-                            let mut plot = Plot::new("", "t*", *name);
+                            let mut plot = Plot::new("", "t*", *short);
                             plot.width = 520;
                             plot.height = 330;
                             for (c, s) in run.series.iter().enumerate() {

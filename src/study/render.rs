@@ -61,11 +61,21 @@ pub fn sample_frames(times: &[f64], n: usize) -> Vec<usize> {
         .collect()
 }
 
-fn union(a: Option<Range>, b: Range) -> Range {
-    match a {
+/// The union of `a` and the range fitted to `v`; a field that is zero on every fluid
+/// node (a fluid at rest, a capsule run against itself) adds nothing.
+fn union(a: Option<Range>, v: &[f64], solid: &[bool], symmetric: bool) -> Option<Range> {
+    let any = v
+        .iter()
+        .zip(solid)
+        .any(|(x, s)| !s && x.is_finite() && *x != 0.0);
+    if !any {
+        return a;
+    }
+    let b = Range::fit(v, Some(solid), symmetric, 1e-3);
+    Some(match a {
         None => b,
         Some(a) => Range::new(a.lo.min(b.lo), a.hi.max(b.hi)),
-    }
+    })
 }
 
 /// Fit the study's ranges. `pairs`: for each capsule run, its baseline (index into
@@ -87,18 +97,17 @@ pub fn fit_ranges(runs: &[RunData], baseline_of: &[Option<usize>]) -> StudyRange
                 continue;
             };
             let solid = img.solid();
-            let s = Some(&solid[..]);
             let n: Vec<f64> = f.ux.iter().map(|v| v / umax).collect();
-            ux = Some(union(ux, Range::fit(&n, s, false, 1e-3)));
+            ux = union(ux, &n, &solid, false);
             let n: Vec<f64> = f.uy.iter().map(|v| v / umax).collect();
-            uy = Some(union(uy, Range::fit(&n, s, true, 1e-3)));
+            uy = union(uy, &n, &solid, true);
             let n: Vec<f64> = pr.iter().map(|v| v / (umax * umax)).collect();
-            p = Some(union(p, Range::fit(&n, s, true, 1e-3)));
+            p = union(p, &n, &solid, true);
             if let Some(b) = base {
                 if let Some(src) = super::relative::baseline_frame(b, times[k]) {
                     if let Ok(rf) = super::relative::relative_frame(run, k, b, src) {
                         let n: Vec<f64> = rf.du.iter().map(|v| v / umax).collect();
-                        du = Some(union(du, Range::fit(&n, Some(&rf.solid), true, 1e-3)));
+                        du = union(du, &n, &rf.solid, true);
                     }
                 }
             }
@@ -186,6 +195,14 @@ pub fn draw(
             draw_arrows(img, nxs, nys, u, v, &solid, every, up, [20, 20, 20]);
         }
     })
+}
+
+/// The size in pixels [`draw`] gives a bare panel of an nx x ny lattice at `width`.
+pub fn drawn_size(nx: usize, ny: usize, width: usize) -> (usize, usize) {
+    let k = nx.div_ceil(MAX_DRAWN_NODES.min(width.max(1))).max(1);
+    let (nxs, nys) = (nx.div_ceil(k), ny.div_ceil(k));
+    let s = (width / nxs).clamp(1, 8);
+    (nxs * s, nys * s)
 }
 
 /// A note for the report on where the baseline frames came from.
