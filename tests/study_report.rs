@@ -254,3 +254,42 @@ fn study_finds_runs_and_baselines() {
     assert_eq!(s.runs[3].state, capflow::study::data::RunState::Missing);
     assert_eq!(s.runs[2].series.len(), 3);
 }
+
+/// Pixels of a PNG equal to `c`, and all pixels.
+fn count_color(path: &Path, c: [u8; 3]) -> (usize, usize) {
+    let dec = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size()];
+    let info = r.next_frame(&mut buf).unwrap();
+    let px = &buf[..info.buffer_size()];
+    let n = px.chunks(3).filter(|p| *p == c).count();
+    (n, px.len() / 3)
+}
+
+/// At l = 60 the t* = 0 field (moving only at the inlet) fitted a u_x range of
+/// [0, 0.5] and the developed channel flow saturated in every later frame; the run's
+/// frames now take their range from the first frame after t* = 0.
+#[test]
+fn run_frames_do_not_fit_their_range_on_the_rest_field() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/paper/ld5.0_rd0.50_none.toml");
+    let ov = Overrides {
+        l: Some(60),
+        until: Some(0.5),
+        frame_every: Some(0.5),
+    };
+    let r = scene::load(&path, &ov).unwrap();
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("study-report-l60");
+    let _ = std::fs::remove_dir_all(&out);
+    let mut b = CpuBackend::<f32>::new(&r.domain, 2);
+    let opts = RunOptions {
+        out: out.clone(),
+        progress: false,
+    };
+    run::run(&r, &mut b, &opts).unwrap();
+    let top = capflow::output::ColorMap::Viridis.color(1.0);
+    let (n, all) = count_color(&out.join("frames/ux_0001.png"), top);
+    // the channel core (u_x > 0.5 u_max) alone is ~3 % of the image
+    assert!(n * 200 < all, "{n} of {all} pixels saturated");
+    let (n0, _) = count_color(&out.join("frames/ux_0000.png"), top);
+    assert!(n0 * 200 < all, "t* = 0 frame: {n0} of {all} saturated");
+}

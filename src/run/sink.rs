@@ -116,16 +116,11 @@ impl Sink {
         let mut waiting = false;
         for q in self.quantities.clone() {
             let v = q.compute(f, &scales);
-            if !self.ranges.contains_key(&q) {
-                let fluid = v
-                    .iter()
-                    .zip(&self.solid)
-                    .filter(|(_, s)| !**s)
-                    .map(|(x, _)| *x);
-                let (lo, hi) = fluid.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                    (a.min(x), b.max(x))
-                });
-                if hi - lo > 1e-12 * (1.0 + hi.abs()) {
+            // The step-0 field (a fluid starting from rest, moving only at the inlet)
+            // is far weaker than the developed flow: a range fitted on it saturates
+            // every later frame, so it waits for the next frame like a uniform one.
+            if !self.ranges.contains_key(&q) && step > 0 {
+                if !self.uniform(&v) {
                     self.ranges.insert(q, q.fit_range(&v, Some(&self.solid)));
                     self.flush_pending(q)?;
                 }
@@ -140,6 +135,19 @@ impl Sink {
             self.pending.push((k, t, f.clone(), outlines.to_vec()));
         }
         Ok(k)
+    }
+
+    /// Whether `v` takes one value on every fluid node.
+    fn uniform(&self, v: &[f64]) -> bool {
+        let fluid = v
+            .iter()
+            .zip(&self.solid)
+            .filter(|(_, s)| !**s)
+            .map(|(x, _)| *x);
+        let (lo, hi) = fluid.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+        hi - lo <= 1e-12 * (1.0 + hi.abs())
     }
 
     fn flush_pending(&mut self, q: Quantity) -> Result<(), OutputError> {
@@ -195,9 +203,15 @@ impl Sink {
         last_good: Option<&Fields>,
     ) -> Result<Option<PathBuf>, OutputError> {
         for q in self.quantities.clone() {
-            if let std::collections::btree_map::Entry::Vacant(e) = self.ranges.entry(q) {
-                // Uniform throughout (e.g. a fluid at rest): any range shows it.
-                e.insert(Range::new(-1.0, 1.0));
+            if !self.ranges.contains_key(&q) {
+                // Only a step-0 frame, or uniform throughout (e.g. a fluid at rest):
+                // fit to the first frame that is not uniform, else any range shows it.
+                let fitted = self.pending.iter().find_map(|(_, _, f, _)| {
+                    let v = q.compute(f, &Scales::new(self.u_ref, self.p0(f)));
+                    (!self.uniform(&v)).then(|| q.fit_range(&v, Some(&self.solid)))
+                });
+                self.ranges
+                    .insert(q, fitted.unwrap_or(Range::new(-1.0, 1.0)));
                 self.flush_pending(q)?;
             }
         }
