@@ -24,12 +24,12 @@ fn scratch(name: &str) -> PathBuf {
 fn sample_fields(nx: usize, ny: usize) -> (Fields, Vec<bool>) {
     let mut f = Fields::zeros(nx, ny);
     let mut solid = vec![false; nx * ny];
-    for i in 0..nx * ny {
+    for (i, s) in solid.iter_mut().enumerate() {
         let (x, y) = ((i % nx) as f64, (i / nx) as f64);
         f.drho[i] = 1e-3 * (0.3 * x).sin() - 2.5e-4 * y;
         f.ux[i] = 0.01 * (y + 0.5).ln() + 1e-17 * x;
         f.uy[i] = -3.3e-3 * (0.7 * x * y).cos();
-        solid[i] = (x + y) as usize % 7 == 0;
+        *s = ((x + y) as usize).is_multiple_of(7);
     }
     (f, solid)
 }

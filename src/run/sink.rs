@@ -119,11 +119,9 @@ impl Sink {
             // The step-0 field (a fluid starting from rest, moving only at the inlet)
             // is far weaker than the developed flow: a range fitted on it saturates
             // every later frame, so it waits for the next frame like a uniform one.
-            if !self.ranges.contains_key(&q) && step > 0 {
-                if !self.uniform(&v) {
-                    self.ranges.insert(q, q.fit_range(&v, Some(&self.solid)));
-                    self.flush_pending(q)?;
-                }
+            if !self.ranges.contains_key(&q) && step > 0 && !self.uniform(&v) {
+                self.ranges.insert(q, q.fit_range(&v, Some(&self.solid)));
+                self.flush_pending(q)?;
             }
             if self.ranges.contains_key(&q) {
                 self.png(q, k, t, &v, outlines)?;

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 use super::data::RunData;
-use super::relative::{self, centre_radius, circulation, vorticity, BaselineSource};
+use super::relative::{self, centre_radius, circulation, vorticity, BaselineSource, Window};
 use super::render::{draw, Field, StudyRanges};
 use crate::output::apng::write_apng;
 use crate::output::{ColorMap, OutputError, PvdWriter};
@@ -179,10 +179,12 @@ pub fn measure(rf: &relative::RelativeFrame, umax: f64, d: Option<f64>) -> Snaps
                 nx,
                 ny,
                 &caps,
-                c[0] - 0.5 * d,
-                c[0] + 0.5 * d,
-                c[1],
-                d,
+                Window {
+                    x0: c[0] - 0.5 * d,
+                    x1: c[0] + 0.5 * d,
+                    yc: c[1],
+                    half_h: d,
+                },
             );
             let (tu, tl) = circulation(
                 &w,
@@ -190,10 +192,12 @@ pub fn measure(rf: &relative::RelativeFrame, umax: f64, d: Option<f64>) -> Snaps
                 nx,
                 ny,
                 &caps,
-                c[0] - 3.0 * r,
-                c[0] - 0.5 * r,
-                c[1],
-                2.5 * r,
+                Window {
+                    x0: c[0] - 3.0 * r,
+                    x1: c[0] - 0.5 * r,
+                    yc: c[1],
+                    half_h: 2.5 * r,
+                },
             );
             CapsuleVortex {
                 x_over_d: c[0] / d,

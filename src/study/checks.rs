@@ -250,7 +250,9 @@ fn ucm_traces(study: &Study) -> Vec<Check> {
                 continue;
             }
         };
-        let wins: Option<Vec<((f64, f64), (f64, f64), f64)>> = tr
+        // (channel window, reservoir window, injection time) per r/d
+        type Windows = ((f64, f64), (f64, f64), f64);
+        let wins: Option<Vec<Windows>> = tr
             .iter()
             .map(|t| Some((t.channel()?, t.reservoir()?, t.inj()?)))
             .collect();

@@ -164,7 +164,7 @@ mod tests {
         let ok = Check::made("a", "b", vec![], true);
         let bad = Check::made("a", "b", vec![], false);
         let none = Check::unmeasurable("a", "too short");
-        assert_eq!(verdict(&[ok.clone()]), Verdict::Reproduced);
+        assert_eq!(verdict(std::slice::from_ref(&ok)), Verdict::Reproduced);
         assert_eq!(verdict(&[ok.clone(), none.clone()]), Verdict::NotMeasurable);
         assert_eq!(verdict(&[ok, none.clone(), bad]), Verdict::NotReproduced);
         assert_eq!(verdict(&[]), Verdict::NotMeasurable);

@@ -77,8 +77,11 @@ pub fn outline_path(vti: &Path) -> PathBuf {
     vti.with_file_name(vtp)
 }
 
+/// Closed polylines (capsule outlines) in lattice coordinates.
+pub type Outlines = Vec<Vec<[f64; 2]>>;
+
 /// Read one frame of a run: the image and its outlines (none when it has no `.vtp`).
-pub fn read_frame(vti: &Path) -> Result<(VtiImage, Vec<Vec<[f64; 2]>>), OutputError> {
+pub fn read_frame(vti: &Path) -> Result<(VtiImage, Outlines), OutputError> {
     let img = read_vti(vti)?;
     let vtp = outline_path(vti);
     let outlines = if vtp.exists() {
@@ -197,21 +200,31 @@ pub fn centre_radius(poly: &[[f64; 2]]) -> ([f64; 2], f64) {
     (c, r)
 }
 
-/// Circulation (sum of vorticity, lattice units) of the relative field over the
-/// fluid outside every capsule (distance to each centre above 1.25 radii), in the
-/// box x in [x0, x1], split into the halves above and below the capsule's centre
-/// line `yc`, within `half_h` of it: (upper, lower).
+/// A box next to a capsule: x in [x0, x1], within `half_h` of the centre line `yc`.
+#[derive(Debug, Clone, Copy)]
+pub struct Window {
+    /// Left end (nodes).
+    pub x0: f64,
+    /// Right end (nodes).
+    pub x1: f64,
+    /// Centre line y (nodes).
+    pub yc: f64,
+    /// Half height (nodes).
+    pub half_h: f64,
+}
+
+/// Circulation (sum of vorticity `w`, lattice units) over the fluid of `win` outside
+/// every capsule (distance to each centre above 1.25 radii), split into the halves
+/// above and below the centre line: (upper, lower).
 pub fn circulation(
     w: &[f64],
     solid: &[bool],
     nx: usize,
     ny: usize,
     capsules: &[([f64; 2], f64)],
-    x0: f64,
-    x1: f64,
-    yc: f64,
-    half_h: f64,
+    win: Window,
 ) -> (f64, f64) {
+    let Window { x0, x1, yc, half_h } = win;
     let (mut up, mut lo) = (0.0, 0.0);
     let xa = x0.max(0.0).ceil() as usize;
     let xb = (x1.min((nx - 1) as f64)).floor().max(0.0) as usize;
