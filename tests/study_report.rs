@@ -234,6 +234,8 @@ fn animations_play_with_one_frame_per_field_frame() {
         ("ld5.0_rd0.50_one", "animation_ux.png"),
         ("ld5.0_rd0.50_one", "animation_relative_ux.png"),
         ("ld5.0_rd0.50_three", "animation_relative_ux.png"),
+        // written by the run itself, from its PNG frames
+        ("ld5.0_rd0.50_one", "frames/ux_animation.png"),
     ] {
         let p = study_dir().join("runs").join(run).join(name);
         let (_, _, frames) = decode_apng(&p).unwrap_or_else(|e| panic!("{run}/{name}: {e}"));

@@ -78,3 +78,37 @@ pub fn decode_apng(path: &Path) -> std::result::Result<(u32, u32, usize), String
     }
     Ok((w, h, decoded))
 }
+
+/// Read an 8-bit RGB PNG (as [`Image::save_png`] writes them).
+pub fn read_png_rgb(path: &Path) -> Result<Image> {
+    let bad = |e: String| OutputError::invalid(path, e);
+    let file = std::fs::File::open(path).map_err(|e| OutputError::io("open", path, e))?;
+    let mut reader = png::Decoder::new(file)
+        .read_info()
+        .map_err(|e| bad(e.to_string()))?;
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader
+        .next_frame(&mut buf)
+        .map_err(|e| bad(e.to_string()))?;
+    if info.color_type != png::ColorType::Rgb || info.bit_depth != png::BitDepth::Eight {
+        return Err(bad(format!(
+            "{:?} {:?}, not 8-bit RGB",
+            info.color_type, info.bit_depth
+        )));
+    }
+    buf.truncate(info.buffer_size());
+    Ok(Image {
+        width: info.width,
+        height: info.height,
+        data: buf,
+    })
+}
+
+/// An APNG of existing PNG frames (all of one size), in the given order.
+pub fn write_apng_from_pngs(
+    path: &Path,
+    frames: &[std::path::PathBuf],
+    delay_ms: u16,
+) -> Result<()> {
+    write_apng(path, frames.len(), delay_ms, |k| read_png_rgb(&frames[k]))
+}

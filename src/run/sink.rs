@@ -1,4 +1,5 @@
-//! Where a run's files go: PNG sequences (one fixed colour range per sequence), .vti
+//! Where a run's files go: PNG sequences (one fixed colour range per sequence) and an
+//! animated PNG of u_x (`frames/ux_animation.png`), .vti
 //! fields with a .pvd collection, the summary and, after an instability, the last good
 //! fields. Every file is written atomically by `output`.
 
@@ -212,6 +213,17 @@ impl Sink {
                     .insert(q, fitted.unwrap_or(Range::new(-1.0, 1.0)));
                 self.flush_pending(q)?;
             }
+        }
+        // u_x as an animated PNG, to watch the run without ParaView
+        if self.quantities.contains(&Quantity::Ux) && self.written.len() > 1 {
+            let frames: Vec<PathBuf> = (0..self.written.len())
+                .map(|k| self.out.join(format!("frames/ux_{k:04}.png")))
+                .collect();
+            output::apng::write_apng_from_pngs(
+                &self.out.join("frames/ux_animation.png"),
+                &frames,
+                150,
+            )?;
         }
         output::write_summary(&self.out.join("summary.json"), summary)?;
         match last_good {
