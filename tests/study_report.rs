@@ -1,7 +1,7 @@
 //! The study report on a tiny study made here (the paper's l/d = 5 scenes at l = 30,
-//! to t* = 1, a frame every 0.25 t*; a planned run left missing), without the study
-//! runner: the relative field, every figure, report.md with every finding, and the
-//! animations.
+//! to t* = 1, a frame every 0.25 t*), without the study
+//! runner (a run cut short and a planned run left missing among them): the relative
+//! field, every figure, report.md with every finding, and the animations.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -36,6 +36,19 @@ fn planned(name: &str, role: Role, rd: Option<f64>, n: usize) -> PlannedRun {
     }
 }
 
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
 /// The study folder, made once for all tests of this file.
 fn study_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
@@ -62,6 +75,12 @@ fn study_dir() -> &'static Path {
             };
             run::run(&r, &mut b, &opts).unwrap_or_else(|e| panic!("{}: {e}", p.name));
         }
+        // a run cut short: no summary.json, the series still in its .partial file
+        let cut = out.join("runs/ld5.0_rd0.75_one");
+        copy_dir(&out.join("runs/ld5.0_rd0.50_one"), &cut);
+        std::fs::remove_file(cut.join("summary.json")).unwrap();
+        std::fs::rename(cut.join("capsules.csv"), cut.join("capsules.csv.partial")).unwrap();
+        runs.push(planned("ld5.0_rd0.75_one", Role::Capsules, Some(0.75), 1));
         // planned but never run: must be listed, not crash the report
         let mut missing = planned("ld2.5_rd0.75_one", Role::Capsules, Some(0.75), 1);
         missing.l_over_d = 2.5;
@@ -217,6 +236,11 @@ fn report_only_writes_every_figure_and_lists_every_finding() {
     // the run table and the missing run
     assert!(md.contains("| ld5.0_rd0.50_three |"), "{md}");
     assert!(md.contains("ld2.5_rd0.75_one: missing"), "{md}");
+    assert!(md.contains("ld5.0_rd0.75_one: cut short"), "{md}");
+    assert!(
+        md.contains("| ld5.0_rd0.75_one | cases/paper/ld5.0_rd0.75_one.toml | 30 | - | 1.00 |"),
+        "{md}"
+    );
     assert!(md.contains("Total wall time"));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(study_dir().join("report.json")).unwrap())
@@ -253,7 +277,9 @@ fn study_finds_runs_and_baselines() {
         "ld5.0_rd0.50_none"
     );
     assert_eq!(s.find(5.0, None, 0), Some(0));
-    assert_eq!(s.runs[3].state, capflow::study::data::RunState::Missing);
+    assert_eq!(s.runs[3].state, capflow::study::data::RunState::Cut);
+    assert_eq!(s.runs[3].series.len(), 1, "series read from the .partial");
+    assert_eq!(s.runs[4].state, capflow::study::data::RunState::Missing);
     assert_eq!(s.runs[2].series.len(), 3);
 }
 
