@@ -38,7 +38,13 @@ pub fn compose(title: &str, blocks: &[Block], ts: u32) -> Image {
     let m = 8 * ts as i64;
     let gap = 4 * ts as i64;
     let rendered: Vec<Image> = blocks.iter().map(|b| render_block(b, ts)).collect();
-    let w = rendered.iter().map(|b| b.width as i64).max().unwrap_or(1) + 2 * m;
+    let w = rendered
+        .iter()
+        .map(|b| b.width as i64)
+        .max()
+        .unwrap_or(1)
+        .max(text_width(title, ts) as i64)
+        + 2 * m;
     let head = if title.is_empty() { 0 } else { line + m };
     let h = m + head + rendered.iter().map(|b| b.height as i64 + gap).sum::<i64>() + m;
     let mut img = Image::new(w.max(1) as u32, h.max(1) as u32, WHITE);
@@ -87,7 +93,7 @@ fn render_block(b: &Block, ts: u32) -> Image {
     let bar_w = bar.as_ref().map_or(0, |i| i.width as i64 + 3 * pad);
     let bar_h = bar.as_ref().map_or(0, |i| i.height as i64);
     let mut img = Image::new(
-        (grid_w + bar_w).max(1) as u32,
+        (grid_w + bar_w).max(text_width(&b.title, ts) as i64).max(1) as u32,
         (head + grid_h.max(bar_h)).max(1) as u32,
         WHITE,
     );
@@ -109,7 +115,18 @@ pub fn colorbar(cm: ColorMap, range: Range, h: i64, ts: u32) -> Image {
     let line = (LINE_HEIGHT * ts) as i64;
     let th = text_height(ts) as i64;
     let bar_w = 10 * ts as i64 + 2;
-    let ticks = nice_ticks(range.lo, range.hi, ((h / (2 * line)) as usize).clamp(2, 11));
+    let mut ticks = nice_ticks(range.lo, range.hi, ((h / (2 * line)) as usize).clamp(2, 11));
+    // label the ends too when the nice steps leave them far from any tick (a range
+    // of +-800 on a short bar would otherwise read only "0")
+    for end in [range.lo, range.hi] {
+        if ticks
+            .iter()
+            .all(|t| (t - end).abs() > 0.2 * (range.hi - range.lo))
+        {
+            ticks.push(end);
+        }
+    }
+    ticks.sort_by(|a, b| a.total_cmp(b));
     let labels = format_ticks(&ticks);
     let lw = labels
         .iter()
