@@ -160,8 +160,9 @@ pub fn blit(dst: &mut Image, src: &Image, x: i64, y: i64) {
 }
 
 /// Arrows of a vector field on every `every`-th node (a coarse grid), drawn on a field
-/// image rendered with `upscale` pixels per node: the longest arrow (largest |v| on the
-/// grid) is `0.9 * every` nodes long. Nodes with `skip[i]` (solids) get none; `v` is
+/// image rendered with `upscale` pixels per node: an arrow of magnitude `vref` is
+/// `0.9 * every` nodes long (`vref` <= 0: the largest |v| on the grid), so panels and
+/// frames given one `vref` compare. Nodes with `skip[i]` (solids) get none; `v` is
 /// (v_x, v_y) per node, index `y * nx + x`.
 #[allow(clippy::too_many_arguments)]
 pub fn draw_arrows(
@@ -173,6 +174,7 @@ pub fn draw_arrows(
     skip: &[bool],
     every: usize,
     upscale: u32,
+    vref: f64,
     color: Rgb,
 ) {
     let every = every.max(1);
@@ -185,14 +187,21 @@ pub fn draw_arrows(
         .iter()
         .map(|i| vx[*i].hypot(vy[*i]))
         .fold(0.0f64, f64::max);
-    if vmax <= 0.0 {
+    let vref = if vref > 0.0 { vref } else { vmax };
+    if vref <= 0.0 {
         return;
     }
-    let scale = 0.9 * every as f64 / vmax;
+    let scale = 0.9 * every as f64 / vref;
     let lw = (0.25 * upscale as f64).max(1.0);
     for i in grid {
         let (x, y) = ((i % nx) as f64, (i / nx) as f64);
-        let (dx, dy) = (vx[i] * scale, vy[i] * scale);
+        // longer than the grid spacing would overlap its neighbours
+        let (mut dx, mut dy) = (vx[i] * scale, vy[i] * scale);
+        let len = dx.hypot(dy);
+        if len > every as f64 {
+            dx *= every as f64 / len;
+            dy *= every as f64 / len;
+        }
         if dx.hypot(dy) < 0.15 * every as f64 {
             continue; // too short to read; a dot would clutter
         }

@@ -80,6 +80,7 @@ pub fn animate_ux(
             solid: &solid,
             outlines: &outlines,
             arrows: None,
+            arrow_ref: 0.0,
         };
         let caption = format!("{}   t* = {t:.2}", run.plan.name);
         Ok(draw(
@@ -125,6 +126,7 @@ pub fn animate_relative(
             out.snapshots
                 .push(measure(&rf, umax, run.summary.as_ref().map(|s| s.d)));
         }
+        let aref = super::render::arrow_ref(&rf.du, &rf.dv, &rf.solid);
         let v: Vec<f64> = rf.du.iter().map(|u| u / umax).collect();
         let field = Field {
             nx: rf.fields.nx,
@@ -133,8 +135,9 @@ pub fn animate_relative(
             solid: &rf.solid,
             outlines: &rf.outlines,
             arrows: Some((&rf.du, &rf.dv)),
+            arrow_ref: aref,
         };
-        let caption = format!("{}   t* = {:.2}", run.plan.name, rf.t);
+        let caption = format!("t* = {:.2}   arrows <= {:.1e} u_max", rf.t, aref / umax);
         let img = draw(
             &field,
             ColorMap::Diverging,

@@ -143,6 +143,7 @@ fn field_panel(run: &RunData, k: usize, q: Q, cm: ColorMap, range: Range, umax: 
             solid: &solid,
             outlines: &outl,
             arrows: None,
+            arrow_ref: 0.0,
         };
         Ok(draw(&field, cm, range, PANEL_W, None))
     });
@@ -206,7 +207,7 @@ fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize, title: &str) -> Ima
     let mut a = Vec::new();
     let mut b = Vec::new();
     for t in SNAPSHOTS {
-        let label = format!("t* = {t}");
+        let mut label = format!("t* = {t}");
         let Some(run) = run else {
             a.push(Panel {
                 label: label.clone(),
@@ -240,6 +241,11 @@ fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize, title: &str) -> Ima
             None => placeholder("no baseline frame at this t*", PANEL_W),
             Some((bs, s)) => match relative::relative_frame(run, k, bs, s) {
                 Ok(rf) => {
+                    let aref = super::render::arrow_ref(&rf.du, &rf.dv, &rf.solid);
+                    if aref > 0.0 {
+                        let v = crate::output::axis::format_value(aref / umax);
+                        label = format!("{label}  arrows <= {v}");
+                    }
                     let v: Vec<f64> = rf.du.iter().map(|u| u / umax).collect();
                     let f = Field {
                         nx: rf.fields.nx,
@@ -248,13 +254,17 @@ fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize, title: &str) -> Ima
                         solid: &rf.solid,
                         outlines: &rf.outlines,
                         arrows: Some((&rf.du, &rf.dv)),
+                        arrow_ref: aref,
                     };
                     draw(&f, ColorMap::Diverging, r.dux, PANEL_W, None)
                 }
                 Err(e) => placeholder(&e.to_string(), PANEL_W),
             },
         };
-        b.push(Panel { label, image: img });
+        b.push(Panel {
+            label: label.clone(),
+            image: img,
+        });
     }
     let blocks = [
         Block {
@@ -264,7 +274,9 @@ fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize, title: &str) -> Ima
             bar: Some((ColorMap::Viridis, r.ux)),
         },
         Block {
-            title: "b  (u_x - u_x,NoC)/u_max, arrows: u - u_NoC".into(),
+            title:
+                "b  (u_x - u_x,NoC)/u_max; arrows u - u_NoC, longest <= the label's value (u_max)"
+                    .into(),
             panels: b,
             columns: 2,
             bar: Some((ColorMap::Diverging, r.dux)),

@@ -136,6 +136,8 @@ pub struct Field<'a> {
     pub outlines: &'a [Vec<[f64; 2]>],
     /// Arrows (v_x, v_y per node) on a coarse grid, when given.
     pub arrows: Option<(&'a [f64], &'a [f64])>,
+    /// The arrow magnitude drawn one grid cell long (0: the panel's largest).
+    pub arrow_ref: f64,
 }
 
 /// Draw `f` with `cm` over `range` at about `width` pixels: thinned to at most
@@ -192,9 +194,31 @@ pub fn draw(
         if let Some((u, v)) = &arrows {
             // about 24 arrows across the domain
             let every = (nxs / 24).max(2);
-            draw_arrows(img, nxs, nys, u, v, &solid, every, up, [20, 20, 20]);
+            draw_arrows(
+                img,
+                nxs,
+                nys,
+                u,
+                v,
+                &solid,
+                every,
+                up,
+                f.arrow_ref,
+                [20, 20, 20],
+            );
         }
     })
+}
+
+/// The largest |u - u_NoC| on the fluid, the magnitude drawn as the longest arrow:
+/// arrows are scaled per panel (the relative field at t* = 20 is a hundredth of that
+/// at t* = 5, and would show no arrow at a common scale), and the panel's label or
+/// caption gives this value in units of u_max.
+pub fn arrow_ref(du: &[f64], dv: &[f64], solid: &[bool]) -> f64 {
+    (0..du.len())
+        .filter(|i| !solid[*i])
+        .map(|i| du[i].hypot(dv[i]))
+        .fold(0.0, f64::max)
 }
 
 /// The size in pixels [`draw`] gives a bare panel of an nx x ny lattice at `width`.
