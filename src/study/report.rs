@@ -123,11 +123,15 @@ pub fn build(out: &Path, manifest: &Manifest) -> Result<ReportOutcome, ReportErr
         };
         match animate::animate_relative(run, base, umax, &ranges) {
             Ok(a) => {
-                let mut note = format!(
-                    "{} frames; {}",
-                    a.sources.len(),
-                    render::source_note(&a.sources)
-                );
+                let mut note = if a.sources.is_empty() {
+                    "no frames".to_string()
+                } else {
+                    format!(
+                        "{} frames; {}",
+                        a.sources.len(),
+                        render::source_note(&a.sources)
+                    )
+                };
                 if !a.unpaired.is_empty() {
                     let ts: Vec<String> = a.unpaired.iter().map(|t| format!("{t:.2}")).collect();
                     let _ = write!(note, "; no baseline frame at t* = {}", ts.join(", "));
