@@ -321,3 +321,73 @@ fn run_frames_do_not_fit_their_range_on_the_rest_field() {
     let (n0, _) = count_color(&out.join("frames/ux_0000.png"), top);
     assert!(n0 * 200 < all, "t* = 0 frame: {n0} of {all} saturated");
 }
+
+/// A one-capsule run l/d = 5, r/d = 0.75 whose u_cm,x (units of u_max) is `u(t)`,
+/// sampled every 0.02 t* to t* = 12, x_cm/d its integral from 1.
+fn synthetic_run(u: impl Fn(f64) -> f64) -> RunData {
+    use capflow::study::data::{RunState, Sample, SummaryInfo};
+    let mut s = Vec::new();
+    let mut x = 1.0;
+    for k in 0..=600 {
+        let t = k as f64 * 0.02;
+        s.push(Sample {
+            t,
+            x,
+            y: 0.0,
+            u: u(t),
+            stretch: 0.01,
+        });
+        x += 0.02 * u(t);
+    }
+    let mut plan = planned("ld5.0_rd0.75_one", Role::Capsules, Some(0.75), 1);
+    plan.baseline = None;
+    RunData {
+        plan,
+        dir: PathBuf::from("/nonexistent"),
+        state: RunState::Finished("end_time".into()),
+        summary: Some(SummaryInfo {
+            steps: 1,
+            t_star: 12.0,
+            wall_s: 1.0,
+            mlups: 1.0,
+            ending: "end_time".into(),
+            ending_reason: String::new(),
+            u_ref: 0.01,
+            d: 20.0,
+            ny: 100,
+            backend: "cpu".into(),
+            lc_over_d: Some(5.0),
+        }),
+        frames: Vec::new(),
+        series: vec![s],
+        notes: Vec::new(),
+    }
+}
+
+/// The secondary-peak verdict follows the series: a bump of u_cm,x at t* = 8 after the
+/// fall into the reservoir is found, the same fall without it is not.
+#[test]
+fn secondary_peak_verdict_comes_from_the_series() {
+    let fall = |t: f64| 0.25 + 0.45 / (1.0 + ((t - 6.0) / 0.3).exp());
+    let verdict = |bump: f64| {
+        let run = synthetic_run(move |t| fall(t) + bump * (-((t - 8.0) / 0.4).powi(2)).exp());
+        let study = Study {
+            manifest: manifest(),
+            runs: vec![run],
+        };
+        let f = capflow::study::checks::check_all(&study, &Default::default());
+        let p = f.into_iter().find(|f| f.id == "secondary_peak").unwrap();
+        (
+            p.verdict,
+            p.checks[0].measured.clone(),
+            p.checks[0].numbers.clone(),
+        )
+    };
+    let (with, text, nums) = verdict(0.05);
+    assert_eq!(with, Verdict::Reproduced, "{text}");
+    // the bump sits on the falling trace, so its maximum comes a little early
+    let t = nums.iter().find(|(n, _)| n == "peak1_t").unwrap().1;
+    assert!((7.5..8.1).contains(&t), "{text}");
+    let (without, text, _) = verdict(0.0);
+    assert_eq!(without, Verdict::NotReproduced, "{text}");
+}
