@@ -42,6 +42,7 @@ fn run_scene(outlet: &str, rho: Option<f64>, traction: &str) -> (CapsuleDiagnost
         &Overrides {
             l: Some(L),
             until: Some(UNTIL),
+            ..Overrides::default()
         },
     )
     .unwrap();

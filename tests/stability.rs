@@ -17,6 +17,7 @@ fn scene(ca: &str) -> scene::Resolved {
         &Overrides {
             l: Some(40),
             until: None,
+            ..Overrides::default()
         },
     )
     .unwrap()

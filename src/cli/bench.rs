@@ -64,6 +64,7 @@ pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
     let ov = Overrides {
         l: Some(a.l.unwrap_or(500)),
         until: Some(0.0),
+        ..Overrides::default()
     };
     let res = match &a.scene {
         Some(p) => scene::load(
@@ -71,6 +72,7 @@ pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
             &Overrides {
                 l: a.l,
                 until: Some(0.0),
+                ..Overrides::default()
             },
         )?,
         None => scene::resolve(

@@ -50,6 +50,9 @@ enum Command {
         /// dimensionless group (e.g. run a paper scene at l = 100 on a laptop).
         #[arg(long)]
         l: Option<usize>,
+        /// A frame every T in t* (the scene's frames_at times stay in).
+        #[arg(long, value_name = "T")]
+        frame_every: Option<f64>,
         /// CPU threads, 1 to the cores available (default: all of them).
         #[arg(long)]
         threads: Option<usize>,
@@ -177,6 +180,7 @@ fn stability(a: StabilityArgs, con: &mut Console) -> anyhow::Result<ExitCode> {
         &Overrides {
             l: a.l,
             until: None,
+            ..Overrides::default()
         },
     )?;
     let m = crate::stability::map(
@@ -248,7 +252,14 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             until,
             backend,
         } => {
-            let r = resolve(Some(&scene), &Overrides { l, until })?;
+            let r = resolve(
+                Some(&scene),
+                &Overrides {
+                    l,
+                    until,
+                    ..Overrides::default()
+                },
+            )?;
             con.out(format_args!("{}", r.unit_table()));
             let est = crate::scene::memory::Estimate::of(&r, Precision::F32);
             est.check(crate::scene::memory::machine_memory())
@@ -333,12 +344,18 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             precision,
             until,
             l,
+            frame_every,
             threads,
             quiet,
             force,
             checkpoint_every,
         } => {
-            let r = resolve(scene.as_ref(), &Overrides { l, until })?;
+            let ov = Overrides {
+                l,
+                until,
+                frame_every,
+            };
+            let r = resolve(scene.as_ref(), &ov)?;
             let out = out.unwrap_or_else(|| {
                 let stem = scene
                     .as_ref()

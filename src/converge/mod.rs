@@ -344,6 +344,7 @@ fn one_run(
     let ov = Overrides {
         l: Some(l),
         until: Some(sw.until),
+        ..Overrides::default()
     };
     let res = scene::resolve(sc, &file, &ov)?;
     let lay = res.expansion.ok_or_else(|| {

@@ -1,4 +1,5 @@
-//! Where a run's files go: PNG sequences (one fixed colour range per sequence), .vti
+//! Where a run's files go: PNG sequences (one fixed colour range per sequence) and an
+//! animated PNG of u_x (`frames/ux_animation.png`), .vti
 //! fields with a .pvd collection, the summary and, after an instability, the last good
 //! fields. Every file is written atomically by `output`.
 
@@ -117,19 +118,12 @@ impl Sink {
         let mut waiting = false;
         for q in self.quantities.clone() {
             let v = q.compute(f, &scales);
-            if !self.ranges.contains_key(&q) {
-                let fluid = v
-                    .iter()
-                    .zip(&self.solid)
-                    .filter(|(_, s)| !**s)
-                    .map(|(x, _)| *x);
-                let (lo, hi) = fluid.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                    (a.min(x), b.max(x))
-                });
-                if hi - lo > 1e-12 * (1.0 + hi.abs()) {
-                    self.ranges.insert(q, q.fit_range(&v, Some(&self.solid)));
-                    self.flush_pending(q)?;
-                }
+            // The step-0 field (a fluid starting from rest, moving only at the inlet)
+            // is far weaker than the developed flow: a range fitted on it saturates
+            // every later frame, so it waits for the next frame like a uniform one.
+            if !self.ranges.contains_key(&q) && step > 0 && !self.uniform(&v) {
+                self.ranges.insert(q, q.fit_range(&v, Some(&self.solid)));
+                self.flush_pending(q)?;
             }
             if self.ranges.contains_key(&q) {
                 self.png(q, k, t, &v, outlines)?;
@@ -141,6 +135,19 @@ impl Sink {
             self.pending.push((k, t, f.clone(), outlines.to_vec()));
         }
         Ok(k)
+    }
+
+    /// Whether `v` takes one value on every fluid node.
+    fn uniform(&self, v: &[f64]) -> bool {
+        let fluid = v
+            .iter()
+            .zip(&self.solid)
+            .filter(|(_, s)| !**s)
+            .map(|(x, _)| *x);
+        let (lo, hi) = fluid.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+        hi - lo <= 1e-12 * (1.0 + hi.abs())
     }
 
     fn flush_pending(&mut self, q: Quantity) -> Result<(), OutputError> {
@@ -246,11 +253,28 @@ impl Sink {
         last_good: Option<&Fields>,
     ) -> Result<Option<PathBuf>, OutputError> {
         for q in self.quantities.clone() {
-            if let std::collections::btree_map::Entry::Vacant(e) = self.ranges.entry(q) {
-                // Uniform throughout (e.g. a fluid at rest): any range shows it.
-                e.insert(Range::new(-1.0, 1.0));
+            if !self.ranges.contains_key(&q) {
+                // Only a step-0 frame, or uniform throughout (e.g. a fluid at rest):
+                // fit to the first frame that is not uniform, else any range shows it.
+                let fitted = self.pending.iter().find_map(|(_, _, f, _)| {
+                    let v = q.compute(f, &Scales::new(self.u_ref, self.p0(f)));
+                    (!self.uniform(&v)).then(|| q.fit_range(&v, Some(&self.solid)))
+                });
+                self.ranges
+                    .insert(q, fitted.unwrap_or(Range::new(-1.0, 1.0)));
                 self.flush_pending(q)?;
             }
+        }
+        // u_x as an animated PNG, to watch the run without ParaView
+        if self.quantities.contains(&Quantity::Ux) && self.written.len() > 1 {
+            let frames: Vec<PathBuf> = (0..self.written.len())
+                .map(|k| self.out.join(format!("frames/ux_{k:04}.png")))
+                .collect();
+            output::apng::write_apng_from_pngs(
+                &self.out.join("frames/ux_animation.png"),
+                &frames,
+                150,
+            )?;
         }
         output::write_summary(&self.out.join("summary.json"), summary)?;
         match last_good {

@@ -43,6 +43,7 @@ pub fn resolve(text: &str, l: usize, until: f64) -> Resolved {
         &Overrides {
             l: Some(l),
             until: Some(until),
+            ..Overrides::default()
         },
     )
     .unwrap()
