@@ -111,10 +111,12 @@ fn tau_051_bgk_stops_cleanly_and_trt_holds() {
     let text = paper("tau = 0.51", &format!("{CAPS}{}", one(0.5, 1.0, 0.0)));
     // BGK at tau = 0.51 blows up next to the Zou-He inlet within a few hundred steps
     // (with or without capsules): a clean stop, exit code 3, naming the invariant
+    // (the Mach limit, run.mach_limit = 0.3, trips before the density band)
     let (code, err) = cli_run(&text, 40, 0.05, "tau051");
     assert_eq!(code, 3, "exit code {code}, stderr:\n{err}");
     assert!(
-        err.contains("unstable at step") && err.contains("rho outside"),
+        err.contains("unstable at step")
+            && (err.contains("Mach number") || err.contains("rho outside")),
         "{err}"
     );
     // TRT at the same tau holds
