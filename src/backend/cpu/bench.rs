@@ -288,3 +288,46 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
         rows,
     }
 }
+
+#[cfg(test)]
+mod profile {
+    use super::*;
+    use crate::lattice::Q;
+
+    /// Where a step's time goes (bulk spans, boundary nodes, whole step), alternated.
+    #[test]
+    #[ignore]
+    fn split_of_a_step() {
+        let d = channel_domain(1500, 500);
+        let mut b = CpuBackend::<f32>::new(&d, 1);
+        let n = 20;
+        for _ in 0..4 {
+            let t = Instant::now();
+            b.step(n);
+            let full = t.elapsed().as_secs_f64() / n as f64;
+            let (src, dst) = {
+                let (x, y) = b.buf.split_at_mut(1);
+                (x[0].as_slice(), y[0].as_mut_slice())
+            };
+            let t = Instant::now();
+            for _ in 0..n {
+                super::super::stream_collide::stream_collide(&b.plan, src, dst, &b.cp, None);
+            }
+            let bulk = t.elapsed().as_secs_f64() / n as f64;
+            let (c0, c1) = b.conv.split_at_mut(1);
+            let t = Instant::now();
+            for _ in 0..n {
+                super::super::boundary::boundary(&b.plan, src, dst, &c0[0], &mut c1[0], &b.cp, None);
+            }
+            let bnd = t.elapsed().as_secs_f64() / n as f64;
+            let _ = Q;
+            eprintln!(
+                "step {:.3} ms ({:.0} MLUPs)  bulk {:.3} ms  boundary {:.3} ms",
+                full * 1e3,
+                750e3 / full / 1e6,
+                bulk * 1e3,
+                bnd * 1e3
+            );
+        }
+    }
+}

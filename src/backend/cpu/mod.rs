@@ -48,9 +48,9 @@ pub mod stream_collide;
 
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, Fields};
-use crate::lattice::{equilibrium_shifted, Real, Q};
+use crate::lattice::{equilibrium_shifted, Real, OPP, Q};
 use boundary::{boundary_raw, Forcing};
-use plan::{Part, Plan};
+use plan::{BNode, Part, Plan, Span};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
 use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
 
@@ -163,11 +163,93 @@ fn want_huge_pages() -> bool {
 /// Working set (both population buffers) above which the bulk uses streaming stores.
 pub const NT_THRESHOLD_BYTES: usize = 192 << 20;
 
+/// One row band of a step's work: bulk spans (a range of `plan.spans`), wall spans,
+/// and the boundary nodes left for the per-node pass.
+struct Chunk<R> {
+    spans: std::ops::Range<usize>,
+    /// Runs of boundary nodes of one row that only pull from in-lattice neighbours or
+    /// bounce back off a wall or solid (no open edge, no moving wall, no periodic
+    /// wrap), each direction the same way along the run: the bulk kernel runs them with
+    /// per-direction offsets, a bounce direction reading plane `OPP[i]` of the node
+    /// itself. The loads and the collision are those of `boundary` (same bits).
+    walls: Vec<(Span, [usize; Q])>,
+    bnodes: Vec<BNode<R>>,
+}
+
+/// Shortest run of boundary nodes worth a wall span.
+const MIN_WALL_SPAN: usize = 8;
+
+/// The pull offsets a boundary node's resolved pulls amount to, if every direction is
+/// a plain pull or a bounce without wall velocity (see [`Chunk::walls`]).
+fn wall_offsets<R: Real>(b: &BNode<R>, stride: usize, off: &[usize; Q]) -> Option<[usize; Q]> {
+    if !b.open.is_empty() {
+        return None;
+    }
+    let mut o = [0usize; Q];
+    for i in 0..Q {
+        let p = b.pull[i];
+        if p.delta != R::from_f64(0.0) || p.at == plan::UNKNOWN {
+            return None;
+        }
+        if p.at == (i * stride + b.node).wrapping_sub(off[i]) {
+            o[i] = off[i];
+        } else if p.at == OPP[i] * stride + b.node {
+            o[i] = (i * stride).wrapping_sub(OPP[i] * stride);
+        } else {
+            return None;
+        }
+    }
+    Some(o)
+}
+
+/// The plan's row bands ([`Plan::partition`]) with their wall spans split off.
+fn chunks_of<R: Real>(plan: &Plan<R>, parts: usize) -> Vec<Chunk<R>> {
+    let off = offsets(plan.nx);
+    let stride = plan.stride;
+    plan.partition(parts)
+        .into_iter()
+        .map(|p: Part| {
+            let bn = &plan.bnodes[p.bnodes.clone()];
+            let sig: Vec<Option<[usize; Q]>> =
+                bn.iter().map(|b| wall_offsets(b, stride, &off)).collect();
+            let (mut walls, mut rest) = (Vec::new(), Vec::new());
+            let mut a = 0;
+            while a < bn.len() {
+                let mut b = a + 1;
+                while b < bn.len()
+                    && sig[a].is_some()
+                    && sig[b] == sig[a]
+                    && bn[b].node == bn[b - 1].node + 1
+                    && bn[b].node / plan.nx == bn[a].node / plan.nx
+                {
+                    b += 1;
+                }
+                match sig[a] {
+                    Some(o) if b - a >= MIN_WALL_SPAN => walls.push((
+                        Span {
+                            start: bn[a].node,
+                            len: b - a,
+                        },
+                        o,
+                    )),
+                    _ => rest.extend_from_slice(&bn[a..b]),
+                }
+                a = b;
+            }
+            Chunk {
+                spans: p.spans,
+                walls,
+                bnodes: rest,
+            }
+        })
+        .collect()
+}
+
 /// The multithreaded CPU fluid solver.
 pub struct CpuBackend<R: Real> {
     domain: Domain,
     plan: Plan<R>,
-    parts: Vec<Part>,
+    parts: Vec<Chunk<R>>,
     cp: Collision<R>,
     isa: Isa,
     /// Span kernels without / with the per-node force field.
@@ -205,7 +287,7 @@ impl<R: Real> CpuBackend<R> {
         } else {
             (4 * pool.threads()).min(plan.ny)
         };
-        let parts = plan.partition(chunks);
+        let parts = chunks_of(&plan, chunks);
         let cp = Collision::<R>::new(domain.tau, domain.body_force);
         let isa = Isa::detect();
         // The second buffer starts BUFFER_SKEW bytes later modulo 4 KiB, so that a
@@ -280,7 +362,7 @@ impl<R: Real> CpuBackend<R> {
     /// Split the work of a step into `chunks` row bands handed out to the threads on
     /// demand (default: 4 per thread; 1 thread: one).
     pub fn set_chunks(&mut self, chunks: usize) {
-        self.parts = self.plan.partition(chunks.clamp(1, self.plan.ny));
+        self.parts = chunks_of(&self.plan, chunks.clamp(1, self.plan.ny));
     }
 
     /// Number of work chunks per step.
@@ -366,7 +448,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let c = parts.len();
         let next = AtomicUsize::new(0);
         let done = AtomicUsize::new(0);
-        let run_chunk = |from: usize, part: &Part| {
+        let run_chunk = |from: usize, part: &Chunk<R>| {
             // SAFETY: during a step nobody writes buffer `from`; each chunk writes only
             // its own spans and boundary nodes of buffer `1 - from` (disjoint row bands)
             // and their conv slots; a step starts only once the previous one is done
@@ -374,13 +456,14 @@ impl<R: Real> Backend for CpuBackend<R> {
             let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
             let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
             let dst = bufs[1 - from].0;
-            for sp in &plan.spans[part.spans.clone()] {
+            let bulk = plan.spans[part.spans.clone()].iter().map(|sp| (sp, &off));
+            for (sp, off) in bulk.chain(part.walls.iter().map(|(sp, o)| (sp, o))) {
                 let field = has_field && rows[sp.start / plan.nx];
                 let a = SpanArgs {
                     src,
                     dst,
                     stride,
-                    off,
+                    off: *off,
                     span: *sp,
                     cp,
                     force,
@@ -396,7 +479,7 @@ impl<R: Real> Backend for CpuBackend<R> {
             }
             unsafe {
                 boundary_raw(
-                    &plan.bnodes[part.bnodes.clone()],
+                    &part.bnodes,
                     src,
                     dst,
                     stride,
