@@ -40,6 +40,24 @@ pub struct BenchArgs {
     /// the 15 neighbour ratios).
     #[arg(long, default_value_t = 100)]
     capsule_steps: u64,
+    /// A peer's figure to put against this run's roof, `NAME:PRECISION:THREADS:MLUPS`
+    /// (e.g. `lbmpy:f32:2:700`), repeatable: for side-by-side runs.
+    #[arg(long, value_parser = parse_peer)]
+    peer: Vec<(String, String, usize, f64)>,
+}
+
+fn parse_peer(s: &str) -> Result<(String, String, usize, f64), String> {
+    let p: Vec<&str> = s.split(':').collect();
+    let bad = || format!("--peer {s}: expected NAME:PRECISION:THREADS:MLUPS, e.g. lbmpy:f32:2:700");
+    if p.len() != 4 || !matches!(p[1], "f32" | "f64") {
+        return Err(bad());
+    }
+    Ok((
+        p[0].to_string(),
+        p[1].to_string(),
+        p[2].parse().map_err(|_| bad())?,
+        p[3].parse().map_err(|_| bad())?,
+    ))
 }
 
 /// Run the benchmark and print its table.
@@ -92,6 +110,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             threads: a.threads.clone(),
             reps: a.reps,
             rep_seconds: a.rep_seconds,
+            peers: a.peer.clone(),
             ..Default::default()
         };
         let rep = crate::backend::cpu::bench::bench(d, &opts);

@@ -1,7 +1,12 @@
 //! MLUPs of the CPU path (f32/f64, 1 and 2 threads, or any thread counts) with a
-//! memory-copy roof measured in the same run: the bulk kernel moves 9 populations in
-//! and 9 out per node, 72 bytes in f32 and 144 in f64, so `roof = copy GB/s / bytes`.
-//! Timings are medians of several repetitions (the machine is shared and noisy).
+//! memory roof measured in the same run: the bulk kernel moves 9 populations in and 9
+//! out per node, 72 bytes in f32 and 144 in f64, so `roof = GB/s / bytes`. The GB/s is
+//! the best of several ways to move those bytes over a working set of the
+//! precision's own lattice size ([`Roof`]: plain copy, a read-only sum plus a
+//! write-only fill, a copy with streaming stores), so that no way of moving them the
+//! kernel could take beats it; a kernel row above 100% says the roof missed a faster
+//! way and is flagged. Timings are medians of several repetitions (the machine is
+//! shared and noisy).
 
 use super::CpuBackend;
 use crate::backend::Backend;
@@ -20,6 +25,8 @@ pub struct BenchOptions {
     pub rep_seconds: f64,
     /// Store kinds to compare (`true`: streaming stores); empty: the backend's choice.
     pub nontemporal: Vec<bool>,
+    /// Peer figures to put against the roof: (name, precision, threads, MLUPs).
+    pub peers: Vec<(String, String, usize, f64)>,
 }
 
 impl Default for BenchOptions {
@@ -29,6 +36,7 @@ impl Default for BenchOptions {
             reps: 7,
             rep_seconds: 0.3,
             nontemporal: Vec::new(),
+            peers: Vec::new(),
         }
     }
 }
@@ -54,6 +62,44 @@ pub struct BenchRow {
     pub of_roof: f64,
 }
 
+/// Bandwidths (bytes read + written per second, GB/s) of the ways one update's bytes
+/// can be moved, each over `bytes` in all (half read, half written), on `threads`
+/// threads each with its own buffers; medians over samples interleaved with the runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Roof {
+    /// "f32" or "f64": whose lattice size the working set has.
+    pub precision: String,
+    /// Working set, bytes (both population buffers of that precision).
+    pub bytes: usize,
+    /// `dst.copy_from_slice(src)`.
+    pub copy_gbs: f64,
+    /// A read-only pass summing `src`, then a write-only pass filling `dst` (the two
+    /// halves of a copy without the write-allocate read of a copy's stores, where the
+    /// memory system avoids it for whole-line writes).
+    pub read_fill_gbs: f64,
+    /// A copy with streaming (non-temporal) stores, x86_64 only (0 elsewhere).
+    pub nt_copy_gbs: f64,
+    /// The largest of the three: the roof.
+    pub best_gbs: f64,
+    /// Which one that is.
+    pub best: String,
+}
+
+/// A peer's figure, as a fraction of this run's roof.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PeerRow {
+    /// Peer name as given.
+    pub name: String,
+    /// "f32" or "f64".
+    pub precision: String,
+    /// Threads.
+    pub threads: usize,
+    /// Its MLUPs.
+    pub mlups: f64,
+    /// Of the roof of that precision.
+    pub of_roof: f64,
+}
+
 /// A benchmark run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BenchReport {
@@ -73,10 +119,16 @@ pub struct BenchReport {
     pub copy_threads: usize,
     /// Copy bandwidth on large (512 MiB in all) buffers, GB/s.
     pub copy_gbs_large: f64,
-    /// MLUPs roof in f32: copy_gbs / 72 bytes.
+    /// MLUPs roof in f32: the best way of [`Roof`] on the f32 lattice's working set,
+    /// over 72 bytes.
     pub roof_f32: f64,
-    /// MLUPs roof in f64: copy_gbs / 144 bytes.
+    /// MLUPs roof in f64: the same on the f64 working set, over 144 bytes.
     pub roof_f64: f64,
+    /// The ways of moving the bytes, per precision (f32, f64), GB/s medians.
+    pub roofs: Vec<Roof>,
+    /// Peer MLUPs given on the command line (precision, threads, MLUPs, fraction of
+    /// the roof), for side-by-side runs.
+    pub peers: Vec<PeerRow>,
     /// Results.
     pub rows: Vec<BenchRow>,
 }
@@ -88,10 +140,25 @@ impl std::fmt::Display for BenchReport {
             "CPU benchmark: {} x {} ({} fluid nodes), kernel {}",
             self.nx, self.ny, self.fluid_nodes, self.isa
         )?;
+        for r in &self.roofs {
+            writeln!(
+                f,
+                "roof {} ({} threads, {:.0} MB): copy {:.1}, read + fill {:.1}, streaming copy {:.1} GB/s; best {} {:.1} GB/s = {:.0} MLUPs",
+                r.precision,
+                self.copy_threads,
+                r.bytes as f64 / 1e6,
+                r.copy_gbs,
+                r.read_fill_gbs,
+                r.nt_copy_gbs,
+                r.best,
+                r.best_gbs,
+                if r.precision == "f32" { self.roof_f32 } else { self.roof_f64 }
+            )?;
+        }
         writeln!(
             f,
-            "memory copy ({} threads): {:.1} GB/s at lattice size, {:.1} GB/s large; roof {:.0} MLUPs f32, {:.0} MLUPs f64",
-            self.copy_threads, self.copy_gbs, self.copy_gbs_large, self.roof_f32, self.roof_f64
+            "plain copy at 512 MiB: {:.1} GB/s (beyond the last-level cache where it is smaller)",
+            self.copy_gbs_large
         )?;
         writeln!(
             f,
@@ -109,6 +176,26 @@ impl std::fmt::Display for BenchReport {
                 r.mlups_min,
                 r.mlups_max,
                 100.0 * r.of_roof
+            )?;
+        }
+        for p in &self.peers {
+            writeln!(
+                f,
+                "{:>9} {:>7} {:>6} {:>10.1} {:>10} {:>10} {:>7.0}%   (peer: {})",
+                p.precision,
+                p.threads,
+                "-",
+                p.mlups,
+                "",
+                "",
+                100.0 * p.of_roof,
+                p.name
+            )?;
+        }
+        if self.rows.iter().any(|r| r.of_roof > 1.0) {
+            writeln!(
+                f,
+                "note: a row above 100% means the roof missed a faster way to move the bytes"
             )?;
         }
         Ok(())
@@ -212,12 +299,134 @@ pub fn copy_bandwidth(threads: usize, bytes_per_thread: usize, reps: usize) -> f
     median(&mut v)
 }
 
+/// One cache line of a roof buffer (64-byte aligned, for streaming stores).
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Line([u64; 8]);
+
+/// The ways of [`Roof`], in order: copy, read + fill, streaming copy.
+const WAYS: [&str; 3] = ["copy", "read + fill", "streaming copy"];
+
+/// Copy `src` to `dst` with streaming stores (plain copy off x86_64).
+fn nt_copy(dst: &mut [Line], src: &[Line]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        for (d, s) in dst.iter_mut().zip(src) {
+            // SAFETY: SSE2 is part of x86_64; `Line` is 64-byte aligned.
+            unsafe {
+                let dp = d.0.as_mut_ptr() as *mut __m128i;
+                let sp = s.0.as_ptr() as *const __m128i;
+                for k in 0..4 {
+                    _mm_stream_si128(dp.add(k), _mm_load_si128(sp.add(k)));
+                }
+            }
+        }
+        // SAFETY: no preconditions.
+        unsafe { _mm_sfence() };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    dst.copy_from_slice(src);
+}
+
+/// GB/s (read + written) of each of [`WAYS`] on `threads` threads, each moving its
+/// own `bytes_per_thread` (half read, half written); `reps` samples of each way,
+/// interleaved, about 20 ms per sample; medians.
+pub fn ways_bandwidth(threads: usize, bytes_per_thread: usize, reps: usize) -> [f64; 3] {
+    let n = (bytes_per_thread / 128).max(1);
+    let iters = ((20usize << 20) / (n * 128 * threads)).clamp(1, 10_000);
+    let reps = reps.max(1);
+    let start = std::sync::Barrier::new(threads + 1);
+    let stop = std::sync::Barrier::new(threads + 1);
+    let mut v: [Vec<f64>; 3] = Default::default();
+    std::thread::scope(|s| {
+        for t in 0..threads {
+            let (start, stop) = (&start, &stop);
+            s.spawn(move || {
+                let a: Vec<Line> = (0..n as u64).map(|i| Line([i ^ t as u64; 8])).collect();
+                let mut b = a.clone(); // first touch
+                let mut sink = 0u64;
+                for _ in 0..reps {
+                    for way in 0..WAYS.len() {
+                        start.wait();
+                        for k in 0..iters {
+                            match way {
+                                0 => b.copy_from_slice(&a),
+                                1 => {
+                                    // SAFETY: `Line` is `repr(C)` over `[u64; 8]`.
+                                    let w = unsafe {
+                                        std::slice::from_raw_parts(a.as_ptr() as *const u64, 8 * n)
+                                    };
+                                    let mut acc = [0u64; 8];
+                                    for c in w.chunks_exact(8) {
+                                        for (x, y) in acc.iter_mut().zip(c) {
+                                            *x = x.wrapping_add(*y);
+                                        }
+                                    }
+                                    sink = sink.wrapping_add(acc.iter().sum::<u64>());
+                                    b.fill(Line([k as u64 | 1; 8]));
+                                }
+                                _ => nt_copy(&mut b, &a),
+                            }
+                            std::hint::black_box(&mut b);
+                        }
+                        stop.wait();
+                    }
+                }
+                std::hint::black_box(sink);
+            });
+        }
+        for _ in 0..reps {
+            for vw in v.iter_mut() {
+                start.wait();
+                let t = Instant::now();
+                stop.wait();
+                vw.push((2 * threads * n * 64 * iters) as f64 / t.elapsed().as_secs_f64() / 1e9);
+            }
+        }
+    });
+    v.map(|mut x| median(&mut x))
+}
+
+/// The roof of `precision` from samples of [`ways_bandwidth`] (each `[copy, read +
+/// fill, streaming]`).
+fn roof_of(precision: &str, bytes: usize, samples: &[[f64; 3]]) -> Roof {
+    let med = |k: usize| median(&mut samples.iter().map(|s| s[k]).collect::<Vec<_>>());
+    let m = [
+        med(0),
+        med(1),
+        if cfg!(target_arch = "x86_64") {
+            med(2)
+        } else {
+            0.0
+        },
+    ];
+    let (bi, best) = m.iter().enumerate().fold(
+        (0, 0.0),
+        |acc, (i, v)| if *v > acc.1 { (i, *v) } else { acc },
+    );
+    Roof {
+        precision: precision.into(),
+        bytes,
+        copy_gbs: m[0],
+        read_fill_gbs: m[1],
+        nt_copy_gbs: m[2],
+        best_gbs: best,
+        best: WAYS[bi].into(),
+    }
+}
+
 /// Measure MLUPs of `domain` for f32 and f64 at each thread count of `opts`, and the
 /// copy roof in the same run. Repetitions of all configurations are interleaved, so
 /// that load from elsewhere on the machine hits them alike.
 pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
     let tmax = opts.threads.iter().cloned().max().unwrap_or(1).max(1);
     let lattice_bytes = 2 * 9 * 4 * domain.nx * domain.ny;
+    let sizes = [lattice_bytes, 2 * lattice_bytes];
+    let mut ways: [Vec<[f64; 3]>; 2] = Default::default();
+    for (w, b) in ways.iter_mut().zip(sizes) {
+        w.push(ways_bandwidth(tmax, b / tmax, 3));
+    }
     let mut copy = vec![copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 5)];
     let copy_gbs_large = copy_bandwidth(tmax, (256 << 20) / tmax, 5);
     let fluid = domain.fluid_nodes() as f64;
@@ -249,9 +458,19 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
                 .push(fluid * c.steps as f64 / t.elapsed().as_secs_f64() / 1e6);
         }
         copy.push(copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 1));
+        for (w, b) in ways.iter_mut().zip(sizes) {
+            w.push(ways_bandwidth(tmax, b / tmax, 1));
+        }
     }
     let copy_gbs = median(&mut copy);
-    let (roof_f32, roof_f64) = (copy_gbs * 1e3 / 72.0, copy_gbs * 1e3 / 144.0);
+    let roofs = vec![
+        roof_of("f32", sizes[0], &ways[0]),
+        roof_of("f64", sizes[1], &ways[1]),
+    ];
+    let (roof_f32, roof_f64) = (
+        roofs[0].best_gbs * 1e3 / 72.0,
+        roofs[1].best_gbs * 1e3 / 144.0,
+    );
     let rows = cfgs
         .into_iter()
         .map(|mut c| {
@@ -275,6 +494,17 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
             }
         })
         .collect();
+    let peers = opts
+        .peers
+        .iter()
+        .map(|(name, p, t, m)| PeerRow {
+            name: name.clone(),
+            precision: p.clone(),
+            threads: *t,
+            mlups: *m,
+            of_roof: m / if p == "f64" { roof_f64 } else { roof_f32 },
+        })
+        .collect();
     BenchReport {
         nx: domain.nx,
         ny: domain.ny,
@@ -285,6 +515,8 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
         copy_gbs_large,
         roof_f32,
         roof_f64,
+        roofs,
+        peers,
         rows,
     }
 }
@@ -317,7 +549,9 @@ mod profile {
             let (c0, c1) = b.conv.split_at_mut(1);
             let t = Instant::now();
             for _ in 0..n {
-                super::super::boundary::boundary(&b.plan, src, dst, &c0[0], &mut c1[0], &b.cp, None);
+                super::super::boundary::boundary(
+                    &b.plan, src, dst, &c0[0], &mut c1[0], &b.cp, None,
+                );
             }
             let bnd = t.elapsed().as_secs_f64() / n as f64;
             let _ = Q;
