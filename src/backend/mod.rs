@@ -123,6 +123,16 @@ pub trait Backend {
     fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]);
     /// Interpolate the fluid at each point of `stencils` from the current state.
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe>;
+    /// The stability check of the current state: the first fluid node (index order)
+    /// with a NaN, `|rho - 1| > rho_band` or a Mach number above `max_mach`
+    /// (infinite: none), as [`crate::run::health::check_limits`] finds it on
+    /// [`Backend::fields`]. The default does exactly that; the GPU backend reduces on
+    /// the device and reads back a few numbers instead of the fields, with the same
+    /// answer.
+    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::run::Breach> {
+        let f = self.fields();
+        crate::run::health::check_limits(self.domain(), &f, rho_band, max_mach)
+    }
     /// Host threads [`Backend::host_run`] spreads work over (1: serial).
     fn host_threads(&self) -> usize {
         1

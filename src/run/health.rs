@@ -1,4 +1,7 @@
-//! Stability checks: NaN anywhere, or a density outside the sane band.
+//! Stability checks: NaN anywhere, a density outside the sane band, or (where a limit
+//! is given) a lattice Mach number above it. [`node_breach`] is the per-node rule;
+//! [`check_limits`] applies it node by node in index order (the GPU backend's
+//! reduction reports the same first node, see `Backend::health`).
 
 use crate::domain::{Domain, Fields};
 
@@ -19,16 +22,32 @@ pub struct Breach {
 
 /// Check every fluid node; `None` when all are finite with |rho - 1| <= band.
 pub fn check(domain: &Domain, f: &Fields, band: f64) -> Option<Breach> {
+    check_limits(domain, f, band, f64::INFINITY)
+}
+
+/// Which invariant one node's `drho`, `u` break, if any, in the order NaN, density
+/// band, Mach number `|u| / cs > max_mach` (infinite: no Mach limit).
+pub fn node_breach(d: f64, ux: f64, uy: f64, band: f64, max_mach: f64) -> Option<String> {
+    if !(d.is_finite() && ux.is_finite() && uy.is_finite()) {
+        Some("NaN or infinity in rho or u".to_string())
+    } else if d.abs() > band {
+        Some(format!("rho outside [{}, {}]", 1.0 - band, 1.0 + band))
+    } else if crate::lattice::units::mach(ux.hypot(uy)) > max_mach {
+        Some(format!("Mach number above {max_mach}"))
+    } else {
+        None
+    }
+}
+
+/// [`check`] with a Mach limit: the first fluid node (in index order) that
+/// [`node_breach`] flags.
+pub fn check_limits(domain: &Domain, f: &Fields, band: f64, max_mach: f64) -> Option<Breach> {
     for n in 0..domain.nx * domain.ny {
         if domain.solid[n] {
             continue;
         }
         let (d, ux, uy) = (f.drho[n], f.ux[n], f.uy[n]);
-        let invariant = if !(d.is_finite() && ux.is_finite() && uy.is_finite()) {
-            "NaN or infinity in rho or u".to_string()
-        } else if d.abs() > band {
-            format!("rho outside [{}, {}]", 1.0 - band, 1.0 + band)
-        } else {
+        let Some(invariant) = node_breach(d, ux, uy, band, max_mach) else {
             continue;
         };
         return Some(Breach {

@@ -201,8 +201,10 @@ pub fn run(
             }
         }
         step_s += t0.elapsed().as_secs_f64();
+        // the check on the backend (a reduction on the GPU; no Mach limit here)
+        let breach = backend.health(band, f64::INFINITY);
         fields = backend.fields();
-        if let Some(b) = health::check(&res.domain, &fields, band) {
+        if let Some(b) = breach {
             // Go back to the last good state and find the exact step that broke.
             let now = backend.steps_done();
             restore(backend, &mut caps, &good);
@@ -327,7 +329,7 @@ fn restore(backend: &mut dyn Backend, caps: &mut Option<CapsuleRun>, good: &Good
 fn find_first_bad(
     backend: &mut dyn Backend,
     caps: &mut Option<CapsuleRun>,
-    res: &Resolved,
+    _res: &Resolved,
     band: f64,
     until: u64,
     good: &mut Good,
@@ -337,10 +339,10 @@ fn find_first_bad(
             Some(c) => c.step(backend).ok()?,
             None => backend.step(1),
         }
-        let f = backend.fields();
-        if let Some(b) = health::check(&res.domain, &f, band) {
+        if let Some(b) = backend.health(band, f64::INFINITY) {
             return Some((backend.steps_done(), b));
         }
+        let f = backend.fields();
         *good = Good {
             state: backend.save_state(),
             fields: f,

@@ -178,7 +178,7 @@ fn copy_roof(b: &GpuBackend, target_s: f64) -> f64 {
             enc.copy_buffer_to_buffer(s, 0, d, 0, size);
         }
         let t = Instant::now();
-        b.queue.submit(Some(enc.finish()));
+        b.submit(enc.finish());
         b.wait();
         t.elapsed().as_secs_f64()
     };
@@ -202,7 +202,7 @@ fn pass_wall(b: &mut GpuBackend, kernel: Kernel, count: u32, target_s: f64) -> f
             }
         }
         let t = Instant::now();
-        b.queue.submit(Some(enc.finish()));
+        b.submit(enc.finish());
         b.wait();
         t.elapsed().as_secs_f64()
     };

@@ -27,6 +27,7 @@
 
 pub mod adapter;
 pub mod bench;
+pub mod health;
 pub mod params;
 
 pub use adapter::{
@@ -175,6 +176,35 @@ pub struct GpuBackend {
     pub(crate) prev_touched: Vec<u32>,
     in_flight: std::collections::VecDeque<wgpu::SubmissionIndex>,
     staging: std::cell::RefCell<Option<wgpu::Buffer>>,
+    health: health::Health,
+    stats: std::cell::Cell<QueueStats>,
+}
+
+/// What the backend asked of the queue so far: what a step costs in driver
+/// round trips, apart from the kernels (`capflow bench --backend gpu` reports it per
+/// step).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct QueueStats {
+    /// Command buffers submitted (`queue.submit` calls).
+    pub submits: u64,
+    /// Times the host blocked on the device (readbacks, bounded queue depth).
+    pub waits: u64,
+    /// Bytes written to device buffers from the host.
+    pub bytes_up: u64,
+    /// Bytes read back to the host.
+    pub bytes_down: u64,
+}
+
+impl QueueStats {
+    /// The difference `self - earlier`.
+    pub fn since(&self, earlier: &QueueStats) -> QueueStats {
+        QueueStats {
+            submits: self.submits - earlier.submits,
+            waits: self.waits - earlier.waits,
+            bytes_up: self.bytes_up - earlier.bytes_up,
+            bytes_down: self.bytes_down - earlier.bytes_down,
+        }
+    }
 }
 
 fn storage(
@@ -455,6 +485,7 @@ impl GpuBackend {
             &mk,
             &out,
         );
+        let health = health::Health::new(&device, &out);
         Ok(Self {
             domain: domain.clone(),
             device,
@@ -479,6 +510,8 @@ impl GpuBackend {
             prev_touched: Vec::new(),
             in_flight: Default::default(),
             staging: Default::default(),
+            health,
+            stats: Default::default(),
         })
     }
 
@@ -488,6 +521,7 @@ impl GpuBackend {
     }
 
     fn rebind(&mut self) {
+        self.health.rebind(&self.device, &self.out);
         self.bind = make_bind(
             &self.device,
             &self.layout,
@@ -543,7 +577,50 @@ impl GpuBackend {
     /// Block until the queue is idle.
     pub fn wait(&self) {
         // (stale entries of `in_flight` are harmless: waiting on a finished submit returns)
+        self.count(|s| s.waits += 1);
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
+    }
+
+    /// Queue use so far (submits, waits, bytes each way).
+    pub fn queue_stats(&self) -> QueueStats {
+        self.stats.get()
+    }
+
+    fn count(&self, f: impl FnOnce(&mut QueueStats)) {
+        let mut s = self.stats.get();
+        f(&mut s);
+        self.stats.set(s);
+    }
+
+    /// Submit one command buffer (counted).
+    pub(crate) fn submit(&self, cb: wgpu::CommandBuffer) -> wgpu::SubmissionIndex {
+        self.count(|s| s.submits += 1);
+        self.queue.submit(Some(cb))
+    }
+
+    /// Write `data` to the start of `buf` (counted; lands before the next submit).
+    pub(crate) fn upload(&self, buf: &wgpu::Buffer, data: &[u8]) {
+        self.count(|s| s.bytes_up += data.len() as u64);
+        self.queue.write_buffer(buf, 0, data);
+    }
+
+    /// Read the f32 words at `idx` of `buf` (one submit + wait, 4 bytes each).
+    pub(crate) fn read_words(&self, buf: &wgpu::Buffer, idx: &[u32]) -> Vec<f32> {
+        let bytes = 4 * idx.len() as u64;
+        let tmp = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("words"),
+            size: bytes.max(4),
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.encoder();
+        for (k, i) in idx.iter().enumerate() {
+            enc.copy_buffer_to_buffer(buf, 4 * *i as u64, &tmp, 4 * k as u64, 4);
+        }
+        let b = self.read_back(enc, &tmp, bytes);
+        bytemuck::cast_slice(&b[..bytes as usize]).to_vec()
     }
 
     /// Copy `bytes` from the start of `buf` back to the host (one submit + wait).
@@ -567,7 +644,8 @@ impl GpuBackend {
         }
         let staging = cache.as_ref().unwrap();
         encoder.copy_buffer_to_buffer(buf, 0, staging, 0, bytes);
-        self.queue.submit(Some(encoder.finish()));
+        self.count(|s| s.bytes_down += bytes);
+        self.submit(encoder.finish());
         let slice = staging.slice(..bytes);
         slice.map_async(wgpu::MapMode::Read, |_| {});
         self.wait();
@@ -585,8 +663,7 @@ impl GpuBackend {
         let v = on as u32;
         if self.params.use_force != v {
             self.params.use_force = v;
-            self.queue
-                .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+            self.upload(&self.params_buf, bytemuck::bytes_of(&self.params));
         }
     }
 
@@ -617,8 +694,7 @@ impl GpuBackend {
         if rebind {
             self.rebind();
         }
-        self.queue
-            .write_buffer(&self.mk, 0, bytemuck::cast_slice(words));
+        self.upload(&self.mk, bytemuck::cast_slice(words));
     }
 
     /// Pack marker data; `with_inverse` adds the spreading gather map (and, for it,
@@ -735,7 +811,7 @@ impl GpuBackend {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
             self.record_kernel(&mut pass, Kernel::Spread, n_touched);
         }
-        self.queue.submit(Some(enc.finish()));
+        self.submit(enc.finish());
     }
 
     fn interpolate_impl(&mut self, kind: u32, st: &Stencils, points: &[[f64; 2]]) -> Vec<Probe> {
@@ -814,7 +890,7 @@ impl GpuBackend {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
             self.record_kernel(&mut pass, k, count);
         }
-        self.queue.submit(Some(enc.finish()));
+        self.submit(enc.finish());
         self.wait();
     }
 
@@ -841,11 +917,9 @@ impl GpuBackend {
     #[doc(hidden)]
     pub fn upload_raw(&mut self, g: &[f32], conv: &[f32]) {
         assert_eq!(g.len(), Q * self.params.nodes as usize);
-        self.queue
-            .write_buffer(&self.g[self.cur], 0, bytemuck::cast_slice(g));
+        self.upload(&self.g[self.cur], bytemuck::cast_slice(g));
         if !conv.is_empty() {
-            self.queue
-                .write_buffer(&self.conv, 0, bytemuck::cast_slice(conv));
+            self.upload(&self.conv, bytemuck::cast_slice(conv));
         }
         self.wait();
     }
@@ -854,8 +928,7 @@ impl GpuBackend {
     #[doc(hidden)]
     pub fn upload_force_field(&mut self, f: &[f32]) {
         assert_eq!(f.len(), 2 * self.params.nodes as usize);
-        self.queue
-            .write_buffer(&self.force, 0, bytemuck::cast_slice(f));
+        self.upload(&self.force, bytemuck::cast_slice(f));
         self.set_use_force(true);
         self.wait();
     }
@@ -1055,11 +1128,12 @@ impl Backend for GpuBackend {
                     self.cur ^= 1;
                 }
             }
-            let idx = self.queue.submit(Some(enc.finish()));
+            let idx = self.submit(enc.finish());
             // Bound the work in flight (and the host running ahead) to a few submits.
             self.in_flight.push_back(idx);
             if self.in_flight.len() > MAX_IN_FLIGHT {
                 let old = self.in_flight.pop_front().unwrap();
+                self.count(|s| s.waits += 1);
                 let _ = self.device.poll(wgpu::PollType::Wait {
                     submission_index: Some(old),
                     timeout: None,
@@ -1117,5 +1191,9 @@ impl Backend for GpuBackend {
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
         self.interpolate_impl(0, stencils, &[])
+    }
+
+    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::run::Breach> {
+        self.health_on_device(rho_band, max_mach)
     }
 }
