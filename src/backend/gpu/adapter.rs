@@ -145,6 +145,31 @@ pub fn vulkan_adapters() -> Vec<wgpu::Adapter> {
     v
 }
 
+/// The APIs the GPU backend runs on: Vulkan, Metal (macOS), DX12 (Windows); each is
+/// compiled in only on its platforms, so this is Vulkan alone on Linux.
+pub const COMPUTE_BACKENDS: wgpu::Backends = wgpu::Backends::VULKAN
+    .union(wgpu::Backends::METAL)
+    .union(wgpu::Backends::DX12);
+
+/// Adapters of [`COMPUTE_BACKENDS`], best first: by device type as
+/// [`vulkan_adapters`], then the platform's own API (Metal, then Vulkan, then DX12; a
+/// Windows GPU is listed by both Vulkan and DX12).
+pub fn compute_adapters() -> Vec<wgpu::Adapter> {
+    let inst = instance(COMPUTE_BACKENDS);
+    let mut v = pollster::block_on(inst.enumerate_adapters(COMPUTE_BACKENDS));
+    let api = |b: wgpu::Backend| match b {
+        wgpu::Backend::Metal => 0,
+        wgpu::Backend::Vulkan => 1,
+        wgpu::Backend::Dx12 => 2,
+        _ => 3,
+    };
+    v.sort_by_key(|a| {
+        let i = a.get_info();
+        (rank(&i), api(i.backend))
+    });
+    v
+}
+
 fn rank(info: &wgpu::AdapterInfo) -> u8 {
     match info.device_type {
         wgpu::DeviceType::DiscreteGpu => 0,
@@ -155,9 +180,9 @@ fn rank(info: &wgpu::AdapterInfo) -> u8 {
     }
 }
 
-/// Every adapter found (Vulkan first, then GL), for `capflow info`.
+/// Every adapter found (Vulkan, Metal, DX12 first, then GL), for `capflow info`.
 pub fn list_adapters() -> Vec<AdapterSummary> {
-    let mut out: Vec<AdapterSummary> = vulkan_adapters().iter().map(AdapterSummary::of).collect();
+    let mut out: Vec<AdapterSummary> = compute_adapters().iter().map(AdapterSummary::of).collect();
     let inst = instance(wgpu::Backends::GL);
     for a in pollster::block_on(inst.enumerate_adapters(wgpu::Backends::GL)) {
         out.push(AdapterSummary::of(&a));
@@ -199,7 +224,7 @@ pub fn select(kind: BackendKind) -> Result<Selection, GpuError> {
             reason: "CPU backend: requested with --backend cpu.".into(),
         }),
         BackendKind::Auto => {
-            let adapters = vulkan_adapters();
+            let adapters = compute_adapters();
             if let Some(a) = adapters.iter().find(|a| is_hardware(&a.get_info())) {
                 let s = AdapterSummary::of(a);
                 let reason = format!(
@@ -213,7 +238,7 @@ pub fn select(kind: BackendKind) -> Result<Selection, GpuError> {
                 });
             }
             let why = if adapters.is_empty() {
-                "no Vulkan adapter was found".to_string()
+                "no Vulkan, Metal or DX12 adapter was found".to_string()
             } else {
                 let names: Vec<String> = adapters
                     .iter()
@@ -236,7 +261,7 @@ pub fn select(kind: BackendKind) -> Result<Selection, GpuError> {
             })
         }
         BackendKind::Gpu => {
-            let adapters = vulkan_adapters();
+            let adapters = compute_adapters();
             match adapters.into_iter().next() {
                 Some(a) => {
                     let s = AdapterSummary::of(&a);
@@ -279,7 +304,7 @@ pub fn describe_adapters() -> String {
     }
     let mut s = String::from("GPU adapters:\n");
     for (k, a) in list.iter().enumerate() {
-        let note = if a.backend != "Vulkan" {
+        let note = if a.backend == "Gl" {
             " (not used: GL fallback)"
         } else if !a.hardware {
             " (software: used only with --backend gpu)"
