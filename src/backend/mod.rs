@@ -133,6 +133,23 @@ pub trait Backend {
         let f = self.fields();
         crate::run::health::check_limits(self.domain(), &f, rho_band, max_mach)
     }
+    /// One coupled step as the membrane side needs it: set the marker forces (as
+    /// [`Backend::set_marker_forces`]), advance `n` steps, then interpolate at `probe`
+    /// on the new state. The default makes exactly those three calls; the GPU backend
+    /// records all of it in one submission with one upload and one readback (the one
+    /// synchronous wait a coupled step cannot avoid: the next forces depend on these
+    /// velocities).
+    fn coupled_step(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        probe: &Stencils,
+    ) -> Vec<Probe> {
+        self.set_marker_forces(spread, forces);
+        self.step(n);
+        self.interpolate(probe)
+    }
     /// Host threads [`Backend::host_run`] spreads work over (1: serial).
     fn host_threads(&self) -> usize {
         1

@@ -1,7 +1,7 @@
 //! The `dynamic` coupling's step (see the parent module's docs for the scheme and
 //! why each detail is there).
 
-use super::{stencils, sum, CapsuleSystem, DirectForcing, StepForces, DT};
+use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
 use crate::backend::{Backend, Probe, Stencils};
 use crate::domain::Domain;
 use crate::ib::{gather_range, prefix, spread};
@@ -31,39 +31,22 @@ pub fn dynamic_step(
     let caps = &mut sys.capsules;
     let n_tot: usize = caps.iter().map(|c| c.nv()).sum();
     // 1. points: markers (all capsules), then vertices, then probes
-    let mut markers: Vec<[f64; 2]> = Vec::with_capacity(n_tot);
-    let mut lengths: Vec<f64> = Vec::with_capacity(n_tot);
-    for c in caps.iter() {
-        markers.extend(c.markers());
-        lengths.extend(c.element_normals().iter().map(|(_, l)| *l));
-    }
-    let mut pts: Vec<[f64; 2]> = Vec::with_capacity(3 * n_tot);
-    if !newton {
-        pts.extend_from_slice(&markers);
-    }
-    for c in caps.iter() {
-        pts.extend_from_slice(&c.x);
-    }
+    let (markers, lengths, pts) = points(caps, &p, newton);
     let jump = p.hydrodynamic && p.traction == Traction::Jump;
-    if p.hydrodynamic {
-        for c in caps.iter() {
-            pts.extend(c.probe_points(p.probe_distance));
-        }
-    }
-    if jump {
-        for c in caps.iter() {
-            pts.extend(c.probe_points(-p.probe_distance));
-        }
-    }
     // 2. interpolate. Newton: the lattice's own velocity u = (sum f e + F/2)/rho with
     //    the force the fluid is under, the previous marker force included; nothing is
     //    needed at the markers, whose stencils are built apart (they only spread).
     //    Length: the previous marker force cleared first, one set for all points.
     let (spread_st, st, probes) = if newton {
-        let sm = stencils(sys.kernel, &markers, backend)?;
-        let st = stencils(sys.kernel, &pts, backend)?;
-        let probes = backend.interpolate(&st);
-        (sm, st, probes)
+        match sys.prefetched.take() {
+            Some(pre) if pre.at == backend.steps_done() => (pre.markers, pre.points, pre.probes),
+            _ => {
+                let sm = stencils(sys.kernel, &markers, backend)?;
+                let st = stencils(sys.kernel, &pts, backend)?;
+                let probes = backend.interpolate(&st);
+                (sm, st, probes)
+            }
+        }
     } else {
         let st = stencils(sys.kernel, &pts, backend)?;
         backend.set_marker_forces(&no_stencils(), &[]);
@@ -178,11 +161,70 @@ pub fn dynamic_step(
     }
     sys.last = last;
     sys.check_all()?;
-    backend.set_marker_forces(&spread_st, &fm);
+    // Newton: the next step's stencils from X(t+1) now, so that its interpolation
+    // rides in one backend call with this step's spreading and fluid step (where they
+    // cannot be built, the next step builds them again and reports why)
+    let next = if newton {
+        let (m, _, pts) = points(&sys.capsules, &p, true);
+        stencils(sys.kernel, &m, backend)
+            .and_then(|sm| Ok((sm, stencils(sys.kernel, &pts, backend)?)))
+            .ok()
+    } else {
+        None
+    };
+    match next {
+        Some((markers, points)) => {
+            let probes = backend.coupled_step(&spread_st, &fm, 1, &points);
+            sys.prefetched = Some(Prefetch {
+                at: backend.steps_done(),
+                markers,
+                points,
+                probes,
+            });
+        }
+        None => {
+            backend.set_marker_forces(&spread_st, &fm);
+            backend.step(1);
+        }
+    }
     sys.prev_spread = Some((spread_st, fm));
-    backend.step(1);
     sys.steps += 1;
     Ok(())
+}
+
+/// The marker points (element midpoints, all capsules), the element lengths, and the
+/// interpolation points: markers (not for `newton`), vertices, outer probes (if
+/// hydrodynamic), inner probes (jump traction).
+fn points(
+    caps: &[crate::membrane::capsule::Capsule],
+    p: &crate::membrane::params::MembraneParams,
+    newton: bool,
+) -> (Vec<[f64; 2]>, Vec<f64>, Vec<[f64; 2]>) {
+    let n_tot: usize = caps.iter().map(|c| c.nv()).sum();
+    let mut markers: Vec<[f64; 2]> = Vec::with_capacity(n_tot);
+    let mut lengths: Vec<f64> = Vec::with_capacity(n_tot);
+    for c in caps.iter() {
+        markers.extend(c.markers());
+        lengths.extend(c.element_normals().iter().map(|(_, l)| *l));
+    }
+    let mut pts: Vec<[f64; 2]> = Vec::with_capacity(3 * n_tot);
+    if !newton {
+        pts.extend_from_slice(&markers);
+    }
+    for c in caps.iter() {
+        pts.extend_from_slice(&c.x);
+    }
+    if p.hydrodynamic {
+        for c in caps.iter() {
+            pts.extend(c.probe_points(p.probe_distance));
+        }
+    }
+    if p.hydrodynamic && p.traction == Traction::Jump {
+        for c in caps.iter() {
+            pts.extend(c.probe_points(-p.probe_distance));
+        }
+    }
+    (markers, lengths, pts)
 }
 
 /// `I_v (S F - S_prev F_prev)`: the change, read at the points `vertices` of `vst`, of the

@@ -222,6 +222,25 @@ pub struct CapsuleSystem {
     /// touched (and zeroed again after use).
     scratch: Vec<[f64; 2]>,
     steps: u64,
+    /// `Newton`: the next step's stencils, built from X(t+1) before this step's fluid
+    /// step, and the fluid read at them right after it, in one backend call
+    /// ([`Backend::coupled_step`]: one submission and one readback on the GPU). Used by
+    /// the next step while the backend is still at `Prefetch::at` steps; the same
+    /// calls on the same state as building and reading them then.
+    prefetched: Option<Prefetch>,
+}
+
+/// See [`CapsuleSystem::prefetched`].
+#[derive(Debug, Clone)]
+pub(super) struct Prefetch {
+    /// Backend steps when read.
+    pub at: u64,
+    /// Marker stencils (spreading).
+    pub markers: Stencils,
+    /// Vertex and probe stencils (interpolation).
+    pub points: Stencils,
+    /// The fluid at `points`.
+    pub probes: Vec<crate::backend::Probe>,
 }
 
 pub(super) fn sum(v: &[[f64; 2]]) -> [f64; 2] {
@@ -249,6 +268,7 @@ impl CapsuleSystem {
             prev_spread: None,
             scratch: Vec::new(),
             steps: 0,
+            prefetched: None,
         }
     }
 
@@ -257,6 +277,7 @@ impl CapsuleSystem {
     /// subtract the half-force of a force that is no longer in the lattice.
     pub fn marker_forces_cleared(&mut self) {
         self.prev_spread = None;
+        self.prefetched = None;
     }
 
     /// Put back into `backend` the marker forces this system last set (or clear them):
@@ -290,6 +311,7 @@ impl CapsuleSystem {
     /// periodic edge by one lattice length back inside (mechanics unchanged; the
     /// stencils wrap anyway, this only keeps coordinates and outputs in range).
     pub fn wrap_periodic(&mut self, domain: &Domain) {
+        self.prefetched = None;
         let px = domain.edge(Side::Left) == EdgeBc::Periodic;
         let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
         let (lx, ly) = (domain.nx as f64, domain.ny as f64);
