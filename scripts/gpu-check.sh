@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
 # One-shot GPU check for a machine with a real GPU (or lavapipe): builds, runs the
 # kernel-vs-CPU comparison tests and the whole-run tests with CI=1 (so a missing
-# adapter FAILS instead of skipping), then the GPU benchmark (incl. 1500 x 500), and
-# prints a short table. Usage: scripts/gpu-check.sh [out_dir]   (default target/gpu-check)
+# adapter FAILS instead of skipping), then the GPU benchmark (incl. 1500 x 500), the
+# capsule overhead and a short run of the paper's l/d = 5, r/d = 0.75 scene at l = 500,
+# and prints a table ready for BENCHMARKS.md.
+# Usage: scripts/gpu-check.sh [out_dir]   (default target/gpu-check)
+# PAPER_STEPS (default 2000) sets the length of the paper-scene run; GPU_CHECK_L
+# (default 500) the lattice height of the bench and the paper scene (smoke tests).
+# SKIP_TESTS=1 runs only the measurements.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-target/gpu-check}"
@@ -24,17 +29,41 @@ run_tests() { # name, cargo test args...
         echo "FAIL $name (see $OUT/$name.log)"; status=1
     fi
 }
+if [ "${SKIP_TESTS:-0}" != 1 ]; then
 echo "== tests"
 run_tests naga_layout --lib backend::gpu
 run_tests kernels --test gpu_kernels
 run_tests scenes --test gpu_scenes
+run_tests health --test gpu_health
+run_tests coupled_step --test coupled_step
+fi
 
 echo "== benchmark"
-if CAPFLOW_BENCH_JSON="$OUT/bench.json" cargo test --release --test gpu_bench bench_full \
+if [ "${SKIP_TESTS:-0}" = 1 ]; then :; elif CAPFLOW_BENCH_JSON="$OUT/bench.json" cargo test --release --test gpu_bench bench_full \
         -- --ignored --nocapture >"$OUT/bench.log" 2>&1; then
     echo "PASS bench (JSON: $OUT/bench.json)"
 else
     echo "FAIL bench (see $OUT/bench.log)"; status=1
+fi
+
+echo "== capflow bench --backend gpu (1500 x 500 expansion, capsule overhead)"
+BIN=target/release/capflow
+L=${GPU_CHECK_L:-500}
+if "$BIN" bench --backend gpu --l "$L" --json "$OUT/gpu-bench.json" >"$OUT/cli-bench.log" 2>&1; then
+    echo "PASS cli bench"
+else
+    echo "FAIL cli bench (see $OUT/cli-bench.log)"; status=1
+fi
+echo "== paper scene l/d = 5, r/d = 0.75, one capsule, l = 500"
+SCENE=cases/paper/ld5.0_rd0.75_one.toml
+STEPS=${PAPER_STEPS:-2000}
+# t* of STEPS steps at l = 500 (u_max from the scene's Re), from a dry resolve
+rm -rf "$OUT/paper"
+if "$BIN" run "$SCENE" --backend gpu --l "$L" \
+        --until "$(python3 -c "d = $L / 5; print($STEPS * (0.1 / 6 / d) / d)")" --out "$OUT/paper" --quiet >"$OUT/paper.log" 2>&1; then
+    echo "PASS paper scene"
+else
+    echo "FAIL paper scene (see $OUT/paper.log)"; status=1
 fi
 
 echo
@@ -47,5 +76,41 @@ grep -h "perturbed kernel caught" "$OUT/kernels.log" | cut -c1-160 || true
 echo "-- whole runs (2000 steps, tolerance 1e-4 vs CPU f32)"
 grep -hE "after 2000 steps" "$OUT/scenes.log" | grep -v perturbed | cut -c1-200 || true
 echo "-- benchmark"
-sed -n '/^GPU benchmark on/,/hiding it by/p' "$OUT/bench.log" || true
+sed -n '/^GPU benchmark on/,/per coupled step/p' "$OUT/bench.log" || true
+echo
+echo "-- table for BENCHMARKS.md"
+python3 - "$OUT" <<'PY' || true
+import json, re, sys, pathlib
+out = pathlib.Path(sys.argv[1])
+b = json.loads((out / "gpu-bench.json").read_text())
+s = [x for x in b["sizes"] if (x["nx"], x["ny"]) == (1500, 500)] or b["sizes"][-1:]
+s = s[0]
+log = (out / "cli-bench.log").read_text()
+caps = dict((int(n), float(r)) for n, r in re.findall(r"^\s+(\d+)\s+\d+\s+[\d.]+\s+([\d.]+)x", log, re.M))
+try:
+    summ = json.loads((out / "paper" / "summary.json").read_text())
+    per_t = summ["step_s"] / summ["t_star"]
+    paper = f"{per_t:.0f} s of stepping per t* ({summ['steps']} steps, {summ['wall_s']:.1f} s wall incl. start-up and output)"
+except Exception as e:
+    paper = f"not measured ({e})"
+name = b["adapter"]["name"]
+ok = lambda v, goal: "met" if v else f"NOT met (goal {goal})"
+print(f"| GPU | {name} ({b['adapter']['backend']} / {b['adapter']['device_type']}) |")
+print("|---|---|")
+print(f"| fluid-only, {s['nx']} x {s['ny']} | {s['mlups']:.0f} MLUPs, {s['step_us']:.1f} us/step, "
+      f"{100 * s['roof_fraction']:.0f}% of the device copy roof ({s['copy_roof_gbps']:.0f} GB/s): "
+      f"{ok(s['roof_fraction'] >= 0.8, '>= 80%')} |")
+print(f"| queue per fluid-only step | {s['submits_per_step']:.3f} submissions, {s['waits_per_step']:.3f} waits |")
+print(f"| health check | {s['health_us']:.0f} us, {s['health_bytes_down']} B read back (full fields: {s['fields_us']:.0f} us, {s['fields_bytes_down']} B) |")
+for n in (1, 3):
+    if n in caps:
+        print(f"| {n} capsule(s) / fluid-only | {caps[n]:.2f}x: {ok(caps[n] <= 1.3, '<= 1.3x')} |")
+r = b.get("round_trip")
+if r:
+    q = r["coupled_queue"]
+    print(f"| per coupled step | {q['submits']} submission(s), {q['waits']} wait(s), {q['bytes_up']} B up, {q['bytes_down']} B down |")
+print(f"| paper l/d = 5, r/d = 0.75, one capsule, l = 500 | {paper} |")
+print("| per-kernel (" + ("timestamps" if b["timestamps"] else "wall clock") + ") | "
+      + ", ".join(f"{p['kernel']} {p['us']:.1f} us" for p in s["passes"]) + " |")
+PY
 exit $status

@@ -70,6 +70,20 @@ pub struct SizeResult {
     pub fused_mlups: f64,
     /// Per-pass times.
     pub passes: Vec<PassTime>,
+    /// Queue submissions per fluid-only step (`step(n)` batches
+    /// `STEPS_PER_SUBMIT` steps per submission).
+    pub submits_per_step: f64,
+    /// Host waits per fluid-only step (bounding the work in flight).
+    pub waits_per_step: f64,
+    /// The stability check (`Backend::health`, a reduction): microseconds and bytes
+    /// read back.
+    pub health_us: f64,
+    /// Bytes the check reads back.
+    pub health_bytes_down: u64,
+    /// The full-field readback (`fields()`) it replaces: microseconds and bytes.
+    pub fields_us: f64,
+    /// Bytes `fields()` reads back.
+    pub fields_bytes_down: u64,
 }
 
 /// The coupling round trip capsules need each step.
@@ -96,6 +110,12 @@ pub struct RoundTrip {
     /// Hiding the round trip by several fluid steps per coupling: (fluid steps per
     /// round trip, microseconds per fluid step).
     pub amortized: Vec<(u64, f64)>,
+    /// Queue use per coupled step through `Backend::coupled_step` (what the capsule
+    /// coupling calls): submissions, waits, bytes up and down.
+    pub coupled_queue: super::QueueStats,
+    /// The same through the three separate calls (set_marker_forces, step,
+    /// interpolate), for comparison.
+    pub separate_queue: super::QueueStats,
 }
 
 /// Everything `capflow bench --backend gpu` reports.
@@ -151,7 +171,8 @@ pub fn bench_domain(nx: usize, ny: usize) -> Domain {
     dom
 }
 
-fn time_steps(b: &mut GpuBackend, target_s: f64) -> (u64, f64) {
+/// Steps timed, seconds per step, and the queue use of those steps.
+fn time_steps(b: &mut GpuBackend, target_s: f64) -> (u64, f64, super::QueueStats) {
     b.step(4);
     b.wait();
     let t = Instant::now();
@@ -159,10 +180,28 @@ fn time_steps(b: &mut GpuBackend, target_s: f64) -> (u64, f64) {
     b.wait();
     let one = t.elapsed().as_secs_f64() / STEPS_PER_SUBMIT as f64;
     let steps = ((target_s / one.max(1e-7)) as u64).clamp(STEPS_PER_SUBMIT, 200_000);
+    let s0 = b.queue_stats();
     let t = Instant::now();
     b.step(steps);
+    let q = b.queue_stats().since(&s0);
     b.wait();
-    (steps, t.elapsed().as_secs_f64() / steps as f64)
+    (steps, t.elapsed().as_secs_f64() / steps as f64, q)
+}
+
+/// Microseconds and bytes read back of `f` on `b`, median of 5.
+fn time_readback<T>(b: &mut GpuBackend, f: impl Fn(&mut GpuBackend) -> T) -> (f64, u64) {
+    let mut v = Vec::new();
+    let mut bytes = 0;
+    for _ in 0..5 {
+        b.wait();
+        let s0 = b.queue_stats();
+        let t = Instant::now();
+        let _ = f(b);
+        v.push(t.elapsed().as_secs_f64() * 1e6);
+        bytes = b.queue_stats().since(&s0).bytes_down;
+    }
+    v.sort_by(f64::total_cmp);
+    (v[2], bytes)
 }
 
 fn copy_roof(b: &GpuBackend, target_s: f64) -> f64 {
@@ -288,7 +327,7 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
     for (k, &(nx, ny)) in opts.sizes.iter().enumerate() {
         let d = bench_domain(nx, ny);
         let mut b = GpuBackend::new(&d, adapter)?;
-        let (steps, t_step) = time_steps(&mut b, opts.target_s);
+        let (steps, t_step, q) = time_steps(&mut b, opts.target_s);
         let t_fused = {
             let mut f = GpuBackend::with_options(
                 &d,
@@ -300,6 +339,8 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
             )?;
             time_steps(&mut f, opts.target_s).1
         };
+        let (health_us, health_bytes_down) = time_readback(&mut b, |b| b.health(0.1, 0.3));
+        let (fields_us, fields_bytes_down) = time_readback(&mut b, |b| b.fields());
         let nodes = (nx * ny) as f64;
         let roof = copy_roof(&b, opts.target_s / 4.0);
         let eff = BYTES_PER_NODE * nodes / t_step / 1e9;
@@ -361,6 +402,12 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
             fused_step_us: t_fused * 1e6,
             fused_mlups: nodes / t_fused / 1e6,
             passes,
+            submits_per_step: q.submits as f64 / steps as f64,
+            waits_per_step: q.waits as f64 / steps as f64,
+            health_us,
+            health_bytes_down,
+            fields_us,
+            fields_bytes_down,
         });
         if k + 1 == opts.sizes.len() {
             // Coupling round trip on the largest lattice.
@@ -388,6 +435,24 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
                 }
                 amortized.push((m, t.elapsed().as_secs_f64() / (r2 as u64 * m) as f64 * 1e6));
             }
+            let per = |q: super::QueueStats, n: u64| super::QueueStats {
+                submits: q.submits / n,
+                waits: q.waits / n,
+                bytes_up: q.bytes_up / n,
+                bytes_down: q.bytes_down / n,
+            };
+            let s0 = b.queue_stats();
+            for _ in 0..10 {
+                let _ = b.coupled_step(&st, &forces, 1, &st);
+            }
+            let coupled_queue = per(b.queue_stats().since(&s0), 10);
+            let s0 = b.queue_stats();
+            for _ in 0..10 {
+                b.set_marker_forces(&st, &forces);
+                b.step(1);
+                let _ = b.interpolate(&st);
+            }
+            let separate_queue = per(b.queue_stats().since(&s0), 10);
             round_trip = Some(RoundTrip {
                 nx,
                 ny,
@@ -399,6 +464,8 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
                 coupled_step_us: cs * 1e6,
                 ratio: cs / t_step,
                 amortized,
+                coupled_queue,
+                separate_queue,
             });
         }
     }
@@ -462,6 +529,20 @@ impl std::fmt::Display for GpuBenchReport {
                 s.fused_mlups
             )?;
         }
+        for s in &self.sizes {
+            writeln!(
+                f,
+                "  {}x{}: {:.3} submissions and {:.3} waits per fluid-only step; health check {:.1} us, {} B read back (fields: {:.1} us, {} B)",
+                s.nx,
+                s.ny,
+                s.submits_per_step,
+                s.waits_per_step,
+                s.health_us,
+                s.health_bytes_down,
+                s.fields_us,
+                s.fields_bytes_down
+            )?;
+        }
         writeln!(f, "time per pass ({}):", self.timestamp_note)?;
         for s in &self.sizes {
             let p: Vec<String> = s
@@ -492,6 +573,18 @@ impl std::fmt::Display for GpuBenchReport {
                 f,
                 "  hiding it by several fluid steps per coupling: {}",
                 a.join(", ")
+            )?;
+            let q = |q: &super::QueueStats| {
+                format!(
+                    "{} submissions, {} waits, {} B up, {} B down",
+                    q.submits, q.waits, q.bytes_up, q.bytes_down
+                )
+            };
+            writeln!(
+                f,
+                "  per coupled step: coupled_step {}; separate calls {}",
+                q(&r.coupled_queue),
+                q(&r.separate_queue)
             )?;
         }
         Ok(())
