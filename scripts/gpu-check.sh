@@ -54,7 +54,7 @@ if "$BIN" bench --backend gpu --l "$L" --json "$OUT/gpu-bench.json" >"$OUT/cli-b
 else
     echo "FAIL cli bench (see $OUT/cli-bench.log)"; status=1
 fi
-echo "== paper scene l/d = 5, r/d = 0.75, one capsule, l = 500"
+echo "== paper scene l/d = 5, r/d = 0.75, one capsule, l = ${GPU_CHECK_L:-500}"
 SCENE=cases/paper/ld5.0_rd0.75_one.toml
 STEPS=${PAPER_STEPS:-2000}
 # t* of STEPS steps at l = 500 (u_max from the scene's Re), from a dry resolve
@@ -79,7 +79,7 @@ echo "-- benchmark"
 sed -n '/^GPU benchmark on/,/per coupled step/p' "$OUT/bench.log" || true
 echo
 echo "-- table for BENCHMARKS.md"
-python3 - "$OUT" <<'PY' || true
+python3 - "$OUT" "${GPU_CHECK_L:-500}" <<'PY' || true
 import json, re, sys, pathlib
 out = pathlib.Path(sys.argv[1])
 b = json.loads((out / "gpu-bench.json").read_text())
@@ -109,7 +109,7 @@ r = b.get("round_trip")
 if r:
     q = r["coupled_queue"]
     print(f"| per coupled step | {q['submits']} submission(s), {q['waits']} wait(s), {q['bytes_up']} B up, {q['bytes_down']} B down |")
-print(f"| paper l/d = 5, r/d = 0.75, one capsule, l = 500 | {paper} |")
+print(f"| paper l/d = 5, r/d = 0.75, one capsule, l = {sys.argv[2]} | {paper} |")
 print("| per-kernel (" + ("timestamps" if b["timestamps"] else "wall clock") + ") | "
       + ", ".join(f"{p['kernel']} {p['us']:.1f} us" for p in s["passes"]) + " |")
 PY
