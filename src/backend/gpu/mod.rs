@@ -18,6 +18,15 @@
 //!   `interpolate()` do one readback each; marker coupling uploads one packed buffer
 //!   per call; [`GpuBackend::coupled_steps`] does spread + n steps + interpolate in one
 //!   upload and one readback, the per-step round trip capsules need.
+//! - **The coupled step** ([`Backend::coupled_step`], what the `Newton` capsule
+//!   coupling calls): spread, n steps and the interpolation at the next step's
+//!   stencils in one submission (both marker packs in one upload, the interpolation's
+//!   at an aligned offset) and one readback: 1 submission and 1 wait per coupled step
+//!   (the separate calls take 3-4 and 2-3).
+//! - **The stability check** ([`Backend::health`], [`health`]): a reduction over the
+//!   fields on the device with its own small bind group; 4 bytes come back instead of
+//!   the fields.
+//! - [`GpuBackend::queue_stats`] counts submissions, waits and bytes each way.
 //! - **Deterministic spreading** is a gather: per touched node, its contributions
 //!   summed in marker order from a CPU-built inverse map (see `shaders/spread.wgsl`
 //!   for why not fixed-point atomics). Same input, same bits; bit-identical to the
