@@ -271,6 +271,9 @@ pub struct CpuBackend<R: Real> {
     node_map: interpolate::NodeMap,
     pool: pool::Pool,
     steps: u64,
+    /// The fields `health` computed, kept for the `fields` call that follows it in
+    /// the driver (same step, no state change since): one pass instead of two.
+    fields_cache: Option<(u64, Fields)>,
 }
 
 impl<R: Real> CpuBackend<R> {
@@ -340,6 +343,7 @@ impl<R: Real> CpuBackend<R> {
             plan,
             pool,
             steps: 0,
+            fields_cache: None,
         }
     }
 
@@ -420,6 +424,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         if n == 0 {
             return;
         }
+        self.fields_cache = None;
         let stride = self.plan.stride;
         let off = offsets(self.plan.nx);
         let bufs = [
@@ -536,12 +541,24 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn fields(&mut self) -> Fields {
+        if let Some((s, f)) = self.fields_cache.take() {
+            if s == self.steps {
+                return f;
+            }
+        }
         fields::fields(
             &self.plan,
             self.buf[self.cur].as_slice(),
             &self.conv[self.cur],
             &self.forcing(),
         )
+    }
+
+    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::run::Breach> {
+        let f = self.fields();
+        let b = crate::run::health::check_limits(&self.domain, &f, rho_band, max_mach);
+        self.fields_cache = Some((self.steps, f));
+        b
     }
 
     fn save_state(&mut self) -> State {
@@ -559,6 +576,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn load_state(&mut self, state: &State) {
+        self.fields_cache = None;
         let nodes = self.plan.nodes;
         assert_eq!(
             state.g.len(),
@@ -598,6 +616,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         if self.force.is_none() && stencils.is_empty() {
             return;
         }
+        self.fields_cache = None;
         let nodes = self.plan.nodes;
         let field = self
             .force
@@ -657,5 +676,41 @@ impl<R: Real> Backend for CpuBackend<R> {
 
     fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
         self.pool.run(job)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `health` hands its fields to the next `fields` call only while nothing changed.
+    #[test]
+    fn health_fields_cache_is_dropped_on_every_change() {
+        let d = bench::channel_domain(40, 20);
+        let mut b = CpuBackend::<f64>::new(&d, 2);
+        b.step(20);
+        let fresh = b.fields();
+        assert_eq!(b.health(0.1, f64::INFINITY), None);
+        assert_eq!(b.fields(), fresh, "cached fields differ from a fresh pass");
+        let _ = b.health(0.1, f64::INFINITY);
+        b.step(1);
+        let after = b.fields();
+        assert_ne!(after, fresh, "a step must drop the cache");
+        let _ = b.health(0.1, f64::INFINITY);
+        let st = Stencils {
+            start: vec![0, 1],
+            node: vec![(10 * 40 + 20) as u32],
+            weight: vec![1.0],
+        };
+        b.set_marker_forces(&st, &[[1e-3, 0.0]]);
+        assert_ne!(b.fields(), after, "new marker forces must drop the cache");
+        let mut s = b.save_state();
+        let before = b.fields();
+        b.step(3);
+        let _ = b.health(0.1, f64::INFINITY);
+        // the saved state at the cached step number: the cache must not survive
+        s.step = b.steps_done();
+        b.load_state(&s);
+        assert_eq!(b.fields(), before, "load_state must drop the cache");
     }
 }
