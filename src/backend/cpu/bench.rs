@@ -64,7 +64,8 @@ pub struct BenchRow {
 
 /// Bandwidths (bytes read + written per second, GB/s) of the ways one update's bytes
 /// can be moved, each over `bytes` in all (half read, half written), on `threads`
-/// threads each with its own buffers; medians over samples interleaved with the runs.
+/// threads each with its own buffers; per way the largest of the samples interleaved
+/// with the runs (each sample itself a median of 3 at the start, then single runs).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Roof {
     /// "f32" or "f64": whose lattice size the working set has.
@@ -124,7 +125,7 @@ pub struct BenchReport {
     pub roof_f32: f64,
     /// MLUPs roof in f64: the same on the f64 working set, over 144 bytes.
     pub roof_f64: f64,
-    /// The ways of moving the bytes, per precision (f32, f64), GB/s medians.
+    /// The ways of moving the bytes, per precision (f32, f64), GB/s (largest samples).
     pub roofs: Vec<Roof>,
     /// Peer MLUPs given on the command line (precision, threads, MLUPs, fraction of
     /// the roof), for side-by-side runs.
@@ -336,62 +337,77 @@ pub fn ways_bandwidth(threads: usize, bytes_per_thread: usize, reps: usize) -> [
     let n = (bytes_per_thread / 128).max(1);
     let iters = ((20usize << 20) / (n * 128 * threads)).clamp(1, 10_000);
     let reps = reps.max(1);
-    let start = std::sync::Barrier::new(threads + 1);
-    let stop = std::sync::Barrier::new(threads + 1);
-    let mut v: [Vec<f64>; 3] = Default::default();
-    std::thread::scope(|s| {
-        for t in 0..threads {
-            let (start, stop) = (&start, &stop);
-            s.spawn(move || {
-                let a: Vec<Line> = (0..n as u64).map(|i| Line([i ^ t as u64; 8])).collect();
-                let mut b = a.clone(); // first touch
-                let mut sink = 0u64;
-                for _ in 0..reps {
-                    for way in 0..WAYS.len() {
-                        start.wait();
-                        for k in 0..iters {
-                            match way {
-                                0 => b.copy_from_slice(&a),
-                                1 => {
-                                    // SAFETY: `Line` is `repr(C)` over `[u64; 8]`.
-                                    let w = unsafe {
-                                        std::slice::from_raw_parts(a.as_ptr() as *const u64, 8 * n)
-                                    };
-                                    let mut acc = [0u64; 8];
-                                    for c in w.chunks_exact(8) {
-                                        for (x, y) in acc.iter_mut().zip(c) {
-                                            *x = x.wrapping_add(*y);
+    let start = std::sync::Barrier::new(threads);
+    // each worker times its own part (a main thread descheduled between two barriers
+    // would see a sample as too short); a sample takes the slowest worker's time
+    let times: Vec<Vec<[f64; 3]>> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..threads)
+            .map(|t| {
+                let start = &start;
+                s.spawn(move || {
+                    let a: Vec<Line> = (0..n as u64).map(|i| Line([i ^ t as u64; 8])).collect();
+                    let mut b = a.clone(); // first touch
+                    let mut sink = 0u64;
+                    let mut out = Vec::with_capacity(reps);
+                    for _ in 0..reps {
+                        let mut row = [0.0; 3];
+                        for (way, r) in row.iter_mut().enumerate() {
+                            start.wait();
+                            let t0 = Instant::now();
+                            for k in 0..iters {
+                                match way {
+                                    0 => b.copy_from_slice(&a),
+                                    1 => {
+                                        // SAFETY: `Line` is `repr(C)` over `[u64; 8]`.
+                                        let w = unsafe {
+                                            std::slice::from_raw_parts(
+                                                a.as_ptr() as *const u64,
+                                                8 * n,
+                                            )
+                                        };
+                                        let mut acc = [0u64; 8];
+                                        for c in w.chunks_exact(8) {
+                                            for (x, y) in acc.iter_mut().zip(c) {
+                                                *x = x.wrapping_add(*y);
+                                            }
                                         }
+                                        sink = sink.wrapping_add(acc.iter().sum::<u64>());
+                                        b.fill(Line([k as u64 | 1; 8]));
                                     }
-                                    sink = sink.wrapping_add(acc.iter().sum::<u64>());
-                                    b.fill(Line([k as u64 | 1; 8]));
+                                    _ => nt_copy(&mut b, &a),
                                 }
-                                _ => nt_copy(&mut b, &a),
+                                std::hint::black_box(&mut b);
                             }
-                            std::hint::black_box(&mut b);
+                            *r = t0.elapsed().as_secs_f64();
                         }
-                        stop.wait();
+                        out.push(row);
                     }
-                }
-                std::hint::black_box(sink);
-            });
-        }
-        for _ in 0..reps {
-            for vw in v.iter_mut() {
-                start.wait();
-                let t = Instant::now();
-                stop.wait();
-                vw.push((2 * threads * n * 64 * iters) as f64 / t.elapsed().as_secs_f64() / 1e9);
-            }
-        }
+                    std::hint::black_box(sink);
+                    out
+                })
+            })
+            .collect();
+        hs.into_iter()
+            .map(|h| h.join().expect("roof worker"))
+            .collect()
     });
+    let bytes = (2 * threads * n * 64 * iters) as f64;
+    let mut v: [Vec<f64>; 3] = Default::default();
+    for rep in 0..reps {
+        for (way, vw) in v.iter_mut().enumerate() {
+            let slowest = times.iter().map(|t| t[rep][way]).fold(0.0, f64::max);
+            vw.push(bytes / slowest / 1e9);
+        }
+    }
     v.map(|mut x| median(&mut x))
 }
 
 /// The roof of `precision` from samples of [`ways_bandwidth`] (each `[copy, read +
-/// fill, streaming]`).
+/// fill, streaming]`): per way the largest sample, then the best way.
 fn roof_of(precision: &str, bytes: usize, samples: &[[f64; 3]]) -> Roof {
-    let med = |k: usize| median(&mut samples.iter().map(|s| s[k]).collect::<Vec<_>>());
+    // the largest sample: a roof bounds what the machine gave at its best moment in
+    // the run (a median lets a kernel repetition in a quiet moment pass it)
+    let med = |k: usize| samples.iter().map(|s| s[k]).fold(0.0, f64::max);
     let m = [
         med(0),
         med(1),
