@@ -123,6 +123,33 @@ pub trait Backend {
     fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]);
     /// Interpolate the fluid at each point of `stencils` from the current state.
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe>;
+    /// The stability check of the current state: the first fluid node (index order)
+    /// with a NaN, `|rho - 1| > rho_band` or a Mach number above `max_mach`
+    /// (infinite: none), as [`crate::run::health::check_limits`] finds it on
+    /// [`Backend::fields`]. The default does exactly that; the GPU backend reduces on
+    /// the device and reads back a few numbers instead of the fields, with the same
+    /// answer.
+    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::run::Breach> {
+        let f = self.fields();
+        crate::run::health::check_limits(self.domain(), &f, rho_band, max_mach)
+    }
+    /// One coupled step as the membrane side needs it: set the marker forces (as
+    /// [`Backend::set_marker_forces`]), advance `n` steps, then interpolate at `probe`
+    /// on the new state. The default makes exactly those three calls; the GPU backend
+    /// records all of it in one submission with one upload and one readback (the one
+    /// synchronous wait a coupled step cannot avoid: the next forces depend on these
+    /// velocities).
+    fn coupled_step(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        probe: &Stencils,
+    ) -> Vec<Probe> {
+        self.set_marker_forces(spread, forces);
+        self.step(n);
+        self.interpolate(probe)
+    }
     /// Host threads [`Backend::host_run`] spreads work over (1: serial).
     fn host_threads(&self) -> usize {
         1

@@ -164,13 +164,16 @@ pub(super) fn drive(
         let dt = t0.elapsed().as_secs_f64();
         step_s += dt;
         seg_step_s += dt;
+        // the check on the backend (a reduction on the GPU), then the fields kept as
+        // the last good state
+        let breach = backend.health(limits.rho_band, limits.mach);
         fields = backend.fields();
-        if let Some(b) = health::check(&res.domain, &fields, &limits) {
+        if let Some(b) = breach {
             // Go back to the last good state and find the exact step that broke.
             let now = backend.steps_done();
             restore(backend, &mut caps, &good);
-            let (step, b) = find_first_bad(backend, &mut caps, res, &limits, now, &mut good)
-                .unwrap_or((now, b));
+            let (step, b) =
+                find_first_bad(backend, &mut caps, &limits, now, &mut good).unwrap_or((now, b));
             stop = Some(Stop::Fluid(step, b));
             break;
         }
@@ -356,7 +359,6 @@ fn restore(backend: &mut dyn Backend, caps: &mut Option<CapsuleRun>, good: &Good
 fn find_first_bad(
     backend: &mut dyn Backend,
     caps: &mut Option<CapsuleRun>,
-    res: &Resolved,
     limits: &health::Limits,
     until: u64,
     good: &mut Good,
@@ -366,10 +368,10 @@ fn find_first_bad(
             Some(c) => c.step(backend).ok()?,
             None => backend.step(1),
         }
-        let f = backend.fields();
-        if let Some(b) = health::check(&res.domain, &f, limits) {
+        if let Some(b) = backend.health(limits.rho_band, limits.mach) {
             return Some((backend.steps_done(), b));
         }
+        let f = backend.fields();
         *good = Good {
             state: backend.save_state(),
             fields: f,

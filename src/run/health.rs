@@ -1,9 +1,9 @@
-//! Stability checks: NaN anywhere, a density outside the sane band, or a Mach number
-//! above the scene's limit. The driver applies them to the fields of either backend
-//! (read back in f64), so both stop a run at the same step.
+//! Stability checks: NaN anywhere, a density outside the sane band, or a lattice Mach
+//! number above the scene's limit (`run.mach_limit`). [`node_breach`] is the per-node rule;
+//! [`check_limits`] applies it node by node in index order (the GPU backend's
+//! reduction reports the same first node, see `Backend::health`).
 
 use crate::domain::{Domain, Fields};
-use crate::lattice::units;
 
 /// What the fields must stay within.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,8 +31,7 @@ pub struct Breach {
     pub x: usize,
     /// Node y.
     pub y: usize,
-    /// Which invariant: "NaN or infinity in rho or u", "rho outside [1 - band, 1 +
-    /// band]" or "Mach number ... above the limit ...".
+    /// Which invariant: "NaN in rho or u" or "rho outside [1 - band, 1 + band]".
     pub invariant: String,
     /// rho at the node.
     pub rho: f64,
@@ -43,25 +42,35 @@ pub struct Breach {
 /// Check every fluid node; `None` when all are finite with |rho - 1| <= band and
 /// |u| / cs <= the Mach limit.
 pub fn check(domain: &Domain, f: &Fields, limits: &Limits) -> Option<Breach> {
-    let band = limits.rho_band;
-    // compare squared speeds: no square root per node
-    let u2_max = limits.mach * limits.mach * crate::lattice::CS2;
+    check_limits(domain, f, limits.rho_band, limits.mach)
+}
+
+/// Which invariant one node's `drho`, `u` break, if any, in the order NaN, density
+/// band, Mach number `|u| / cs > max_mach` (infinite: no Mach limit).
+pub fn node_breach(d: f64, ux: f64, uy: f64, band: f64, max_mach: f64) -> Option<String> {
+    if !(d.is_finite() && ux.is_finite() && uy.is_finite()) {
+        Some("NaN or infinity in rho or u".to_string())
+    } else if d.abs() > band {
+        Some(format!("rho outside [{}, {}]", 1.0 - band, 1.0 + band))
+    } else if crate::lattice::units::mach(ux.hypot(uy)) > max_mach {
+        Some(format!(
+            "Mach number {:.3} above the limit {max_mach} (run.mach_limit)",
+            crate::lattice::units::mach(ux.hypot(uy))
+        ))
+    } else {
+        None
+    }
+}
+
+/// [`check`] with a Mach limit: the first fluid node (in index order) that
+/// [`node_breach`] flags.
+pub fn check_limits(domain: &Domain, f: &Fields, band: f64, max_mach: f64) -> Option<Breach> {
     for n in 0..domain.nx * domain.ny {
         if domain.solid[n] {
             continue;
         }
         let (d, ux, uy) = (f.drho[n], f.ux[n], f.uy[n]);
-        let invariant = if !(d.is_finite() && ux.is_finite() && uy.is_finite()) {
-            "NaN or infinity in rho or u".to_string()
-        } else if d.abs() > band {
-            format!("rho outside [{}, {}]", 1.0 - band, 1.0 + band)
-        } else if ux * ux + uy * uy > u2_max {
-            format!(
-                "Mach number {:.3} above the limit {} (run.mach_limit)",
-                units::mach(ux.hypot(uy)),
-                limits.mach
-            )
-        } else {
+        let Some(invariant) = node_breach(d, ux, uy, band, max_mach) else {
             continue;
         };
         return Some(Breach {
