@@ -2,7 +2,7 @@
 //!
 //! A D2Q9 lattice Boltzmann fluid (BGK, Guo forcing) coupled through an immersed
 //! boundary to mass-spring membranes, on wgpu compute shaders or a multithreaded CPU
-//! path with the same physics. See docs/PHYSICS.md and README.md.
+//! path with the same physics. See docs/PHYSICS.md, docs/ARCHITECTURE.md and README.md.
 //!
 //! Layout: [`lattice`] (tables, per-cell operators, units), [`domain`] (the resolved
 //! problem), [`scene`] (TOML scenes), [`backend`] (cpu, gpu), [`membrane`] and [`ib`]
