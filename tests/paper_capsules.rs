@@ -20,6 +20,7 @@ fn run_paper_at(case: &str, until: f64, l: usize) -> (run::Summary, PathBuf) {
         &Overrides {
             l: Some(l),
             until: Some(until),
+            ..Default::default()
         },
     )
     .unwrap();

@@ -50,6 +50,7 @@ fn l_override_keeps_groups() {
         &Overrides {
             l: Some(50),
             until: None,
+            ..Default::default()
         },
     )
     .unwrap();

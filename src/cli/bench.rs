@@ -47,6 +47,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     let ov = Overrides {
         l: Some(a.l.unwrap_or(500)),
         until: Some(0.0),
+        ..Default::default()
     };
     let res = match &a.scene {
         Some(p) => scene::load(
@@ -54,6 +55,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             &Overrides {
                 l: a.l,
                 until: Some(0.0),
+                ..Default::default()
             },
         )?,
         None => scene::resolve(

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 mod bench;
+mod study;
 
 /// Deformable capsules carried by a 2D channel flow into a reservoir: D2Q9 lattice
 /// Boltzmann + immersed boundary, on the GPU (wgpu) or the CPU.
@@ -52,6 +53,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// End early at steady state (sets run.stop_at_steady; criterion in docs/CHOICES.md).
+        #[arg(long)]
+        steady: bool,
     },
     /// Validate a scene and print its unit table without running it.
     Check {
@@ -64,6 +68,9 @@ enum Command {
         #[arg(long)]
         until: Option<f64>,
     },
+    /// The paper's study in one command: plan the runs (one baseline per distinct
+    /// fluid problem, then the capsule runs), run them N at a time, and build the report.
+    Study(study::StudyArgs),
     /// List the compute adapters found, with backend, device type and key limits.
     Info,
     /// Measure MLUPs of a backend against a memory-copy roof measured in the same run.
@@ -118,7 +125,14 @@ fn resolve(scene: Option<&PathBuf>, ov: &Overrides) -> anyhow::Result<Resolved> 
 fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Check { scene, l, until } => {
-            let r = resolve(Some(&scene), &Overrides { l, until })?;
+            let r = resolve(
+                Some(&scene),
+                &Overrides {
+                    l,
+                    until,
+                    ..Default::default()
+                },
+            )?;
             print!("{}", r.unit_table());
             for w in &r.warnings {
                 println!("warning: {w}");
@@ -136,6 +150,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => bench::run(args),
+        Command::Study(args) => study::run(args),
         Command::Converge {
             scene,
             l,
@@ -162,8 +177,11 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
             l,
             threads,
             quiet,
+            steady,
         } => {
-            let r = resolve(scene.as_ref(), &Overrides { l, until })?;
+            let mut ov = Overrides::default();
+            (ov.l, ov.until, ov.steady) = (l, until, steady);
+            let r = resolve(scene.as_ref(), &ov)?;
             let out = out.unwrap_or_else(|| {
                 let stem = scene
                     .as_ref()

@@ -88,6 +88,7 @@ pub fn run(
             let ov = Overrides {
                 l: Some(l),
                 until: Some(until),
+                ..Default::default()
             };
             let res = match scene {
                 Some(p) => scene::load(p, &ov)?,

@@ -5,6 +5,7 @@
 mod capsules;
 pub mod health;
 mod sink;
+pub mod steady;
 
 pub use health::{Breach, Diagnostics};
 pub use sink::Sink;
@@ -80,6 +81,8 @@ pub enum Ending {
     CapsuleReachedOutlet,
     /// Stopped because a membrane broke an invariant.
     MembraneFailed,
+    /// Stopped early: the recorded quantities stopped changing (`run.stop_at_steady`).
+    SteadyState,
 }
 
 /// What `summary.json` holds.
@@ -119,6 +122,8 @@ pub struct Summary {
     pub capsules: Vec<CapsuleDiagnostics>,
     /// Frames written (step, t*).
     pub frames: Vec<(u64, f64)>,
+    /// The steady-state criterion and rates, when the run ended at steady state.
+    pub steady: Option<steady::SteadyReport>,
 }
 
 /// Run a resolved scene on a backend, writing into `opts.out`.
@@ -146,18 +151,22 @@ pub fn run(
     let mut frames = res.frame_steps.iter().copied().peekable();
     let mut step_s = 0.0;
     let mut stop: Option<Stop> = None;
+    let mut steady = steady::SteadyWatch::new(res);
     loop {
         let s = backend.steps_done();
         while frames.peek().is_some_and(|f| *f < s) {
             frames.next();
         }
         let t = res.t_star(s);
+        // A run stopped at steady state ends with a row and a frame of its last state.
+        let at_steady = matches!(stop, Some(Stop::Steady(_)))
+            && sink.frames_written().last().map(|f| f.0) != Some(s);
         if let Some(c) = caps.as_mut() {
-            if s.is_multiple_of(series_every) || s >= res.steps {
+            if s.is_multiple_of(series_every) || s >= res.steps || at_steady {
                 c.record(t)?;
             }
         }
-        if frames.peek() == Some(&s) {
+        if frames.peek() == Some(&s) || at_steady {
             let outlines = caps
                 .as_ref()
                 .map(|c| c.outlines(&res.domain))
@@ -172,7 +181,9 @@ pub fn run(
                     crate::output::VtkEncoding::Binary,
                 )?;
             }
-            frames.next();
+            if frames.peek() == Some(&s) {
+                frames.next();
+            }
         }
         if s >= res.steps || stop.is_some() {
             break;
@@ -218,6 +229,15 @@ pub fn run(
                 caps: caps.as_ref().map(|c| c.sys.clone()),
             };
         }
+        if let (Some(w), None) = (steady.as_mut(), &stop) {
+            let diag = caps
+                .as_ref()
+                .map(|c| c.sys.diagnostics())
+                .unwrap_or_default();
+            if let Some(r) = w.observe(res.t_star(backend.steps_done()), &fields, &diag) {
+                stop = Some(Stop::Steady(r));
+            }
+        }
         bar.update(
             backend.steps_done(),
             res.t_star(backend.steps_done()),
@@ -231,6 +251,7 @@ pub fn run(
         Some(Stop::Outlet(_)) => (Ending::CapsuleReachedOutlet, None, None),
         Some(Stop::Fluid(_, b)) => (Ending::Unstable, Some(b.clone()), None),
         Some(Stop::Membrane(_, e)) => (Ending::MembraneFailed, None, Some(e.to_string())),
+        Some(Stop::Steady(_)) => (Ending::SteadyState, None, None),
     };
     let summary = Summary {
         version: env!("CARGO_PKG_VERSION"),
@@ -250,6 +271,7 @@ pub fn run(
                 b.invariant, b.x, b.y
             ),
             Some(Stop::Membrane(step, e)) => format!("membrane failed at step {step}: {e}"),
+            Some(Stop::Steady(r)) => r.reason(),
         },
         steps,
         t_star: res.t_star(steps),
@@ -264,6 +286,10 @@ pub fn run(
             .map(|c| c.sys.diagnostics())
             .unwrap_or_default(),
         frames: sink.frames_written(),
+        steady: match &stop {
+            Some(Stop::Steady(r)) => Some(r.clone()),
+            _ => None,
+        },
     };
     let failed = matches!(stop, Some(Stop::Fluid(..) | Stop::Membrane(..)));
     if let (Some(c), true) = (&good.caps, failed) {
@@ -304,6 +330,8 @@ enum Stop {
     Fluid(u64, Breach),
     /// A membrane check failed on this step (the fluid was not stepped).
     Membrane(u64, MembraneError),
+    /// The recorded quantities stopped changing.
+    Steady(steady::SteadyReport),
 }
 
 /// The last state that passed every check.

@@ -435,6 +435,8 @@ fn schedule(scene: &Scene, file: &Path, steps_per_t: f64) -> Result<(u64, Vec<u6
     if !(r.rho_band.is_finite() && r.rho_band > 0.0) {
         return Err(invalid(file, "run.rho_band", "must be a finite number > 0"));
     }
+    finite_positive(file, "run.steady_window", r.steady_window)?;
+    finite_positive(file, "run.steady_tol", r.steady_tol)?;
     let mut frames: Vec<u64> = match (&r.frames_at, r.frame_every) {
         (Some(_), Some(_)) => {
             return Err(invalid(

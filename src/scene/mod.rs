@@ -111,6 +111,8 @@ pub struct Overrides {
     pub l: Option<usize>,
     /// End time t*.
     pub until: Option<f64>,
+    /// Stop at steady state (`--steady`): sets `run.stop_at_steady`.
+    pub steady: bool,
 }
 
 /// Parse scene text; `file` names it in errors.
@@ -164,6 +166,9 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
     if let Some(t) = ov.until {
         scene.run.until = Some(t);
         scene.run.steps = None;
+    }
+    if ov.steady {
+        scene.run.stop_at_steady = true;
     }
     geometry::resolve(scene, file)
 }

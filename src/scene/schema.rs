@@ -256,6 +256,22 @@ pub struct RunSpec {
     /// Largest |rho - 1| considered sane.
     #[serde(default = "default_rho_band")]
     pub rho_band: f64,
+    /// End the run early at steady state (see `run::steady`; default off).
+    #[serde(default)]
+    pub stop_at_steady: bool,
+    /// Window in t* over which the recorded quantities must have stopped changing.
+    #[serde(default = "default_steady_window")]
+    pub steady_window: f64,
+    /// Largest rate of change per unit t* still counted as steady.
+    #[serde(default = "default_steady_tol")]
+    pub steady_tol: f64,
+}
+
+fn default_steady_window() -> f64 {
+    0.5
+}
+fn default_steady_tol() -> f64 {
+    5e-3
 }
 
 fn default_check_every() -> u64 {
@@ -275,6 +291,9 @@ impl Default for RunSpec {
             series_every: None,
             check_every: default_check_every(),
             rho_band: default_rho_band(),
+            stop_at_steady: false,
+            steady_window: default_steady_window(),
+            steady_tol: default_steady_tol(),
         }
     }
 }

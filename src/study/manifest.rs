@@ -47,8 +47,13 @@ pub struct PlannedRun {
     pub steps: u64,
     /// Fluid node updates to the end time.
     pub node_updates: f64,
-    /// Estimated wall time, seconds, from the speed probe.
+    /// Estimated wall time, seconds, from the speed probe (to the end time; a run
+    /// that stops at steady state takes less).
     pub estimate_s: f64,
+    /// The run may stop at steady state (`capflow run --steady`); its last frame then
+    /// stands for every later time.
+    #[serde(default)]
+    pub steady: bool,
 }
 
 /// The whole study.

@@ -1,0 +1,147 @@
+//! `capflow study`: plan, run and report the paper's study (see [`crate::study`]).
+
+use crate::backend::BackendKind;
+use crate::study::{self, exec, jobs, StudyConfig};
+use anyhow::Context;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `capflow study`.
+#[derive(Debug, clap::Args)]
+pub struct StudyArgs {
+    /// Folder of scene files.
+    #[arg(default_value = "cases/paper")]
+    cases: PathBuf,
+    /// Domain height l of every run (keeps every dimensionless group).
+    #[arg(long)]
+    l: Option<usize>,
+    /// End time t* of every run (default: each scene's own).
+    #[arg(long)]
+    until: Option<f64>,
+    /// Runs at a time (the CPU threads are split between them).
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// CPU threads in all (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output folder: study.json, runs/NAME, the report.
+    #[arg(long, default_value = "out/study")]
+    out: PathBuf,
+    /// Backend of every run.
+    #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
+    backend: BackendKind,
+    /// Only runs whose name matches (`*` any text), with the baselines they need.
+    #[arg(long)]
+    only: Option<String>,
+    /// Frame interval in t* for every run (the scenes' own frame times stay in).
+    #[arg(long)]
+    frame_every: Option<f64>,
+    /// Print the plan (with the speed probe's estimates) and stop.
+    #[arg(long)]
+    plan: bool,
+    /// Skip the speed probe (no time estimates).
+    #[arg(long)]
+    no_probe: bool,
+    /// Write one `capflow run` command per line to FILE (for GNU parallel) and stop.
+    #[arg(long)]
+    emit_jobs: Option<PathBuf>,
+    /// Write a Slurm array script (one task per run, requeue-safe) to FILE and stop.
+    #[arg(long)]
+    emit_slurm: Option<PathBuf>,
+    /// With --emit-slurm: request one GPU per task.
+    #[arg(long)]
+    slurm_gpu: bool,
+    /// Build the report from the runs finished under --out; run nothing.
+    #[arg(long)]
+    report_only: bool,
+}
+
+/// Run `capflow study`.
+pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
+    if a.report_only {
+        let path = a.out.join(study::MANIFEST_FILE);
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "{}: no study here (run `capflow study --plan` or `--emit-jobs` first)",
+                path.display()
+            )
+        })?;
+        let m: study::Manifest =
+            serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        return report(&a.out, &m);
+    }
+    let cfg = StudyConfig {
+        cases: a.cases.clone(),
+        out: a.out.clone(),
+        l: a.l,
+        until: a.until,
+        backend: a.backend,
+        jobs: a.jobs.max(1),
+        threads: a.threads.unwrap_or_else(crate::backend::available_threads),
+        only: a.only.clone(),
+        frame_every: a.frame_every,
+        exe: std::env::current_exe().context("cannot find the capflow binary")?,
+    };
+    let mut plan = study::plan(&cfg)?;
+    let emitting = a.emit_jobs.is_some() || a.emit_slurm.is_some();
+    if !a.no_probe && !emitting {
+        study::probe::estimate(&mut plan)?;
+    }
+    print!("{}", jobs::plan_table(&plan));
+    // The manifest goes out before any run starts (also for emitted jobs, so that
+    // `--report-only` finds it).
+    let mpath = a.out.join(study::MANIFEST_FILE);
+    let json = serde_json::to_string_pretty(&plan.manifest)?;
+    jobs::write_text(&mpath, &json)?;
+    if let Some(p) = &a.emit_jobs {
+        jobs::write_text(p, &jobs::jobs_file(&plan))?;
+        println!(
+            "wrote {} ({} jobs); run with: parallel -j {} < {}",
+            p.display(),
+            plan.jobs.len(),
+            cfg.jobs,
+            p.display()
+        );
+    }
+    if let Some(p) = &a.emit_slurm {
+        jobs::write_text(p, &jobs::slurm_script(&plan, a.slurm_gpu))?;
+        println!("wrote {}; submit with: sbatch {}", p.display(), p.display());
+    }
+    if a.plan || emitting {
+        return Ok(ExitCode::SUCCESS);
+    }
+    let started = std::time::Instant::now();
+    let outcomes = exec::execute(&plan, &mut |line| println!("{line}"))?;
+    let failed: Vec<_> = outcomes
+        .iter()
+        .filter(|o| {
+            matches!(
+                o.result,
+                exec::Result_::Failed(_) | exec::Result_::Interrupted
+            )
+        })
+        .collect();
+    println!(
+        "study: {} runs, {} failed or interrupted, {} wall",
+        outcomes.len(),
+        failed.len(),
+        jobs::duration(started.elapsed().as_secs_f64())
+    );
+    for o in &failed {
+        println!("  {}: {:?}", o.name, o.result);
+    }
+    let code = report(&a.out, &plan.manifest)?;
+    Ok(if failed.is_empty() {
+        code
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn report(out: &std::path::Path, m: &study::Manifest) -> anyhow::Result<ExitCode> {
+    let r = study::report::build(out, m).map_err(|e| anyhow::anyhow!("report: {e}"))?;
+    for p in &r.written {
+        println!("wrote {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,258 @@
+//! Running the plan: N jobs at a time as subprocesses of the capflow binary, each into
+//! its own folder with its output in `run.log`; finished runs are skipped, cut ones
+//! resumed, failed ones reported without stopping the others.
+
+use super::done::{self, Status};
+use super::jobs::{duration, resume_argv, run_argv};
+use super::plan::{Job, Plan};
+use super::{io_err, StudyError};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Exit code of a run that went unstable.
+pub const EXIT_UNSTABLE: i32 = 3;
+/// Exit code of a run that was interrupted and left a checkpoint.
+pub const EXIT_INTERRUPTED: i32 = 4;
+
+/// How one run of the study went.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Result_ {
+    /// Already finished before this call (its ending).
+    Skipped(String),
+    /// Ran (or resumed) to its end (its ending).
+    Finished(String),
+    /// Interrupted again; resume on the next call.
+    Interrupted,
+    /// Failed (why).
+    Failed(String),
+}
+
+/// One run's outcome.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Run name.
+    pub name: String,
+    /// What happened.
+    pub result: Result_,
+    /// Wall time of this call's subprocess, seconds (0 when skipped).
+    pub wall_s: f64,
+}
+
+struct Running {
+    idx: usize,
+    child: Child,
+    started: Instant,
+}
+
+/// Run every job of the plan; `say` gets one line per event.
+pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, StudyError> {
+    let n = plan.jobs.len();
+    let mut outcomes: Vec<Option<Outcome>> = vec![None; n];
+    let mut queue = Vec::new();
+    for (i, j) in plan.jobs.iter().enumerate() {
+        match done::status(&j.dir, &j.scene_hash) {
+            Status::Finished(e) => {
+                say(&format!(
+                    "[{}/{n}] {}: finished already ({e}), skipped",
+                    i + 1,
+                    j.run.name
+                ));
+                outcomes[i] = Some(Outcome {
+                    name: j.run.name.clone(),
+                    result: Result_::Skipped(e),
+                    wall_s: 0.0,
+                });
+            }
+            Status::Cut => queue.push((i, true)),
+            Status::Stale => {
+                done::clear_stale(&j.dir)?;
+                queue.push((i, false));
+            }
+            Status::Fresh => queue.push((i, false)),
+        }
+    }
+    let slots = plan.config.jobs.max(1);
+    let mut running: Vec<Running> = Vec::new();
+    let mut next = 0;
+    let t0 = Instant::now();
+    let mut last_status = Instant::now();
+    // Measured over estimated wall time of the runs finished so far.
+    let (mut est_done, mut wall_done) = (0.0, 0.0);
+    loop {
+        while running.len() < slots && next < queue.len() {
+            let (i, resume) = queue[next];
+            next += 1;
+            let j = &plan.jobs[i];
+            match spawn(plan, j, resume) {
+                Ok(child) => {
+                    say(&format!(
+                        "[{}/{n}] {}: {} (estimate {}){}",
+                        i + 1,
+                        j.run.name,
+                        if resume { "resuming" } else { "started" },
+                        duration(j.run.estimate_s),
+                        eta_text(plan, &queue[next..], &running, est_done, wall_done, slots)
+                    ));
+                    running.push(Running {
+                        idx: i,
+                        child,
+                        started: Instant::now(),
+                    });
+                }
+                Err(e) => {
+                    say(&format!(
+                        "[{}/{n}] {}: failed to start: {e}",
+                        i + 1,
+                        j.run.name
+                    ));
+                    outcomes[i] = Some(Outcome {
+                        name: j.run.name.clone(),
+                        result: Result_::Failed(e.to_string()),
+                        wall_s: 0.0,
+                    });
+                }
+            }
+        }
+        if running.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        let mut k = 0;
+        while k < running.len() {
+            let exit = running[k].child.try_wait().map_err(|e| StudyError::Io {
+                path: plan.jobs[running[k].idx].dir.clone(),
+                source: e,
+            })?;
+            let Some(status) = exit else {
+                k += 1;
+                continue;
+            };
+            let r = running.remove(k);
+            let j = &plan.jobs[r.idx];
+            let wall = r.started.elapsed().as_secs_f64();
+            let result = finish(j, status.code())?;
+            if matches!(result, Result_::Finished(_)) && j.run.estimate_s > 0.0 {
+                est_done += j.run.estimate_s;
+                wall_done += wall;
+            }
+            let what = match &result {
+                Result_::Finished(e) => format!("done ({e})"),
+                Result_::Interrupted => "interrupted; checkpoint kept, resumed next time".into(),
+                Result_::Failed(why) => format!("FAILED: {why}"),
+                Result_::Skipped(e) => format!("skipped ({e})"),
+            };
+            say(&format!(
+                "[{}/{n}] {}: {what} in {}; {} elapsed{}",
+                r.idx + 1,
+                j.run.name,
+                duration(wall),
+                duration(t0.elapsed().as_secs_f64()),
+                eta_text(plan, &queue[next..], &running, est_done, wall_done, slots)
+            ));
+            outcomes[r.idx] = Some(Outcome {
+                name: j.run.name.clone(),
+                result,
+                wall_s: wall,
+            });
+        }
+        if last_status.elapsed() > Duration::from_secs(60) && !running.is_empty() {
+            last_status = Instant::now();
+            let names: Vec<String> = running
+                .iter()
+                .map(|r| {
+                    format!(
+                        "{} {}",
+                        plan.jobs[r.idx].run.name,
+                        duration(r.started.elapsed().as_secs_f64())
+                    )
+                })
+                .collect();
+            say(&format!(
+                "running: {}{}",
+                names.join(", "),
+                eta_text(plan, &queue[next..], &running, est_done, wall_done, slots)
+            ));
+        }
+    }
+    Ok(outcomes.into_iter().flatten().collect())
+}
+
+/// `; ETA ...` from the estimates of what is left, scaled by how the finished runs
+/// compared with their estimates.
+fn eta_text(
+    plan: &Plan,
+    waiting: &[(usize, bool)],
+    running: &[Running],
+    est_done: f64,
+    wall_done: f64,
+    slots: usize,
+) -> String {
+    let scale = if est_done > 0.0 {
+        wall_done / est_done
+    } else {
+        1.0
+    };
+    let left: f64 = waiting
+        .iter()
+        .map(|(i, _)| plan.jobs[*i].run.estimate_s * scale)
+        .sum::<f64>()
+        + running
+            .iter()
+            .map(|r| {
+                (plan.jobs[r.idx].run.estimate_s * scale - r.started.elapsed().as_secs_f64())
+                    .max(0.0)
+            })
+            .sum::<f64>();
+    if left <= 0.0 {
+        return String::new();
+    }
+    format!("; overall ETA {}", duration(left / slots as f64))
+}
+
+fn spawn(plan: &Plan, j: &Job, resume: bool) -> Result<Child, StudyError> {
+    std::fs::create_dir_all(&j.dir).map_err(io_err(&j.dir))?;
+    let log_path = j.dir.join("run.log");
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .map_err(io_err(&log_path))?;
+    let err = log.try_clone().map_err(io_err(&log_path))?;
+    let argv = if resume {
+        resume_argv(plan, j)
+    } else {
+        run_argv(plan, j)
+    };
+    Command::new(&argv[0])
+        .args(&argv[1..])
+        .stdin(Stdio::null())
+        .stdout(log)
+        .stderr(err)
+        .spawn()
+        .map_err(io_err(&plan.config.exe))
+}
+
+fn finish(j: &Job, code: Option<i32>) -> Result<Result_, StudyError> {
+    let log_tail = || {
+        let t = std::fs::read_to_string(j.dir.join("run.log")).unwrap_or_default();
+        t.lines()
+            .rev()
+            .find(|l| l.starts_with("error"))
+            .unwrap_or("see run.log")
+            .to_string()
+    };
+    Ok(match code {
+        Some(0) => match done::write_marker(&j.dir, &j.scene_hash)? {
+            Some(e) => Result_::Finished(e),
+            None => Result_::Failed("exited 0 without summary.json".into()),
+        },
+        Some(EXIT_INTERRUPTED) => Result_::Interrupted,
+        Some(EXIT_UNSTABLE) => {
+            // A finished (failed) run: marked, so the next call does not repeat it.
+            done::write_marker(&j.dir, &j.scene_hash)?;
+            Result_::Failed(format!("unstable (exit 3): {}", log_tail()))
+        }
+        Some(c) => Result_::Failed(format!("exit {c}: {}", log_tail())),
+        None => Result_::Failed("killed by a signal".into()),
+    })
+}
