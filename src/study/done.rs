@@ -2,7 +2,7 @@
 //! run's `summary.json` (its `ending`, anything but `interrupted`) together with the
 //! hash of the scene as run; a summary without a `scene_hash` gets it from the
 //! study's own marker `study_done.json`, written next to it when the study saw the run
-//! finish.
+//! finish, or from the scene the summary records (re-hashed).
 
 use super::{io_err, StudyError};
 use crate::scene::Scene;
@@ -64,9 +64,15 @@ pub fn status(dir: &Path, hash: &str) -> Status {
     if ending == "interrupted" || ending.is_empty() {
         return if cut { Status::Cut } else { Status::Stale };
     }
+    // The summary's own hash, else the study's marker, else the hash of the scene the
+    // summary says it ran (a run made by an emitted job line has no marker).
     let recorded = match s["scene_hash"].as_str() {
         Some(h) => Some(h.to_string()),
-        None => read_marker(dir).map(|m| m.scene_hash),
+        None => read_marker(dir).map(|m| m.scene_hash).or_else(|| {
+            serde_json::from_value::<Scene>(s["scene"].clone())
+                .ok()
+                .map(|sc| scene_hash(&sc))
+        }),
     };
     match recorded {
         Some(h) if h == hash => Status::Finished(ending),

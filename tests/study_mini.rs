@@ -1,0 +1,214 @@
+//! A mini-study through the binary: two geometries (l/d = 2.5 and 5), one and three
+//! capsules, l = 30, to t* = 1 (one run to t* = 3): plan, run with 2 jobs, kill and
+//! rerun (finished runs skipped), report-only; and the emitted job file run with GNU
+//! parallel, whose runs the study then recognises as its own.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn capflow() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_capflow"));
+    c.env("NODEVICE_SELECT", "1");
+    c
+}
+
+fn run(args: &[&str]) -> Output {
+    capflow().args(args).output().expect("run capflow")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("capflow-mini-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Four capsule scenes, no baseline scene (the study writes the baselines).
+fn cases(dir: &Path) {
+    for ld in ["2.5", "5.0"] {
+        for (n, count) in [("one", 1), ("three", 3)] {
+            let until = if ld == "2.5" && n == "three" {
+                3.0
+            } else {
+                1.0
+            };
+            let s = format!(
+                "name = \"mini l/d = {ld}, {n}\"\n[geometry]\ntype = \"expansion\"\nl = 30\n\
+                 l_over_d = {ld}\nlc_over_d = 6.16\n[flow]\nre = 0.1\n[capsules]\nca = 1e-3\n\
+                 [[capsules.list]]\nr_over_d = 0.5\ncenter = [0.5, 0.0]\ncount = {count}\n\
+                 [run]\nuntil = {until}\nframes_at = [0.0, 0.5, 1.0]\n"
+            );
+            std::fs::write(dir.join(format!("ld{ld}_rd0.50_{n}.toml")), s).unwrap();
+        }
+    }
+}
+
+const RUNS: [&str; 6] = [
+    "baseline_ld2.5",
+    "baseline_ld5.0",
+    "ld2.5_rd0.50_one",
+    "ld2.5_rd0.50_three",
+    "ld5.0_rd0.50_one",
+    "ld5.0_rd0.50_three",
+];
+
+fn finished(out: &Path) -> Vec<&'static str> {
+    RUNS.iter()
+        .copied()
+        .filter(|r| out.join("runs").join(r).join("summary.json").is_file())
+        .collect()
+}
+
+fn ending(out: &Path, run: &str) -> String {
+    let t = std::fs::read_to_string(out.join("runs").join(run).join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+    v["ending"].as_str().unwrap().to_string()
+}
+
+#[test]
+fn plan_run_kill_rerun_report() {
+    let dir = tmp("cases");
+    cases(&dir);
+    let out = tmp("out");
+    let (d, o) = (dir.to_str().unwrap(), out.to_str().unwrap());
+
+    let p = run(&["study", d, "--out", o, "--jobs", "2", "--plan"]);
+    let t = text(&p);
+    assert!(p.status.success(), "{t}");
+    assert!(t.contains("6 runs (2 baselines, 4 capsule runs)"), "{t}");
+    for r in RUNS {
+        assert!(t.contains(r), "plan lacks {r}:\n{t}");
+    }
+    assert!(t.contains("total:"), "{t}");
+    assert!(out.join("study.json").is_file());
+    assert!(finished(&out).is_empty(), "--plan ran something");
+
+    // Run with 2 jobs in a process group of its own, interrupt it once the first run
+    // has finished, then run again.
+    let mut child = {
+        use std::os::unix::process::CommandExt;
+        capflow()
+            .args(["study", d, "--out", o, "--jobs", "2", "--no-probe"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .process_group(0)
+            .spawn()
+            .unwrap()
+    };
+    let t0 = Instant::now();
+    while finished(&out).is_empty() && t0.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = Command::new("kill")
+        .args(["-s", "INT", "--", &format!("-{}", child.id())])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let _ = child.wait();
+    std::thread::sleep(Duration::from_millis(300));
+    let before = finished(&out);
+    assert!(
+        !before.is_empty() && before.len() < RUNS.len(),
+        "{before:?}"
+    );
+
+    let r = run(&["study", d, "--out", o, "--jobs", "2", "--no-probe"]);
+    let t = text(&r);
+    assert!(r.status.success(), "{t}");
+    for b in &before {
+        assert!(
+            t.contains(&format!("{b}: finished already")),
+            "{b} not skipped:\n{t}"
+        );
+    }
+    for r in RUNS.iter().filter(|r| !before.contains(r)) {
+        assert!(
+            t.contains(&format!("{r}: started")) || t.contains(&format!("{r}: resuming")),
+            "{r} not run again:\n{t}"
+        );
+    }
+    assert_eq!(finished(&out), RUNS);
+    for r in RUNS {
+        assert_eq!(ending(&out, r), "end_time", "{r}");
+    }
+
+    let rep = run(&["study", "--report-only", "--out", o]);
+    assert!(rep.status.success(), "{}", text(&rep));
+}
+
+#[test]
+fn emitted_jobs_run_with_gnu_parallel_are_the_studys_runs() {
+    let have = Command::new("parallel")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !have {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "GNU parallel is missing (CI installs the Debian package `parallel`)"
+        );
+        eprintln!("skipped: GNU parallel is not installed");
+        return;
+    }
+    let dir = tmp("pcases");
+    cases(&dir);
+    let out = tmp("pout");
+    let (d, o) = (dir.to_str().unwrap(), out.to_str().unwrap());
+    let jobs = out.join("jobs.txt");
+    let slurm = out.join("study.slurm");
+    let e = run(&[
+        "study",
+        d,
+        "--out",
+        o,
+        "--jobs",
+        "2",
+        "--emit-jobs",
+        jobs.to_str().unwrap(),
+        "--emit-slurm",
+        slurm.to_str().unwrap(),
+    ]);
+    assert!(e.status.success(), "{}", text(&e));
+    let lines = std::fs::read_to_string(&jobs).unwrap();
+    let cmds: Vec<&str> = lines.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(cmds.len(), 6, "{lines}");
+    assert!(
+        cmds[..2].iter().all(|l| l.contains("/baseline_ld")),
+        "{lines}"
+    );
+    assert!(
+        cmds[2..].iter().all(|l| l.contains("# needs baseline_ld")),
+        "{lines}"
+    );
+    let bash_ok = Command::new("bash")
+        .args(["-n", slurm.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(bash_ok.success(), "the Slurm script is not valid bash");
+
+    let par = Command::new("parallel")
+        .args(["-j", "2"])
+        .stdin(std::fs::File::open(&jobs).unwrap())
+        .output()
+        .unwrap();
+    assert!(par.status.success(), "{}", text(&par));
+    assert_eq!(finished(&out), RUNS);
+    // The study sees them as its own finished runs (same commands, same scene hashes).
+    let r = run(&["study", d, "--out", o, "--jobs", "2", "--no-probe"]);
+    let t = text(&r);
+    assert!(r.status.success(), "{t}");
+    assert_eq!(t.matches("finished already").count(), 6, "{t}");
+    let rep = run(&["study", "--report-only", "--out", o]);
+    assert!(rep.status.success(), "{}", text(&rep));
+}
