@@ -132,8 +132,8 @@ pub fn plan_table(plan: &Plan) -> String {
             r.name,
             r.baseline.as_deref().unwrap_or("-"),
             l,
-            r.steps,
-            r.node_updates,
+            expected_steps(j),
+            expected_steps(j) as f64 * j.resolved.domain.fluid_nodes() as f64,
             j.expected_t,
             est,
             match (r.steady, j.expected_t < j.until) {
@@ -143,16 +143,25 @@ pub fn plan_table(plan: &Plan) -> String {
             }
         );
     }
-    let updates: f64 = plan.jobs.iter().map(|j| j.run.node_updates).sum();
+    let updates: f64 = plan
+        .jobs
+        .iter()
+        .map(|j| expected_steps(j) as f64 * j.resolved.domain.fluid_nodes() as f64)
+        .sum();
     let _ = writeln!(
         s,
-        "total: {:.3e} node updates; estimated {} of run time, {} wall with {} at a time (steady stops make it shorter)",
+        "total: {:.3e} node updates to the predicted ends; estimated {} of run time, {} wall with {} at a time (steady stops make it shorter)",
         updates,
         hms(total),
         hms(wall_estimate(plan)),
         cfg.jobs
     );
     s
+}
+
+/// Steps to the predicted end of a job (its end time or the outlet).
+pub fn expected_steps(j: &Job) -> u64 {
+    ((j.expected_t * j.resolved.steps_per_t()).round() as u64).min(j.run.steps)
 }
 
 /// Wall-time estimate of the whole plan: runs in order, each to the first free slot.

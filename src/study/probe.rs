@@ -61,10 +61,7 @@ pub fn estimate(plan: &mut Plan) -> Result<(), StudyError> {
     let kind = plan.config.backend;
     for (j, run) in plan.jobs.iter_mut().zip(plan.manifest.runs.iter_mut()) {
         let sp = probe(&j.resolved, kind, threads)?;
-        let steps = (j.expected_t * j.resolved.steps_per_t())
-            .round()
-            .min(j.run.steps as f64);
-        j.run.estimate_s = sp.step_s * steps;
+        j.run.estimate_s = sp.step_s * super::jobs::expected_steps(j) as f64;
         run.estimate_s = j.run.estimate_s;
     }
     Ok(())
