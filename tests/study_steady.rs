@@ -29,6 +29,7 @@ fn run_case(case: &str, l: usize, until: f64, steady: bool) -> (run::Summary, Pa
     let opts = RunOptions {
         out: out.clone(),
         progress: false,
+        ..Default::default()
     };
     (run::run(&r, &mut b, &opts).unwrap(), out)
 }

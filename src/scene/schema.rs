@@ -265,6 +265,10 @@ pub struct RunSpec {
     /// Largest rate of change per unit t* still counted as steady.
     #[serde(default = "default_steady_tol")]
     pub steady_tol: f64,
+    /// Largest lattice Mach number |u| / cs a run may reach before it is stopped as
+    /// unstable (default 0.3, the limit the scene's speeds are checked against).
+    #[serde(default = "default_mach_limit")]
+    pub mach_limit: f64,
 }
 
 fn default_steady_window() -> f64 {
@@ -272,6 +276,9 @@ fn default_steady_window() -> f64 {
 }
 fn default_steady_tol() -> f64 {
     5e-3
+}
+fn default_mach_limit() -> f64 {
+    super::MA_LIMIT
 }
 
 fn default_check_every() -> u64 {
@@ -294,6 +301,7 @@ impl Default for RunSpec {
             stop_at_steady: false,
             steady_window: default_steady_window(),
             steady_tol: default_steady_tol(),
+            mach_limit: default_mach_limit(),
         }
     }
 }

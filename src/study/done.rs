@@ -12,21 +12,16 @@ use std::path::Path;
 /// File name of the study's completion marker inside a run folder.
 pub const MARKER_FILE: &str = "study_done.json";
 /// The checkpoint a cut run leaves (see `capflow resume`).
-pub const CHECKPOINT_FILE: &str = "checkpoint.capflow";
+pub use crate::run::CHECKPOINT_FILE;
 
-/// FNV-1a (64 bit) of `bytes` as 16 hex digits.
+/// FNV-1a (64 bit) of `bytes` as 16 hex digits (the run's own scene hash function).
 pub fn fnv_hex(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}")
+    crate::scene::hash_hex(bytes)
 }
 
-/// Hash of a scene as run (after overrides): FNV-1a of its TOML.
+/// Hash of a scene as run (after overrides), as `summary.json`'s `scene_hash`.
 pub fn scene_hash(scene: &Scene) -> String {
-    fnv_hex(toml::to_string(scene).unwrap_or_default().as_bytes())
+    crate::scene::hash_hex(crate::scene::scene_toml(scene).as_bytes())
 }
 
 /// Where a run folder stands.
@@ -109,13 +104,11 @@ pub fn write_marker(dir: &Path, hash: &str) -> Result<Option<String>, StudyError
     Ok(Some(ending))
 }
 
-/// Remove what a stale run left that would make it look finished or resumable.
+/// Remove the study's marker of a stale run (`capflow run --force` clears the rest).
 pub fn clear_stale(dir: &Path) -> Result<(), StudyError> {
-    for f in ["summary.json", MARKER_FILE, CHECKPOINT_FILE] {
-        let p = dir.join(f);
-        if p.exists() {
-            std::fs::remove_file(&p).map_err(io_err(&p))?;
-        }
+    let p = dir.join(MARKER_FILE);
+    if p.exists() {
+        std::fs::remove_file(&p).map_err(io_err(&p))?;
     }
     Ok(())
 }

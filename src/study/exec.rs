@@ -63,12 +63,15 @@ pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, S
                     wall_s: 0.0,
                 });
             }
-            Status::Cut => queue.push((i, true)),
+            Status::Cut => queue.push((i, Mode::Resume)),
+            // Files of another scene, or of a run killed before its first checkpoint:
+            // cleared by `capflow run --force`.
             Status::Stale => {
                 done::clear_stale(&j.dir)?;
-                queue.push((i, false));
+                queue.push((i, Mode::Force));
             }
-            Status::Fresh => queue.push((i, false)),
+            Status::Fresh if has_run_files(&j.dir) => queue.push((i, Mode::Force)),
+            Status::Fresh => queue.push((i, Mode::Run)),
         }
     }
     let slots = plan.config.jobs.max(1);
@@ -80,16 +83,20 @@ pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, S
     let (mut est_done, mut wall_done) = (0.0, 0.0);
     loop {
         while running.len() < slots && next < queue.len() {
-            let (i, resume) = queue[next];
+            let (i, mode) = queue[next];
             next += 1;
             let j = &plan.jobs[i];
-            match spawn(plan, j, resume) {
+            match spawn(plan, j, mode) {
                 Ok(child) => {
                     say(&format!(
                         "[{}/{n}] {}: {} (estimate {}){}",
                         i + 1,
                         j.run.name,
-                        if resume { "resuming" } else { "started" },
+                        if mode == Mode::Resume {
+                            "resuming"
+                        } else {
+                            "started"
+                        },
                         duration(j.run.estimate_s),
                         eta_text(plan, &queue[next..], &running, est_done, wall_done, slots)
                     ));
@@ -181,7 +188,7 @@ pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, S
 /// compared with their estimates.
 fn eta_text(
     plan: &Plan,
-    waiting: &[(usize, bool)],
+    waiting: &[(usize, Mode)],
     running: &[Running],
     est_done: f64,
     wall_done: f64,
@@ -209,7 +216,23 @@ fn eta_text(
     format!("; overall ETA {}", duration(left / slots as f64))
 }
 
-fn spawn(plan: &Plan, j: &Job, resume: bool) -> Result<Child, StudyError> {
+/// How a queued job starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// `capflow run` into an empty folder.
+    Run,
+    /// `capflow run --force`: the folder holds files of a run that cannot be resumed.
+    Force,
+    /// `capflow resume` from the checkpoint.
+    Resume,
+}
+
+/// Whether `dir` holds files a capflow run wrote.
+fn has_run_files(dir: &std::path::Path) -> bool {
+    !crate::run::folder::capflow_files(dir).is_empty()
+}
+
+fn spawn(plan: &Plan, j: &Job, mode: Mode) -> Result<Child, StudyError> {
     std::fs::create_dir_all(&j.dir).map_err(io_err(&j.dir))?;
     let log_path = j.dir.join("run.log");
     let log = std::fs::OpenOptions::new()
@@ -218,10 +241,14 @@ fn spawn(plan: &Plan, j: &Job, resume: bool) -> Result<Child, StudyError> {
         .open(&log_path)
         .map_err(io_err(&log_path))?;
     let err = log.try_clone().map_err(io_err(&log_path))?;
-    let argv = if resume {
-        resume_argv(plan, j)
-    } else {
-        run_argv(plan, j)
+    let argv = match mode {
+        Mode::Resume => resume_argv(plan, j),
+        Mode::Run => run_argv(plan, j),
+        Mode::Force => {
+            let mut a = run_argv(plan, j);
+            a.push("--force".into());
+            a
+        }
     };
     Command::new(&argv[0])
         .args(&argv[1..])

@@ -53,6 +53,9 @@ pub fn resume_argv(plan: &Plan, job: &Job) -> Vec<String> {
         plan.config.exe.display().to_string(),
         "resume".into(),
         job.dir.display().to_string(),
+        "--threads".into(),
+        plan.config.threads_per_job().to_string(),
+        "--quiet".into(),
     ]
 }
 
@@ -256,7 +259,11 @@ pub fn slurm_script(plan: &Plan, gpu: bool) -> String {
     let _ = writeln!(s, "elif [ -f \"$dir/checkpoint.capflow\" ]; then");
     let _ = writeln!(s, "  eval \"${{RESUME[$i]}}\"");
     let _ = writeln!(s, "else");
-    let _ = writeln!(s, "  eval \"${{CMDS[$i]}}\"");
+    let _ = writeln!(
+        s,
+        "  # neither finished nor resumable: clear what a killed run left"
+    );
+    let _ = writeln!(s, "  eval \"${{CMDS[$i]}} --force\"");
     let _ = writeln!(s, "fi");
     s
 }
