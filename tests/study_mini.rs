@@ -1,6 +1,7 @@
 //! A mini-study through the binary: two geometries (l/d = 2.5 and 5), one and three
 //! capsules, l = 30, to t* = 1 (one run to t* = 3): plan, run with 2 jobs, kill and
-//! rerun (finished runs skipped), report-only; and the emitted job file run with GNU
+//! rerun (finished runs skipped, the cut ones resumed from their checkpoints),
+//! report-only; and the emitted job file run with GNU
 //! parallel, whose runs the study then recognises as its own.
 
 use std::path::{Path, PathBuf};
@@ -61,10 +62,14 @@ const RUNS: [&str; 6] = [
     "ld5.0_rd0.50_three",
 ];
 
+/// Runs with a summary whose ending is not `interrupted`.
 fn finished(out: &Path) -> Vec<&'static str> {
     RUNS.iter()
         .copied()
-        .filter(|r| out.join("runs").join(r).join("summary.json").is_file())
+        .filter(|r| {
+            std::fs::read_to_string(out.join("runs").join(r).join("summary.json"))
+                .is_ok_and(|t| !t.contains("\"ending\": \"interrupted\""))
+        })
         .collect()
 }
 
@@ -113,13 +118,25 @@ fn plan_run_kill_rerun_report() {
         .status()
         .unwrap();
     assert!(status.success());
-    let _ = child.wait();
-    std::thread::sleep(Duration::from_millis(300));
+    // The study forwards the stop to its jobs, which checkpoint; it exits with 4.
+    let code = child.wait().unwrap().code();
     let before = finished(&out);
     assert!(
         !before.is_empty() && before.len() < RUNS.len(),
         "{before:?}"
     );
+    assert_eq!(code, Some(4), "exit code of the interrupted study");
+    let cut: Vec<&str> = RUNS
+        .iter()
+        .copied()
+        .filter(|r| {
+            out.join("runs")
+                .join(r)
+                .join("checkpoint.capflow")
+                .is_file()
+        })
+        .collect();
+    assert!(!cut.is_empty(), "no run was cut with a checkpoint");
 
     let r = run(&["study", d, "--out", o, "--jobs", "2", "--no-probe"]);
     let t = text(&r);
@@ -130,11 +147,17 @@ fn plan_run_kill_rerun_report() {
             "{b} not skipped:\n{t}"
         );
     }
-    for r in RUNS.iter().filter(|r| !before.contains(r)) {
+    for r in &cut {
         assert!(
-            t.contains(&format!("{r}: started")) || t.contains(&format!("{r}: resuming")),
-            "{r} not run again:\n{t}"
+            t.contains(&format!("{r}: resuming")),
+            "{r} not resumed:\n{t}"
         );
+    }
+    for r in RUNS
+        .iter()
+        .filter(|r| !before.contains(r) && !cut.contains(r))
+    {
+        assert!(t.contains(&format!("{r}: started")), "{r} not run:\n{t}");
     }
     assert_eq!(finished(&out), RUNS);
     for r in RUNS {

@@ -130,6 +130,13 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     for o in &failed {
         println!("  {}: {:?}", o.name, o.result);
     }
+    if failed
+        .iter()
+        .any(|o| matches!(o.result, exec::Result_::Interrupted))
+    {
+        println!("interrupted: run the same command again to resume");
+        return Ok(ExitCode::from(crate::run::EXIT_INTERRUPTED));
+    }
     let code = report(&a.out, &plan.manifest)?;
     Ok(if failed.is_empty() {
         code

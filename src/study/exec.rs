@@ -81,8 +81,27 @@ pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, S
     let mut last_status = Instant::now();
     // Measured over estimated wall time of the runs finished so far.
     let (mut est_done, mut wall_done) = (0.0, 0.0);
+    // A signal to the study stops it like a run: no new job starts, the running ones
+    // get SIGTERM (they checkpoint and exit 4), and the next call resumes them.
+    let signals = crate::run::signal::install();
+    let mut forwarded = false;
     loop {
-        while running.len() < slots && next < queue.len() {
+        if let (Some(sig), false) = (signals.pending(), forwarded) {
+            forwarded = true;
+            say(&format!(
+                "{}: stopping; {} running job(s) checkpoint and are resumed on the next call",
+                sig.name(),
+                running.len()
+            ));
+            for r in &running {
+                // SAFETY: kill(2) on the pid of a child we spawned and have not reaped.
+                // SIGTERM, not SIGINT: a second SIGINT would make it exit unwritten.
+                unsafe {
+                    libc::kill(r.child.id() as libc::pid_t, libc::SIGTERM);
+                }
+            }
+        }
+        while !forwarded && running.len() < slots && next < queue.len() {
             let (i, mode) = queue[next];
             next += 1;
             let j = &plan.jobs[i];
@@ -179,6 +198,15 @@ pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, S
                 names.join(", "),
                 eta_text(plan, &queue[next..], &running, est_done, wall_done, slots)
             ));
+        }
+    }
+    if forwarded {
+        for &(i, _) in &queue[next..] {
+            outcomes[i] = Some(Outcome {
+                name: plan.jobs[i].run.name.clone(),
+                result: Result_::Interrupted,
+                wall_s: 0.0,
+            });
         }
     }
     Ok(outcomes.into_iter().flatten().collect())
