@@ -227,21 +227,26 @@ fn eta_text(
     } else {
         1.0
     };
-    let left: f64 = waiting
+    // Running jobs hold their slots for what is left of them; the waiting ones go,
+    // in order, to the first slot free.
+    let mut free: Vec<f64> = running
         .iter()
-        .map(|(i, _)| plan.jobs[*i].run.estimate_s * scale)
-        .sum::<f64>()
-        + running
-            .iter()
-            .map(|r| {
-                (plan.jobs[r.idx].run.estimate_s * scale - r.started.elapsed().as_secs_f64())
-                    .max(0.0)
-            })
-            .sum::<f64>();
+        .map(|r| {
+            (plan.jobs[r.idx].run.estimate_s * scale - r.started.elapsed().as_secs_f64()).max(0.0)
+        })
+        .collect();
+    free.resize(slots.max(free.len()), 0.0);
+    for (i, _) in waiting {
+        let k = (0..free.len())
+            .min_by(|&a, &b| free[a].total_cmp(&free[b]))
+            .unwrap_or(0);
+        free[k] += plan.jobs[*i].run.estimate_s * scale;
+    }
+    let left = free.into_iter().fold(0.0, f64::max);
     if left <= 0.0 {
         return String::new();
     }
-    format!("; overall ETA {}", duration(left / slots as f64))
+    format!("; overall ETA {}", duration(left))
 }
 
 /// How a queued job starts.

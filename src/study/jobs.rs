@@ -106,10 +106,11 @@ pub fn plan_table(plan: &Plan) -> String {
         .count();
     let _ = writeln!(
         s,
-        "study of {}: {} runs ({} baselines, {} capsule runs), {} at a time with {} threads each",
+        "study of {}: {} runs ({} baseline{}, {} capsule runs), {} at a time with {} threads each",
         plan.manifest.cases.display(),
         plan.jobs.len(),
         nb,
+        if nb == 1 { "" } else { "s" },
         plan.jobs.len() - nb,
         cfg.jobs,
         cfg.threads_per_job()
