@@ -33,6 +33,7 @@ fn planned(name: &str, role: Role, rd: Option<f64>, n: usize) -> PlannedRun {
         steps: 0,
         node_updates: 0.0,
         estimate_s: 0.0,
+        steady: false,
     }
 }
 
@@ -66,6 +67,7 @@ fn study_dir() -> &'static Path {
                 l: Some(30),
                 until: Some(UNTIL),
                 frame_every: Some(EVERY),
+                steady: false,
             };
             let r = scene::load(&path, &ov).unwrap();
             let mut b = CpuBackend::<f64>::new(&r.domain, 2);
@@ -136,6 +138,7 @@ fn frame_every_adds_frames_and_keeps_the_scenes_own() {
         l: Some(30),
         until: Some(6.0),
         frame_every: Some(4.0),
+        steady: false,
     };
     let r = scene::load(&path, &ov).unwrap();
     let per = r.steps_per_t();
@@ -305,6 +308,7 @@ fn run_frames_do_not_fit_their_range_on_the_rest_field() {
         l: Some(60),
         until: Some(0.5),
         frame_every: Some(0.5),
+        steady: false,
     };
     let r = scene::load(&path, &ov).unwrap();
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("study-report-l60");

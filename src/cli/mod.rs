@@ -11,6 +11,7 @@ use std::process::ExitCode;
 mod bench;
 pub mod console;
 mod run;
+mod study;
 
 /// Deformable capsules carried by a 2D channel flow into a reservoir: D2Q9 lattice
 /// Boltzmann + immersed boundary, on the GPU (wgpu) or the CPU.
@@ -59,6 +60,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// End early at steady state (sets run.stop_at_steady; criterion in docs/CHOICES.md).
+        #[arg(long)]
+        steady: bool,
         /// Clear the files of an earlier run in --out (only files capflow writes;
         /// others stay) instead of refusing the folder.
         #[arg(long)]
@@ -104,6 +108,9 @@ enum Command {
         #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
         backend: BackendKind,
     },
+    /// The paper's study in one command: plan the runs (one baseline per distinct
+    /// fluid problem, then the capsule runs), run them N at a time, and build the report.
+    Study(study::StudyArgs),
     /// List the compute adapters found, with backend, device type and key limits.
     Info,
     /// Measure MLUPs of a backend against a memory-copy roof measured in the same run.
@@ -299,6 +306,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
         }
         Command::Bench(args) => bench::run(args, con),
         Command::Stability(args) => stability(args, con),
+        Command::Study(args) => study::run(args),
         Command::Converge {
             scene,
             l,
@@ -347,6 +355,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             frame_every,
             threads,
             quiet,
+            steady,
             force,
             checkpoint_every,
         } => {
@@ -354,6 +363,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
                 l,
                 until,
                 frame_every,
+                steady,
             };
             let r = resolve(scene.as_ref(), &ov)?;
             let out = out.unwrap_or_else(|| {

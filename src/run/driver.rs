@@ -65,6 +65,8 @@ pub(super) fn drive(
     let mut checkpoint_s = None;
     // A resumed run wrote this step's row and frame before its checkpoint.
     let mut resumed = from.is_some();
+    // The steady-state watch (off unless asked for); a resumed run starts a new window.
+    let mut steady = super::steady::SteadyWatch::new(res);
     let signalled = || opts.signals.and_then(|w| w.pending()).map(|s| s.name());
     loop {
         let s = backend.steps_done();
@@ -77,12 +79,15 @@ pub(super) fn drive(
                 frames.next();
             }
         } else {
+            // A run stopped at steady state ends with a row and a frame of its last state.
+            let at_steady = matches!(stop, Some(Stop::Steady(_)))
+                && sink.frames_written().last().map(|f| f.0) != Some(s);
             if let Some(c) = caps.as_mut() {
-                if s.is_multiple_of(series_every) || s >= res.steps {
+                if s.is_multiple_of(series_every) || s >= res.steps || at_steady {
                     c.record(t)?;
                 }
             }
-            if frames.peek() == Some(&s) {
+            if frames.peek() == Some(&s) || at_steady {
                 let outlines = caps
                     .as_ref()
                     .map(|c| c.outlines(&res.domain))
@@ -97,7 +102,9 @@ pub(super) fn drive(
                         crate::output::VtkEncoding::Binary,
                     )?;
                 }
-                frames.next();
+                if frames.peek() == Some(&s) {
+                    frames.next();
+                }
             }
         }
         if s >= res.steps || stop.is_some() {
@@ -184,6 +191,15 @@ pub(super) fn drive(
                 caps: caps.as_ref().map(|c| c.sys.clone()),
             };
         }
+        if let (Some(w), None) = (steady.as_mut(), &stop) {
+            let diag = caps
+                .as_ref()
+                .map(|c| c.sys.diagnostics())
+                .unwrap_or_default();
+            if let Some(r) = w.observe(res.t_star(backend.steps_done()), &fields, &diag) {
+                stop = Some(Stop::Steady(r));
+            }
+        }
         bar.update(
             backend.steps_done(),
             res.t_star(backend.steps_done()),
@@ -198,6 +214,7 @@ pub(super) fn drive(
         Some(Stop::Fluid(_, b)) => (Ending::Unstable, Some(b.clone()), None),
         Some(Stop::Membrane(_, e)) => (Ending::MembraneFailed, None, Some(e.to_string())),
         Some(Stop::Interrupted(_)) => (Ending::Interrupted, None, None),
+        Some(Stop::Steady(_)) => (Ending::SteadyState, None, None),
     };
     let summary = Summary {
         version: env!("CARGO_PKG_VERSION"),
@@ -223,6 +240,7 @@ pub(super) fn drive(
                 res.t_star(steps),
                 opts.out.display()
             ),
+            Some(Stop::Steady(r)) => r.reason(),
         },
         signal: match &stop {
             Some(Stop::Interrupted(sig)) => Some(sig.clone()),
@@ -243,6 +261,10 @@ pub(super) fn drive(
             .map(|c| c.sys.diagnostics())
             .unwrap_or_default(),
         frames: sink.frames_written(),
+        steady: match &stop {
+            Some(Stop::Steady(r)) => Some(r.clone()),
+            _ => None,
+        },
     };
     if let Some(Stop::Interrupted(signal)) = stop {
         sink.write_summary(&summary)?;
@@ -336,6 +358,8 @@ enum Stop {
     Membrane(u64, MembraneError),
     /// A signal (by name) asked to stop; the checkpoint is written.
     Interrupted(String),
+    /// The recorded quantities stopped changing (`run.stop_at_steady`).
+    Steady(super::steady::SteadyReport),
 }
 
 /// The last state that passed every check.

@@ -17,6 +17,7 @@ pub mod health;
 mod progress;
 pub mod signal;
 mod sink;
+pub mod steady;
 mod summary;
 
 pub use checkpoint::{Checkpoint, CheckpointError, CHECKPOINT_FILE};

@@ -21,6 +21,8 @@ pub enum Ending {
     /// Stopped by a signal (SIGINT, SIGTERM, SIGHUP) after writing a checkpoint:
     /// `capflow resume` continues it.
     Interrupted,
+    /// Stopped early: the recorded quantities stopped changing (`run.stop_at_steady`).
+    SteadyState,
 }
 
 impl Ending {
@@ -78,4 +80,6 @@ pub struct Summary {
     pub capsules: Vec<CapsuleDiagnostics>,
     /// Frames written (step, t*).
     pub frames: Vec<(u64, f64)>,
+    /// The steady-state criterion and rates, when the run ended at steady state.
+    pub steady: Option<super::steady::SteadyReport>,
 }

@@ -546,6 +546,8 @@ fn schedule(
     if !(r.rho_band.is_finite() && r.rho_band > 0.0) {
         return Err(invalid(file, "run.rho_band", "must be a finite number > 0"));
     }
+    finite_positive(file, "run.steady_window", r.steady_window)?;
+    finite_positive(file, "run.steady_tol", r.steady_tol)?;
     if !(r.mach_limit.is_finite() && r.mach_limit > 0.0) {
         return Err(invalid(
             file,

@@ -117,6 +117,8 @@ pub struct Overrides {
     /// schedule (its `run.frames_at` times, e.g. the paper's snapshot times, stay in),
     /// together with the last step.
     pub frame_every: Option<f64>,
+    /// Stop at steady state (`--steady`): sets `run.stop_at_steady`.
+    pub steady: bool,
 }
 
 /// Parse scene text; `file` names it in errors.
@@ -222,6 +224,9 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
     if let Some(t) = ov.until {
         scene.run.until = Some(t);
         scene.run.steps = None;
+    }
+    if ov.steady {
+        scene.run.stop_at_steady = true;
     }
     let mut res = geometry::resolve(scene, file)?;
     if let Some(every) = ov.frame_every {

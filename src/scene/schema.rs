@@ -274,12 +274,27 @@ pub struct RunSpec {
     /// Largest |rho - 1| considered sane.
     #[serde(default = "default_rho_band")]
     pub rho_band: f64,
+    /// End the run early at steady state (see `run::steady`; default off).
+    #[serde(default)]
+    pub stop_at_steady: bool,
+    /// Window in t* over which the recorded quantities must have stopped changing.
+    #[serde(default = "default_steady_window")]
+    pub steady_window: f64,
+    /// Largest rate of change per unit t* still counted as steady.
+    #[serde(default = "default_steady_tol")]
+    pub steady_tol: f64,
     /// Largest lattice Mach number |u| / cs a run may reach before it is stopped as
     /// unstable (default 0.3, the limit the scene's speeds are checked against).
     #[serde(default = "default_mach_limit")]
     pub mach_limit: f64,
 }
 
+fn default_steady_window() -> f64 {
+    0.5
+}
+fn default_steady_tol() -> f64 {
+    5e-3
+}
 fn default_mach_limit() -> f64 {
     super::MA_LIMIT
 }
@@ -301,6 +316,9 @@ impl Default for RunSpec {
             series_every: None,
             check_every: default_check_every(),
             rho_band: default_rho_band(),
+            stop_at_steady: false,
+            steady_window: default_steady_window(),
+            steady_tol: default_steady_tol(),
             mach_limit: default_mach_limit(),
         }
     }
