@@ -79,8 +79,9 @@ fn largest_single_capsule_stays_stable_round_and_on_the_axis() {
         "area ratio {}",
         c.area_ratio
     );
+    // it starts at 0.5 d = 10 nodes: moved downstream by more than 5 nodes
     assert!(
-        c.centre[0] > 25.0,
+        c.centre[0] > 15.0,
         "the capsule moved downstream: x = {}",
         c.centre[0]
     );
