@@ -285,8 +285,14 @@ fn message_fixes() {
         out.join("frames/ux_0000.png").is_file(),
         "no frame at the end"
     );
-    // bench refuses zero repetitions and NaN seconds (bad command line: 2)
-    for a in [["--reps", "0"], ["--rep-seconds", "nan"]] {
+    // bench refuses zero repetitions, NaN seconds and thread counts that cannot be
+    // spawned (bad command line: 2)
+    for a in [
+        ["--reps", "0"],
+        ["--rep-seconds", "nan"],
+        ["--threads", "100000000"],
+        ["--threads", "0"],
+    ] {
         let r = capflow(&["bench", a[0], a[1]]);
         assert_eq!(r.status.code(), Some(2), "{}", err(&r));
     }

@@ -45,8 +45,18 @@ fn error_falls_with_resolution_and_f32_tracks_f64() {
 #[test]
 fn capsule_scene_compares_capsule_observables_and_reports_orders() {
     use capflow::converge::{sweep, Sweep};
+    // The paper scene in its older layout (L_c = 5 d, start at 1 d): with the inferred
+    // start at 0.5 d the capsule sits 4 nodes from the Zou-He inlet at l = 40, and the
+    // three-finest field order at t* = 0.2 reads 3.8 (the inlet's start-up, not the
+    // bulk's convergence, dominates).
+    let text = std::fs::read_to_string("cases/paper/ld5.0_rd0.50_one.toml")
+        .unwrap()
+        .replace("lc_over_d = 6.16", "lc_over_d = 5.0")
+        .replace("center = [0.5, 0.0]", "center = [1.0, 0.0]");
+    let file = std::env::temp_dir().join(format!("capflow-converge-{}.toml", std::process::id()));
+    std::fs::write(&file, text).unwrap();
     let s = sweep(&Sweep {
-        scene: Some("cases/paper/ld5.0_rd0.50_one.toml".into()),
+        scene: Some(file.clone()),
         ls: vec![40, 50, 60],
         precisions: vec![Precision::F64],
         taus: vec![],

@@ -166,6 +166,28 @@ fn plan_run_kill_rerun_report() {
 
     let rep = run(&["study", "--report-only", "--out", o]);
     assert!(rep.status.success(), "{}", text(&rep));
+    // every paper figure written and decodable, every finding listed
+    for f in [
+        "fig2_flow_patterns.png",
+        "fig3_one_capsule_fields.png",
+        "fig4_one_capsule_traces.png",
+        "fig5_three_capsule_fields.png",
+        "fig6_three_capsule_traces.png",
+        "figA1_flow_patterns_ld1.png",
+        "figA2_three_capsules_ld1.png",
+    ] {
+        let p = out.join("figures").join(f);
+        let (w, h, _) = capflow::output::apng::decode_apng(&p)
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        assert!(w > 200 && h > 100, "{f}: {w} x {h}");
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    for (id, _) in capflow::study::findings::FINDINGS {
+        assert!(
+            md.contains(&format!("### {id}:")),
+            "{id} missing from report.md"
+        );
+    }
 }
 
 #[test]

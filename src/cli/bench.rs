@@ -23,8 +23,10 @@ pub struct BenchArgs {
     /// Domain height for the expansion (default 500).
     #[arg(long)]
     l: Option<usize>,
-    /// Thread counts to measure on the CPU path, e.g. `--threads 1,2`.
-    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
+    /// Thread counts to measure on the CPU path, e.g. `--threads 1,2` (each 1 to four
+    /// times the cores available: oversubscription is worth measuring, a thousand
+    /// threads is not).
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2], value_parser = thread_count)]
     threads: Vec<usize>,
     /// Repetitions per configuration (the median is reported), at least 1.
     #[arg(long, default_value_t = 5, value_parser = at_least_one)]
@@ -67,6 +69,16 @@ fn at_least_one(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
         Ok(n) if n >= 1 => Ok(n),
         _ => Err(format!("{s}: give a whole number >= 1")),
+    }
+}
+
+fn thread_count(s: &str) -> Result<usize, String> {
+    let max = 4 * crate::backend::available_threads();
+    match s.parse::<usize>() {
+        Ok(n) if (1..=max).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "{s}: give 1 to {max} threads (4x the cores available)"
+        )),
     }
 }
 
