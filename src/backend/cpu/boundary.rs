@@ -214,6 +214,39 @@ pub fn boundary<R: Real>(
     cp: &Collision<R>,
     force: Option<&[R]>,
 ) {
+    boundary_with(plan, src, dst, conv_src, conv_dst, cp, None, force)
+}
+
+/// [`boundary`] with the TRT collision `t` (its body force is the one applied).
+pub fn boundary_trt<R: Real>(
+    plan: &Plan<R>,
+    src: &[R],
+    dst: &mut [R],
+    conv_src: &[R],
+    conv_dst: &mut [R],
+    t: &Trt<R>,
+    force: Option<&[R]>,
+) {
+    // the BGK constants only pick the forcing mode (from the same body force)
+    let cp = Collision::<R> {
+        omega: t.op,
+        guo: t.gp,
+        body: t.body,
+    };
+    boundary_with(plan, src, dst, conv_src, conv_dst, &cp, Some(t), force)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn boundary_with<R: Real>(
+    plan: &Plan<R>,
+    src: &[R],
+    dst: &mut [R],
+    conv_src: &[R],
+    conv_dst: &mut [R],
+    cp: &Collision<R>,
+    trt: Option<&Trt<R>>,
+    force: Option<&[R]>,
+) {
     let stride = plan.stride;
     assert!(src.len() >= Q * stride && dst.len() >= Q * stride);
     assert!(conv_src.len() >= 3 * plan.conv_nodes && conv_dst.len() >= 3 * plan.conv_nodes);
@@ -231,46 +264,7 @@ pub fn boundary<R: Real>(
             conv_src,
             conv_dst.as_mut_ptr(),
             cp,
-            None,
-            &forcing,
-        )
-    }
-}
-
-/// [`boundary`] with the TRT collision `t` (its body force is the one applied).
-pub fn boundary_trt<R: Real>(
-    plan: &Plan<R>,
-    src: &[R],
-    dst: &mut [R],
-    conv_src: &[R],
-    conv_dst: &mut [R],
-    t: &Trt<R>,
-    force: Option<&[R]>,
-) {
-    let stride = plan.stride;
-    assert!(src.len() >= Q * stride && dst.len() >= Q * stride);
-    assert!(conv_src.len() >= 3 * plan.conv_nodes && conv_dst.len() >= 3 * plan.conv_nodes);
-    let forcing = Forcing {
-        body: t.body,
-        field: force,
-    };
-    // the BGK constants only pick the forcing mode (from the same body force)
-    let cp = Collision::<R> {
-        omega: t.op,
-        guo: t.gp,
-        body: t.body,
-    };
-    // SAFETY: exclusive borrows of dst and conv_dst; the plan's indices are in range.
-    unsafe {
-        boundary_raw(
-            &plan.bnodes,
-            src,
-            dst.as_mut_ptr(),
-            stride,
-            conv_src,
-            conv_dst.as_mut_ptr(),
-            &cp,
-            Some(t),
+            trt,
             &forcing,
         )
     }
