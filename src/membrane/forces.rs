@@ -139,7 +139,9 @@ pub fn add_repulsion(caps: &[Capsule], strength: f64, cutoff: f64, f: &mut [Vec<
                 for j in 0..caps[b].nv() {
                     let d = norm(sub(caps[a].x[i], caps[b].x[j]));
                     let m = repulsion_magnitude(d, strength, cutoff);
-                    if m > 0.0 {
+                    // != rather than >: m is never negative, and a NaN must reach the
+                    // forces instead of being dropped
+                    if m != 0.0 {
                         // along each vertex's own inward normal (-outward)
                         add_to(&mut f[a][i], scale(normals[a][i], -m));
                         add_to(&mut f[b][j], scale(normals[b][j], -m));

@@ -157,7 +157,10 @@ pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, S
             let j = &plan.jobs[r.idx];
             let wall = r.started.elapsed().as_secs_f64();
             let result = finish(j, status.code())?;
-            if matches!(result, Result_::Finished(_)) && j.run.estimate_s > 0.0 {
+            // The speed correction learns from runs that ran to their predicted end; a
+            // steady-state stop ends well before its estimate, an upper bound.
+            let predicted = matches!(&result, Result_::Finished(e) if e != "steady_state");
+            if predicted && j.run.estimate_s > 0.0 {
                 est_done += j.run.estimate_s;
                 wall_done += wall;
             }

@@ -429,6 +429,17 @@ impl<R: Real> CpuBackend<R> {
         self.force.as_deref()
     }
 
+    /// Whether the next step runs a forcing kernel anywhere (false: every node takes
+    /// the `MODE_NONE` span, Guo term and force reads skipped). The bulk kernel is
+    /// chosen from the same base mode at construction.
+    pub fn step_uses_force(&self) -> bool {
+        let base = match &self.trt {
+            Some(t) => stream_collide_trt::base_mode(&t.t),
+            None => self.cp.base_mode(),
+        };
+        base != stream_collide::MODE_NONE || self.force.is_some()
+    }
+
     fn forcing(&self) -> Forcing<'_, R> {
         Forcing {
             body: self.cp.body,
