@@ -1,50 +1,17 @@
 //! The binary's contract for bad input and unstable runs: a clear message naming the
 //! file, key and problem, exit code 1 (bad input) or 3 (unstable), never a panic.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+#[path = "support/cli.rs"]
+mod cli;
 
-fn capflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_capflow"))
-        .args(args)
-        .env("NODEVICE_SELECT", "1")
-        .output()
-        .expect("run capflow")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("capflow-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn scene_file(dir: &Path, text: &str) -> PathBuf {
-    let p = dir.join("scene.toml");
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn assert_bad_input(o: &Output, needles: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(1), "exit code; stderr:\n{e}");
-    assert!(!e.contains("panicked"), "panic:\n{e}");
-    for n in needles {
-        assert!(e.contains(n), "stderr lacks `{n}`:\n{e}");
-    }
-}
-
-const EXP: &str = "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 5.0\n[flow]\nre = 0.1\n[run]\nuntil = 0.01\n";
+use cli::{capflow, refused, scene, stderr, EXP};
+use std::path::PathBuf;
 
 #[test]
 fn check_prints_the_unit_table() {
     let d = tmp("check");
-    let p = scene_file(&d, EXP);
-    let o = capflow(&["check", p.to_str().unwrap()]);
+    let p = scene(&d, EXP);
+    let o = capflow(&["check", p.as_str()]);
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", stderr(&o));
     for k in [
@@ -62,56 +29,44 @@ fn check_prints_the_unit_table() {
 #[test]
 fn malformed_toml_exits_1_naming_the_file() {
     let d = tmp("malformed");
-    let p = scene_file(&d, "[geometry\n");
-    assert_bad_input(&capflow(&["check", p.to_str().unwrap()]), &["scene.toml"]);
+    let p = scene(&d, "[geometry\n");
+    refused(&capflow(&["check", p.as_str()]), &["scene.toml"]);
 }
 
 #[test]
 fn unknown_key_exits_1_naming_it() {
     let d = tmp("unknown");
-    let p = scene_file(&d, &EXP.replace("re = 0.1", "re = 0.1\nreynolds = 3"));
-    assert_bad_input(
-        &capflow(&["run", p.to_str().unwrap()]),
-        &["scene.toml", "reynolds"],
-    );
+    let p = scene(&d, &EXP.replace("re = 0.1", "re = 0.1\nreynolds = 3"));
+    refused(&capflow(&["run", p.as_str()]), &["scene.toml", "reynolds"]);
 }
 
 #[test]
 fn missing_key_exits_1_naming_it() {
     let d = tmp("missing");
-    let p = scene_file(&d, &EXP.replace("l = 40\n", ""));
-    assert_bad_input(
-        &capflow(&["check", p.to_str().unwrap()]),
-        &["scene.toml", "`l`"],
-    );
+    let p = scene(&d, &EXP.replace("l = 40\n", ""));
+    refused(&capflow(&["check", p.as_str()]), &["scene.toml", "`l`"]);
 }
 
 #[test]
 fn tau_half_exits_1() {
     let d = tmp("tau");
-    let p = scene_file(&d, &EXP.replace("re = 0.1", "re = 0.1\ntau = 0.5"));
-    assert_bad_input(
-        &capflow(&["check", p.to_str().unwrap()]),
-        &["flow.tau", "tau > 1/2"],
-    );
+    let p = scene(&d, &EXP.replace("re = 0.1", "re = 0.1\ntau = 0.5"));
+    refused(&capflow(&["check", p.as_str()]), &["flow.tau", "tau > 1/2"]);
 }
 
 #[test]
 fn mach_limit_exits_1() {
     let d = tmp("mach");
-    let p = scene_file(&d, &EXP.replace("re = 0.1", "re = 500.0"));
-    assert_bad_input(
-        &capflow(&["check", p.to_str().unwrap()]),
-        &["flow.re", "Mach"],
-    );
+    let p = scene(&d, &EXP.replace("re = 0.1", "re = 500.0"));
+    refused(&capflow(&["check", p.as_str()]), &["flow.re", "Mach"]);
 }
 
 #[test]
 fn narrow_channel_exits_1() {
     let d = tmp("narrow");
-    let p = scene_file(&d, &EXP.replace("l = 40", "l = 20"));
-    assert_bad_input(
-        &capflow(&["check", p.to_str().unwrap()]),
+    let p = scene(&d, &EXP.replace("l = 40", "l = 20"));
+    refused(
+        &capflow(&["check", p.as_str()]),
         &["geometry.l", "nodes wide"],
     );
 }
@@ -119,14 +74,14 @@ fn narrow_channel_exits_1() {
 #[test]
 fn obstacle_outside_exits_1() {
     let d = tmp("obstacle");
-    let p = scene_file(
+    let p = scene(
         &d,
         "[geometry]\ntype=\"box\"\nnx=40\nny=20\n[[geometry.obstacles]]\ntype=\"rect\"\nx0=10.0\ny0=5.0\nx1=50.0\ny1=8.0\n\
          [boundaries]\nleft={type=\"periodic\"}\nright={type=\"periodic\"}\nbottom={type=\"wall\"}\ntop={type=\"wall\"}\n\
          [flow]\nbody_force=[1e-6,0.0]\nu_ref=0.01\n[run]\nsteps=10\n",
     );
-    assert_bad_input(
-        &capflow(&["check", p.to_str().unwrap()]),
+    refused(
+        &capflow(&["check", p.as_str()]),
         &["geometry.obstacles[0]", "outside the domain"],
     );
 }
@@ -134,24 +89,24 @@ fn obstacle_outside_exits_1() {
 #[test]
 fn unwritable_output_folder_exits_1_before_running() {
     let d = tmp("unwritable");
-    let p = scene_file(&d, EXP);
+    let p = scene(&d, EXP);
     let file = d.join("a-file");
     std::fs::write(&file, "not a folder").unwrap();
     let out = file.join("out");
     let o = capflow(&[
         "run",
-        p.to_str().unwrap(),
+        p.as_str(),
         "--backend",
         "cpu",
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_bad_input(&o, &["a-file"]);
+    refused(&o, &["a-file"]);
 }
 
 #[test]
 fn missing_scene_file_exits_1() {
-    assert_bad_input(
+    refused(
         &capflow(&["check", "/nonexistent/scene.toml"]),
         &["/nonexistent/scene.toml", "cannot read"],
     );
@@ -168,14 +123,14 @@ fn f64_on_gpu_is_refused() {
         "--until",
         "0",
     ]);
-    assert_bad_input(&o, &["f32"]);
+    refused(&o, &["f32"]);
 }
 
 #[test]
 fn unstable_run_names_step_and_node_and_keeps_last_good_fields() {
     let d = tmp("unstable");
     // tau barely above 1/2 with a fast lid: BGK blows up within a few hundred steps.
-    let p = scene_file(
+    let p = scene(
         &d,
         "[geometry]\ntype=\"box\"\nnx=32\nny=32\n[boundaries]\nleft={type=\"wall\"}\nright={type=\"wall\"}\n\
          bottom={type=\"wall\"}\ntop={type=\"moving_wall\", speed=0.17}\n[flow]\ntau=0.5002\n\
@@ -184,7 +139,7 @@ fn unstable_run_names_step_and_node_and_keeps_last_good_fields() {
     let out = d.join("out");
     let o = capflow(&[
         "run",
-        p.to_str().unwrap(),
+        p.as_str(),
         "--backend",
         "cpu",
         "--precision",
@@ -227,4 +182,8 @@ fn unstable_run_names_step_and_node_and_keeps_last_good_fields() {
         let n = entry.unwrap().file_name().to_string_lossy().into_owned();
         assert!(!n.contains(".tmp") && !n.starts_with('.'), "leftover {n}");
     }
+}
+
+fn tmp(name: &str) -> PathBuf {
+    cli::tmp("cli", name)
 }

@@ -3,49 +3,13 @@
 //! and `until` are bounded, a closed or full stdout never panics, a Mach number past
 //! the scene's limit stops the run, and the small message fixes.
 
+#[path = "support/cli.rs"]
+mod cli;
+
+use cli::{capflow, refused, scene, EXP};
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
-
-fn capflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_capflow"))
-        .args(args)
-        .env("NODEVICE_SELECT", "1")
-        .output()
-        .expect("run capflow")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("capflow-limits-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn scene(dir: &Path, text: &str) -> String {
-    let p = dir.join("scene.toml");
-    std::fs::write(&p, text).unwrap();
-    p.to_string_lossy().into_owned()
-}
-
-fn err(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Exit 1, no panic, no allocation abort, and every needle in stderr.
-fn refused(o: &Output, needles: &[&str]) {
-    let e = err(o);
-    assert_eq!(o.status.code(), Some(1), "exit code; stderr:\n{e}");
-    assert!(
-        !e.contains("panicked") && !e.contains("memory allocation"),
-        "{e}"
-    );
-    for n in needles {
-        assert!(e.contains(n), "stderr lacks `{n}`:\n{e}");
-    }
-}
-
-const EXP: &str = "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 5.0\n[flow]\nre = 0.1\n[run]\nuntil = 0.01\n";
 
 fn boxed(nx: u64, ny: u64) -> String {
     format!(
@@ -161,8 +125,8 @@ fn a_closed_or_full_stdout_never_panics() {
     let o = out.to_str().unwrap();
     for args in [vec!["check", "cases/cavity.toml"], vec!["info"]] {
         let r = closed_stdout(&args);
-        assert_eq!(r.status.code(), Some(0), "{args:?}: {}", err(&r));
-        assert!(!err(&r).contains("panicked"), "{}", err(&r));
+        assert_eq!(r.status.code(), Some(0), "{args:?}: {}", cli::stderr(&r));
+        assert!(!cli::stderr(&r).contains("panicked"), "{}", cli::stderr(&r));
         refused(&full_stdout(&args), &["cannot write to standard output"]);
     }
     // a run goes on and writes its files whatever happens to stdout
@@ -177,7 +141,7 @@ fn a_closed_or_full_stdout_never_panics() {
         o,
     ];
     let r = closed_stdout(&run);
-    assert_eq!(r.status.code(), Some(0), "{}", err(&r));
+    assert_eq!(r.status.code(), Some(0), "{}", cli::stderr(&r));
     assert!(out.join("summary.json").is_file());
     let r = full_stdout(&[&run[..], &["--force"]].concat());
     refused(&r, &["cannot write to standard output"]);
@@ -191,9 +155,9 @@ fn a_closed_or_full_stdout_never_panics() {
         "{stdout}"
     );
     assert!(
-        err(&r).contains("warning: boundaries.top.speed"),
+        cli::stderr(&r).contains("warning: boundaries.top.speed"),
         "{}",
-        err(&r)
+        cli::stderr(&r)
     );
 }
 
@@ -218,7 +182,7 @@ fn a_mach_number_past_the_limit_stops_the_run_naming_step_and_node() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let e = err(&r);
+    let e = cli::stderr(&r);
     assert_eq!(r.status.code(), Some(3), "{e}");
     // u grows by 1e-2 a step: Mach 0.3 (u = 0.173) is passed at step 17
     assert!(
@@ -260,13 +224,18 @@ fn message_fixes() {
     // an I/O error prints its cause once
     let r = capflow(&["check", "/nonexistent/scene.toml"]);
     refused(&r, &["No such file"]);
-    assert_eq!(err(&r).matches("No such file").count(), 1, "{}", err(&r));
+    assert_eq!(
+        cli::stderr(&r).matches("No such file").count(),
+        1,
+        "{}",
+        cli::stderr(&r)
+    );
     // frames after the end time are named, and a frame is written at the end
     let r = capflow(&["check", "cases/default.toml", "--until", "0.5"]);
     assert!(
-        err(&r).contains("run.frames_at") && err(&r).contains("not written"),
+        cli::stderr(&r).contains("run.frames_at") && cli::stderr(&r).contains("not written"),
         "{}",
-        err(&r)
+        cli::stderr(&r)
     );
     let out = d.join("frames-out");
     let o = out.to_str().unwrap();
@@ -280,7 +249,7 @@ fn message_fixes() {
         "--out",
         o,
     ]);
-    assert_eq!(r.status.code(), Some(0), "{}", err(&r));
+    assert_eq!(r.status.code(), Some(0), "{}", cli::stderr(&r));
     assert!(
         out.join("frames/ux_0000.png").is_file(),
         "no frame at the end"
@@ -294,6 +263,10 @@ fn message_fixes() {
         ["--threads", "0"],
     ] {
         let r = capflow(&["bench", a[0], a[1]]);
-        assert_eq!(r.status.code(), Some(2), "{}", err(&r));
+        assert_eq!(r.status.code(), Some(2), "{}", cli::stderr(&r));
     }
+}
+
+fn tmp(name: &str) -> PathBuf {
+    cli::tmp("limits", name)
 }

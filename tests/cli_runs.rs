@@ -4,19 +4,13 @@
 //! with the other run's pid; a folder with an earlier run's files is refused unless
 //! --force, which clears only capflow's files.
 
+#[path = "support/cli.rs"]
+mod cli;
+
+use cli::{bin, capflow, scene, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_capflow"));
-    c.env("NODEVICE_SELECT", "1");
-    c
-}
-
-fn capflow(args: &[&str]) -> Output {
-    bin().args(args).output().expect("run capflow")
-}
 
 fn spawn(args: &[&str]) -> Child {
     bin()
@@ -25,23 +19,6 @@ fn spawn(args: &[&str]) -> Child {
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn capflow")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("capflow-runs-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn scene(dir: &Path, text: &str) -> String {
-    let p = dir.join("scene.toml");
-    std::fs::write(&p, text).unwrap();
-    p.to_string_lossy().into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// Wait until `path` exists (the run has started and written its first checkpoint).
@@ -295,4 +272,8 @@ fn a_second_sigint_exits_at_once() {
     assert_eq!(r.status.code(), Some(130), "{e}");
     assert!(e.contains("second interrupt"), "{e}");
     assert!(!out.join("summary.json").exists());
+}
+
+fn tmp(name: &str) -> PathBuf {
+    cli::tmp("runs", name)
 }

@@ -1,0 +1,54 @@
+//! Shared helpers of the tests that drive the `capflow` binary: run it, make a
+//! scratch folder and a scene file, and check a refusal (exit 1, no panic).
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The built binary, with Mesa's device-select message silenced.
+pub fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_capflow"));
+    c.env("NODEVICE_SELECT", "1");
+    c
+}
+
+/// Run the binary to completion.
+pub fn capflow(args: &[&str]) -> Output {
+    bin().args(args).output().expect("run capflow")
+}
+
+/// A fresh, empty scratch folder unique to this test process, `group` and `name`.
+pub fn tmp(group: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("capflow-{group}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Write `text` to `dir/scene.toml` and return its path as a string argument.
+pub fn scene(dir: &Path, text: &str) -> String {
+    let p = dir.join("scene.toml");
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+/// The run's stderr as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit 1, no panic, no allocation abort, and every needle in stderr.
+pub fn refused(o: &Output, needles: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "exit code; stderr:\n{e}");
+    assert!(
+        !e.contains("panicked") && !e.contains("memory allocation"),
+        "{e}"
+    );
+    for n in needles {
+        assert!(e.contains(n), "stderr lacks `{n}`:\n{e}");
+    }
+}
+
+/// A small expansion scene (l = 40) that ends at t* = 0.01.
+pub const EXP: &str = "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 5.0\n[flow]\nre = 0.1\n[run]\nuntil = 0.01\n";
