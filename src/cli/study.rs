@@ -33,9 +33,11 @@ pub struct StudyArgs {
     /// Only runs whose name matches (`*` any text), with the baselines they need.
     #[arg(long)]
     only: Option<String>,
-    /// Frame interval in t* for every run (the scenes' own frame times stay in).
-    #[arg(long)]
-    frame_every: Option<f64>,
+    /// Frame interval in t* for every run; the scenes' own frame times stay in. The
+    /// default gives about 20 frames through the ejection (t* ~ 5-10), enough for the
+    /// animations to play; 0: only the scenes' own frame times.
+    #[arg(long, default_value_t = study::DEFAULT_FRAME_EVERY)]
+    frame_every: f64,
     /// Print the plan (with the speed probe's estimates) and stop.
     #[arg(long)]
     plan: bool,
@@ -79,7 +81,7 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
         jobs: a.jobs.max(1),
         threads: a.threads.unwrap_or_else(crate::backend::available_threads),
         only: a.only.clone(),
-        frame_every: a.frame_every,
+        frame_every: (a.frame_every > 0.0).then_some(a.frame_every),
         exe: std::env::current_exe().context("cannot find the capflow binary")?,
     };
     let mut plan = study::plan(&cfg)?;

@@ -138,24 +138,45 @@ pub fn check_all(study: &Study, snaps: &HashMap<String, Vec<SnapshotStats>>) -> 
     ]
 }
 
+/// The span in t* a steady-state stop has found the recorded quantities constant over
+/// (`run::steady`'s default window).
+const STEADY_SPAN: f64 = 0.5;
+
 fn ld1_constant(study: &Study) -> Vec<Check> {
     let claim = "l/d = 1, one capsule: u_cm,x and the stretch constant after the adjustment; r/d = 0.75 stretches most";
     let mut nums = Vec::new();
     let mut constant = true;
     let mut means = Vec::new();
+    let mut windows = Vec::new();
     for rd in [0.25, 0.5, 0.75] {
         let tr = match trace(study, 1.0, rd, 1, 0) {
-            Ok(t) if t.t_end() >= 1.0 => t,
-            Ok(t) => {
-                return vec![Check::unmeasurable(
-                    claim,
-                    format!("{} ends at t* = {:.2}; 1 needed", t.name(), t.t_end()),
-                )]
-            }
+            Ok(t) => t,
             Err(e) => return vec![Check::unmeasurable(claim, e)],
         };
-        // after the start-up (0.5 t*), and before the last 10 % (the outlet is 3 d away)
-        let (t0, t1) = (0.5, 0.9 * tr.t_end());
+        let steady = tr
+            .run
+            .summary
+            .as_ref()
+            .is_some_and(|s| s.ending.contains("steady"));
+        // A run stopped at steady state: its last STEADY_SPAN t*, the window over which
+        // the stop criterion found it adjusted. Otherwise after the start-up (0.5 t*)
+        // and before the last 10 % (the outlet is 3 d away), which needs t* = 1.
+        let (t0, t1) = if steady && tr.t_end() > STEADY_SPAN {
+            (tr.t_end() - STEADY_SPAN, tr.t_end())
+        } else if tr.t_end() >= 1.0 {
+            (0.5, 0.9 * tr.t_end())
+        } else {
+            return vec![Check::unmeasurable(
+                claim,
+                format!(
+                    "{} ends at t* = {:.2}; 1 needed (or a steady-state stop after t* = {})",
+                    tr.name(),
+                    tr.t_end(),
+                    STEADY_SPAN
+                ),
+            )];
+        };
+        windows.push(format!("{rd}: {t0:.2}-{t1:.2}"));
         let u = window(tr.s, t0, t1, U);
         let st = window(tr.s, t0, t1, S);
         let spread = |v: &[f64]| {
@@ -180,7 +201,8 @@ fn ld1_constant(study: &Study) -> Vec<Check> {
     vec![Check::made(
         claim,
         format!(
-            "from t* = 0.5 to 0.9 t_end: (max - min)/mean of u_cm,x below 5 % and of the stretch below 20 % counts as constant ({}); mean |stretch| r/d = 0.25, 0.5, 0.75: {:.3e}, {:.3e}, {:.3e} ({})",
+            "over t* windows (r/d: from-to) {}: (max - min)/mean of u_cm,x below 5 % and of the stretch below 20 % counts as constant ({}); mean |stretch| r/d = 0.25, 0.5, 0.75: {:.3e}, {:.3e}, {:.3e} ({})",
+            windows.join(", "),
             if constant { "all three are" } else { "not all are" },
             means[0], means[1], means[2],
             if most { "0.75 largest" } else { "0.75 not largest" }

@@ -28,6 +28,11 @@ pub use plan::{plan, Job, Plan, StudyConfig};
 
 use std::path::PathBuf;
 
+/// The study's frame interval in t* unless one is given: about 20 frames through the
+/// ejection (t* ~ 5-10), so that each run's animation shows the capsule leave the
+/// channel; the scenes' own snapshot times (the paper's 0, 5, 10, 20) stay in.
+pub const DEFAULT_FRAME_EVERY: f64 = 0.25;
+
 /// Something the study cannot do; names the file or run.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
