@@ -331,6 +331,11 @@ fn run_frames_do_not_fit_their_range_on_the_rest_field() {
 /// A one-capsule run l/d = 5, r/d = 0.75 whose u_cm,x (units of u_max) is `u(t)`,
 /// sampled every 0.02 t* to t* = 12, x_cm/d its integral from 1.
 fn synthetic_run(u: impl Fn(f64) -> f64) -> RunData {
+    synthetic(0.75, u, |_| 0.01)
+}
+
+/// As [`synthetic_run`] for r/d = `rd`, with the perimeter stretch `stretch(t)`.
+fn synthetic(rd: f64, u: impl Fn(f64) -> f64, stretch: impl Fn(f64) -> f64) -> RunData {
     use capflow::study::data::{RunState, Sample, SummaryInfo};
     let mut s = Vec::new();
     let mut x = 1.0;
@@ -341,11 +346,12 @@ fn synthetic_run(u: impl Fn(f64) -> f64) -> RunData {
             x,
             y: 0.0,
             u: u(t),
-            stretch: 0.01,
+            stretch: stretch(t),
         });
         x += 0.02 * u(t);
     }
-    let mut plan = planned("ld5.0_rd0.75_one", Role::Capsules, Some(0.75), 1);
+    let name = format!("ld5.0_rd{rd:.2}_one");
+    let mut plan = planned(&name, Role::Capsules, Some(rd), 1);
     plan.baseline = None;
     RunData {
         plan,
@@ -396,4 +402,41 @@ fn secondary_peak_verdict_comes_from_the_series() {
     assert!((7.5..8.1).contains(&t), "{text}");
     let (without, text, _) = verdict(0.0);
     assert_eq!(without, Verdict::NotReproduced, "{text}");
+}
+
+/// The stretch verdict reads "down, then sharply up, then relaxing" in that order: the
+/// dip is the minimum before the peak, so a relaxation below the channel value after
+/// the peak does not hide the shape, and a trace that never rises is not taken for it.
+#[test]
+fn stretch_shape_is_the_dip_before_the_peak() {
+    let u = |t: f64| 0.25 + 0.45 / (1.0 + ((t - 6.0) / 0.3).exp());
+    let check = |peak: f64| {
+        let runs = [0.25, 0.5, 0.75]
+            .iter()
+            .map(|&rd| {
+                let m = 1e-3 * rd;
+                let bump = |t: f64, t0: f64, w: f64| (-((t - t0) / w).powi(2)).exp();
+                // channel value m until the front reaches L_c (t* ~ 5.2); a dip at
+                // t* = 5.7, a peak at 6.2, relaxing to 0
+                let relax = move |t: f64| 1.0 / (1.0 + ((t - 6.7) / 0.15).exp());
+                synthetic(rd, u, move |t| {
+                    m * relax(t) - 0.5 * m * bump(t, 5.7, 0.15) + peak * m * bump(t, 6.2, 0.15)
+                })
+            })
+            .collect();
+        let study = Study {
+            manifest: manifest(),
+            runs,
+        };
+        let f = capflow::study::checks::check_all(&study, &Default::default());
+        let st = f.into_iter().find(|f| f.id == "stretch").unwrap();
+        st.checks
+            .into_iter()
+            .find(|c| c.claim.starts_with("l/d = 5"))
+            .unwrap()
+    };
+    let c = check(5.0);
+    assert_eq!(c.pass, Some(true), "{}", c.measured);
+    let c = check(0.0);
+    assert_eq!(c.pass, Some(false), "{}", c.measured);
 }

@@ -469,18 +469,24 @@ fn stretch(study: &Study) -> Vec<Check> {
                 t.s.iter()
                     .filter(|p| p.t >= cw.1 - 0.5 && p.t <= inj + 2.5)
                     .collect();
-            let (kmin, smin) = ej.iter().enumerate().fold((0, f64::INFINITY), |a, (k, p)| {
-                if p.stretch < a.1 {
-                    (k, p.stretch)
-                } else {
-                    a
-                }
-            });
-            let (tmax, smax) = ej[kmin..]
+            // The sharp rise is the window's peak; the dip is the minimum before it
+            // (after the peak the stretch relaxes, often below the channel value).
+            let (kmax, tmax, smax) =
+                ej.iter()
+                    .enumerate()
+                    .fold((0, f64::NAN, f64::NEG_INFINITY), |a, (k, p)| {
+                        if p.stretch > a.2 {
+                            (k, p.t, p.stretch)
+                        } else {
+                            a
+                        }
+                    });
+            let (kmin, smin) = ej[..=kmax.min(ej.len().saturating_sub(1))]
                 .iter()
-                .fold((f64::NAN, f64::NEG_INFINITY), |a, p| {
-                    if p.stretch > a.1 {
-                        (p.t, p.stretch)
+                .enumerate()
+                .fold((0, f64::INFINITY), |a, (k, p)| {
+                    if p.stretch < a.1 {
+                        (k, p.stretch)
                     } else {
                         a
                     }
