@@ -53,7 +53,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     var acc: array<f32, 6>;
-    if (mk.h.kind == 0u) {
+    if (mk.h.kind == MARKER_KIND_STENCILS) {
         let a = mk.data[mk.h.off_start + p];
         let b = mk.data[mk.h.off_start + p + 1u];
         for (var e = a; e < b; e++) {

@@ -22,7 +22,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         let p = mk.data[mk.h.off_tent + 2u * k];
         let e = mk.data[mk.h.off_tent + 2u * k + 1u];
         var w = 0.0;
-        if (mk.h.kind == 0u) {
+        if (mk.h.kind == MARKER_KIND_STENCILS) {
             w = mk_f32(mk.h.off_weight + e);
         } else {
             w = point_weight(mk.h.kind, p, n);

@@ -155,6 +155,26 @@ impl Domain {
         y * self.nx + x
     }
 
+    /// Nodes along an edge: ny for left and right, nx for bottom and top.
+    pub fn edge_len(&self, side: Side) -> usize {
+        match side {
+            Side::Left | Side::Right => self.ny,
+            Side::Bottom | Side::Top => self.nx,
+        }
+    }
+
+    /// Lattice node at position `along` of an edge, counted in increasing y (left,
+    /// right) or x (bottom, top).
+    #[inline]
+    pub fn edge_node(&self, side: Side, along: usize) -> usize {
+        match side {
+            Side::Left => self.idx(0, along),
+            Side::Right => self.idx(self.nx - 1, along),
+            Side::Bottom => self.idx(along, 0),
+            Side::Top => self.idx(along, self.ny - 1),
+        }
+    }
+
     /// Number of fluid nodes.
     pub fn fluid_nodes(&self) -> usize {
         self.solid.iter().filter(|s| !**s).count()
@@ -167,16 +187,8 @@ impl Domain {
         let EdgeBc::Velocity { u_max, profile } = self.edge(side) else {
             return 0.0;
         };
-        let n = match side {
-            Side::Left | Side::Right => self.ny,
-            Side::Bottom | Side::Top => self.nx,
-        };
-        let node = |d: &Domain, k: usize| match side {
-            Side::Left => d.idx(0, k),
-            Side::Right => d.idx(d.nx - 1, k),
-            Side::Bottom => d.idx(k, 0),
-            Side::Top => d.idx(k, d.ny - 1),
-        };
+        let n = self.edge_len(side);
+        let node = |d: &Domain, k: usize| d.edge_node(side, k);
         if along >= n || self.solid[node(self, along)] {
             return 0.0;
         }

@@ -6,11 +6,11 @@
 mod cpu_util;
 
 use capflow::backend::cpu::boundary::{stream_node, Forcing};
-use capflow::backend::cpu::plan::{resolve, Plan, Source};
 use capflow::backend::cpu::stream_collide::{
     collide_cell, stream_collide, Collision, MODE_UNIFORM,
 };
 use capflow::backend::cpu::{spread::spread, CpuBackend};
+use capflow::backend::plan::{resolve, Plan, Source};
 use capflow::backend::{Backend, Stencils};
 use capflow::domain::{Domain, EdgeBc, Profile, Side};
 use capflow::lattice::{collide_shifted, equilibrium_shifted, moments_shifted, E, OPP, Q, W};

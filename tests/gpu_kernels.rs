@@ -9,10 +9,10 @@ mod support;
 use capflow::backend::cpu::boundary::{boundary, Forcing};
 use capflow::backend::cpu::fields::fields as cpu_fields;
 use capflow::backend::cpu::interpolate::interpolate as cpu_interpolate;
-use capflow::backend::cpu::plan::Plan;
 use capflow::backend::cpu::spread::spread as cpu_spread;
 use capflow::backend::cpu::stream_collide::{stream_collide, Collision};
 use capflow::backend::gpu::{DeltaKind, GpuBackend, GpuOptions, Kernel};
+use capflow::backend::plan::Plan;
 use capflow::backend::{Backend, BackendKind, Probe, Stencils};
 use capflow::domain::Domain;
 use capflow::lattice::Q;
@@ -278,6 +278,35 @@ fn random_points(d: &Domain, n: usize, seed: u64) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// The explicit stencils the in-kernel delta weights amount to: each point's support
+/// (`DeltaKind::support`, nodes inside the lattice) in the order the kernels visit it,
+/// weights `phi(dx) phi(dy)` from `ib::delta`.
+fn delta_stencils(kind: DeltaKind, d: &Domain, points: &[[f64; 2]]) -> Stencils {
+    let phi = match kind {
+        DeltaKind::Peskin4 => capflow::ib::delta::peskin4,
+        DeltaKind::Roma3 => capflow::ib::delta::roma3,
+    };
+    let mut s = Stencils {
+        start: vec![0],
+        ..Default::default()
+    };
+    for x in points {
+        let (lo, w) = kind.support(*x);
+        for dy in 0..w {
+            for dx in 0..w {
+                let (cx, cy) = (lo[0] + dx, lo[1] + dy);
+                if cx < 0 || cy < 0 || cx >= d.nx as i64 || cy >= d.ny as i64 {
+                    continue;
+                }
+                s.node.push((cy as usize * d.nx + cx as usize) as u32);
+                s.weight.push(phi(cx as f64 - x[0]) * phi(cy as f64 - x[1]));
+            }
+        }
+        s.start.push(s.node.len() as u32);
+    }
+    s
+}
+
 fn probes_cm(p: &[Probe]) -> Vec<f64> {
     let n = p.len();
     let mut v = vec![0.0; 6 * n];
@@ -328,7 +357,7 @@ fn interpolate_matches_cpu() {
         for kind in [DeltaKind::Peskin4, DeltaKind::Roma3] {
             let pts = random_points(&d, 40, 6);
             let pg = s.gpu.interpolate_delta(kind, &pts);
-            let st = kind.stencils(d.nx, d.ny, &pts);
+            let st = delta_stencils(kind, &d, &pts);
             let pc = cpu_interpolate(&s.plan, &d.solid, &s.g, &s.conv, &forcing, d.tau, &st);
             let m = compare(
                 &format!("interpolate ({kind:?} in-kernel)"),
@@ -392,7 +421,7 @@ fn spread_matches_cpu_clears_previous_and_is_bitwise_deterministic() {
             .map(|p| [1e-3 * p[1].sin(), -1e-3 * p[0].cos()])
             .collect();
         gpu.set_marker_forces_delta(kind, &pts, &forces);
-        let st = kind.stencils(d.nx, d.ny, &pts);
+        let st = delta_stencils(kind, &d, &pts);
         prev = cpu_spread(&mut cpu_force, &prev, &st, &forces);
         let fg = gpu.buffer("force");
         let cm = |f: &[f32]| -> Vec<f64> {

@@ -7,7 +7,7 @@
 mod support;
 
 use capflow::backend::cpu::CpuBackend;
-use capflow::backend::gpu::{DeltaKind, GpuBackend, GpuOptions, Kernel};
+use capflow::backend::gpu::{GpuBackend, GpuOptions, Kernel};
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Fields};
 use support::*;
@@ -68,7 +68,8 @@ fn run_compare(
     let mut c64 = CpuBackend::<f64>::new(d, 2);
     if markers {
         let (pts, f) = ring(d);
-        let st = DeltaKind::Peskin4.stencils(d.nx, d.ny, &pts);
+        let st = capflow::ib::build_stencils(capflow::ib::TransferKernel::Peskin4, &pts, d)
+            .expect("ring in the fluid");
         gpu.set_marker_forces(&st, &f);
         c32.set_marker_forces(&st, &f);
         c64.set_marker_forces(&st, &f);
@@ -238,16 +239,16 @@ fn states_move_between_backends() {
 /// The CLI entry point: `--backend gpu` builds a GPU backend, `cpu` none.
 #[test]
 fn open_follows_the_backend_choice() {
-    use capflow::backend::BackendKind;
+    use capflow::backend::{create, BackendKind, Precision};
     let Some(_a) = adapter("open") else { return };
     let d = lid_box();
-    let (g, why) = capflow::backend::gpu::open(&d, BackendKind::Gpu).unwrap();
+    let (mut g, why) = create(BackendKind::Gpu, Precision::F32, &d, 1).unwrap();
     eprintln!("--backend gpu: {why}");
-    let mut g = g.expect("a GPU backend");
+    assert_eq!(g.info().kind, "gpu", "a GPU backend");
     g.step(10);
     assert_eq!(g.steps_done(), 10);
     assert_eq!(g.info().kind, "gpu");
-    let (c, why) = capflow::backend::gpu::open(&d, BackendKind::Cpu).unwrap();
+    let (c, why) = create(BackendKind::Cpu, Precision::F32, &d, 1).unwrap();
     eprintln!("--backend cpu: {why}");
-    assert!(c.is_none());
+    assert_ne!(c.info().kind, "gpu", "no GPU backend");
 }

@@ -9,10 +9,10 @@
 mod support;
 
 use capflow::backend::cpu::boundary::boundary_trt;
-use capflow::backend::cpu::plan::Plan;
 use capflow::backend::cpu::stream_collide_trt::{stream_collide_trt, Trt};
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::gpu::{GpuBackend, GpuOptions, Kernel};
+use capflow::backend::plan::Plan;
 use capflow::backend::{Backend, Stencils};
 use capflow::domain::Domain;
 use capflow::lattice::{CollisionModel, MAGIC_EXACT_WALL, Q};

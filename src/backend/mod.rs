@@ -1,12 +1,14 @@
 //! One backend trait, two implementations: `cpu` (the reference, multithreaded,
 //! f32 or f64) and `gpu` (wgpu compute shaders, f32). The driver in `run` only talks to
-//! [`Backend`], so both feed the same output code.
+//! [`Backend`], so both feed the same output code. Both run the same resolved problem,
+//! [`plan::Plan`]: the CPU steps it directly, the GPU encodes its buffers from it.
 
 use crate::domain::{Domain, Fields};
 use serde::{Deserialize, Serialize};
 
 pub mod cpu;
 pub mod gpu;
+pub mod plan;
 
 /// Which backend to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]

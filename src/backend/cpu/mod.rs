@@ -1,12 +1,13 @@
 //! The CPU backend: the reference implementation of docs/KERNELS.md, generic over f32
 //! and f64, multithreaded over a persistent pool, one file per kernel:
 //! [`stream_collide`] (fused bulk pull + BGK/Guo over row spans), [`boundary`] (edge and
-//! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`]; [`plan`] classifies
-//! the nodes once, [`pool`] holds the threads, [`bench`](mod@bench) measures MLUPs.
+//! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`] over the neutral
+//! [`crate::backend::plan::Plan`] (the nodes classified once, shared with the GPU
+//! backend); [`pool`] holds the threads, [`bench`](mod@bench) measures MLUPs.
 //!
 //! Public entry points (all pure functions over slices, one step):
 //! - [`CpuBackend::new`]`(&domain, threads)`: the [`Backend`] (threads 0 = all cores);
-//! - [`plan::Plan::new`]`(&domain)`: node classification, canonical layout;
+//! - [`Plan::new`]`(&domain)`: node classification, canonical layout;
 //! - [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)`: the bulk;
 //! - [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and the
 //!   per-node [`boundary::stream_node`]: everything else;
@@ -18,7 +19,7 @@
 //! - the inner neighbour of an open-edge node is `x + n` (n inward; KERNELS.md writes
 //!   `x - n`), and the convective speed is the *outflow* speed
 //!   `U = clamp(-u(x + n) . n, 0, 1)`;
-//! - `conv_prev` (`State::extra`) layout: see [`plan`]; a slot another open edge owns
+//! - `conv_prev` (`State::extra`) layout: see [`crate::backend::plan`]; a slot another open edge owns
 //!   keeps its initial value;
 //! - at a corner of two open edges the edges act in the order left, right, bottom,
 //!   top; Zou-He reads not-yet-set unknowns of a later edge as 0 (f = w);
@@ -41,15 +42,16 @@ pub mod bench;
 pub mod boundary;
 pub mod fields;
 pub mod interpolate;
-pub mod plan;
 pub mod pool;
 pub mod spread;
 pub mod stream_collide;
 pub mod stream_collide_trt;
 
+// (children name it `super::plan`)
+use crate::backend::plan;
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, Fields};
-use crate::lattice::{equilibrium_shifted, Real, OPP, Q};
+use crate::lattice::{Real, OPP, Q};
 use boundary::{boundary_raw, Forcing};
 use plan::{BNode, Part, Plan, Span};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
@@ -330,24 +332,8 @@ impl<R: Real> CpuBackend<R> {
             AlignedBuf::zeros(Q * stride, 0),
             AlignedBuf::zeros(Q * stride, skew),
         ];
-        let g = buf[0].as_mut_slice();
-        for n in 0..nodes {
-            if domain.solid[n] {
-                continue;
-            }
-            let d = domain.init_drho.as_ref().map_or(0.0, |v| v[n]);
-            let u = domain.init_u.as_ref().map_or([0.0; 2], |v| v[n]);
-            let eq = equilibrium_shifted(d, u);
-            for i in 0..Q {
-                g[i * stride + n] = R::from_f64(eq[i]);
-            }
-        }
-        let mut conv = vec![R::from_f64(0.0); 3 * plan.conv_nodes];
-        for (k, (n, dirs)) in plan.conv_cells.iter().enumerate() {
-            for j in 0..3 {
-                conv[3 * k + j] = g[dirs[j] * stride + n];
-            }
-        }
+        plan.fill_initial(domain, buf[0].as_mut_slice());
+        let conv = plan.conv_of(buf[0].as_slice());
         let copy = buf[0].as_slice().to_vec();
         buf[1].as_mut_slice().copy_from_slice(&copy);
         let nt = want_nontemporal(2 * Q * stride * std::mem::size_of::<R>());
@@ -419,7 +405,7 @@ impl<R: Real> CpuBackend<R> {
         self.nt = on;
     }
 
-    /// Current conv_prev (`State::extra` layout, see [`plan`]).
+    /// Current conv_prev (`State::extra` layout, see [`crate::backend::plan`]).
     pub fn conv_prev(&self) -> &[R] {
         &self.conv[self.cur]
     }

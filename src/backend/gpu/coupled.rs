@@ -2,7 +2,9 @@
 //! marker packs in one upload (the interpolation's at an aligned offset of the marker
 //! buffer, bound with an offset), spread, n steps, interpolate, one readback.
 
-use super::{probes, workgroups, GpuBackend, Kernel};
+use super::device::workgroups;
+use super::markers::probes;
+use super::{GpuBackend, Kernel, MarkerKind};
 use crate::backend::{Probe, Stencils};
 
 impl GpuBackend {
@@ -16,8 +18,8 @@ impl GpuBackend {
         n: u64,
         probe: &Stencils,
     ) -> Vec<Probe> {
-        let ws = self.pack(0, spread, &[], forces, true);
-        let wi = self.pack(0, probe, &[], &[], false);
+        let ws = self.pack(MarkerKind::Stencils, spread, &[], forces, true);
+        let wi = self.pack(MarkerKind::Stencils, probe, &[], &[], false);
         let (n_touched, np) = (ws[2], wi[0] as usize);
         let align = self
             .device

@@ -190,7 +190,7 @@ impl GpuBackend {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
                 pass.set_pipeline(&self.health.pipeline);
                 pass.set_bind_group(0, &self.health.bind, &[]);
-                let (x, y) = super::workgroups(nodes);
+                let (x, y) = super::device::workgroups(nodes);
                 pass.dispatch_workgroups(x, y, 1);
             }
             let word = self.read_back(enc, &self.health.result, 4);
