@@ -278,35 +278,6 @@ fn random_points(d: &Domain, n: usize, seed: u64) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// The explicit stencils the in-kernel delta weights amount to: each point's support
-/// (`DeltaKind::support`, nodes inside the lattice) in the order the kernels visit it,
-/// weights `phi(dx) phi(dy)` from `ib::delta`.
-fn delta_stencils(kind: DeltaKind, d: &Domain, points: &[[f64; 2]]) -> Stencils {
-    let phi = match kind {
-        DeltaKind::Peskin4 => capflow::ib::delta::peskin4,
-        DeltaKind::Roma3 => capflow::ib::delta::roma3,
-    };
-    let mut s = Stencils {
-        start: vec![0],
-        ..Default::default()
-    };
-    for x in points {
-        let (lo, w) = kind.support(*x);
-        for dy in 0..w {
-            for dx in 0..w {
-                let (cx, cy) = (lo[0] + dx, lo[1] + dy);
-                if cx < 0 || cy < 0 || cx >= d.nx as i64 || cy >= d.ny as i64 {
-                    continue;
-                }
-                s.node.push((cy as usize * d.nx + cx as usize) as u32);
-                s.weight.push(phi(cx as f64 - x[0]) * phi(cy as f64 - x[1]));
-            }
-        }
-        s.start.push(s.node.len() as u32);
-    }
-    s
-}
-
 fn probes_cm(p: &[Probe]) -> Vec<f64> {
     let n = p.len();
     let mut v = vec![0.0; 6 * n];
@@ -357,7 +328,7 @@ fn interpolate_matches_cpu() {
         for kind in [DeltaKind::Peskin4, DeltaKind::Roma3] {
             let pts = random_points(&d, 40, 6);
             let pg = s.gpu.interpolate_delta(kind, &pts);
-            let st = delta_stencils(kind, &d, &pts);
+            let st = kind.stencils(d.nx, d.ny, &pts);
             let pc = cpu_interpolate(&s.plan, &d.solid, &s.g, &s.conv, &forcing, d.tau, &st);
             let m = compare(
                 &format!("interpolate ({kind:?} in-kernel)"),
@@ -421,7 +392,7 @@ fn spread_matches_cpu_clears_previous_and_is_bitwise_deterministic() {
             .map(|p| [1e-3 * p[1].sin(), -1e-3 * p[0].cos()])
             .collect();
         gpu.set_marker_forces_delta(kind, &pts, &forces);
-        let st = delta_stencils(kind, &d, &pts);
+        let st = kind.stencils(d.nx, d.ny, &pts);
         prev = cpu_spread(&mut cpu_force, &prev, &st, &forces);
         let fg = gpu.buffer("force");
         let cm = |f: &[f32]| -> Vec<f64> {

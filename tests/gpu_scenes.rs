@@ -7,7 +7,7 @@
 mod support;
 
 use capflow::backend::cpu::CpuBackend;
-use capflow::backend::gpu::{GpuBackend, GpuOptions, Kernel};
+use capflow::backend::gpu::{DeltaKind, GpuBackend, GpuOptions, Kernel};
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Fields};
 use support::*;
@@ -68,8 +68,7 @@ fn run_compare(
     let mut c64 = CpuBackend::<f64>::new(d, 2);
     if markers {
         let (pts, f) = ring(d);
-        let st = capflow::ib::build_stencils(capflow::ib::TransferKernel::Peskin4, &pts, d)
-            .expect("ring in the fluid");
+        let st = DeltaKind::Peskin4.stencils(d.nx, d.ny, &pts);
         gpu.set_marker_forces(&st, &f);
         c32.set_marker_forces(&st, &f);
         c64.set_marker_forces(&st, &f);

@@ -5,7 +5,9 @@
 //! in the same run. [`run`] returns a serde-serialisable [`GpuBenchReport`] whose
 //! `Display` is the table the CLI prints.
 
-use super::{adapter::AdapterSummary, GpuBackend, GpuError, Kernel, MarkerKind, STEPS_PER_SUBMIT};
+use super::{
+    adapter::AdapterSummary, DeltaKind, GpuBackend, GpuError, Kernel, MarkerKind, STEPS_PER_SUBMIT,
+};
 use crate::backend::{Backend, BackendKind};
 use crate::domain::{Domain, EdgeBc, Profile};
 use serde::Serialize;
@@ -302,8 +304,7 @@ fn ring_markers(d: &Domain, m: usize) -> (crate::backend::Stencils, Vec<[f64; 2]
             pts.push([cx + r * a.cos(), cy + r * a.sin()]);
         }
     }
-    let st = crate::ib::build_stencils(crate::ib::TransferKernel::Peskin4, &pts, d)
-        .expect("bench markers lie in the fluid");
+    let st = DeltaKind::Peskin4.stencils(d.nx, d.ny, &pts);
     let f = pts
         .iter()
         .map(|p| [1e-6 * p[1].sin(), 1e-6 * p[0].cos()])

@@ -7,8 +7,8 @@ use super::GpuBackend;
 use crate::backend::{Probe, Stencils};
 
 /// A delta function the marker kernels evaluate themselves from point positions
-/// (weights from the same formulas as [`crate::ib::delta`], in f32). No run uses it:
-/// runs upload explicit stencils ([`MarkerKind::Stencils`]).
+/// (the formulas of [`crate::ib::delta`], in f32 in `shaders/common.wgsl`). No run
+/// uses the in-kernel path: runs upload explicit stencils ([`MarkerKind::Stencils`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DeltaKind {
     /// Peskin's 4-point function (support 4 x 4).
@@ -39,9 +39,33 @@ impl DeltaKind {
         }
     }
 
+    /// The 1D weight factor at distance `r` ([`crate::ib::delta`]).
+    pub fn phi(self, r: f64) -> f64 {
+        match self {
+            DeltaKind::Peskin4 => crate::ib::delta::peskin4(r),
+            DeltaKind::Roma3 => crate::ib::delta::roma3(r),
+        }
+    }
+
+    /// The explicit stencils the in-kernel weights amount to: each point's support
+    /// (nodes inside the lattice) in the order the kernels visit it, weights
+    /// `phi(dx) phi(dy)`. The kernel tests compare the in-kernel path against the CPU
+    /// on these; `capflow bench` places its markers with them.
+    pub fn stencils(self, nx: usize, ny: usize, points: &[[f64; 2]]) -> Stencils {
+        let mut s = self.supports(nx, ny, points);
+        for (p, x) in points.iter().enumerate() {
+            for e in s.start[p]..s.start[p + 1] {
+                let n = s.node[e as usize] as usize;
+                let (cx, cy) = ((n % nx) as f64, (n / nx) as f64);
+                s.weight.push(self.phi(cx - x[0]) * self.phi(cy - x[1]));
+            }
+        }
+        s
+    }
+
     /// The in-lattice support nodes of each point, in the order the kernels visit
-    /// them (offsets `start`, weights left empty): the spreading gather map needs
-    /// the nodes, the kernels compute the weights.
+    /// them (weights left empty): the spreading gather map needs the nodes, the
+    /// kernels compute the weights.
     fn supports(self, nx: usize, ny: usize, points: &[[f64; 2]]) -> Stencils {
         let mut s = Stencils {
             start: vec![0],

@@ -2,8 +2,9 @@
 //! on the GPU, structure of arrays `g[i * nodes + n]`, double-buffered pull (a step
 //! reads buffer `cur` and writes the other). See docs/KERNELS.md for the contract.
 //!
-//! - **Kernels** (one WGSL file each, all prefixed by `lattice::wgsl_prelude()` and
-//!   `shaders/common.wgsl`, one bind group layout for all): `stream_collide` (bulk
+//! - **Kernels** (one WGSL file each, all prefixed by `lattice::wgsl_prelude()`,
+//!   `params::wgsl_constants()` and `shaders/common.wgsl`, one bind group layout for
+//!   all): `stream_collide` (bulk
 //!   nodes: straight pull + BGK + Guo, written out per direction), `boundary` (the
 //!   boundary node list: a pull table encoded from the neutral
 //!   [`crate::backend::plan::Plan`] the CPU path runs, then the open-edge rules and
