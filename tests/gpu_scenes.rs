@@ -238,16 +238,16 @@ fn states_move_between_backends() {
 /// The CLI entry point: `--backend gpu` builds a GPU backend, `cpu` none.
 #[test]
 fn open_follows_the_backend_choice() {
-    use capflow::backend::BackendKind;
+    use capflow::backend::{create, BackendKind, Precision};
     let Some(_a) = adapter("open") else { return };
     let d = lid_box();
-    let (g, why) = capflow::backend::gpu::open(&d, BackendKind::Gpu).unwrap();
+    let (mut g, why) = create(BackendKind::Gpu, Precision::F32, &d, 1).unwrap();
     eprintln!("--backend gpu: {why}");
-    let mut g = g.expect("a GPU backend");
+    assert_eq!(g.info().kind, "gpu", "a GPU backend");
     g.step(10);
     assert_eq!(g.steps_done(), 10);
     assert_eq!(g.info().kind, "gpu");
-    let (c, why) = capflow::backend::gpu::open(&d, BackendKind::Cpu).unwrap();
+    let (c, why) = create(BackendKind::Cpu, Precision::F32, &d, 1).unwrap();
     eprintln!("--backend cpu: {why}");
-    assert!(c.is_none());
+    assert_ne!(c.info().kind, "gpu", "no GPU backend");
 }

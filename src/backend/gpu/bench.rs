@@ -5,7 +5,9 @@
 //! in the same run. [`run`] returns a serde-serialisable [`GpuBenchReport`] whose
 //! `Display` is the table the CLI prints.
 
-use super::{adapter::AdapterSummary, DeltaKind, GpuBackend, GpuError, Kernel, STEPS_PER_SUBMIT};
+use super::{
+    adapter::AdapterSummary, DeltaKind, GpuBackend, GpuError, Kernel, MarkerKind, STEPS_PER_SUBMIT,
+};
 use crate::backend::{Backend, BackendKind};
 use crate::domain::{Domain, EdgeBc, Profile};
 use serde::Serialize;
@@ -411,7 +413,7 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
         });
         if k + 1 == opts.sizes.len() {
             // Coupling round trip on the largest lattice.
-            let words = b.pack(0, &st, &[], &forces, true);
+            let words = b.pack(MarkerKind::Stencils, &st, &[], &forces, true);
             let upload_bytes = words.len() * 4;
             let readback_bytes = 24 * st.len();
             let _ = b.coupled_steps(&st, &forces, 1);
