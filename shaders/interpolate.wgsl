@@ -11,38 +11,15 @@ fn node_q(n: u32) -> array<f32, 6> {
         return q;
     }
     let g = streamed_any(n);
-    var drho = 0.0;
-    var jx = 0.0;
-    var jy = 0.0;
-    for (var i = 0u; i < Q; i++) {
-        drho += g[i];
-        jx += g[i] * f32(EX[i]);
-        jy += g[i] * f32(EY[i]);
-    }
-    let f = node_force(n);
-    let rho = 1.0 + drho;
-    let ux = (jx + 0.5 * f.x) / rho;
-    let uy = (jy + 0.5 * f.y) / rho;
-    let uu = 1.5 * (ux * ux + uy * uy);
-    var sxx = 0.0;
-    var sxy = 0.0;
-    var syy = 0.0;
-    for (var i = 0u; i < Q; i++) {
-        let ex = f32(EX[i]);
-        let ey = f32(EY[i]);
-        let eu = ex * ux + ey * uy;
-        let eq = WT[i] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
-        let ne = g[i] - eq;
-        sxx += ne * ex * ex;
-        sxy += ne * ex * ey;
-        syy += ne * ey * ey;
-    }
-    q[0] = drho;
-    q[1] = ux;
-    q[2] = uy;
-    q[3] = -P.pre * sxx;
-    q[4] = -P.pre * sxy;
-    q[5] = -P.pre * syy;
+    let m = moments(g);
+    let u = velocity(m, node_force(n));
+    let st = neq_stress(g, equilibrium(m.drho, u));
+    q[0] = m.drho;
+    q[1] = u.x;
+    q[2] = u.y;
+    q[3] = -P.pre * st.x;
+    q[4] = -P.pre * st.y;
+    q[5] = -P.pre * st.z;
     return q;
 }
 

@@ -1,7 +1,8 @@
 //! Parameter structs shared with WGSL (defined once here, mirrored by `struct Params`
 //! and `struct MarkerHeader` in `shaders/common.wgsl`; a test checks size and offsets
 //! against naga's reflection) and the assembly of each kernel's source:
-//! `lattice::wgsl_prelude()` + `shaders/common.wgsl` + the kernel file.
+//! `lattice::wgsl_prelude()` + the shared files it needs (`shaders/common.wgsl`,
+//! `cell.wgsl`, ...; [`shader_source`]) + the kernel file.
 
 use bytemuck::{Pod, Zeroable};
 
@@ -163,18 +164,50 @@ impl Kernel {
     }
 }
 
-/// Shared definitions of every kernel (`shaders/common.wgsl`).
+/// Bindings, struct mirrors, codes, pipeline constants (`shaders/common.wgsl`).
 pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
+/// Per-node operators, no bindings (`shaders/cell.wgsl`; tests compile it alone).
+pub const CELL_WGSL: &str = include_str!("../../../shaders/cell.wgsl");
+const STREAM_WGSL: &str = include_str!("../../../shaders/stream.wgsl");
+const OPEN_EDGES_WGSL: &str = include_str!("../../../shaders/open_edges.wgsl");
+const MARKERS_WGSL: &str = include_str!("../../../shaders/markers.wgsl");
+/// The line of a kernel file after which its entry points follow; another kernel may
+/// include the part above it (the fused step calls `boundary_node`).
+const ENTRY_MARKER: &str = "// ---- entry point ----";
 
-/// Full WGSL source of a kernel: generated lattice prelude, shared definitions, kernel.
+/// The shared files a kernel's source includes after the prelude, in order.
+fn includes(kernel: Kernel) -> Vec<(&'static str, &'static str)> {
+    let common = ("common.wgsl", COMMON_WGSL);
+    let cell = ("cell.wgsl", CELL_WGSL);
+    let stream = ("stream.wgsl", STREAM_WGSL);
+    let open = ("open_edges.wgsl", OPEN_EDGES_WGSL);
+    let markers = ("markers.wgsl", MARKERS_WGSL);
+    match kernel {
+        // the fused entry point runs the boundary nodes too
+        Kernel::StreamCollide => {
+            let b = Kernel::Boundary.body();
+            let node_part = &b[..b.find(ENTRY_MARKER).expect("boundary.wgsl entry marker")];
+            vec![common, cell, stream, open, ("boundary.wgsl", node_part)]
+        }
+        Kernel::Boundary | Kernel::Fields => vec![common, cell, stream, open],
+        Kernel::Spread => vec![common, cell, markers],
+        Kernel::Interpolate => vec![common, cell, stream, open, markers],
+    }
+}
+
+/// Full WGSL source of a kernel: the generated lattice prelude, the shared files it
+/// needs (`includes`), the kernel file.
 pub fn shader_source(kernel: Kernel) -> String {
-    format!(
-        "{}\n{}\n// ---- {} ----\n{}",
-        crate::lattice::wgsl_prelude(),
-        COMMON_WGSL,
+    let mut s = crate::lattice::wgsl_prelude();
+    for (name, text) in includes(kernel) {
+        s.push_str(&format!("\n// ---- {name} ----\n{text}"));
+    }
+    s.push_str(&format!(
+        "\n// ---- {} ----\n{}",
         kernel.file(),
         kernel.body()
-    )
+    ));
+    s
 }
 
 /// Parse and validate a WGSL source with naga (no GPU needed).
