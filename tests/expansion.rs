@@ -36,7 +36,7 @@ fn run_to_steady(r: &scene::Resolved) -> Fields {
                 .zip(&prev.ux)
                 .map(|(a, c)| (a - c).abs())
                 .fold(0.0, f64::max)
-                / r.u_ref;
+                / r.units.u_ref;
         prev = f;
         // The velocity field converges like the slowest viscous mode (~l^2/nu); the mean
         // density is left free by a velocity inlet with a convective outlet and drifts
@@ -74,7 +74,7 @@ fn expansion_reaches_steady_state_with_flux_balance_and_mirror_symmetry() {
         "flux in {q_in:e} vs reservoir {q_mid:e}"
     );
     // The inflow is the prescribed parabola: flux ~ (2/3) u_max d.
-    let ideal = 2.0 / 3.0 * r.u_ref * lay.d as f64;
+    let ideal = 2.0 / 3.0 * r.units.u_ref * lay.d as f64;
     assert!(
         ((q_in - ideal) / ideal).abs() < 0.05,
         "inlet flux {q_in:e} vs (2/3) u_max d = {ideal:e}"
@@ -88,8 +88,8 @@ fn expansion_reaches_steady_state_with_flux_balance_and_mirror_symmetry() {
                 assert!(d.solid[m], "solid mask not symmetric at ({x}, {y})");
                 continue;
             }
-            let e = ((f.ux[a] - f.ux[m]).abs() + (f.uy[a] + f.uy[m]).abs()) / r.u_ref
-                + (f.drho[a] - f.drho[m]).abs() / (r.u_ref * r.u_ref);
+            let e = ((f.ux[a] - f.ux[m]).abs() + (f.uy[a] + f.uy[m]).abs()) / r.units.u_ref
+                + (f.drho[a] - f.drho[m]).abs() / (r.units.u_ref * r.units.u_ref);
             if e > worst.0 {
                 worst = (e, x, y);
             }

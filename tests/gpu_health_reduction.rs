@@ -114,7 +114,7 @@ fn gpu_health_reports_the_cpu_checks_first_node() {
         let f = gpu.fields();
         let (mut mmax, mut at) = (0.0, 0);
         for n in 0..nodes {
-            let m = capflow::lattice::units::mach(f.ux[n].hypot(f.uy[n]));
+            let m = capflow::lattice::units::Units::mach(f.ux[n].hypot(f.uy[n]));
             if !d.solid[n] && m > mmax {
                 (mmax, at) = (m, n);
             }

@@ -7,7 +7,7 @@ use capflow::backend::cpu::CpuBackend;
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc};
 use capflow::ib::TransferKernel;
-use capflow::lattice::units::nu_from_tau;
+use capflow::lattice::units::Units;
 use capflow::membrane::{
     Capsule, CapsuleSystem, Coupling, DirectForcing, MembraneParams, Traction,
 };
@@ -147,7 +147,7 @@ fn channel_at(
     o: Opts,
     steps: usize,
 ) -> Channel {
-    let nu = nu_from_tau(TAU);
+    let nu = Units::nu_from_tau(TAU);
     let (nx, ny) = (3 * h, h);
     let g = 8.0 * nu * u_max / (h * h) as f64;
     let mut d = Domain::new_box(
@@ -450,7 +450,7 @@ fn off_axis_capsule(
     kernel: TransferKernel,
     threads: usize,
 ) -> (CpuBackend<f64>, CapsuleSystem) {
-    let nu = nu_from_tau(TAU);
+    let nu = Units::nu_from_tau(TAU);
     let mut d = Domain::new_box(
         48,
         24,

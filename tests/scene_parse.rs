@@ -25,7 +25,7 @@ fn default_scene_resolves_with_the_paper_layout() {
         (r.domain.nx, r.domain.ny, e.d, e.lc, e.channel_y0),
         (300, 100, 20, 100, 40)
     );
-    assert!((r.u_ref - 0.1 / 6.0 / 20.0).abs() < 1e-15);
+    assert!((r.units.u_ref - 0.1 / 6.0 / 20.0).abs() < 1e-15);
     // channel rows fluid, rows outside solid up to L_c, reservoir fluid
     assert!(!r.domain.solid[r.domain.idx(0, 40)] && !r.domain.solid[r.domain.idx(0, 59)]);
     assert!(r.domain.solid[r.domain.idx(0, 39)] && r.domain.solid[r.domain.idx(99, 60)]);
@@ -56,7 +56,7 @@ fn l_override_keeps_groups() {
     .unwrap();
     assert_eq!(r.expansion.unwrap().d, 10);
     // Re kept: u_max d / nu = 0.1
-    assert!((r.u_ref * 10.0 / (1.0 / 6.0) - 0.1).abs() < 1e-12);
+    assert!((r.units.u_ref * 10.0 / (1.0 / 6.0) - 0.1).abs() < 1e-12);
 }
 
 #[test]
@@ -155,7 +155,7 @@ fn paper_train_is_placed_and_numbered_left_to_right() {
         );
     }
     // k_s = nu u_max / Ca
-    assert!((c.params.k_s - (1.0 / 6.0) * r.u_ref / 1e-3).abs() < 1e-15);
+    assert!((c.params.k_s - (1.0 / 6.0) * r.units.u_ref / 1e-3).abs() < 1e-15);
     assert_eq!(c.diameters, vec![0.5 * d; 3]);
 }
 

@@ -141,7 +141,7 @@ fn frame_every_adds_frames_and_keeps_the_scenes_own() {
         steady: false,
     };
     let r = scene::load(&path, &ov).unwrap();
-    let per = r.steps_per_t();
+    let per = r.units.steps_per_t();
     let t: Vec<f64> = r.frame_steps.iter().map(|s| *s as f64 / per).collect();
     assert_eq!(t, vec![0.0, 4.0, 5.0, 6.0]);
     let bad = Overrides {

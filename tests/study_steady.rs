@@ -88,7 +88,7 @@ fn watch_needs_the_whole_window_below_tolerance() {
         nx: r.domain.nx,
         ny: r.domain.ny,
         drho: vec![0.0; n],
-        ux: vec![a * r.u_ref; n],
+        ux: vec![a * r.units.u_ref; n],
         uy: vec![0.0; n],
     };
     let mut w = SteadyWatch::new(&r).unwrap();

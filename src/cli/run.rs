@@ -120,7 +120,7 @@ pub(super) fn resume(
         dir.display(),
         ck.state.step,
         r.steps,
-        r.t_star(ck.state.step)
+        r.units.t_star(ck.state.step)
     );
     let threads = threads(c.threads)?;
     check_memory(&r, ck.precision)?;

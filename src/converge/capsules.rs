@@ -63,9 +63,8 @@ pub fn run(
     let setup = res.capsules.as_ref().expect("a capsule scene");
     let mut sys = setup.system();
     let origin = res.expansion.map_or([0.0, 0.0], |e| [0.0, e.axis_y]);
-    let (d, u) = (res.l_ref, res.u_ref);
-    let steps_at =
-        |k: usize| (until * k as f64 / samples as f64 * res.steps_per_t()).round() as u64;
+    let units = res.units;
+    let steps_at = |k: usize| res.units.steps_at(until * k as f64 / samples as f64) as u64;
     let mut ser = Series {
         t: Vec::new(),
         values: Vec::new(),
@@ -77,8 +76,8 @@ pub fn run(
                 .iter()
                 .map(|g| {
                     [
-                        (g.centre[0] - origin[0]) / d,
-                        g.velocity[0] / u,
+                        units.length(g.centre[0] - origin[0]),
+                        units.velocity(g.velocity[0]),
                         g.stretch,
                         g.taylor,
                     ]

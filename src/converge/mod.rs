@@ -423,7 +423,7 @@ fn one_run(
 pub(crate) fn compare(a: &Resolved, fa: &Fields, r: &Resolved, fr: &Fields) -> (f64, f64) {
     let (la, lr) = (a.expansion.unwrap(), r.expansion.unwrap());
     let (da, dr) = (la.d as f64, lr.d as f64);
-    let (ua, ur) = (a.u_ref, r.u_ref);
+    let (ua, ur) = (a.units.u_ref, r.units.u_ref);
     let dom = &r.domain;
     let (mut sum, mut n, mut max) = (0.0, 0usize, 0.0f64);
     for y in 0..a.domain.ny {

@@ -22,7 +22,7 @@
 use super::capsule::{edge_lengths, turning_angles, v2::*, Capsule};
 use super::params::{BendingForm, MembraneParams};
 use crate::backend::Probe;
-use crate::lattice::CS2;
+use crate::lattice::units::Units;
 
 /// Add the stretching forces (eq. 6) of `c` to `f`.
 pub fn add_stretch(c: &Capsule, k_s: f64, f: &mut [[f64; 2]]) {
@@ -178,7 +178,7 @@ pub fn element_hydro_forces(c: &Capsule, probes: &[Probe]) -> Vec<[f64; 2]> {
         .iter()
         .zip(probes)
         .map(|((n, l), pr)| {
-            let p = CS2 * pr.drho;
+            let p = Units::pressure_shifted(pr.drho);
             let [sxx, sxy, syy] = pr.stress;
             [
                 (-p * n[0] + sxx * n[0] + sxy * n[1]) * l,

@@ -79,7 +79,7 @@ impl Traction {
 #[serde(deny_unknown_fields, default)]
 pub struct MembraneParams {
     /// Stretching constant k_s (eq. 6); the caller derives it from Ca:
-    /// `k_s = rho nu u_max / Ca` (see `lattice::units::ks_from_ca`).
+    /// `k_s = rho nu u_max / Ca` (see `lattice::units::Units::k_s`).
     pub k_s: f64,
     /// Bending number E_b = k_b / (k_s R^2), R the radius (default 0.05, docs/PHYSICS.md).
     /// Zero switches bending off.

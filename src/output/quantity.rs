@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::colormap::{ColorMap, Range};
 use crate::domain::Fields;
-use crate::lattice::CS2;
+use crate::lattice::units::Units;
 
 /// A scalar field to draw. Serialised (scene TOML) and given on the command line as
 /// `ux`, `uy`, `speed`, `pressure`.
@@ -58,12 +58,6 @@ impl Scales {
     }
 }
 
-/// Lattice pressure from the density deviation: p = cs^2 (1 + drho).
-#[inline]
-pub fn pressure(drho: f64) -> f64 {
-    CS2 * (1.0 + drho)
-}
-
 impl Quantity {
     /// All quantities, in a fixed order.
     pub const ALL: [Quantity; 4] = [
@@ -108,7 +102,7 @@ impl Quantity {
             Quantity::Ux => ux / s.u_max,
             Quantity::Uy => uy / s.u_max,
             Quantity::Speed => ux.hypot(uy) / s.u_max,
-            Quantity::Pressure => (pressure(drho) - s.p0) / (s.rho0 * s.u_max * s.u_max),
+            Quantity::Pressure => (Units::pressure(drho) - s.p0) / (s.rho0 * s.u_max * s.u_max),
         }
     }
 
@@ -137,6 +131,7 @@ impl std::fmt::Display for Quantity {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lattice::CS2;
 
     #[test]
     fn values_are_normalised() {

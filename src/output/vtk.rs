@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use super::atomic::write_atomic;
 use super::{OutputError, Result};
 use crate::domain::Fields;
-use crate::lattice::CS2;
+use crate::lattice::units::Units;
 
 /// How the arrays are stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -248,7 +248,11 @@ pub fn write_vti_with(
         ));
     }
     let rho: Vec<f64> = fields.drho.iter().map(|d| 1.0 + d).collect();
-    let p: Vec<f64> = fields.drho.iter().map(|d| CS2 * (1.0 + d) - p0).collect();
+    let p: Vec<f64> = fields
+        .drho
+        .iter()
+        .map(|d| Units::pressure(*d) - p0)
+        .collect();
     let mut vel = Vec::with_capacity(3 * n);
     for i in 0..n {
         vel.extend_from_slice(&[fields.ux[i], fields.uy[i], 0.0]);

@@ -3,6 +3,7 @@
 
 use super::checkpoint::CapsulesState;
 use crate::backend::Backend;
+use crate::lattice::units::Units;
 use crate::membrane::{CapsuleSystem, MembraneError};
 use crate::output::{self, CsvWriter, OutputError, Plot};
 use crate::scene::Resolved;
@@ -28,8 +29,7 @@ pub struct CapsuleRun {
     csv: CsvWriter,
     csv_path: PathBuf,
     origin: [f64; 2],
-    d: f64,
-    u_ref: f64,
+    units: Units,
     outlet_x: f64,
     reach: f64,
     /// (t*, per capsule [x_cm/d, u_cm_x/u_max, stretch]) for the plot.
@@ -60,8 +60,7 @@ impl CapsuleRun {
             csv,
             csv_path,
             origin,
-            d: res.l_ref,
-            u_ref: res.u_ref,
+            units: res.units,
             // The outlet column, when the right edge is open.
             outlet_x: if res.domain.edge(crate::domain::Side::Right).is_open() {
                 (res.domain.nx - 1) as f64
@@ -163,10 +162,10 @@ impl CapsuleRun {
             let row = [
                 t,
                 (k + 1) as f64,
-                (g.centre[0] - self.origin[0]) / self.d,
-                (g.centre[1] - self.origin[1]) / self.d,
-                g.velocity[0] / self.u_ref,
-                g.velocity[1] / self.u_ref,
+                self.units.length(g.centre[0] - self.origin[0]),
+                self.units.length(g.centre[1] - self.origin[1]),
+                self.units.velocity(g.velocity[0]),
+                self.units.velocity(g.velocity[1]),
                 g.stretch,
                 g.area_ratio,
                 g.taylor,

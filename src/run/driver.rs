@@ -73,7 +73,7 @@ pub(super) fn drive(
         while frames.peek().is_some_and(|f| *f < s) {
             frames.next();
         }
-        let t = res.t_star(s);
+        let t = res.units.t_star(s);
         if resumed {
             if frames.peek() == Some(&s) {
                 frames.next();
@@ -196,13 +196,13 @@ pub(super) fn drive(
                 .as_ref()
                 .map(|c| c.sys.diagnostics())
                 .unwrap_or_default();
-            if let Some(r) = w.observe(res.t_star(backend.steps_done()), &fields, &diag) {
+            if let Some(r) = w.observe(res.units.t_star(backend.steps_done()), &fields, &diag) {
                 stop = Some(Stop::Steady(r));
             }
         }
         bar.update(
             backend.steps_done(),
-            res.t_star(backend.steps_done()),
+            res.units.t_star(backend.steps_done()),
             fluid * (backend.steps_done() - start_step) as f64 / seg_step_s.max(1e-9) / 1e6,
         );
     }
@@ -225,10 +225,10 @@ pub(super) fn drive(
         backend: backend.info(),
         ending,
         ending_reason: match &stop {
-            None => format!("reached the end time t* = {:.4}", res.t_star(res.steps)),
+            None => format!("reached the end time t* = {:.4}", res.units.t_star(res.steps)),
             Some(Stop::Outlet(k)) => format!(
                 "capsule {k}'s stencil reached the outlet at t* = {:.4}",
-                res.t_star(steps)
+                res.units.t_star(steps)
             ),
             Some(Stop::Fluid(step, b)) => format!(
                 "unstable at step {step}: {} at node ({}, {})",
@@ -237,7 +237,7 @@ pub(super) fn drive(
             Some(Stop::Membrane(step, e)) => format!("membrane failed at step {step}: {e}"),
             Some(Stop::Interrupted(sig)) => format!(
                 "interrupted by {sig} at step {steps} (t* = {:.4}); `capflow resume {}` continues it",
-                res.t_star(steps),
+                res.units.t_star(steps),
                 opts.out.display()
             ),
             Some(Stop::Steady(r)) => r.reason(),
@@ -247,13 +247,13 @@ pub(super) fn drive(
             _ => None,
         },
         steps,
-        t_star: res.t_star(steps),
+        t_star: res.units.t_star(steps),
         resumed_from_step: start_step,
         checkpoint_s,
         wall_s: wall0 + start.elapsed().as_secs_f64(),
         step_s,
         mlups: fluid * (steps - start_step) as f64 / seg_step_s.max(1e-9) / 1e6,
-        diagnostics: health::diagnostics(&res.domain, &good.fields, res.u_ref),
+        diagnostics: health::diagnostics(&res.domain, &good.fields, res.units.u_ref),
         breach: breach.clone(),
         membrane_failure,
         capsules: caps
@@ -295,7 +295,7 @@ pub(super) fn drive(
     match stop {
         Some(Stop::Fluid(step, breach)) => Err(RunError::Unstable {
             step,
-            t_star: res.t_star(step),
+            t_star: res.units.t_star(step),
             breach,
             last_good_step: good.state.step,
             kept: kept.unwrap_or_default(),

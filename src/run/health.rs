@@ -52,10 +52,10 @@ pub fn node_breach(d: f64, ux: f64, uy: f64, band: f64, max_mach: f64) -> Option
         Some("NaN or infinity in rho or u".to_string())
     } else if d.abs() > band {
         Some(format!("rho outside [{}, {}]", 1.0 - band, 1.0 + band))
-    } else if crate::lattice::units::mach(ux.hypot(uy)) > max_mach {
+    } else if crate::lattice::units::Units::mach(ux.hypot(uy)) > max_mach {
         Some(format!(
             "Mach number {:.3} above the limit {max_mach} (run.mach_limit)",
-            crate::lattice::units::mach(ux.hypot(uy))
+            crate::lattice::units::Units::mach(ux.hypot(uy))
         ))
     } else {
         None
@@ -129,7 +129,7 @@ pub fn diagnostics(domain: &Domain, f: &Fields, u_ref: f64) -> Diagnostics {
     Diagnostics {
         mass_excess: mass,
         max_speed_over_uref: umax / u_ref,
-        max_mach: crate::lattice::units::mach(umax),
+        max_mach: crate::lattice::units::Units::mach(umax),
         flux_in: col(0),
         flux_out: col(nx - 1),
         asymmetry: asym,

@@ -58,7 +58,7 @@ impl Sink {
             solid: d.solid.clone(),
             right_open: d.edge(Side::Right).is_open()
                 && !matches!(d.edge(Side::Right), EdgeBc::Velocity { .. }),
-            u_ref: res.u_ref,
+            u_ref: res.units.u_ref,
             quantities: res.scene.output.quantities.clone(),
             ranges: res
                 .scene
@@ -88,7 +88,7 @@ impl Sink {
             (0..nx * ny).filter(|n| !self.solid[*n]).collect()
         };
         let mean = nodes.iter().map(|n| f.drho[*n]).sum::<f64>() / nodes.len().max(1) as f64;
-        output::quantity::pressure(mean)
+        crate::lattice::units::Units::pressure(mean)
     }
 
     /// Write frame `step` (time t*).

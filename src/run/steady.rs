@@ -87,7 +87,7 @@ impl SteadyWatch {
             return None;
         }
         Some(Self {
-            u_ref: res.u_ref,
+            u_ref: res.units.u_ref,
             with_capsules: res.capsules.is_some(),
             solid: res.domain.solid.clone(),
             sample: r.steady_window / 10.0,

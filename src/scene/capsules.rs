@@ -4,7 +4,7 @@
 use super::{invalid, Capsules, SceneError};
 use crate::domain::{Domain, EdgeBc, Side};
 use crate::ib::TransferKernel;
-use crate::lattice::units;
+use crate::lattice::units::Units;
 use crate::membrane::{Capsule, Coupling, MembraneParams};
 use std::path::Path;
 
@@ -26,13 +26,13 @@ pub struct CapsuleSetup {
 }
 
 /// Build and check the capsules. `origin` is the lattice point of the scene's (0, 0)
-/// (the inlet on the axis for the expansion), `d` the length unit in nodes.
+/// (the inlet on the axis for the expansion); positions and diameters are in units
+/// of `units.l_ref` (d), k_s follows from Ca through `units`.
 pub(super) fn resolve(
     spec: &Capsules,
     domain: &Domain,
     origin: [f64; 2],
-    d: f64,
-    u_ref: f64,
+    units: &Units,
     file: &Path,
 ) -> Result<CapsuleSetup, SceneError> {
     let pos = |k: &str, v: f64| -> Result<(), SceneError> {
@@ -70,11 +70,7 @@ pub(super) fn resolve(
             "is empty: give at least one capsule, or drop [capsules]",
         ));
     }
-    let nu = units::nu_from_tau(domain.tau);
-    // Ca = rho nu u_max / k_s and the mass ratio refer to the fluid's density
-    let rho = reference_density(domain);
-    let k_s = rho * units::ks_from_ca(spec.ca, nu, u_ref);
-    let mut params = MembraneParams::with_ks(k_s);
+    let mut params = MembraneParams::with_ks(units.k_s(spec.ca));
     params.e_b = spec.e_b;
     params.k_a = spec.k_a;
     params.p_ref = spec.p_ref;
@@ -95,15 +91,15 @@ pub(super) fn resolve(
         }
         for j in 0..c.count {
             let centre = [
-                origin[0] + (c.center[0] + j as f64 * c.spacing) * d,
-                origin[1] + c.center[1] * d,
+                origin[0] + units.nodes(c.center[0] + j as f64 * c.spacing),
+                origin[1] + units.nodes(c.center[1]),
             ];
             let what = if c.count > 1 {
                 format!("{key} (capsule {} of the train)", j + 1)
             } else {
                 key.clone()
             };
-            placed.push((centre, c.r_over_d * d, what));
+            placed.push((centre, units.nodes(c.r_over_d), what));
         }
     }
     placed.sort_by(|a, b| a.0[0].total_cmp(&b.0[0]));
@@ -134,7 +130,7 @@ pub(super) fn resolve(
             spec.vertex_spacing
                 .map(|s| ((std::f64::consts::PI * diam / s).round() as usize).max(8))
         });
-        let c = Capsule::circle(*centre, *diam, nv, rho * spec.mass_ratio)
+        let c = Capsule::circle(*centre, *diam, nv, units.rho_ref * spec.mass_ratio)
             .map_err(|e| invalid(file, what, e.to_string()))?;
         capsules.push(c);
         diameters.push(*diam);
@@ -152,7 +148,7 @@ pub(super) fn resolve(
 /// The fluid's reference density: that of the first pressure edge (left, right,
 /// bottom, top), else 1. With the jump traction a capsule then sees the same
 /// dimensionless problem, and so does the same thing, at any mean density.
-pub fn reference_density(domain: &Domain) -> f64 {
+pub(super) fn reference_density(domain: &Domain) -> f64 {
     Side::ALL
         .iter()
         .find_map(|&s| match domain.edge(s) {

@@ -5,7 +5,7 @@ use super::{
     MIN_CHANNEL_NODES,
 };
 use crate::domain::{Domain, EdgeBc, Side};
-use crate::lattice::units;
+use crate::lattice::units::Units;
 use serde::Serialize;
 use std::path::Path;
 
@@ -52,7 +52,7 @@ fn check_mach(
     u: f64,
     warnings: &mut Vec<String>,
 ) -> Result<(), SceneError> {
-    let ma = units::mach(u.abs());
+    let ma = Units::mach(u.abs());
     if ma > MA_LIMIT {
         return Err(invalid(
             file,
@@ -85,27 +85,23 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
             ),
         ));
     }
-    let (mut domain, u_ref, l_ref, expansion) = match &scene.geometry {
+    let (mut domain, units, expansion) = match &scene.geometry {
         Geometry::Expansion(e) => {
             let (d, u, layout) = expansion(&scene, e, file, &mut warnings)?;
-            (d, u, layout.d as f64, Some(layout))
+            (d, u, Some(layout))
         }
         Geometry::Box(_) => {
-            let (d, u, l) = boxed(&scene, file, &mut warnings)?;
-            (d, u, l, None)
+            let (d, u) = boxed(&scene, file, &mut warnings)?;
+            (d, u, None)
         }
     };
+    // Ca and the mass ratio refer to the fluid's density
+    let units = units.with_rho_ref(super::capsules::reference_density(&domain));
     domain.collision = crate::lattice::CollisionModel {
         kind: scene.flow.collision,
         magic: scene.flow.magic,
     };
-    let (steps, frame_steps) = schedule(
-        &scene,
-        file,
-        l_ref / u_ref,
-        domain.fluid_nodes(),
-        &mut warnings,
-    )?;
+    let (steps, frame_steps) = schedule(&scene, file, &units, domain.fluid_nodes(), &mut warnings)?;
     if !scene.output.quantities.is_empty() {
         super::memory::frame_scale(file, domain.nx, domain.ny, scene.output.png_scale)?;
     }
@@ -121,13 +117,13 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
     let capsules = match &scene.capsules {
         None => None,
         Some(spec) => {
-            super::memory::membranes(file, spec, l_ref)?;
+            super::memory::membranes(file, spec, units.l_ref)?;
             let origin = match &expansion {
                 Some(e) => [0.0, e.axis_y],
                 None => [0.0, 0.0],
             };
             Some(super::capsules::resolve(
-                spec, &domain, origin, l_ref, u_ref, file,
+                spec, &domain, origin, &units, file,
             )?)
         }
     };
@@ -135,7 +131,7 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
         Some(0) => return Err(invalid(file, "run.series_every", "must be at least 1")),
         Some(n) => n,
         // 50 rows per time unit by default.
-        None => ((l_ref / u_ref) / 50.0).round().max(1.0) as u64,
+        None => (units.steps_per_t() / 50.0).round().max(1.0) as u64,
     };
     Ok(Resolved {
         series_every,
@@ -143,8 +139,7 @@ pub(super) fn resolve(scene: Scene, file: &Path) -> Result<Resolved, SceneError>
         source: file.to_path_buf(),
         scene,
         domain,
-        u_ref,
-        l_ref,
+        units,
         steps,
         frame_steps,
         warnings,
@@ -157,7 +152,7 @@ fn expansion(
     e: &Expansion,
     file: &Path,
     warnings: &mut Vec<String>,
-) -> Result<(Domain, f64, ExpansionLayout), SceneError> {
+) -> Result<(Domain, Units, ExpansionLayout), SceneError> {
     let re = scene.flow.re.ok_or_else(|| {
         invalid(
             file,
@@ -224,8 +219,8 @@ fn expansion(
     }
     let ny = l;
     let y0 = (l - d) / 2;
-    let nu = units::nu_from_tau(scene.flow.tau);
-    let u_max = units::u_max_from_re(re, nu, d as f64);
+    let units = Units::channel(re, scene.flow.tau, d as f64);
+    let (nu, u_max) = (units.nu(), units.u_ref);
     // u_max = Re nu / d: blame tau when it is the one far from the paper's 1
     let key = if scene.flow.tau > 1.0 {
         "flow.tau"
@@ -240,7 +235,7 @@ fn expansion(
                 "u_max = Re nu / d = {re} x {nu:.4e} / {d} = {u_max:.4e} (nu = (tau - 1/2)/3 with tau = {}) \
                  is Mach {:.3}, above the limit {MA_LIMIT}: lower flow.re or flow.tau, or raise geometry.l",
                 scene.flow.tau,
-                units::mach(u_max)
+                units.ma()
             ),
         )
     })?;
@@ -299,14 +294,14 @@ fn expansion(
         lc,
         axis_y: (ny as f64 - 1.0) / 2.0,
     };
-    Ok((dom, u_max, layout))
+    Ok((dom, units, layout))
 }
 
 fn boxed(
     scene: &Scene,
     file: &Path,
     warnings: &mut Vec<String>,
-) -> Result<(Domain, f64, f64), SceneError> {
+) -> Result<(Domain, Units), SceneError> {
     let Geometry::Box(b) = &scene.geometry else {
         unreachable!()
     };
@@ -472,7 +467,7 @@ fn boxed(
     };
     let l_ref = scene.flow.l_ref.unwrap_or(b.ny as f64);
     finite_positive(file, "flow.l_ref", l_ref)?;
-    Ok((dom, u_ref, l_ref))
+    Ok((dom, Units::boxed(l_ref, u_ref, scene.flow.tau)))
 }
 
 /// Lower-case edge name as in the scene file.
@@ -493,7 +488,7 @@ pub const MAX_FRAMES: u64 = 1_000_000;
 fn schedule(
     scene: &Scene,
     file: &Path,
-    steps_per_t: f64,
+    units: &Units,
     fluid_nodes: usize,
     warnings: &mut Vec<String>,
 ) -> Result<(u64, Vec<u64>), SceneError> {
@@ -524,7 +519,7 @@ fn schedule(
                     format!("{t}: must be a finite t* >= 0"),
                 ));
             }
-            let s = (t * steps_per_t).round();
+            let s = units.steps_at(t);
             if s > MAX_STEPS as f64 {
                 return Err(too_long("run.until", s));
             }
@@ -574,7 +569,7 @@ fn schedule(
                         format!("{t}: must be a finite t* >= 0"),
                     ));
                 }
-                let s = (t * steps_per_t).round();
+                let s = units.steps_at(*t);
                 if s <= steps as f64 {
                     v.push(s as u64);
                 } else {
@@ -582,7 +577,7 @@ fn schedule(
                 }
             }
             if !late.is_empty() {
-                let end = steps as f64 / steps_per_t;
+                let end = units.t_star(steps);
                 warnings.push(format!(
                     "run.frames_at: {} frame(s) after the end time t* = {end:.4} are not written ({late:?}){}",
                     late.len(),

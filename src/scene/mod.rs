@@ -19,6 +19,7 @@ pub use schema::*;
 pub use table::UnitTable;
 
 use crate::domain::Domain;
+use crate::lattice::units::Units;
 use std::path::{Path, PathBuf};
 
 /// Largest Mach number the scheme is allowed to run at (compressibility error ~ Ma^2).
@@ -69,10 +70,9 @@ pub struct Resolved {
     pub scene: Scene,
     /// The lattice problem.
     pub domain: Domain,
-    /// Velocity scale (lattice units) for u/u_max and t*.
-    pub u_ref: f64,
-    /// Length scale (nodes) for t* = t u_ref / l_ref and positions in units of d.
-    pub l_ref: f64,
+    /// The reference scales (u_max and d for the expansion, u_ref and l_ref for a
+    /// box) and every conversion to and from lattice units.
+    pub units: Units,
     /// Steps to run.
     pub steps: u64,
     /// Steps at which frames are written (sorted, unique, within 0..=steps).
@@ -88,14 +88,6 @@ pub struct Resolved {
 }
 
 impl Resolved {
-    /// Steps per unit of t*: T = l_ref / u_ref.
-    pub fn steps_per_t(&self) -> f64 {
-        self.l_ref / self.u_ref
-    }
-    /// t* of a step.
-    pub fn t_star(&self, step: u64) -> f64 {
-        step as f64 / self.steps_per_t()
-    }
     /// The unit table `capflow check` prints.
     pub fn unit_table(&self) -> UnitTable {
         UnitTable::new(self)
@@ -238,7 +230,6 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
 /// Merge frames every `every` t* (0, every, 2 every, ..., and the last step) into the
 /// resolved frame schedule.
 fn add_frame_interval(res: &mut Resolved, every: f64, file: &Path) -> Result<(), SceneError> {
-    let per_t = res.steps_per_t();
     if !(every.is_finite() && every > 0.0) {
         return Err(invalid(
             file,
@@ -246,7 +237,7 @@ fn add_frame_interval(res: &mut Resolved, every: f64, file: &Path) -> Result<(),
             format!("{every}: must be a finite t* > 0"),
         ));
     }
-    let n = (res.t_star(res.steps) / every + 1e-9).floor() as u64;
+    let n = (res.units.t_star(res.steps) / every + 1e-9).floor() as u64;
     if n > 100_000 {
         return Err(invalid(
             file,
@@ -254,7 +245,7 @@ fn add_frame_interval(res: &mut Resolved, every: f64, file: &Path) -> Result<(),
             format!("{every}: gives {n} frames; at most 100000"),
         ));
     }
-    let grid = (0..=n).map(|k| ((k as f64 * every * per_t).round() as u64).min(res.steps));
+    let grid = (0..=n).map(|k| (res.units.steps_at(k as f64 * every) as u64).min(res.steps));
     res.frame_steps.extend(grid);
     res.frame_steps.push(res.steps);
     res.frame_steps.sort_unstable();

@@ -1,8 +1,11 @@
-//! The unit table printed by `capflow check` and at the start of a run.
+//! The unit table printed by `capflow check` and at the start of a run: a view of
+//! the scene's [`Units`](crate::lattice::units::Units) (every value is one of its
+//! conversions), with the scales named as the scene names them (u_max and d for the
+//! paper's channel, u_ref and l_ref for a box).
 
 use super::Resolved;
 use crate::domain::Side;
-use crate::lattice::units;
+use crate::lattice::units::Scale;
 use serde::Serialize;
 use std::fmt;
 
@@ -17,6 +20,8 @@ pub struct UnitTable {
     pub ny: usize,
     /// Fluid nodes.
     pub fluid_nodes: usize,
+    /// Which scales u_ref and l_ref are: "channel" (u_max, d) or "box" (u_ref, l_ref).
+    pub scale: Scale,
     /// Relaxation time.
     pub tau: f64,
     /// Collision operator, in words ("bgk", "trt (magic 0.1875)").
@@ -29,7 +34,7 @@ pub struct UnitTable {
     pub mach: f64,
     /// Length scale d (expansion, as rounded) or l_ref (box), nodes.
     pub l_ref: f64,
-    /// Reynolds number u_ref l_ref / nu.
+    /// Reynolds number Re = u_ref l_ref / nu.
     pub re: f64,
     /// Steps per time unit T = l_ref / u_ref.
     pub steps_per_t: f64,
@@ -39,7 +44,7 @@ pub struct UnitTable {
     pub t_end: f64,
     /// Frames to write.
     pub frames: usize,
-    /// Membrane stretching constant k_s = rho nu u_max / Ca, when capsules are present.
+    /// Membrane stretching constant k_s = rho nu u_ref / Ca, when capsules are present.
     pub k_s: Option<f64>,
     /// Edge conditions, in words.
     pub edges: Vec<String>,
@@ -48,8 +53,7 @@ pub struct UnitTable {
 impl UnitTable {
     /// Build from a resolved scene.
     pub fn new(r: &Resolved) -> Self {
-        let d = &r.domain;
-        let nu = units::nu_from_tau(d.tau);
+        let (d, u) = (&r.domain, &r.units);
         Self {
             name: r
                 .scene
@@ -59,19 +63,20 @@ impl UnitTable {
             nx: d.nx,
             ny: d.ny,
             fluid_nodes: d.fluid_nodes(),
-            tau: d.tau,
+            scale: u.scale,
+            tau: u.tau,
             collision: match d.collision.kind {
                 crate::lattice::CollisionKind::Bgk => "bgk".into(),
                 crate::lattice::CollisionKind::Trt => format!("trt (magic {})", d.collision.magic),
             },
-            nu,
-            u_ref: r.u_ref,
-            mach: units::mach(r.u_ref),
-            l_ref: r.l_ref,
-            re: r.u_ref * r.l_ref / nu,
-            steps_per_t: r.steps_per_t(),
+            nu: u.nu(),
+            u_ref: u.u_ref,
+            mach: u.ma(),
+            l_ref: u.l_ref,
+            re: u.re(),
+            steps_per_t: u.steps_per_t(),
             steps: r.steps,
-            t_end: r.t_star(r.steps),
+            t_end: u.t_star(r.steps),
             frames: r.frame_steps.len(),
             k_s: r.capsules.as_ref().map(|c| c.params.k_s),
             edges: Side::ALL
@@ -85,6 +90,7 @@ impl UnitTable {
 impl fmt::Display for UnitTable {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let row = |f: &mut fmt::Formatter<'_>, k: &str, v: String| writeln!(f, "  {k:<28} {v}");
+        let (u, l) = (self.scale.velocity(), self.scale.length());
         writeln!(f, "scene: {}", self.name)?;
         row(
             f,
@@ -97,19 +103,19 @@ impl fmt::Display for UnitTable {
         row(f, "tau", format!("{}", self.tau))?;
         row(f, "collision", self.collision.clone())?;
         row(f, "nu = (tau - 1/2)/3", format!("{:.6e}", self.nu))?;
-        row(f, "u_max (lattice)", format!("{:.6e}", self.u_ref))?;
-        row(f, "Ma = u_max / cs", format!("{:.3e}", self.mach))?;
-        row(f, "d (nodes)", format!("{}", self.l_ref))?;
-        row(f, "Re = u_max d / nu", format!("{:.4}", self.re))?;
+        row(f, &format!("{u} (lattice)"), format!("{:.6e}", self.u_ref))?;
+        row(f, &format!("Ma = {u} / cs"), format!("{:.3e}", self.mach))?;
+        row(f, &format!("{l} (nodes)"), format!("{}", self.l_ref))?;
+        row(f, &format!("Re = {u} {l} / nu"), format!("{:.4}", self.re))?;
         row(
             f,
-            "k_s = rho nu u_max / Ca",
+            &format!("k_s = rho nu {u} / Ca"),
             self.k_s
                 .map_or("n/a (no capsules)".into(), |k| format!("{k:.6e}")),
         )?;
         row(
             f,
-            "T = d / u_max (steps)",
+            &format!("T = {l} / {u} (steps)"),
             format!("{:.1}", self.steps_per_t),
         )?;
         row(

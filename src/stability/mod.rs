@@ -13,7 +13,6 @@
 //! `steps` steps from the scene's initial state.
 
 use crate::backend::{self, BackendKind, Precision};
-use crate::lattice::units;
 use crate::membrane::Coupling;
 use crate::scene::Resolved;
 use serde::Serialize;
@@ -170,7 +169,6 @@ pub fn map(res: &Resolved, o: &Options) -> Result<Map, StabilityError> {
     let setup = res.capsules.as_ref().ok_or(StabilityError::NoCapsules)?;
     let r0 = setup.diameters[0] / 2.0;
     let (k_s, k_b) = (setup.params.k_s, setup.params.k_b(r0));
-    let nu = units::nu_from_tau(res.domain.tau);
     let mut limits = Vec::new();
     for &c in &o.couplings {
         let scene_stable = trial(res, c, k_s, k_b, o)?.is_none();
@@ -186,7 +184,7 @@ pub fn map(res: &Resolved, o: &Options) -> Result<Map, StabilityError> {
             scene_stable,
             k_s_max,
             k_b_max,
-            ca_min: k_s_max.map(|k| nu * res.u_ref / k),
+            ca_min: k_s_max.map(|k| res.units.ca(k)),
             k_s_failure,
             k_b_failure,
         });
@@ -198,7 +196,7 @@ pub fn map(res: &Resolved, o: &Options) -> Result<Map, StabilityError> {
             .clone()
             .unwrap_or_else(|| res.source.display().to_string()),
         l: res.domain.ny,
-        d: res.l_ref,
+        d: res.units.l_ref,
         tau: res.domain.tau,
         k_s,
         k_b,

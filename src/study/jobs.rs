@@ -165,7 +165,7 @@ pub fn plan_table(plan: &Plan) -> String {
 
 /// Steps to the predicted end of a job (its end time or the outlet).
 pub fn expected_steps(j: &Job) -> u64 {
-    ((j.expected_t * j.resolved.steps_per_t()).round() as u64).min(j.run.steps)
+    (j.resolved.units.steps_at(j.expected_t) as u64).min(j.run.steps)
 }
 
 /// Wall-time estimate of the whole plan: runs in order, each to the first free slot.

@@ -170,7 +170,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
         cases.push(Case {
-            key: fluid_key(&res.domain, res.u_ref, res.l_ref),
+            key: fluid_key(&res.domain, res.units.u_ref, res.units.l_ref),
             path,
             stem,
             res,
@@ -218,7 +218,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
         // The baseline runs as long as the longest run it serves.
         let until = members
             .iter()
-            .map(|&i| cases[i].res.t_star(cases[i].res.steps))
+            .map(|&i| cases[i].res.units.t_star(cases[i].res.steps))
             .fold(0.0, f64::max);
         let until = cfg.until.unwrap_or(until);
         let none_scene = members
@@ -249,7 +249,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
                 )));
             }
             names.push(c.stem.clone());
-            let until = c.res.t_star(c.res.steps);
+            let until = c.res.units.t_star(c.res.steps);
             capsule_runs.push(job(
                 cfg,
                 &out,

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use super::data::RunData;
 use crate::domain::Fields;
+use crate::lattice::units::Units;
 use crate::output::{self, read_vti, read_vtp_polygons, OutputError, VtiImage, VtkEncoding};
 
 /// Where the baseline field of one frame came from.
@@ -154,8 +155,8 @@ impl RelativeFrame {
         // - pressure, taken at any fluid node (the same everywhere)
         let p0 = (0..n)
             .find(|i| !self.solid[*i])
-            .map_or(crate::lattice::CS2, |i| {
-                output::quantity::pressure(self.fields.drho[i]) - self.pressure[i]
+            .map_or(Units::pressure(0.0), |i| {
+                Units::pressure(self.fields.drho[i]) - self.pressure[i]
             });
         output::write_vti_with(
             path,

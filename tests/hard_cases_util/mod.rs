@@ -69,7 +69,7 @@ pub fn run(res: &Resolved, kind: BackendKind, precision: Precision, samples: u64
     let setup = res.capsules.as_ref().expect("capsules");
     let mut sys = setup.system();
     let axis = res.expansion.map_or(0.0, |e| e.axis_y);
-    let d = res.l_ref;
+    let d = res.units.l_ref;
     let dom = &res.domain;
     let solids: Vec<[f64; 2]> = (0..dom.nx * dom.ny)
         .filter(|n| dom.solid[*n])
@@ -111,8 +111,8 @@ pub fn run(res: &Resolved, kind: BackendKind, precision: Precision, samples: u64
             }
         }
         o.area_drift = o.area_drift.max(worst);
-        o.area_series.push((res.t_star(step), worst));
-        o.t_star = res.t_star(step);
+        o.area_series.push((res.units.t_star(step), worst));
+        o.t_star = res.units.t_star(step);
     };
     observe(&sys, &mut o, 0);
     while done < res.steps {
