@@ -337,7 +337,7 @@ fn job(
 /// reaches the outlet (None without capsules or an open outlet).
 fn outlet_time(res: &Resolved, l_over_d: f64) -> Option<f64> {
     let (setup, e) = (res.capsules.as_ref()?, res.expansion?);
-    let d = e.d as f64;
+    let u = &res.units;
     let reach = setup.kernel.half_width() + setup.params.probe_distance;
     let (k, front) = setup
         .capsules
@@ -346,11 +346,11 @@ fn outlet_time(res: &Resolved, l_over_d: f64) -> Option<f64> {
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(&b.1))?;
     let r = setup.diameters[k] / 2.0;
-    let x_stop = ((res.domain.nx - 2) as f64 - reach - r) / d;
+    let x_stop = u.length((res.domain.nx - 2) as f64 - reach - r);
     Some(super::layout::predicted_arrival(
-        setup.diameters[k] / d,
-        front / d,
-        e.lc as f64 / d,
+        u.length(setup.diameters[k]),
+        u.length(front),
+        u.length(e.lc as f64),
         l_over_d,
         x_stop,
     ))

@@ -4,10 +4,10 @@
 //! (Zou-He velocity / pressure, zero gradient, Yang's convective outflow), then collide
 //! exactly as the bulk does.
 //!
-//! Sign conventions: `n` is the inward normal and the inner neighbour is `x + n`
-//! (KERNELS.md writes `x - n` for it). Zou-He's `u_n` is the inward normal speed; the
-//! convective speed is the *outflow* speed `U = clamp(-u . n, 0, 1)` at the inner
-//! neighbour, so that fluid leaving the domain is advected out.
+//! Sign conventions (those of KERNELS.md): `n` is the inward normal, so the inner
+//! neighbour of an edge node `x` is `x + n`. Zou-He's `u_n` is the inward normal
+//! speed; the convective speed is the *outflow* speed `U = clamp(-u . n, 0, 1)` at
+//! the inner neighbour, so that fluid leaving the domain is advected out.
 
 use super::plan::{BNode, Plan, Rule, UNKNOWN};
 use super::stream_collide::{span_body, Collision, MODE_FIELD, MODE_NONE, MODE_UNIFORM};

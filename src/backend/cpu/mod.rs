@@ -14,10 +14,11 @@
 //!   [`spread::spread`]; [`stream_collide::collide_cell`]: the per-node collision;
 //! - [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and `bench_default()`).
 //!
+//! As docs/KERNELS.md states them: the inner neighbour of an open-edge node `x` is
+//! `x + n`, n the inward normal, and the convective speed is the *outflow* speed
+//! `U = clamp(-u(x + n) . n, 0, 1)` at it.
+//!
 //! Choices where docs/KERNELS.md is open or loose (the GPU twin must match):
-//! - the inner neighbour of an open-edge node is `x + n` (n inward; KERNELS.md writes
-//!   `x - n`), and the convective speed is the *outflow* speed
-//!   `U = clamp(-u(x + n) . n, 0, 1)`;
 //! - `conv_prev` (`State::extra`) layout: see [`plan`]; a slot another open edge owns
 //!   keeps its initial value;
 //! - at a corner of two open edges the edges act in the order left, right, bottom,

@@ -1,5 +1,7 @@
 //! Fluid-membrane coupling, one lattice step at a time, over any
-//! [`Backend`] (`&mut dyn Backend`). Time step dt = 1 (lattice units).
+//! [`Backend`] (`&mut dyn Backend`). Time step dt = 1 (lattice units). Why the
+//! defaults are what they are, with the measurements behind them, is in
+//! docs/CHOICES.md, "Capsules" and "The coupling, measured".
 //!
 //! **`dynamic`** (the paper's, "dynamic IB" with direct forcing after Favier et al.).
 //! Per step, with all capsules' positions X(t):
@@ -13,9 +15,11 @@
 //!    collision uses; with [`DirectForcing::Length`] the previous marker
 //!    force is cleared first (`u* = (sum f e + F_body/2)/rho`);
 //! 3. vertex forces: internal (stretch, bending, area, repulsion), plus the
-//!    hydrodynamic load on each element, half to each vertex (see "The fluid's load"
-//!    below), plus, with [`Traction::Outside`](crate::membrane::Traction::Outside)
-//!    only, the domain's uniform body force on the vertex mass, `m_v F_body / rho0`;
+//!    hydrodynamic load on each element, half to each vertex (the jump of the
+//!    traction across the membrane by default, see
+//!    [`Traction`](crate::membrane::Traction)), plus, with
+//!    [`Traction::Outside`](crate::membrane::Traction::Outside) only, the domain's
+//!    uniform body force on the vertex mass, `m_v F_body / rho0`;
 //! 4. `Newton`: the marker force is fixed, `F_e = (F_tot,a + F_tot,b)/2` from the
 //!    element's two vertices (see 5), and the vertex velocities read in 2 are brought
 //!    to the ones this step's collision will use: `u(t) = u_read + I_v (S F(t) -
@@ -27,10 +31,8 @@
 //!    - `Newton`: `F_e = m_v (U_e(t+1) - u_e(t)) / dt`, where at each vertex
 //!      `U(t+1) - u(t) = 2 (X(t+1) - X(t))/dt - 2 u(t) = F_tot dt / m_v` is the
 //!      velocity change relative to the fluid that eq. 12's constant-acceleration step
-//!      gives the vertex, and the marker's is the mean of its two vertices'. A force
-//!      density (U - u)/dt times the marker's fluid mass share: the fluid receives,
-//!      marker by marker, exactly the force that moved the membrane, which is the
-//!      mean of the two vertices' `F_tot` (so it is known before the Verlet step);
+//!      gives the vertex, and the marker's is the mean of its two vertices': the
+//!      fluid receives, marker by marker, exactly the force that moved the membrane;
 //!    - `Length` (the paper's form): `F_e = (U_e - u*_e)/dt * l_e`, U_e the mean of the
 //!      element's two eq.-13 velocities, u*_e read at the marker, l_e its length
 //!      (optionally corrected, see [`CapsuleSystem::forcing_iterations`]);
@@ -41,90 +43,6 @@
 //! the membrane's velocity); the probe traction `-p n + sigma.n` is the force of the
 //! outside fluid on the membrane (n outward).
 //!
-//! **Which force the fluid gets (why `Newton` is the default).** Starting every
-//! Verlet step from the fluid velocity slaves the vertex to the fluid: its own
-//! momentum is replaced by `m_v u` each step, so `m_v` acts as a mobility and the
-//! vertex moves relative to the fluid by `F_tot dt / (2 m_v)` per step (eq. 12).
-//! Momentum balance then asks that the fluid receives what the membrane's Newton step
-//! received, `F_tot`: the no-slip reaction of a marker of mass `m_v` whose velocity
-//! the step changed by `F_tot dt / m_v`. The `Length` reading gives the fluid
-//! `l_e (U - u*)`, about `l_e / (2 m_v)` of it, and with mass ratio 1
-//! (`m_v = rho0 pi R^2 / nv ~ R l_e / 2`) that is about `1/R`: the membrane must
-//! build up R times the elastic force the flow needs before the fluid feels it. In
-//! Poiseuille flow (below) that flattens the capsule, lets its vertex spacing drift
-//! and slows it by up to 6 % against peskin, more at higher resolution. Two smaller
-//! defects of that reading: the slip compares vertex velocities with u* read at the
-//! centroid, and the element length weights the vertices unevenly once the spacing
-//! drifts (a spurious net force on the capsule); `Newton` compares velocities at the
-//! same points and weights with the constant vertex mass.
-//!
-//! Three details of `Newton` are needed for it to work, each measured:
-//! - the fluid velocity must be the one the lattice uses, with the marker force in
-//!   place. Read without it, the fluid at the membrane lags the membrane by the half
-//!   force `F/(2 rho)` every step and the capsule's area drifts away exponentially
-//!   (A/A0 1.0 -> 1.14 in 16000 steps at r/d 0.5); with it A/A0 holds to 1e-4;
-//! - and the half-force in it must be this step's, not the previous step's (step 4).
-//!   With the previous one the stiff membrane modes see their own force one step late,
-//!   and the paper's l/d = 1, r/d = 0.75 scene went unstable within 600 steps at
-//!   l = 200 (k_b = 3.9), also with the probes off; with this step's it runs, also
-//!   at l = 500 (k_b = 9.8), where peskin fails in 806 steps;
-//! - `U(t+1)` must be the velocity of eq. 12's step, not eq. 13's second-order
-//!   difference: eq. 13 carries `(u(t) - u(t-1))/2`, the fluid's own acceleration,
-//!   which the mass-weighted force would hand back to the fluid amplified by
-//!   `m_v / l_e` (unstable within a few hundred steps).
-//!
-//! What `Newton` does not change: the fluid also gets the probe load back, so the
-//! membrane's load is the hydrodynamic load on top of the no-slip reaction (the
-//! paper's scheme has both). With the paper's outside traction the capsule deforms up
-//! to twice as much as with peskin, which costs well under 2 % of speed.
-//!
-//! **The fluid's load** ([`Traction`](crate::membrane::Traction)). The membrane has
-//! fluid on both sides, so its load is the jump of the traction `t = -(p - p0) n +
-//! sigma.n` across it. The probes cannot sit on the membrane (the lattice there
-//! carries the membrane's own, smeared, forcing), so each side's traction is
-//! extrapolated to it from two probes on that side, `t(0+) = 2 t(h) - t(2h)`,
-//! `t(0-) = 2 t(-h) - t(-2h)` (h = 1.2 dx), and the load is `(t(0+) - t(0-)) l_e`.
-//! This is exact, element by element, for every field linear across the membrane: a
-//! uniform pressure offset (the gauge), a uniform pressure gradient and a linear
-//! viscous stress give no load at all, so a neutrally buoyant capsule in a fluid at
-//! hydrostatic rest, or carried by a smooth flow it does not disturb, feels nothing;
-//! what is left is the discontinuity the membrane itself sustains
-//! (`tests/membrane_traction.rs`). The plain difference `t(h) - t(-h)`
-//! ([`Traction::JumpAtProbes`](crate::membrane::Traction::JumpAtProbes)) is also
-//! gauge-free but reads `2 h (n.grad) t` from a linear field: on a circle in a
-//! pressure gradient a net `-h P grad p` (P the perimeter), a drag in a driven flow,
-//! and an element-by-element pattern that deforms the capsule (Taylor D 4x that of
-//! the jump on the paper's r/d = 0.5 scene). The paper's eq. 11 reads the outside
-//! fluid alone ([`Traction::Outside`](crate::membrane::Traction::Outside)) with
-//! `p0 = cs^2 (rho = 1)`: a uniform pressure offset then squeezes the capsule, and
-//! the area and perimeter follow the mean density (docs/CHOICES.md has the numbers).
-//!
-//! **Mass and body force under the jump.** The enclosed fluid is lattice fluid: it
-//! carries its own mass and its own body force, and what it exerts on the membrane
-//! reaches it through the inner probes. The membrane itself has zero thickness and is
-//! neutrally buoyant, so no body force acts on the vertex mass. That mass (mass_ratio
-//! `rho0 pi R^2 / nv`) is not inertia the membrane keeps: every step the vertex starts
-//! from the fluid's velocity and the fluid receives the whole force that moved it
-//! (`Newton`), so `m_v` only sets how far the vertex moves relative to the fluid under
-//! an unbalanced force (`F dt / (2 m_v)` per step). Putting the body force on it as
-//! well would push the fluid at the membrane with an extra `m F_body`: in the
-//! hydrostatic test a capsule then sinks by 0.22 dx in 1500 steps, where under the
-//! jump it does not move at all. With the outside traction the mass instead stands
-//! for the content, whose body force then has to be put on it (without it a
-//! body-force-driven capsule is held back by `-F_body A`).
-//!
-//! **Stiffness.** Handing the fluid the whole membrane force makes `Newton` as
-//! explicit in the elastic force as peskin. On the paper's scenes (Ca = 1e-3,
-//! E_b = 0.05) k_b = E_b k_s R^2 grows linearly with l: 0.39 (l/d = 5) and 1.95
-//! (l/d = 1) at l = 100, 1.95 and 9.8 at l = 500. Two things keep the couplings stable
-//! there: the transfer kernel meets Peskin's even-odd condition (see
-//! [`crate::ib::mls`]; with the cubic-spline MLS weight used at first, both blew up
-//! on the r/d = 0.75 scenes at l = 100 and `Length`'s capsule deformed without
-//! bound), and `Newton` uses this step's half-force (above). Measured (f32, CPU):
-//! `Newton` runs l/d = 5, r/d = 0.75 for t* = 1 at l = 100, t* = 2 (three capsules) at
-//! l = 200 and 60 000 steps at l = 500; l/d = 1, r/d = 0.75 for 48 000 steps at
-//! l = 200 and 30 000 at l = 500 (k_b = 9.8). peskin fails the last at step 806.
-
 //! **`peskin`** (classic IB-LBM). Per step:
 //! 1. internal forces F(X(t)) at the vertices (the Lagrangian points of this method:
 //!    interpolation and spreading use vertex stencils, so force and torque handed to
@@ -135,24 +53,6 @@
 //! 3. interpolate the velocity, now `u = (sum f e + F/2)/rho` with this step's force,
 //!    the velocity the collision uses; X(t+1) = X(t) + u dt, vertex velocity = u;
 //! 4. invariant checks, `backend.step(1)`. No probes, no membrane mass.
-//!
-//! **How the two compare (measured, `tests/membrane_fluid.rs`).** Capsule on the axis
-//! of a body-force Poiseuille channel (d = 32 nodes, u_max = 0.005, tau = 1,
-//! Ca = 0.05, MLS, f64 CPU, 12000 steps), steady speed / u_max, dynamic (`Newton`)
-//! vs peskin, and Taylor D at the end:
-//! - r/d 0.25: 0.9527 vs 0.9575 (0.50 %), D 4.0e-4 vs 2.5e-4;
-//! - r/d 0.5: 0.8391 vs 0.8444 (0.63 %), D 1.2e-3 vs 3.6e-4;
-//! - r/d 0.75: 0.6477 vs 0.6379 (1.5 %), D 0.057 vs 0.028 (both still settling).
-//!
-//! Those are with the paper's outside traction (`Opts::default()` there). With the
-//! jump (default): 0.9598, 0.8473, 0.6484, i.e. 0.24 %, 0.34 %, 1.63 % from peskin,
-//! D 4.4e-4, 7.8e-4, 0.040.
-//!
-//! `Length`: 0.9549, 0.8319, 0.6009 (0.27 %, 1.5 %, 5.8 %), with D 0.016 and 0.13 at
-//! r/d 0.5 and 0.75 and element lengths spread over 0.31-1.86 l0 at r/d 0.75.
-//! On the paper's l/d = 5, r/d = 0.75 scene at l = 100 (Ca = 1e-3, t* = 1) the three
-//! agree within 0.3 %: u_cm/u_max 0.7539 (`Newton`), 0.7518 (`Length`), 0.7521
-//! (peskin, t* = 0.6), Taylor D 1.4e-4, 4.0e-4, 3.0e-5.
 
 use super::capsule::Capsule;
 use super::diagnostics::{diagnose, CapsuleDiagnostics};
