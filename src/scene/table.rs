@@ -135,3 +135,49 @@ impl fmt::Display for UnitTable {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::scene::{parse, resolve, Overrides};
+    use std::path::Path;
+
+    fn table(text: &str) -> String {
+        let f = Path::new("t.toml");
+        let r = resolve(parse(text, f).unwrap(), f, &Overrides::default()).unwrap();
+        r.unit_table().to_string()
+    }
+
+    #[test]
+    fn the_scales_are_named_as_the_scene_names_them() {
+        let exp = table(
+            "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 5.0\n[flow]\nre = 0.1\n[run]\nuntil = 0.01\n",
+        );
+        for k in [
+            "u_max (lattice)",
+            "d (nodes)",
+            "Re = u_max d / nu",
+            "T = d / u_max (steps)",
+        ] {
+            assert!(exp.contains(k), "missing `{k}` in:\n{exp}");
+        }
+        let boxed = table(
+            "[geometry]\ntype = \"box\"\nnx = 16\nny = 8\n[flow]\ntau = 0.8\nu_ref = 0.01\n\
+             [boundaries]\nleft = { type = \"periodic\" }\nright = { type = \"periodic\" }\n\
+             bottom = { type = \"wall\" }\ntop = { type = \"moving_wall\", speed = 0.01 }\n\
+             [run]\nsteps = 10\n",
+        );
+        for k in [
+            "u_ref (lattice)",
+            "Ma = u_ref / cs",
+            "l_ref (nodes)",
+            "Re = u_ref l_ref / nu",
+            "T = l_ref / u_ref (steps)",
+        ] {
+            assert!(boxed.contains(k), "missing `{k}` in:\n{boxed}");
+        }
+        assert!(
+            !boxed.contains("u_max") && !boxed.contains("d (nodes)"),
+            "{boxed}"
+        );
+    }
+}
