@@ -170,7 +170,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
         cases.push(Case {
-            key: fluid_key(&res.domain, res.u_ref, res.l_ref),
+            key: fluid_key(&res.domain, res.units.u_ref, res.units.l_ref),
             path,
             stem,
             res,
@@ -218,7 +218,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
         // The baseline runs as long as the longest run it serves.
         let until = members
             .iter()
-            .map(|&i| cases[i].res.t_star(cases[i].res.steps))
+            .map(|&i| cases[i].res.units.t_star(cases[i].res.steps))
             .fold(0.0, f64::max);
         let until = cfg.until.unwrap_or(until);
         let none_scene = members
@@ -249,7 +249,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
                 )));
             }
             names.push(c.stem.clone());
-            let until = c.res.t_star(c.res.steps);
+            let until = c.res.units.t_star(c.res.steps);
             capsule_runs.push(job(
                 cfg,
                 &out,
@@ -337,7 +337,7 @@ fn job(
 /// reaches the outlet (None without capsules or an open outlet).
 fn outlet_time(res: &Resolved, l_over_d: f64) -> Option<f64> {
     let (setup, e) = (res.capsules.as_ref()?, res.expansion?);
-    let d = e.d as f64;
+    let u = &res.units;
     let reach = setup.kernel.half_width() + setup.params.probe_distance;
     let (k, front) = setup
         .capsules
@@ -346,11 +346,11 @@ fn outlet_time(res: &Resolved, l_over_d: f64) -> Option<f64> {
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(&b.1))?;
     let r = setup.diameters[k] / 2.0;
-    let x_stop = ((res.domain.nx - 2) as f64 - reach - r) / d;
+    let x_stop = u.length((res.domain.nx - 2) as f64 - reach - r);
     Some(super::layout::predicted_arrival(
-        setup.diameters[k] / d,
-        front / d,
-        e.lc as f64 / d,
+        u.length(setup.diameters[k]),
+        u.length(front),
+        u.length(e.lc as f64),
         l_over_d,
         x_stop,
     ))
