@@ -7,6 +7,8 @@ use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+#[path = "bench_driver.rs"]
+mod bench_driver;
 #[path = "bench_effects.rs"]
 mod bench_effects;
 
@@ -45,6 +47,10 @@ pub struct BenchArgs {
     /// the 15 neighbour ratios).
     #[arg(long, default_value_t = 100)]
     capsule_steps: u64,
+    /// Steps of each whole run the GPU driver rows count (fluid only, three
+    /// capsules): queue submissions, waits and bytes per step of `capflow run`.
+    #[arg(long, default_value_t = 1000)]
+    driver_steps: u64,
     /// A peer's figure to put against this run's roof, `NAME:PRECISION:THREADS:MLUPS`
     /// (e.g. `lbmpy:f32:2:700`), repeatable: for side-by-side runs.
     #[arg(long, value_parser = parse_peer)]
@@ -166,10 +172,33 @@ pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
             )?
         ));
     }
+    if gpu {
+        let three = capsule_scene(&res, 3)?;
+        con.out(format_args!(
+            "{}",
+            bench_driver::driver_queue(&res, &three, a.driver_steps)?
+        ));
+    }
     if let Some(p) = a.json {
         crate::output::write_bytes_atomic(&p, json.as_bytes())?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `res` with `count` of the paper's capsules (r/d = 0.5, dynamic coupling, MLS) in
+/// its channel (the capsule overhead and driver rows).
+fn capsule_scene(res: &scene::Resolved, count: usize) -> anyhow::Result<scene::Resolved> {
+    let mut scene = res.scene.clone();
+    scene.capsules = Some(crate::scene::Capsules::new(
+        1e-3,
+        vec![crate::scene::CapsuleSpec {
+            r_over_d: 0.5,
+            center: [1.0, 0.0],
+            count,
+            spacing: 1.0,
+        }],
+    ));
+    Ok(scene::resolve(scene, &res.source, &Overrides::default())?)
 }
 
 /// Step time with 1 and 3 capsules over the fluid-only step.
@@ -225,18 +254,8 @@ fn capsule_overhead(
         BackendKind::Cpu
     };
     let spec = |count: usize| -> anyhow::Result<crate::scene::CapsuleSetup> {
-        let mut scene = res.scene.clone();
-        scene.capsules = Some(crate::scene::Capsules::new(
-            1e-3,
-            vec![crate::scene::CapsuleSpec {
-                r_over_d: 0.5,
-                center: [1.0, 0.0],
-                count,
-                spacing: 1.0,
-            }],
-        ));
-        let r = scene::resolve(scene, &res.source, &Overrides::default())?;
-        r.capsules
+        capsule_scene(res, count)?
+            .capsules
             .ok_or_else(|| anyhow::anyhow!("no capsules resolved"))
     };
     let setups = [spec(1)?, spec(3)?];
