@@ -88,6 +88,28 @@ pub struct State {
     pub extra: Vec<f64>,
 }
 
+/// A kept state a backend can return to ([`Backend::snapshot`]), the run's last good
+/// state: a host copy on the CPU path, device buffers on the GPU backend (nothing read
+/// back until [`Backend::snapshot_state`] asks). The marker force field is not part of
+/// it (see `CapsuleSystem::restore_marker_forces`).
+#[derive(Debug)]
+pub enum Snapshot {
+    /// On the host.
+    Host(State),
+    /// In device buffers of the GPU backend that took it.
+    Device(gpu::DeviceSnapshot),
+}
+
+impl Snapshot {
+    /// Steps done when taken.
+    pub fn step(&self) -> u64 {
+        match self {
+            Snapshot::Host(s) => s.step,
+            Snapshot::Device(d) => d.step(),
+        }
+    }
+}
+
 /// What a backend is, for the start-up line and the summary.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BackendInfo {
@@ -115,6 +137,38 @@ pub trait Backend {
     fn save_state(&mut self) -> State;
     /// Restore populations saved by `save_state` (from either backend).
     fn load_state(&mut self, state: &State);
+    /// Keep the current state as a snapshot. The default is a host copy
+    /// ([`Backend::save_state`]); the GPU backend copies its buffers on the device
+    /// (one submission, no wait, nothing read back).
+    fn snapshot(&mut self) -> Snapshot {
+        Snapshot::Host(self.save_state())
+    }
+    /// Overwrite `s` with the current state, reusing its storage where the backend
+    /// can (the GPU backend's device buffers). The default is `*s = self.snapshot()`.
+    fn snapshot_into(&mut self, s: &mut Snapshot) {
+        *s = self.snapshot();
+    }
+    /// Make `s` the current state again, bit for bit (populations, boundary history,
+    /// step count), as [`Backend::load_state`] of the same state would. A device
+    /// snapshot restores on the GPU backend that took it, on the device.
+    fn restore(&mut self, s: &Snapshot) {
+        match s {
+            Snapshot::Host(st) => self.load_state(st),
+            Snapshot::Device(_) => {
+                panic!("a device snapshot restores only on the GPU backend that took it")
+            }
+        }
+    }
+    /// `s` as a host [`State`] (what a checkpoint stores): the GPU backend reads a
+    /// device snapshot back.
+    fn snapshot_state(&mut self, s: &Snapshot) -> State {
+        match s {
+            Snapshot::Host(st) => st.clone(),
+            Snapshot::Device(_) => {
+                panic!("a device snapshot is read back only by the GPU backend that took it")
+            }
+        }
+    }
     /// Set the body force spread from markers: `forces[p]` is distributed over the
     /// nodes of `stencils` point p with its weights, on top of the domain's uniform body
     /// force, and acts on every following step until replaced. Deterministic: the same

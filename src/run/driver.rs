@@ -1,7 +1,11 @@
 //! The stepping loop shared by a fresh run and a resumed one.
 //!
 //! Per chunk of steps (up to the next stability check, frame, series row or the end):
-//! step, check the fields, keep the state as the last good one. At each chunk
+//! step, check the fields, keep the state as the last good one. The check reduces on
+//! the backend and the last good state is a [`Snapshot`] the backend keeps (device
+//! buffers on the GPU), so a check reads back a few bytes; the fields are computed
+//! only for a frame, the steady-state watch and the summary, and the snapshot is read
+//! back only for a checkpoint. At each chunk
 //! boundary, in this order: the series row and frame due at this step, the end test,
 //! a stop request (signal or [`RunOptions::interrupt_at`]) and the checkpoint when its
 //! interval has passed. A checkpoint at step s therefore follows everything written
@@ -13,7 +17,7 @@ use super::capsules::CapsuleRun;
 use super::checkpoint::{Checkpoint, CHECKPOINT_FILE};
 use super::progress::Progress;
 use super::{health, Breach, Ending, RunError, RunOptions, Sink, Summary};
-use crate::backend::{Backend, Precision, State};
+use crate::backend::{Backend, Precision, Snapshot};
 use crate::domain::Fields;
 use crate::membrane::{CapsuleSystem, MembraneError};
 use crate::scene::Resolved;
@@ -53,10 +57,10 @@ pub(super) fn drive(
 
     let start_step = backend.steps_done();
     let mut seg_step_s = 0.0;
-    let mut fields = backend.fields();
+    // The fields of the current state, computed when first needed after it changed.
+    let mut fields: Option<Fields> = None;
     let mut good = Good {
-        state: backend.save_state(),
-        fields: fields.clone(),
+        snap: backend.snapshot(),
         caps: caps.as_ref().map(|c| c.sys.clone()),
     };
     let mut frames = res.frame_steps.iter().copied().peekable();
@@ -92,7 +96,8 @@ pub(super) fn drive(
                     .as_ref()
                     .map(|c| c.outlines(&res.domain))
                     .unwrap_or_default();
-                let k = sink.frame(s, t, &fields, &outlines)?;
+                let f = fields.get_or_insert_with(|| backend.fields());
+                let k = sink.frame(s, t, f, &outlines)?;
                 if caps.is_some() {
                     let path = opts.out.join(format!("fields/capsules_{k:04}.vtp"));
                     crate::output::write_vtp(
@@ -138,6 +143,7 @@ pub(super) fn drive(
             target = target.min((s / series_every + 1) * series_every);
         }
         let t0 = Instant::now();
+        fields = None;
         match caps.as_mut() {
             None if opts.signals.is_some() => {
                 // Pieces of ~5e7 node updates (under a second on two cores), so a
@@ -171,11 +177,9 @@ pub(super) fn drive(
         let dt = t0.elapsed().as_secs_f64();
         step_s += dt;
         seg_step_s += dt;
-        // the check on the backend (a reduction on the GPU), then the fields kept as
-        // the last good state
-        let breach = backend.health(limits.rho_band, limits.mach);
-        fields = backend.fields();
-        if let Some(b) = breach {
+        // the check on the backend (a reduction on the GPU), then the state kept as the
+        // last good one (a copy on the device on the GPU)
+        if let Some(b) = backend.health(limits.rho_band, limits.mach) {
             // Go back to the last good state and find the exact step that broke.
             let now = backend.steps_done();
             restore(backend, &mut caps, &good);
@@ -185,18 +189,15 @@ pub(super) fn drive(
             break;
         }
         if !matches!(stop, Some(Stop::Membrane(..))) {
-            good = Good {
-                state: backend.save_state(),
-                fields: fields.clone(),
-                caps: caps.as_ref().map(|c| c.sys.clone()),
-            };
+            good.keep(backend, &caps);
         }
         if let (Some(w), None) = (steady.as_mut(), &stop) {
             let diag = caps
                 .as_ref()
                 .map(|c| c.sys.diagnostics())
                 .unwrap_or_default();
-            if let Some(r) = w.observe(res.t_star(backend.steps_done()), &fields, &diag) {
+            let f = fields.get_or_insert_with(|| backend.fields());
+            if let Some(r) = w.observe(res.t_star(backend.steps_done()), f, &diag) {
                 stop = Some(Stop::Steady(r));
             }
         }
@@ -208,6 +209,13 @@ pub(super) fn drive(
     }
     bar.finish();
     let steps = backend.steps_done();
+    let failed = matches!(stop, Some(Stop::Fluid(..) | Stop::Membrane(..)));
+    // The last good state's fields: the current state's, unless a failure moved past it.
+    let good_fields = if !failed && good.snap.step() == steps {
+        fields.take().unwrap_or_else(|| backend.fields())
+    } else {
+        good.fields(backend)
+    };
     let (ending, breach, membrane_failure) = match &stop {
         None => (Ending::EndTime, None, None),
         Some(Stop::Outlet(_)) => (Ending::CapsuleReachedOutlet, None, None),
@@ -253,7 +261,7 @@ pub(super) fn drive(
         wall_s: wall0 + start.elapsed().as_secs_f64(),
         step_s,
         mlups: fluid * (steps - start_step) as f64 / seg_step_s.max(1e-9) / 1e6,
-        diagnostics: health::diagnostics(&res.domain, &good.fields, res.u_ref),
+        diagnostics: health::diagnostics(&res.domain, &good_fields, res.u_ref),
         breach: breach.clone(),
         membrane_failure,
         capsules: caps
@@ -277,7 +285,6 @@ pub(super) fn drive(
             checkpoint: opts.out.join(CHECKPOINT_FILE),
         });
     }
-    let failed = matches!(stop, Some(Stop::Fluid(..) | Stop::Membrane(..)));
     if let (Some(c), true) = (&good.caps, failed) {
         crate::output::write_vtp(
             &opts.out.join("last_good_capsules.vtp"),
@@ -286,7 +293,7 @@ pub(super) fn drive(
             crate::output::VtkEncoding::Binary,
         )?;
     }
-    let kept = sink.finish(&summary, failed.then_some(&good.fields))?;
+    let kept = sink.finish(&summary, failed.then_some(&good_fields))?;
     if let Some(c) = caps {
         c.finish(&opts.out)?;
     }
@@ -297,13 +304,13 @@ pub(super) fn drive(
             step,
             t_star: res.t_star(step),
             breach,
-            last_good_step: good.state.step,
+            last_good_step: good.snap.step(),
             kept: kept.unwrap_or_default(),
         }),
         Some(Stop::Membrane(step, error)) => Err(RunError::Membrane {
             step,
             error,
-            last_good_step: good.state.step,
+            last_good_step: good.snap.step(),
             kept: kept.unwrap_or_default(),
         }),
         _ => Ok(summary),
@@ -315,7 +322,7 @@ fn checkpoint(
     res: &Resolved,
     scene_toml: &str,
     scene_hash: &str,
-    backend: &dyn Backend,
+    backend: &mut dyn Backend,
     good: &Good,
     caps: &Option<CapsuleRun>,
     sink: &Sink,
@@ -332,7 +339,7 @@ fn checkpoint(
             Precision::F32
         },
         backend: info.kind,
-        state: good.state.clone(),
+        state: backend.snapshot_state(&good.snap),
         capsules: caps.as_ref().map(|c| c.state()).transpose()?,
         writer: sink.state(),
         wall_s: 0.0,
@@ -364,13 +371,33 @@ enum Stop {
 
 /// The last state that passed every check.
 struct Good {
-    state: State,
-    fields: Fields,
+    /// The fluid, kept by the backend.
+    snap: Snapshot,
+    /// The capsules at the same step.
     caps: Option<CapsuleSystem>,
 }
 
+impl Good {
+    /// Keep the current state (the backend's snapshot storage is reused).
+    fn keep(&mut self, backend: &mut dyn Backend, caps: &Option<CapsuleRun>) {
+        backend.snapshot_into(&mut self.snap);
+        self.caps = caps.as_ref().map(|c| c.sys.clone());
+    }
+
+    /// The fields of this state: the backend is put back to it (populations and the
+    /// marker force field it carried, which the velocities include) and read. The
+    /// capsules of the run are left as they are.
+    fn fields(&self, backend: &mut dyn Backend) -> Fields {
+        backend.restore(&self.snap);
+        if let Some(g) = &self.caps {
+            g.restore_marker_forces(backend);
+        }
+        backend.fields()
+    }
+}
+
 fn restore(backend: &mut dyn Backend, caps: &mut Option<CapsuleRun>, good: &Good) {
-    backend.load_state(&good.state);
+    backend.restore(&good.snap);
     if let (Some(c), Some(g)) = (caps.as_mut(), &good.caps) {
         c.sys = g.clone();
         // the marker force field is not part of the saved state
@@ -395,12 +422,7 @@ fn find_first_bad(
         if let Some(b) = backend.health(limits.rho_band, limits.mach) {
             return Some((backend.steps_done(), b));
         }
-        let f = backend.fields();
-        *good = Good {
-            state: backend.save_state(),
-            fields: f,
-            caps: caps.as_ref().map(|c| c.sys.clone()),
-        };
+        good.keep(backend, caps);
     }
     None
 }

@@ -39,11 +39,13 @@ pub mod bench;
 mod coupled;
 pub mod health;
 pub mod params;
+mod snapshot;
 
 pub use adapter::{
     describe_adapters, list_adapters, select, AdapterSummary, Choice, GpuError, Selection,
 };
 pub use params::{Kernel, MarkerHeader, Params};
+pub use snapshot::DeviceSnapshot;
 
 use crate::backend::cpu::plan::{resolve, Source};
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
@@ -1222,6 +1224,22 @@ impl Backend for GpuBackend {
         assert_eq!(c.len(), 3 * self.n_conv, "state: convective history length");
         self.upload_raw(&g, &c);
         self.steps = state.step;
+    }
+
+    fn snapshot(&mut self) -> crate::backend::Snapshot {
+        self.snapshot_impl()
+    }
+
+    fn snapshot_into(&mut self, s: &mut crate::backend::Snapshot) {
+        self.snapshot_into_impl(s)
+    }
+
+    fn restore(&mut self, s: &crate::backend::Snapshot) {
+        self.restore_impl(s)
+    }
+
+    fn snapshot_state(&mut self, s: &crate::backend::Snapshot) -> State {
+        self.snapshot_state_impl(s)
     }
 
     fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]) {
