@@ -1,14 +1,21 @@
-//! A run owns its output folder: a lock (`capflow.lock`, an advisory `flock` held
-//! for the life of the run, so a killed run releases it) refuses a second run into
+//! A run owns its output folder: a lock (`capflow.lock`) refuses a second run into
 //! the same folder, and a new run refuses a folder holding another run's files
 //! unless told to clear them. Only files capflow writes are recognised and cleared
 //! (by name: `summary.json`, `checkpoint.capflow`, `frames/ux_0003.png`,
 //! `fields/field_0003.vti`...); anything else in the folder stays.
+//!
+//! How the lock is held, per platform:
+//! - Unix: an advisory `flock` on `capflow.lock`, held for the life of the run, so a
+//!   killed run releases it;
+//! - Windows: `capflow.lock` open for writing without write sharing: the system
+//!   refuses a second writer until the handle closes, which a killed run's does too;
+//! - elsewhere, and with `RUSTFLAGS='--cfg capflow_force_portable'` (which builds
+//!   this fallback on Linux): the file is created exclusively (`create_new`) and
+//!   removed when the run ends. A killed run leaves it behind; the refusal says so.
 
 use crate::output::Quantity;
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, Write};
-use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 
 /// Name of the lock file.
@@ -18,12 +25,15 @@ pub const LOCK_FILE: &str = "capflow.lock";
 #[derive(Debug, thiserror::Error)]
 pub enum FolderError {
     /// Another process holds the lock.
-    #[error("{} is in use by another capflow run (pid {pid}); wait for it, or choose another --out", dir.display())]
+    #[error("{} is in use by another capflow run (pid {pid}){hint}; wait for it, or choose another --out", dir.display())]
     Locked {
         /// The folder.
         dir: PathBuf,
         /// The other run's pid, as it wrote it ("unknown" when it had not yet).
         pid: String,
+        /// More on a lock that may be stale (empty where the system releases the
+        /// lock of a killed run).
+        hint: &'static str,
     },
     /// The folder holds another run's outputs.
     #[error("{} holds the files of an earlier run ({}); {hint}", dir.display(), list(files))]
@@ -63,6 +73,108 @@ fn list(files: &[PathBuf]) -> String {
 #[derive(Debug)]
 pub struct FolderLock {
     _file: File,
+    /// The lock file to remove when dropped (the exclusive-create lock only).
+    remove: Option<PathBuf>,
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        if let Some(p) = &self.remove {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+/// What taking the lock found.
+enum Hold {
+    /// The lock is this process's: the open lock file, and whether to remove it.
+    Ours(File, Option<PathBuf>),
+    /// Another run holds it: its pid and a hint.
+    Theirs(String, &'static str),
+}
+
+type Taken = Result<Hold, (&'static str, std::io::Error)>;
+
+/// The pid a lock file holds ("unknown" when empty or unreadable).
+fn pid_in(file: Option<File>) -> String {
+    let mut pid = String::new();
+    if let Some(mut f) = file {
+        let _ = f.read_to_string(&mut pid);
+    }
+    match pid.trim() {
+        "" => "unknown".into(),
+        p => p.into(),
+    }
+}
+
+#[cfg(all(unix, not(capflow_force_portable)))]
+fn hold(path: &Path) -> Taken {
+    use std::os::fd::AsRawFd;
+    let file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .map_err(|e| ("open the lock file", e))?;
+    // SAFETY: flock on a file descriptor we own.
+    let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    if r != 0 {
+        let e = std::io::Error::last_os_error();
+        if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+            return Ok(Hold::Theirs(pid_in(Some(file)), ""));
+        }
+        return Err(("lock", e));
+    }
+    Ok(Hold::Ours(file, None))
+}
+
+#[cfg(all(windows, not(capflow_force_portable)))]
+fn hold(path: &Path) -> Taken {
+    use std::os::windows::fs::OpenOptionsExt;
+    const FILE_SHARE_READ: u32 = 1;
+    const ERROR_SHARING_VIOLATION: i32 = 32;
+    let open = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .share_mode(FILE_SHARE_READ)
+        .open(path);
+    match open {
+        Ok(file) => Ok(Hold::Ours(file, None)),
+        Err(e) if e.raw_os_error() == Some(ERROR_SHARING_VIOLATION) => {
+            Ok(Hold::Theirs(pid_in(File::open(path).ok()), ""))
+        }
+        Err(e) => Err(("open the lock file", e)),
+    }
+}
+
+#[cfg(any(capflow_force_portable, not(any(unix, windows))))]
+fn hold(path: &Path) -> Taken {
+    hold_exclusive(path)
+}
+
+/// The lock of the portable build: the lock file created exclusively, removed when
+/// the lock is dropped. Compiled (and tested) everywhere.
+#[cfg_attr(
+    not(any(capflow_force_portable, not(any(unix, windows)))),
+    allow(dead_code)
+)]
+fn hold_exclusive(path: &Path) -> Taken {
+    match OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create_new(true)
+        .open(path)
+    {
+        Ok(file) => Ok(Hold::Ours(file, Some(path.to_path_buf()))),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(Hold::Theirs(
+            pid_in(File::open(path).ok()),
+            ", or left behind by a run that was killed: if no run uses the folder, remove capflow.lock",
+        )),
+        Err(e) => Err(("create the lock file", e)),
+    }
 }
 
 /// Create `dir` if needed and lock it for this process.
@@ -78,36 +190,23 @@ pub fn lock(dir: &Path) -> Result<FolderLock, FolderError> {
         path: path.clone(),
         source,
     };
-    let mut file = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&path)
-        .map_err(|e| io("open the lock file", e))?;
-    // SAFETY: flock on a file descriptor we own.
-    let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-    if r != 0 {
-        let e = std::io::Error::last_os_error();
-        if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-            let mut pid = String::new();
-            let _ = file.read_to_string(&mut pid);
-            let pid = pid.trim().to_string();
+    let (mut file, remove) = match hold(&path).map_err(|(action, e)| io(action, e))? {
+        Hold::Ours(file, remove) => (file, remove),
+        Hold::Theirs(pid, hint) => {
             return Err(FolderError::Locked {
                 dir: dir.to_path_buf(),
-                pid: if pid.is_empty() {
-                    "unknown".into()
-                } else {
-                    pid
-                },
-            });
+                pid,
+                hint,
+            })
         }
-        return Err(io("lock", e));
-    }
+    };
     file.set_len(0).map_err(|e| io("write the lock file", e))?;
     file.rewind().map_err(|e| io("write the lock file", e))?;
     write!(file, "{}", std::process::id()).map_err(|e| io("write the lock file", e))?;
-    Ok(FolderLock { _file: file })
+    Ok(FolderLock {
+        _file: file,
+        remove,
+    })
 }
 
 fn numbered(name: &str, prefix: &str, ext: &str) -> bool {
@@ -206,5 +305,32 @@ mod tests {
         assert!(!is_frame("ux_final.png") && !is_frame("notes.txt"));
         assert!(is_field("field_0001.vti") && is_field("capsules_0001.vtp"));
         assert!(!is_field("mesh.vtu") && !is_top("my_summary.json"));
+    }
+
+    #[test]
+    fn the_exclusive_create_lock_refuses_a_second_holder_and_goes_with_the_first() {
+        let dir = std::env::temp_dir().join(format!("capflow-lock-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(LOCK_FILE);
+        let Ok(Hold::Ours(mut f, Some(p))) = hold_exclusive(&path) else {
+            panic!("the first holder should get the lock");
+        };
+        write!(f, "4242").unwrap();
+        let first = FolderLock {
+            _file: f,
+            remove: Some(p),
+        };
+        match hold_exclusive(&path) {
+            Ok(Hold::Theirs(pid, hint)) => {
+                assert_eq!(pid, "4242");
+                assert!(hint.contains("remove capflow.lock"), "{hint}");
+            }
+            _ => panic!("a second holder should be refused"),
+        }
+        drop(first);
+        assert!(!path.exists(), "the lock file should go with the lock");
+        assert!(matches!(hold_exclusive(&path), Ok(Hold::Ours(..))));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -129,18 +129,7 @@ impl fmt::Display for Estimate {
 /// The machine's memory in bytes: physical memory, or the cgroup's limit when lower
 /// (a batch job's allocation).
 pub fn machine_memory() -> u64 {
-    // SAFETY: sysconf has no preconditions.
-    let (pages, size) = unsafe {
-        (
-            libc::sysconf(libc::_SC_PHYS_PAGES),
-            libc::sysconf(libc::_SC_PAGESIZE),
-        )
-    };
-    let phys = if pages > 0 && size > 0 {
-        (pages as u64).saturating_mul(size as u64)
-    } else {
-        u64::MAX
-    };
+    let phys = physical_memory().unwrap_or(u64::MAX);
     let cgroup = [
         "/sys/fs/cgroup/memory.max",
         "/sys/fs/cgroup/memory/memory.limit_in_bytes",
@@ -151,6 +140,61 @@ pub fn machine_memory() -> u64 {
     .min()
     .unwrap_or(u64::MAX);
     phys.min(cgroup)
+}
+
+/// Physical memory in bytes, where the platform says.
+#[cfg(unix)]
+fn physical_memory() -> Option<u64> {
+    // SAFETY: sysconf has no preconditions.
+    let (pages, size) = unsafe {
+        (
+            libc::sysconf(libc::_SC_PHYS_PAGES),
+            libc::sysconf(libc::_SC_PAGESIZE),
+        )
+    };
+    (pages > 0 && size > 0).then(|| (pages as u64).saturating_mul(size as u64))
+}
+
+/// Physical memory in bytes (`GlobalMemoryStatusEx`, kernel32).
+#[cfg(windows)]
+fn physical_memory() -> Option<u64> {
+    #[repr(C)]
+    struct MemoryStatusEx {
+        length: u32,
+        memory_load: u32,
+        total_phys: u64,
+        avail_phys: u64,
+        total_page_file: u64,
+        avail_page_file: u64,
+        total_virtual: u64,
+        avail_virtual: u64,
+        avail_extended_virtual: u64,
+    }
+    #[link(name = "kernel32")]
+    extern "system" {
+        fn GlobalMemoryStatusEx(buffer: *mut MemoryStatusEx) -> i32;
+    }
+    let mut m = MemoryStatusEx {
+        length: std::mem::size_of::<MemoryStatusEx>() as u32,
+        memory_load: 0,
+        total_phys: 0,
+        avail_phys: 0,
+        total_page_file: 0,
+        avail_page_file: 0,
+        total_virtual: 0,
+        avail_virtual: 0,
+        avail_extended_virtual: 0,
+    };
+    // SAFETY: the struct has the layout of MEMORYSTATUSEX with its length set, as the
+    // call requires.
+    let ok = unsafe { GlobalMemoryStatusEx(&mut m) } != 0;
+    (ok && m.total_phys > 0).then_some(m.total_phys)
+}
+
+/// Elsewhere the memory is not known: no lattice is refused for it.
+#[cfg(not(any(unix, windows)))]
+fn physical_memory() -> Option<u64> {
+    None
 }
 
 /// Nodes of an nx x ny lattice, refused (with `key` named) when the count overflows,

@@ -94,11 +94,7 @@ pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, S
                 running.len()
             ));
             for r in &running {
-                // SAFETY: kill(2) on the pid of a child we spawned and have not reaped.
-                // SIGTERM, not SIGINT: a second SIGINT would make it exit unwritten.
-                unsafe {
-                    libc::kill(r.child.id() as libc::pid_t, libc::SIGTERM);
-                }
+                forward_stop(&r.child);
             }
         }
         while !forwarded && running.len() < slots && next < queue.len() {
@@ -261,6 +257,20 @@ enum Mode {
 }
 
 /// Whether `dir` holds files a capflow run wrote.
+/// Ask a running job to checkpoint and stop: SIGTERM on Unix (not SIGINT: a second
+/// SIGINT would make it exit unwritten). Elsewhere nothing is sent: a job started
+/// from the same console receives the same Ctrl-C itself.
+#[cfg(unix)]
+fn forward_stop(child: &Child) {
+    // SAFETY: kill(2) on the pid of a child we spawned and have not reaped.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
+}
+
+#[cfg(not(unix))]
+fn forward_stop(_child: &Child) {}
+
 fn has_run_files(dir: &std::path::Path) -> bool {
     !crate::run::folder::capflow_files(dir).is_empty()
 }
