@@ -95,10 +95,13 @@ try:
     paper = f"{per_t:.0f} s of stepping per t* ({summ['steps']} steps, {summ['wall_s']:.1f} s wall incl. start-up and output)"
 except Exception as e:
     paper = f"not measured ({e})"
+drv = re.findall(r"^(fluid only|3 capsules)\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s*$", log, re.M)
 name = b["adapter"]["name"]
 ok = lambda v, goal: "met" if v else f"NOT met (goal {goal})"
 print(f"| GPU | {name} ({b['adapter']['backend']} / {b['adapter']['device_type']}) |")
 print("|---|---|")
+if b["adapter"]["device_type"] == "Cpu":
+    print(f"| note | no real GPU here: {name} is a software adapter; the counts (submissions, waits, bytes per step) hold on any card, the times do not |")
 print(f"| fluid-only, {s['nx']} x {s['ny']} | {s['mlups']:.0f} MLUPs, {s['step_us']:.1f} us/step, "
       f"{100 * s['roof_fraction']:.0f}% of the device copy roof ({s['copy_roof_gbps']:.0f} GB/s): "
       f"{ok(s['roof_fraction'] >= 0.8, '>= 80%')} |")
@@ -111,6 +114,8 @@ r = b.get("round_trip")
 if r:
     q = r["coupled_queue"]
     print(f"| per coupled step | {q['submits']} submission(s), {q['waits']} wait(s), {q['bytes_up']} B up, {q['bytes_down']} B down |")
+for scene, steps, checks, sub, waits, up, down in drv:
+    print(f"| `capflow run` per step, {scene} ({steps} steps, {checks} checks) | {sub} submissions, {waits} waits, {up} B up, {down} B down |")
 print(f"| paper l/d = 5, r/d = 0.75, one capsule, l = {sys.argv[2]} | {paper} |")
 print("| per-kernel (" + ("timestamps" if b["timestamps"] else "wall clock") + ") | "
       + ", ".join(f"{p['kernel']} {p['us']:.1f} us" for p in s["passes"]) + " |")

@@ -51,7 +51,8 @@ impl Signal {
 }
 
 /// Record `sig` (the first one's name is kept); true when it is a second SIGINT, on
-/// which the caller exits at once.
+/// which the caller exits at once. (Unused where no handler is installed.)
+#[cfg_attr(any(capflow_force_portable, not(any(unix, windows))), allow(dead_code))]
 fn record(sig: i32) -> bool {
     let before = PENDING.swap(sig, Ordering::SeqCst);
     if before != 0 {
