@@ -51,6 +51,7 @@ pub mod health;
 mod markers;
 pub mod params;
 mod queue;
+mod snapshot;
 
 pub use adapter::{
     describe_adapters, list_adapters, select, AdapterSummary, Choice, GpuError, Selection,
@@ -58,6 +59,7 @@ pub use adapter::{
 pub use markers::DeltaKind;
 pub use params::{Kernel, MarkerHeader, MarkerKind, Params};
 pub use queue::QueueStats;
+pub use snapshot::DeviceSnapshot;
 
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, Fields};
@@ -303,6 +305,22 @@ impl Backend for GpuBackend {
         assert_eq!(c.len(), 3 * self.n_conv, "state: convective history length");
         self.upload_raw(&g, &c);
         self.steps = state.step;
+    }
+
+    fn snapshot(&mut self) -> crate::backend::Snapshot {
+        self.snapshot_impl()
+    }
+
+    fn snapshot_into(&mut self, s: &mut crate::backend::Snapshot) {
+        self.snapshot_into_impl(s)
+    }
+
+    fn restore(&mut self, s: &crate::backend::Snapshot) {
+        self.restore_impl(s)
+    }
+
+    fn snapshot_state(&mut self, s: &crate::backend::Snapshot) -> State {
+        self.snapshot_state_impl(s)
     }
 
     fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]) {
