@@ -150,6 +150,32 @@ pub trait Backend {
         self.step(n);
         self.interpolate(probe)
     }
+    /// [`Backend::coupled_step`] with host work that the fluid step does not need:
+    /// `side` runs once, on one host thread, given the domain, and returns the stencils to interpolate at
+    /// after the `n` steps (`None`: the marker forces are set and the steps run, nothing
+    /// is interpolated, and the result is `None`). The default runs `side` first and
+    /// then makes the calls of [`Backend::coupled_step`]; the CPU backend hands `side`
+    /// to one of its threads while the others start the fluid step (that thread joins
+    /// the step when done). Either way the same calls on the same state: same bits.
+    fn coupled_step_with(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+    ) -> Option<(Stencils, Vec<Probe>)> {
+        match side(self.domain()) {
+            Some(probe) => {
+                let q = self.coupled_step(spread, forces, n, &probe);
+                Some((probe, q))
+            }
+            None => {
+                self.set_marker_forces(spread, forces);
+                self.step(n);
+                None
+            }
+        }
+    }
     /// Host threads [`Backend::host_run`] spreads work over (1: serial).
     fn host_threads(&self) -> usize {
         1

@@ -110,11 +110,76 @@ fn wrap(i: i64, n: usize, periodic: bool) -> Option<usize> {
 /// Most nodes per axis any kernel's support covers.
 const MAX_AXIS: usize = 5;
 
+/// `v.floor() as i64` without the libm call a generic x86-64 build makes for `floor`
+/// (exact for every finite `v` within the i64 range; points are checked finite).
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// `v.ceil() as i64`, as [`floor_i64`].
+#[inline]
+fn ceil_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) < v {
+        t + 1
+    } else {
+        t
+    }
+}
+
+/// The support of a point along one axis: the lattice coordinates within `half` of
+/// `c` whose 1D weight is nonzero, each with its unwrapped offset and weight.
+struct Axis {
+    /// (lattice coordinate, offset `x_k - X`, `phi(offset)`), `n` of them.
+    at: [(usize, f64, f64); MAX_AXIS],
+    n: usize,
+    /// No node of nonzero weight fell outside a non-periodic lattice.
+    whole: bool,
+}
+
+impl Axis {
+    #[inline]
+    fn new(c: f64, half: f64, len: usize, periodic: bool, phi: &impl Fn(f64) -> f64) -> Axis {
+        let mut a = Axis {
+            at: [(0, 0.0, 0.0); MAX_AXIS],
+            n: 0,
+            whole: true,
+        };
+        let (i0, i1) = (ceil_i64(c - half), floor_i64(c + half));
+        for i in i0..=i1.min(i0 + MAX_AXIS as i64 - 1) {
+            let d = i as f64 - c;
+            let w = phi(d);
+            if w == 0.0 {
+                continue;
+            }
+            if let Some(x) = wrap(i, len, periodic) {
+                a.at[a.n] = (x, d, w);
+                a.n += 1;
+            } else {
+                a.whole = false;
+            }
+        }
+        a
+    }
+
+    fn entries(&self) -> &[(usize, f64, f64)] {
+        &self.at[..self.n]
+    }
+}
+
 /// The fluid nodes within `half` of `p` along both axes, in row-major order
 /// (deterministic), with their unwrapped offsets `x_k - X` and the weight
 /// `phi(dx) phi(dy)` (the 1D function evaluated once per row and column). Returns
 /// whether the support is whole: no node of nonzero weight was dropped (outside a
-/// non-periodic lattice or solid).
+/// non-periodic lattice or solid). (The stencils build these only where a support is
+/// not whole; the tests compare against this whole-path-free reference.)
+#[cfg(test)]
 pub(crate) fn candidates(
     domain: &Domain,
     p: [f64; 2],
@@ -122,39 +187,20 @@ pub(crate) fn candidates(
     phi: impl Fn(f64) -> f64,
     out: &mut Vec<Candidate>,
 ) -> bool {
-    out.clear();
-    let mut whole = true;
     let px = domain.edge(Side::Left) == EdgeBc::Periodic;
     let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
-    let (x0, x1) = ((p[0] - half).ceil() as i64, (p[0] + half).floor() as i64);
-    let (y0, y1) = ((p[1] - half).ceil() as i64, (p[1] + half).floor() as i64);
-    let mut col = [(0usize, 0.0f64, 0.0f64); MAX_AXIS];
-    let mut nc = 0;
-    for ix in x0..=x1.min(x0 + MAX_AXIS as i64 - 1) {
-        let dx = ix as f64 - p[0];
-        let w = phi(dx);
-        if w == 0.0 {
-            continue;
-        }
-        if let Some(x) = wrap(ix, domain.nx, px) {
-            col[nc] = (x, dx, w);
-            nc += 1;
-        } else {
-            whole = false;
-        }
-    }
-    for iy in y0..=y1.min(y0 + MAX_AXIS as i64 - 1) {
-        let dy = iy as f64 - p[1];
-        let wy = phi(dy);
-        if wy == 0.0 {
-            continue;
-        }
-        let Some(y) = wrap(iy, domain.ny, py) else {
-            whole = false;
-            continue;
-        };
+    let ax = Axis::new(p[0], half, domain.nx, px, &phi);
+    let ay = Axis::new(p[1], half, domain.ny, py, &phi);
+    candidates_of(domain, &ax, &ay, out)
+}
+
+/// [`candidates`] from the two axes' supports.
+fn candidates_of(domain: &Domain, ax: &Axis, ay: &Axis, out: &mut Vec<Candidate>) -> bool {
+    out.clear();
+    let mut whole = ax.whole && ay.whole;
+    for &(y, dy, wy) in ay.entries() {
         let row = y * domain.nx;
-        for &(x, dx, wx) in &col[..nc] {
+        for &(x, dx, wx) in ax.entries() {
             let n = row + x;
             if domain.solid[n] {
                 whole = false;
@@ -169,6 +215,36 @@ pub(crate) fn candidates(
         }
     }
     whole
+}
+
+/// The weights of a whole support without solids, `phi(dx) phi(dy)` in the order of
+/// [`candidates`], into `node` / `w`; `None` (nothing to use) if the support is not
+/// whole. Every kernel's weights are these there (MLS: see [`append_stencils`]).
+#[inline]
+fn whole_weights(
+    domain: &Domain,
+    ax: &Axis,
+    ay: &Axis,
+    node: &mut [u32; MAX_AXIS * MAX_AXIS],
+    w: &mut [f64; MAX_AXIS * MAX_AXIS],
+) -> Option<usize> {
+    if !(ax.whole && ay.whole) {
+        return None;
+    }
+    let mut k = 0;
+    for &(y, _, wy) in ay.entries() {
+        let row = y * domain.nx;
+        for &(x, _, wx) in ax.entries() {
+            let n = row + x;
+            if domain.solid[n] {
+                return None;
+            }
+            node[k] = n as u32;
+            w[k] = wx * wy;
+            k += 1;
+        }
+    }
+    Some(k)
 }
 
 /// Build the stencils of `points` with `kernel` on `domain` (see the module docs for
@@ -247,36 +323,61 @@ fn append_stencils(
     domain: &Domain,
     st: &mut Stencils,
 ) -> Result<(), IbError> {
-    let mut cand = Vec::with_capacity(25);
-    let mut w = Vec::with_capacity(25);
+    match kernel {
+        TransferKernel::Peskin4 => append_with(kernel, delta::peskin4, points, first, domain, st),
+        TransferKernel::Roma3 => append_with(kernel, delta::roma3, points, first, domain, st),
+        TransferKernel::Mls => append_with(kernel, mls::weight, points, first, domain, st),
+    }
+}
+
+/// [`append_stencils`] with the kernel's 1D weight function `phi`.
+fn append_with(
+    kernel: TransferKernel,
+    phi: impl Fn(f64) -> f64,
+    points: &[[f64; 2]],
+    first: usize,
+    domain: &Domain,
+    st: &mut Stencils,
+) -> Result<(), IbError> {
+    let mut cand = Vec::with_capacity(MAX_AXIS * MAX_AXIS);
+    let mut wv = Vec::with_capacity(MAX_AXIS * MAX_AXIS);
     let half = kernel.half_width();
+    let px = domain.edge(Side::Left) == EdgeBc::Periodic;
+    let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
+    let mut node = [0u32; MAX_AXIS * MAX_AXIS];
+    let mut w = [0.0f64; MAX_AXIS * MAX_AXIS];
+    st.node.reserve(points.len() * 16);
+    st.weight.reserve(points.len() * 16);
     for (i, &p) in points.iter().enumerate() {
         let i = first + i;
         if !(p[0].is_finite() && p[1].is_finite()) {
             return Err(IbError::NonFinite { point: i });
         }
-        w.clear();
-        match kernel {
-            TransferKernel::Peskin4 => {
-                candidates(domain, p, half, delta::peskin4, &mut cand);
-                w.extend(cand.iter().map(|c| c.w));
-            }
-            TransferKernel::Roma3 => {
-                candidates(domain, p, half, delta::roma3, &mut cand);
-                w.extend(cand.iter().map(|c| c.w));
-            }
-            TransferKernel::Mls => {
-                if candidates(domain, p, half, mls::weight, &mut cand) {
-                    // Whole support: the weight's moments make the moment matrix's
-                    // first row of A^-1 exactly (1, 0, 0), so phi_k = W_k (no solve).
-                    w.extend(cand.iter().map(|c| c.w));
+        let ax = Axis::new(p[0], half, domain.nx, px, &phi);
+        let ay = Axis::new(p[1], half, domain.ny, py, &phi);
+        // Whole support (the common case): the weights are phi(dx) phi(dy) for every
+        // kernel. For MLS the weight's moments make the moment matrix's first row of
+        // A^-1 exactly (1, 0, 0) there, so phi_k = W_k (no solve).
+        let k = match whole_weights(domain, &ax, &ay, &mut node, &mut w) {
+            Some(k) => k,
+            None => {
+                let whole = candidates_of(domain, &ax, &ay, &mut cand);
+                wv.clear();
+                if kernel == TransferKernel::Mls && !whole {
+                    mls::shape_functions(&cand, &mut wv);
                 } else {
-                    mls::shape_functions(&cand, &mut w);
+                    wv.extend(cand.iter().map(|c| c.w));
                 }
+                for (k, (c, &wk)) in cand.iter().zip(&wv).enumerate() {
+                    node[k] = c.node;
+                    w[k] = wk;
+                }
+                cand.len()
             }
-        }
+        };
+        let (node, w) = (&node[..k], &w[..k]);
         let sum: f64 = w.iter().sum();
-        if cand.is_empty() || sum.abs() < 1e-12 {
+        if k == 0 || sum.abs() < 1e-12 {
             return Err(IbError::NoFluidNodes {
                 point: i,
                 x: p[0],
@@ -287,9 +388,9 @@ fn append_stencils(
         // Delta kernels: renormalise when nodes were dropped (a no-op up to round-off
         // otherwise, but skipped then so interior weights are the kernel's own values).
         let renorm = kernel != TransferKernel::Mls && (sum - 1.0).abs() > 1e-12;
-        for (c, &wk) in cand.iter().zip(&w) {
+        for (&n, &wk) in node.iter().zip(w) {
             if wk != 0.0 {
-                st.node.push(c.node);
+                st.node.push(n);
                 st.weight.push(if renorm { wk / sum } else { wk });
             }
         }
@@ -347,6 +448,124 @@ pub fn spread(st: &Stencils, forces: &[[f64; 2]], field: &mut [[f64; 2]]) {
         for (n, w) in st.entries(p) {
             field[n][0] += w * f[0];
             field[n][1] += w * f[1];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The stencils as the general path alone builds them: every point's candidates,
+    /// MLS shape functions where the support is not whole, the kernel's weights
+    /// elsewhere (the reference for the whole-support fast path).
+    fn general_path(kernel: TransferKernel, points: &[[f64; 2]], domain: &Domain) -> Stencils {
+        let phi: fn(f64) -> f64 = match kernel {
+            TransferKernel::Peskin4 => delta::peskin4,
+            TransferKernel::Roma3 => delta::roma3,
+            TransferKernel::Mls => mls::weight,
+        };
+        let mut st = Stencils {
+            start: vec![0],
+            ..Default::default()
+        };
+        let (mut cand, mut w) = (Vec::new(), Vec::new());
+        for &p in points {
+            let whole = candidates(domain, p, kernel.half_width(), phi, &mut cand);
+            w.clear();
+            if kernel == TransferKernel::Mls && !whole {
+                mls::shape_functions(&cand, &mut w);
+            } else {
+                w.extend(cand.iter().map(|c| c.w));
+            }
+            let sum: f64 = w.iter().sum();
+            let renorm = kernel != TransferKernel::Mls && (sum - 1.0).abs() > 1e-12;
+            for (c, &wk) in cand.iter().zip(&w) {
+                if wk != 0.0 {
+                    st.node.push(c.node);
+                    st.weight.push(if renorm { wk / sum } else { wk });
+                }
+            }
+            st.start.push(st.node.len() as u32);
+        }
+        st
+    }
+
+    /// The whole-support fast path gives the general path's stencils bit for bit, for
+    /// every kernel, in the interior, next to walls, next to a solid block and across
+    /// a periodic edge (and it is taken: most of these points have whole supports).
+    #[test]
+    fn fast_path_matches_the_general_path_bit_for_bit() {
+        let mut d = Domain::new_box(
+            40,
+            24,
+            [
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+                EdgeBc::Wall,
+                EdgeBc::Wall,
+            ],
+            0.8,
+        );
+        for y in 8..12 {
+            for x in 20..26 {
+                d.solid[y * 40 + x] = true;
+            }
+        }
+        // a fixed pseudo-random sequence (no dependency in the library's tests)
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pts: Vec<[f64; 2]> = (0..3000)
+            .map(|_| [next() * 44.0 - 2.0, 0.6 + next() * 22.8])
+            .filter(|p| !(19.0..27.0).contains(&p[0]) || !(7.0..13.0).contains(&p[1]))
+            .collect();
+        // points on nodes and half-way between them (weights exactly 0 at |r| = 2)
+        pts.extend([
+            [5.0, 5.0],
+            [5.5, 5.5],
+            [0.0, 3.0],
+            [39.5, 12.0],
+            [12.0, 1.0],
+        ]);
+        for kernel in [
+            TransferKernel::Mls,
+            TransferKernel::Peskin4,
+            TransferKernel::Roma3,
+        ] {
+            let fast = build_stencils(kernel, &pts, &d).unwrap();
+            let general = general_path(kernel, &pts, &d);
+            assert_eq!(fast.start, general.start, "{kernel:?}");
+            assert_eq!(fast.node, general.node, "{kernel:?}");
+            let (a, b): (Vec<u64>, Vec<u64>) = (
+                fast.weight.iter().map(|w| w.to_bits()).collect(),
+                general.weight.iter().map(|w| w.to_bits()).collect(),
+            );
+            assert_eq!(a, b, "{kernel:?}");
+        }
+    }
+
+    #[test]
+    fn inline_floor_and_ceil_match_the_library_ones() {
+        let mut v = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.0 - 1e-16,
+            -2.0 + 1e-16,
+            1e15 + 0.5,
+        ];
+        v.extend((0..2000).map(|k| (k as f64 - 1000.0) * 0.0137));
+        for x in v {
+            assert_eq!(floor_i64(x), x.floor() as i64, "floor {x}");
+            assert_eq!(ceil_i64(x), x.ceil() as i64, "ceil {x}");
         }
     }
 }

@@ -6,6 +6,7 @@
 use super::boundary::Forcing;
 use super::fields::{moments, streamed};
 use super::plan::Plan;
+use super::stream_collide::offsets;
 use crate::backend::{Probe, Stencils};
 use crate::lattice::{equilibrium_shifted, Real, E, Q};
 
@@ -47,10 +48,12 @@ pub fn interpolate<R: Real>(
 }
 
 /// Scratch of [`interpolate_with`]: a lattice-sized map from node to its slot among the
-/// distinct stencil nodes, all `u32::MAX` between calls (only touched entries are reset).
+/// distinct stencil nodes (all `u32::MAX` between calls: only touched entries are
+/// reset), and the slot of every stencil entry of the last [`distinct_nodes`] call.
 #[derive(Debug, Default, Clone)]
 pub struct NodeMap {
     slot: Vec<u32>,
+    entry: Vec<u32>,
 }
 
 /// [`interpolate`] computing each distinct stencil node's moments once: neighbouring
@@ -80,28 +83,37 @@ pub fn interpolate_with<R: Real>(
         &nodes,
         &mut values,
     );
-    gather_values(stencils, map, &nodes, &values)
+    let mut out = vec![Probe::default(); stencils.len()];
+    gather_values(stencils, map, &values, 0, &mut out);
+    out
 }
 
-/// The distinct nodes of `stencils` in order of first use; `map` then holds each one's
-/// slot (reset by [`gather_values`]).
+/// The distinct nodes of `stencils` in order of first use; `map` then holds each
+/// entry's slot among them (for [`gather_values`]) and its node map is clear again.
 pub fn distinct_nodes(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usize) -> Vec<u32> {
     if map.slot.len() != lattice_nodes {
         map.slot = vec![u32::MAX; lattice_nodes];
     }
-    let mut nodes: Vec<u32> = Vec::new();
+    let mut nodes: Vec<u32> = Vec::with_capacity(stencils.node.len() / 4);
+    map.entry.clear();
+    map.entry.reserve(stencils.node.len());
     for &n in &stencils.node {
         let s = &mut map.slot[n as usize];
         if *s == u32::MAX {
             *s = nodes.len() as u32;
             nodes.push(n);
         }
+        map.entry.push(*s);
+    }
+    for &n in &nodes {
+        map.slot[n as usize] = u32::MAX;
     }
     nodes
 }
 
 /// The probe of each node of `nodes` (None: solid) into `out` (same length): the part
-/// that can run on several threads, each on its own slice.
+/// that can run on several threads, each on its own slice. Bulk nodes pull with the
+/// plan's fixed offsets; boundary nodes go through [`streamed`] (same values).
 #[allow(clippy::too_many_arguments)]
 pub fn node_values<R: Real>(
     plan: &Plan<R>,
@@ -113,42 +125,55 @@ pub fn node_values<R: Real>(
     nodes: &[u32],
     out: &mut [Option<Probe>],
 ) {
+    let off = offsets(plan.nx);
+    let stride = plan.stride;
     for (o, &n) in out.iter_mut().zip(nodes) {
         let n = n as usize;
-        *o = streamed(plan, is_solid, src, conv_prev, forcing, n)
-            .map(|g| node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau));
+        if is_solid[n] {
+            *o = None;
+            continue;
+        }
+        let g = if plan.is_bnode[n] {
+            match streamed(plan, is_solid, src, conv_prev, forcing, n) {
+                Some(g) => g,
+                None => {
+                    *o = None;
+                    continue;
+                }
+            }
+        } else {
+            std::array::from_fn(|i| src[(i * stride + n).wrapping_sub(off[i])].to_f64())
+        };
+        *o = Some(node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau));
     }
 }
 
-/// Sum the node values into every point with its weights, then reset `map`.
+/// Sum the node values into the points `first..first + out.len()` of `stencils` with
+/// their weights (`map`: the entry slots of the [`distinct_nodes`] call that numbered
+/// `values`); every point's sum runs over its entries in order.
 pub fn gather_values(
     stencils: &Stencils,
-    map: &mut NodeMap,
-    nodes: &[u32],
+    map: &NodeMap,
     values: &[Option<Probe>],
-) -> Vec<Probe> {
-    let out = (0..stencils.len())
-        .map(|p| {
-            let mut acc = Probe::default();
-            let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
-            for (n, w) in stencils.node[a..b].iter().zip(&stencils.weight[a..b]) {
-                let Some(q) = &values[map.slot[*n as usize] as usize] else {
-                    continue;
-                };
-                acc.drho += w * q.drho;
-                acc.u[0] += w * q.u[0];
-                acc.u[1] += w * q.u[1];
-                for c in 0..3 {
-                    acc.stress[c] += w * q.stress[c];
-                }
+    first: usize,
+    out: &mut [Probe],
+) {
+    for (k, acc) in out.iter_mut().enumerate() {
+        let p = first + k;
+        *acc = Probe::default();
+        let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
+        for (s, w) in map.entry[a..b].iter().zip(&stencils.weight[a..b]) {
+            let Some(q) = &values[*s as usize] else {
+                continue;
+            };
+            acc.drho += w * q.drho;
+            acc.u[0] += w * q.u[0];
+            acc.u[1] += w * q.u[1];
+            for c in 0..3 {
+                acc.stress[c] += w * q.stress[c];
             }
-            acc
-        })
-        .collect();
-    for &n in nodes {
-        map.slot[n as usize] = u32::MAX;
+        }
     }
-    out
 }
 
 #[cfg(test)]

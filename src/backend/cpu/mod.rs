@@ -429,34 +429,15 @@ impl<R: Real> CpuBackend<R> {
         self.force.as_deref()
     }
 
-    fn forcing(&self) -> Forcing<'_, R> {
-        Forcing {
-            body: self.cp.body,
-            field: self.force.as_deref(),
-        }
-    }
-}
-
-impl<R: Real> Backend for CpuBackend<R> {
-    fn info(&self) -> BackendInfo {
-        BackendInfo {
-            kind: "cpu".into(),
-            precision: R::NAME.into(),
-            device: format!(
-                "{} threads, {:?}{}",
-                self.pool.threads(),
-                self.isa,
-                if self.nt { ", streaming stores" } else { "" }
-            ),
-        }
-    }
-
-    fn domain(&self) -> &Domain {
-        &self.domain
-    }
-
-    fn step(&mut self, n: u64) {
+    /// `step(n)`, with `side` (if any) run once on one thread of the pool while the
+    /// others start the fluid step; that thread then joins the step's work (chunks go
+    /// by ticket, so the split adapts). Same bits as `side(domain); step(n)`: the side job
+    /// must not touch the backend's state.
+    fn step_with(&mut self, n: u64, side: Option<&(dyn Fn(&Domain) + Sync)>) {
         if n == 0 {
+            if let Some(f) = side {
+                f(&self.domain);
+            }
             return;
         }
         self.fields_cache = None;
@@ -552,8 +533,17 @@ impl<R: Real> Backend for CpuBackend<R> {
         // a panicking thread raises `poison` so that the others stop waiting for it
         // (the pool then re-raises the panic on the caller)
         let poison = AtomicBool::new(false);
-        let job = |_t: usize| {
+        // the side job goes to the last thread (a worker, often the last to wake up);
+        // the others take the step's first chunks meanwhile
+        let side_id = self.pool.threads() - 1;
+        let domain = &self.domain;
+        let job = |t: usize| {
             let _flag = PanicFlag(&poison);
+            if t == side_id {
+                if let Some(f) = side {
+                    f(domain);
+                }
+            }
             let mut ticket = next.fetch_add(1, Relaxed);
             for s in 0..n as usize {
                 let (lo, hi) = (s * c, (s + 1) * c);
@@ -584,6 +574,91 @@ impl<R: Real> Backend for CpuBackend<R> {
         self.pool.run(&job);
         self.cur = (self.cur + n as usize) & 1;
         self.steps += n;
+    }
+
+    /// Interpolate at `stencils` whose distinct nodes `nodes` and entry slots `map`
+    /// [`interpolate::distinct_nodes`] gave: the per-node moments, then the per-point
+    /// sums, each on every thread over its own contiguous slice (one hand-over, a
+    /// barrier between the two; few nodes: on the caller alone).
+    fn interpolate_nodes(
+        &self,
+        stencils: &Stencils,
+        nodes: &[u32],
+        map: &interpolate::NodeMap,
+    ) -> Vec<Probe> {
+        let mut values = vec![None; nodes.len()];
+        let mut out = vec![Probe::default(); stencils.len()];
+        let (plan, solid, forcing) = (&self.plan, &self.domain.solid, self.forcing());
+        let (src, conv, tau) = (
+            self.buf[self.cur].as_slice(),
+            &self.conv[self.cur][..],
+            self.domain.tau,
+        );
+        // Few nodes: not worth waking the pool.
+        let parts = if nodes.len() < 256 {
+            1
+        } else {
+            self.pool.threads()
+        };
+        let (nv, np) = (values.len(), out.len());
+        let (vchunk, pchunk) = (nv.div_ceil(parts).max(1), np.div_ceil(parts).max(1));
+        let vptr = SendPtr(values.as_mut_ptr());
+        let optr = SendPtr(out.as_mut_ptr());
+        let (vptr, optr) = (&vptr, &optr);
+        let barrier = pool::Barrier::new(parts);
+        let poison = AtomicBool::new(false);
+        let job = |id: usize| {
+            let _flag = PanicFlag(&poison);
+            let (a, b) = ((id * vchunk).min(nv), ((id + 1) * vchunk).min(nv));
+            // SAFETY: thread `id` alone writes values[a..b] before the barrier and
+            // out[c..d] after it; every thread reads `values` only after the barrier.
+            // Both outlive the job (pool.run returns when all are done).
+            let mine = unsafe { std::slice::from_raw_parts_mut(vptr.0.add(a), b - a) };
+            interpolate::node_values(plan, solid, src, conv, &forcing, tau, &nodes[a..b], mine);
+            if !barrier.wait_unless(&poison) {
+                return;
+            }
+            let values = unsafe { std::slice::from_raw_parts(vptr.0 as *const _, nv) };
+            let (c, d) = ((id * pchunk).min(np), ((id + 1) * pchunk).min(np));
+            let mine = unsafe { std::slice::from_raw_parts_mut(optr.0.add(c), d - c) };
+            interpolate::gather_values(stencils, map, values, c, mine);
+        };
+        if parts == 1 {
+            job(0);
+        } else {
+            self.pool.run(&job);
+        }
+        out
+    }
+
+    fn forcing(&self) -> Forcing<'_, R> {
+        Forcing {
+            body: self.cp.body,
+            field: self.force.as_deref(),
+        }
+    }
+}
+
+impl<R: Real> Backend for CpuBackend<R> {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            kind: "cpu".into(),
+            precision: R::NAME.into(),
+            device: format!(
+                "{} threads, {:?}{}",
+                self.pool.threads(),
+                self.isa,
+                if self.nt { ", streaming stores" } else { "" }
+            ),
+        }
+    }
+
+    fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    fn step(&mut self, n: u64) {
+        self.step_with(n, None);
     }
 
     fn steps_done(&self) -> u64 {
@@ -681,41 +756,38 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
         let mut map = std::mem::take(&mut self.node_map);
         let nodes = interpolate::distinct_nodes(stencils, &mut map, self.plan.nodes);
-        let mut values = vec![None; nodes.len()];
-        {
-            // The per-node moments on every thread, each on its own contiguous slice.
-            let (plan, solid, forcing) = (&self.plan, &self.domain.solid, self.forcing());
-            let (src, conv, tau) = (
-                self.buf[self.cur].as_slice(),
-                &self.conv[self.cur][..],
-                self.domain.tau,
-            );
-            // Few nodes: not worth waking the pool.
-            let parts = if nodes.len() < 256 {
-                1
-            } else {
-                self.pool.threads()
-            };
-            let chunk = nodes.len().div_ceil(parts).max(1);
-            let len = values.len();
-            let out = SendPtr(values.as_mut_ptr());
-            let out = &out;
-            let nodes = &nodes;
-            let job = move |id: usize| {
-                let a = (id * chunk).min(len);
-                let b = ((id + 1) * chunk).min(len);
-                // SAFETY: thread `id` alone writes values[a..b]; `values` outlives the
-                // job (it runs on this thread or pool.run returns when all are done).
-                let mine = unsafe { std::slice::from_raw_parts_mut(out.0.add(a), b - a) };
-                interpolate::node_values(plan, solid, src, conv, &forcing, tau, &nodes[a..b], mine);
-            };
-            if parts == 1 {
-                job(0);
-            } else {
-                self.pool.run(&job);
+        let out = self.interpolate_nodes(stencils, &nodes, &map);
+        self.node_map = map;
+        out
+    }
+
+    fn coupled_step_with(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+    ) -> Option<(Stencils, Vec<Probe>)> {
+        self.set_marker_forces(spread, forces);
+        // the side thread also numbers the distinct stencil nodes for the
+        // interpolation that follows the step
+        let lattice_nodes = self.plan.nodes;
+        let map = std::sync::Mutex::new(std::mem::take(&mut self.node_map));
+        let got: std::sync::Mutex<Option<(Stencils, Vec<u32>)>> = Default::default();
+        let job = |dom: &Domain| {
+            if let Some(st) = side(dom) {
+                let mut m = map.lock().unwrap_or_else(|e| e.into_inner());
+                let nodes = interpolate::distinct_nodes(&st, &mut m, lattice_nodes);
+                *got.lock().unwrap_or_else(|e| e.into_inner()) = Some((st, nodes));
             }
-        }
-        let out = interpolate::gather_values(stencils, &mut map, &nodes, &values);
+        };
+        self.step_with(n, Some(&job));
+        let map = map.into_inner().unwrap_or_else(|e| e.into_inner());
+        let got = got.into_inner().unwrap_or_else(|e| e.into_inner());
+        let out = got.map(|(st, nodes)| {
+            let q = self.interpolate_nodes(&st, &nodes, &map);
+            (st, q)
+        });
         self.node_map = map;
         out
     }

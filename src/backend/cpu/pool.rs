@@ -236,6 +236,28 @@ impl Barrier {
             }
         }
     }
+
+    /// [`Barrier::wait`] that gives up when `poison` is raised (a participant
+    /// panicked and will never arrive); false then, and the barrier is not reusable.
+    pub fn wait_unless(&self, poison: &AtomicBool) -> bool {
+        if self.n == 1 {
+            return true;
+        }
+        let g = self.generation.load(Acquire);
+        if self.count.fetch_add(1, AcqRel) + 1 == self.n {
+            self.count.store(0, Relaxed);
+            self.generation.fetch_add(1, Release);
+        } else {
+            let mut w = Backoff::new();
+            while self.generation.load(Acquire) == g {
+                if poison.load(Relaxed) {
+                    return false;
+                }
+                w.snooze();
+            }
+        }
+        true
+    }
 }
 
 #[cfg(test)]

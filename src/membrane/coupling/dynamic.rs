@@ -4,7 +4,8 @@
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
 use crate::backend::{Backend, Probe, Stencils};
 use crate::domain::Domain;
-use crate::ib::{gather_range, prefix, spread};
+use crate::ib::{build_stencils, gather_range, prefix, spread};
+use std::sync::Mutex;
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
 use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;
@@ -27,8 +28,12 @@ pub fn dynamic_step(
     let newton = sys.direct_forcing == DirectForcing::Newton;
     let caps = &mut sys.capsules;
     let n_tot: usize = caps.iter().map(|c| c.nv()).sum();
-    // 1. points: markers (all capsules), then vertices, then probes
-    let (markers, lengths, pts) = points(caps, &p, newton);
+    // 1. points: markers (all capsules), then vertices, then probes (Newton: already
+    //    in the prefetched stencils, built by the previous step)
+    let pre = match sys.prefetched.take() {
+        Some(pre) if newton && pre.at == backend.steps_done() => Some(pre),
+        _ => None,
+    };
     // probe sets in the order of `Traction::probes`, each over all capsules
     let probe_sets: &[(f64, f64)] = if p.hydrodynamic {
         p.traction.probes()
@@ -39,29 +44,33 @@ pub fn dynamic_step(
     //    the force the fluid is under, the previous marker force included; nothing is
     //    needed at the markers, whose stencils are built apart (they only spread).
     //    Length: the previous marker force cleared first, one set for all points.
-    let (spread_st, st, probes) = if newton {
-        match sys.prefetched.take() {
-            Some(pre) if pre.at == backend.steps_done() => (pre.markers, pre.points, pre.probes),
-            _ => {
-                let sm = stencils(sys.kernel, &markers, backend)?;
-                let st = stencils(sys.kernel, &pts, backend)?;
-                let probes = backend.interpolate(&st);
-                (sm, st, probes)
-            }
+    let mut lengths = Vec::new();
+    let (spread_st, st, probes, f) = match pre {
+        Some(pre) => (pre.markers, pre.points, pre.probes, Some(pre.forces)),
+        None if newton => {
+            let (markers, _, pts) = points(caps, &p, newton);
+            let sm = stencils(sys.kernel, &markers, backend)?;
+            let st = stencils(sys.kernel, &pts, backend)?;
+            let probes = backend.interpolate(&st);
+            (sm, st, probes, None)
         }
-    } else {
-        let st = stencils(sys.kernel, &pts, backend)?;
-        backend.set_marker_forces(&no_stencils(), &[]);
-        let probes = backend.interpolate(&st);
-        (prefix(&st, n_tot), st, probes)
+        None => {
+            let (_, l, pts) = points(caps, &p, newton);
+            lengths = l;
+            let st = stencils(sys.kernel, &pts, backend)?;
+            backend.set_marker_forces(&no_stencils(), &[]);
+            let probes = backend.interpolate(&st);
+            (prefix(&st, n_tot), st, probes, None)
+        }
     };
     // vertex stencils and values start after the markers' (Length) or at 0 (Newton)
     let v0 = if newton { 0 } else { n_tot };
     let (at_markers, rest) = probes.split_at(v0);
     let (at_vertices, rest) = rest.split_at(n_tot);
     let at_probes: Vec<&[Probe]> = rest.chunks(n_tot.max(1)).collect();
-    // 3. forces
-    let mut f = internal_forces(caps, &p);
+    // 3. forces (internal: Newton's previous step computed them at these positions
+    //    while the fluid stepped)
+    let mut f = f.unwrap_or_else(|| internal_forces(caps, &p));
     let g = backend.domain().body_force;
     let mut last = StepForces::default();
     let mut off = 0;
@@ -158,31 +167,35 @@ pub fn dynamic_step(
     }
     sys.last = last;
     sys.check_all()?;
-    // Newton: the next step's stencils from X(t+1) now, so that its interpolation
-    // rides in one backend call with this step's spreading and fluid step (where they
-    // cannot be built, the next step builds them again and reports why)
-    let next = if newton {
-        let (m, _, pts) = points(&sys.capsules, &p, true);
-        stencils(sys.kernel, &m, backend)
-            .and_then(|sm| Ok((sm, stencils(sys.kernel, &pts, backend)?)))
-            .ok()
-    } else {
-        None
-    };
-    match next {
-        Some((markers, points)) => {
-            let probes = backend.coupled_step(&spread_st, &fm, 1, &points);
+    // Newton: the next step's stencils and internal forces from X(t+1), built on the
+    // side while the fluid steps, so that its interpolation rides in one backend call
+    // with this step's spreading and fluid step (where the stencils cannot be built,
+    // the next step builds them again and reports why)
+    if newton {
+        let (caps, kernel) = (&sys.capsules, sys.kernel);
+        let extra: Mutex<Option<(Stencils, Vec<Vec<[f64; 2]>>)>> = Mutex::new(None);
+        let side = |dom: &Domain| -> Option<Stencils> {
+            let (m, _, pts) = points(caps, &p, true);
+            let sm = build_stencils(kernel, &m, dom).ok()?;
+            let st = build_stencils(kernel, &pts, dom).ok()?;
+            let forces = internal_forces(caps, &p);
+            *extra.lock().unwrap_or_else(|e| e.into_inner()) = Some((sm, forces));
+            Some(st)
+        };
+        let got = backend.coupled_step_with(&spread_st, &fm, 1, &side);
+        let extra = extra.into_inner().unwrap_or_else(|e| e.into_inner());
+        if let (Some((points, probes)), Some((markers, forces))) = (got, extra) {
             sys.prefetched = Some(Prefetch {
                 at: backend.steps_done(),
                 markers,
                 points,
                 probes,
+                forces,
             });
         }
-        None => {
-            backend.set_marker_forces(&spread_st, &fm);
-            backend.step(1);
-        }
+    } else {
+        backend.set_marker_forces(&spread_st, &fm);
+        backend.step(1);
     }
     sys.prev_spread = Some((spread_st, fm));
     sys.steps += 1;

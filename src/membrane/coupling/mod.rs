@@ -276,6 +276,8 @@ pub(super) struct Prefetch {
     pub points: Stencils,
     /// The fluid at `points`.
     pub probes: Vec<crate::backend::Probe>,
+    /// The internal vertex forces at the positions the stencils were built from.
+    pub forces: Vec<Vec<[f64; 2]>>,
 }
 
 pub(super) fn sum(v: &[[f64; 2]]) -> [f64; 2] {
