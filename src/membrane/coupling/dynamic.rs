@@ -5,10 +5,10 @@ use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, D
 use crate::backend::{Backend, Probe, Stencils};
 use crate::domain::Domain;
 use crate::ib::{build_stencils, gather_range, prefix, spread};
-use std::sync::Mutex;
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
 use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;
+use std::sync::Mutex;
 
 /// The empty stencil set (clears the marker forces).
 fn no_stencils() -> Stencils {
