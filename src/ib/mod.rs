@@ -388,10 +388,16 @@ fn append_with(
         // Delta kernels: renormalise when nodes were dropped (a no-op up to round-off
         // otherwise, but skipped then so interior weights are the kernel's own values).
         let renorm = kernel != TransferKernel::Mls && (sum - 1.0).abs() > 1e-12;
-        for (&n, &wk) in node.iter().zip(w) {
-            if wk != 0.0 {
-                st.node.push(n);
-                st.weight.push(if renorm { wk / sum } else { wk });
+        if !renorm && w.iter().all(|&wk| wk != 0.0) {
+            // the common case: every entry as it is
+            st.node.extend_from_slice(node);
+            st.weight.extend_from_slice(w);
+        } else {
+            for (&n, &wk) in node.iter().zip(w) {
+                if wk != 0.0 {
+                    st.node.push(n);
+                    st.weight.push(if renorm { wk / sum } else { wk });
+                }
             }
         }
         st.start.push(st.node.len() as u32);

@@ -95,15 +95,14 @@ pub fn distinct_nodes(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
         map.slot = vec![u32::MAX; lattice_nodes];
     }
     let mut nodes: Vec<u32> = Vec::with_capacity(stencils.node.len() / 4);
-    map.entry.clear();
-    map.entry.reserve(stencils.node.len());
-    for &n in &stencils.node {
+    map.entry.resize(stencils.node.len(), 0);
+    for (&n, e) in stencils.node.iter().zip(map.entry.iter_mut()) {
         let s = &mut map.slot[n as usize];
         if *s == u32::MAX {
             *s = nodes.len() as u32;
             nodes.push(n);
         }
-        map.entry.push(*s);
+        *e = *s;
     }
     for &n in &nodes {
         map.slot[n as usize] = u32::MAX;

@@ -35,7 +35,10 @@
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their
 //! own nodes of the destination), then the buffers swap. `step(n)` runs all n steps in
-//! one hand-over with a spinning barrier between them.
+//! one hand-over with a spinning barrier between them. A coupled step
+//! ([`Backend::coupled_step_with`]) hands the membrane's side job (the next step's
+//! stencils and internal forces) to the last thread inside the same hand-over; the
+//! others start the step, in finer row bands, and that thread joins when done.
 
 pub mod bench;
 pub mod boundary;
@@ -200,6 +203,9 @@ struct Chunk<R> {
     bnodes: Vec<BNode<R>>,
 }
 
+/// Row bands per thread of a step with a side job (see `CpuBackend::side_parts`).
+const SIDE_CHUNKS_PER_THREAD: usize = 16;
+
 /// Shortest run of boundary nodes worth a wall span.
 const MIN_WALL_SPAN: usize = 8;
 
@@ -274,6 +280,10 @@ pub struct CpuBackend<R: Real> {
     domain: Domain,
     plan: Plan<R>,
     parts: Vec<Chunk<R>>,
+    /// Finer row bands for a step with a side job ([`CpuBackend::step_with`]): the
+    /// thread that comes back from it late then finds chunks small enough to even
+    /// out the split.
+    side_parts: Vec<Chunk<R>>,
     cp: Collision<R>,
     isa: Isa,
     /// Span kernels without / with the per-node force field.
@@ -317,6 +327,14 @@ impl<R: Real> CpuBackend<R> {
             (4 * pool.threads()).min(plan.ny)
         };
         let parts = chunks_of(&plan, chunks);
+        let side_parts = if pool.threads() == 1 {
+            chunks_of(&plan, 1)
+        } else {
+            chunks_of(
+                &plan,
+                (SIDE_CHUNKS_PER_THREAD * pool.threads()).min(plan.ny),
+            )
+        };
         let cp = Collision::<R>::new(domain.tau, domain.body_force);
         let isa = Isa::detect();
         // The second buffer starts BUFFER_SKEW bytes later modulo 4 KiB, so that a
@@ -365,6 +383,7 @@ impl<R: Real> CpuBackend<R> {
             kern_field: span_fn::<R>(isa, MODE_FIELD),
             domain: domain.clone(),
             parts,
+            side_parts,
             cp,
             isa,
             buf,
@@ -458,7 +477,12 @@ impl<R: Real> CpuBackend<R> {
             body: self.cp.body,
             field: self.force.as_deref(),
         };
-        let (plan, parts, cp) = (&self.plan, &self.parts, &self.cp);
+        let parts = if side.is_some() {
+            &self.side_parts
+        } else {
+            &self.parts
+        };
+        let (plan, cp) = (&self.plan, &self.cp);
         let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
         let trt = self.trt.as_ref();
         let has_field = self.force.is_some();

@@ -257,11 +257,13 @@ pub struct CapsuleSystem {
     /// touched (and zeroed again after use).
     scratch: Vec<[f64; 2]>,
     steps: u64,
-    /// `Newton`: the next step's stencils, built from X(t+1) before this step's fluid
-    /// step, and the fluid read at them right after it, in one backend call
-    /// ([`Backend::coupled_step`]: one submission and one readback on the GPU). Used by
-    /// the next step while the backend is still at `Prefetch::at` steps; the same
-    /// calls on the same state as building and reading them then.
+    /// `Newton`: the next step's stencils and internal forces, built from X(t+1) on
+    /// the side while this step's fluid step runs, and the fluid read at them right
+    /// after it, in one backend call ([`Backend::coupled_step_with`]: on the CPU the
+    /// side job runs on one pool thread during the fluid step; on the GPU one
+    /// submission and one readback). Used by the next step while the backend is still
+    /// at `Prefetch::at` steps; the same calls on the same state as building and
+    /// reading them then.
     prefetched: Option<Prefetch>,
 }
 
