@@ -37,7 +37,10 @@
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their
 //! own nodes of the destination), then the buffers swap. `step(n)` runs all n steps in
-//! one hand-over with a spinning barrier between them.
+//! one hand-over with a spinning barrier between them. A coupled step
+//! ([`Backend::coupled_step_with`]) hands the membrane's side job (the next step's
+//! stencils and internal forces) to the last thread inside the same hand-over; the
+//! others start the step, in finer row bands, and that thread joins when done.
 
 pub mod bench;
 pub mod boundary;
@@ -203,6 +206,9 @@ struct Chunk<R> {
     bnodes: Vec<BNode<R>>,
 }
 
+/// Row bands per thread of a step with a side job (see `CpuBackend::side_parts`).
+const SIDE_CHUNKS_PER_THREAD: usize = 16;
+
 /// Shortest run of boundary nodes worth a wall span.
 const MIN_WALL_SPAN: usize = 8;
 
@@ -277,6 +283,10 @@ pub struct CpuBackend<R: Real> {
     domain: Domain,
     plan: Plan<R>,
     parts: Vec<Chunk<R>>,
+    /// Finer row bands for a step with a side job ([`CpuBackend::step_with`]): the
+    /// thread that comes back from it late then finds chunks small enough to even
+    /// out the split.
+    side_parts: Vec<Chunk<R>>,
     cp: Collision<R>,
     isa: Isa,
     /// Span kernels without / with the per-node force field.
@@ -320,6 +330,14 @@ impl<R: Real> CpuBackend<R> {
             (4 * pool.threads()).min(plan.ny)
         };
         let parts = chunks_of(&plan, chunks);
+        let side_parts = if pool.threads() == 1 {
+            chunks_of(&plan, 1)
+        } else {
+            chunks_of(
+                &plan,
+                (SIDE_CHUNKS_PER_THREAD * pool.threads()).min(plan.ny),
+            )
+        };
         let cp = Collision::<R>::new(domain.tau, domain.body_force);
         let isa = Isa::detect();
         // The second buffer starts BUFFER_SKEW bytes later modulo 4 KiB, so that a
@@ -352,6 +370,7 @@ impl<R: Real> CpuBackend<R> {
             kern_field: span_fn::<R>(isa, MODE_FIELD),
             domain: domain.clone(),
             parts,
+            side_parts,
             cp,
             isa,
             buf,
@@ -427,34 +446,15 @@ impl<R: Real> CpuBackend<R> {
         base != stream_collide::MODE_NONE || self.force.is_some()
     }
 
-    fn forcing(&self) -> Forcing<'_, R> {
-        Forcing {
-            body: self.cp.body,
-            field: self.force.as_deref(),
-        }
-    }
-}
-
-impl<R: Real> Backend for CpuBackend<R> {
-    fn info(&self) -> BackendInfo {
-        BackendInfo {
-            kind: "cpu".into(),
-            precision: R::NAME.into(),
-            device: format!(
-                "{} threads, {:?}{}",
-                self.pool.threads(),
-                self.isa,
-                if self.nt { ", streaming stores" } else { "" }
-            ),
-        }
-    }
-
-    fn domain(&self) -> &Domain {
-        &self.domain
-    }
-
-    fn step(&mut self, n: u64) {
+    /// `step(n)`, with `side` (if any) run once on one thread of the pool while the
+    /// others start the fluid step; that thread then joins the step's work (chunks go
+    /// by ticket, so the split adapts). Same bits as `side(domain); step(n)`: the side job
+    /// must not touch the backend's state.
+    fn step_with(&mut self, n: u64, side: Option<&(dyn Fn(&Domain) + Sync)>) {
         if n == 0 {
+            if let Some(f) = side {
+                f(&self.domain);
+            }
             return;
         }
         self.fields_cache = None;
@@ -475,7 +475,12 @@ impl<R: Real> Backend for CpuBackend<R> {
             body: self.cp.body,
             field: self.force.as_deref(),
         };
-        let (plan, parts, cp) = (&self.plan, &self.parts, &self.cp);
+        let parts = if side.is_some() {
+            &self.side_parts
+        } else {
+            &self.parts
+        };
+        let (plan, cp) = (&self.plan, &self.cp);
         let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
         let trt = self.trt.as_ref();
         let has_field = self.force.is_some();
@@ -550,8 +555,17 @@ impl<R: Real> Backend for CpuBackend<R> {
         // a panicking thread raises `poison` so that the others stop waiting for it
         // (the pool then re-raises the panic on the caller)
         let poison = AtomicBool::new(false);
-        let job = |_t: usize| {
+        // the side job goes to the last thread (a worker, often the last to wake up);
+        // the others take the step's first chunks meanwhile
+        let side_id = self.pool.threads() - 1;
+        let domain = &self.domain;
+        let job = |t: usize| {
             let _flag = PanicFlag(&poison);
+            if t == side_id {
+                if let Some(f) = side {
+                    f(domain);
+                }
+            }
             let mut ticket = next.fetch_add(1, Relaxed);
             for s in 0..n as usize {
                 let (lo, hi) = (s * c, (s + 1) * c);
@@ -582,6 +596,91 @@ impl<R: Real> Backend for CpuBackend<R> {
         self.pool.run(&job);
         self.cur = (self.cur + n as usize) & 1;
         self.steps += n;
+    }
+
+    /// Interpolate at `stencils` whose distinct nodes `nodes` and entry slots `map`
+    /// [`interpolate::distinct_nodes`] gave: the per-node moments, then the per-point
+    /// sums, each on every thread over its own contiguous slice (one hand-over, a
+    /// barrier between the two; few nodes: on the caller alone).
+    fn interpolate_nodes(
+        &self,
+        stencils: &Stencils,
+        nodes: &[u32],
+        map: &interpolate::NodeMap,
+    ) -> Vec<Probe> {
+        let mut values = vec![None; nodes.len()];
+        let mut out = vec![Probe::default(); stencils.len()];
+        let (plan, solid, forcing) = (&self.plan, &self.domain.solid, self.forcing());
+        let (src, conv, tau) = (
+            self.buf[self.cur].as_slice(),
+            &self.conv[self.cur][..],
+            self.domain.tau,
+        );
+        // Few nodes: not worth waking the pool.
+        let parts = if nodes.len() < 256 {
+            1
+        } else {
+            self.pool.threads()
+        };
+        let (nv, np) = (values.len(), out.len());
+        let (vchunk, pchunk) = (nv.div_ceil(parts).max(1), np.div_ceil(parts).max(1));
+        let vptr = SendPtr(values.as_mut_ptr());
+        let optr = SendPtr(out.as_mut_ptr());
+        let (vptr, optr) = (&vptr, &optr);
+        let barrier = pool::Barrier::new(parts);
+        let poison = AtomicBool::new(false);
+        let job = |id: usize| {
+            let _flag = PanicFlag(&poison);
+            let (a, b) = ((id * vchunk).min(nv), ((id + 1) * vchunk).min(nv));
+            // SAFETY: thread `id` alone writes values[a..b] before the barrier and
+            // out[c..d] after it; every thread reads `values` only after the barrier.
+            // Both outlive the job (pool.run returns when all are done).
+            let mine = unsafe { std::slice::from_raw_parts_mut(vptr.0.add(a), b - a) };
+            interpolate::node_values(plan, solid, src, conv, &forcing, tau, &nodes[a..b], mine);
+            if !barrier.wait_unless(&poison) {
+                return;
+            }
+            let values = unsafe { std::slice::from_raw_parts(vptr.0 as *const _, nv) };
+            let (c, d) = ((id * pchunk).min(np), ((id + 1) * pchunk).min(np));
+            let mine = unsafe { std::slice::from_raw_parts_mut(optr.0.add(c), d - c) };
+            interpolate::gather_values(stencils, map, values, c, mine);
+        };
+        if parts == 1 {
+            job(0);
+        } else {
+            self.pool.run(&job);
+        }
+        out
+    }
+
+    fn forcing(&self) -> Forcing<'_, R> {
+        Forcing {
+            body: self.cp.body,
+            field: self.force.as_deref(),
+        }
+    }
+}
+
+impl<R: Real> Backend for CpuBackend<R> {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            kind: "cpu".into(),
+            precision: R::NAME.into(),
+            device: format!(
+                "{} threads, {:?}{}",
+                self.pool.threads(),
+                self.isa,
+                if self.nt { ", streaming stores" } else { "" }
+            ),
+        }
+    }
+
+    fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    fn step(&mut self, n: u64) {
+        self.step_with(n, None);
     }
 
     fn steps_done(&self) -> u64 {
@@ -679,41 +778,38 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
         let mut map = std::mem::take(&mut self.node_map);
         let nodes = interpolate::distinct_nodes(stencils, &mut map, self.plan.nodes);
-        let mut values = vec![None; nodes.len()];
-        {
-            // The per-node moments on every thread, each on its own contiguous slice.
-            let (plan, solid, forcing) = (&self.plan, &self.domain.solid, self.forcing());
-            let (src, conv, tau) = (
-                self.buf[self.cur].as_slice(),
-                &self.conv[self.cur][..],
-                self.domain.tau,
-            );
-            // Few nodes: not worth waking the pool.
-            let parts = if nodes.len() < 256 {
-                1
-            } else {
-                self.pool.threads()
-            };
-            let chunk = nodes.len().div_ceil(parts).max(1);
-            let len = values.len();
-            let out = SendPtr(values.as_mut_ptr());
-            let out = &out;
-            let nodes = &nodes;
-            let job = move |id: usize| {
-                let a = (id * chunk).min(len);
-                let b = ((id + 1) * chunk).min(len);
-                // SAFETY: thread `id` alone writes values[a..b]; `values` outlives the
-                // job (it runs on this thread or pool.run returns when all are done).
-                let mine = unsafe { std::slice::from_raw_parts_mut(out.0.add(a), b - a) };
-                interpolate::node_values(plan, solid, src, conv, &forcing, tau, &nodes[a..b], mine);
-            };
-            if parts == 1 {
-                job(0);
-            } else {
-                self.pool.run(&job);
+        let out = self.interpolate_nodes(stencils, &nodes, &map);
+        self.node_map = map;
+        out
+    }
+
+    fn coupled_step_with(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+    ) -> Option<(Stencils, Vec<Probe>)> {
+        self.set_marker_forces(spread, forces);
+        // the side thread also numbers the distinct stencil nodes for the
+        // interpolation that follows the step
+        let lattice_nodes = self.plan.nodes;
+        let map = std::sync::Mutex::new(std::mem::take(&mut self.node_map));
+        let got: std::sync::Mutex<Option<(Stencils, Vec<u32>)>> = Default::default();
+        let job = |dom: &Domain| {
+            if let Some(st) = side(dom) {
+                let mut m = map.lock().unwrap_or_else(|e| e.into_inner());
+                let nodes = interpolate::distinct_nodes(&st, &mut m, lattice_nodes);
+                *got.lock().unwrap_or_else(|e| e.into_inner()) = Some((st, nodes));
             }
-        }
-        let out = interpolate::gather_values(stencils, &mut map, &nodes, &values);
+        };
+        self.step_with(n, Some(&job));
+        let map = map.into_inner().unwrap_or_else(|e| e.into_inner());
+        let got = got.into_inner().unwrap_or_else(|e| e.into_inner());
+        let out = got.map(|(st, nodes)| {
+            let q = self.interpolate_nodes(&st, &nodes, &map);
+            (st, q)
+        });
         self.node_map = map;
         out
     }
