@@ -7,6 +7,10 @@
 use super::plan::{Plan, Span};
 use crate::lattice::{Real, E, Q};
 
+#[cfg(target_arch = "x86_64")]
+#[path = "simd.rs"]
+mod simd;
+
 /// Per-step collision constants, in the backend's precision.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Collision<R> {
@@ -49,41 +53,74 @@ fn c<R: Real>(v: f64) -> R {
     R::from_f64(v)
 }
 
+/// What the collision is written over: a scalar `R` or a vector of `R` lanes
+/// (`simd`), with the four IEEE operations lane by lane.
+pub(crate) trait Lane<R: Real>:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+{
+    /// Every lane `r`.
+    fn splat(r: R) -> Self;
+}
+
+impl<R: Real> Lane<R> for R {
+    #[inline(always)]
+    fn splat(r: R) -> R {
+        r
+    }
+}
+
 /// BGK collision with Guo forcing of one node's shifted populations `g` under total
 /// force `f` (ignored when `MODE == MODE_NONE`). Same operator as
 /// `lattice::collide_shifted`, rearranged for speed.
 #[inline(always)]
 pub fn collide_cell<R: Real, const MODE: u8>(g: &[R; Q], cp: &Collision<R>, f: [R; 2]) -> [R; Q] {
-    let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = *g;
+    collide_lanes::<R, R, MODE>(*g, cp.omega, cp.guo, f)
+}
+
+/// [`collide_cell`] over lanes: the one place the bulk's arithmetic is written, so the
+/// scalar, the autovectorised and the explicit vector kernels give the same bits.
+#[inline(always)]
+pub(crate) fn collide_lanes<R: Real, L: Lane<R>, const MODE: u8>(
+    g: [L; Q],
+    omega: R,
+    guo: R,
+    f: [L; 2],
+) -> [L; Q] {
+    let c = |v: f64| L::splat(R::from_f64(v));
+    let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = g;
     let drho = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7)) + g8;
     let jx = (g1 - g3) + (g5 - g6) + (g8 - g7);
     let jy = (g2 - g4) + (g5 + g6) - (g7 + g8);
-    let rho = c::<R>(1.0) + drho;
-    let inv = c::<R>(1.0) / rho;
+    let rho = c(1.0) + drho;
+    let inv = c(1.0) / rho;
     let (ux, uy) = if MODE == MODE_NONE {
         (jx * inv, jy * inv)
     } else {
-        let h = c::<R>(0.5);
+        let h = c(0.5);
         ((jx + h * f[0]) * inv, (jy + h * f[1]) * inv)
     };
-    let om = cp.omega;
-    let usq = c::<R>(1.5) * (ux * ux + uy * uy);
-    let w0 = c::<R>(4.0 / 9.0);
-    let w1 = c::<R>(1.0 / 9.0);
-    let w5 = c::<R>(1.0 / 36.0);
+    let om = L::splat(omega);
+    let usq = c(1.5) * (ux * ux + uy * uy);
+    let w0 = c(4.0 / 9.0);
+    let w1 = c(1.0 / 9.0);
+    let w5 = c(1.0 / 36.0);
     let base = drho - rho * usq;
     let eq0 = w0 * base;
     // axis pairs: A +- B with A the even part, B = 3 rho e.u
-    let ax = base + c::<R>(4.5) * rho * ux * ux;
-    let bx = c::<R>(3.0) * rho * ux;
-    let ay = base + c::<R>(4.5) * rho * uy * uy;
-    let by = c::<R>(3.0) * rho * uy;
+    let ax = base + c(4.5) * rho * ux * ux;
+    let bx = c(3.0) * rho * ux;
+    let ay = base + c(4.5) * rho * uy * uy;
+    let by = c(3.0) * rho * uy;
     let up = ux + uy; // e5, -e7
     let um = uy - ux; // e6, -e8
-    let ap = base + c::<R>(4.5) * rho * up * up;
-    let bp = c::<R>(3.0) * rho * up;
-    let am = base + c::<R>(4.5) * rho * um * um;
-    let bm = c::<R>(3.0) * rho * um;
+    let ap = base + c(4.5) * rho * up * up;
+    let bp = c(3.0) * rho * up;
+    let am = base + c(4.5) * rho * um * um;
+    let bm = c(3.0) * rho * um;
     let mut out = [
         g0 + om * (eq0 - g0),
         g1 + om * (w1 * (ax + bx) - g1),
@@ -96,28 +133,29 @@ pub fn collide_cell<R: Real, const MODE: u8>(g: &[R; Q], cp: &Collision<R>, f: [
         g8 + om * (w5 * (am - bm) - g8),
     ];
     if MODE != MODE_NONE {
-        // S_i = guo w_i [3 e.F - 3 u.F + 9 (e.u)(e.F)]
+        // S_i = guo w_i [3 e.F - 3 u.F + 9 (e.u)(e.F)]; the prefactors guo w_i are
+        // products of two scalars, as in the scalar code
         let (fx, fy) = (f[0], f[1]);
-        let uf = c::<R>(-3.0) * (ux * fx + uy * fy);
-        let pre0 = cp.guo * w0;
-        let pre1 = cp.guo * w1;
-        let pre5 = cp.guo * w5;
-        let nine = c::<R>(9.0);
-        let three = c::<R>(3.0);
+        let uf = c(-3.0) * (ux * fx + uy * fy);
+        let pre0 = L::splat(guo * R::from_f64(4.0 / 9.0));
+        let pre1 = L::splat(guo * R::from_f64(1.0 / 9.0));
+        let pre5 = L::splat(guo * R::from_f64(1.0 / 36.0));
+        let nine = c(9.0);
+        let three = c(3.0);
         let (fp, fm) = (fx + fy, fy - fx);
         let cx = uf + nine * ux * fx;
         let cy = uf + nine * uy * fy;
         let cp_ = uf + nine * up * fp;
         let cm = uf + nine * um * fm;
-        out[0] += pre0 * uf;
-        out[1] += pre1 * (cx + three * fx);
-        out[3] += pre1 * (cx - three * fx);
-        out[2] += pre1 * (cy + three * fy);
-        out[4] += pre1 * (cy - three * fy);
-        out[5] += pre5 * (cp_ + three * fp);
-        out[7] += pre5 * (cp_ - three * fp);
-        out[6] += pre5 * (cm + three * fm);
-        out[8] += pre5 * (cm - three * fm);
+        out[0] = out[0] + pre0 * uf;
+        out[1] = out[1] + pre1 * (cx + three * fx);
+        out[3] = out[3] + pre1 * (cx - three * fx);
+        out[2] = out[2] + pre1 * (cy + three * fy);
+        out[4] = out[4] + pre1 * (cy - three * fy);
+        out[5] = out[5] + pre5 * (cp_ + three * fp);
+        out[7] = out[7] + pre5 * (cp_ - three * fp);
+        out[6] = out[6] + pre5 * (cm + three * fm);
+        out[8] = out[8] + pre5 * (cm - three * fm);
     }
     out
 }
@@ -307,16 +345,104 @@ unsafe fn span_generic<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
     run_span::<R, MODE, ISA_GENERIC>(a)
 }
 
+/// The explicit vector span loop: whole vectors of `V::LANES` nodes, the first and
+/// last one unaligned and overlapping their neighbours when the span is not a whole
+/// number of vectors (a node computed twice is written twice with the same bits; the
+/// source buffer is not written during a step), the aligned ones with streaming stores
+/// when `a.nt`. Spans shorter than one vector take the scalar loop.
+///
+/// # Safety
+/// As [`run_span`], and the instruction set of `V` enabled.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn span_avx2<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
-    run_span::<R, MODE, ISA_AVX2>(a)
+#[inline(always)]
+unsafe fn span_vec<R: Real, V: simd::Vector<R>, const MODE: u8>(a: &SpanArgs<R>) {
+    let (st, len, stride) = (a.span.start, a.span.len, a.stride);
+    let n = V::LANES;
+    if len < n {
+        return run_span::<R, MODE, ISA_GENERIC>(&SpanArgs { nt: false, ..*a });
+    }
+    // the bounds the slices of the scalar loop would check, once per span
+    for i in 0..Q {
+        let first = (i * stride + st).wrapping_sub(a.off[i]);
+        assert!(
+            first <= a.src.len() && a.src.len() - first >= len,
+            "span source leaves the buffer"
+        );
+    }
+    if MODE == MODE_FIELD {
+        assert!(
+            a.force.len() >= 2 * (st + len),
+            "force field shorter than the span"
+        );
+    }
+    let base = a.src.as_ptr();
+    let s: [*const R; Q] =
+        std::array::from_fn(|i| base.add((i * stride + st).wrapping_sub(a.off[i])));
+    let d: [*mut R; Q] = std::array::from_fn(|i| a.dst.add(i * stride + st));
+    let fp = a.force.as_ptr().wrapping_add(2 * st);
+    let (b0, b1) = (V::splat(a.cp.body[0]), V::splat(a.cp.body[1]));
+    let (omega, guo) = (a.cp.omega, a.cp.guo);
+    let node = |k: usize, nt: bool| {
+        let g: [V; Q] = std::array::from_fn(|i| V::load(s[i].add(k)));
+        let f = match MODE {
+            MODE_NONE => [V::splat(R::from_f64(0.0)); 2],
+            MODE_UNIFORM => [b0, b1],
+            _ => {
+                let (fx, fy) = V::load_pairs(fp.add(2 * k));
+                [b0 + fx, b1 + fy]
+            }
+        };
+        let o = collide_lanes::<R, V, MODE>(g, omega, guo, f);
+        for i in 0..Q {
+            if nt {
+                o[i].stream(d[i].add(k))
+            } else {
+                o[i].store(d[i].add(k))
+            }
+        }
+    };
+    // planes start 64-byte aligned (stride % 16 == 0): node st + k is aligned for
+    // streaming stores when (st + k) % n == 0
+    let mut k = if a.nt { (n - st % n) % n } else { 0 };
+    if k > 0 {
+        node(0, false);
+    }
+    while k + n <= len {
+        node(k, a.nt);
+        k += n;
+    }
+    if k < len {
+        node(len - n, false);
+    }
 }
 
+/// Bulk kernel, AVX2 + FMA (fused multiply-add is enabled for the instruction set but
+/// never emitted: Rust does not contract a * b + c), f32.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn span_avx2_f32<const MODE: u8>(a: &SpanArgs<f32>) {
+    span_vec::<f32, simd::F32x8, MODE>(a)
+}
+
+/// Bulk kernel, AVX2 + FMA, f64.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn span_avx2_f64<const MODE: u8>(a: &SpanArgs<f64>) {
+    span_vec::<f64, simd::F64x4, MODE>(a)
+}
+
+/// Bulk kernel, AVX-512, f32.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-unsafe fn span_avx512<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
-    run_span::<R, MODE, ISA_AVX512>(a)
+unsafe fn span_avx512_f32<const MODE: u8>(a: &SpanArgs<f32>) {
+    span_vec::<f32, simd::F32x16, MODE>(a)
+}
+
+/// Bulk kernel, AVX-512, f64.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn span_avx512_f64<const MODE: u8>(a: &SpanArgs<f64>) {
+    span_vec::<f64, simd::F64x8, MODE>(a)
 }
 
 /// Instruction set the bulk kernel was compiled for.
@@ -362,20 +488,35 @@ pub(crate) type SpanFn<R> = unsafe fn(&SpanArgs<R>);
 /// The span kernel for an instruction set and forcing mode.
 pub(crate) fn span_fn<R: Real>(isa: Isa, mode: u8) -> SpanFn<R> {
     macro_rules! pick {
-        ($f:ident) => {
+        ($f:ident, $r:ty) => {
             match mode {
-                MODE_NONE => $f::<R, MODE_NONE> as SpanFn<R>,
-                MODE_UNIFORM => $f::<R, MODE_UNIFORM>,
-                _ => $f::<R, MODE_FIELD>,
+                MODE_NONE => $f::<MODE_NONE> as SpanFn<$r>,
+                MODE_UNIFORM => $f::<MODE_UNIFORM>,
+                _ => $f::<MODE_FIELD>,
             }
         };
     }
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => pick!(span_avx512),
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => pick!(span_avx2),
-        _ => pick!(span_generic),
+    use std::any::TypeId;
+    #[cfg(target_arch = "x86_64")]
+    {
+        let f32_ = TypeId::of::<R>() == TypeId::of::<f32>();
+        let f64_ = TypeId::of::<R>() == TypeId::of::<f64>();
+        let k: Option<*const ()> = match isa {
+            Isa::Avx512 if f32_ => Some(pick!(span_avx512_f32, f32) as *const ()),
+            Isa::Avx512 if f64_ => Some(pick!(span_avx512_f64, f64) as *const ()),
+            Isa::Avx2 if f32_ => Some(pick!(span_avx2_f32, f32) as *const ()),
+            Isa::Avx2 if f64_ => Some(pick!(span_avx2_f64, f64) as *const ()),
+            _ => None,
+        };
+        if let Some(p) = k {
+            // SAFETY: R is the precision the function was instantiated for (TypeId)
+            return unsafe { std::mem::transmute::<*const (), SpanFn<R>>(p) };
+        }
+    }
+    match mode {
+        MODE_NONE => span_generic::<R, MODE_NONE> as SpanFn<R>,
+        MODE_UNIFORM => span_generic::<R, MODE_UNIFORM>,
+        _ => span_generic::<R, MODE_FIELD>,
     }
 }
 
@@ -421,5 +562,119 @@ pub fn stream_collide<R: Real>(
         };
         // SAFETY: dst is exclusively borrowed; a plan's spans are disjoint bulk runs.
         unsafe { kernel(&a) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The instruction sets this machine can run.
+    fn isas() -> Vec<Isa> {
+        let mut v = vec![Isa::Generic];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                v.push(Isa::Avx2);
+            }
+            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+            {
+                v.push(Isa::Avx512);
+            }
+        }
+        v
+    }
+
+    /// Every span kernel (instruction set, forcing mode, plain and streaming stores)
+    /// writes, on spans of every length and alignment, exactly the bits of
+    /// `collide_cell` node by node, and nothing outside the span.
+    fn kernels_equal_the_cell<R: Real>() {
+        let (nx, ny): (usize, usize) = (45, 6);
+        let nodes = nx * ny;
+        let stride = nodes.div_ceil(16) * 16;
+        let mut r = rand::rngs::StdRng::seed_from_u64(7);
+        let src: Vec<R> = (0..Q * stride)
+            .map(|_| R::from_f64(r.gen_range(-0.02..0.02)))
+            .collect();
+        let force: Vec<R> = (0..2 * nodes)
+            .map(|_| R::from_f64(r.gen_range(-1e-3..1e-3)))
+            .collect();
+        let off = offsets(nx);
+        let sentinel = R::from_f64(1234.5);
+        // a destination starting on a 64-byte boundary (streaming stores need it)
+        let mut raw = vec![sentinel; Q * stride + 64];
+        let a0 = raw.as_ptr().align_offset(64);
+        for isa in isas() {
+            for (mode, body) in [
+                (MODE_NONE, [0.0, 0.0]),
+                (MODE_UNIFORM, [2e-4, -1e-4]),
+                (MODE_FIELD, [2e-4, -1e-4]),
+            ] {
+                let cp = Collision::<R>::new(0.7, body);
+                let kernel = span_fn::<R>(isa, mode);
+                for nt in [false, true] {
+                    for (start, len) in (1..nx - 1)
+                        .flat_map(|x0| (1..nx - x0).map(move |l| (x0, l)))
+                        .filter(|(x0, l)| x0 * 7 + l * 3 < 60 || *l > 30)
+                    {
+                        let start = start + 2 * nx;
+                        let dst = &mut raw[a0..a0 + Q * stride];
+                        dst.fill(sentinel);
+                        let a = SpanArgs {
+                            src: &src,
+                            dst: dst.as_mut_ptr(),
+                            stride,
+                            off,
+                            span: Span { start, len },
+                            cp: &cp,
+                            force: &force,
+                            nt,
+                        };
+                        unsafe { kernel(&a) };
+                        store_fence();
+                        for n in 0..nodes {
+                            let inside = (start..start + len).contains(&n);
+                            let want = if inside {
+                                let g = std::array::from_fn(|i| {
+                                    src[(i * stride + n).wrapping_sub(off[i])]
+                                });
+                                let f = match mode {
+                                    MODE_NONE => [R::from_f64(0.0); 2],
+                                    MODE_UNIFORM => cp.body,
+                                    _ => [cp.body[0] + force[2 * n], cp.body[1] + force[2 * n + 1]],
+                                };
+                                match mode {
+                                    MODE_NONE => collide_cell::<R, MODE_NONE>(&g, &cp, f),
+                                    MODE_UNIFORM => collide_cell::<R, MODE_UNIFORM>(&g, &cp, f),
+                                    _ => collide_cell::<R, MODE_FIELD>(&g, &cp, f),
+                                }
+                            } else {
+                                [sentinel; Q]
+                            };
+                            for i in 0..Q {
+                                let got = dst[i * stride + n];
+                                assert!(
+                                    got.to_f64().to_bits() == want[i].to_f64().to_bits(),
+                                    "{isa:?} mode {mode} nt {nt} span {start}+{len} node {n} \
+                                     direction {i}: {got:?} vs {:?}",
+                                    want[i]
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn span_kernels_give_the_bits_of_the_cell_f32() {
+        kernels_equal_the_cell::<f32>();
+    }
+
+    #[test]
+    fn span_kernels_give_the_bits_of_the_cell_f64() {
+        kernels_equal_the_cell::<f64>();
     }
 }

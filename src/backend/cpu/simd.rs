@@ -1,0 +1,253 @@
+//! Vector types of the bulk kernel (x86_64): `F32x16` / `F64x8` (AVX-512) and
+//! `F32x8` / `F64x4` (AVX2). Each operator is one IEEE lane-wise instruction (no fused
+//! multiply-add, no reassociation), so the collision written once over
+//! [`Lane`](super::Lane) gives the scalar path's bits in every lane. The methods call
+//! `std::arch` intrinsics and are `#[inline(always)]`: they are only sound, and only
+//! compile to single instructions, inside the `#[target_feature]` span functions of
+//! `stream_collide` that enable the matching instruction set.
+
+use super::Lane;
+use std::arch::x86_64::*;
+use std::ops::{Add, Div, Mul, Sub};
+
+/// A vector of `LANES` populations with the loads and stores of the span loop.
+pub(crate) trait Vector<R: crate::lattice::Real>: Lane<R> {
+    /// Lanes per vector.
+    const LANES: usize;
+    /// Unaligned load of `LANES` values.
+    ///
+    /// # Safety
+    /// `p..p + LANES` readable; the instruction set enabled.
+    unsafe fn load(p: *const R) -> Self;
+    /// Unaligned store.
+    ///
+    /// # Safety
+    /// `p..p + LANES` writable; the instruction set enabled.
+    unsafe fn store(self, p: *mut R);
+    /// Streaming (non-temporal) store.
+    ///
+    /// # Safety
+    /// As [`Vector::store`], and `p` aligned to the vector's size.
+    unsafe fn stream(self, p: *mut R);
+    /// Load `2 LANES` interleaved values `x0 y0 x1 y1 ...` as `(x, y)`.
+    ///
+    /// # Safety
+    /// `p..p + 2 LANES` readable; the instruction set enabled.
+    unsafe fn load_pairs(p: *const R) -> (Self, Self);
+}
+
+macro_rules! vector {
+    ($name:ident, $raw:ty, $r:ty, $lanes:expr, $add:ident, $sub:ident, $mul:ident,
+     $div:ident, $set1:ident, $loadu:ident, $storeu:ident, $stream:ident) => {
+        #[derive(Clone, Copy)]
+        pub(crate) struct $name($raw);
+        impl Add for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn add(self, o: Self) -> Self {
+                // SAFETY: see the module doc (only inlined into target_feature code)
+                $name(unsafe { $add(self.0, o.0) })
+            }
+        }
+        impl Sub for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn sub(self, o: Self) -> Self {
+                $name(unsafe { $sub(self.0, o.0) })
+            }
+        }
+        impl Mul for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn mul(self, o: Self) -> Self {
+                $name(unsafe { $mul(self.0, o.0) })
+            }
+        }
+        impl Div for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn div(self, o: Self) -> Self {
+                $name(unsafe { $div(self.0, o.0) })
+            }
+        }
+        impl Lane<$r> for $name {
+            #[inline(always)]
+            fn splat(r: $r) -> Self {
+                $name(unsafe { $set1(r) })
+            }
+        }
+        impl $name {
+            #[inline(always)]
+            unsafe fn load_(p: *const $r) -> Self {
+                $name($loadu(p as _))
+            }
+            #[inline(always)]
+            unsafe fn store_(self, p: *mut $r) {
+                $storeu(p as _, self.0)
+            }
+            #[inline(always)]
+            unsafe fn stream_(self, p: *mut $r) {
+                $stream(p as _, self.0)
+            }
+        }
+        const _: () = assert!(std::mem::size_of::<$raw>() == $lanes * std::mem::size_of::<$r>());
+    };
+}
+
+vector!(
+    F32x16,
+    __m512,
+    f32,
+    16,
+    _mm512_add_ps,
+    _mm512_sub_ps,
+    _mm512_mul_ps,
+    _mm512_div_ps,
+    _mm512_set1_ps,
+    _mm512_loadu_ps,
+    _mm512_storeu_ps,
+    _mm512_stream_ps
+);
+vector!(
+    F64x8,
+    __m512d,
+    f64,
+    8,
+    _mm512_add_pd,
+    _mm512_sub_pd,
+    _mm512_mul_pd,
+    _mm512_div_pd,
+    _mm512_set1_pd,
+    _mm512_loadu_pd,
+    _mm512_storeu_pd,
+    _mm512_stream_pd
+);
+vector!(
+    F32x8,
+    __m256,
+    f32,
+    8,
+    _mm256_add_ps,
+    _mm256_sub_ps,
+    _mm256_mul_ps,
+    _mm256_div_ps,
+    _mm256_set1_ps,
+    _mm256_loadu_ps,
+    _mm256_storeu_ps,
+    _mm256_stream_ps
+);
+vector!(
+    F64x4,
+    __m256d,
+    f64,
+    4,
+    _mm256_add_pd,
+    _mm256_sub_pd,
+    _mm256_mul_pd,
+    _mm256_div_pd,
+    _mm256_set1_pd,
+    _mm256_loadu_pd,
+    _mm256_storeu_pd,
+    _mm256_stream_pd
+);
+
+impl Vector<f32> for F32x16 {
+    const LANES: usize = 16;
+    #[inline(always)]
+    unsafe fn load(p: *const f32) -> Self {
+        Self::load_(p)
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f32) {
+        self.store_(p)
+    }
+    #[inline(always)]
+    unsafe fn stream(self, p: *mut f32) {
+        self.stream_(p)
+    }
+    #[inline(always)]
+    unsafe fn load_pairs(p: *const f32) -> (Self, Self) {
+        let (lo, hi) = (_mm512_loadu_ps(p), _mm512_loadu_ps(p.add(16)));
+        let ev = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        let od = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+        (
+            F32x16(_mm512_permutex2var_ps(lo, ev, hi)),
+            F32x16(_mm512_permutex2var_ps(lo, od, hi)),
+        )
+    }
+}
+
+impl Vector<f64> for F64x8 {
+    const LANES: usize = 8;
+    #[inline(always)]
+    unsafe fn load(p: *const f64) -> Self {
+        Self::load_(p)
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f64) {
+        self.store_(p)
+    }
+    #[inline(always)]
+    unsafe fn stream(self, p: *mut f64) {
+        self.stream_(p)
+    }
+    #[inline(always)]
+    unsafe fn load_pairs(p: *const f64) -> (Self, Self) {
+        let (lo, hi) = (_mm512_loadu_pd(p), _mm512_loadu_pd(p.add(8)));
+        let ev = _mm512_set_epi64(14, 12, 10, 8, 6, 4, 2, 0);
+        let od = _mm512_set_epi64(15, 13, 11, 9, 7, 5, 3, 1);
+        (
+            F64x8(_mm512_permutex2var_pd(lo, ev, hi)),
+            F64x8(_mm512_permutex2var_pd(lo, od, hi)),
+        )
+    }
+}
+
+impl Vector<f32> for F32x8 {
+    const LANES: usize = 8;
+    #[inline(always)]
+    unsafe fn load(p: *const f32) -> Self {
+        Self::load_(p)
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f32) {
+        self.store_(p)
+    }
+    #[inline(always)]
+    unsafe fn stream(self, p: *mut f32) {
+        self.stream_(p)
+    }
+    #[inline(always)]
+    unsafe fn load_pairs(p: *const f32) -> (Self, Self) {
+        // per 128-bit half: x0 x1 x4 x5 | x2 x3 x6 x7, then the 64-bit quarters 0 2 1 3
+        let (lo, hi) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
+        let x = _mm256_shuffle_ps::<0b10_00_10_00>(lo, hi);
+        let y = _mm256_shuffle_ps::<0b11_01_11_01>(lo, hi);
+        let fix = |v: __m256| _mm256_castpd_ps(_mm256_permute4x64_pd::<0xD8>(_mm256_castps_pd(v)));
+        (F32x8(fix(x)), F32x8(fix(y)))
+    }
+}
+
+impl Vector<f64> for F64x4 {
+    const LANES: usize = 4;
+    #[inline(always)]
+    unsafe fn load(p: *const f64) -> Self {
+        Self::load_(p)
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f64) {
+        self.store_(p)
+    }
+    #[inline(always)]
+    unsafe fn stream(self, p: *mut f64) {
+        self.stream_(p)
+    }
+    #[inline(always)]
+    unsafe fn load_pairs(p: *const f64) -> (Self, Self) {
+        // x0 x2 x1 x3 and y0 y2 y1 y3, then the quarters 0 2 1 3
+        let (lo, hi) = (_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4)));
+        let x = _mm256_permute4x64_pd::<0xD8>(_mm256_unpacklo_pd(lo, hi));
+        let y = _mm256_permute4x64_pd::<0xD8>(_mm256_unpackhi_pd(lo, hi));
+        (F64x4(x), F64x4(y))
+    }
+}
