@@ -49,6 +49,14 @@ pub struct BenchArgs {
     /// (e.g. `lbmpy:f32:2:700`), repeatable: for side-by-side runs.
     #[arg(long, value_parser = parse_peer)]
     peer: Vec<(String, String, usize, f64)>,
+    /// CPU path: store kinds of the bulk to compare, e.g. `--streaming-stores
+    /// false,true` (default: the backend's own choice by lattice size).
+    #[arg(long, value_delimiter = ',')]
+    streaming_stores: Vec<bool>,
+    /// CPU path: time from rest instead of first stepping each precision until no
+    /// population is subnormal (the start-up phase runs several times slower).
+    #[arg(long)]
+    no_warmup: bool,
 }
 
 fn parse_peer(s: &str) -> Result<(String, String, usize, f64), String> {
@@ -142,7 +150,8 @@ pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
             reps: a.reps,
             rep_seconds: a.rep_seconds,
             peers: a.peer.clone(),
-            ..Default::default()
+            nontemporal: a.streaming_stores.clone(),
+            warmup: !a.no_warmup,
         };
         let rep = crate::backend::cpu::bench::bench(d, &opts);
         con.out(format_args!("{rep}"));

@@ -27,6 +27,9 @@ pub struct BenchOptions {
     pub nontemporal: Vec<bool>,
     /// Peer figures to put against the roof: (name, precision, threads, MLUPs).
     pub peers: Vec<(String, String, usize, f64)>,
+    /// Step each precision from rest until its populations hold no subnormal value
+    /// before timing (see [`Warmup`]).
+    pub warmup: bool,
 }
 
 impl Default for BenchOptions {
@@ -37,6 +40,7 @@ impl Default for BenchOptions {
             rep_seconds: 0.3,
             nontemporal: Vec::new(),
             peers: Vec::new(),
+            warmup: true,
         }
     }
 }
@@ -130,8 +134,29 @@ pub struct BenchReport {
     /// Peer MLUPs given on the command line (precision, threads, MLUPs, fraction of
     /// the roof), for side-by-side runs.
     pub peers: Vec<PeerRow>,
+    /// The warm-up of each precision.
+    pub warmups: Vec<Warmup>,
     /// Results.
     pub rows: Vec<BenchRow>,
+}
+
+/// The warm-up of one precision before timing. Started from rest, the populations
+/// ahead of the first disturbance pass through subnormal values (f32: about the
+/// first nx + ny steps), and each operation on one costs ~100 cycles on x86: a short
+/// benchmark would time that phase, not the kernel. One backend is stepped until no
+/// population is subnormal and its state is loaded into every configuration of the
+/// precision. (The bulk does not flush subnormals to zero: that would change the
+/// results' bits.)
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Warmup {
+    /// "f32" or "f64".
+    pub precision: String,
+    /// Steps taken.
+    pub steps: u64,
+    /// Subnormal populations left (0 unless the step cap was reached).
+    pub subnormals_left: usize,
+    /// Seconds it took.
+    pub seconds: f64,
 }
 
 impl std::fmt::Display for BenchReport {
@@ -161,6 +186,13 @@ impl std::fmt::Display for BenchReport {
             "plain copy at 512 MiB: {:.1} GB/s (beyond the last-level cache where it is smaller)",
             self.copy_gbs_large
         )?;
+        for w in &self.warmups {
+            writeln!(
+                f,
+                "warm-up {}: {} steps from rest in {:.1} s, {} subnormal populations left",
+                w.precision, w.steps, w.seconds, w.subnormals_left
+            )?;
+        }
         writeln!(
             f,
             "{:>9} {:>7} {:>6} {:>10} {:>10} {:>10} {:>8}",
@@ -193,10 +225,21 @@ impl std::fmt::Display for BenchReport {
                 p.name
             )?;
         }
-        if self.rows.iter().any(|r| r.of_roof > 1.0) {
+        let roof = |p: &str| {
+            if p == "f64" {
+                self.roof_f64
+            } else {
+                self.roof_f32
+            }
+        };
+        let over = self.rows.iter().any(|r| r.mlups_max > roof(&r.precision))
+            || self.peers.iter().any(|p| p.of_roof > 1.0);
+        if over {
             writeln!(
                 f,
-                "note: a row above 100% means the roof missed a faster way to move the bytes"
+                "ABOVE THE ROOF: a kernel repetition or a peer moved the bytes faster than every \
+                 way the roof measured, so this roof is not one (a faster way was missed, or the \
+                 machine changed between the roof's samples and that run)"
             )?;
         }
         Ok(())
@@ -247,10 +290,18 @@ struct Config {
     mlups: Vec<f64>,
 }
 
-fn config<R: crate::lattice::Real>(d: &Domain, threads: usize, nt: Option<bool>) -> Config {
+fn config<R: crate::lattice::Real>(
+    d: &Domain,
+    threads: usize,
+    nt: Option<bool>,
+    state: Option<&crate::backend::State>,
+) -> Config {
     let mut b = CpuBackend::<R>::new(d, threads);
     if let Some(on) = nt {
         b.set_nontemporal(on);
+    }
+    if let Some(s) = state {
+        b.load_state(s);
     }
     Config {
         precision: R::NAME,
@@ -260,6 +311,43 @@ fn config<R: crate::lattice::Real>(d: &Domain, threads: usize, nt: Option<bool>)
         steps: 0,
         mlups: Vec::new(),
     }
+}
+
+/// Step `d` from rest on `threads` threads until no population is subnormal (at most
+/// `4 (nx + ny)` steps, checked every 100): the state to time from ([`Warmup`]).
+fn warm_up<R: crate::lattice::Real>(d: &Domain, threads: usize) -> (crate::backend::State, Warmup) {
+    let mut b = CpuBackend::<R>::new(d, threads);
+    let tiny = if R::NAME == "f32" {
+        f32::MIN_POSITIVE as f64
+    } else {
+        f64::MIN_POSITIVE
+    };
+    let count = |b: &CpuBackend<R>| {
+        b.populations()
+            .iter()
+            .filter(|v| {
+                let x = v.to_f64().abs();
+                x != 0.0 && x < tiny
+            })
+            .count()
+    };
+    let cap = 4 * (d.nx + d.ny) as u64;
+    let t = Instant::now();
+    let mut steps = 0;
+    let mut left = 0;
+    // from rest nothing is subnormal until the first disturbance has spread a little
+    while steps < cap && (steps == 0 || left > 0) {
+        b.step(100);
+        steps += 100;
+        left = count(&b);
+    }
+    let w = Warmup {
+        precision: R::NAME.into(),
+        steps,
+        subnormals_left: left,
+        seconds: t.elapsed().as_secs_f64(),
+    };
+    (b.save_state(), w)
 }
 
 /// Copy bandwidth in GB/s (bytes read + written) of `threads` threads each copying
@@ -451,11 +539,20 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
     } else {
         opts.nontemporal.iter().map(|b| Some(*b)).collect()
     };
+    let mut warmups = Vec::new();
+    let (s32, s64) = if opts.warmup {
+        let (a, wa) = warm_up::<f32>(domain, tmax);
+        let (b, wb) = warm_up::<f64>(domain, tmax);
+        warmups = vec![wa, wb];
+        (Some(a), Some(b))
+    } else {
+        (None, None)
+    };
     let mut cfgs = Vec::new();
     for &t in &opts.threads {
         for &nt in &stores {
-            cfgs.push(config::<f32>(domain, t, nt));
-            cfgs.push(config::<f64>(domain, t, nt));
+            cfgs.push(config::<f32>(domain, t, nt, s32.as_ref()));
+            cfgs.push(config::<f64>(domain, t, nt, s64.as_ref()));
         }
     }
     for c in cfgs.iter_mut() {
@@ -533,6 +630,7 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
         roof_f64,
         roofs,
         peers,
+        warmups,
         rows,
     }
 }

@@ -1,5 +1,4 @@
-//! Vector types of the bulk kernel (x86_64): `F32x16` / `F64x8` (AVX-512) and
-//! `F32x8` / `F64x4` (AVX2). Each operator is one IEEE lane-wise instruction (no fused
+//! Vector types of the AVX-512 bulk kernel (x86_64): `F32x16` and `F64x8`. Each operator is one IEEE lane-wise instruction (no fused
 //! multiply-add, no reassociation), so the collision written once over
 //! [`Lane`](super::Lane) gives the scalar path's bits in every lane. The methods call
 //! `std::arch` intrinsics and are `#[inline(always)]`: they are only sound, and only
@@ -122,35 +121,6 @@ vector!(
     _mm512_storeu_pd,
     _mm512_stream_pd
 );
-vector!(
-    F32x8,
-    __m256,
-    f32,
-    8,
-    _mm256_add_ps,
-    _mm256_sub_ps,
-    _mm256_mul_ps,
-    _mm256_div_ps,
-    _mm256_set1_ps,
-    _mm256_loadu_ps,
-    _mm256_storeu_ps,
-    _mm256_stream_ps
-);
-vector!(
-    F64x4,
-    __m256d,
-    f64,
-    4,
-    _mm256_add_pd,
-    _mm256_sub_pd,
-    _mm256_mul_pd,
-    _mm256_div_pd,
-    _mm256_set1_pd,
-    _mm256_loadu_pd,
-    _mm256_storeu_pd,
-    _mm256_stream_pd
-);
-
 impl Vector<f32> for F32x16 {
     const LANES: usize = 16;
     #[inline(always)]
@@ -200,54 +170,5 @@ impl Vector<f64> for F64x8 {
             F64x8(_mm512_permutex2var_pd(lo, ev, hi)),
             F64x8(_mm512_permutex2var_pd(lo, od, hi)),
         )
-    }
-}
-
-impl Vector<f32> for F32x8 {
-    const LANES: usize = 8;
-    #[inline(always)]
-    unsafe fn load(p: *const f32) -> Self {
-        Self::load_(p)
-    }
-    #[inline(always)]
-    unsafe fn store(self, p: *mut f32) {
-        self.store_(p)
-    }
-    #[inline(always)]
-    unsafe fn stream(self, p: *mut f32) {
-        self.stream_(p)
-    }
-    #[inline(always)]
-    unsafe fn load_pairs(p: *const f32) -> (Self, Self) {
-        // per 128-bit half: x0 x1 x4 x5 | x2 x3 x6 x7, then the 64-bit quarters 0 2 1 3
-        let (lo, hi) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
-        let x = _mm256_shuffle_ps::<0b10_00_10_00>(lo, hi);
-        let y = _mm256_shuffle_ps::<0b11_01_11_01>(lo, hi);
-        let fix = |v: __m256| _mm256_castpd_ps(_mm256_permute4x64_pd::<0xD8>(_mm256_castps_pd(v)));
-        (F32x8(fix(x)), F32x8(fix(y)))
-    }
-}
-
-impl Vector<f64> for F64x4 {
-    const LANES: usize = 4;
-    #[inline(always)]
-    unsafe fn load(p: *const f64) -> Self {
-        Self::load_(p)
-    }
-    #[inline(always)]
-    unsafe fn store(self, p: *mut f64) {
-        self.store_(p)
-    }
-    #[inline(always)]
-    unsafe fn stream(self, p: *mut f64) {
-        self.stream_(p)
-    }
-    #[inline(always)]
-    unsafe fn load_pairs(p: *const f64) -> (Self, Self) {
-        // x0 x2 x1 x3 and y0 y2 y1 y3, then the quarters 0 2 1 3
-        let (lo, hi) = (_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4)));
-        let x = _mm256_permute4x64_pd::<0xD8>(_mm256_unpacklo_pd(lo, hi));
-        let y = _mm256_permute4x64_pd::<0xD8>(_mm256_unpackhi_pd(lo, hi));
-        (F64x4(x), F64x4(y))
     }
 }

@@ -1,8 +1,10 @@
 //! `stream_collide`: the fused bulk kernel (KERNELS.md). For every node of a bulk row
 //! span: pull the nine populations (slices shifted by a constant per direction, no
 //! branch), BGK with Guo forcing, write to the other buffer. One read and one write per
-//! population; the loop over a span is plain slice arithmetic that LLVM vectorises,
-//! compiled three times (generic, AVX2+FMA, AVX-512) and picked at run time.
+//! population. The collision is written once ([`collide_lanes`], over scalars or
+//! vectors); the span loop is plain slice arithmetic that LLVM vectorises (generic and
+//! AVX2+FMA builds; AVX-512 with plain stores) or, for AVX-512 with streaming stores,
+//! an explicit vector loop ([`span_vec`]) that streams straight from registers. The kernel is picked at run time; all give the same bits.
 
 use super::plan::{Plan, Span};
 use crate::lattice::{Real, E, Q};
@@ -382,67 +384,104 @@ unsafe fn span_vec<R: Real, V: simd::Vector<R>, const MODE: u8>(a: &SpanArgs<R>)
     let fp = a.force.as_ptr().wrapping_add(2 * st);
     let (b0, b1) = (V::splat(a.cp.body[0]), V::splat(a.cp.body[1]));
     let (omega, guo) = (a.cp.omega, a.cp.guo);
-    let node = |k: usize, nt: bool| {
-        let g: [V; Q] = std::array::from_fn(|i| V::load(s[i].add(k)));
-        let f = match MODE {
-            MODE_NONE => [V::splat(R::from_f64(0.0)); 2],
-            MODE_UNIFORM => [b0, b1],
-            _ => {
-                let (fx, fy) = V::load_pairs(fp.add(2 * k));
-                [b0 + fx, b1 + fy]
-            }
-        };
-        let o = collide_lanes::<R, V, MODE>(g, omega, guo, f);
-        for i in 0..Q {
-            if nt {
-                o[i].stream(d[i].add(k))
-            } else {
-                o[i].store(d[i].add(k))
-            }
-        }
-    };
+    // a macro over an inlined function, not a closure: a closure does not inherit the
+    // caller's target features, and LLVM would call it (and each intrinsic in it) out
+    // of line
+    // The 18 plane pointers go through `black_box` at every vector, so that each
+    // access is one reload from the stack and `[pointer + 4 k]`: left alone, LLVM's
+    // loop strength reduction gives every plane its own induction variable, 18 of
+    // them in 14 free registers, and spills and bumps them all per vector (36 moves
+    // and 19 adds per 92 arithmetic instructions, measured in the AVX-512 f32 loop).
+    macro_rules! node {
+        ($k:expr, $nt:expr) => {{
+            let (s, d) = std::hint::black_box((&s, &d));
+            vec_node::<R, V, MODE>(s, d, fp, [b0, b1], omega, guo, $k, $nt)
+        }};
+    }
     // planes start 64-byte aligned (stride % 16 == 0): node st + k is aligned for
     // streaming stores when (st + k) % n == 0
     let mut k = if a.nt { (n - st % n) % n } else { 0 };
     if k > 0 {
-        node(0, false);
+        node!(0, false);
     }
     while k + n <= len {
-        node(k, a.nt);
+        node!(k, a.nt);
         k += n;
     }
     if k < len {
-        node(len - n, false);
+        node!(len - n, false);
     }
 }
 
-/// Bulk kernel, AVX2 + FMA (fused multiply-add is enabled for the instruction set but
-/// never emitted: Rust does not contract a * b + c), f32.
+/// One vector of nodes `k..k + V::LANES` of a span (see [`span_vec`]).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn span_avx2_f32<const MODE: u8>(a: &SpanArgs<f32>) {
-    span_vec::<f32, simd::F32x8, MODE>(a)
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn vec_node<R: Real, V: simd::Vector<R>, const MODE: u8>(
+    s: &[*const R; Q],
+    d: &[*mut R; Q],
+    fp: *const R,
+    body: [V; 2],
+    omega: R,
+    guo: R,
+    k: usize,
+    nt: bool,
+) {
+    let mut g = [V::splat(R::from_f64(0.0)); Q];
+    for i in 0..Q {
+        g[i] = V::load(s[i].add(k));
+    }
+    let f = match MODE {
+        MODE_NONE => [V::splat(R::from_f64(0.0)); 2],
+        MODE_UNIFORM => body,
+        _ => {
+            let (fx, fy) = V::load_pairs(fp.add(2 * k));
+            [body[0] + fx, body[1] + fy]
+        }
+    };
+    let o = collide_lanes::<R, V, MODE>(g, omega, guo, f);
+    for i in 0..Q {
+        if nt {
+            o[i].stream(d[i].add(k))
+        } else {
+            o[i].store(d[i].add(k))
+        }
+    }
 }
 
-/// Bulk kernel, AVX2 + FMA, f64.
+/// Bulk kernel, AVX2 + FMA: the autovectorised loop (fused multiply-add is enabled
+/// for the instruction set but never emitted: Rust does not contract a * b + c). With
+/// 16 ymm registers the explicit vector loop of [`span_vec`] spills more and executed
+/// 20.1 instructions per node against this loop's 17.7 (f32, callgrind).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn span_avx2_f64<const MODE: u8>(a: &SpanArgs<f64>) {
-    span_vec::<f64, simd::F64x4, MODE>(a)
+unsafe fn span_avx2<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
+    run_span::<R, MODE, ISA_AVX2>(a)
 }
 
-/// Bulk kernel, AVX-512, f32.
+/// Bulk kernel, AVX-512, f32: with streaming stores the explicit vector loop of
+/// [`span_vec`] (149 instructions per 16 nodes, no store-and-copy through a block),
+/// with plain stores the autovectorised loop (119 per 16 nodes; the explicit loop
+/// needs 141 there, its plane pointers reloaded per vector).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
 unsafe fn span_avx512_f32<const MODE: u8>(a: &SpanArgs<f32>) {
-    span_vec::<f32, simd::F32x16, MODE>(a)
+    if a.nt {
+        span_vec::<f32, simd::F32x16, MODE>(a)
+    } else {
+        run_span::<f32, MODE, ISA_AVX512>(a)
+    }
 }
 
-/// Bulk kernel, AVX-512, f64.
+/// Bulk kernel, AVX-512, f64 (as [`span_avx512_f32`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
 unsafe fn span_avx512_f64<const MODE: u8>(a: &SpanArgs<f64>) {
-    span_vec::<f64, simd::F64x8, MODE>(a)
+    if a.nt {
+        span_vec::<f64, simd::F64x8, MODE>(a)
+    } else {
+        run_span::<f64, MODE, ISA_AVX512>(a)
+    }
 }
 
 /// Instruction set the bulk kernel was compiled for.
@@ -504,8 +543,6 @@ pub(crate) fn span_fn<R: Real>(isa: Isa, mode: u8) -> SpanFn<R> {
         let k: Option<*const ()> = match isa {
             Isa::Avx512 if f32_ => Some(pick!(span_avx512_f32, f32) as *const ()),
             Isa::Avx512 if f64_ => Some(pick!(span_avx512_f64, f64) as *const ()),
-            Isa::Avx2 if f32_ => Some(pick!(span_avx2_f32, f32) as *const ()),
-            Isa::Avx2 if f64_ => Some(pick!(span_avx2_f64, f64) as *const ()),
             _ => None,
         };
         if let Some(p) = k {
@@ -513,9 +550,15 @@ pub(crate) fn span_fn<R: Real>(isa: Isa, mode: u8) -> SpanFn<R> {
             return unsafe { std::mem::transmute::<*const (), SpanFn<R>>(p) };
         }
     }
-    match mode {
-        MODE_NONE => span_generic::<R, MODE_NONE> as SpanFn<R>,
-        MODE_UNIFORM => span_generic::<R, MODE_UNIFORM>,
+    match (isa, mode) {
+        #[cfg(target_arch = "x86_64")]
+        (Isa::Avx2, MODE_NONE) => span_avx2::<R, MODE_NONE> as SpanFn<R>,
+        #[cfg(target_arch = "x86_64")]
+        (Isa::Avx2, MODE_UNIFORM) => span_avx2::<R, MODE_UNIFORM>,
+        #[cfg(target_arch = "x86_64")]
+        (Isa::Avx2, _) => span_avx2::<R, MODE_FIELD>,
+        (_, MODE_NONE) => span_generic::<R, MODE_NONE> as SpanFn<R>,
+        (_, MODE_UNIFORM) => span_generic::<R, MODE_UNIFORM>,
         _ => span_generic::<R, MODE_FIELD>,
     }
 }
