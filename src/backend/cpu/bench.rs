@@ -313,8 +313,9 @@ fn config<R: crate::lattice::Real>(
     }
 }
 
-/// Step `d` from rest on `threads` threads until no population is subnormal (at most
-/// `4 (nx + ny)` steps, checked every 100): the state to time from ([`Warmup`]).
+/// Step `d` from rest on `threads` threads for at least `nx + ny` steps and until no
+/// population is subnormal (at most `4 (nx + ny)` steps, checked every 100): the state
+/// to time from ([`Warmup`]).
 fn warm_up<R: crate::lattice::Real>(d: &Domain, threads: usize) -> (crate::backend::State, Warmup) {
     let mut b = CpuBackend::<R>::new(d, threads);
     let tiny = if R::NAME == "f32" {
@@ -335,8 +336,10 @@ fn warm_up<R: crate::lattice::Real>(d: &Domain, threads: usize) -> (crate::backe
     let t = Instant::now();
     let mut steps = 0;
     let mut left = 0;
-    // from rest nothing is subnormal until the first disturbance has spread a little
-    while steps < cap && (steps == 0 || left > 0) {
+    // from rest nothing is subnormal until the first disturbance has spread, and the
+    // last ones go once it has crossed the lattice: nx + ny steps at least
+    let min = (d.nx + d.ny) as u64;
+    while steps < cap && (steps < min || left > 0) {
         b.step(100);
         steps += 100;
         left = count(&b);

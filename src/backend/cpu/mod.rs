@@ -28,8 +28,9 @@
 //!   aligned); [`Backend::save_state`] and the pure kernels with `Plan::new` use the
 //!   canonical `g[i * nodes + n]`;
 //! - the bulk writes with streaming stores when both buffers exceed
-//!   [`NT_THRESHOLD_BYTES`] (measured here: they lose while the lattice fits in the
-//!   last-level cache, win by 1.2-1.5x beyond it); `CAPFLOW_NT=0|1` overrides;
+//!   [`NT_THRESHOLD_BYTES`] (measured here: they lose on small lattices; at 1500 x
+//!   500 the f64 step (108 MB) ran 1.1-1.3x faster with them, f32 (54 MB) within the
+//!   noise, 2026-12-15); `CAPFLOW_NT=0|1` overrides;
 //!   `CAPFLOW_ISA=generic|avx2` caps the instruction set.
 //!
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
@@ -185,7 +186,7 @@ fn want_huge_pages() -> bool {
 }
 
 /// Working set (both population buffers) above which the bulk uses streaming stores.
-pub const NT_THRESHOLD_BYTES: usize = 192 << 20;
+pub const NT_THRESHOLD_BYTES: usize = 64 << 20;
 
 /// One row band of a step's work: bulk spans (a range of `plan.spans`), wall spans,
 /// and the boundary nodes left for the per-node pass.
