@@ -29,7 +29,7 @@
 //!   canonical `g[i * nodes + n]`;
 //! - the bulk writes with streaming stores when both buffers exceed
 //!   [`NT_THRESHOLD_BYTES`] (measured here: they lose on small lattices; at 1500 x
-//!   500 the f64 step (108 MB) ran 1.1-1.3x faster with them, f32 (54 MB) within the
+//!   500 the f64 step (108 MB) ran 1.1-1.4x faster with them, f32 (54 MB) within the
 //!   noise, 2026-12-15); `CAPFLOW_NT=0|1` overrides;
 //!   `CAPFLOW_ISA=generic|avx2` caps the instruction set.
 //!
