@@ -14,7 +14,7 @@
 //!   holds [`STEPS_PER_SUBMIT`] steps; at most [`MAX_IN_FLIGHT`] submits are in
 //!   flight. `GpuOptions::fused_step` runs it as one dispatch instead (bulk and
 //!   boundary workgroups side by side, no barrier between them); the benchmark
-//!   measures both (on lavapipe the fused kernel is several times slower).
+//!   measures both (the ratio: BENCHMARKS.md, "The fused GPU step").
 //! - **Transfers**: nothing leaves the GPU unless asked. `fields()` and
 //!   `interpolate()` do one readback each; marker coupling uploads one packed buffer
 //!   per call.

@@ -10,6 +10,10 @@ use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;
 use std::sync::Mutex;
 
+/// What the side job of a Newton step leaves beside the probe stencils it returns:
+/// the marker stencils at X(t+1) and the internal forces there.
+type SideResult = (Stencils, Vec<Vec<[f64; 2]>>);
+
 /// The empty stencil set (clears the marker forces).
 fn no_stencils() -> Stencils {
     Stencils {
@@ -173,7 +177,7 @@ pub fn dynamic_step(
     // the next step builds them again and reports why)
     if newton {
         let (caps, kernel) = (&sys.capsules, sys.kernel);
-        let extra: Mutex<Option<(Stencils, Vec<Vec<[f64; 2]>>)>> = Mutex::new(None);
+        let extra: Mutex<Option<SideResult>> = Mutex::new(None);
         let side = |dom: &Domain| -> Option<Stencils> {
             let (m, _, pts) = points(caps, &p, true);
             let sm = build_stencils(kernel, &m, dom).ok()?;
