@@ -30,9 +30,10 @@
 //!   aligned); [`Backend::save_state`] and the pure kernels with `Plan::new` use the
 //!   canonical `g[i * nodes + n]`;
 //! - the bulk writes with streaming stores when both buffers exceed
-//!   [`NT_THRESHOLD_BYTES`] (measured here: they lose on small lattices; at 1500 x
-//!   500 the f64 step (108 MB) ran 1.1-1.4x faster with them, f32 (54 MB) within the
-//!   noise, 2026-12-15); `CAPFLOW_NT=0|1` overrides;
+//!   [`NT_THRESHOLD_BYTES`] (measured on the 2-vCPU machine, quiet, 2026-12-15: at
+//!   1500 x 500 they lose, f64 (108 MB) 207-233 against 241-283 MLUPs with plain
+//!   stores, f32 (54 MB) 398-414 against 554-598; under heavy load the f64 order
+//!   reversed); `CAPFLOW_NT=0|1` overrides;
 //!   `CAPFLOW_ISA=generic|avx2` caps the instruction set.
 //!
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
@@ -192,7 +193,7 @@ fn want_huge_pages() -> bool {
 }
 
 /// Working set (both population buffers) above which the bulk uses streaming stores.
-pub const NT_THRESHOLD_BYTES: usize = 64 << 20;
+pub const NT_THRESHOLD_BYTES: usize = 192 << 20;
 
 /// One row band of a step's work: bulk spans (a range of `plan.spans`), wall spans,
 /// and the boundary nodes left for the per-node pass.
