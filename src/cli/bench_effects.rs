@@ -151,10 +151,11 @@ pub fn effects(res: &Resolved, gpu: bool, threads: usize, steps: u64) -> anyhow:
         for (k, c) in configs.iter_mut().enumerate() {
             // round 0 warms up (pages, pipelines, caches) and runs past the start-up
             // transient, whose f32 populations pass through subnormal values far from
-            // the inlet (measured at 600 x 200: 21 000 after 400 steps, none after
-            // 800; those steps ran 2.4x slower)
+            // the inlet until the first disturbance has crossed the lattice (600 x 200:
+            // 21 000 after 400 steps, none after 800, those steps 2.4x slower; 1500 x
+            // 500: none left after 2100-2200 steps, the kernel bench's warm-up)
             let n = if round == 0 {
-                steps.max(WARM_UP)
+                steps.max(WARM_UP).max(2 * (d.nx + d.ny) as u64)
             } else {
                 steps
             };
