@@ -78,6 +78,19 @@ fn resolve(text: &str) -> Resolved {
     scene::resolve(scene::parse(text, f).unwrap(), f, &Overrides::default()).unwrap()
 }
 
+/// Run `res` through the run driver into a scratch folder; the steps it ran.
+fn run_through_the_driver(res: &Resolved, b: &mut dyn Backend, tag: &str) -> u64 {
+    let out = std::env::temp_dir().join(format!("capflow-effects-{tag}-{}", std::process::id()));
+    let opts = capflow::run::RunOptions {
+        out: out.clone(),
+        progress: false,
+        ..Default::default()
+    };
+    let s = capflow::run::run(res, b, &opts).unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    s.steps
+}
+
 const FLUID: &str = "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 5.0\n\
     [flow]\nre = 0.1\n[run]\nsteps = 300\n[output]\nquantities = []\nvtk = false\n";
 
@@ -85,15 +98,7 @@ const FLUID: &str = "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 5.0\n\
 fn fluid_only_scene_runs_no_ib_pass_on_the_cpu_path() {
     let res = resolve(FLUID);
     let mut b = Counting::new(CpuBackend::<f32>::new(&res.domain, 1));
-    let out = std::env::temp_dir().join(format!("capflow-effects-{}", std::process::id()));
-    let opts = capflow::run::RunOptions {
-        out: out.clone(),
-        progress: false,
-        ..Default::default()
-    };
-    let s = capflow::run::run(&res, &mut b, &opts).unwrap();
-    std::fs::remove_dir_all(&out).ok();
-    assert_eq!(s.steps, 300);
+    assert_eq!(run_through_the_driver(&res, &mut b, "cpu"), 300);
     assert_eq!(
         (b.interpolations, b.spreads),
         (0, 0),
@@ -166,15 +171,7 @@ fn fluid_only_scene_runs_no_ib_pass_on_the_gpu_path() {
     };
     let res = resolve(FLUID);
     let mut b = Counting::new(GpuBackend::new(&res.domain, &adapter).unwrap());
-    let out = std::env::temp_dir().join(format!("capflow-effects-gpu-{}", std::process::id()));
-    let opts = capflow::run::RunOptions {
-        out: out.clone(),
-        progress: false,
-        ..Default::default()
-    };
-    let s = capflow::run::run(&res, &mut b, &opts).unwrap();
-    std::fs::remove_dir_all(&out).ok();
-    assert_eq!(s.steps, 300);
+    assert_eq!(run_through_the_driver(&res, &mut b, "gpu"), 300);
     assert_eq!(
         (b.interpolations, b.spreads),
         (0, 0),

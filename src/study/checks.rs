@@ -75,6 +75,14 @@ fn trace<'a>(study: &'a Study, ld: f64, rd: f64, n: usize, k: usize) -> Result<T
     Ok(Trace { run, s, rd, lc })
 }
 
+/// The one-capsule traces of r/d = 0.25, 0.5 and 0.75 at `ld`, in that order.
+fn single_capsules(study: &Study, ld: f64) -> Result<Vec<Trace<'_>>, String> {
+    [0.25, 0.5, 0.75]
+        .iter()
+        .map(|rd| trace(study, ld, *rd, 1, 0))
+        .collect()
+}
+
 fn window(s: &[Sample], t0: f64, t1: f64, f: Get) -> Vec<f64> {
     s.iter().filter(|p| p.t >= t0 && p.t <= t1).map(f).collect()
 }
@@ -217,8 +225,7 @@ fn xcm_lag(study: &Study) -> Vec<Check> {
         .iter()
         .map(|ld| {
             let claim = format!("l/d = {ld}: x_cm of r/d = 0.25 and 0.5 close, r/d = 0.75 lags from its injection");
-            let tr: Result<Vec<Trace>, String> = [0.25, 0.5, 0.75].iter().map(|rd| trace(study, *ld, *rd, 1, 0)).collect();
-            let tr = match tr {
+            let tr = match single_capsules(study, *ld) {
                 Ok(t) => t,
                 Err(e) => return Check::unmeasurable(claim, e),
             };
@@ -261,11 +268,7 @@ fn ucm_traces(study: &Study) -> Vec<Check> {
     let mut res_means: Vec<(f64, Vec<f64>)> = Vec::new();
     for ld in [2.5, 5.0] {
         let claim = format!("l/d = {ld}: u_cm,x ordered by r/d in the channel, falling fast to values with little r/d effect in the reservoir");
-        let tr: Result<Vec<Trace>, String> = [0.25, 0.5, 0.75]
-            .iter()
-            .map(|rd| trace(study, ld, *rd, 1, 0))
-            .collect();
-        let tr = match tr {
+        let tr = match single_capsules(study, ld) {
             Ok(t) => t,
             Err(e) => {
                 checks.push(Check::unmeasurable(claim, e));
@@ -431,11 +434,7 @@ fn stretch(study: &Study) -> Vec<Check> {
     let mut amp: Vec<(f64, f64, f64)> = Vec::new();
     for ld in [2.5, 5.0] {
         let claim = format!("l/d = {ld}: stretch constant in the channel and ordered by r/d; at the ejection down then sharply up, then relaxing");
-        let tr: Result<Vec<Trace>, String> = [0.25, 0.5, 0.75]
-            .iter()
-            .map(|rd| trace(study, ld, *rd, 1, 0))
-            .collect();
-        let tr = match tr {
+        let tr = match single_capsules(study, ld) {
             Ok(t) => t,
             Err(e) => {
                 checks.push(Check::unmeasurable(claim, e));
