@@ -31,8 +31,8 @@ run_tests() { # name, cargo test args...
 }
 if [ "${SKIP_TESTS:-0}" != 1 ]; then
 echo "== tests"
-run_tests naga_layout --lib backend::gpu
-run_tests kernels --test gpu_kernels
+run_tests kernels --lib backend::gpu
+run_tests adapters --test gpu_kernels
 run_tests scenes --test gpu_scenes
 run_tests resume --test resume
 run_tests health --test gpu_health

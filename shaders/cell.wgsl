@@ -1,7 +1,7 @@
 // Per-node operators of every kernel (docs/KERNELS.md, WGSL files): moments,
-// equilibrium, Guo source, BGK and TRT collision, the immersed-boundary delta
-// functions. Each is the twin of a function of capflow::lattice or capflow::ib::delta
-// (tests/gpu_cells.rs compares them on random input). Pure functions of their
+// equilibrium, Guo source, BGK and TRT collision, the non-equilibrium stress. Each is
+// the twin of a function of capflow::lattice (tests/gpu_cells.rs compares them on
+// random input). Pure functions of their
 // arguments: no bindings, no pipeline constants; only the lattice tables of the
 // generated prelude (Q, EX, EY, WT, OPP).
 //
@@ -202,29 +202,4 @@ fn neq_stress(g: Pops, eq: Pops) -> vec3<f32> {
         syy += ne * ey * ey;
     }
     return vec3<f32>(sxx, sxy, syy);
-}
-
-// Immersed-boundary delta functions (1D factors, capflow::ib::delta), r in lattice
-// spacings.
-fn peskin4(r: f32) -> f32 {
-    let a = abs(r);
-    if (a <= 1.0) {
-        return (3.0 - 2.0 * a + sqrt(max(1.0 + 4.0 * a - 4.0 * a * a, 0.0))) / 8.0;
-    }
-    if (a < 2.0) {
-        return (5.0 - 2.0 * a - sqrt(max(-7.0 + 12.0 * a - 4.0 * a * a, 0.0))) / 8.0;
-    }
-    return 0.0;
-}
-
-fn roma3(r: f32) -> f32 {
-    let a = abs(r);
-    if (a <= 0.5) {
-        return (1.0 + sqrt(max(1.0 - 3.0 * a * a, 0.0))) / 3.0;
-    }
-    if (a < 1.5) {
-        let b = 1.0 - a;
-        return (5.0 - 3.0 * a - sqrt(max(1.0 - 3.0 * b * b, 0.0))) / 6.0;
-    }
-    return 0.0;
 }

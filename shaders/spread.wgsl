@@ -21,13 +21,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     for (var k = a; k < b; k++) {
         let p = mk.data[mk.h.off_tent + 2u * k];
         let e = mk.data[mk.h.off_tent + 2u * k + 1u];
-        var w = 0.0;
-        if (mk.h.kind == MARKER_KIND_STENCILS) {
-            w = mk_f32(mk.h.off_weight + e);
-        } else {
-            w = point_weight(mk.h.kind, p, n);
-        }
-        f += w * mk_force(p);
+        f += mk_f32(mk.h.off_weight + e) * mk_force(p);
     }
     force[2u * n] = f.x;
     force[2u * n + 1u] = f.y;

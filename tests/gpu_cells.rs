@@ -1,5 +1,5 @@
 //! Every per-node WGSL operator of `shaders/cell.wgsl` against its Rust twin
-//! (`capflow::lattice`, `capflow::ib::delta`) on random non-trivial input: a test
+//! (`capflow::lattice`) on random non-trivial input: a test
 //! kernel (below) compiled from the prelude, `cell.wgsl` and one entry point evaluates
 //! each function once per case. Per function and output component the largest
 //! |wgsl - rust| over the cases, relative to the largest |rust| of that component, is
@@ -15,7 +15,6 @@
 #[path = "support/gpu.rs"]
 mod support;
 
-use capflow::ib::delta::{peskin4, roma3};
 use capflow::lattice::{
     collide_shifted, collide_trt_shifted, equilibrium_shifted, guo_source, moments_shifted,
     trt_rates, MAGIC_EXACT_WALL, Q, W,
@@ -26,12 +25,12 @@ use wgpu::util::DeviceExt;
 
 const TOL: f64 = 1e-6;
 
-/// Words per case of the input: g (9), F (2), r, drho, u (2), omega, pre, omega-,
-/// pre- (the TRT odd rate and prefactor), tau (f32, for the record).
-const IN: usize = 20;
+/// Words per case of the input: g (9), F (2), drho, u (2), omega, pre, omega-, pre-
+/// (the TRT odd rate and prefactor), tau (f32, for the record).
+const IN: usize = 19;
 
 /// Output layout per case: (name, offset, components).
-const OUTS: [(&str, usize, usize); 11] = [
+const OUTS: [(&str, usize, usize); 9] = [
     ("moments", 0, 3),
     ("moments_paired", 3, 3),
     ("equilibrium", 6, 9),
@@ -40,18 +39,16 @@ const OUTS: [(&str, usize, usize); 11] = [
     ("collide_bgk (no force)", 33, 9),
     ("collide_trt", 42, 9),
     ("collide_trt (no force)", 51, 9),
-    ("peskin4", 60, 1),
-    ("roma3", 61, 1),
-    ("neq_stress", 62, 3),
+    ("neq_stress", 60, 3),
 ];
-const OUT: usize = 65;
+const OUT: usize = 63;
 
 const TEST_KERNEL: &str = r#"
 // ---- test kernel (tests/gpu_cells.rs) ----
 @group(0) @binding(0) var<storage, read> inp: array<f32>;
 @group(0) @binding(1) var<storage, read_write> outp: array<f32>;
-const IN: u32 = 20u;
-const OUT: u32 = 65u;
+const IN: u32 = 19u;
+const OUT: u32 = 63u;
 
 fn put(o: u32, v: Pops) {
     for (var i = 0u; i < 9u; i++) {
@@ -79,13 +76,12 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let g = gv;
     let f = vec2<f32>(inp[a + 9u], inp[a + 10u]);
-    let r = inp[a + 11u];
-    let drho = inp[a + 12u];
-    let u = vec2<f32>(inp[a + 13u], inp[a + 14u]);
-    let om = inp[a + 15u];
-    let pre = inp[a + 16u];
-    let om_m = inp[a + 17u];
-    let pre_m = inp[a + 18u];
+    let drho = inp[a + 11u];
+    let u = vec2<f32>(inp[a + 12u], inp[a + 13u]);
+    let om = inp[a + 14u];
+    let pre = inp[a + 15u];
+    let om_m = inp[a + 16u];
+    let pre_m = inp[a + 17u];
     let o = c * OUT;
     let z = vec2<f32>(0.0, 0.0);
     let m = moments(g);
@@ -97,12 +93,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     put(o + 33u, collide_bgk(g, m, z, om, pre, false));
     put(o + 42u, collide_trt(g, m, f, om, om_m, pre, pre_m, true));
     put(o + 51u, collide_trt(g, m, z, om, om_m, pre, pre_m, false));
-    outp[o + 60u] = peskin4(r);
-    outp[o + 61u] = roma3(r);
     let st = neq_stress(g, equilibrium(drho, u));
-    outp[o + 62u] = st.x;
-    outp[o + 63u] = st.y;
-    outp[o + 64u] = st.z;
+    outp[o + 60u] = st.x;
+    outp[o + 61u] = st.y;
+    outp[o + 62u] = st.z;
 }
 "#;
 
@@ -110,7 +104,6 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 struct Case {
     g: [f32; Q],
     f: [f32; 2],
-    r: f32,
     drho: f32,
     u: [f32; 2],
     tau: f64,
@@ -119,8 +112,6 @@ struct Case {
 
 fn cases(n: usize, seed: u64) -> Vec<Case> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    // exact branch points of the delta functions first
-    let fixed = [-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0];
     (0..n)
         .map(|k| {
             let drho = rng.gen_range(-0.03..0.03);
@@ -130,14 +121,15 @@ fn cases(n: usize, seed: u64) -> Vec<Case> {
             for i in 0..Q {
                 g[i] = (eq[i] + W[i] * rng.gen_range(-0.02..0.02)) as f32;
             }
+            let f = [rng.gen_range(-1e-3..1e-3), rng.gen_range(-1e-3..1e-3)];
+            // a draw past the ninth case that no function reads: each seed keeps the
+            // cases the tolerance was set on
+            if k >= 9 {
+                let _: f32 = rng.gen_range(-2.5..2.5);
+            }
             Case {
                 g,
-                f: [rng.gen_range(-1e-3..1e-3), rng.gen_range(-1e-3..1e-3)],
-                r: if k < fixed.len() {
-                    fixed[k]
-                } else {
-                    rng.gen_range(-2.5..2.5)
-                },
+                f,
                 drho: rng.gen_range(-0.03..0.03),
                 u: [rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1)],
                 tau: rng.gen_range(0.51..2.0),
@@ -157,7 +149,7 @@ fn input_words(cs: &[Case]) -> Vec<f32> {
         let (op, om) = trt_rates(c.tau, c.magic);
         v.extend_from_slice(&c.g);
         v.extend_from_slice(&c.f);
-        v.extend_from_slice(&[c.r, c.drho, c.u[0], c.u[1]]);
+        v.extend_from_slice(&[c.drho, c.u[0], c.u[1]]);
         v.extend_from_slice(&[
             op as f32,
             (1.0 - 0.5 * op) as f32,
@@ -191,8 +183,6 @@ fn reference(c: &Case) -> Vec<f64> {
     o.extend_from_slice(&collide_shifted(&g, c.tau, [0.0; 2]));
     o.extend_from_slice(&collide_trt_shifted(&g, c.tau, c.magic, f));
     o.extend_from_slice(&collide_trt_shifted(&g, c.tau, c.magic, [0.0; 2]));
-    o.push(peskin4(c.r as f64));
-    o.push(roma3(c.r as f64));
     // sum_i (g_i - eq_i) e_i e_i (the stress of backend::cpu::interpolate before -pre)
     let e = capflow::lattice::E;
     let mut st = [0.0; 3];
@@ -327,7 +317,7 @@ fn perturbed_cell_functions_are_caught() {
         return;
     };
     let cs = cases(256, 8);
-    let patches: [(&str, &str, &str); 9] = [
+    let patches: [(&str, &str, &str); 7] = [
         ("moments", "g[3] * f32(EX[3])", "g[3] * f32(EX[1])"),
         ("moments_paired", "(g[5] - g[6])", "(g[5] - g[7])"),
         ("equilibrium", "4.5 * eu * eu", "4.4 * eu * eu"),
@@ -338,16 +328,6 @@ fn perturbed_cell_functions_are_caught() {
             "g - omega * (g - eq) - s",
         ),
         ("collide_trt", "n[OPP[5]]", "n[5]"),
-        (
-            "peskin4",
-            "sqrt(max(1.0 + 4.0 * a",
-            "sqrt(max(1.01 + 4.0 * a",
-        ),
-        (
-            "roma3",
-            "(1.0 + sqrt(max(1.0 - 3.0 * a * a",
-            "(1.0 + sqrt(max(1.01 - 3.0 * a * a",
-        ),
         ("neq_stress", "sxy += ne * ex * ey", "sxy += ne * ex * ex"),
     ];
     let clean = cell_source();
@@ -371,10 +351,7 @@ fn perturbed_cell_functions_are_caught() {
     assert!(clean.contains(&w36));
     let out = run_cells(&a, &clean.replacen(&w36, &bad, 1), &cs);
     for (name, r) in check_all(&out, &cs) {
-        let uses_weights = !matches!(
-            name,
-            "moments" | "moments_paired" | "peskin4" | "roma3" | "neq_stress"
-        );
+        let uses_weights = !matches!(name, "moments" | "moments_paired" | "neq_stress");
         match (uses_weights, r) {
             (true, Ok(m)) => panic!("{name} with a perturbed weight NOT caught ({m:e})"),
             (true, Err(e)) => eprintln!("weight perturbed: {name} caught: {e}"),

@@ -10,7 +10,7 @@ mod support;
 
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::gpu::GpuBackend;
-use capflow::backend::Backend;
+use capflow::backend::{Backend, State};
 use capflow::domain::Domain;
 use capflow::run::health::check_limits;
 use support::*;
@@ -65,8 +65,16 @@ fn gpu_health_reports_the_cpu_checks_first_node() {
     for (name, d) in domains() {
         let nodes = d.nx * d.ny;
         let mut gpu = GpuBackend::new(&d, &a).unwrap();
-        let (g, conv) = random_state(&d, gpu.conv_slots(), 7);
-        let set = |gpu: &mut GpuBackend, g: &[f32]| gpu.upload_raw(g, &conv);
+        let conv_slots = gpu.save_state().extra.len() / 3;
+        let (g, conv) = random_state(&d, conv_slots, 7);
+        // the f32 populations as a state (exact both ways)
+        let set = |gpu: &mut GpuBackend, g: &[f32]| {
+            gpu.load_state(&State {
+                step: 0,
+                g: widen(g),
+                extra: widen(&conv),
+            })
+        };
         let limits = [(0.1, 0.3), (0.1, f64::INFINITY), (1.0, 1.0)];
         // clean state
         set(&mut gpu, &g);

@@ -7,9 +7,10 @@
 mod support;
 
 use capflow::backend::cpu::CpuBackend;
-use capflow::backend::gpu::{DeltaKind, GpuBackend, GpuOptions, Kernel};
+use capflow::backend::gpu::{GpuBackend, GpuOptions, Kernel};
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Fields};
+use capflow::ib::{build_stencils, TransferKernel};
 use support::*;
 
 const STEPS: u64 = 2000;
@@ -68,7 +69,7 @@ fn run_compare(
     let mut c64 = CpuBackend::<f64>::new(d, 2);
     if markers {
         let (pts, f) = ring(d);
-        let st = DeltaKind::Peskin4.stencils(d.nx, d.ny, &pts);
+        let st = build_stencils(TransferKernel::Peskin4, &pts, d).unwrap();
         gpu.set_marker_forces(&st, &f);
         c32.set_marker_forces(&st, &f);
         c64.set_marker_forces(&st, &f);

@@ -29,7 +29,7 @@ fn domain() -> Domain {
 fn marker_force(b: &mut dyn Backend) {
     let d = b.domain().clone();
     let pts = [[30.3, 12.2], [31.7, 11.4], [29.1, 13.6]];
-    let st = capflow::backend::gpu::DeltaKind::Peskin4.stencils(d.nx, d.ny, &pts);
+    let st = capflow::ib::build_stencils(capflow::ib::TransferKernel::Peskin4, &pts, &d).unwrap();
     b.set_marker_forces(&st, &[[2e-4, -1e-4], [-1e-4, 3e-4], [1e-4, 1e-4]]);
 }
 

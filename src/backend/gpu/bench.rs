@@ -5,10 +5,8 @@
 //! in the same run. [`run`] returns a serde-serialisable [`GpuBenchReport`] whose
 //! `Display` is the table the CLI prints.
 
-use super::{
-    adapter::AdapterSummary, DeltaKind, GpuBackend, GpuError, Kernel, MarkerKind, STEPS_PER_SUBMIT,
-};
-use crate::backend::{Backend, BackendKind};
+use super::{adapter::AdapterSummary, GpuBackend, GpuError, Kernel, STEPS_PER_SUBMIT};
+use crate::backend::{Backend, BackendKind, Stencils};
 use crate::domain::{Domain, EdgeBc, Profile};
 use serde::Serialize;
 use std::time::Instant;
@@ -289,7 +287,33 @@ fn pass_timestamps(b: &GpuBackend, kernels: &[(Kernel, u32)]) -> Vec<f64> {
         .collect()
 }
 
-fn ring_markers(d: &Domain, m: usize) -> (crate::backend::Stencils, Vec<[f64; 2]>) {
+/// Peskin 4-point stencils over each point's whole 4 x 4 support from floor - 1, in
+/// row-major order, zero weights kept and nodes outside the lattice skipped (solids
+/// included, no renormalisation: the marker work the benchmark times, not a run's
+/// stencils, which `crate::ib::build_stencils` builds).
+fn peskin4_supports(nx: usize, ny: usize, points: &[[f64; 2]]) -> Stencils {
+    let phi = crate::ib::delta::peskin4;
+    let mut s = Stencils {
+        start: vec![0],
+        ..Default::default()
+    };
+    for x in points {
+        let lo = [x[0].floor() as i64 - 1, x[1].floor() as i64 - 1];
+        for dy in 0..4 {
+            for dx in 0..4 {
+                let (cx, cy) = (lo[0] + dx, lo[1] + dy);
+                if cx >= 0 && cy >= 0 && cx < nx as i64 && cy < ny as i64 {
+                    s.node.push((cy as usize * nx + cx as usize) as u32);
+                    s.weight.push(phi(cx as f64 - x[0]) * phi(cy as f64 - x[1]));
+                }
+            }
+        }
+        s.start.push(s.node.len() as u32);
+    }
+    s
+}
+
+fn ring_markers(d: &Domain, m: usize) -> (Stencils, Vec<[f64; 2]>) {
     // three capsules of m/3 vertices in the reservoir
     let per = (m / 3).max(1);
     let mut pts = Vec::new();
@@ -304,7 +328,7 @@ fn ring_markers(d: &Domain, m: usize) -> (crate::backend::Stencils, Vec<[f64; 2]
             pts.push([cx + r * a.cos(), cy + r * a.sin()]);
         }
     }
-    let st = DeltaKind::Peskin4.stencils(d.nx, d.ny, &pts);
+    let st = peskin4_supports(d.nx, d.ny, &pts);
     let f = pts
         .iter()
         .map(|p| [1e-6 * p[1].sin(), 1e-6 * p[0].cos()])
@@ -413,9 +437,9 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
         });
         if k + 1 == opts.sizes.len() {
             // Coupling round trip on the largest lattice.
-            let words = b.pack(MarkerKind::Stencils, &st, &[], &forces, true);
+            let (_, words) = b.pack(&st, &forces, true);
             let upload_bytes = words.len() * 4;
-            let readback_bytes = 24 * st.len();
+            let readback_bytes = super::markers::probe_bytes(st.len()) as usize;
             let _ = b.coupled_steps(&st, &forces, 1);
             let reps = ((opts.target_s / (t_step * 3.0).max(1e-4)) as u32).clamp(5, 2000);
             let t = Instant::now();

@@ -3,8 +3,8 @@
 //! buffer, bound with an offset), spread, n steps, interpolate, one readback.
 
 use super::device::workgroups;
-use super::markers::probes;
-use super::{GpuBackend, Kernel, MarkerKind};
+use super::markers::{probe_bytes, probes};
+use super::{GpuBackend, Kernel};
 use crate::backend::{Probe, Stencils};
 
 impl GpuBackend {
@@ -18,9 +18,9 @@ impl GpuBackend {
         n: u64,
         probe: &Stencils,
     ) -> Vec<Probe> {
-        let ws = self.pack(MarkerKind::Stencils, spread, &[], forces, true);
-        let wi = self.pack(MarkerKind::Stencils, probe, &[], &[], false);
-        let (n_touched, np) = (ws[2], wi[0] as usize);
+        let (hs, ws) = self.pack(spread, forces, true);
+        let (hi, wi) = self.pack(probe, &[], false);
+        let (n_touched, np) = (hs.n_touched, hi.n_points as usize);
         let align = self
             .device
             .limits()
@@ -30,7 +30,7 @@ impl GpuBackend {
         let mut words = ws;
         words.resize(off_i / 4, 0);
         words.extend_from_slice(&wi);
-        self.upload_markers(&words, 6 * np);
+        self.upload_markers(&words, probe_bytes(np));
         self.set_use_force(true);
         // the interpolation reads the state after the n steps
         let parity = self.cur ^ (n as usize & 1);
@@ -56,7 +56,7 @@ impl GpuBackend {
             self.submit(enc.finish());
             return Vec::new();
         }
-        let bytes = self.read_back(enc, &self.out, (24 * np) as u64);
+        let bytes = self.read_back(enc, &self.out, probe_bytes(np));
         probes(&bytes, np)
     }
 

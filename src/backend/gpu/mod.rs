@@ -33,14 +33,15 @@
 //!   CPU's f32 accumulation order.
 //! - Parameter structs ([`Params`], [`MarkerHeader`]) are defined once in
 //!   [`params`] and mirrored in WGSL; tests check them against naga's reflection.
-//!   The constants both sides use (edge codes, node flags, marker kinds) are
+//!   The constants both sides use (edge codes, node flags, buffer layouts) are
 //!   generated from [`params`] into every kernel's source.
 //!
 //! Files: `device` (device, pipelines, bind groups, a step's dispatches), `geometry`
 //! (the buffers encoded from the plan), `markers` (marker packing, spread and
 //! interpolate), `queue` (transfers and their counts), `coupled` (the coupled step),
-//! [`health`] (the stability reduction); this file holds the backend and its
-//! [`Backend`] implementation.
+//! [`health`] (the stability reduction), `tests` (the per-kernel twin tests, which
+//! run one kernel alone); this file holds the backend and its [`Backend`]
+//! implementation.
 
 pub mod adapter;
 pub mod bench;
@@ -52,12 +53,13 @@ mod markers;
 pub mod params;
 mod queue;
 mod snapshot;
+#[cfg(test)]
+mod tests;
 
 pub use adapter::{
     describe_adapters, list_adapters, select, AdapterSummary, Choice, GpuError, Selection,
 };
-pub use markers::DeltaKind;
-pub use params::{Kernel, MarkerHeader, MarkerKind, Params};
+pub use params::{Kernel, MarkerHeader, Params};
 pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
@@ -325,11 +327,11 @@ impl Backend for GpuBackend {
 
     fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]) {
         assert_eq!(stencils.len(), forces.len(), "one force per stencil point");
-        self.spread_impl(MarkerKind::Stencils, stencils, &[], forces);
+        self.spread_impl(stencils, forces);
     }
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
-        self.interpolate_impl(MarkerKind::Stencils, stencils, &[])
+        self.interpolate_impl(stencils)
     }
 
     fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::run::Breach> {

@@ -1,8 +1,7 @@
 //! Host-device traffic: submits, waits, uploads and readbacks (all counted in
 //! [`QueueStats`]), and raw access to the device buffers (what `save_state` /
-//! `load_state` and the per-kernel tests read and write).
+//! `load_state` and the per-kernel tests, `backend::gpu::tests`, read and write).
 
-use super::params::Kernel;
 use super::GpuBackend;
 use crate::lattice::Q;
 
@@ -127,27 +126,8 @@ impl GpuBackend {
         }
     }
 
-    /// Run one kernel alone on the current state (tests): `StreamCollide` and
-    /// `Boundary` write the other buffer without swapping; see [`GpuBackend::buffer`].
-    #[doc(hidden)]
-    pub fn run_kernel(&mut self, k: Kernel) {
-        let count = match k {
-            Kernel::StreamCollide | Kernel::Fields => self.params.nodes,
-            Kernel::Boundary => self.params.n_bnd,
-            _ => panic!("use the marker API for {k:?}"),
-        };
-        let mut enc = self.encoder();
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
-            self.record_kernel(&mut pass, k, count);
-        }
-        self.submit(enc.finish());
-        self.wait();
-    }
-
-    /// Read a buffer as f32 (tests): "cur", "next", "conv", "force", "out".
-    #[doc(hidden)]
-    pub fn buffer(&self, which: &str) -> Vec<f32> {
+    /// Read a buffer as f32: "cur", "next", "conv", "force", "out".
+    pub(super) fn buffer(&self, which: &str) -> Vec<f32> {
         let (b, n) = match which {
             "cur" => (&self.g[self.cur], Q * self.params.nodes as usize),
             "next" => (&self.g[self.cur ^ 1], Q * self.params.nodes as usize),
@@ -163,40 +143,13 @@ impl GpuBackend {
         bytemuck::cast_slice(&bytes[..4 * n]).to_vec()
     }
 
-    /// Overwrite the current populations and convective history with f32 values
-    /// (tests: random input).
-    #[doc(hidden)]
-    pub fn upload_raw(&mut self, g: &[f32], conv: &[f32]) {
+    /// Overwrite the current populations and convective history with f32 values.
+    pub(super) fn upload_raw(&mut self, g: &[f32], conv: &[f32]) {
         assert_eq!(g.len(), Q * self.params.nodes as usize);
         self.upload(&self.g[self.cur], bytemuck::cast_slice(g));
         if !conv.is_empty() {
             self.upload(&self.conv, bytemuck::cast_slice(conv));
         }
         self.wait();
-    }
-
-    /// Overwrite the whole marker force field `force[2 n + c]` and switch it on (tests).
-    #[doc(hidden)]
-    pub fn upload_force_field(&mut self, f: &[f32]) {
-        assert_eq!(f.len(), 2 * self.params.nodes as usize);
-        self.upload(&self.force, bytemuck::cast_slice(f));
-        self.set_use_force(true);
-        self.wait();
-    }
-
-    /// The boundary node list (index order) the boundary kernel runs over.
-    pub fn boundary_nodes(&self) -> Vec<u32> {
-        let b = self.read_back(
-            self.encoder(),
-            &self.geo,
-            4 * (self.params.off_bnd + self.params.n_bnd) as u64,
-        );
-        let w: &[u32] = bytemuck::cast_slice(&b);
-        w[self.params.off_bnd as usize..].to_vec()
-    }
-
-    /// Number of convective history slots (State::extra has 3 per slot).
-    pub fn conv_slots(&self) -> usize {
-        self.n_conv
     }
 }
