@@ -85,20 +85,20 @@ fn pull(x: i32, y: i32, i: u32) -> Pulled {
 // then the open rules. `update`: write the convective history (the step only).
 fn streamed_tab(k: u32, update: bool) -> Pops {
     let n = geo[P.off_bnd + k];
-    let b = P.off_tab + 19u * k;
-    let own = geo[b + 18u];
+    let b = P.off_tab + PULL_WORDS * k;
+    let own = geo[b + PULL_OWNER];
     var g: Pops;
     var owner: array<i32, 9>;
     var has = vec4<bool>(false, false, false, false);
     for (var i = 0u; i < Q; i++) {
-        let o = (own >> (3u * i)) & 7u;
-        if (o == 0u) {
-            g[i] = src[geo[b + i]] + bitcast<f32>(geo[b + 9u + i]);
+        let o = (own >> (OWNER_BITS * i)) & OWNER_MASK;
+        if (o == OWNER_PULL) {
+            g[i] = src[geo[b + i]] + bitcast<f32>(geo[b + PULL_DELTA + i]);
             owner[i] = -1;
         } else {
             g[i] = 0.0;
-            owner[i] = i32(o) - 1;
-            has[o - 1u] = true;
+            owner[i] = i32(o - OWNER_SIDE);
+            has[o - OWNER_SIDE] = true;
         }
     }
     if (any(has)) {

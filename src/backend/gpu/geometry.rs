@@ -6,11 +6,13 @@
 //! - `off_bnd`: the boundary node list (the plan's boundary nodes, in node order);
 //! - `off_espeed`: per edge node (the plan's edge-table order), the inlet speed (f32 bits);
 //! - `off_cslot`: per edge node, its convective node number or [`NO_SLOT`];
-//! - `off_tab`: per boundary node 19 words: 9 source indices into the population
-//!   buffer, 9 deltas (f32 bits, moving walls), one owner word (3 bits per direction:
-//!   0 the pull gives it, 1 + side the open edge whose rule sets it).
+//! - `off_tab`: per boundary node a row of [`PULL_WORDS`]: `Q` source indices into
+//!   the population buffer, `Q` deltas (f32 bits, moving walls), one owner word
+//!   ([`OWNER_BITS`] per direction: [`owner_code`]).
 
-use super::params::{EdgeCode, Flag, Params, NO_SLOT};
+use super::params::{
+    owner_code, EdgeCode, Flag, Params, NO_SLOT, OWNER_BITS, PULL_DELTA, PULL_OWNER, PULL_WORDS,
+};
 use crate::backend::plan::{Plan, UNKNOWN};
 use crate::domain::Domain;
 use crate::lattice::Q;
@@ -54,23 +56,17 @@ impl Geometry {
         let off_tab = geo.len() as u32;
         for b in &plan.bnodes {
             let owners = b.owners();
-            let mut idx = [0u32; Q];
-            let mut delta = [0u32; Q];
-            let mut own = 0u32;
+            let mut row = [0u32; PULL_WORDS as usize];
             for i in 0..Q {
-                match owners[i] {
-                    Some(side) => own |= (side as u32 + 1) << (3 * i),
-                    None => {
-                        let p = b.pull[i];
-                        debug_assert_ne!(p.at, UNKNOWN, "an unknown without an owner");
-                        idx[i] = p.at as u32;
-                        delta[i] = p.delta.to_bits();
-                    }
+                row[PULL_OWNER as usize] |= owner_code(owners[i]) << (OWNER_BITS * i as u32);
+                if owners[i].is_none() {
+                    let p = b.pull[i];
+                    debug_assert_ne!(p.at, UNKNOWN, "an unknown without an owner");
+                    row[i] = p.at as u32;
+                    row[PULL_DELTA as usize + i] = p.delta.to_bits();
                 }
             }
-            geo.extend_from_slice(&idx);
-            geo.extend_from_slice(&delta);
-            geo.push(own);
+            geo.extend_from_slice(&row);
         }
 
         let mut edge_type = [0u32; 4];
@@ -108,5 +104,73 @@ impl Geometry {
             g0,
             conv0,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::params::{OWNER_MASK, OWNER_PULL, OWNER_SIDE};
+    use super::*;
+    use crate::domain::{EdgeBc, Profile};
+
+    /// The pull table holds one row of `PULL_WORDS` per boundary node, and each row
+    /// decodes (with the layout constants the kernels read it with) to the plan's pull
+    /// sources, deltas and open-edge owners.
+    #[test]
+    fn pull_table_rows_decode_to_the_plan() {
+        let mut d = Domain::new_box(
+            12,
+            9,
+            [
+                EdgeBc::Velocity {
+                    u_max: 0.03,
+                    profile: Profile::Uniform,
+                },
+                EdgeBc::Convective,
+                EdgeBc::Pressure { rho: 0.998 },
+                EdgeBc::MovingWall { speed: 0.02 },
+            ],
+            0.8,
+        );
+        d.solid[4 * 12 + 5] = true;
+        let geo = Geometry::encode(&d);
+        let plan = Plan::<f32>::new(&d);
+        let p = geo.params;
+        assert_eq!(
+            geo.words.len(),
+            (p.off_tab + PULL_WORDS * p.n_bnd) as usize,
+            "the table ends the buffer, one row per boundary node"
+        );
+        let (mut open, mut moving) = (0, 0);
+        for (k, b) in plan.bnodes.iter().enumerate() {
+            let row = &geo.words[(p.off_tab + PULL_WORDS * k as u32) as usize..];
+            let own = row[PULL_OWNER as usize];
+            let owners = b.owners();
+            for i in 0..Q {
+                let o = (own >> (OWNER_BITS * i as u32)) & OWNER_MASK;
+                match owners[i] {
+                    Some(side) => {
+                        assert_eq!(o - OWNER_SIDE, side as u32, "node {} dir {i}", b.node);
+                        open += 1;
+                    }
+                    None => {
+                        assert_eq!(o, OWNER_PULL, "node {} dir {i}", b.node);
+                        assert_eq!(row[i], b.pull[i].at as u32);
+                        let delta = f32::from_bits(row[PULL_DELTA as usize + i]);
+                        assert_eq!(delta.to_bits(), b.pull[i].delta.to_bits());
+                        moving += (delta != 0.0) as usize;
+                    }
+                }
+            }
+            assert_eq!(
+                own >> (OWNER_BITS * Q as u32),
+                0,
+                "bits beyond the directions"
+            );
+        }
+        assert!(
+            open > 0 && moving > 0,
+            "the scene has open edges and a moving wall"
+        );
     }
 }
