@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One-shot GPU check for a machine with a real GPU (or lavapipe): builds, runs the
-# kernel-vs-CPU comparison tests and the whole-run tests with CI=1 (so a missing
+# kernel-vs-CPU comparison tests (backend::twins), the GPU unit tests and the whole-run tests with CI=1 (so a missing
 # adapter FAILS instead of skipping), then the GPU benchmark (incl. 1500 x 500), the
 # capsule overhead and a short run of the paper's l/d = 5, r/d = 0.75 scene at l = 500,
 # and prints a table ready for BENCHMARKS.md.
@@ -31,7 +31,8 @@ run_tests() { # name, cargo test args...
 }
 if [ "${SKIP_TESTS:-0}" != 1 ]; then
 echo "== tests"
-run_tests kernels --lib backend::gpu
+run_tests kernels --lib backend::twins
+run_tests gpu_units --lib backend::gpu
 run_tests adapters --test gpu_kernels
 run_tests scenes --test gpu_scenes
 run_tests resume --test resume

@@ -1,7 +1,7 @@
 //! Adapter selection: `auto` takes the GPU exactly when a hardware Vulkan GPU exists
 //! and never a software adapter or the GL fallback; `gpu` takes Vulkan (lavapipe
 //! here) or, outside CI, fails with a reason. (The kernels against their CPU twins,
-//! one kernel at a time: `backend::gpu::tests`.)
+//! one kernel at a time: `backend::twins`.)
 
 #[path = "support/gpu.rs"]
 mod support;

@@ -1,13 +1,14 @@
 //! Whole runs: a small box (lid-driven cavity) and a small channel-to-expansion (solid
 //! step, walls, parabolic velocity inlet, convective outlet, markers spreading a force)
 //! after 2000 steps on the GPU: fields within 1e-4 relative of the CPU f32 backend;
-//! the difference to CPU f64 is printed. States move between backends.
+//! the difference to CPU f64 is printed. States move between backends. (That the
+//! comparison catches a perturbed kernel over a run: `backend::twins::perturbed`.)
 
 #[path = "support/gpu.rs"]
 mod support;
 
 use capflow::backend::cpu::CpuBackend;
-use capflow::backend::gpu::{GpuBackend, GpuOptions, Kernel};
+use capflow::backend::gpu::{GpuBackend, GpuOptions};
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Fields};
 use capflow::ib::{build_stencils, TransferKernel};
@@ -159,36 +160,8 @@ fn expansion_with_markers_matches_cpu_after_2000_steps() {
 fn fused_step_matches_cpu_after_2000_steps() {
     let Some(a) = adapter("fused") else { return };
     let d = expansion(96, 40, 16, 30, 0.05, 0.8);
-    let opts = GpuOptions {
-        fused_step: true,
-        ..Default::default()
-    };
+    let opts = GpuOptions { fused_step: true };
     run_compare("expansion (fused step)", &d, true, &a, opts).unwrap();
-}
-
-/// The whole-run comparison can fail too: the same perturbed weight as the kernel test.
-#[test]
-fn perturbed_kernel_is_caught_over_a_run() {
-    let Some(a) = adapter("perturbed_run") else {
-        return;
-    };
-    let d = expansion(96, 40, 16, 30, 0.05, 0.8);
-    let w36 = format!("{:.9e}", 1.0f64 / 36.0);
-    let bad = format!("{:.9e}", (1.0f64 / 36.0) * (1.0 + 1e-5));
-    let opts = GpuOptions {
-        shader_patch: Some(Box::new(move |k, src: String| {
-            if k == Kernel::StreamCollide {
-                src.replacen(&w36, &bad, 1)
-            } else {
-                src
-            }
-        })),
-        ..Default::default()
-    };
-    match run_compare("perturbed expansion", &d, false, &a, opts) {
-        Ok(m) => panic!("perturbed run NOT caught (max rel {m:e})"),
-        Err(e) => eprintln!("perturbed run caught as expected: {e}"),
-    }
 }
 
 /// A state saved by the CPU f64 backend continues on the GPU like on the CPU, and back.

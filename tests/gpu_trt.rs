@@ -1,7 +1,8 @@
 //! The NO_FORCE specialisation of the GPU stepping pipelines: a fluid-only scene (BGK
 //! and TRT) steps through the pipelines without force reads or Guo term, matching the
 //! CPU path, and a marker force or body force switches them off. (The TRT kernels
-//! against their CPU twins, one kernel at a time: `backend::gpu::tests::trt`.) Skips
+//! against their CPU twins, one kernel at a time: `backend::twins::trt`; a broken
+//! NO_FORCE branch caught by the same comparison: `backend::twins::perturbed`.) Skips
 //! (with a reason) where no adapter exists; fails instead under CI.
 
 #[path = "support/gpu.rs"]
@@ -67,24 +68,4 @@ fn fluid_only_scene_steps_without_force_reads_and_matches_cpu() {
     d.body_force = [1e-6, 0.0];
     let gpu = GpuBackend::with_options(&d, &a, GpuOptions::default()).unwrap();
     assert!(gpu.step_uses_force());
-    // the no-force pipelines are the ones that run: breaking only their NO_FORCE branch
-    // (a force appears where none should) is caught by the same comparison
-    let d = fluid_only();
-    let needle = "if (NO_FORCE) {\n        return vec2<f32>(0.0, 0.0);";
-    let opts = GpuOptions {
-        shader_patch: Some(Box::new(move |_k, src: String| {
-            assert!(src.contains(needle), "NO_FORCE branch text not found");
-            src.replacen(
-                needle,
-                "if (NO_FORCE) {\n        return vec2<f32>(1e-4, 0.0);",
-                1,
-            )
-        })),
-        ..Default::default()
-    };
-    let mut gpu = GpuBackend::with_options(&d, &a, opts).unwrap();
-    assert!(
-        gpu_vs_cpu(&mut gpu, &d, 40).is_err(),
-        "a broken NO_FORCE branch was not caught: the no-force pipelines did not run"
-    );
 }

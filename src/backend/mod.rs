@@ -2,6 +2,8 @@
 //! f32 or f64) and `gpu` (wgpu compute shaders, f32). The driver in `run` only talks to
 //! [`Backend`], so both feed the same output code. Both run the same resolved problem,
 //! [`plan::Plan`]: the CPU steps it directly, the GPU encodes its buffers from it.
+//! Neither backend imports the other; `twins` (tests only) compares them kernel by
+//! kernel.
 
 use crate::domain::{Domain, Fields};
 use serde::{Deserialize, Serialize};
@@ -9,6 +11,8 @@ use serde::{Deserialize, Serialize};
 pub mod cpu;
 pub mod gpu;
 pub mod plan;
+#[cfg(test)]
+mod twins;
 
 /// Which backend to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]

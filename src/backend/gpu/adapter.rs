@@ -39,7 +39,7 @@ pub struct AdapterSummary {
 
 impl AdapterSummary {
     /// Summary of a wgpu adapter.
-    pub fn of(adapter: &wgpu::Adapter) -> Self {
+    pub(crate) fn of(adapter: &wgpu::Adapter) -> Self {
         let info = adapter.get_info();
         let l = adapter.limits();
         Self {
@@ -131,30 +131,22 @@ fn is_hardware(info: &wgpu::AdapterInfo) -> bool {
 
 /// A wgpu instance restricted to the given APIs (environment overrides ignored, so the
 /// choice is ours).
-pub fn instance(backends: wgpu::Backends) -> wgpu::Instance {
+pub(crate) fn instance(backends: wgpu::Backends) -> wgpu::Instance {
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
     desc.backends = backends;
     wgpu::Instance::new(desc)
 }
 
-/// Vulkan adapters, best first: discrete, integrated, virtual, other, software (Cpu).
-pub fn vulkan_adapters() -> Vec<wgpu::Adapter> {
-    let inst = instance(wgpu::Backends::VULKAN);
-    let mut v = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::VULKAN));
-    v.sort_by_key(|a| rank(&a.get_info()));
-    v
-}
-
 /// The APIs the GPU backend runs on: Vulkan, Metal (macOS), DX12 (Windows); each is
 /// compiled in only on its platforms, so this is Vulkan alone on Linux.
-pub const COMPUTE_BACKENDS: wgpu::Backends = wgpu::Backends::VULKAN
+pub(crate) const COMPUTE_BACKENDS: wgpu::Backends = wgpu::Backends::VULKAN
     .union(wgpu::Backends::METAL)
     .union(wgpu::Backends::DX12);
 
-/// Adapters of [`COMPUTE_BACKENDS`], best first: by device type as
-/// [`vulkan_adapters`], then the platform's own API (Metal, then Vulkan, then DX12; a
+/// Adapters of [`COMPUTE_BACKENDS`], best first: by device type (discrete,
+/// integrated, virtual, other, software), then the platform's own API (Metal, then Vulkan, then DX12; a
 /// Windows GPU is listed by both Vulkan and DX12).
-pub fn compute_adapters() -> Vec<wgpu::Adapter> {
+pub(crate) fn compute_adapters() -> Vec<wgpu::Adapter> {
     let inst = instance(COMPUTE_BACKENDS);
     let mut v = pollster::block_on(inst.enumerate_adapters(COMPUTE_BACKENDS));
     let api = |b: wgpu::Backend| match b {

@@ -142,7 +142,7 @@ pub const BYTES_PER_NODE: f64 = (9 * 4 * 2 + 4) as f64;
 
 /// A paper-like expansion (l/d = 2.5, L_c = 5 d capped at a third of the length) of
 /// the given size: velocity inlet, convective outlet, walls.
-pub fn bench_domain(nx: usize, ny: usize) -> Domain {
+pub(crate) fn bench_domain(nx: usize, ny: usize) -> Domain {
     let mut dom = Domain::new_box(
         nx,
         ny,
@@ -355,6 +355,8 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
         let mut b = GpuBackend::new(&d, adapter)?;
         let (steps, t_step, q) = time_steps(&mut b, opts.target_s);
         let t_fused = {
+            // the test build's GpuOptions has one more field (shader_patch)
+            #[cfg_attr(not(test), allow(clippy::needless_update))]
             let mut f = GpuBackend::with_options(
                 &d,
                 adapter,

@@ -154,7 +154,8 @@ fn step_constants(domain: &Domain) -> Vec<(&'static str, f64)> {
 }
 
 impl Pipelines {
-    /// Compile every kernel for `domain` (`opts.shader_patch` rewrites the sources).
+    /// Compile every kernel for `domain` (under `cfg(test)`, `opts.shader_patch` rewrites
+    /// the sources).
     pub(super) fn build(
         device: &wgpu::Device,
         layout: &wgpu::BindGroupLayout,
@@ -177,10 +178,12 @@ impl Pipelines {
         nf_consts.push(("NO_FORCE", 1.0));
         let want_nf = domain.body_force == [0.0; 2];
         for k in Kernel::ALL {
-            let mut src = params::shader_source(k);
-            if let Some(p) = &opts.shader_patch {
-                src = p(k, src);
-            }
+            let src = params::shader_source(k);
+            #[cfg(test)]
+            let src = match &opts.shader_patch {
+                Some(p) => p(k, src),
+                None => src,
+            };
             let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(k.name()),
                 source: wgpu::ShaderSource::Wgsl(src.into()),

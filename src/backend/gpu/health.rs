@@ -14,15 +14,15 @@ use crate::run::Breach;
 /// Uniform of `health.wgsl` (WGSL `HealthParams`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct HealthParams {
+pub(crate) struct HealthParams {
     /// Lattice nodes.
-    pub nodes: u32,
+    pub(crate) nodes: u32,
     /// First node index to consider.
-    pub start: u32,
+    pub(crate) start: u32,
     /// Largest f32 not above the density band.
-    pub band: f32,
+    pub(crate) band: f32,
     /// Flag `ux^2 + uy^2` above this (f32, slightly below the Mach limit's).
-    pub u2max: f32,
+    pub(crate) u2max: f32,
 }
 
 /// Relative margin of the f32 Mach pre-test below the f64 limit (f32 rounding of
@@ -30,12 +30,12 @@ pub struct HealthParams {
 const MACH_MARGIN: f64 = 1e-5;
 
 /// The WGSL source of the reduction.
-pub fn shader_source() -> &'static str {
+pub(crate) fn shader_source() -> &'static str {
     include_str!("../../../shaders/health.wgsl")
 }
 
 /// The largest f32 not above `b` (so that `(x as f64) > b` iff `x > below(b)` for f32 x).
-pub fn f32_at_most(b: f64) -> f32 {
+pub(crate) fn f32_at_most(b: f64) -> f32 {
     if b.is_nan() {
         return f32::NAN;
     }
@@ -48,7 +48,7 @@ pub fn f32_at_most(b: f64) -> f32 {
 }
 
 /// The f32 bound on `ux^2 + uy^2` for a Mach limit (infinite for none).
-pub fn u2_bound(max_mach: f64) -> f32 {
+pub(crate) fn u2_bound(max_mach: f64) -> f32 {
     let u = max_mach * crate::lattice::CS2.sqrt();
     let u2 = u * u * (1.0 - MACH_MARGIN);
     if u2.is_finite() {
@@ -60,7 +60,7 @@ pub fn u2_bound(max_mach: f64) -> f32 {
 
 /// Pipeline and buffers of the reduction (its own bind group layout: uniform, the
 /// fields output, the result word).
-pub struct Health {
+pub(crate) struct Health {
     pipeline: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
     params: wgpu::Buffer,
@@ -71,7 +71,7 @@ pub struct Health {
 
 impl Health {
     /// Build the pipeline; `out` is the backend's output buffer (fields land there).
-    pub fn new(device: &wgpu::Device, out: &wgpu::Buffer) -> Health {
+    pub(crate) fn new(device: &wgpu::Device, out: &wgpu::Buffer) -> Health {
         let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
@@ -159,7 +159,7 @@ impl Health {
     }
 
     /// Point the reduction at a new output buffer.
-    pub fn rebind(&mut self, device: &wgpu::Device, out: &wgpu::Buffer) {
+    pub(crate) fn rebind(&mut self, device: &wgpu::Device, out: &wgpu::Buffer) {
         self.bind = Self::bind_for(device, &self.layout, &self.params, &self.result, out);
     }
 }

@@ -11,7 +11,7 @@
 //!   the same collision), `fields` (output steps only: a lean bulk entry plus a
 //!   boundary-list entry), `spread` and `interpolate` (markers).
 //! - **A step** is two dispatches (bulk, then boundary list) in a compute pass that
-//!   holds [`STEPS_PER_SUBMIT`] steps; at most [`MAX_IN_FLIGHT`] submits are in
+//!   holds `STEPS_PER_SUBMIT` steps; at most `MAX_IN_FLIGHT` submits are in
 //!   flight. `GpuOptions::fused_step` runs it as one dispatch instead (bulk and
 //!   boundary workgroups side by side, no barrier between them); the benchmark
 //!   measures both (the ratio: BENCHMARKS.md, "The fused GPU step").
@@ -23,7 +23,7 @@
 //!   stencils in one submission (both marker packs in one upload, the interpolation's
 //!   at an aligned offset) and one readback: 1 submission and 1 wait per coupled step
 //!   (the separate calls take 3-4 and 2-3).
-//! - **The stability check** ([`Backend::health`], [`health`]): a reduction over the
+//! - **The stability check** ([`Backend::health`], `health`): a reduction over the
 //!   fields on the device with its own small bind group; 4 bytes come back instead of
 //!   the fields.
 //! - [`GpuBackend::queue_stats`] counts submissions, waits and bytes each way.
@@ -31,7 +31,7 @@
 //!   summed in marker order from a CPU-built inverse map (see `shaders/spread.wgsl`
 //!   for why not fixed-point atomics). Same input, same bits; bit-identical to the
 //!   CPU's f32 accumulation order.
-//! - Parameter structs ([`Params`], [`MarkerHeader`]) are defined once in
+//! - Parameter structs (`Params`, `MarkerHeader`) are defined once in
 //!   [`params`] and mirrored in WGSL; tests check them against naga's reflection.
 //!   The constants both sides use (edge codes, node flags, buffer layouts) are
 //!   generated from [`params`] into every kernel's source.
@@ -39,27 +39,28 @@
 //! Files: `device` (device, pipelines, bind groups, a step's dispatches), `geometry`
 //! (the buffers encoded from the plan), `markers` (marker packing, spread and
 //! interpolate), `queue` (transfers and their counts), `coupled` (the coupled step),
-//! [`health`] (the stability reduction), `tests` (the per-kernel twin tests, which
-//! run one kernel alone); this file holds the backend and its [`Backend`]
-//! implementation.
+//! `health` (the stability reduction), `test_hooks` (`cfg(test)` only: run one kernel
+//! alone, read any buffer, for the per-kernel twin tests in `backend::twins`); this
+//! file holds the backend and its [`Backend`] implementation.
 
 pub mod adapter;
 pub mod bench;
 mod coupled;
 mod device;
 mod geometry;
-pub mod health;
+mod health;
 mod markers;
 pub mod params;
 mod queue;
 mod snapshot;
 #[cfg(test)]
-mod tests;
+mod test_hooks;
 
 pub use adapter::{
     describe_adapters, list_adapters, select, AdapterSummary, Choice, GpuError, Selection,
 };
-pub use params::{Kernel, MarkerHeader, Params};
+pub use params::Kernel;
+use params::Params;
 pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
@@ -70,16 +71,18 @@ use device::storage;
 use wgpu::util::DeviceExt;
 
 /// Steps encoded per submit: lavapipe gets slow with encoders of hundreds of passes.
-pub const STEPS_PER_SUBMIT: u64 = 32;
+pub(crate) const STEPS_PER_SUBMIT: u64 = 32;
 /// Submits of `step` allowed in flight before the host waits for the oldest.
-pub const MAX_IN_FLIGHT: usize = 3;
+pub(crate) const MAX_IN_FLIGHT: usize = 3;
 
-/// Construction options (tests use `shader_patch` to build perturbed kernels).
+/// Construction options.
 #[derive(Default)]
 pub struct GpuOptions {
-    /// Rewrites a kernel's full WGSL source before compilation (test-only use).
+    /// Rewrites a kernel's full WGSL source before compilation: the in-crate tests
+    /// build perturbed kernels with it to show their comparisons can fail.
+    #[cfg(test)]
     #[allow(clippy::type_complexity)]
-    pub shader_patch: Option<Box<dyn Fn(Kernel, String) -> String>>,
+    pub(crate) shader_patch: Option<Box<dyn Fn(Kernel, String) -> String>>,
     /// Run a step as one dispatch (entry `fused` of stream_collide.wgsl: bulk and
     /// boundary workgroups side by side) instead of two (bulk, then boundary).
     pub fused_step: bool,
@@ -104,7 +107,7 @@ pub struct GpuBackend {
     pub(crate) bind: [wgpu::BindGroup; 2],
     pub(crate) cur: usize,
     steps: u64,
-    n_conv: usize,
+    pub(crate) n_conv: usize,
     pub(crate) prev_touched: Vec<u32>,
     in_flight: std::collections::VecDeque<wgpu::SubmissionIndex>,
     staging: std::cell::RefCell<Option<wgpu::Buffer>>,
@@ -113,8 +116,7 @@ pub struct GpuBackend {
 }
 
 impl GpuBackend {
-    /// A GPU backend for `domain` on `adapter` (from [`select`] or
-    /// [`adapter::vulkan_adapters`]).
+    /// A GPU backend for `domain` on `adapter` (from [`select`]).
     pub fn new(domain: &Domain, adapter: &wgpu::Adapter) -> Result<Self, GpuError> {
         Self::with_options(domain, adapter, GpuOptions::default())
     }
@@ -195,11 +197,6 @@ impl GpuBackend {
             health,
             stats: Default::default(),
         })
-    }
-
-    /// The adapter this backend runs on.
-    pub fn adapter(&self) -> &AdapterSummary {
-        &self.summary
     }
 
     /// Rebuild the bind groups after a buffer was replaced (grown).

@@ -1,6 +1,6 @@
 //! Host-device traffic: submits, waits, uploads and readbacks (all counted in
 //! [`QueueStats`]), and raw access to the device buffers (what `save_state` /
-//! `load_state` and the per-kernel tests, `backend::gpu::tests`, read and write).
+//! `load_state` and the per-kernel tests, `backend::twins`, read and write).
 
 use super::GpuBackend;
 use crate::lattice::Q;
@@ -127,7 +127,7 @@ impl GpuBackend {
     }
 
     /// Read a buffer as f32: "cur", "next", "conv", "force", "out".
-    pub(super) fn buffer(&self, which: &str) -> Vec<f32> {
+    pub(crate) fn buffer(&self, which: &str) -> Vec<f32> {
         let (b, n) = match which {
             "cur" => (&self.g[self.cur], Q * self.params.nodes as usize),
             "next" => (&self.g[self.cur ^ 1], Q * self.params.nodes as usize),
@@ -144,7 +144,7 @@ impl GpuBackend {
     }
 
     /// Overwrite the current populations and convective history with f32 values.
-    pub(super) fn upload_raw(&mut self, g: &[f32], conv: &[f32]) {
+    pub(crate) fn upload_raw(&mut self, g: &[f32], conv: &[f32]) {
         assert_eq!(g.len(), Q * self.params.nodes as usize);
         self.upload(&self.g[self.cur], bytemuck::cast_slice(g));
         if !conv.is_empty() {
