@@ -1,7 +1,7 @@
 //! Parameter structs shared with WGSL (defined once here, mirrored by `struct Params`
 //! and `struct MarkerHeader` in `shaders/common.wgsl`; a test checks size and offsets
 //! against naga's reflection) and the assembly of each kernel's source:
-//! `lattice::wgsl_prelude()` + [`wgsl_constants`] + the shared files it needs
+//! `lattice::wgsl_prelude()` + `wgsl_constants` + the shared files it needs
 //! (`shaders/common.wgsl`, `cell.wgsl`, ...; [`shader_source`]) + the kernel file.
 
 use crate::domain::{EdgeBc, Side};
