@@ -23,6 +23,9 @@ pub struct EffectRow {
     pub ms: f64,
     /// Ratio to the bare fused kernel.
     pub ratio: f64,
+    /// Fluid node updates per microsecond (the bare kernel's box has more fluid nodes
+    /// than the scene: this column compares cost per node).
+    pub mlups: f64,
 }
 
 /// The effect rows of one backend.
@@ -49,9 +52,17 @@ impl std::fmt::Display for Effects {
             "effects ({}, {} x {}, median of {} rounds of {} steps):",
             self.backend, self.nx, self.ny, self.rounds, self.steps
         )?;
-        writeln!(f, "{:<44} {:>10} {:>8}", "", "ms/step", "ratio")?;
+        writeln!(
+            f,
+            "{:<44} {:>10} {:>8} {:>8}",
+            "", "ms/step", "ratio", "MLUPs"
+        )?;
         for r in &self.rows {
-            writeln!(f, "{:<44} {:>10.3} {:>7.3}x", r.name, r.ms, r.ratio)?;
+            writeln!(
+                f,
+                "{:<44} {:>10.3} {:>7.3}x {:>8.1}",
+                r.name, r.ms, r.ratio, r.mlups
+            )?;
         }
         Ok(())
     }
@@ -192,6 +203,7 @@ pub fn effects(res: &Resolved, gpu: bool, threads: usize, steps: u64) -> anyhow:
                 name: c.name.into(),
                 ms: *m,
                 ratio: m / ms[0],
+                mlups: c.backend.domain().fluid_nodes() as f64 / (m * 1e3),
             })
             .collect(),
     })

@@ -4,9 +4,9 @@
 //! Solid stencil nodes contribute zero. Only the stencil nodes are visited.
 
 use super::boundary::Forcing;
-use super::fields::{moments, streamed};
+use super::fields::{moments, streamed, Stored};
+use super::layout::Layout;
 use super::plan::Plan;
-use super::stream_collide::offsets;
 use crate::backend::{Probe, Stencils};
 use crate::lattice::{equilibrium_shifted, Real, E, Q};
 
@@ -73,8 +73,15 @@ pub fn interpolate_with<R: Real>(
 ) -> Vec<Probe> {
     let nodes = distinct_nodes(stencils, map, is_solid.len());
     let mut values = vec![None; nodes.len()];
-    node_values(
+    let layout = Layout::whole(plan.nx, plan.ny);
+    let st = Stored {
         plan,
+        layout: &layout,
+        bnodes: &plan.bnodes,
+        stride: plan.stride,
+    };
+    node_values(
+        &st,
         is_solid,
         src,
         conv_prev,
@@ -111,11 +118,12 @@ pub fn distinct_nodes(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
 }
 
 /// The probe of each node of `nodes` (None: solid) into `out` (same length): the part
-/// that can run on several threads, each on its own slice. Bulk nodes pull with the
-/// plan's fixed offsets; boundary nodes go through [`streamed`] (same values).
+/// that can run on several threads, each on its own slice, buffers stored as `st`
+/// says. Bulk nodes pull from their neighbours; boundary nodes go through [`streamed`]
+/// (same values).
 #[allow(clippy::too_many_arguments)]
 pub fn node_values<R: Real>(
-    plan: &Plan<R>,
+    st: &Stored<R>,
     is_solid: &[bool],
     src: &[R],
     conv_prev: &[R],
@@ -124,8 +132,7 @@ pub fn node_values<R: Real>(
     nodes: &[u32],
     out: &mut [Option<Probe>],
 ) {
-    let off = offsets(plan.nx);
-    let stride = plan.stride;
+    let (plan, stride, nx) = (st.plan, st.stride, st.plan.nx);
     for (o, &n) in out.iter_mut().zip(nodes) {
         let n = n as usize;
         if is_solid[n] {
@@ -133,7 +140,7 @@ pub fn node_values<R: Real>(
             continue;
         }
         let g = if plan.is_bnode[n] {
-            match streamed(plan, is_solid, src, conv_prev, forcing, n) {
+            match streamed(st, is_solid, src, conv_prev, forcing, n) {
                 Some(g) => g,
                 None => {
                     *o = None;
@@ -141,9 +148,11 @@ pub fn node_values<R: Real>(
                 }
             }
         } else {
-            std::array::from_fn(|i| src[(i * stride + n).wrapping_sub(off[i])].to_f64())
+            let y = n / nx;
+            std::array::from_fn(|i| src[i * stride + st.layout.neighbour(n, y, i)].to_f64())
         };
-        *o = Some(node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau));
+        let f = forcing.at(st.layout.at(n)).map(|v| v.to_f64());
+        *o = Some(node_probe(&g, f, tau));
     }
 }
 

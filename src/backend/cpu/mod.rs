@@ -1,7 +1,8 @@
 //! The CPU backend: the reference implementation of docs/KERNELS.md, generic over f32
 //! and f64, multithreaded over a persistent pool, one file per kernel:
 //! [`stream_collide`] (fused bulk pull + BGK/Guo over row spans), [`boundary`] (edge and
-//! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`] over the neutral
+//! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`], with the storage
+//! order of [`layout`], over the neutral
 //! [`crate::backend::plan::Plan`] (the nodes classified once, shared with the GPU
 //! backend); [`pool`] holds the threads, [`bench`](mod@bench) measures MLUPs.
 //!
@@ -26,9 +27,10 @@
 //!   top; Zou-He reads not-yet-set unknowns of a later edge as 0 (f = w);
 //! - an open-edge node whose inner neighbour is solid uses `src_i(x)` for the inner
 //!   pull;
-//! - buffers inside the backend are padded (`plan.stride` >= nodes, planes 64-byte
-//!   aligned); [`Backend::save_state`] and the pure kernels with `Plan::new` use the
-//!   canonical `g[i * nodes + n]`;
+//! - buffers inside the backend keep each row from its first to its last fluid node,
+//!   rows back to back ([`layout`]; the marker force field in the same order), planes
+//!   padded to 64-byte boundaries; [`Backend::save_state`] and the pure kernels with
+//!   `Plan::new` use the canonical `g[i * nodes + n]`;
 //! - the bulk writes with streaming stores when both buffers exceed
 //!   [`NT_THRESHOLD_BYTES`] (measured on the 2-vCPU machine, quiet, 2026-12-15: at
 //!   1500 x 500 they lose, f64 (108 MB) 207-233 against 241-283 MLUPs with plain
@@ -48,6 +50,7 @@ pub mod bench;
 pub mod boundary;
 pub mod fields;
 pub mod interpolate;
+pub mod layout;
 pub mod pool;
 pub mod spread;
 pub mod stream_collide;
@@ -59,6 +62,8 @@ use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, Fields};
 use crate::lattice::{Real, OPP, Q};
 use boundary::{boundary_raw, Forcing};
+use fields::Stored;
+use layout::Layout;
 use plan::{BNode, Part, Plan, Span};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
 use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
@@ -161,6 +166,17 @@ impl<R: Real> AlignedBuf<R> {
     }
 }
 
+/// Copy the canonical populations `canon[i * nodes + n]` of every stored node into
+/// `buf[i * stride + s(n)]`.
+fn scatter<R: Real>(lay: &Layout, stride: usize, canon: &[R], buf: &mut [R]) {
+    let nodes = canon.len() / Q;
+    for n in (0..nodes).filter(|&n| lay.stored(n)) {
+        for i in 0..Q {
+            buf[i * stride + lay.at(n)] = canon[i * nodes + n];
+        }
+    }
+}
+
 /// Plane stride of the backend's buffers: nodes rounded up to 16 (every plane starts
 /// on a cache line), nudged off multiples of 4 KiB (cache-set aliasing of the planes).
 fn padded_stride(nodes: usize, size: usize) -> usize {
@@ -195,16 +211,24 @@ fn want_huge_pages() -> bool {
 /// Working set (both population buffers) above which the bulk uses streaming stores.
 pub const NT_THRESHOLD_BYTES: usize = 192 << 20;
 
-/// One row band of a step's work: bulk spans (a range of `plan.spans`), wall spans,
-/// and the boundary nodes left for the per-node pass.
+/// A run of nodes of one row the bulk kernel steps: storage span, per-direction pull
+/// offsets in storage, and the lattice row (for its force flag).
+struct Run {
+    span: Span,
+    off: [usize; Q],
+    row: usize,
+}
+
+/// One row band of a step's work: its bulk spans, then its wall spans, as runs, and
+/// the boundary nodes left for the per-node pass (storage indices).
+///
+/// Wall spans are runs of boundary nodes of one row that only pull from in-lattice
+/// neighbours or bounce back off a wall or solid (no open edge, no moving wall, no
+/// periodic wrap), each direction the same way along the run: the bulk kernel runs them
+/// with per-direction offsets, a bounce direction reading plane `OPP[i]` of the node
+/// itself. The loads and the collision are those of `boundary` (same bits).
 struct Chunk<R> {
-    spans: std::ops::Range<usize>,
-    /// Runs of boundary nodes of one row that only pull from in-lattice neighbours or
-    /// bounce back off a wall or solid (no open edge, no moving wall, no periodic
-    /// wrap), each direction the same way along the run: the bulk kernel runs them with
-    /// per-direction offsets, a bounce direction reading plane `OPP[i]` of the node
-    /// itself. The loads and the collision are those of `boundary` (same bits).
-    walls: Vec<(Span, [usize; Q])>,
+    runs: Vec<Run>,
     bnodes: Vec<BNode<R>>,
 }
 
@@ -237,17 +261,39 @@ fn wall_offsets<R: Real>(b: &BNode<R>, stride: usize, off: &[usize; Q]) -> Optio
     Some(o)
 }
 
-/// The plan's row bands ([`Plan::partition`]) with their wall spans split off.
-fn chunks_of<R: Real>(plan: &Plan<R>, parts: usize) -> Vec<Chunk<R>> {
+/// The plan's row bands ([`Plan::partition`]) with their wall spans split off, in the
+/// storage of `st`.
+fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> {
+    let (plan, lay, stride) = (st.plan, st.layout, st.stride);
     let off = offsets(plan.nx);
-    let stride = plan.stride;
+    let nx = plan.nx;
+    let run = |start: usize, len: usize, o: Option<&[usize; Q]>| {
+        // plain pulls move with the layout, bounces stay within the node's planes
+        Run {
+            span: Span {
+                start: lay.at(start),
+                len,
+            },
+            off: std::array::from_fn(|i| match o {
+                Some(o) if o[i] != off[i] => (i * stride).wrapping_sub(OPP[i] * stride),
+                _ => lay.pull_offset(start, i),
+            }),
+            row: start / nx,
+        }
+    };
     plan.partition(parts)
         .into_iter()
         .map(|p: Part| {
             let bn = &plan.bnodes[p.bnodes.clone()];
-            let sig: Vec<Option<[usize; Q]>> =
-                bn.iter().map(|b| wall_offsets(b, stride, &off)).collect();
-            let (mut walls, mut rest) = (Vec::new(), Vec::new());
+            let sig: Vec<Option<[usize; Q]>> = bn
+                .iter()
+                .map(|b| wall_offsets(b, plan.stride, &off))
+                .collect();
+            let mut runs: Vec<Run> = plan.spans[p.spans.clone()]
+                .iter()
+                .map(|sp| run(sp.start, sp.len, None))
+                .collect();
+            let mut rest = Vec::new();
             let mut a = 0;
             while a < bn.len() {
                 let mut b = a + 1;
@@ -259,23 +305,16 @@ fn chunks_of<R: Real>(plan: &Plan<R>, parts: usize) -> Vec<Chunk<R>> {
                 {
                     b += 1;
                 }
+                let k0 = p.bnodes.start + a;
                 match sig[a] {
-                    Some(o) if b - a >= MIN_WALL_SPAN => walls.push((
-                        Span {
-                            start: bn[a].node,
-                            len: b - a,
-                        },
-                        o,
-                    )),
-                    _ => rest.extend_from_slice(&bn[a..b]),
+                    Some(o) if b - a >= MIN_WALL_SPAN => {
+                        runs.push(run(bn[a].node, b - a, Some(&o)))
+                    }
+                    _ => rest.extend_from_slice(&st.bnodes[k0..k0 + b - a]),
                 }
                 a = b;
             }
-            Chunk {
-                spans: p.spans,
-                walls,
-                bnodes: rest,
-            }
+            Chunk { runs, bnodes: rest }
         })
         .collect()
 }
@@ -283,7 +322,14 @@ fn chunks_of<R: Real>(plan: &Plan<R>, parts: usize) -> Vec<Chunk<R>> {
 /// The multithreaded CPU fluid solver.
 pub struct CpuBackend<R: Real> {
     domain: Domain,
+    /// Node classification (lattice indices, canonical stride).
     plan: Plan<R>,
+    /// Where each node's populations are kept ([`layout`]).
+    layout: Layout,
+    /// `plan.bnodes` remapped to the storage of `layout`.
+    stored_bnodes: Vec<BNode<R>>,
+    /// Plane stride of the buffers: stored nodes rounded up ([`padded_stride`]).
+    stride: usize,
     parts: Vec<Chunk<R>>,
     /// Finer row bands for a step with a side job ([`CpuBackend::step_with`]): the
     /// thread that comes back from it late then finds chunks small enough to even
@@ -296,14 +342,16 @@ pub struct CpuBackend<R: Real> {
     kern_field: SpanFn<R>,
     /// TRT constants and span kernels (base, field) when the domain asks for TRT.
     trt: Option<TrtKernels<R>>,
-    /// Population buffers `g[i * plan.stride + n]`; `cur` holds the state.
+    /// Population buffers `g[i * stride + s(n)]` (`s`: the layout); `cur` holds the
+    /// state.
     buf: [AlignedBuf<R>; 2],
     /// Streaming stores in the bulk.
     nt: bool,
     /// conv_prev, double-buffered like the populations (read one, write the other).
     conv: [Vec<R>; 2],
     cur: usize,
-    /// Marker force field `force[2 n + c]`, allocated on the first spread.
+    /// Marker force field `force[2 s(n) + c]` (storage order), allocated on the first
+    /// spread.
     force: Option<Vec<R>>,
     /// Rows that hold a non-zero marker force (their spans use the field kernel).
     force_rows: Vec<bool>,
@@ -321,9 +369,26 @@ impl<R: Real> CpuBackend<R> {
     /// Build the backend for `domain` on `threads` threads (0: one per core), at the
     /// domain's initial state (equilibrium of `init_drho` / `init_u`, else rest).
     pub fn new(domain: &Domain, threads: usize) -> Self {
+        Self::with_layout(domain, threads, Layout::from_env(domain))
+    }
+
+    /// [`CpuBackend::new`] with populations stored in `layout` (a [`Layout`] of
+    /// `domain`: compact or whole rows; the results are the same bits).
+    pub fn with_layout(domain: &Domain, threads: usize, layout: Layout) -> Self {
         let nodes = domain.nx * domain.ny;
-        let stride = padded_stride(nodes, std::mem::size_of::<R>());
-        let plan = Plan::<R>::with_stride(domain, stride);
+        let plan = Plan::<R>::new(domain);
+        let stride = padded_stride(layout.nodes(), std::mem::size_of::<R>());
+        let stored_bnodes: Vec<BNode<R>> = plan
+            .bnodes
+            .iter()
+            .map(|b| layout.remap(b, nodes, stride))
+            .collect();
+        let st = Stored {
+            plan: &plan,
+            layout: &layout,
+            bnodes: &stored_bnodes,
+            stride,
+        };
         let pool = pool::Pool::new(threads);
         // several chunks per thread so that a late thread delays only a small one
         let chunks = if pool.threads() == 1 {
@@ -331,14 +396,11 @@ impl<R: Real> CpuBackend<R> {
         } else {
             (4 * pool.threads()).min(plan.ny)
         };
-        let parts = chunks_of(&plan, chunks);
+        let parts = chunks_of(&st, chunks);
         let side_parts = if pool.threads() == 1 {
-            chunks_of(&plan, 1)
+            chunks_of(&st, 1)
         } else {
-            chunks_of(
-                &plan,
-                (SIDE_CHUNKS_PER_THREAD * pool.threads()).min(plan.ny),
-            )
+            chunks_of(&st, (SIDE_CHUNKS_PER_THREAD * pool.threads()).min(plan.ny))
         };
         let cp = Collision::<R>::new(domain.tau, domain.body_force);
         let isa = Isa::detect();
@@ -353,8 +415,11 @@ impl<R: Real> CpuBackend<R> {
             AlignedBuf::zeros(Q * stride, 0),
             AlignedBuf::zeros(Q * stride, skew),
         ];
-        plan.fill_initial(domain, buf[0].as_mut_slice());
-        let conv = plan.conv_of(buf[0].as_slice());
+        let mut canon = vec![R::from_f64(0.0); Q * nodes];
+        plan.fill_initial(domain, &mut canon);
+        let conv = plan.conv_of(&canon);
+        scatter(&layout, stride, &canon, buf[0].as_mut_slice());
+        drop(canon);
         let copy = buf[0].as_slice().to_vec();
         buf[1].as_mut_slice().copy_from_slice(&copy);
         let nt = want_nontemporal(2 * Q * stride * std::mem::size_of::<R>());
@@ -371,6 +436,9 @@ impl<R: Real> CpuBackend<R> {
             kern_base: span_fn::<R>(isa, cp.base_mode()),
             kern_field: span_fn::<R>(isa, MODE_FIELD),
             domain: domain.clone(),
+            layout,
+            stored_bnodes,
+            stride,
             parts,
             side_parts,
             cp,
@@ -380,7 +448,7 @@ impl<R: Real> CpuBackend<R> {
             conv: [conv.clone(), conv],
             cur: 0,
             force: None,
-            force_rows: vec![false; plan.ny],
+            force_rows: vec![false; domain.ny],
             prev_spread: Vec::new(),
             node_map: Default::default(),
             plan,
@@ -400,8 +468,8 @@ impl<R: Real> CpuBackend<R> {
         self.isa
     }
 
-    /// Current populations (shifted, post-collision), laid out `g[i * stride + n]`
-    /// with `stride = self.plan().stride` (padded; `save_state` gives `i * nodes + n`).
+    /// Current populations (shifted, post-collision) in the backend's storage order
+    /// (`g[i * stride + s(n)]`, see [`layout`]; `save_state` gives `i * nodes + n`).
     pub fn populations(&self) -> &[R] {
         self.buf[self.cur].as_slice()
     }
@@ -409,7 +477,17 @@ impl<R: Real> CpuBackend<R> {
     /// Split the work of a step into `chunks` row bands handed out to the threads on
     /// demand (default: 4 per thread; 1 thread: one).
     pub fn set_chunks(&mut self, chunks: usize) {
-        self.parts = chunks_of(&self.plan, chunks.clamp(1, self.plan.ny));
+        self.parts = chunks_of(&self.stored(), chunks.clamp(1, self.plan.ny));
+    }
+
+    /// The plan, layout and stored boundary nodes together.
+    fn stored(&self) -> Stored<'_, R> {
+        Stored {
+            plan: &self.plan,
+            layout: &self.layout,
+            bnodes: &self.stored_bnodes,
+            stride: self.stride,
+        }
     }
 
     /// Number of work chunks per step.
@@ -432,7 +510,8 @@ impl<R: Real> CpuBackend<R> {
         &self.conv[self.cur]
     }
 
-    /// The marker force field, if any spread happened.
+    /// The marker force field (storage order, `force[2 s(n) + c]`), if any spread
+    /// happened.
     pub fn force_field(&self) -> Option<&[R]> {
         self.force.as_deref()
     }
@@ -460,8 +539,7 @@ impl<R: Real> CpuBackend<R> {
             return;
         }
         self.fields_cache = None;
-        let stride = self.plan.stride;
-        let off = offsets(self.plan.nx);
+        let stride = self.stride;
         let bufs = [
             SendPtr(self.buf[0].as_mut_slice().as_mut_ptr()),
             SendPtr(self.buf[1].as_mut_slice().as_mut_ptr()),
@@ -482,7 +560,7 @@ impl<R: Real> CpuBackend<R> {
         } else {
             &self.parts
         };
-        let (plan, cp) = (&self.plan, &self.cp);
+        let cp = &self.cp;
         let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
         let trt = self.trt.as_ref();
         let has_field = self.force.is_some();
@@ -502,16 +580,15 @@ impl<R: Real> CpuBackend<R> {
             let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
             let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
             let dst = bufs[1 - from].0;
-            let bulk = plan.spans[part.spans.clone()].iter().map(|sp| (sp, &off));
-            for (sp, off) in bulk.chain(part.walls.iter().map(|(sp, o)| (sp, o))) {
-                let field = has_field && rows[sp.start / plan.nx];
+            for Run { span, off, row } in &part.runs {
+                let field = has_field && rows[*row];
                 if let Some(k) = trt {
                     let a = TrtSpan {
                         src,
                         dst,
                         stride,
                         off: *off,
-                        span: *sp,
+                        span: *span,
                         force,
                     };
                     // SAFETY: as for the BGK spans below
@@ -523,7 +600,7 @@ impl<R: Real> CpuBackend<R> {
                     dst,
                     stride,
                     off: *off,
-                    span: *sp,
+                    span: *span,
                     cp,
                     force,
                     nt,
@@ -612,7 +689,7 @@ impl<R: Real> CpuBackend<R> {
     ) -> Vec<Probe> {
         let mut values = vec![None; nodes.len()];
         let mut out = vec![Probe::default(); stencils.len()];
-        let (plan, solid, forcing) = (&self.plan, &self.domain.solid, self.forcing());
+        let (st, solid, forcing) = (self.stored(), &self.domain.solid, self.forcing());
         let (src, conv, tau) = (
             self.buf[self.cur].as_slice(),
             &self.conv[self.cur][..],
@@ -638,7 +715,7 @@ impl<R: Real> CpuBackend<R> {
             // out[c..d] after it; every thread reads `values` only after the barrier.
             // Both outlive the job (pool.run returns when all are done).
             let mine = unsafe { std::slice::from_raw_parts_mut(vptr.0.add(a), b - a) };
-            interpolate::node_values(plan, solid, src, conv, &forcing, tau, &nodes[a..b], mine);
+            interpolate::node_values(&st, solid, src, conv, &forcing, tau, &nodes[a..b], mine);
             if !barrier.wait_unless(&poison) {
                 return;
             }
@@ -695,8 +772,8 @@ impl<R: Real> Backend for CpuBackend<R> {
                 return f;
             }
         }
-        fields::fields(
-            &self.plan,
+        fields::fields_stored(
+            &self.stored(),
             self.buf[self.cur].as_slice(),
             &self.conv[self.cur],
             &self.forcing(),
@@ -714,10 +791,21 @@ impl<R: Real> Backend for CpuBackend<R> {
         State {
             step: self.steps,
             g: {
-                let (nodes, stride) = (self.plan.nodes, self.plan.stride);
+                let (nodes, stride, lay) = (self.plan.nodes, self.stride, &self.layout);
                 let b = self.buf[self.cur].as_slice();
+                let zero = R::from_f64(0.0);
                 (0..Q)
-                    .flat_map(|i| b[i * stride..i * stride + nodes].iter().map(|v| v.to_f64()))
+                    .flat_map(|i| {
+                        (0..nodes).map(move |n| {
+                            // a node without storage is solid: zero, as a stored solid
+                            if lay.stored(n) {
+                                b[i * stride + lay.at(n)]
+                            } else {
+                                zero
+                            }
+                            .to_f64()
+                        })
+                    })
                     .collect()
             },
             extra: self.conv[self.cur].iter().map(|v| v.to_f64()).collect(),
@@ -741,13 +829,13 @@ impl<R: Real> Backend for CpuBackend<R> {
             state.extra.len(),
             3 * self.plan.conv_nodes
         );
-        let stride = self.plan.stride;
+        let (stride, lay) = (self.stride, &self.layout);
         for b in 0..2 {
             let buf = self.buf[b].as_mut_slice();
             for i in 0..Q {
-                for n in 0..nodes {
+                for n in (0..nodes).filter(|&n| lay.stored(n)) {
                     // solids hold zeros whatever the state says: they are never read
-                    buf[i * stride + n] = if self.domain.solid[n] {
+                    buf[i * stride + lay.at(n)] = if self.domain.solid[n] {
                         R::from_f64(0.0)
                     } else {
                         R::from_f64(state.g[i * nodes + n])
@@ -766,13 +854,24 @@ impl<R: Real> Backend for CpuBackend<R> {
             return;
         }
         self.fields_cache = None;
-        let nodes = self.plan.nodes;
+        let stored = self.layout.nodes();
         let field = self
             .force
-            .get_or_insert_with(|| vec![R::from_f64(0.0); 2 * nodes]);
-        self.prev_spread = spread::spread(field, &self.prev_spread, stencils, forces);
+            .get_or_insert_with(|| vec![R::from_f64(0.0); 2 * stored]);
+        // the field is in storage order: spread at the stencil nodes' storage indices
+        let lay = &self.layout;
+        let at = Stencils {
+            start: stencils.start.clone(),
+            node: stencils
+                .node
+                .iter()
+                .map(|&n| lay.at(n as usize) as u32)
+                .collect(),
+            weight: stencils.weight.clone(),
+        };
+        self.prev_spread = spread::spread(field, &self.prev_spread, &at, forces);
         self.force_rows.iter_mut().for_each(|r| *r = false);
-        for &n in &self.prev_spread {
+        for &n in &stencils.node {
             self.force_rows[n as usize / self.plan.nx] = true;
         }
     }
@@ -858,5 +957,67 @@ mod tests {
         s.step = b.steps_done();
         b.load_state(&s);
         assert_eq!(b.fields(), before, "load_state must drop the cache");
+    }
+
+    /// The compact layout gives the whole-row layout's bits: populations, fields,
+    /// interpolation and the convective outlet's history, with a marker force field
+    /// in rows that start and end in solid.
+    #[test]
+    fn compact_layout_gives_the_same_bits() {
+        let res = crate::scene::default_scene(&crate::scene::Overrides {
+            l: Some(40),
+            ..Default::default()
+        })
+        .unwrap();
+        let d = &res.domain;
+        let (compact, whole) = (Layout::new(d, true), Layout::new(d, false));
+        assert!(
+            compact.nodes() < whole.nodes(),
+            "the expansion has solid row ends"
+        );
+        let mut b = [
+            CpuBackend::<f32>::with_layout(d, 2, compact),
+            CpuBackend::<f32>::with_layout(d, 2, whole),
+        ];
+        // a small force patch in the channel, whose rows end in solid
+        let c = (d.ny / 2) * d.nx + d.nx / 6;
+        let st = Stencils {
+            start: vec![0, 4],
+            node: vec![
+                c as u32,
+                c as u32 + 1,
+                (c + d.nx) as u32,
+                (c + d.nx + 1) as u32,
+            ],
+            weight: vec![0.25; 4],
+        };
+        let probe = Stencils {
+            start: vec![0, 3],
+            node: vec![c as u32, (c + 2) as u32, (d.nx * (d.ny - 1) - 1) as u32],
+            weight: vec![0.5, 0.25, 0.25],
+        };
+        for k in &mut b {
+            k.step(400);
+            k.set_marker_forces(&st, &[[1e-4, -2e-5]]);
+            k.step(30);
+        }
+        let s = b.each_mut().map(|k| k.save_state());
+        assert!(s[0]
+            .g
+            .iter()
+            .zip(&s[1].g)
+            .all(|(a, w)| a.to_bits() == w.to_bits()));
+        assert!(s[0]
+            .extra
+            .iter()
+            .zip(&s[1].extra)
+            .all(|(a, w)| a.to_bits() == w.to_bits()));
+        let [f0, f1] = b.each_mut().map(|k| k.fields());
+        assert_eq!(f0, f1);
+        let [p0, p1] = b.each_mut().map(|k| k.interpolate(&probe));
+        assert_eq!(format!("{p0:?}"), format!("{p1:?}"));
+        // the comparison sees a difference: one more step on one of them
+        b[0].step(1);
+        assert_ne!(b[0].fields(), f1);
     }
 }
