@@ -2,8 +2,9 @@
 //! l = 500, CPU f32, r/d = 0.5 capsules, dynamic coupling, MLS) for instruction
 //! counts: `valgrind --tool=callgrind --collect-atstart=no
 //! --toggle-collect='capsule_steps::measured' target/release/examples/capsule_steps
-//! CAPSULES STEPS [THREADS] [L]` (CAPSULES 0: fluid only, one `step(STEPS)` call).
-//! Without valgrind it prints the wall time per step.
+//! CAPSULES STEPS [THREADS] [L] [WARMUP]` (CAPSULES 0: fluid only, one `step(STEPS)`
+//! call; WARMUP fluid steps first, default 20). Without valgrind it prints the wall
+//! time per step.
 
 use capflow::backend::{create, Backend, BackendKind, Precision};
 use capflow::membrane::CapsuleSystem;
@@ -28,6 +29,7 @@ fn main() {
     let steps: u64 = a.get(2).map_or(20, |s| s.parse().unwrap());
     let threads: usize = a.get(3).map_or(2, |s| s.parse().unwrap());
     let l: usize = a.get(4).map_or(500, |s| s.parse().unwrap());
+    let warmup: u64 = a.get(5).map_or(20, |s| s.parse().unwrap());
     let ov = Overrides {
         l: Some(l),
         until: Some(0.0),
@@ -50,7 +52,7 @@ fn main() {
     let mut sys = res.capsules.as_ref().map(|c| c.system());
     let (mut b, _) = create(BackendKind::Cpu, Precision::F32, &res.domain, threads).unwrap();
     // warm up as the bench does (and a few coupled steps: the prefetch is in place)
-    b.step(20);
+    b.step(warmup);
     if let Some(s) = sys.as_mut() {
         for _ in 0..3 {
             s.step(b.as_mut()).unwrap();

@@ -20,6 +20,22 @@ pub fn peskin4(r: f64) -> f64 {
     }
 }
 
+/// [`peskin4`] at `N` offsets at once, lane for lane the same operations (so the same
+/// bits), both branches computed and one selected: no data-dependent branch, and the
+/// lanes can share vector instructions.
+#[inline]
+pub fn peskin4_lanes<const N: usize>(r: [f64; N]) -> [f64; N] {
+    let mut out = [0.0; N];
+    for (o, r) in out.iter_mut().zip(r) {
+        let a = r.abs();
+        let inner = (3.0 - 2.0 * a + (1.0 + 4.0 * a - 4.0 * a * a).sqrt()) / 8.0;
+        let outer = (5.0 - 2.0 * a - (-7.0 + 12.0 * a - 4.0 * a * a).max(0.0).sqrt()) / 8.0;
+        let far = if a < 2.0 { outer } else { 0.0 };
+        *o = if a < 1.0 { inner } else { far };
+    }
+    out
+}
+
 /// Roma, Peskin & Berger (1999) 3-point function, support |r| < 1.5.
 #[inline]
 pub fn roma3(r: f64) -> f64 {
@@ -95,6 +111,28 @@ mod tests {
         }
         let (e, o) = even_odd(roma3, 0.0);
         assert!((e - o).abs() > 0.3, "{e} {o}");
+    }
+
+    /// The lane version gives `peskin4`'s bits at every offset, the breakpoints, their
+    /// neighbours and beyond the support included.
+    #[test]
+    fn peskin4_lanes_matches_peskin4_bit_for_bit() {
+        let mut r: Vec<f64> = (0..20_000)
+            .map(|k| (k as f64 - 10_000.0) * 2.7e-4)
+            .collect();
+        for b in [0.0f64, 1.0, 2.0, -1.0, -2.0] {
+            r.extend([b, b.next_up(), b.next_down()]);
+        }
+        // offsets as the stencils form them, `i - c` with c far from the origin
+        r.extend((0..2000).map(|k| 1001.0 - (999.0 + k as f64 * 1.37e-3)));
+        for c in r.chunks(5) {
+            let mut lanes = [0.0; 5];
+            lanes[..c.len()].copy_from_slice(c);
+            let got = peskin4_lanes(lanes);
+            for (x, g) in c.iter().zip(got) {
+                assert_eq!(g.to_bits(), peskin4(*x).to_bits(), "at {x}");
+            }
+        }
     }
 
     #[test]

@@ -247,6 +247,64 @@ fn whole_weights(
     Some(k)
 }
 
+/// The support of Peskin's 4-point function (half-width 2) at `c` along an axis of
+/// `len` nodes when it is four nodes `x0..x0 + 4` inside the lattice, all of nonzero
+/// weight (the common case): `x0` and the weights, the ones [`Axis::new`] gives there
+/// (same offsets `i - c`, [`delta::peskin4_lanes`] is `peskin4` lane for lane).
+/// `None` otherwise (a point on a node, next to an edge: [`Axis::new`] then).
+#[inline]
+fn axis4(c: f64, len: usize) -> Option<(usize, [f64; 4])> {
+    let (i0, i1) = (ceil_i64(c - 2.0), floor_i64(c + 2.0));
+    if i1 - i0 != 3 || i0 < 0 || i1 >= len as i64 {
+        return None;
+    }
+    let d: [f64; 4] = std::array::from_fn(|j| (i0 + j as i64) as f64 - c);
+    let w = delta::peskin4_lanes(d);
+    if w.contains(&0.0) {
+        return None;
+    }
+    Some((i0 as usize, w))
+}
+
+/// MLS at a point whose supports along both axes are [`axis4`]'s: append its 16
+/// entries to `st` in the order of [`candidates`], unless a node is solid (false then,
+/// nothing appended). On such a whole support the weights are `phi(dx) phi(dy)` (see
+/// [`append_with`]); each is a product of two nonzero 1D weights, at least 1.4e-17 in
+/// magnitude (a nonzero difference of two doubles near 1, over 8), so none is zero,
+/// and their sum is at least the largest, about (1/4)^2 (four weights per axis
+/// summing to 1): every entry is kept and the no-fluid test cannot fire, so both
+/// tests are skipped.
+#[inline]
+fn push_whole4(
+    domain: &Domain,
+    (x0, wx): (usize, [f64; 4]),
+    (y0, wy): (usize, [f64; 4]),
+    st: &mut Stencils,
+) -> bool {
+    let nx = domain.nx;
+    let mut solid = false;
+    for j in 0..4 {
+        let r = (y0 + j) * nx + x0;
+        let row = &domain.solid[r..r + 4];
+        solid |= row[0] | row[1] | row[2] | row[3];
+    }
+    if solid {
+        return false;
+    }
+    let mut node = [0u32; 16];
+    let mut w = [0.0f64; 16];
+    for j in 0..4 {
+        let r = (y0 + j) * nx + x0;
+        for i in 0..4 {
+            node[4 * j + i] = (r + i) as u32;
+            w[4 * j + i] = wx[i] * wy[j];
+        }
+    }
+    st.node.extend_from_slice(&node);
+    st.weight.extend_from_slice(&w);
+    true
+}
+
 /// Build the stencils of `points` with `kernel` on `domain` (see the module docs for
 /// walls, solids and periodic edges). Entries with zero weight are left out.
 pub fn build_stencils(
@@ -342,6 +400,8 @@ fn append_with(
     let mut cand = Vec::with_capacity(MAX_AXIS * MAX_AXIS);
     let mut wv = Vec::with_capacity(MAX_AXIS * MAX_AXIS);
     let half = kernel.half_width();
+    // weighs with Peskin's 4-point function (half-width 2): `axis4`, `push_whole4`
+    let mls = kernel == TransferKernel::Mls;
     let px = domain.edge(Side::Left) == EdgeBc::Periodic;
     let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
     let mut node = [0u32; MAX_AXIS * MAX_AXIS];
@@ -352,6 +412,14 @@ fn append_with(
         let i = first + i;
         if !(p[0].is_finite() && p[1].is_finite()) {
             return Err(IbError::NonFinite { point: i });
+        }
+        if mls {
+            if let (Some(sx), Some(sy)) = (axis4(p[0], domain.nx), axis4(p[1], domain.ny)) {
+                if push_whole4(domain, sx, sy, st) {
+                    st.start.push(st.node.len() as u32);
+                    continue;
+                }
+            }
         }
         let ax = Axis::new(p[0], half, domain.nx, px, &phi);
         let ay = Axis::new(p[1], half, domain.ny, py, &phi);

@@ -72,8 +72,9 @@ pub fn interpolate_with<R: Real>(
     map: &mut NodeMap,
 ) -> Vec<Probe> {
     let nodes = distinct_nodes(stencils, map, is_solid.len());
-    let mut values = vec![None; nodes.len()];
-    node_values(
+    let mut values = vec![[0.0; 6]; nodes.len()];
+    let mut present = vec![false; nodes.len()];
+    let whole = node_values(
         plan,
         is_solid,
         src,
@@ -82,9 +83,17 @@ pub fn interpolate_with<R: Real>(
         tau,
         &nodes,
         &mut values,
+        &mut present,
     );
     let mut out = vec![Probe::default(); stencils.len()];
-    gather_values(stencils, map, &values, 0, &mut out);
+    gather_values(
+        stencils,
+        map,
+        &values,
+        (!whole).then_some(&present[..]),
+        0,
+        &mut out,
+    );
     out
 }
 
@@ -110,9 +119,25 @@ pub fn distinct_nodes(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
     nodes
 }
 
-/// The probe of each node of `nodes` (None: solid) into `out` (same length): the part
-/// that can run on several threads, each on its own slice. Bulk nodes pull with the
-/// plan's fixed offsets; boundary nodes go through [`streamed`] (same values).
+/// One node's probe as `[drho, ux, uy, sxx, sxy, syy]` (the layout of the per-node
+/// values the gather sums: six independent sums, one per component).
+#[inline]
+fn lanes(q: &Probe) -> [f64; 6] {
+    [
+        q.drho,
+        q.u[0],
+        q.u[1],
+        q.stress[0],
+        q.stress[1],
+        q.stress[2],
+    ]
+}
+
+/// The probe of each node of `nodes` into `out` as [`lanes`], and in `present` whether
+/// it has one (false: solid, its lanes zero): the part that can run on several
+/// threads, each on its own slices (all three of one length). Returns whether every
+/// node has one. Bulk nodes pull with the plan's fixed offsets; boundary nodes go
+/// through [`streamed`] (same values).
 #[allow(clippy::too_many_arguments)]
 pub fn node_values<R: Real>(
     plan: &Plan<R>,
@@ -122,56 +147,81 @@ pub fn node_values<R: Real>(
     forcing: &Forcing<R>,
     tau: f64,
     nodes: &[u32],
-    out: &mut [Option<Probe>],
-) {
+    out: &mut [[f64; 6]],
+    present: &mut [bool],
+) -> bool {
     let off = offsets(plan.nx);
     let stride = plan.stride;
-    for (o, &n) in out.iter_mut().zip(nodes) {
+    let mut all = true;
+    for ((o, h), &n) in out.iter_mut().zip(present.iter_mut()).zip(nodes) {
         let n = n as usize;
+        *o = [0.0; 6];
+        *h = false;
         if is_solid[n] {
-            *o = None;
+            all = false;
             continue;
         }
         let g = if plan.is_bnode[n] {
             match streamed(plan, is_solid, src, conv_prev, forcing, n) {
                 Some(g) => g,
                 None => {
-                    *o = None;
+                    all = false;
                     continue;
                 }
             }
         } else {
             std::array::from_fn(|i| src[(i * stride + n).wrapping_sub(off[i])].to_f64())
         };
-        *o = Some(node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau));
+        *o = lanes(&node_probe(&g, forcing.at(n).map(|v| v.to_f64()), tau));
+        *h = true;
     }
+    all
 }
 
 /// Sum the node values into the points `first..first + out.len()` of `stencils` with
 /// their weights (`map`: the entry slots of the [`distinct_nodes`] call that numbered
-/// `values`); every point's sum runs over its entries in order.
+/// `values`); every point's sum runs over its entries in order, each component on its
+/// own, skipping the nodes without a value (`present`; `None`: every node has one).
 pub fn gather_values(
     stencils: &Stencils,
     map: &NodeMap,
-    values: &[Option<Probe>],
+    values: &[[f64; 6]],
+    present: Option<&[bool]>,
     first: usize,
     out: &mut [Probe],
 ) {
-    for (k, acc) in out.iter_mut().enumerate() {
+    for (k, o) in out.iter_mut().enumerate() {
         let p = first + k;
-        *acc = Probe::default();
         let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
-        for (s, w) in map.entry[a..b].iter().zip(&stencils.weight[a..b]) {
-            let Some(q) = &values[*s as usize] else {
-                continue;
-            };
-            acc.drho += w * q.drho;
-            acc.u[0] += w * q.u[0];
-            acc.u[1] += w * q.u[1];
-            for c in 0..3 {
-                acc.stress[c] += w * q.stress[c];
+        let (slots, weights) = (&map.entry[a..b], &stencils.weight[a..b]);
+        let mut acc = [0.0f64; 6];
+        match present {
+            // the common case (no solid node): no test per entry
+            None => {
+                for (s, w) in slots.iter().zip(weights) {
+                    let q = &values[*s as usize];
+                    for c in 0..6 {
+                        acc[c] += w * q[c];
+                    }
+                }
+            }
+            Some(present) => {
+                for (s, w) in slots.iter().zip(weights) {
+                    if !present[*s as usize] {
+                        continue;
+                    }
+                    let q = &values[*s as usize];
+                    for c in 0..6 {
+                        acc[c] += w * q[c];
+                    }
+                }
             }
         }
+        *o = Probe {
+            drho: acc[0],
+            u: [acc[1], acc[2]],
+            stress: [acc[3], acc[4], acc[5]],
+        };
     }
 }
 

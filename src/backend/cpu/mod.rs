@@ -610,7 +610,8 @@ impl<R: Real> CpuBackend<R> {
         nodes: &[u32],
         map: &interpolate::NodeMap,
     ) -> Vec<Probe> {
-        let mut values = vec![None; nodes.len()];
+        let mut values = vec![[0.0f64; 6]; nodes.len()];
+        let mut present = vec![false; nodes.len()];
         let mut out = vec![Probe::default(); stencils.len()];
         let (plan, solid, forcing) = (&self.plan, &self.domain.solid, self.forcing());
         let (src, conv, tau) = (
@@ -627,25 +628,45 @@ impl<R: Real> CpuBackend<R> {
         let (nv, np) = (values.len(), out.len());
         let (vchunk, pchunk) = (nv.div_ceil(parts).max(1), np.div_ceil(parts).max(1));
         let vptr = SendPtr(values.as_mut_ptr());
+        let hptr = SendPtr(present.as_mut_ptr());
         let optr = SendPtr(out.as_mut_ptr());
-        let (vptr, optr) = (&vptr, &optr);
+        let (vptr, hptr, optr) = (&vptr, &hptr, &optr);
         let barrier = pool::Barrier::new(parts);
         let poison = AtomicBool::new(false);
+        // some node without a value (solid): the gather then tests every entry
+        let partial = AtomicBool::new(false);
         let job = |id: usize| {
             let _flag = PanicFlag(&poison);
             let (a, b) = ((id * vchunk).min(nv), ((id + 1) * vchunk).min(nv));
-            // SAFETY: thread `id` alone writes values[a..b] before the barrier and
-            // out[c..d] after it; every thread reads `values` only after the barrier.
-            // Both outlive the job (pool.run returns when all are done).
+            // SAFETY: thread `id` alone writes values[a..b] and present[a..b] before the
+            // barrier and out[c..d] after it; every thread reads `values` and `present`
+            // only after the barrier. All outlive the job (pool.run returns when all are
+            // done).
             let mine = unsafe { std::slice::from_raw_parts_mut(vptr.0.add(a), b - a) };
-            interpolate::node_values(plan, solid, src, conv, &forcing, tau, &nodes[a..b], mine);
+            let have = unsafe { std::slice::from_raw_parts_mut(hptr.0.add(a), b - a) };
+            let all = interpolate::node_values(
+                plan,
+                solid,
+                src,
+                conv,
+                &forcing,
+                tau,
+                &nodes[a..b],
+                mine,
+                have,
+            );
+            if !all {
+                partial.store(true, Relaxed);
+            }
             if !barrier.wait_unless(&poison) {
                 return;
             }
             let values = unsafe { std::slice::from_raw_parts(vptr.0 as *const _, nv) };
+            let present = unsafe { std::slice::from_raw_parts(hptr.0 as *const bool, nv) };
+            let present = partial.load(Relaxed).then_some(present);
             let (c, d) = ((id * pchunk).min(np), ((id + 1) * pchunk).min(np));
             let mine = unsafe { std::slice::from_raw_parts_mut(optr.0.add(c), d - c) };
-            interpolate::gather_values(stencils, map, values, c, mine);
+            interpolate::gather_values(stencils, map, values, present, c, mine);
         };
         if parts == 1 {
             job(0);
