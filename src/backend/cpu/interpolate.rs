@@ -49,11 +49,27 @@ pub fn interpolate<R: Real>(
 
 /// Scratch of [`interpolate_with`]: a lattice-sized map from node to its slot among the
 /// distinct stencil nodes (all `u32::MAX` between calls: only touched entries are
-/// reset), and the slot of every stencil entry of the last [`distinct_nodes`] call.
+/// reset), the slot of every stencil entry of the last [`distinct_nodes`] call, and
+/// the per-node values and flags of [`node_values`] (kept between calls, so a step
+/// allocates and clears none of them).
 #[derive(Debug, Default, Clone)]
 pub struct NodeMap {
     slot: Vec<u32>,
     entry: Vec<u32>,
+    values: Vec<[f64; 6]>,
+    present: Vec<bool>,
+}
+
+impl NodeMap {
+    /// The entry slots of the last [`distinct_nodes`] call, and value and flag slices
+    /// for `n` nodes (contents left from earlier calls: [`node_values`] writes all).
+    pub fn parts(&mut self, n: usize) -> (&[u32], &mut [[f64; 6]], &mut [bool]) {
+        if self.values.len() < n {
+            self.values.resize(n, [0.0; 6]);
+            self.present.resize(n, false);
+        }
+        (&self.entry, &mut self.values[..n], &mut self.present[..n])
+    }
 }
 
 /// [`interpolate`] computing each distinct stencil node's moments once: neighbouring
@@ -72,24 +88,15 @@ pub fn interpolate_with<R: Real>(
     map: &mut NodeMap,
 ) -> Vec<Probe> {
     let nodes = distinct_nodes(stencils, map, is_solid.len());
-    let mut values = vec![[0.0; 6]; nodes.len()];
-    let mut present = vec![false; nodes.len()];
+    let (entry, values, present) = map.parts(nodes.len());
     let whole = node_values(
-        plan,
-        is_solid,
-        src,
-        conv_prev,
-        forcing,
-        tau,
-        &nodes,
-        &mut values,
-        &mut present,
+        plan, is_solid, src, conv_prev, forcing, tau, &nodes, values, present,
     );
     let mut out = vec![Probe::default(); stencils.len()];
     gather_values(
         stencils,
-        map,
-        &values,
+        entry,
+        values,
         (!whole).then_some(&present[..]),
         0,
         &mut out,
@@ -155,17 +162,15 @@ pub fn node_values<R: Real>(
     let mut all = true;
     for ((o, h), &n) in out.iter_mut().zip(present.iter_mut()).zip(nodes) {
         let n = n as usize;
-        *o = [0.0; 6];
-        *h = false;
         if is_solid[n] {
-            all = false;
+            (*o, *h, all) = ([0.0; 6], false, false);
             continue;
         }
         let g = if plan.is_bnode[n] {
             match streamed(plan, is_solid, src, conv_prev, forcing, n) {
                 Some(g) => g,
                 None => {
-                    all = false;
+                    (*o, *h, all) = ([0.0; 6], false, false);
                     continue;
                 }
             }
@@ -179,12 +184,13 @@ pub fn node_values<R: Real>(
 }
 
 /// Sum the node values into the points `first..first + out.len()` of `stencils` with
-/// their weights (`map`: the entry slots of the [`distinct_nodes`] call that numbered
-/// `values`); every point's sum runs over its entries in order, each component on its
-/// own, skipping the nodes without a value (`present`; `None`: every node has one).
+/// their weights (`entry`: the entry slots of the [`distinct_nodes`] call that numbered
+/// `values`, [`NodeMap::parts`]); every point's sum runs over its entries in order,
+/// each component on its own, skipping the nodes without a value (`present`; `None`:
+/// every node has one).
 pub fn gather_values(
     stencils: &Stencils,
-    map: &NodeMap,
+    entry: &[u32],
     values: &[[f64; 6]],
     present: Option<&[bool]>,
     first: usize,
@@ -193,7 +199,7 @@ pub fn gather_values(
     for (k, o) in out.iter_mut().enumerate() {
         let p = first + k;
         let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
-        let (slots, weights) = (&map.entry[a..b], &stencils.weight[a..b]);
+        let (slots, weights) = (&entry[a..b], &stencils.weight[a..b]);
         let mut acc = [0.0f64; 6];
         match present {
             // the common case (no solid node): no test per entry

@@ -608,10 +608,9 @@ impl<R: Real> CpuBackend<R> {
         &self,
         stencils: &Stencils,
         nodes: &[u32],
-        map: &interpolate::NodeMap,
+        map: &mut interpolate::NodeMap,
     ) -> Vec<Probe> {
-        let mut values = vec![[0.0f64; 6]; nodes.len()];
-        let mut present = vec![false; nodes.len()];
+        let (entry, values, present) = map.parts(nodes.len());
         let mut out = vec![Probe::default(); stencils.len()];
         let (plan, solid, forcing) = (&self.plan, &self.domain.solid, self.forcing());
         let (src, conv, tau) = (
@@ -666,7 +665,7 @@ impl<R: Real> CpuBackend<R> {
             let present = partial.load(Relaxed).then_some(present);
             let (c, d) = ((id * pchunk).min(np), ((id + 1) * pchunk).min(np));
             let mine = unsafe { std::slice::from_raw_parts_mut(optr.0.add(c), d - c) };
-            interpolate::gather_values(stencils, map, values, present, c, mine);
+            interpolate::gather_values(stencils, entry, values, present, c, mine);
         };
         if parts == 1 {
             job(0);
@@ -801,7 +800,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
         let mut map = std::mem::take(&mut self.node_map);
         let nodes = interpolate::distinct_nodes(stencils, &mut map, self.plan.nodes);
-        let out = self.interpolate_nodes(stencils, &nodes, &map);
+        let out = self.interpolate_nodes(stencils, &nodes, &mut map);
         self.node_map = map;
         out
     }
@@ -827,10 +826,10 @@ impl<R: Real> Backend for CpuBackend<R> {
             }
         };
         self.step_with(n, Some(&job));
-        let map = map.into_inner().unwrap_or_else(|e| e.into_inner());
+        let mut map = map.into_inner().unwrap_or_else(|e| e.into_inner());
         let got = got.into_inner().unwrap_or_else(|e| e.into_inner());
         let out = got.map(|(st, nodes)| {
-            let q = self.interpolate_nodes(&st, &nodes, &map);
+            let q = self.interpolate_nodes(&st, &nodes, &mut map);
             (st, q)
         });
         self.node_map = map;
