@@ -505,10 +505,12 @@ pub fn gather_range(
 ) -> Vec<[f64; 2]> {
     points
         .map(|p| {
+            let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
             let mut u = [0.0; 2];
-            for (n, w) in st.entries(p) {
-                u[0] += w * field[n][0];
-                u[1] += w * field[n][1];
+            for (&n, &w) in st.node[a..b].iter().zip(&st.weight[a..b]) {
+                let q = &field[n as usize];
+                u[0] += w * q[0];
+                u[1] += w * q[1];
             }
             u
         })
@@ -519,9 +521,11 @@ pub fn gather_range(
 /// accumulated in point order (deterministic bits).
 pub fn spread(st: &Stencils, forces: &[[f64; 2]], field: &mut [[f64; 2]]) {
     for (p, f) in forces.iter().enumerate().take(st.len()) {
-        for (n, w) in st.entries(p) {
-            field[n][0] += w * f[0];
-            field[n][1] += w * f[1];
+        let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
+        for (&n, &w) in st.node[a..b].iter().zip(&st.weight[a..b]) {
+            let c = &mut field[n as usize];
+            c[0] += w * f[0];
+            c[1] += w * f[1];
         }
     }
 }

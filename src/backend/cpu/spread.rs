@@ -22,14 +22,16 @@ pub fn spread<R: Real>(
         forces.len()
     );
     let zero = R::from_f64(0.0);
+    let (cells, _) = force.as_chunks_mut::<2>();
     for &n in prev {
-        force[2 * n as usize] = zero;
-        force[2 * n as usize + 1] = zero;
+        cells[n as usize] = [zero; 2];
     }
     for (p, fp) in forces.iter().enumerate() {
-        for (n, w) in stencils.entries(p) {
-            force[2 * n] += R::from_f64(w * fp[0]);
-            force[2 * n + 1] += R::from_f64(w * fp[1]);
+        let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
+        for (&n, &w) in stencils.node[a..b].iter().zip(&stencils.weight[a..b]) {
+            let c = &mut cells[n as usize];
+            c[0] += R::from_f64(w * fp[0]);
+            c[1] += R::from_f64(w * fp[1]);
         }
     }
     stencils.node.clone()
