@@ -49,11 +49,27 @@ pub fn interpolate<R: Real>(
 
 /// Scratch of [`interpolate_with`]: a lattice-sized map from node to its slot among the
 /// distinct stencil nodes (all `u32::MAX` between calls: only touched entries are
-/// reset), and the slot of every stencil entry of the last [`distinct_nodes`] call.
+/// reset), the slot of every stencil entry of the last [`distinct_nodes`] call, and
+/// the per-node values and flags of [`node_values`] (kept between calls, so a step
+/// allocates and clears none of them).
 #[derive(Debug, Default, Clone)]
 pub struct NodeMap {
     slot: Vec<u32>,
     entry: Vec<u32>,
+    values: Vec<[f64; 6]>,
+    present: Vec<bool>,
+}
+
+impl NodeMap {
+    /// The entry slots of the last [`distinct_nodes`] call, and value and flag slices
+    /// for `n` nodes (contents left from earlier calls: [`node_values`] writes all).
+    pub fn parts(&mut self, n: usize) -> (&[u32], &mut [[f64; 6]], &mut [bool]) {
+        if self.values.len() < n {
+            self.values.resize(n, [0.0; 6]);
+            self.present.resize(n, false);
+        }
+        (&self.entry, &mut self.values[..n], &mut self.present[..n])
+    }
 }
 
 /// [`interpolate`] computing each distinct stencil node's moments once: neighbouring
@@ -72,7 +88,6 @@ pub fn interpolate_with<R: Real>(
     map: &mut NodeMap,
 ) -> Vec<Probe> {
     let nodes = distinct_nodes(stencils, map, is_solid.len());
-    let mut values = vec![None; nodes.len()];
     let layout = Layout::whole(plan.nx, plan.ny);
     let st = Stored {
         plan,
@@ -80,18 +95,19 @@ pub fn interpolate_with<R: Real>(
         bnodes: &plan.bnodes,
         stride: plan.stride,
     };
-    node_values(
-        &st,
-        is_solid,
-        src,
-        conv_prev,
-        forcing,
-        tau,
-        &nodes,
-        &mut values,
+    let (entry, values, present) = map.parts(nodes.len());
+    let whole = node_values(
+        &st, is_solid, src, conv_prev, forcing, tau, &nodes, values, present,
     );
     let mut out = vec![Probe::default(); stencils.len()];
-    gather_values(stencils, map, &values, 0, &mut out);
+    gather_values(
+        stencils,
+        entry,
+        values,
+        (!whole).then_some(&present[..]),
+        0,
+        &mut out,
+    );
     out
 }
 
@@ -117,10 +133,25 @@ pub fn distinct_nodes(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
     nodes
 }
 
-/// The probe of each node of `nodes` (None: solid) into `out` (same length): the part
-/// that can run on several threads, each on its own slice, buffers stored as `st`
-/// says. Bulk nodes pull from their neighbours; boundary nodes go through [`streamed`]
-/// (same values).
+/// One node's probe as `[drho, ux, uy, sxx, sxy, syy]` (the layout of the per-node
+/// values the gather sums: six independent sums, one per component).
+#[inline]
+fn lanes(q: &Probe) -> [f64; 6] {
+    [
+        q.drho,
+        q.u[0],
+        q.u[1],
+        q.stress[0],
+        q.stress[1],
+        q.stress[2],
+    ]
+}
+
+/// The probe of each node of `nodes` into `out` as [`lanes`], and in `present` whether
+/// it has one (false: solid, its lanes zero): the part that can run on several
+/// threads, each on its own slices (all three of one length). Returns whether every
+/// node has one. Buffers stored as `st` says; bulk nodes pull from their
+/// neighbours, boundary nodes go through [`streamed`] (same values).
 #[allow(clippy::too_many_arguments)]
 pub fn node_values<R: Real>(
     st: &Stored<R>,
@@ -130,20 +161,22 @@ pub fn node_values<R: Real>(
     forcing: &Forcing<R>,
     tau: f64,
     nodes: &[u32],
-    out: &mut [Option<Probe>],
-) {
+    out: &mut [[f64; 6]],
+    present: &mut [bool],
+) -> bool {
     let (plan, stride, nx) = (st.plan, st.stride, st.plan.nx);
-    for (o, &n) in out.iter_mut().zip(nodes) {
+    let mut all = true;
+    for ((o, h), &n) in out.iter_mut().zip(present.iter_mut()).zip(nodes) {
         let n = n as usize;
         if is_solid[n] {
-            *o = None;
+            (*o, *h, all) = ([0.0; 6], false, false);
             continue;
         }
         let g = if plan.is_bnode[n] {
             match streamed(st, is_solid, src, conv_prev, forcing, n) {
                 Some(g) => g,
                 None => {
-                    *o = None;
+                    (*o, *h, all) = ([0.0; 6], false, false);
                     continue;
                 }
             }
@@ -152,35 +185,57 @@ pub fn node_values<R: Real>(
             std::array::from_fn(|i| src[i * stride + st.layout.neighbour(n, y, i)].to_f64())
         };
         let f = forcing.at(st.layout.at(n)).map(|v| v.to_f64());
-        *o = Some(node_probe(&g, f, tau));
+        *o = lanes(&node_probe(&g, f, tau));
+        *h = true;
     }
+    all
 }
 
 /// Sum the node values into the points `first..first + out.len()` of `stencils` with
-/// their weights (`map`: the entry slots of the [`distinct_nodes`] call that numbered
-/// `values`); every point's sum runs over its entries in order.
+/// their weights (`entry`: the entry slots of the [`distinct_nodes`] call that numbered
+/// `values`, [`NodeMap::parts`]); every point's sum runs over its entries in order,
+/// each component on its own, skipping the nodes without a value (`present`; `None`:
+/// every node has one).
 pub fn gather_values(
     stencils: &Stencils,
-    map: &NodeMap,
-    values: &[Option<Probe>],
+    entry: &[u32],
+    values: &[[f64; 6]],
+    present: Option<&[bool]>,
     first: usize,
     out: &mut [Probe],
 ) {
-    for (k, acc) in out.iter_mut().enumerate() {
+    for (k, o) in out.iter_mut().enumerate() {
         let p = first + k;
-        *acc = Probe::default();
         let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
-        for (s, w) in map.entry[a..b].iter().zip(&stencils.weight[a..b]) {
-            let Some(q) = &values[*s as usize] else {
-                continue;
-            };
-            acc.drho += w * q.drho;
-            acc.u[0] += w * q.u[0];
-            acc.u[1] += w * q.u[1];
-            for c in 0..3 {
-                acc.stress[c] += w * q.stress[c];
+        let (slots, weights) = (&entry[a..b], &stencils.weight[a..b]);
+        let mut acc = [0.0f64; 6];
+        match present {
+            // the common case (no solid node): no test per entry
+            None => {
+                for (s, w) in slots.iter().zip(weights) {
+                    let q = &values[*s as usize];
+                    for c in 0..6 {
+                        acc[c] += w * q[c];
+                    }
+                }
+            }
+            Some(present) => {
+                for (s, w) in slots.iter().zip(weights) {
+                    if !present[*s as usize] {
+                        continue;
+                    }
+                    let q = &values[*s as usize];
+                    for c in 0..6 {
+                        acc[c] += w * q[c];
+                    }
+                }
             }
         }
+        *o = Probe {
+            drho: acc[0],
+            u: [acc[1], acc[2]],
+            stress: [acc[3], acc[4], acc[5]],
+        };
     }
 }
 
