@@ -65,6 +65,9 @@ pub trait Real:
     fn from_f64(v: f64) -> Self;
     /// Widen to f64.
     fn to_f64(self) -> f64;
+    /// `self * a + b` with one rounding (fused multiply-add): the same bits as the
+    /// vector FMA instructions of the CPU bulk kernel, lane by lane.
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 impl Real for f32 {
@@ -77,6 +80,10 @@ impl Real for f32 {
     fn to_f64(self) -> f64 {
         self as f64
     }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f32::mul_add(self, a, b)
+    }
 }
 
 impl Real for f64 {
@@ -88,6 +95,10 @@ impl Real for f64 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
 }
 

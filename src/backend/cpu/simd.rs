@@ -1,6 +1,8 @@
-//! Vector types of the AVX-512 bulk kernel (x86_64): `F32x16` and `F64x8`. Each operator is one IEEE lane-wise instruction (no fused
-//! multiply-add, no reassociation), so the collision written once over
-//! [`Lane`](super::Lane) gives the scalar path's bits in every lane. The methods call
+//! Vector types of the AVX-512 bulk kernel (x86_64): `F32x16` and `F64x8`. Each
+//! operator is one IEEE lane-wise instruction (`mul_add` the fused multiply-add,
+//! rounded once like the scalar `f32::mul_add`; nothing contracted or reassociated),
+//! so the collision written once over [`Lane`](super::Lane) gives the scalar path's
+//! bits in every lane. The methods call
 //! `std::arch` intrinsics and are `#[inline(always)]`: they are only sound, and only
 //! compile to single instructions, inside the `#[target_feature]` span functions of
 //! `stream_collide` that enable the matching instruction set.
@@ -37,7 +39,7 @@ pub(crate) trait Vector<R: crate::lattice::Real>: Lane<R> {
 
 macro_rules! vector {
     ($name:ident, $raw:ty, $r:ty, $lanes:expr, $add:ident, $sub:ident, $mul:ident,
-     $div:ident, $set1:ident, $loadu:ident, $storeu:ident, $stream:ident) => {
+     $div:ident, $fmadd:ident, $set1:ident, $loadu:ident, $storeu:ident, $stream:ident) => {
         #[derive(Clone, Copy)]
         pub(crate) struct $name($raw);
         impl Add for $name {
@@ -74,6 +76,10 @@ macro_rules! vector {
             fn splat(r: $r) -> Self {
                 $name(unsafe { $set1(r) })
             }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                $name(unsafe { $fmadd(self.0, a.0, b.0) })
+            }
         }
         impl $name {
             #[inline(always)]
@@ -102,6 +108,7 @@ vector!(
     _mm512_sub_ps,
     _mm512_mul_ps,
     _mm512_div_ps,
+    _mm512_fmadd_ps,
     _mm512_set1_ps,
     _mm512_loadu_ps,
     _mm512_storeu_ps,
@@ -116,6 +123,7 @@ vector!(
     _mm512_sub_pd,
     _mm512_mul_pd,
     _mm512_div_pd,
+    _mm512_fmadd_pd,
     _mm512_set1_pd,
     _mm512_loadu_pd,
     _mm512_storeu_pd,

@@ -56,7 +56,7 @@ fn c<R: Real>(v: f64) -> R {
 }
 
 /// What the collision is written over: a scalar `R` or a vector of `R` lanes
-/// (`simd`), with the four IEEE operations lane by lane.
+/// (`simd`), with the four IEEE operations and the fused multiply-add lane by lane.
 pub(crate) trait Lane<R: Real>:
     Copy
     + std::ops::Add<Output = Self>
@@ -66,6 +66,8 @@ pub(crate) trait Lane<R: Real>:
 {
     /// Every lane `r`.
     fn splat(r: R) -> Self;
+    /// `self * a + b`, rounded once.
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 impl<R: Real> Lane<R> for R {
@@ -73,93 +75,123 @@ impl<R: Real> Lane<R> for R {
     fn splat(r: R) -> R {
         r
     }
+    #[inline(always)]
+    fn mul_add(self, a: R, b: R) -> R {
+        Real::mul_add(self, a, b)
+    }
+}
+
+/// Whether `cp` relaxes at omega = 1 exactly (tau = 1, the paper's), where the
+/// collision skips the populations' own share: `f_out = f_eq + S`.
+#[inline(always)]
+pub(crate) fn unit_omega<R: Real>(cp: &Collision<R>) -> bool {
+    cp.omega.to_f64() == 1.0
 }
 
 /// BGK collision with Guo forcing of one node's shifted populations `g` under total
 /// force `f` (ignored when `MODE == MODE_NONE`). Same operator as
-/// `lattice::collide_shifted`, rearranged for speed.
+/// `lattice::collide_shifted`, rearranged for speed (see [`collide_lanes`]).
 #[inline(always)]
 pub fn collide_cell<R: Real, const MODE: u8>(g: &[R; Q], cp: &Collision<R>, f: [R; 2]) -> [R; Q] {
-    collide_lanes::<R, R, MODE>(*g, cp.omega, cp.guo, f)
+    if unit_omega(cp) {
+        collide_lanes::<R, R, MODE, true>(*g, cp.omega, cp.guo, f)
+    } else {
+        collide_lanes::<R, R, MODE, false>(*g, cp.omega, cp.guo, f)
+    }
 }
 
 /// [`collide_cell`] over lanes: the one place the bulk's arithmetic is written, so the
-/// scalar, the autovectorised and the explicit vector kernels give the same bits.
+/// scalar, the autovectorised and the explicit vector kernels give the same bits
+/// (`UNIT`: omega == 1, see [`unit_omega`]; the caller picks it from omega).
+///
+/// The relaxation is folded into the equilibrium: `out_i = (1 - omega) g_i +
+/// omega f^eq_i + S_i` with the scalar factors `omega w_i`, `omega 4.5 w_i`,
+/// `omega 3 w_i` (and `guo w_i` for `S_i`) computed once, and `rho u = j + F/2` used
+/// as it is (`rho (e.u)^2 = (e.j') (e.u)`), so that a node without force costs 49
+/// vector operations at omega = 1 and 58 otherwise (19 of them fused
+/// multiply-adds), with force 15 more.
 #[inline(always)]
-pub(crate) fn collide_lanes<R: Real, L: Lane<R>, const MODE: u8>(
+pub(crate) fn collide_lanes<R: Real, L: Lane<R>, const MODE: u8, const UNIT: bool>(
     g: [L; Q],
     omega: R,
     guo: R,
     f: [L; 2],
 ) -> [L; Q] {
+    let k = |v: f64| R::from_f64(v);
     let c = |v: f64| L::splat(R::from_f64(v));
+    let s = |v: R| L::splat(v);
     let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = g;
-    let drho = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7)) + g8;
-    let jx = (g1 - g3) + (g5 - g6) + (g8 - g7);
-    let jy = (g2 - g4) + (g5 + g6) - (g7 + g8);
+    // partial sums by the sign of e_x and e_y
+    let px = (g1 + g5) + g8;
+    let mx = (g3 + g6) + g7;
+    let py = (g2 + g5) + g6;
+    let my = (g4 + g7) + g8;
+    let drho = (px + mx) + ((g0 + g2) + g4);
+    let (jx, jy) = (px - mx, py - my);
     let rho = c(1.0) + drho;
     let inv = c(1.0) / rho;
-    let (ux, uy) = if MODE == MODE_NONE {
-        (jx * inv, jy * inv)
+    // rho u = j + F/2
+    let (rx, ry) = if MODE == MODE_NONE {
+        (jx, jy)
     } else {
-        let h = c(0.5);
-        ((jx + h * f[0]) * inv, (jy + h * f[1]) * inv)
+        (f[0].mul_add(c(0.5), jx), f[1].mul_add(c(0.5), jy))
     };
-    let om = L::splat(omega);
-    let usq = c(1.5) * (ux * ux + uy * uy);
-    let w0 = c(4.0 / 9.0);
-    let w1 = c(1.0 / 9.0);
-    let w5 = c(1.0 / 36.0);
-    let base = drho - rho * usq;
-    let eq0 = w0 * base;
-    // axis pairs: A +- B with A the even part, B = 3 rho e.u
-    let ax = base + c(4.5) * rho * ux * ux;
-    let bx = c(3.0) * rho * ux;
-    let ay = base + c(4.5) * rho * uy * uy;
-    let by = c(3.0) * rho * uy;
-    let up = ux + uy; // e5, -e7
-    let um = uy - ux; // e6, -e8
-    let ap = base + c(4.5) * rho * up * up;
-    let bp = c(3.0) * rho * up;
-    let am = base + c(4.5) * rho * um * um;
-    let bm = c(3.0) * rho * um;
-    let mut out = [
-        g0 + om * (eq0 - g0),
-        g1 + om * (w1 * (ax + bx) - g1),
-        g2 + om * (w1 * (ay + by) - g2),
-        g3 + om * (w1 * (ax - bx) - g3),
-        g4 + om * (w1 * (ay - by) - g4),
-        g5 + om * (w5 * (ap + bp) - g5),
-        g6 + om * (w5 * (am + bm) - g6),
-        g7 + om * (w5 * (ap - bp) - g7),
-        g8 + om * (w5 * (am - bm) - g8),
-    ];
-    if MODE != MODE_NONE {
-        // S_i = guo w_i [3 e.F - 3 u.F + 9 (e.u)(e.F)]; the prefactors guo w_i are
-        // products of two scalars, as in the scalar code
+    let (ux, uy) = (rx * inv, ry * inv);
+    let u2 = ux.mul_add(ux, uy * uy);
+    // omega w_i [drho - 1.5 rho u.u]
+    let base = (rho * c(-1.5)).mul_add(u2, drho);
+    let (w0, w1, w5) = (k(4.0 / 9.0), k(1.0 / 9.0), k(1.0 / 36.0));
+    let mut eq0 = s(omega * w0) * base;
+    let mut b1 = s(omega * w1) * base;
+    let mut b5 = s(omega * w5) * base;
+    // per pair of opposite directions: A (even in e) and B (odd), eq = A +- B with
+    // A = b + omega 4.5 w (e.j')(e.u) and B = omega 3 w (e.j')
+    let (h1, t1) = (s(omega * k(0.5)), s(omega * k(1.0 / 3.0)));
+    let (h5, t5) = (s(omega * k(0.125)), s(omega * k(1.0 / 12.0)));
+    let (up, um) = (ux + uy, uy - ux); // e5 = -e7, e6 = -e8
+    let (rp, rm) = (rx + ry, ry - rx);
+    let (qx, qy, qp, qm, bx, by, bp, bm);
+    if MODE == MODE_NONE {
+        (qx, qy, qp, qm) = (rx * h1, ry * h1, rp * h5, rm * h5);
+        (bx, by, bp, bm) = (t1 * rx, t1 * ry, t5 * rp, t5 * rm);
+    } else {
+        // Guo: S_i = guo w_i [3 e.F - 3 u.F + 9 (e.u)(e.F)], split the same way:
+        // -3 guo w u.F into b, 9 guo w (e.u)(e.F) into A, 3 guo w e.F into B
         let (fx, fy) = (f[0], f[1]);
-        let uf = c(-3.0) * (ux * fx + uy * fy);
-        let pre0 = L::splat(guo * R::from_f64(4.0 / 9.0));
-        let pre1 = L::splat(guo * R::from_f64(1.0 / 9.0));
-        let pre5 = L::splat(guo * R::from_f64(1.0 / 36.0));
-        let nine = c(9.0);
-        let three = c(3.0);
         let (fp, fm) = (fx + fy, fy - fx);
-        let cx = uf + nine * ux * fx;
-        let cy = uf + nine * uy * fy;
-        let cp_ = uf + nine * up * fp;
-        let cm = uf + nine * um * fm;
-        out[0] = out[0] + pre0 * uf;
-        out[1] = out[1] + pre1 * (cx + three * fx);
-        out[3] = out[3] + pre1 * (cx - three * fx);
-        out[2] = out[2] + pre1 * (cy + three * fy);
-        out[4] = out[4] + pre1 * (cy - three * fy);
-        out[5] = out[5] + pre5 * (cp_ + three * fp);
-        out[7] = out[7] + pre5 * (cp_ - three * fp);
-        out[6] = out[6] + pre5 * (cm + three * fm);
-        out[8] = out[8] + pre5 * (cm - three * fm);
+        let uf = ux.mul_add(fx, uy * fy);
+        let (gw0, gw1, gw5) = (guo * w0, guo * w1, guo * w5);
+        eq0 = uf.mul_add(s(gw0 * k(-3.0)), eq0);
+        b1 = uf.mul_add(s(gw1 * k(-3.0)), b1);
+        b5 = uf.mul_add(s(gw5 * k(-3.0)), b5);
+        let (n1, n5) = (s(gw1 * k(9.0)), s(gw5 * k(9.0)));
+        (qx, qy) = (rx.mul_add(h1, fx * n1), ry.mul_add(h1, fy * n1));
+        (qp, qm) = (rp.mul_add(h5, fp * n5), rm.mul_add(h5, fm * n5));
+        let (s1, s5) = (s(gw1 * k(3.0)), s(gw5 * k(3.0)));
+        (bx, by) = (fx.mul_add(s1, t1 * rx), fy.mul_add(s1, t1 * ry));
+        (bp, bm) = (fp.mul_add(s5, t5 * rp), fm.mul_add(s5, t5 * rm));
     }
-    out
+    let ax = ux.mul_add(qx, b1);
+    let ay = uy.mul_add(qy, b1);
+    let ap = up.mul_add(qp, b5);
+    let am = um.mul_add(qm, b5);
+    let eq = [
+        eq0,
+        ax + bx,
+        ay + by,
+        ax - bx,
+        ay - by,
+        ap + bp,
+        am + bm,
+        ap - bp,
+        am - bm,
+    ];
+    if UNIT {
+        eq
+    } else {
+        let keep = s(k(1.0) - omega);
+        std::array::from_fn(|i| g[i].mul_add(keep, eq[i]))
+    }
 }
 
 /// Pull offsets: the source of direction i at node n is `n - offset[i]`.
@@ -167,10 +199,53 @@ pub fn offsets(nx: usize) -> [usize; Q] {
     std::array::from_fn(|i| (E[i][0] as isize + E[i][1] as isize * nx as isize) as usize)
 }
 
-/// The span loop. `s[i]` and `d[i]` are equal-length slices, `f` the interleaved force
-/// of the span's nodes (empty unless MODE_FIELD).
-#[inline(always)]
+/// The span loop for callers outside the bulk kernels (the boundary nodes' batches):
+/// [`span_plain`] compiled with fused multiply-add where the CPU has it (without, the
+/// `mul_add` of the collision is a call into libm, exact and slow). `s[i]` and `d[i]`
+/// are equal-length slices, `f` the interleaved force of the span's nodes (empty
+/// unless MODE_FIELD).
 pub(crate) fn span_body<R: Real, const MODE: u8>(
+    s: [&[R]; Q],
+    d: [&mut [R]; Q],
+    f: &[R],
+    cp: &Collision<R>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the instruction sets are present
+        return unsafe { span_body_fma::<R, MODE>(s, d, f, cp) };
+    }
+    span_plain::<R, MODE>(s, d, f, cp)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn span_body_fma<R: Real, const MODE: u8>(
+    s: [&[R]; Q],
+    d: [&mut [R]; Q],
+    f: &[R],
+    cp: &Collision<R>,
+) {
+    span_plain::<R, MODE>(s, d, f, cp)
+}
+
+/// The span loop, picking the omega = 1 collision once per span ([`unit_omega`]).
+#[inline(always)]
+pub(crate) fn span_plain<R: Real, const MODE: u8>(
+    s: [&[R]; Q],
+    d: [&mut [R]; Q],
+    f: &[R],
+    cp: &Collision<R>,
+) {
+    if unit_omega(cp) {
+        span_loop::<R, MODE, true>(s, d, f, cp)
+    } else {
+        span_loop::<R, MODE, false>(s, d, f, cp)
+    }
+}
+
+#[inline(always)]
+fn span_loop<R: Real, const MODE: u8, const UNIT: bool>(
     s: [&[R]; Q],
     d: [&mut [R]; Q],
     f: &[R],
@@ -210,7 +285,7 @@ pub(crate) fn span_body<R: Real, const MODE: u8>(
             MODE_UNIFORM => cp.body,
             _ => [cp.body[0] + f[2 * k], cp.body[1] + f[2 * k + 1]],
         };
-        let o = collide_cell::<R, MODE>(&g, cp, force);
+        let o = collide_lanes::<R, R, MODE, UNIT>(g, cp.omega, cp.guo, force);
         d0[k] = o[0];
         d1[k] = o[1];
         d2[k] = o[2];
@@ -270,13 +345,13 @@ unsafe fn run_span<R: Real, const MODE: u8, const ISA: u8>(a: &SpanArgs<R>) {
         // whole blocks with streaming stores, tail with plain stores
         let head = (BLK - st % BLK) % BLK;
         let blocks = (len - head) / BLK;
-        span_body::<R, MODE>(src(st, head), dst(st, head), force(st, head), a.cp);
+        span_plain::<R, MODE>(src(st, head), dst(st, head), force(st, head), a.cp);
         let mut tmp = [[R::from_f64(0.0); BLK]; Q];
         for b in 0..blocks {
             let k0 = st + head + b * BLK;
             {
                 let [t0, t1, t2, t3, t4, t5, t6, t7, t8] = &mut tmp;
-                span_body::<R, MODE>(
+                span_plain::<R, MODE>(
                     src(k0, BLK),
                     [t0, t1, t2, t3, t4, t5, t6, t7, t8].map(|t| &mut t[..]),
                     force(k0, BLK),
@@ -289,10 +364,19 @@ unsafe fn run_span<R: Real, const MODE: u8, const ISA: u8>(a: &SpanArgs<R>) {
         }
         let k0 = st + head + blocks * BLK;
         let rest = len - head - blocks * BLK;
-        span_body::<R, MODE>(src(k0, rest), dst(k0, rest), force(k0, rest), a.cp);
+        span_plain::<R, MODE>(src(k0, rest), dst(k0, rest), force(k0, rest), a.cp);
         return;
     }
-    span_body::<R, MODE>(src(st, len), dst(st, len), force(st, len), a.cp)
+    // plain stores: the nodes up to the first 64-byte boundary apart, so that the
+    // vector loop's stores are aligned (a store across two cache lines costs two)
+    let head = if len >= 2 * BLK {
+        (BLK - st % BLK) % BLK
+    } else {
+        0
+    };
+    span_plain::<R, MODE>(src(st, head), dst(st, head), force(st, head), a.cp);
+    let (k0, rest) = (st + head, len - head);
+    span_plain::<R, MODE>(src(k0, rest), dst(k0, rest), force(k0, rest), a.cp)
 }
 
 const ISA_GENERIC: u8 = 0;
@@ -358,11 +442,24 @@ unsafe fn span_generic<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 unsafe fn span_vec<R: Real, V: simd::Vector<R>, const MODE: u8>(a: &SpanArgs<R>) {
-    let (st, len, stride) = (a.span.start, a.span.len, a.stride);
-    let n = V::LANES;
-    if len < n {
+    if a.span.len < V::LANES {
         return run_span::<R, MODE, ISA_GENERIC>(&SpanArgs { nt: false, ..*a });
     }
+    if unit_omega(a.cp) {
+        span_vec_loop::<R, V, MODE, true>(a)
+    } else {
+        span_vec_loop::<R, V, MODE, false>(a)
+    }
+}
+
+/// [`span_vec`] for spans of at least one vector.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn span_vec_loop<R: Real, V: simd::Vector<R>, const MODE: u8, const UNIT: bool>(
+    a: &SpanArgs<R>,
+) {
+    let (st, len, stride) = (a.span.start, a.span.len, a.stride);
+    let n = V::LANES;
     // the bounds the slices of the scalar loop would check, once per span
     for i in 0..Q {
         let first = (i * stride + st).wrapping_sub(a.off[i]);
@@ -395,12 +492,12 @@ unsafe fn span_vec<R: Real, V: simd::Vector<R>, const MODE: u8>(a: &SpanArgs<R>)
     macro_rules! node {
         ($k:expr, $nt:expr) => {{
             let (s, d) = std::hint::black_box((&s, &d));
-            vec_node::<R, V, MODE>(s, d, fp, [b0, b1], omega, guo, $k, $nt)
+            vec_node::<R, V, MODE, UNIT>(s, d, fp, [b0, b1], omega, guo, $k, $nt)
         }};
     }
     // planes start 64-byte aligned (stride % 16 == 0): node st + k is aligned for
     // streaming stores when (st + k) % n == 0
-    let mut k = if a.nt { (n - st % n) % n } else { 0 };
+    let mut k = (n - st % n) % n;
     if k > 0 {
         node!(0, false);
     }
@@ -417,7 +514,7 @@ unsafe fn span_vec<R: Real, V: simd::Vector<R>, const MODE: u8>(a: &SpanArgs<R>)
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn vec_node<R: Real, V: simd::Vector<R>, const MODE: u8>(
+unsafe fn vec_node<R: Real, V: simd::Vector<R>, const MODE: u8, const UNIT: bool>(
     s: &[*const R; Q],
     d: &[*mut R; Q],
     fp: *const R,
@@ -439,7 +536,7 @@ unsafe fn vec_node<R: Real, V: simd::Vector<R>, const MODE: u8>(
             [body[0] + fx, body[1] + fy]
         }
     };
-    let o = collide_lanes::<R, V, MODE>(g, omega, guo, f);
+    let o = collide_lanes::<R, V, MODE, UNIT>(g, omega, guo, f);
     for i in 0..Q {
         if nt {
             o[i].stream(d[i].add(k))
@@ -649,12 +746,16 @@ mod tests {
         let mut raw = vec![sentinel; Q * stride + 64];
         let a0 = raw.as_ptr().align_offset(64);
         for isa in isas() {
-            for (mode, body) in [
-                (MODE_NONE, [0.0, 0.0]),
-                (MODE_UNIFORM, [2e-4, -1e-4]),
-                (MODE_FIELD, [2e-4, -1e-4]),
+            // tau = 1: the omega = 1 collision
+            for (mode, body, tau) in [
+                (MODE_NONE, [0.0, 0.0], 0.7),
+                (MODE_UNIFORM, [2e-4, -1e-4], 0.7),
+                (MODE_FIELD, [2e-4, -1e-4], 0.7),
+                (MODE_NONE, [0.0, 0.0], 1.0),
+                (MODE_UNIFORM, [2e-4, -1e-4], 1.0),
+                (MODE_FIELD, [2e-4, -1e-4], 1.0),
             ] {
-                let cp = Collision::<R>::new(0.7, body);
+                let cp = Collision::<R>::new(tau, body);
                 let kernel = span_fn::<R>(isa, mode);
                 for nt in [false, true] {
                     for (start, len) in (1..nx - 1)
@@ -699,7 +800,7 @@ mod tests {
                                 let got = dst[i * stride + n];
                                 assert!(
                                     got.to_f64().to_bits() == want[i].to_f64().to_bits(),
-                                    "{isa:?} mode {mode} nt {nt} span {start}+{len} node {n} \
+                                    "{isa:?} mode {mode} tau {tau} nt {nt} span {start}+{len} node {n} \
                                      direction {i}: {got:?} vs {:?}",
                                     want[i]
                                 );
