@@ -2,17 +2,22 @@
 //! memory roof measured in the same run: the bulk kernel moves 9 populations in and 9
 //! out per node, 72 bytes in f32 and 144 in f64, so `roof = GB/s / bytes`. The GB/s is
 //! the best of several ways to move those bytes over a working set of the
-//! precision's own lattice size ([`Roof`]: plain copy, a read-only sum plus a
-//! write-only fill, a copy with streaming stores), so that no way of moving them the
-//! kernel could take beats it; a kernel row above 100% says the roof missed a faster
-//! way and is flagged. Timings are medians of several repetitions (the machine is
-//! shared and noisy).
+//! precision's own lattice size ([`Roof`], [`WAYS`]: plain copy, a read-only sum plus
+//! a write-only fill and a copy with streaming stores, each also with explicit
+//! AVX-512 or AVX2 loads and stores, and a stream-only pass with the kernel's own
+//! access pattern), so that no way of moving them the kernel could take beats it; a
+//! kernel row or peer above 100% says the roof missed a faster way and is flagged.
+//! Timings are medians of several repetitions (the machine is shared and noisy).
 
 use super::CpuBackend;
 use crate::backend::Backend;
 use crate::domain::{Domain, EdgeBc, Profile};
 use serde::Serialize;
 use std::time::Instant;
+
+#[path = "roof.rs"]
+mod roof;
+pub use roof::{ways_bandwidth, Roof, WAYS};
 
 /// What to measure.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,30 +69,6 @@ pub struct BenchRow {
     pub steps: u64,
     /// Median as a fraction of the copy roof of its precision.
     pub of_roof: f64,
-}
-
-/// Bandwidths (bytes read + written per second, GB/s) of the ways one update's bytes
-/// can be moved, each over `bytes` in all (half read, half written), on `threads`
-/// threads each with its own buffers; per way the largest of the samples interleaved
-/// with the runs (each sample itself a median of 3 at the start, then single runs).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Roof {
-    /// "f32" or "f64": whose lattice size the working set has.
-    pub precision: String,
-    /// Working set, bytes (both population buffers of that precision).
-    pub bytes: usize,
-    /// `dst.copy_from_slice(src)`.
-    pub copy_gbs: f64,
-    /// A read-only pass summing `src`, then a write-only pass filling `dst` (the two
-    /// halves of a copy without the write-allocate read of a copy's stores, where the
-    /// memory system avoids it for whole-line writes).
-    pub read_fill_gbs: f64,
-    /// A copy with streaming (non-temporal) stores, x86_64 only (0 elsewhere).
-    pub nt_copy_gbs: f64,
-    /// The largest of the three: the roof.
-    pub best_gbs: f64,
-    /// Which one that is.
-    pub best: String,
 }
 
 /// A peer's figure, as a fraction of this run's roof.
@@ -167,15 +148,19 @@ impl std::fmt::Display for BenchReport {
             self.nx, self.ny, self.fluid_nodes, self.isa
         )?;
         for r in &self.roofs {
+            let ways: Vec<String> = WAYS
+                .iter()
+                .zip(&r.ways_gbs)
+                .map(|(w, g)| format!("{w} {g:.1}"))
+                .collect();
             writeln!(
                 f,
-                "roof {} ({} threads, {:.0} MB): copy {:.1}, read + fill {:.1}, streaming copy {:.1} GB/s; best {} {:.1} GB/s = {:.0} MLUPs",
+                "roof {} ({} threads, {:.0} MB; vector ways {}), GB/s: {}; best {} {:.1} GB/s = {:.0} MLUPs",
                 r.precision,
                 self.copy_threads,
                 r.bytes as f64 / 1e6,
-                r.copy_gbs,
-                r.read_fill_gbs,
-                r.nt_copy_gbs,
+                r.vector_isa,
+                ways.join(", "),
                 r.best,
                 r.best_gbs,
                 if r.precision == "f32" { self.roof_f32 } else { self.roof_f64 }
@@ -391,138 +376,6 @@ pub fn copy_bandwidth(threads: usize, bytes_per_thread: usize, reps: usize) -> f
     median(&mut v)
 }
 
-/// One cache line of a roof buffer (64-byte aligned, for streaming stores).
-#[derive(Clone, Copy)]
-#[repr(C, align(64))]
-struct Line([u64; 8]);
-
-/// The ways of [`Roof`], in order: copy, read + fill, streaming copy.
-const WAYS: [&str; 3] = ["copy", "read + fill", "streaming copy"];
-
-/// Copy `src` to `dst` with streaming stores (plain copy off x86_64).
-fn nt_copy(dst: &mut [Line], src: &[Line]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::*;
-        for (d, s) in dst.iter_mut().zip(src) {
-            // SAFETY: SSE2 is part of x86_64; `Line` is 64-byte aligned.
-            unsafe {
-                let dp = d.0.as_mut_ptr() as *mut __m128i;
-                let sp = s.0.as_ptr() as *const __m128i;
-                for k in 0..4 {
-                    _mm_stream_si128(dp.add(k), _mm_load_si128(sp.add(k)));
-                }
-            }
-        }
-        // SAFETY: no preconditions.
-        unsafe { _mm_sfence() };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    dst.copy_from_slice(src);
-}
-
-/// GB/s (read + written) of each of [`WAYS`] on `threads` threads, each moving its
-/// own `bytes_per_thread` (half read, half written); `reps` samples of each way,
-/// interleaved, about 20 ms per sample; medians.
-pub fn ways_bandwidth(threads: usize, bytes_per_thread: usize, reps: usize) -> [f64; 3] {
-    let n = (bytes_per_thread / 128).max(1);
-    let iters = ((20usize << 20) / (n * 128 * threads)).clamp(1, 10_000);
-    let reps = reps.max(1);
-    let start = std::sync::Barrier::new(threads);
-    // each worker times its own part (a main thread descheduled between two barriers
-    // would see a sample as too short); a sample takes the slowest worker's time
-    let times: Vec<Vec<[f64; 3]>> = std::thread::scope(|s| {
-        let hs: Vec<_> = (0..threads)
-            .map(|t| {
-                let start = &start;
-                s.spawn(move || {
-                    let a: Vec<Line> = (0..n as u64).map(|i| Line([i ^ t as u64; 8])).collect();
-                    let mut b = a.clone(); // first touch
-                    let mut sink = 0u64;
-                    let mut out = Vec::with_capacity(reps);
-                    for _ in 0..reps {
-                        let mut row = [0.0; 3];
-                        for (way, r) in row.iter_mut().enumerate() {
-                            start.wait();
-                            let t0 = Instant::now();
-                            for k in 0..iters {
-                                match way {
-                                    0 => b.copy_from_slice(&a),
-                                    1 => {
-                                        // SAFETY: `Line` is `repr(C)` over `[u64; 8]`.
-                                        let w = unsafe {
-                                            std::slice::from_raw_parts(
-                                                a.as_ptr() as *const u64,
-                                                8 * n,
-                                            )
-                                        };
-                                        let mut acc = [0u64; 8];
-                                        for c in w.chunks_exact(8) {
-                                            for (x, y) in acc.iter_mut().zip(c) {
-                                                *x = x.wrapping_add(*y);
-                                            }
-                                        }
-                                        sink = sink.wrapping_add(acc.iter().sum::<u64>());
-                                        b.fill(Line([k as u64 | 1; 8]));
-                                    }
-                                    _ => nt_copy(&mut b, &a),
-                                }
-                                std::hint::black_box(&mut b);
-                            }
-                            *r = t0.elapsed().as_secs_f64();
-                        }
-                        out.push(row);
-                    }
-                    std::hint::black_box(sink);
-                    out
-                })
-            })
-            .collect();
-        hs.into_iter()
-            .map(|h| h.join().expect("roof worker"))
-            .collect()
-    });
-    let bytes = (2 * threads * n * 64 * iters) as f64;
-    let mut v: [Vec<f64>; 3] = Default::default();
-    for rep in 0..reps {
-        for (way, vw) in v.iter_mut().enumerate() {
-            let slowest = times.iter().map(|t| t[rep][way]).fold(0.0, f64::max);
-            vw.push(bytes / slowest / 1e9);
-        }
-    }
-    v.map(|mut x| median(&mut x))
-}
-
-/// The roof of `precision` from samples of [`ways_bandwidth`] (each `[copy, read +
-/// fill, streaming]`): per way the largest sample, then the best way.
-fn roof_of(precision: &str, bytes: usize, samples: &[[f64; 3]]) -> Roof {
-    // the largest sample: a roof bounds what the machine gave at its best moment in
-    // the run (a median lets a kernel repetition in a quiet moment pass it)
-    let med = |k: usize| samples.iter().map(|s| s[k]).fold(0.0, f64::max);
-    let m = [
-        med(0),
-        med(1),
-        if cfg!(target_arch = "x86_64") {
-            med(2)
-        } else {
-            0.0
-        },
-    ];
-    let (bi, best) = m.iter().enumerate().fold(
-        (0, 0.0),
-        |acc, (i, v)| if *v > acc.1 { (i, *v) } else { acc },
-    );
-    Roof {
-        precision: precision.into(),
-        bytes,
-        copy_gbs: m[0],
-        read_fill_gbs: m[1],
-        nt_copy_gbs: m[2],
-        best_gbs: best,
-        best: WAYS[bi].into(),
-    }
-}
-
 /// Measure MLUPs of `domain` for f32 and f64 at each thread count of `opts`, and the
 /// copy roof in the same run. Repetitions of all configurations are interleaved, so
 /// that load from elsewhere on the machine hits them alike.
@@ -530,9 +383,10 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
     let tmax = opts.threads.iter().cloned().max().unwrap_or(1).max(1);
     let lattice_bytes = 2 * 9 * 4 * domain.nx * domain.ny;
     let sizes = [lattice_bytes, 2 * lattice_bytes];
-    let mut ways: [Vec<[f64; 3]>; 2] = Default::default();
-    for (w, b) in ways.iter_mut().zip(sizes) {
-        w.push(ways_bandwidth(tmax, b / tmax, 3));
+    let elems = [4, 8];
+    let mut ways: [Vec<Vec<f64>>; 2] = Default::default();
+    for ((w, b), e) in ways.iter_mut().zip(sizes).zip(elems) {
+        w.push(ways_bandwidth(tmax, b / tmax, e, domain.nx, 3));
     }
     let mut copy = vec![copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 5)];
     let copy_gbs_large = copy_bandwidth(tmax, (256 << 20) / tmax, 5);
@@ -574,14 +428,14 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
                 .push(fluid * c.steps as f64 / t.elapsed().as_secs_f64() / 1e6);
         }
         copy.push(copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 1));
-        for (w, b) in ways.iter_mut().zip(sizes) {
-            w.push(ways_bandwidth(tmax, b / tmax, 1));
+        for ((w, b), e) in ways.iter_mut().zip(sizes).zip(elems) {
+            w.push(ways_bandwidth(tmax, b / tmax, e, domain.nx, 1));
         }
     }
     let copy_gbs = median(&mut copy);
     let roofs = vec![
-        roof_of("f32", sizes[0], &ways[0]),
-        roof_of("f64", sizes[1], &ways[1]),
+        roof::roof_of("f32", sizes[0], &ways[0]),
+        roof::roof_of("f64", sizes[1], &ways[1]),
     ];
     let (roof_f32, roof_f64) = (
         roofs[0].best_gbs * 1e3 / 72.0,
