@@ -2,9 +2,11 @@
 //! span: pull the nine populations (slices shifted by a constant per direction, no
 //! branch), BGK with Guo forcing, write to the other buffer. One read and one write per
 //! population. The collision is written once ([`collide_lanes`], over scalars or
-//! vectors); the span loop is plain slice arithmetic that LLVM vectorises (generic and
-//! AVX2+FMA builds; AVX-512 with plain stores) or, for AVX-512 with streaming stores,
-//! an explicit vector loop ([`span_vec`]) that streams straight from registers. The kernel is picked at run time; all give the same bits.
+//! vectors, with fused multiply-adds and a separate omega = 1 form); the span loop is
+//! plain slice arithmetic that LLVM vectorises (generic and AVX2+FMA builds; AVX-512
+//! with plain stores) or, for AVX-512 with streaming stores, an explicit vector loop
+//! ([`span_vec`]) that streams straight from registers. The kernel is picked at run
+//! time; all give the same bits.
 
 use super::plan::{Plan, Span};
 use crate::lattice::{Real, E, Q};
@@ -434,8 +436,9 @@ unsafe fn span_generic<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
 /// The explicit vector span loop: whole vectors of `V::LANES` nodes, the first and
 /// last one unaligned and overlapping their neighbours when the span is not a whole
 /// number of vectors (a node computed twice is written twice with the same bits; the
-/// source buffer is not written during a step), the aligned ones with streaming stores
-/// when `a.nt`. Spans shorter than one vector take the scalar loop.
+/// source buffer is not written during a step), the ones between starting on a
+/// vector boundary, with streaming stores when `a.nt`. Spans shorter than one vector
+/// take the scalar loop.
 ///
 /// # Safety
 /// As [`run_span`], and the instruction set of `V` enabled.
@@ -546,10 +549,12 @@ unsafe fn vec_node<R: Real, V: simd::Vector<R>, const MODE: u8, const UNIT: bool
     }
 }
 
-/// Bulk kernel, AVX2 + FMA: the autovectorised loop (fused multiply-add is enabled
-/// for the instruction set but never emitted: Rust does not contract a * b + c). With
-/// 16 ymm registers the explicit vector loop of [`span_vec`] spills more and executed
-/// 20.1 instructions per node against this loop's 17.7 (f32, callgrind).
+/// Bulk kernel, AVX2 + FMA: the autovectorised loop (the collision's `mul_add` become
+/// FMA instructions; Rust contracts nothing else). The collision with FMA cut the
+/// instructions this function executes per step to 0.57x of the literal IEEE order
+/// (callgrind, f32, 1 thread, 2026-12-15). With 16 ymm registers the explicit vector
+/// loop of [`span_vec`] spills more (20.1 against 17.7 instructions per node for the
+/// literal order).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn span_avx2<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
@@ -557,9 +562,10 @@ unsafe fn span_avx2<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
 }
 
 /// Bulk kernel, AVX-512, f32: with streaming stores the explicit vector loop of
-/// [`span_vec`] (149 instructions per 16 nodes, no store-and-copy through a block),
-/// with plain stores the autovectorised loop (119 per 16 nodes; the explicit loop
-/// needs 141 there, its plane pointers reloaded per vector).
+/// [`span_vec`] (101 instructions per 16 nodes without force at tau = 1, no
+/// store-and-copy through a block), with plain stores the autovectorised loop (73 per
+/// 16 nodes; the explicit loop needs about 100 there, its plane pointers reloaded per
+/// vector). Counted in the disassembly, 2026-12-15.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
 unsafe fn span_avx512_f32<const MODE: u8>(a: &SpanArgs<f32>) {
@@ -570,7 +576,8 @@ unsafe fn span_avx512_f32<const MODE: u8>(a: &SpanArgs<f32>) {
     }
 }
 
-/// Bulk kernel, AVX-512, f64 (as [`span_avx512_f32`]).
+/// Bulk kernel, AVX-512, f64 (as [`span_avx512_f32`]; 75 instructions per 8 nodes
+/// with plain stores).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
 unsafe fn span_avx512_f64<const MODE: u8>(a: &SpanArgs<f64>) {
