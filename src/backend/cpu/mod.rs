@@ -48,6 +48,8 @@
 
 pub mod bench;
 pub mod boundary;
+mod buffers;
+mod chunks;
 pub mod fields;
 pub mod interpolate;
 pub mod layout;
@@ -60,13 +62,16 @@ pub mod stream_collide_trt;
 use crate::backend::plan;
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, Fields};
-use crate::lattice::{Real, OPP, Q};
+use crate::lattice::{Real, Q};
 use boundary::{boundary_raw, Forcing};
+pub use buffers::NT_THRESHOLD_BYTES;
+use buffers::{padded_stride, scatter, want_nontemporal, AlignedBuf, BUFFER_SKEW};
+use chunks::{chunks_of, Chunk, Run, SIDE_CHUNKS_PER_THREAD};
 use fields::Stored;
 use layout::Layout;
-use plan::{BNode, Part, Plan, Span};
+use plan::{BNode, Plan};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
-use stream_collide::{offsets, span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
+use stream_collide::{span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
 use stream_collide_trt::{trt_span_fn, Trt, TrtFn, TrtSpan};
 
 /// The TRT collision of a backend: constants and span kernels without / with the
@@ -126,198 +131,6 @@ impl Drop for PanicFlag<'_> {
 struct SendPtr<T>(*mut T);
 unsafe impl<T> Send for SendPtr<T> {}
 unsafe impl<T> Sync for SendPtr<T> {}
-
-/// A heap buffer whose first element is 64-byte aligned (for streaming stores).
-struct AlignedBuf<R> {
-    raw: Vec<R>,
-    off: usize,
-    len: usize,
-}
-
-impl<R: Real> AlignedBuf<R> {
-    /// `skew` bytes (a multiple of 64) past the alignment boundary.
-    fn zeros(len: usize, skew: usize) -> Self {
-        // large buffers start on a 2 MiB boundary and ask for transparent huge pages
-        // (before the first touch, so that the kernel can back them with 2 MiB pages)
-        let huge = len * std::mem::size_of::<R>() >= HUGE_MIN_BYTES && want_huge_pages();
-        let align = if huge { 2 << 20 } else { 64 };
-        let size = std::mem::size_of::<R>();
-        let pad = (align + skew) / size;
-        let raw = vec![R::from_f64(0.0); len + pad];
-        let off = raw.as_ptr().align_offset(align).min(align / size) + skew / size;
-        #[cfg(target_os = "linux")]
-        if huge {
-            // SAFETY: advice on memory we own; failure is harmless
-            unsafe {
-                libc::madvise(
-                    raw.as_ptr().add(off) as *mut libc::c_void,
-                    len * std::mem::size_of::<R>(),
-                    libc::MADV_HUGEPAGE,
-                );
-            }
-        }
-        AlignedBuf { raw, off, len }
-    }
-    fn as_slice(&self) -> &[R] {
-        &self.raw[self.off..self.off + self.len]
-    }
-    fn as_mut_slice(&mut self) -> &mut [R] {
-        &mut self.raw[self.off..self.off + self.len]
-    }
-}
-
-/// Copy the canonical populations `canon[i * nodes + n]` of every stored node into
-/// `buf[i * stride + s(n)]`.
-fn scatter<R: Real>(lay: &Layout, stride: usize, canon: &[R], buf: &mut [R]) {
-    let nodes = canon.len() / Q;
-    for n in (0..nodes).filter(|&n| lay.stored(n)) {
-        for i in 0..Q {
-            buf[i * stride + lay.at(n)] = canon[i * nodes + n];
-        }
-    }
-}
-
-/// Plane stride of the backend's buffers: nodes rounded up to 16 (every plane starts
-/// on a cache line), nudged off multiples of 4 KiB (cache-set aliasing of the planes).
-fn padded_stride(nodes: usize, size: usize) -> usize {
-    let mut s = nodes.div_ceil(16) * 16;
-    if (s * size).is_multiple_of(4096) {
-        s += 16;
-    }
-    s
-}
-
-/// Whether streaming stores pay off: when the two buffers are far beyond the caches.
-/// `CAPFLOW_NT=0|1` overrides.
-fn want_nontemporal(bytes: usize) -> bool {
-    match std::env::var("CAPFLOW_NT").as_deref() {
-        Ok("0") => false,
-        Ok("1") => true,
-        _ => bytes > NT_THRESHOLD_BYTES,
-    }
-}
-
-/// Offset of the second population buffer past its alignment boundary, bytes.
-const BUFFER_SKEW: usize = 17 * 64;
-
-/// Buffers from this size on ask for transparent huge pages.
-const HUGE_MIN_BYTES: usize = 8 << 20;
-
-/// `CAPFLOW_THP=0` turns the huge-page advice off.
-fn want_huge_pages() -> bool {
-    std::env::var("CAPFLOW_THP").as_deref() != Ok("0")
-}
-
-/// Working set (both population buffers) above which the bulk uses streaming stores.
-pub const NT_THRESHOLD_BYTES: usize = 192 << 20;
-
-/// A run of nodes of one row the bulk kernel steps: storage span, per-direction pull
-/// offsets in storage, and the lattice row (for its force flag).
-struct Run {
-    span: Span,
-    off: [usize; Q],
-    row: usize,
-}
-
-/// One row band of a step's work: its bulk spans, then its wall spans, as runs, and
-/// the boundary nodes left for the per-node pass (storage indices).
-///
-/// Wall spans are runs of boundary nodes of one row that only pull from in-lattice
-/// neighbours or bounce back off a wall or solid (no open edge, no moving wall, no
-/// periodic wrap), each direction the same way along the run: the bulk kernel runs them
-/// with per-direction offsets, a bounce direction reading plane `OPP[i]` of the node
-/// itself. The loads and the collision are those of `boundary` (same bits).
-struct Chunk<R> {
-    runs: Vec<Run>,
-    bnodes: Vec<BNode<R>>,
-}
-
-/// Row bands per thread of a step with a side job (see `CpuBackend::side_parts`).
-const SIDE_CHUNKS_PER_THREAD: usize = 16;
-
-/// Shortest run of boundary nodes worth a wall span.
-const MIN_WALL_SPAN: usize = 8;
-
-/// The pull offsets a boundary node's resolved pulls amount to, if every direction is
-/// a plain pull or a bounce without wall velocity (see [`Chunk::walls`]).
-fn wall_offsets<R: Real>(b: &BNode<R>, stride: usize, off: &[usize; Q]) -> Option<[usize; Q]> {
-    if !b.open.is_empty() {
-        return None;
-    }
-    let mut o = [0usize; Q];
-    for i in 0..Q {
-        let p = b.pull[i];
-        if p.delta != R::from_f64(0.0) || p.at == plan::UNKNOWN {
-            return None;
-        }
-        if p.at == (i * stride + b.node).wrapping_sub(off[i]) {
-            o[i] = off[i];
-        } else if p.at == OPP[i] * stride + b.node {
-            o[i] = (i * stride).wrapping_sub(OPP[i] * stride);
-        } else {
-            return None;
-        }
-    }
-    Some(o)
-}
-
-/// The plan's row bands ([`Plan::partition`]) with their wall spans split off, in the
-/// storage of `st`.
-fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> {
-    let (plan, lay, stride) = (st.plan, st.layout, st.stride);
-    let off = offsets(plan.nx);
-    let nx = plan.nx;
-    let run = |start: usize, len: usize, o: Option<&[usize; Q]>| {
-        // plain pulls move with the layout, bounces stay within the node's planes
-        Run {
-            span: Span {
-                start: lay.at(start),
-                len,
-            },
-            off: std::array::from_fn(|i| match o {
-                Some(o) if o[i] != off[i] => (i * stride).wrapping_sub(OPP[i] * stride),
-                _ => lay.pull_offset(start, i),
-            }),
-            row: start / nx,
-        }
-    };
-    plan.partition(parts)
-        .into_iter()
-        .map(|p: Part| {
-            let bn = &plan.bnodes[p.bnodes.clone()];
-            let sig: Vec<Option<[usize; Q]>> = bn
-                .iter()
-                .map(|b| wall_offsets(b, plan.stride, &off))
-                .collect();
-            let mut runs: Vec<Run> = plan.spans[p.spans.clone()]
-                .iter()
-                .map(|sp| run(sp.start, sp.len, None))
-                .collect();
-            let mut rest = Vec::new();
-            let mut a = 0;
-            while a < bn.len() {
-                let mut b = a + 1;
-                while b < bn.len()
-                    && sig[a].is_some()
-                    && sig[b] == sig[a]
-                    && bn[b].node == bn[b - 1].node + 1
-                    && bn[b].node / plan.nx == bn[a].node / plan.nx
-                {
-                    b += 1;
-                }
-                let k0 = p.bnodes.start + a;
-                match sig[a] {
-                    Some(o) if b - a >= MIN_WALL_SPAN => {
-                        runs.push(run(bn[a].node, b - a, Some(&o)))
-                    }
-                    _ => rest.extend_from_slice(&st.bnodes[k0..k0 + b - a]),
-                }
-                a = b;
-            }
-            Chunk { runs, bnodes: rest }
-        })
-        .collect()
-}
 
 /// The multithreaded CPU fluid solver.
 pub struct CpuBackend<R: Real> {

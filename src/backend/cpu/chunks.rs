@@ -1,0 +1,116 @@
+//! A step's work in row bands ([`Chunk`]): the bulk spans and wall spans of each band as
+//! [`Run`]s of the bulk kernel in the storage of the backend's layout, and the boundary
+//! nodes left for the per-node pass.
+
+use super::fields::Stored;
+use super::plan::{self, BNode, Part, Span};
+use super::stream_collide::offsets;
+use crate::lattice::{Real, OPP, Q};
+
+/// A run of nodes of one row the bulk kernel steps: storage span, per-direction pull
+/// offsets in storage, and the lattice row (for its force flag).
+pub(super) struct Run {
+    pub(super) span: Span,
+    pub(super) off: [usize; Q],
+    pub(super) row: usize,
+}
+
+/// One row band of a step's work: its bulk spans, then its wall spans, as runs, and
+/// the boundary nodes left for the per-node pass (storage indices).
+///
+/// Wall spans are runs of boundary nodes of one row that only pull from in-lattice
+/// neighbours or bounce back off a wall or solid (no open edge, no moving wall, no
+/// periodic wrap), each direction the same way along the run: the bulk kernel runs them
+/// with per-direction offsets, a bounce direction reading plane `OPP[i]` of the node
+/// itself. The loads and the collision are those of `boundary` (same bits).
+pub(super) struct Chunk<R> {
+    pub(super) runs: Vec<Run>,
+    pub(super) bnodes: Vec<BNode<R>>,
+}
+
+/// Row bands per thread of a step with a side job (see `CpuBackend::side_parts`).
+pub(super) const SIDE_CHUNKS_PER_THREAD: usize = 16;
+
+/// Shortest run of boundary nodes worth a wall span.
+const MIN_WALL_SPAN: usize = 8;
+
+/// The pull offsets a boundary node's resolved pulls amount to, if every direction is
+/// a plain pull or a bounce without wall velocity (see [`Chunk`]).
+fn wall_offsets<R: Real>(b: &BNode<R>, stride: usize, off: &[usize; Q]) -> Option<[usize; Q]> {
+    if !b.open.is_empty() {
+        return None;
+    }
+    let mut o = [0usize; Q];
+    for i in 0..Q {
+        let p = b.pull[i];
+        if p.delta != R::from_f64(0.0) || p.at == plan::UNKNOWN {
+            return None;
+        }
+        if p.at == (i * stride + b.node).wrapping_sub(off[i]) {
+            o[i] = off[i];
+        } else if p.at == OPP[i] * stride + b.node {
+            o[i] = (i * stride).wrapping_sub(OPP[i] * stride);
+        } else {
+            return None;
+        }
+    }
+    Some(o)
+}
+
+/// The plan's row bands ([`Plan::partition`]) with their wall spans split off, in the
+/// storage of `st`.
+pub(super) fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> {
+    let (plan, lay, stride) = (st.plan, st.layout, st.stride);
+    let off = offsets(plan.nx);
+    let nx = plan.nx;
+    let run = |start: usize, len: usize, o: Option<&[usize; Q]>| {
+        // plain pulls move with the layout, bounces stay within the node's planes
+        Run {
+            span: Span {
+                start: lay.at(start),
+                len,
+            },
+            off: std::array::from_fn(|i| match o {
+                Some(o) if o[i] != off[i] => (i * stride).wrapping_sub(OPP[i] * stride),
+                _ => lay.pull_offset(start, i),
+            }),
+            row: start / nx,
+        }
+    };
+    plan.partition(parts)
+        .into_iter()
+        .map(|p: Part| {
+            let bn = &plan.bnodes[p.bnodes.clone()];
+            let sig: Vec<Option<[usize; Q]>> = bn
+                .iter()
+                .map(|b| wall_offsets(b, plan.stride, &off))
+                .collect();
+            let mut runs: Vec<Run> = plan.spans[p.spans.clone()]
+                .iter()
+                .map(|sp| run(sp.start, sp.len, None))
+                .collect();
+            let mut rest = Vec::new();
+            let mut a = 0;
+            while a < bn.len() {
+                let mut b = a + 1;
+                while b < bn.len()
+                    && sig[a].is_some()
+                    && sig[b] == sig[a]
+                    && bn[b].node == bn[b - 1].node + 1
+                    && bn[b].node / plan.nx == bn[a].node / plan.nx
+                {
+                    b += 1;
+                }
+                let k0 = p.bnodes.start + a;
+                match sig[a] {
+                    Some(o) if b - a >= MIN_WALL_SPAN => {
+                        runs.push(run(bn[a].node, b - a, Some(&o)))
+                    }
+                    _ => rest.extend_from_slice(&st.bnodes[k0..k0 + b - a]),
+                }
+                a = b;
+            }
+            Chunk { runs, bnodes: rest }
+        })
+        .collect()
+}
