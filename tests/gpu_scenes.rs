@@ -10,20 +10,12 @@ mod support;
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::gpu::{GpuBackend, GpuOptions};
 use capflow::backend::Backend;
-use capflow::domain::{Domain, EdgeBc, Fields};
+use capflow::domain::{Domain, EdgeBc};
 use capflow::ib::{build_stencils, TransferKernel};
 use support::*;
 
 const STEPS: u64 = 2000;
 const TOL: f64 = 1e-4;
-
-fn cat(f: &Fields) -> Vec<f64> {
-    [f.drho.clone(), f.ux.clone(), f.uy.clone()].concat()
-}
-
-fn fluid(d: &Domain) -> Vec<usize> {
-    (0..d.nx * d.ny).filter(|n| !d.solid[*n]).collect()
-}
 
 fn lid_box() -> Domain {
     Domain::new_box(

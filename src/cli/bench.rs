@@ -194,11 +194,10 @@ pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `res` with `count` of the paper's capsules (r/d = 0.5, dynamic coupling, MLS) in
-/// its channel (the capsule overhead and driver rows).
-fn capsule_scene(res: &scene::Resolved, count: usize) -> anyhow::Result<scene::Resolved> {
-    let mut scene = res.scene.clone();
-    scene.capsules = Some(crate::scene::Capsules::new(
+/// `count` of the paper's capsules (r/d = 0.5, Ca = 1e-3, dynamic coupling, MLS) one
+/// diameter apart, the first one diameter into the channel: the bench's capsules.
+fn bench_capsules(count: usize) -> crate::scene::Capsules {
+    crate::scene::Capsules::new(
         1e-3,
         vec![crate::scene::CapsuleSpec {
             r_over_d: 0.5,
@@ -206,7 +205,14 @@ fn capsule_scene(res: &scene::Resolved, count: usize) -> anyhow::Result<scene::R
             count,
             spacing: 1.0,
         }],
-    ));
+    )
+}
+
+/// `res` with `count` [`bench_capsules`] in its channel (the capsule overhead and
+/// driver rows).
+fn capsule_scene(res: &scene::Resolved, count: usize) -> anyhow::Result<scene::Resolved> {
+    let mut scene = res.scene.clone();
+    scene.capsules = Some(bench_capsules(count));
     Ok(scene::resolve(scene, &res.source, &Overrides::default())?)
 }
 

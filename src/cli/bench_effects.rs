@@ -8,7 +8,7 @@
 use crate::backend::{create, Backend, BackendKind, Precision, Stencils};
 use crate::domain::{Domain, EdgeBc};
 use crate::membrane::CapsuleSystem;
-use crate::scene::{self, CapsuleSpec, Capsules, Overrides, Resolved};
+use crate::scene::{self, Overrides, Resolved};
 use std::time::Instant;
 
 /// Steps of the warm-up round.
@@ -77,15 +77,7 @@ struct Config {
 
 fn capsules(res: &Resolved, count: usize, probes: bool, e_b: f64) -> anyhow::Result<CapsuleSystem> {
     let mut sc = res.scene.clone();
-    let mut c = Capsules::new(
-        1e-3,
-        vec![CapsuleSpec {
-            r_over_d: 0.5,
-            center: [1.0, 0.0],
-            count,
-            spacing: 1.0,
-        }],
-    );
+    let mut c = super::bench_capsules(count);
     c.hydrodynamic_probes = probes;
     c.e_b = e_b;
     sc.capsules = Some(c);

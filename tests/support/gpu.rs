@@ -4,7 +4,7 @@
 
 use capflow::backend::gpu::{select, Choice};
 use capflow::backend::BackendKind;
-use capflow::domain::{Domain, EdgeBc, Profile};
+use capflow::domain::{Domain, EdgeBc, Fields, Profile};
 use capflow::lattice::{equilibrium_shifted, Q, W};
 use rand::{Rng, SeedableRng};
 
@@ -234,6 +234,16 @@ pub fn compare(
 /// Label of a node index for failure messages.
 pub fn node_label(nx: usize) -> impl Fn(usize) -> String {
     move |n| format!("node {n} (x {}, y {})", n % nx, n / nx)
+}
+
+/// drho, ux and uy of `f` one after the other (three components for [`compare`]).
+pub fn cat(f: &Fields) -> Vec<f64> {
+    [f.drho.clone(), f.ux.clone(), f.uy.clone()].concat()
+}
+
+/// The fluid nodes of `d` (the nodes [`compare`] looks at in a whole-run check).
+pub fn fluid(d: &Domain) -> Vec<usize> {
+    (0..d.nx * d.ny).filter(|n| !d.solid[*n]).collect()
 }
 
 pub fn widen(v: &[f32]) -> Vec<f64> {

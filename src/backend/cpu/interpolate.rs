@@ -4,8 +4,7 @@
 //! Solid stencil nodes contribute zero. Only the stencil nodes are visited.
 
 use super::boundary::Forcing;
-use super::fields::{moments, streamed, Stored};
-use super::layout::Layout;
+use super::fields::{in_plan_layout, moments, streamed, Stored};
 use super::plan::Plan;
 use crate::backend::{Probe, Stencils};
 use crate::lattice::{equilibrium_shifted, Real, E, Q};
@@ -88,17 +87,12 @@ pub fn interpolate_with<R: Real>(
     map: &mut NodeMap,
 ) -> Vec<Probe> {
     let nodes = distinct_nodes(stencils, map, is_solid.len());
-    let layout = Layout::whole(plan.nx, plan.ny);
-    let st = Stored {
-        plan,
-        layout: &layout,
-        bnodes: &plan.bnodes,
-        stride: plan.stride,
-    };
     let (entry, values, present) = map.parts(nodes.len());
-    let whole = node_values(
-        &st, is_solid, src, conv_prev, forcing, tau, &nodes, values, present,
-    );
+    let whole = in_plan_layout(plan, |st| {
+        node_values(
+            st, is_solid, src, conv_prev, forcing, tau, &nodes, values, present,
+        )
+    });
     let mut out = vec![Probe::default(); stencils.len()];
     gather_values(
         stencils,

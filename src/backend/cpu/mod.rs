@@ -693,16 +693,9 @@ impl<R: Real> Backend for CpuBackend<R> {
             .get_or_insert_with(|| vec![R::from_f64(0.0); 2 * stored]);
         // the field is in storage order: spread at the stencil nodes' storage indices
         let lay = &self.layout;
-        let at = Stencils {
-            start: stencils.start.clone(),
-            node: stencils
-                .node
-                .iter()
-                .map(|&n| lay.at(n as usize) as u32)
-                .collect(),
-            weight: stencils.weight.clone(),
-        };
-        self.prev_spread = spread::spread(field, &self.prev_spread, &at, forces);
+        self.prev_spread = spread::spread_at(field, &self.prev_spread, stencils, forces, |n| {
+            lay.at(n as usize) as u32
+        });
         self.force_rows.iter_mut().for_each(|r| *r = false);
         for &n in &stencils.node {
             self.force_rows[n as usize / self.plan.nx] = true;

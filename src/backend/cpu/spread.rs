@@ -14,6 +14,18 @@ pub fn spread<R: Real>(
     stencils: &Stencils,
     forces: &[[f64; 2]],
 ) -> Vec<u32> {
+    spread_at(force, prev, stencils, forces, |n| n)
+}
+
+/// [`spread`] into a field stored in another order: stencil node `n` lands on slot
+/// `at(n)` (the CPU backend's storage index); `prev` and the result are slots.
+pub fn spread_at<R: Real>(
+    force: &mut [R],
+    prev: &[u32],
+    stencils: &Stencils,
+    forces: &[[f64; 2]],
+    at: impl Fn(u32) -> u32,
+) -> Vec<u32> {
     assert_eq!(
         stencils.len(),
         forces.len(),
@@ -29,10 +41,10 @@ pub fn spread<R: Real>(
     for (p, fp) in forces.iter().enumerate() {
         let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
         for (&n, &w) in stencils.node[a..b].iter().zip(&stencils.weight[a..b]) {
-            let c = &mut cells[n as usize];
+            let c = &mut cells[at(n) as usize];
             c[0] += R::from_f64(w * fp[0]);
             c[1] += R::from_f64(w * fp[1]);
         }
     }
-    stencils.node.clone()
+    stencils.node.iter().map(|&n| at(n)).collect()
 }

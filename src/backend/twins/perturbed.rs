@@ -6,16 +6,8 @@ use super::support::*;
 use crate::backend::cpu::CpuBackend;
 use crate::backend::gpu::{GpuBackend, GpuOptions, Kernel};
 use crate::backend::Backend;
-use crate::domain::{Domain, Fields};
+use crate::domain::Domain;
 use crate::lattice::Q;
-
-fn cat(f: &Fields) -> Vec<f64> {
-    [f.drho.clone(), f.ux.clone(), f.uy.clone()].concat()
-}
-
-fn fluid(d: &Domain) -> Vec<usize> {
-    (0..d.nx * d.ny).filter(|n| !d.solid[*n]).collect()
-}
 
 /// The fields after `steps` whole steps, GPU vs CPU f32, within `tol` (the check of
 /// `tests/gpu_scenes.rs`, without markers); the flow must have developed.
