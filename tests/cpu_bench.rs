@@ -1,9 +1,10 @@
 //! The CPU benchmark (DESIGN.md section 3), ignored by default because timings need a
 //! quiet machine: `cargo test --release --test cpu_bench -- --ignored --nocapture`.
 //! `CAPFLOW_BENCH_SIZE=NXxNY` changes the lattice (default 1500x500);
-//! `CAPFLOW_BENCH_NT=1` compares plain and streaming stores.
+//! `CAPFLOW_BENCH_NT=1` compares the in-place step with two buffers, plain and streaming
+//! stores.
 
-use capflow::backend::cpu::bench::{bench, channel_domain, BenchOptions};
+use capflow::backend::cpu::bench::{bench, channel_domain, BenchOptions, Stores};
 
 #[test]
 #[ignore]
@@ -17,7 +18,7 @@ fn cpu_mlups() {
         .unwrap_or((1500, 500));
     let mut o = BenchOptions::default();
     if std::env::var("CAPFLOW_BENCH_NT").is_ok() {
-        o.nontemporal = vec![false, true];
+        o.stores = vec![Stores::InPlace, Stores::Plain, Stores::Streaming];
     }
     let r = bench(&channel_domain(nx, ny), &o);
     println!("{r}");

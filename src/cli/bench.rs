@@ -55,10 +55,11 @@ pub struct BenchArgs {
     /// (e.g. `lbmpy:f32:2:700`), repeatable: for side-by-side runs.
     #[arg(long, value_parser = parse_peer)]
     peer: Vec<(String, String, usize, f64)>,
-    /// CPU path: store kinds of the bulk to compare, e.g. `--streaming-stores
-    /// false,true` (default: the backend's own choice by lattice size).
-    #[arg(long, value_delimiter = ',')]
-    streaming_stores: Vec<bool>,
+    /// CPU path: how the bulk keeps the populations, kinds to compare, e.g. `--stores
+    /// in-place,plain,streaming` (default: the backend's own choice: in place where the
+    /// domain allows it, else two buffers with streaming stores beyond the caches).
+    #[arg(long, value_delimiter = ',', value_enum)]
+    stores: Vec<crate::backend::cpu::bench::Stores>,
     /// CPU path: time from rest instead of first stepping each precision until no
     /// population is subnormal (the start-up phase runs several times slower).
     #[arg(long)]
@@ -156,7 +157,7 @@ pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
             reps: a.reps,
             rep_seconds: a.rep_seconds,
             peers: a.peer.clone(),
-            nontemporal: a.streaming_stores.clone(),
+            stores: a.stores.clone(),
             warmup: !a.no_warmup,
         };
         let rep = crate::backend::cpu::bench::bench(d, &opts);

@@ -28,8 +28,8 @@ pub struct BenchOptions {
     pub reps: usize,
     /// Target wall time of one repetition, seconds.
     pub rep_seconds: f64,
-    /// Store kinds to compare (`true`: streaming stores); empty: the backend's choice.
-    pub nontemporal: Vec<bool>,
+    /// Store kinds to compare; empty: the backend's choice.
+    pub stores: Vec<Stores>,
     /// Peer figures to put against the roof: (name, precision, threads, MLUPs).
     pub peers: Vec<(String, String, usize, f64)>,
     /// Step each precision from rest until its populations hold no subnormal value
@@ -43,9 +43,31 @@ impl Default for BenchOptions {
             threads: vec![1, 2],
             reps: 7,
             rep_seconds: 0.3,
-            nontemporal: Vec::new(),
+            stores: Vec::new(),
             peers: Vec::new(),
             warmup: true,
+        }
+    }
+}
+
+/// How the bulk keeps the populations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stores {
+    /// One buffer, stepped in place (`backend::cpu::inplace`).
+    InPlace,
+    /// Two buffers, plain stores.
+    Plain,
+    /// Two buffers, streaming (non-temporal) stores.
+    Streaming,
+}
+
+impl Stores {
+    fn label(self) -> &'static str {
+        match self {
+            Stores::InPlace => "in place",
+            Stores::Plain => "plain",
+            Stores::Streaming => "streaming",
         }
     }
 }
@@ -57,8 +79,8 @@ pub struct BenchRow {
     pub precision: String,
     /// Threads.
     pub threads: usize,
-    /// Whether the bulk wrote with streaming stores.
-    pub streaming_stores: bool,
+    /// How the bulk kept the populations.
+    pub stores: Stores,
     /// Median over repetitions, million fluid-node updates per second.
     pub mlups: f64,
     /// Slowest and fastest repetition.
@@ -180,16 +202,16 @@ impl std::fmt::Display for BenchReport {
         }
         writeln!(
             f,
-            "{:>9} {:>7} {:>6} {:>10} {:>10} {:>10} {:>8}",
-            "precision", "threads", "stream", "MLUPs", "min", "max", "of roof"
+            "{:>9} {:>7} {:>9} {:>10} {:>10} {:>10} {:>8}",
+            "precision", "threads", "stores", "MLUPs", "min", "max", "of roof"
         )?;
         for r in &self.rows {
             writeln!(
                 f,
-                "{:>9} {:>7} {:>6} {:>10.1} {:>10.1} {:>10.1} {:>7.0}%",
+                "{:>9} {:>7} {:>9} {:>10.1} {:>10.1} {:>10.1} {:>7.0}%",
                 r.precision,
                 r.threads,
-                if r.streaming_stores { "yes" } else { "no" },
+                r.stores.label(),
                 r.mlups,
                 r.mlups_min,
                 r.mlups_max,
@@ -199,7 +221,7 @@ impl std::fmt::Display for BenchReport {
         for p in &self.peers {
             writeln!(
                 f,
-                "{:>9} {:>7} {:>6} {:>10.1} {:>10} {:>10} {:>7.0}%   (peer: {})",
+                "{:>9} {:>7} {:>9} {:>10.1} {:>10} {:>10} {:>7.0}%   (peer: {})",
                 p.precision,
                 p.threads,
                 "-",
@@ -270,7 +292,7 @@ struct Config {
     b: Box<dyn Backend>,
     precision: &'static str,
     threads: usize,
-    nt: bool,
+    stores: Stores,
     steps: u64,
     mlups: Vec<f64>,
 }
@@ -278,20 +300,32 @@ struct Config {
 fn config<R: crate::lattice::Real>(
     d: &Domain,
     threads: usize,
-    nt: Option<bool>,
+    stores: Option<Stores>,
     state: Option<&crate::backend::State>,
 ) -> Config {
-    let mut b = CpuBackend::<R>::new(d, threads);
-    if let Some(on) = nt {
-        b.set_nontemporal(on);
-    }
+    let layout = || super::Layout::from_env(d);
+    let mut b = match stores {
+        None => CpuBackend::<R>::new(d, threads),
+        Some(Stores::InPlace) => CpuBackend::<R>::with_storage(d, threads, layout(), true),
+        Some(k) => {
+            let mut b = CpuBackend::<R>::with_storage(d, threads, layout(), false);
+            b.set_nontemporal(k == Stores::Streaming);
+            b
+        }
+    };
     if let Some(s) = state {
         b.load_state(s);
     }
     Config {
         precision: R::NAME,
         threads: b.pool.threads(),
-        nt: b.nontemporal(),
+        stores: if b.in_place() {
+            Stores::InPlace
+        } else if b.nontemporal() {
+            Stores::Streaming
+        } else {
+            Stores::Plain
+        },
         b: Box::new(b),
         steps: 0,
         mlups: Vec::new(),
@@ -391,10 +425,10 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
     let mut copy = vec![copy_bandwidth(tmax, lattice_bytes / (2 * tmax), 5)];
     let copy_gbs_large = copy_bandwidth(tmax, (256 << 20) / tmax, 5);
     let fluid = domain.fluid_nodes() as f64;
-    let stores: Vec<Option<bool>> = if opts.nontemporal.is_empty() {
+    let stores: Vec<Option<Stores>> = if opts.stores.is_empty() {
         vec![None]
     } else {
-        opts.nontemporal.iter().map(|b| Some(*b)).collect()
+        opts.stores.iter().map(|b| Some(*b)).collect()
     };
     let mut warmups = Vec::new();
     let (s32, s64) = if opts.warmup {
@@ -455,7 +489,7 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
             BenchRow {
                 precision: c.precision.into(),
                 threads: c.threads,
-                streaming_stores: c.nt,
+                stores: c.stores,
                 mlups: m,
                 mlups_min: lo,
                 mlups_max: hi,

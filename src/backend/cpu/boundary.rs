@@ -40,6 +40,39 @@ fn r<R: Real>(v: f64) -> R {
     R::from_f64(v)
 }
 
+/// Where [`stream_node_from`] reads: the resolved pulls, and the open rules' reads at
+/// an inner node (its pulls for the unknowns, its post-collision populations).
+pub(crate) trait Source<R> {
+    /// The population a resolved pull names (`at`, before its `delta`).
+    fn pull(&self, at: usize) -> R;
+    /// Inner pull `k` (index `at`) of open edge `oi` of the node.
+    fn inner_pull(&self, oi: usize, k: usize, at: usize) -> R;
+    /// Post-collision population `i` at inner node `m` (storage) of open edge `oi`.
+    fn inner_post(&self, oi: usize, i: usize, m: usize) -> R;
+}
+
+/// A buffer holding the post-collision state, `g[i * stride + n]`, read throughout.
+#[derive(Clone, Copy)]
+pub(crate) struct Buffer<'a, R> {
+    pub(crate) src: &'a [R],
+    pub(crate) stride: usize,
+}
+
+impl<R: Real> Source<R> for Buffer<'_, R> {
+    #[inline(always)]
+    fn pull(&self, at: usize) -> R {
+        self.src[at]
+    }
+    #[inline(always)]
+    fn inner_pull(&self, _: usize, _: usize, at: usize) -> R {
+        self.src[at]
+    }
+    #[inline(always)]
+    fn inner_post(&self, _: usize, i: usize, m: usize) -> R {
+        self.src[i * self.stride + m]
+    }
+}
+
 /// The populations streamed into boundary node `b` (pre-collision; buffers laid out as
 /// `g[i * stride + n]`, the plan's stride): pulls, then the
 /// open rules. `conv_prev` is read for convective unknowns, never written.
@@ -50,16 +83,27 @@ pub fn stream_node<R: Real>(
     conv_prev: &[R],
     forcing: &Forcing<R>,
 ) -> [R; Q] {
+    stream_node_from(b, &Buffer { src, stride }, conv_prev, forcing)
+}
+
+/// [`stream_node`] reading through `src` (the in-place step's layouts).
+#[inline]
+pub(crate) fn stream_node_from<R: Real, S: Source<R>>(
+    b: &BNode<R>,
+    src: &S,
+    conv_prev: &[R],
+    forcing: &Forcing<R>,
+) -> [R; Q] {
     let zero = r::<R>(0.0);
     let mut g = [zero; Q];
     for (i, p) in b.pull.iter().enumerate() {
         if p.at != UNKNOWN {
-            g[i] = src[p.at] + p.delta;
+            g[i] = src.pull(p.at) + p.delta;
         }
     }
     // Unknowns still unset read as zero (f = w), which only matters for Zou-He's
     // knowns at a corner of two open edges; each edge then overwrites its own.
-    for o in &b.open {
+    for (oi, o) in b.open.iter().enumerate() {
         match o.rule {
             Rule::Velocity { .. } | Rule::Pressure { .. } => {
                 let mut s = zero;
@@ -88,7 +132,7 @@ pub fn stream_node<R: Real>(
             Rule::ZeroGradient => {
                 for k in 0..o.count {
                     let p = o.inner_pull[k];
-                    g[o.unknown[k]] = src[p.at] + p.delta;
+                    g[o.unknown[k]] = src.inner_pull(oi, k, p.at) + p.delta;
                 }
             }
             Rule::Convective { k: kc } => {
@@ -97,7 +141,7 @@ pub fn stream_node<R: Real>(
                 let mut drho = zero;
                 let mut j = [zero; 2];
                 for (i, e) in E.iter().enumerate() {
-                    let v = src[i * stride + m];
+                    let v = src.inner_post(oi, i, m);
                     drho += v;
                     j[0] += r::<R>(e[0] as f64) * v;
                     j[1] += r::<R>(e[1] as f64) * v;
@@ -118,7 +162,7 @@ pub fn stream_node<R: Real>(
                 for k in 0..o.count {
                     let p = o.inner_pull[k];
                     let prev = conv_prev[3 * kc + o.slot[k]];
-                    g[o.unknown[k]] = (prev + u * (src[p.at] + p.delta)) * den;
+                    g[o.unknown[k]] = (prev + u * (src.inner_pull(oi, k, p.at) + p.delta)) * den;
                 }
             }
         }
@@ -156,21 +200,53 @@ pub(crate) unsafe fn boundary_raw<R: Real>(
     trt: Option<&Trt<R>>,
     forcing: &Forcing<R>,
 ) {
-    // Stream node by node, then collide in batches through the bulk's vectorised
-    // loop (bitwise the same operator), then scatter.
+    let from = Buffer { src, stride };
+    boundary_batches(
+        bnodes.len(),
+        |k| (&bnodes[k], from),
+        |k, i| dst.add(i * stride + bnodes[k].node),
+        conv_src,
+        conv_dst,
+        cp,
+        trt,
+        forcing,
+    )
+}
+
+/// Nodes `0..count` (node `k` and its source: `node(k)`), streamed, collided in
+/// batches through the bulk's vectorised loop (bitwise the same operator) and written:
+/// post-collision population `i` of node `k` to `write(k, i)`.
+///
+/// # Safety
+/// `write` gives writable locations that no reference aliases, `conv_dst` holds the
+/// conv_prev length, and no source reads a location written here by another node.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) unsafe fn boundary_batches<'a, R: Real + 'a, S: Source<R>>(
+    count: usize,
+    node: impl Fn(usize) -> (&'a BNode<R>, S),
+    write: impl Fn(usize, usize) -> *mut R,
+    conv_src: &[R],
+    conv_dst: *mut R,
+    cp: &Collision<R>,
+    trt: Option<&Trt<R>>,
+    forcing: &Forcing<R>,
+) {
     let mode = if forcing.field.is_some() {
         MODE_FIELD
     } else {
         cp.base_mode()
     };
     let zero = r::<R>(0.0);
-    for chunk in bnodes.chunks(BATCH) {
-        let m = chunk.len();
+    let mut c0 = 0;
+    while c0 < count {
+        let m = BATCH.min(count - c0);
         let mut pre = [[zero; BATCH]; Q];
         let mut post = [[zero; BATCH]; Q];
         let mut f = [zero; 2 * BATCH];
-        for (k, b) in chunk.iter().enumerate() {
-            let g = stream_node(b, src, stride, conv_src, forcing);
+        for k in 0..m {
+            let (b, from) = node(c0 + k);
+            let g = stream_node_from(b, &from, conv_src, forcing);
             conv_update(b, &g, |s, v| *conv_dst.add(s) = v);
             for i in 0..Q {
                 pre[i][k] = g[i];
@@ -191,11 +267,12 @@ pub(crate) unsafe fn boundary_raw<R: Real>(
             (MODE_UNIFORM, Some(t)) => span_body_trt::<R, MODE_UNIFORM>(s, d, &f, t),
             (_, Some(t)) => span_body_trt::<R, MODE_FIELD>(s, d, &f[..2 * m], t),
         }
-        for (k, b) in chunk.iter().enumerate() {
+        for k in 0..m {
             for (i, p) in post.iter().enumerate() {
-                *dst.add(i * stride + b.node) = p[k];
+                *write(c0 + k, i) = p[k];
             }
         }
+        c0 += m;
     }
 }
 

@@ -26,6 +26,8 @@ pub(super) struct Run {
 pub(super) struct Chunk<R> {
     pub(super) runs: Vec<Run>,
     pub(super) bnodes: Vec<BNode<R>>,
+    /// Index of each of `bnodes` among the plan's boundary nodes.
+    pub(super) index: Vec<usize>,
 }
 
 /// Row bands per thread of a step with a side job (see `CpuBackend::side_parts`).
@@ -90,6 +92,7 @@ pub(super) fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> 
                 .map(|sp| run(sp.start, sp.len, None))
                 .collect();
             let mut rest = Vec::new();
+            let mut index = Vec::new();
             let mut a = 0;
             while a < bn.len() {
                 let mut b = a + 1;
@@ -106,11 +109,18 @@ pub(super) fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> 
                     Some(o) if b - a >= MIN_WALL_SPAN => {
                         runs.push(run(bn[a].node, b - a, Some(&o)))
                     }
-                    _ => rest.extend_from_slice(&st.bnodes[k0..k0 + b - a]),
+                    _ => {
+                        rest.extend_from_slice(&st.bnodes[k0..k0 + b - a]);
+                        index.extend(k0..k0 + b - a);
+                    }
                 }
                 a = b;
             }
-            Chunk { runs, bnodes: rest }
+            Chunk {
+                runs,
+                bnodes: rest,
+                index,
+            }
         })
         .collect()
 }

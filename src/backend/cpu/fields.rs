@@ -2,11 +2,12 @@
 //! next collision sees, at every fluid node: `drho`, `u = (j + F/2) / rho`; zeros on
 //! solids. Uses the same pulls and open rules as the step, never updates `conv_prev`.
 
-use super::boundary::{stream_node, Forcing};
+use super::boundary::{stream_node, stream_node_from, Forcing};
+use super::inplace::Staged;
 use super::layout::Layout;
 use super::plan::{BNode, Plan};
 use crate::domain::Fields;
-use crate::lattice::{Real, Q};
+use crate::lattice::{Real, OPP, Q};
 
 /// Populations stored in `layout`: the plan (lattice node indices), the storage map,
 /// the plan's boundary nodes remapped to it (same order) and the plane stride. The
@@ -21,6 +22,28 @@ pub struct Stored<'a, R> {
     pub bnodes: &'a [BNode<R>],
     /// Plane stride of the buffers.
     pub stride: usize,
+    /// What the buffer holds.
+    pub view: View<'a, R>,
+}
+
+/// What a population buffer holds: the post-collision state at each node's own planes
+/// (the two-buffer layout), or the in-place step's streamed form
+/// ([`super::inplace::Form::Streamed`]), with what reading it needs.
+#[derive(Clone, Copy)]
+pub enum View<'a, R> {
+    /// `g[i * stride + s(n)]` = post-collision population `i` of node `n`.
+    Post,
+    /// `g[OPP[i] * stride + s(n)]` = streamed population `i` of node `n`.
+    Streamed {
+        /// The boundary nodes with their pulls in this form (plan order).
+        bnodes: &'a [BNode<R>],
+        /// Their open edges' scratch slots.
+        open_slot: &'a [[usize; 4]],
+        /// The open rules' inner reads, gathered from the buffer.
+        scratch: &'a [R],
+        /// Slots in `scratch`.
+        slots: usize,
+    },
 }
 
 /// The streamed (pre-collision) populations at fluid node `n` (a lattice index),
@@ -37,13 +60,47 @@ pub fn streamed<R: Real>(
         return None;
     }
     let g = match st.plan.find_bnode(n) {
-        Some(k) => stream_node(&st.bnodes[k], src, st.stride, conv_prev, forcing),
-        None => {
-            let y = n / st.plan.nx;
-            std::array::from_fn(|i| src[i * st.stride + st.layout.neighbour(n, y, i)])
-        }
+        Some(k) => boundary_streamed(st, k, src, conv_prev, forcing),
+        None => match st.view {
+            View::Post => {
+                let y = n / st.plan.nx;
+                std::array::from_fn(|i| src[i * st.stride + st.layout.neighbour(n, y, i)])
+            }
+            View::Streamed { .. } => {
+                let s = st.layout.at(n);
+                std::array::from_fn(|i| src[OPP[i] * st.stride + s])
+            }
+        },
     };
     Some(g.map(|v| v.to_f64()))
+}
+
+/// The streamed populations at boundary node `k` (plan order) of the state `src`.
+pub(crate) fn boundary_streamed<R: Real>(
+    st: &Stored<R>,
+    k: usize,
+    src: &[R],
+    conv_prev: &[R],
+    forcing: &Forcing<R>,
+) -> [R; Q] {
+    match st.view {
+        View::Post => stream_node(&st.bnodes[k], src, st.stride, conv_prev, forcing),
+        View::Streamed {
+            bnodes,
+            open_slot,
+            scratch,
+            slots,
+        } => {
+            assert!(scratch.len() >= (3 + Q) * slots, "scratch too short");
+            let from = Staged {
+                buf: src.as_ptr(),
+                scratch: scratch.as_ptr(),
+                slots,
+                slot: &open_slot[k],
+            };
+            stream_node_from(&bnodes[k], &from, conv_prev, forcing)
+        }
+    }
 }
 
 /// Density deviation and Guo-corrected velocity of streamed populations under force f.
@@ -67,6 +124,7 @@ pub fn in_plan_layout<R: Real, T>(plan: &Plan<R>, f: impl FnOnce(&Stored<R>) -> 
         layout: &layout,
         bnodes: &plan.bnodes,
         stride: plan.stride,
+        view: View::Post,
     })
 }
 
@@ -86,16 +144,22 @@ pub fn fields_stored<R: Real>(
         out.uy[n] = u[1];
     };
     for sp in &plan.spans {
-        let (s0, off) = (st.layout.at(sp.start), st.layout.pull_offsets(sp.start));
+        let s0 = st.layout.at(sp.start);
+        // where node s0 reads each streamed population
+        let rd: [usize; Q] = match st.view {
+            View::Post => {
+                let off = st.layout.pull_offsets(sp.start);
+                std::array::from_fn(|i| (i * stride + s0).wrapping_sub(off[i]))
+            }
+            View::Streamed { .. } => std::array::from_fn(|i| OPP[i] * stride + s0),
+        };
         for k in 0..sp.len {
-            let s = s0 + k;
-            let g: [f64; Q] =
-                std::array::from_fn(|i| src[(i * stride + s).wrapping_sub(off[i])].to_f64());
-            put(sp.start + k, s, &g);
+            let g: [f64; Q] = std::array::from_fn(|i| src[rd[i] + k].to_f64());
+            put(sp.start + k, s0 + k, &g);
         }
     }
-    for (b, bs) in plan.bnodes.iter().zip(st.bnodes) {
-        let g = stream_node(bs, src, stride, conv_prev, forcing).map(|v| v.to_f64());
+    for (k, (b, bs)) in plan.bnodes.iter().zip(st.bnodes).enumerate() {
+        let g = boundary_streamed(st, k, src, conv_prev, forcing).map(|v| v.to_f64());
         put(b.node, bs.node, &g);
     }
     out

@@ -4,10 +4,10 @@
 //! Solid stencil nodes contribute zero. Only the stencil nodes are visited.
 
 use super::boundary::Forcing;
-use super::fields::{in_plan_layout, moments, streamed, Stored};
+use super::fields::{in_plan_layout, moments, streamed, Stored, View};
 use super::plan::Plan;
 use crate::backend::{Probe, Stencils};
-use crate::lattice::{equilibrium_shifted, Real, E, Q};
+use crate::lattice::{equilibrium_shifted, Real, E, OPP, Q};
 
 /// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
 /// its streamed populations `g` under total force `f`.
@@ -174,6 +174,9 @@ pub fn node_values<R: Real>(
                     continue;
                 }
             }
+        } else if let View::Streamed { .. } = st.view {
+            let s = st.layout.at(n);
+            std::array::from_fn(|i| src[OPP[i] * stride + s].to_f64())
         } else {
             let y = n / nx;
             std::array::from_fn(|i| src[i * stride + st.layout.neighbour(n, y, i)].to_f64())

@@ -31,8 +31,8 @@
 //!   rows back to back ([`layout`]; the marker force field in the same order), planes
 //!   padded to 64-byte boundaries; [`Backend::save_state`] and the pure kernels with
 //!   `Plan::new` use the canonical `g[i * nodes + n]`;
-//! - the bulk writes with streaming stores when both buffers exceed
-//!   [`NT_THRESHOLD_BYTES`] (measured on the 2-vCPU machine, quiet, 2026-12-15: at
+//! - two-buffer steps (TRT, `CAPFLOW_INPLACE=0`) write with streaming stores when both
+//!   buffers exceed [`NT_THRESHOLD_BYTES`] (measured on the 2-vCPU machine, quiet, 2026-12-15: at
 //!   1500 x 500 they lose, f64 (108 MB) 207-233 against 241-283 MLUPs with plain
 //!   stores, f32 (54 MB) 398-414 against 554-598; under heavy load the f64 order
 //!   reversed); `CAPFLOW_NT=0|1` overrides;
@@ -40,7 +40,10 @@
 //!
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their
-//! own nodes of the destination), then the buffers swap. `step(n)` runs all n steps in
+//! own nodes of the destination), then the buffers swap. With BGK the step runs in
+//! place on one buffer instead ([`inplace`]: every node reads and writes only its own
+//! nine locations; same bits, half the memory, no read-for-ownership);
+//! `CAPFLOW_INPLACE=0` keeps two buffers. `step(n)` runs all n steps in
 //! one hand-over with a spinning barrier between them. A coupled step
 //! ([`Backend::coupled_step_with`]) hands the membrane's side job (the next step's
 //! stencils and internal forces) to the last thread inside the same hand-over; the
@@ -51,9 +54,11 @@ pub mod boundary;
 mod buffers;
 mod chunks;
 pub mod fields;
+pub mod inplace;
 pub mod interpolate;
 pub mod layout;
 pub mod pool;
+mod span_in_place;
 pub mod spread;
 pub mod stream_collide;
 pub mod stream_collide_trt;
@@ -62,14 +67,16 @@ pub mod stream_collide_trt;
 use crate::backend::plan;
 use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
 use crate::domain::{Domain, Fields};
-use crate::lattice::{Real, Q};
+use crate::lattice::{Real, OPP, Q};
 use boundary::{boundary_raw, Forcing};
 pub use buffers::NT_THRESHOLD_BYTES;
 use buffers::{padded_stride, scatter, want_nontemporal, AlignedBuf, BUFFER_SKEW};
 use chunks::{chunks_of, Chunk, Run, SIDE_CHUNKS_PER_THREAD};
-use fields::Stored;
+use fields::{Stored, View};
+use inplace::{Form, InPlace, Staged};
 use layout::Layout;
 use plan::{BNode, Plan};
+use span_in_place::{in_place_fn, InPlaceFn, InPlaceSpan};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
 use stream_collide::{span_fn, Collision, Isa, SpanArgs, SpanFn, MODE_FIELD};
 use stream_collide_trt::{trt_span_fn, Trt, TrtFn, TrtSpan};
@@ -115,6 +122,34 @@ pub fn reference_step_trt<R: Real>(
     boundary::boundary_trt(plan, src, dst, conv_src, conv_dst, t, force);
 }
 
+/// The boundary nodes of `part` in an in-place step: plan index `g` read through
+/// `node(g)`, output `i` written to `write(g, i)`.
+///
+/// # Safety
+/// As [`boundary::boundary_batches`].
+#[allow(clippy::too_many_arguments)]
+#[inline]
+unsafe fn inplace_boundary<'a, R: Real + 'a>(
+    part: &Chunk<R>,
+    node: impl Fn(usize) -> (&'a BNode<R>, Staged<'a, R>),
+    write: impl Fn(usize, usize) -> *mut R,
+    csrc: &[R],
+    cdst: *mut R,
+    cp: &Collision<R>,
+    forcing: &Forcing<R>,
+) {
+    boundary::boundary_batches(
+        part.index.len(),
+        |k| node(part.index[k]),
+        |k, i| write(part.index[k], i),
+        csrc,
+        cdst,
+        cp,
+        None,
+        forcing,
+    )
+}
+
 /// Sets its flag when dropped during a panic.
 struct PanicFlag<'a>(&'a AtomicBool);
 
@@ -156,8 +191,17 @@ pub struct CpuBackend<R: Real> {
     /// TRT constants and span kernels (base, field) when the domain asks for TRT.
     trt: Option<TrtKernels<R>>,
     /// Population buffers `g[i * stride + s(n)]` (`s`: the layout); `cur` holds the
-    /// state.
+    /// state (in-place: `buf[0]` alone, the other empty, the state in form `form`).
     buf: [AlignedBuf<R>; 2],
+    /// The in-place step's tables, when the plan allows it ([`inplace`]).
+    inplace: Option<InPlace<R>>,
+    /// What the in-place buffer holds.
+    form: Form,
+    /// In-place span kernels without / with the per-node force field.
+    ip_base: InPlaceFn<R>,
+    ip_field: InPlaceFn<R>,
+    /// The open rules' inner reads gathered before each in-place step.
+    scratch: Vec<R>,
     /// Streaming stores in the bulk.
     nt: bool,
     /// conv_prev, double-buffered like the populations (read one, write the other).
@@ -188,6 +232,14 @@ impl<R: Real> CpuBackend<R> {
     /// [`CpuBackend::new`] with populations stored in `layout` (a [`Layout`] of
     /// `domain`: compact or whole rows; the results are the same bits).
     pub fn with_layout(domain: &Domain, threads: usize, layout: Layout) -> Self {
+        let in_place = std::env::var("CAPFLOW_INPLACE").as_deref() != Ok("0");
+        Self::with_storage(domain, threads, layout, in_place)
+    }
+
+    /// [`CpuBackend::with_layout`], stepping in place on one buffer when `in_place` and
+    /// the plan allows it ([`inplace`]; BGK only), else on two (the results are the same
+    /// bits). `CAPFLOW_INPLACE=0` makes [`CpuBackend::new`] take two buffers.
+    pub fn with_storage(domain: &Domain, threads: usize, layout: Layout, in_place: bool) -> Self {
         let nodes = domain.nx * domain.ny;
         let plan = Plan::<R>::new(domain);
         let stride = padded_stride(layout.nodes(), std::mem::size_of::<R>());
@@ -201,6 +253,7 @@ impl<R: Real> CpuBackend<R> {
             layout: &layout,
             bnodes: &stored_bnodes,
             stride,
+            view: View::Post,
         };
         let pool = pool::Pool::new(threads);
         // several chunks per thread so that a late thread delays only a small one
@@ -224,19 +277,27 @@ impl<R: Real> CpuBackend<R> {
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(BUFFER_SKEW);
+        let trt_wanted = domain.collision.kind == crate::lattice::CollisionKind::Trt;
+        let inplace = (in_place && !trt_wanted)
+            .then(|| InPlace::new(&st, &domain.solid).ok())
+            .flatten();
+        let second = if inplace.is_some() { 0 } else { Q * stride };
         let mut buf = [
             AlignedBuf::zeros(Q * stride, 0),
-            AlignedBuf::zeros(Q * stride, skew),
+            AlignedBuf::zeros(second, skew),
         ];
         let mut canon = vec![R::from_f64(0.0); Q * nodes];
         plan.fill_initial(domain, &mut canon);
         let conv = plan.conv_of(&canon);
         scatter(&layout, stride, &canon, buf[0].as_mut_slice());
         drop(canon);
-        let copy = buf[0].as_slice().to_vec();
-        buf[1].as_mut_slice().copy_from_slice(&copy);
+        if inplace.is_none() {
+            let copy = buf[0].as_slice().to_vec();
+            buf[1].as_mut_slice().copy_from_slice(&copy);
+        }
         let nt = want_nontemporal(2 * Q * stride * std::mem::size_of::<R>());
-        let trt = (domain.collision.kind == crate::lattice::CollisionKind::Trt).then(|| {
+        let scratch = vec![R::from_f64(0.0); inplace.as_ref().map_or(0, |t| t.scratch_len())];
+        let trt = trt_wanted.then(|| {
             let t = Trt::<R>::new(domain.tau, domain.collision.magic, domain.body_force);
             TrtKernels {
                 base: trt_span_fn::<R>(isa, stream_collide_trt::base_mode(&t)),
@@ -248,6 +309,11 @@ impl<R: Real> CpuBackend<R> {
             trt,
             kern_base: span_fn::<R>(isa, cp.base_mode()),
             kern_field: span_fn::<R>(isa, MODE_FIELD),
+            ip_base: in_place_fn::<R>(isa, cp.base_mode()),
+            ip_field: in_place_fn::<R>(isa, MODE_FIELD),
+            inplace,
+            form: Form::Post,
+            scratch,
             domain: domain.clone(),
             layout,
             stored_bnodes,
@@ -281,10 +347,56 @@ impl<R: Real> CpuBackend<R> {
         self.isa
     }
 
-    /// Current populations (shifted, post-collision) in the backend's storage order
-    /// (`g[i * stride + s(n)]`, see [`layout`]; `save_state` gives `i * nodes + n`).
+    /// The population buffer as stored: the backend's storage order
+    /// (`g[i * stride + s(n)]`, see [`layout`]), shifted populations, post-collision
+    /// ones unless the in-place step left its streamed form ([`CpuBackend::form`]);
+    /// `save_state` gives the post-collision `i * nodes + n`.
     pub fn populations(&self) -> &[R] {
-        self.buf[self.cur].as_slice()
+        self.buf[self.pop()].as_slice()
+    }
+
+    /// Whether the step runs in place on one buffer ([`inplace`]).
+    pub fn in_place(&self) -> bool {
+        self.inplace.is_some()
+    }
+
+    /// What the buffer holds now ([`Form::Post`] whenever the step is two-buffer).
+    pub fn form(&self) -> Form {
+        self.form
+    }
+
+    /// The buffer holding the state.
+    fn pop(&self) -> usize {
+        if self.inplace.is_some() {
+            0
+        } else {
+            self.cur
+        }
+    }
+
+    /// The in-place scratch gathered from the current state (empty: nothing to gather).
+    fn gathered(&self) -> Vec<R> {
+        let mut s = vec![R::from_f64(0.0); self.scratch.len()];
+        if let Some(t) = &self.inplace {
+            // SAFETY: the tables' indices lie in the buffer and the scratch
+            unsafe { t.gather(self.form, self.buf[0].as_slice().as_ptr(), s.as_mut_ptr()) };
+        }
+        s
+    }
+
+    /// [`CpuBackend::stored`] reading the state as it is held, `scratch` from
+    /// [`CpuBackend::gathered`].
+    fn reader<'a>(&'a self, scratch: &'a [R]) -> Stored<'a, R> {
+        let mut st = self.stored();
+        if let (Some(t), Form::Streamed) = (&self.inplace, self.form) {
+            st.view = View::Streamed {
+                bnodes: &t.from_streamed,
+                open_slot: &t.open_slot,
+                scratch,
+                slots: t.slots,
+            };
+        }
+        st
     }
 
     /// Split the work of a step into `chunks` row bands handed out to the threads on
@@ -300,6 +412,7 @@ impl<R: Real> CpuBackend<R> {
             layout: &self.layout,
             bnodes: &self.stored_bnodes,
             stride: self.stride,
+            view: View::Post,
         }
     }
 
@@ -308,9 +421,9 @@ impl<R: Real> CpuBackend<R> {
         self.parts.len()
     }
 
-    /// Whether the bulk writes with streaming stores.
+    /// Whether the bulk writes with streaming stores (never in place).
     pub fn nontemporal(&self) -> bool {
-        self.nt
+        self.nt && self.inplace.is_none()
     }
 
     /// Force streaming stores on or off (default: on for lattices far beyond cache).
@@ -385,6 +498,8 @@ impl<R: Real> CpuBackend<R> {
         let c = parts.len();
         let next = AtomicUsize::new(0);
         let done = AtomicUsize::new(0);
+        // steps over (and the next one's gather done)
+        let ready = AtomicUsize::new(0);
         let run_chunk = |from: usize, part: &Chunk<R>| {
             // SAFETY: during a step nobody writes buffer `from`; each chunk writes only
             // its own spans and boundary nodes of buffer `1 - from` (disjoint row bands)
@@ -444,6 +559,88 @@ impl<R: Real> CpuBackend<R> {
                 stream_collide::store_fence();
             }
         };
+        // The in-place step of one chunk from form `form` (conv_prev `from`).
+        let (ipb, ipf) = (self.ip_base, self.ip_field);
+        let ip = self.inplace.as_ref();
+        let scratch = SendPtr(self.scratch.as_mut_ptr());
+        let scratch = &scratch;
+        let stored_bnodes = &self.stored_bnodes;
+        let run_in_place = |from: usize, form: Form, part: &Chunk<R>| {
+            let Some(t) = ip else { return };
+            // SAFETY: every node of the step reads and writes only its own nine
+            // locations of buffer 0 (checked when the tables were built), the
+            // scratch is only written between steps, each chunk writes only its own
+            // conv slots; steps are ordered as for `run_chunk`.
+            let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
+            let buf = bufs[0].0;
+            for Run { span, off, row } in &part.runs {
+                let rd: [usize; Q] = match form {
+                    Form::Post => std::array::from_fn(|i| (i * stride).wrapping_sub(off[i])),
+                    Form::Streamed => std::array::from_fn(|i| OPP[i] * stride),
+                };
+                let a = InPlaceSpan {
+                    buf,
+                    buf_len: Q * stride,
+                    start: span.start,
+                    len: span.len,
+                    rd,
+                    cp,
+                    force,
+                };
+                unsafe {
+                    if has_field && rows[*row] {
+                        ipf(&a)
+                    } else {
+                        ipb(&a)
+                    }
+                }
+            }
+            let source = |g: usize| Staged {
+                buf: buf as *const R,
+                scratch: scratch.0 as *const R,
+                slots: t.slots,
+                slot: &t.open_slot[g],
+            };
+            unsafe {
+                match form {
+                    Form::Post => inplace_boundary(
+                        part,
+                        |g| (&stored_bnodes[g], source(g)),
+                        |g, i| buf.add(t.write_post[g][i]),
+                        csrc,
+                        convs[1 - from].0,
+                        cp,
+                        &forcing,
+                    ),
+                    Form::Streamed => inplace_boundary(
+                        part,
+                        |g| (&t.from_streamed[g], source(g)),
+                        |g, i| buf.add(i * stride + stored_bnodes[g].node),
+                        csrc,
+                        convs[1 - from].0,
+                        cp,
+                        &forcing,
+                    ),
+                }
+            }
+        };
+        let form0 = self.form;
+        let form_of = |s: usize| {
+            if s.is_multiple_of(2) {
+                form0
+            } else {
+                form0.next()
+            }
+        };
+        let gathering = ip.is_some_and(|t| t.gathers());
+        let gather = |s: usize| {
+            if let (Some(t), true) = (ip, gathering) {
+                // SAFETY: called with no step running (before the first, or by the
+                // thread that finished a step's last chunk before releasing the next)
+                unsafe { t.gather(form_of(s), bufs[0].0 as *const R, scratch.0) }
+            }
+        };
+        gather(0);
         // a panicking thread raises `poison` so that the others stop waiting for it
         // (the pool then re-raises the panic on the caller)
         let poison = AtomicBool::new(false);
@@ -463,8 +660,20 @@ impl<R: Real> CpuBackend<R> {
                 let (lo, hi) = (s * c, (s + 1) * c);
                 let from = (cur + s) & 1;
                 while ticket < hi {
-                    run_chunk(from, &parts[ticket - lo]);
-                    done.fetch_add(1, Release);
+                    if ip.is_some() {
+                        run_in_place(from, form_of(s), &parts[ticket - lo]);
+                    } else {
+                        run_chunk(from, &parts[ticket - lo]);
+                    }
+                    // the thread that finishes a step's last chunk gathers for the next
+                    // one, then lets everyone go on (`done` carries the others' writes
+                    // to it, `ready` its own to them)
+                    if done.fetch_add(1, AcqRel) + 1 == hi {
+                        if s + 1 < n as usize {
+                            gather(s + 1);
+                        }
+                        ready.store(s + 1, Release);
+                    }
                     // take a ticket of this step only: holding one of the next step
                     // while descheduled would stall everyone
                     ticket = if next.load(Relaxed) < hi {
@@ -474,7 +683,7 @@ impl<R: Real> CpuBackend<R> {
                     };
                 }
                 let mut w = pool::Backoff::new();
-                while done.load(Acquire) < hi {
+                while ready.load(Acquire) < s + 1 {
                     if poison.load(Relaxed) {
                         return;
                     }
@@ -487,6 +696,9 @@ impl<R: Real> CpuBackend<R> {
         };
         self.pool.run(&job);
         self.cur = (self.cur + n as usize) & 1;
+        if self.inplace.is_some() && n % 2 == 1 {
+            self.form = self.form.next();
+        }
         self.steps += n;
     }
 
@@ -502,9 +714,10 @@ impl<R: Real> CpuBackend<R> {
     ) -> Vec<Probe> {
         let (entry, values, present) = map.parts(nodes.len());
         let mut out = vec![Probe::default(); stencils.len()];
-        let (st, solid, forcing) = (self.stored(), &self.domain.solid, self.forcing());
+        let scratch = self.gathered();
+        let (st, solid, forcing) = (self.reader(&scratch), &self.domain.solid, self.forcing());
         let (src, conv, tau) = (
-            self.buf[self.cur].as_slice(),
+            self.buf[self.pop()].as_slice(),
             &self.conv[self.cur][..],
             self.domain.tau,
         );
@@ -582,7 +795,13 @@ impl<R: Real> Backend for CpuBackend<R> {
                 "{} threads, {:?}{}",
                 self.pool.threads(),
                 self.isa,
-                if self.nt { ", streaming stores" } else { "" }
+                if self.inplace.is_some() {
+                    ", in place"
+                } else if self.nt {
+                    ", streaming stores"
+                } else {
+                    ""
+                }
             ),
         }
     }
@@ -605,9 +824,10 @@ impl<R: Real> Backend for CpuBackend<R> {
                 return f;
             }
         }
+        let scratch = self.gathered();
         fields::fields_stored(
-            &self.stored(),
-            self.buf[self.cur].as_slice(),
+            &self.reader(&scratch),
+            self.buf[self.pop()].as_slice(),
             &self.conv[self.cur],
             &self.forcing(),
         )
@@ -625,16 +845,22 @@ impl<R: Real> Backend for CpuBackend<R> {
             step: self.steps,
             g: {
                 let (nodes, stride, lay) = (self.plan.nodes, self.stride, &self.layout);
-                let b = self.buf[self.cur].as_slice();
+                let b = self.buf[self.pop()].as_slice();
                 let zero = R::from_f64(0.0);
+                let (st, solid) = (self.stored(), &self.domain.solid);
+                let streamed = self.form == Form::Streamed;
                 (0..Q)
                     .flat_map(|i| {
                         (0..nodes).map(move |n| {
                             // a node without storage is solid: zero, as a stored solid
-                            if lay.stored(n) {
-                                b[i * stride + lay.at(n)]
-                            } else {
+                            if !lay.stored(n) {
                                 zero
+                            } else if !streamed {
+                                b[i * stride + lay.at(n)]
+                            } else if solid[n] {
+                                zero
+                            } else {
+                                b[inplace::streamed_post_at(&st, i, n)]
                             }
                             .to_f64()
                         })
@@ -663,9 +889,12 @@ impl<R: Real> Backend for CpuBackend<R> {
             3 * self.plan.conv_nodes
         );
         let (stride, lay) = (self.stride, &self.layout);
+        self.form = Form::Post;
         for b in 0..2 {
             let buf = self.buf[b].as_mut_slice();
-            for i in 0..Q {
+            // (the in-place step's second buffer is empty)
+            let planes = if buf.is_empty() { 0 } else { Q };
+            for i in 0..planes {
                 for n in (0..nodes).filter(|&n| lay.stored(n)) {
                     // solids hold zeros whatever the state says: they are never read
                     buf[i * stride + lay.at(n)] = if self.domain.solid[n] {

@@ -2,7 +2,11 @@
 //! ([`Roof`]): library copies and fills, the same with explicit vector loads and
 //! stores of the widest instruction set the CPU has (AVX-512 or AVX2 on x86_64), and
 //! a stream-only pass with the bulk kernel's own access pattern (nine planes read at
-//! their pull offsets, nine written, no arithmetic). A kernel that moves its bytes
+//! their pull offsets, nine written, no arithmetic), and a read-modify-write in place
+//! over one buffer (the in-place step's working set: half the others', every store to
+//! a line just loaded), plain, with explicit vectors, and over nine planes at the pull
+//! offsets (the in-place step's own pattern: nine streams, which the hardware
+//! prefetchers serve faster than one). A kernel that moves its bytes
 //! faster than all of them shows that a way is missing, and the bench says so.
 
 use serde::Serialize;
@@ -15,7 +19,7 @@ use std::time::Instant;
 pub(super) struct Line([u64; 8]);
 
 /// The ways, in the order of [`ways_bandwidth`]'s result.
-pub const WAYS: [&str; 7] = [
+pub const WAYS: [&str; 10] = [
     "copy",
     "read + fill",
     "streaming copy",
@@ -23,6 +27,9 @@ pub const WAYS: [&str; 7] = [
     "vector read + fill",
     "vector streaming copy",
     "stream only",
+    "in place",
+    "vector in place",
+    "planes in place",
 ];
 
 /// Vector width of the explicit ways on this CPU.
@@ -113,11 +120,40 @@ fn run_way(way: usize, w: Width, a: &[Line], b: &mut [Line], p: &Planes, k: u64,
     // without explicit vectors the vector ways are the library ones
     let way = if w == Width::None && (3..6).contains(&way) {
         way - 3
+    } else if w == Width::None && way == 8 {
+        7
+    } else if w == Width::None && way == 9 {
+        10
     } else {
         way
     };
     match way {
         0 => b.copy_from_slice(a),
+        10 => {
+            // nine planes in place, 64 bytes at a time (no explicit vectors)
+            let d = b.as_mut_ptr() as *mut u8;
+            let mut pos = p.lo;
+            while pos < p.hi {
+                for i in 0..9 {
+                    // SAFETY: the positions stay inside the planes (see `Planes`)
+                    unsafe {
+                        let q = d.offset((i * p.plane + pos) as isize - p.off[i]) as *mut u64;
+                        for j in 0..8 {
+                            *q.add(j) = (*q.add(j)).wrapping_add(k | 1);
+                        }
+                    }
+                }
+                pos += 64;
+            }
+        }
+        7 => {
+            // SAFETY: `Line` is `repr(C)` over `[u64; 8]`.
+            let v =
+                unsafe { std::slice::from_raw_parts_mut(b.as_mut_ptr() as *mut u64, 8 * b.len()) };
+            for x in v.iter_mut() {
+                *x = x.wrapping_add(k | 1);
+            }
+        }
         1 => {
             // SAFETY: `Line` is `repr(C)` over `[u64; 8]`.
             let v = unsafe { std::slice::from_raw_parts(a.as_ptr() as *const u64, 8 * a.len()) };
@@ -143,6 +179,14 @@ fn run_way(way: usize, w: Width, a: &[Line], b: &mut [Line], p: &Planes, k: u64,
                     (Width::Avx512, 4) => *sink = sink.wrapping_add(x86::read_fill_512(d, s, n, k)),
                     #[cfg(target_arch = "x86_64")]
                     (Width::Avx512, 5) => x86::stream_512(d, s, n),
+                    #[cfg(target_arch = "x86_64")]
+                    (Width::Avx512, 8) => x86::in_place_512(d, n, k),
+                    #[cfg(target_arch = "x86_64")]
+                    (Width::Avx512, 9) => x86::planes_in_place_512(d, p, k),
+                    #[cfg(target_arch = "x86_64")]
+                    (Width::Avx2, 9) => x86::planes_in_place_256(d, p, k),
+                    #[cfg(target_arch = "x86_64")]
+                    (Width::Avx2, 8) => x86::in_place_256(d, n, k),
                     #[cfg(target_arch = "x86_64")]
                     (Width::Avx512, _) => x86::pull_512(d, s, p),
                     #[cfg(target_arch = "x86_64")]
@@ -173,6 +217,25 @@ unsafe fn pull_generic(d: *mut u8, s: *const u8, p: &Planes) {
         }
         pos += 64;
     }
+}
+
+/// `n` lines `f(0)..f(n - 1)`, on transparent huge pages where the system gives them on
+/// request (as the backend's population buffers: the roof compares like with like).
+fn lines(n: usize, f: impl Fn(u64) -> Line) -> Vec<Line> {
+    let mut v: Vec<Line> = Vec::with_capacity(n);
+    #[cfg(target_os = "linux")]
+    if n * 64 >= (8 << 20) {
+        // SAFETY: advice on memory we own, before its first touch; failure is harmless
+        unsafe {
+            libc::madvise(
+                v.as_mut_ptr() as *mut libc::c_void,
+                n * 64,
+                libc::MADV_HUGEPAGE,
+            );
+        }
+    }
+    v.extend((0..n as u64).map(f));
+    v
 }
 
 /// Copy `src` to `dst` with streaming stores (plain copy off x86_64).
@@ -263,6 +326,54 @@ mod x86 {
         }
     }
 
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn in_place_512(d: *mut u8, n: usize, k: u64) {
+        let add = _mm512_set1_epi64((k | 1) as i64);
+        for q in 0..n {
+            let p = d.add(64 * q) as *mut __m512i;
+            _mm512_store_si512(p, _mm512_add_epi64(_mm512_load_si512(p), add));
+        }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn planes_in_place_512(d: *mut u8, p: &Planes, k: u64) {
+        let add = _mm512_set1_epi64((k | 1) as i64);
+        let at: [*mut u8; 9] = std::array::from_fn(|i| d.offset((i * p.plane) as isize - p.off[i]));
+        let mut pos = p.lo;
+        while pos < p.hi {
+            for a in at {
+                let q = a.add(pos) as *mut __m512i;
+                _mm512_storeu_si512(q, _mm512_add_epi64(_mm512_loadu_si512(q), add));
+            }
+            pos += 64;
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn planes_in_place_256(d: *mut u8, p: &Planes, k: u64) {
+        let add = _mm256_set1_epi64x((k | 1) as i64);
+        let at: [*mut u8; 9] = std::array::from_fn(|i| d.offset((i * p.plane) as isize - p.off[i]));
+        let mut pos = p.lo;
+        while pos < p.hi {
+            for a in at {
+                for h in [0, 32] {
+                    let q = a.add(pos + h) as *mut __m256i;
+                    _mm256_storeu_si256(q, _mm256_add_epi64(_mm256_loadu_si256(q), add));
+                }
+            }
+            pos += 64;
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn in_place_256(d: *mut u8, n: usize, k: u64) {
+        let add = _mm256_set1_epi64x((k | 1) as i64);
+        for q in 0..2 * n {
+            let p = d.add(32 * q) as *mut __m256i;
+            _mm256_store_si256(p, _mm256_add_epi64(_mm256_load_si256(p), add));
+        }
+    }
+
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn copy_256(d: *mut u8, s: *const u8, n: usize) {
         for k in 0..2 * n {
@@ -341,6 +452,9 @@ pub fn ways_bandwidth(
 ) -> Vec<f64> {
     let n = (bytes_per_thread / 128).max(1);
     let iters = ((20usize << 20) / (n * 128 * threads)).clamp(1, 10_000);
+    // the in-place ways move the bytes of one buffer, as fast as several passes take
+    let passes = |way: usize| if way >= 7 { iters.max(4) } else { iters };
+    // (planes in place: the same bytes read and written, so `Planes::bytes` counts them)
     let reps = reps.max(1);
     let planes = Planes::new(n, nx, elem);
     let w = width();
@@ -351,8 +465,8 @@ pub fn ways_bandwidth(
             .map(|t| {
                 let (start, planes) = (&start, &planes);
                 s.spawn(move || {
-                    let a: Vec<Line> = (0..n as u64).map(|i| Line([i ^ t as u64; 8])).collect();
-                    let mut b = a.clone(); // first touch
+                    let a = lines(n, |i| Line([i ^ t as u64; 8]));
+                    let mut b = lines(n, |i| Line([i ^ t as u64; 8]));
                     let mut sink = 0u64;
                     let mut out = Vec::with_capacity(reps);
                     for _ in 0..reps {
@@ -360,7 +474,7 @@ pub fn ways_bandwidth(
                         for (way, r) in row.iter_mut().enumerate() {
                             start.wait();
                             let t0 = Instant::now();
-                            for k in 0..iters {
+                            for k in 0..passes(way) {
                                 run_way(way, w, &a, &mut b, planes, k as u64, &mut sink);
                                 std::hint::black_box(&mut b);
                             }
@@ -377,14 +491,12 @@ pub fn ways_bandwidth(
             .map(|h| h.join().expect("roof worker"))
             .collect()
     });
-    let whole = (2 * threads * n * 64 * iters) as f64;
-    let pulled = (threads * planes.bytes() * iters) as f64;
     (0..nw)
         .map(|way| {
-            let bytes = if WAYS[way] == "stream only" {
-                pulled
+            let bytes = if WAYS[way] == "stream only" || WAYS[way] == "planes in place" {
+                (threads * planes.bytes() * passes(way)) as f64
             } else {
-                whole
+                (2 * threads * n * 64 * passes(way)) as f64
             };
             let mut v: Vec<f64> = (0..reps)
                 .map(|rep| {
@@ -450,6 +562,25 @@ mod tests {
                     "read + fill" | "vector read + fill" => {
                         assert!(b.iter().all(|l| l.0 == [7; 8]), "{w:?} {}", *name);
                         assert_eq!(sink, (0..8 * n as u64).sum::<u64>(), "{w:?} {}", *name);
+                    }
+                    "planes in place" => {
+                        // b held zeros: each pulled word is now k | 1, the rest zero
+                        let got =
+                            unsafe { std::slice::from_raw_parts(b.as_ptr() as *const u8, 64 * n) };
+                        let mut want = vec![0u8; 64 * n];
+                        for i in 0..9 {
+                            for pos in (planes.lo..planes.hi).step_by(8) {
+                                let at = (i * planes.plane + pos) as isize - planes.off[i];
+                                want[at as usize..at as usize + 8]
+                                    .copy_from_slice(&7u64.to_ne_bytes());
+                            }
+                        }
+                        assert!(got == want.as_slice(), "{w:?} {}", *name);
+                        let _ = sb;
+                    }
+                    "in place" | "vector in place" => {
+                        // b held zeros: each word is now k | 1
+                        assert!(b.iter().all(|l| l.0 == [7; 8]), "{w:?} {}", *name);
                     }
                     "stream only" => {
                         for i in 0..9 {

@@ -13,7 +13,7 @@ use crate::lattice::{Real, E, Q};
 
 #[cfg(target_arch = "x86_64")]
 #[path = "simd.rs"]
-mod simd;
+pub(super) mod simd;
 
 /// Per-step collision constants, in the backend's precision.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -317,7 +317,7 @@ pub(crate) struct SpanArgs<'a, R> {
 }
 
 /// Nodes per non-temporal block: one 64-byte line of f32, two of f64.
-const BLK: usize = 16;
+pub(super) const BLK: usize = 16;
 
 /// Run one span.
 ///
@@ -517,7 +517,7 @@ unsafe fn span_vec_loop<R: Real, V: simd::Vector<R>, const MODE: u8, const UNIT:
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn vec_node<R: Real, V: simd::Vector<R>, const MODE: u8, const UNIT: bool>(
+pub(super) unsafe fn vec_node<R: Real, V: simd::Vector<R>, const MODE: u8, const UNIT: bool>(
     s: &[*const R; Q],
     d: &[*mut R; Q],
     fp: *const R,

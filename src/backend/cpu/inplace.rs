@@ -1,0 +1,542 @@
+//! `inplace`: the CPU step on one population buffer (the AA pattern of Bailey et al.
+//! 2009, planes relabelled so that one of its two forms is the two-buffer layout).
+//!
+//! Between steps the buffer holds the state in one of two [`Form`]s:
+//! - [`Form::Post`]: post-collision `f*_i(x)` at plane `i` of node `x`, exactly what the
+//!   two-buffer step leaves (and what `save_state` and `load_state` speak);
+//! - [`Form::Streamed`]: the streamed `f_i(x)` (what the next collision sees) at plane
+//!   `OPP[i]` of `x`.
+//!
+//! A step from `Post` pulls like the two-buffer step and writes output `o` where it
+//! read input `OPP[o]` (for a plain pull that is node `x + e_o`, for a bounce the node
+//! itself); a step from `Streamed` reads plane `OPP[i]` of its own node and writes
+//! plane `o` of it. Either way a node writes exactly the nine locations it read and no
+//! other node touches them, so the step runs in place, on any number of threads, and
+//! gives the two-buffer step's bits. What it saves: one buffer instead of two, and
+//! every store hits a line just loaded (no read-for-ownership). On the 2-vCPU Xeon a
+//! read-modify-write pass over 27 MB ran at 72.6 GB/s against 45.6 GB/s for a copy
+//! between two 27 MB buffers (2 threads, best of 20, 2026-12-15).
+//!
+//! What the argument needs of the plan is checked when the backend is built
+//! ([`InPlace::new`]; a domain that fails runs two-buffer): every pull is reversible
+//! (if `x` pulls `i` from `(j, y)`, `y` pulls `OPP[j]` from `(OPP[i], x)`), no two
+//! boundary nodes read one location, and none reads one a bulk node reads. The open
+//! rules' reads at their inner node (zero gradient, convective) are the exception:
+//! they are gathered from the state before each step into a small scratch
+//! ([`InPlace::gather`]), since the inner node overwrites them during the step.
+
+use super::boundary::Source;
+use super::fields::Stored;
+use super::plan::{Plan, Rule, UNKNOWN};
+use crate::lattice::{Real, E, OPP, Q};
+use std::collections::HashSet;
+
+/// What the buffer of the in-place step holds (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Form {
+    /// Post-collision populations at their own plane (the two-buffer layout).
+    Post,
+    /// Streamed populations at the opposite plane.
+    Streamed,
+}
+
+impl Form {
+    /// The form a step from this one leaves.
+    pub fn next(self) -> Form {
+        match self {
+            Form::Post => Form::Streamed,
+            Form::Streamed => Form::Post,
+        }
+    }
+}
+
+/// The boundary-node tables of the in-place step.
+pub(super) struct InPlace<R> {
+    /// Per boundary node (plan order): where its outputs go in a step from `Post`
+    /// (output `o` where input `OPP[o]` was read).
+    pub(super) write_post: Vec<[usize; Q]>,
+    /// The boundary nodes with every pull reading plane `OPP[i]` of the node itself:
+    /// for a step from `Streamed` and for reading that form.
+    pub(super) from_streamed: Vec<super::plan::BNode<R>>,
+    /// Per boundary node, per open edge: its slot in the scratch (or `usize::MAX`).
+    pub(super) open_slot: Vec<[usize; 4]>,
+    /// Slots (open edges that read at their inner node).
+    pub(super) slots: usize,
+    /// Per form: (scratch index, buffer index) of every inner read.
+    gather: [Vec<(usize, usize)>; 2],
+}
+
+/// Whether an open rule reads at its inner node.
+fn reads_inner<R>(rule: &Rule<R>) -> bool {
+    matches!(rule, Rule::ZeroGradient | Rule::Convective { .. })
+}
+
+/// Lattice node `n + e_i`, if inside the lattice (no wrap).
+fn step_to<R>(plan: &Plan<R>, n: usize, i: usize) -> Option<usize> {
+    let (x, y) = (
+        (n % plan.nx) as i64 + E[i][0] as i64,
+        (n / plan.nx) as i64 + E[i][1] as i64,
+    );
+    (x >= 0 && y >= 0 && (x as usize) < plan.nx && (y as usize) < plan.ny)
+        .then(|| y as usize * plan.nx + x as usize)
+}
+
+/// Why the in-place step cannot run the plan (see the module docs), if it cannot.
+#[allow(clippy::needless_range_loop)]
+pub(super) fn unsupported<R: Real>(plan: &Plan<R>, solid: &[bool]) -> Option<String> {
+    let nodes = plan.nodes;
+    let bulk = |n: usize| !solid[n] && !plan.is_bnode[n];
+    let mut seen = HashSet::new();
+    for b in &plan.bnodes {
+        let x = b.node;
+        for i in 0..Q {
+            let p = b.pull[i];
+            let loc = if p.at == UNKNOWN {
+                OPP[i] * nodes + x
+            } else {
+                let (j, y) = (p.at / nodes, p.at % nodes);
+                if solid[y] {
+                    return Some(format!("node {x} pulls direction {i} from solid node {y}"));
+                }
+                let back = match plan.find_bnode(y) {
+                    Some(k) => plan.bnodes[k].pull[OPP[j]].at == OPP[i] * nodes + x,
+                    None => j == i && step_to(plan, y, i) == Some(x),
+                };
+                if !back {
+                    return Some(format!(
+                        "the pull of direction {i} at node {x} from node {y} is not reversible"
+                    ));
+                }
+                p.at
+            };
+            if !seen.insert(loc) {
+                return Some(format!(
+                    "two boundary nodes read plane {} of node {}",
+                    loc / nodes,
+                    loc % nodes
+                ));
+            }
+            if step_to(plan, loc % nodes, loc / nodes).is_some_and(bulk) {
+                return Some(format!(
+                    "node {x} reads plane {} of node {}, which a bulk node reads",
+                    loc / nodes,
+                    loc % nodes
+                ));
+            }
+        }
+        // a bulk neighbour x + e_i pulls direction i from x: x must pull OPP[i] from it
+        for i in 1..Q {
+            if let Some(z) = step_to(plan, x, i).filter(|&z| bulk(z)) {
+                if b.pull[OPP[i]].at != OPP[i] * nodes + z {
+                    return Some(format!(
+                        "bulk node {z} pulls from node {x}, which does not pull back"
+                    ));
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Storage index of post-collision population `j` of fluid node `y` (lattice index) in
+/// the `Streamed` form: where `y` wrote it, i.e. where a step from `Post` reads input
+/// `OPP[j]` of `y` (its own plane `j` if that input is set by an open rule).
+pub(super) fn streamed_post_at<R: Real>(st: &Stored<R>, j: usize, y: usize) -> usize {
+    match st.plan.find_bnode(y) {
+        Some(k) => {
+            let p = st.bnodes[k].pull[OPP[j]];
+            if p.at == UNKNOWN {
+                j * st.stride + st.layout.at(y)
+            } else {
+                p.at
+            }
+        }
+        None => OPP[j] * st.stride + st.layout.neighbour(y, y / st.plan.nx, OPP[j]),
+    }
+}
+
+impl<R: Real> InPlace<R> {
+    /// The tables for the stored view `st` (its boundary nodes in storage indices);
+    /// `Err` with the reason when the plan does not allow the in-place step.
+    pub(super) fn new(st: &Stored<R>, solid: &[bool]) -> Result<Self, String> {
+        let (plan, stride) = (st.plan, st.stride);
+        if let Some(why) = unsupported(plan, solid) {
+            return Err(why);
+        }
+        let slots: usize = plan
+            .bnodes
+            .iter()
+            .map(|b| b.open.iter().filter(|o| reads_inner(&o.rule)).count())
+            .sum();
+        let moments = 3 * slots;
+        let (mut gp, mut gs) = (Vec::new(), Vec::new());
+        let mut open_slot = Vec::with_capacity(plan.bnodes.len());
+        let mut write_post = Vec::with_capacity(plan.bnodes.len());
+        let mut from_streamed = Vec::with_capacity(plan.bnodes.len());
+        let mut e = 0;
+        for (b, bs) in plan.bnodes.iter().zip(st.bnodes) {
+            assert!(
+                b.open.len() <= 4,
+                "more than four open edges at node {}",
+                b.node
+            );
+            let mut slot = [usize::MAX; 4];
+            for (oi, (o, os)) in b.open.iter().zip(&bs.open).enumerate() {
+                if !reads_inner(&o.rule) {
+                    continue;
+                }
+                slot[oi] = e;
+                for k in 0..o.count {
+                    let p = o.inner_pull[k];
+                    if p.at != UNKNOWN {
+                        gp.push((3 * e + k, os.inner_pull[k].at));
+                        let (j, y) = (p.at / plan.nodes, p.at % plan.nodes);
+                        gs.push((3 * e + k, streamed_post_at(st, j, y)));
+                    }
+                }
+                if matches!(o.rule, Rule::Convective { .. }) {
+                    for i in 0..Q {
+                        gp.push((moments + i * slots + e, i * stride + os.inner));
+                        gs.push((moments + i * slots + e, streamed_post_at(st, i, o.inner)));
+                    }
+                }
+                e += 1;
+            }
+            open_slot.push(slot);
+            let rd: [usize; Q] = std::array::from_fn(|i| {
+                let p = bs.pull[i];
+                if p.at == UNKNOWN {
+                    OPP[i] * stride + bs.node
+                } else {
+                    p.at
+                }
+            });
+            write_post.push(std::array::from_fn(|o| rd[OPP[o]]));
+            let mut f = bs.clone();
+            for (i, p) in f.pull.iter_mut().enumerate() {
+                if p.at != UNKNOWN {
+                    p.at = OPP[i] * stride + bs.node;
+                }
+            }
+            from_streamed.push(f);
+        }
+        Ok(InPlace {
+            write_post,
+            from_streamed,
+            open_slot,
+            slots,
+            gather: [gp, gs],
+        })
+    }
+
+    /// Scratch length: three inner pulls and nine inner moments per slot.
+    pub(super) fn scratch_len(&self) -> usize {
+        (3 + Q) * self.slots
+    }
+
+    /// Whether any open edge reads at its inner node (else no gather is needed).
+    pub(super) fn gathers(&self) -> bool {
+        self.slots > 0
+    }
+
+    /// Copy the inner reads of the state in form `form` from `buf` into `scratch`.
+    ///
+    /// # Safety
+    /// `buf` readable at every gathered index, `scratch` writable for
+    /// [`scratch_len`](Self::scratch_len), nothing writing either meanwhile.
+    pub(super) unsafe fn gather(&self, form: Form, buf: *const R, scratch: *mut R) {
+        let list = match form {
+            Form::Post => &self.gather[0],
+            Form::Streamed => &self.gather[1],
+        };
+        for &(e, b) in list {
+            *scratch.add(e) = *buf.add(b);
+        }
+    }
+}
+
+/// The reads of one boundary node in an in-place step or of the `Streamed` form:
+/// pulls from the buffer, inner reads from the gathered scratch.
+pub(super) struct Staged<'a, R> {
+    pub(super) buf: *const R,
+    pub(super) scratch: *const R,
+    pub(super) slots: usize,
+    /// The node's open edges' slots ([`InPlace::open_slot`]).
+    pub(super) slot: &'a [usize; 4],
+}
+
+impl<R: Real> Source<R> for Staged<'_, R> {
+    #[inline(always)]
+    fn pull(&self, at: usize) -> R {
+        // SAFETY: the tables' indices lie in the buffer (checked when built)
+        unsafe { *self.buf.add(at) }
+    }
+    #[inline(always)]
+    fn inner_pull(&self, oi: usize, k: usize, _: usize) -> R {
+        unsafe { *self.scratch.add(3 * self.slot[oi] + k) }
+    }
+    #[inline(always)]
+    fn inner_post(&self, oi: usize, i: usize, _: usize) -> R {
+        unsafe {
+            *self
+                .scratch
+                .add(3 * self.slots + i * self.slots + self.slot[oi])
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{CpuBackend, Layout};
+    use super::Form;
+    use crate::backend::{Backend, Stencils};
+    use crate::domain::{Domain, EdgeBc, Profile};
+    use crate::lattice::{equilibrium_shifted, Real, Q, W};
+
+    /// The domains the comparison runs: every edge rule, corners of two open edges,
+    /// obstacles, a moving wall, periodic wraps, rows starting and ending in solid.
+    fn domains() -> Vec<(&'static str, Domain)> {
+        let vel = EdgeBc::Velocity {
+            u_max: 0.03,
+            profile: Profile::Parabolic,
+        };
+        let mut a = Domain::new_box(
+            30,
+            18,
+            [
+                vel,
+                EdgeBc::Convective,
+                EdgeBc::Wall,
+                EdgeBc::MovingWall { speed: 0.02 },
+            ],
+            0.75,
+        );
+        for y in 6..11 {
+            a.solid[y * 30 + 12] = true;
+        }
+        a.body_force = [1e-5, 2e-6];
+        let mut b = Domain::new_box(24, 16, [EdgeBc::Periodic; 4], 0.6);
+        b.solid[5 * 24 + 7] = true;
+        b.solid[5 * 24 + 8] = true;
+        b.body_force = [2e-6, -1e-6];
+        let c = Domain::new_box(
+            20,
+            14,
+            [
+                vel,
+                EdgeBc::ZeroGradient,
+                EdgeBc::Pressure { rho: 1.0 },
+                EdgeBc::Convective,
+            ],
+            0.9,
+        );
+        let d = Domain::new_box(
+            22,
+            12,
+            [
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+                EdgeBc::Wall,
+                EdgeBc::ZeroGradient,
+            ],
+            1.0,
+        );
+        let e = crate::scene::default_scene(&crate::scene::Overrides {
+            l: Some(30),
+            ..Default::default()
+        })
+        .unwrap()
+        .domain;
+        vec![
+            ("walls", a),
+            ("periodic", b),
+            ("open corners", c),
+            ("periodic + open", d),
+            ("expansion", e),
+        ]
+    }
+
+    /// A random state near rest (deterministic).
+    fn random_state(b: &mut CpuBackend<f64>, d: &Domain, seed: u64) {
+        let mut s = b.save_state();
+        let mut x = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let mut rnd = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let nodes = d.nx * d.ny;
+        for n in (0..nodes).filter(|&n| !d.solid[n]) {
+            let eq = equilibrium_shifted(0.04 * rnd(), [0.1 * rnd(), 0.1 * rnd()]);
+            for i in 0..Q {
+                s.g[i * nodes + n] = eq[i] + 0.02 * W[i] * rnd();
+            }
+        }
+        for v in s.extra.iter_mut() {
+            *v = 0.02 * rnd();
+        }
+        b.load_state(&s);
+    }
+
+    /// Probes at every fluid node next to an edge or a solid, and a few inside.
+    fn probes(d: &Domain) -> Stencils {
+        let mut st = Stencils {
+            start: vec![0],
+            node: vec![],
+            weight: vec![],
+        };
+        for n in 0..d.nx * d.ny {
+            let (x, y) = (n % d.nx, n / d.nx);
+            let near = x == 0 || y == 0 || x == d.nx - 1 || y == d.ny - 1 || n % 7 == 0;
+            if near && !d.solid[n] {
+                st.node.extend([n as u32, ((n + 1) % (d.nx * d.ny)) as u32]);
+                st.weight.extend([0.75, 0.25]);
+                st.start.push(st.node.len() as u32);
+            }
+        }
+        st
+    }
+
+    fn compare(
+        name: &str,
+        at: &str,
+        a: &mut CpuBackend<f64>,
+        b: &mut CpuBackend<f64>,
+        pr: &Stencils,
+    ) {
+        let (sa, sb) = (a.save_state(), b.save_state());
+        if let Some(k) = (0..sa.g.len()).find(|&k| sa.g[k].to_bits() != sb.g[k].to_bits()) {
+            let nodes = sa.g.len() / Q;
+            panic!(
+                "{name}, {at}: population {} of node {} differs: {} in place, {} two-buffer",
+                k / nodes,
+                k % nodes,
+                sa.g[k],
+                sb.g[k]
+            );
+        }
+        if let Some(k) =
+            (0..sa.extra.len()).find(|&k| sa.extra[k].to_bits() != sb.extra[k].to_bits())
+        {
+            panic!(
+                "{name}, {at}: convective history slot {k} differs: {} in place, {} two-buffer",
+                sa.extra[k], sb.extra[k]
+            );
+        }
+        let (fa, fb) = (a.fields(), b.fields());
+        if let Some(n) = (0..fa.drho.len())
+            .find(|&n| (fa.drho[n], fa.ux[n], fa.uy[n]) != (fb.drho[n], fb.ux[n], fb.uy[n]))
+        {
+            panic!("{name}, {at}: fields differ at node {n}");
+        }
+        let (pa, pb) = (a.interpolate(pr), b.interpolate(pr));
+        for (k, (x, y)) in pa.iter().zip(&pb).enumerate() {
+            assert_eq!(
+                format!("{x:?}"),
+                format!("{y:?}"),
+                "{name}, {at}: probe {k} differs"
+            );
+        }
+    }
+
+    /// The in-place step gives the two-buffer step's bits on every domain, in both
+    /// forms, through save and load, with marker forces and on several threads.
+    #[test]
+    fn in_place_gives_the_two_buffer_bits() {
+        for (name, d) in domains() {
+            let layout = || Layout::new(&d, true);
+            let pr = probes(&d);
+            for threads in [1, 2, 3] {
+                let mut two = CpuBackend::<f64>::with_storage(&d, 1, layout(), false);
+                assert!(!two.in_place());
+                let mut one = CpuBackend::<f64>::with_storage(&d, threads, layout(), true);
+                assert!(
+                    one.in_place(),
+                    "{name}: the in-place step refused the domain"
+                );
+                random_state(&mut one, &d, 7);
+                random_state(&mut two, &d, 7);
+                if threads == 3 {
+                    one.set_chunks(d.ny);
+                }
+                let force = Stencils {
+                    start: vec![0, 2, 4],
+                    node: [
+                        d.nx + 3,
+                        d.nx + 4,
+                        d.nx * (d.ny / 2) + d.nx / 2,
+                        d.nx * (d.ny - 1) - 2,
+                    ]
+                    .map(|n| n as u32)
+                    .to_vec(),
+                    weight: vec![0.5; 4],
+                };
+                let mut done = 0;
+                for (k, n) in [1u64, 1, 2, 3, 1, 4].into_iter().enumerate() {
+                    if k == 2 {
+                        one.set_marker_forces(&force, &[[1e-4, -2e-5], [-3e-5, 5e-5]]);
+                        two.set_marker_forces(&force, &[[1e-4, -2e-5], [-3e-5, 5e-5]]);
+                    }
+                    one.step(n);
+                    two.step(n);
+                    done += n;
+                    let form = if done % 2 == 1 {
+                        Form::Streamed
+                    } else {
+                        Form::Post
+                    };
+                    assert_eq!(one.form(), form);
+                    compare(
+                        name,
+                        &format!("{threads} threads, step {done}"),
+                        &mut one,
+                        &mut two,
+                        &pr,
+                    );
+                }
+                // a state saved in the streamed form goes on as if never saved
+                assert_eq!(one.form(), Form::Post);
+                one.step(1);
+                two.step(1);
+                let s = one.save_state();
+                let mut back = CpuBackend::<f64>::with_storage(&d, threads, layout(), true);
+                back.load_state(&s);
+                back.set_marker_forces(&force, &[[1e-4, -2e-5], [-3e-5, 5e-5]]);
+                back.step(3);
+                two.step(3);
+                compare(name, "after a load", &mut back, &mut two, &pr);
+                // the comparison sees one step of difference
+                back.step(1);
+                let (sa, sb) = (back.save_state(), two.save_state());
+                assert_ne!(sa.g, sb.g, "{name}: one more step went unseen");
+                two.step(1);
+            }
+        }
+    }
+
+    /// f32 too, where the vector loop and its tail differ from f64 in lanes.
+    #[test]
+    fn in_place_f32_matches_two_buffers() {
+        for (name, d) in domains() {
+            let mut a = CpuBackend::<f32>::with_storage(&d, 2, Layout::new(&d, true), true);
+            let mut b = CpuBackend::<f32>::with_storage(&d, 2, Layout::new(&d, false), false);
+            assert!(a.in_place() && !b.in_place());
+            for n in [1, 4, 7] {
+                a.step(n);
+                b.step(n);
+                let (sa, sb) = (a.save_state(), b.save_state());
+                assert!(
+                    sa.g.iter()
+                        .zip(&sb.g)
+                        .all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{name}: f32 populations differ after {n} more steps"
+                );
+                assert_eq!(a.fields(), b.fields(), "{name}: f32 fields");
+            }
+            let _ = f32::NAME;
+        }
+    }
+}

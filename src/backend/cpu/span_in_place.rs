@@ -1,0 +1,212 @@
+//! The bulk kernel of the in-place step ([`super::inplace`]): node `k` of a span reads
+//! direction `i` at `buf[start + k + rd[i]]`, collides, and writes output direction
+//! `o` where it read input `OPP[o]`. Both in-place steps (from the post-collision and
+//! from the streamed form) are this one kernel with different `rd`. A node's reads and
+//! writes are the same nine locations and no other node of the step touches them, so
+//! the vector loop needs no copy; it must not compute a node twice, though (the
+//! two-buffer loop's overlapping last vector would read values already written), so
+//! the tail goes through a block copy. Same collision as the two-buffer kernel
+//! ([`super::stream_collide`]): same bits.
+
+use super::stream_collide::{
+    span_plain, unit_omega, Collision, Isa, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
+};
+use crate::lattice::{Real, OPP, Q};
+
+/// One span of the in-place step.
+pub(crate) struct InPlaceSpan<'a, R> {
+    /// The population buffer, `buf_len` elements.
+    pub buf: *mut R,
+    pub buf_len: usize,
+    /// Storage index of the span's first node.
+    pub start: usize,
+    /// Nodes in the span.
+    pub len: usize,
+    /// Per direction: where node `start + k` reads it, `start + k + rd[i]` (wrapping).
+    pub rd: [usize; Q],
+    pub cp: &'a Collision<R>,
+    /// The whole per-node force field `force[2 s + c]`, or empty.
+    pub force: &'a [R],
+}
+
+pub(crate) type InPlaceFn<R> = unsafe fn(&InPlaceSpan<R>);
+
+/// Read and write pointers of the span's first node.
+#[inline(always)]
+unsafe fn pointers<R: Real>(a: &InPlaceSpan<R>) -> ([*const R; Q], [*mut R; Q]) {
+    let s: [*mut R; Q] = std::array::from_fn(|i| a.buf.wrapping_add(a.start.wrapping_add(a.rd[i])));
+    (s.map(|p| p as *const R), std::array::from_fn(|o| s[OPP[o]]))
+}
+
+/// Nodes `k0 .. k0 + l` (`l <= BLK`) through a copy: load, [`span_plain`], store.
+#[inline(always)]
+unsafe fn block<R: Real, const MODE: u8>(
+    s: &[*const R; Q],
+    d: &[*mut R; Q],
+    a: &InPlaceSpan<R>,
+    k0: usize,
+    l: usize,
+) {
+    let zero = R::from_f64(0.0);
+    let mut x = [[zero; BLK]; Q];
+    let mut y = [[zero; BLK]; Q];
+    for i in 0..Q {
+        std::ptr::copy_nonoverlapping(s[i].add(k0), x[i].as_mut_ptr(), l);
+    }
+    let f = if MODE == MODE_FIELD {
+        &a.force[2 * (a.start + k0)..2 * (a.start + k0 + l)]
+    } else {
+        &a.force[..0]
+    };
+    {
+        let [y0, y1, y2, y3, y4, y5, y6, y7, y8] = &mut y;
+        let out = [y0, y1, y2, y3, y4, y5, y6, y7, y8].map(|t| &mut t[..l]);
+        span_plain::<R, MODE>(std::array::from_fn(|i| &x[i][..l]), out, f, a.cp);
+    }
+    for o in 0..Q {
+        std::ptr::copy_nonoverlapping(y[o].as_ptr(), d[o].add(k0), l);
+    }
+}
+
+/// The span in blocks of [`BLK`] nodes (any instruction set: the loop of the block
+/// is compiled with the caller's target features).
+#[inline(always)]
+unsafe fn blocks<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
+    check::<R, MODE>(a);
+    let (s, d) = pointers(a);
+    let mut k = 0;
+    while k < a.len {
+        let l = BLK.min(a.len - k);
+        block::<R, MODE>(&s, &d, a, k, l);
+        k += l;
+    }
+}
+
+/// The bounds the two-buffer kernel's slices would check, once per span.
+#[inline(always)]
+fn check<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
+    for i in 0..Q {
+        let first = a.start.wrapping_add(a.rd[i]);
+        assert!(
+            first <= a.buf_len && a.buf_len - first >= a.len,
+            "span leaves the buffer"
+        );
+    }
+    if MODE == MODE_FIELD {
+        assert!(
+            a.force.len() >= 2 * (a.start + a.len),
+            "force field shorter than the span"
+        );
+    }
+}
+
+/// Whole vectors through [`super::stream_collide::vec_node`], the tail in a block.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn vectors<R: Real, V: super::stream_collide::simd::Vector<R>, const MODE: u8>(
+    a: &InPlaceSpan<R>,
+) {
+    check::<R, MODE>(a);
+    if unit_omega(a.cp) {
+        vectors_loop::<R, V, MODE, true>(a)
+    } else {
+        vectors_loop::<R, V, MODE, false>(a)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn vectors_loop<
+    R: Real,
+    V: super::stream_collide::simd::Vector<R>,
+    const MODE: u8,
+    const UNIT: bool,
+>(
+    a: &InPlaceSpan<R>,
+) {
+    let (s, d) = pointers(a);
+    let fp = a.force.as_ptr().wrapping_add(2 * a.start);
+    let (b0, b1) = (V::splat(a.cp.body[0]), V::splat(a.cp.body[1]));
+    let (omega, guo) = (a.cp.omega, a.cp.guo);
+    let n = V::LANES;
+    let mut k = 0;
+    while k + n <= a.len {
+        // the plane pointers reloaded per vector (see `span_vec_loop`)
+        let (s, d) = std::hint::black_box((&s, &d));
+        super::stream_collide::vec_node::<R, V, MODE, UNIT>(
+            s,
+            d,
+            fp,
+            [b0, b1],
+            omega,
+            guo,
+            k,
+            false,
+        );
+        k += n;
+    }
+    if k < a.len {
+        block::<R, MODE>(&s, &d, a, k, a.len - k);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn in_place_avx512_f32<const MODE: u8>(a: &InPlaceSpan<f32>) {
+    vectors::<f32, super::stream_collide::simd::F32x16, MODE>(a)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn in_place_avx512_f64<const MODE: u8>(a: &InPlaceSpan<f64>) {
+    vectors::<f64, super::stream_collide::simd::F64x8, MODE>(a)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn in_place_avx2<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
+    blocks::<R, MODE>(a)
+}
+
+unsafe fn in_place_generic<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
+    blocks::<R, MODE>(a)
+}
+
+/// The in-place span kernel for an instruction set and forcing mode.
+pub(crate) fn in_place_fn<R: Real>(isa: Isa, mode: u8) -> InPlaceFn<R> {
+    macro_rules! pick {
+        ($f:ident, $r:ty) => {
+            match mode {
+                MODE_NONE => $f::<MODE_NONE> as InPlaceFn<$r>,
+                MODE_UNIFORM => $f::<MODE_UNIFORM>,
+                _ => $f::<MODE_FIELD>,
+            }
+        };
+    }
+    use std::any::TypeId;
+    #[cfg(target_arch = "x86_64")]
+    {
+        let f32_ = TypeId::of::<R>() == TypeId::of::<f32>();
+        let f64_ = TypeId::of::<R>() == TypeId::of::<f64>();
+        let k: Option<*const ()> = match isa {
+            Isa::Avx512 if f32_ => Some(pick!(in_place_avx512_f32, f32) as *const ()),
+            Isa::Avx512 if f64_ => Some(pick!(in_place_avx512_f64, f64) as *const ()),
+            _ => None,
+        };
+        if let Some(p) = k {
+            // SAFETY: R is the precision the function was instantiated for (TypeId)
+            return unsafe { std::mem::transmute::<*const (), InPlaceFn<R>>(p) };
+        }
+    }
+    match (isa, mode) {
+        #[cfg(target_arch = "x86_64")]
+        (Isa::Avx2, MODE_NONE) => in_place_avx2::<R, MODE_NONE> as InPlaceFn<R>,
+        #[cfg(target_arch = "x86_64")]
+        (Isa::Avx2, MODE_UNIFORM) => in_place_avx2::<R, MODE_UNIFORM>,
+        #[cfg(target_arch = "x86_64")]
+        (Isa::Avx2, _) => in_place_avx2::<R, MODE_FIELD>,
+        (_, MODE_NONE) => in_place_generic::<R, MODE_NONE> as InPlaceFn<R>,
+        (_, MODE_UNIFORM) => in_place_generic::<R, MODE_UNIFORM>,
+        _ => in_place_generic::<R, MODE_FIELD>,
+    }
+}
