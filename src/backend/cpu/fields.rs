@@ -91,7 +91,10 @@ pub(crate) fn boundary_streamed<R: Real>(
             scratch,
             slots,
         } => {
-            assert!(scratch.len() >= (3 + Q) * slots, "scratch too short");
+            assert!(
+                open_slot[k].iter().all(|&e| e == usize::MAX) || scratch.len() >= (3 + Q) * slots,
+                "the inner reads of boundary node {k} were not gathered"
+            );
             let from = Staged {
                 buf: src.as_ptr(),
                 scratch: scratch.as_ptr(),

@@ -374,8 +374,12 @@ impl<R: Real> CpuBackend<R> {
         }
     }
 
-    /// The in-place scratch gathered from the current state (empty: nothing to gather).
-    fn gathered(&self) -> Vec<R> {
+    /// The in-place scratch gathered from the current state for reading the streamed
+    /// form, if `needed` (else, or in the post-collision form, empty: nothing reads it).
+    fn gathered(&self, needed: bool) -> Vec<R> {
+        if !needed || self.form == Form::Post {
+            return Vec::new();
+        }
         let mut s = vec![R::from_f64(0.0); self.scratch.len()];
         if let Some(t) = &self.inplace {
             // SAFETY: the tables' indices lie in the buffer and the scratch
@@ -714,7 +718,13 @@ impl<R: Real> CpuBackend<R> {
     ) -> Vec<Probe> {
         let (entry, values, present) = map.parts(nodes.len());
         let mut out = vec![Probe::default(); stencils.len()];
-        let scratch = self.gathered();
+        // only open edges that read at their inner node read the scratch
+        let open = |n: &u32| {
+            self.plan
+                .find_bnode(*n as usize)
+                .is_some_and(|k| !self.plan.bnodes[k].open.is_empty())
+        };
+        let scratch = self.gathered(nodes.iter().any(open));
         let (st, solid, forcing) = (self.reader(&scratch), &self.domain.solid, self.forcing());
         let (src, conv, tau) = (
             self.buf[self.pop()].as_slice(),
@@ -824,7 +834,7 @@ impl<R: Real> Backend for CpuBackend<R> {
                 return f;
             }
         }
-        let scratch = self.gathered();
+        let scratch = self.gathered(true);
         fields::fields_stored(
             &self.reader(&scratch),
             self.buf[self.pop()].as_slice(),
