@@ -141,6 +141,40 @@ fn lanes(q: &Probe) -> [f64; 6] {
     ]
 }
 
+/// Nodes ahead of the one being computed whose populations [`node_values`] asks the
+/// caches for: the stencil nodes are scattered over many rows of a lattice the step has
+/// just streamed through, so each of their nine loads would otherwise wait on memory.
+const PREFETCH_AHEAD: usize = 8;
+
+/// A hint to fetch the populations fluid node `n` reads if it is a bulk node (none for
+/// a boundary node).
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn prefetch_node<R: Real>(st: &Stored<R>, src: &[R], n: usize, streamed_form: bool) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if st.plan.is_bnode[n] || !st.layout.stored(n) {
+            return;
+        }
+        let (stride, base) = (st.stride, src.as_ptr());
+        let y = n / st.plan.nx;
+        for i in 0..Q {
+            let at = if streamed_form {
+                OPP[i] * stride + st.layout.at(n)
+            } else {
+                i * stride + st.layout.neighbour(n, y, i)
+            };
+            // SAFETY: a prefetch is a hint and does not access memory architecturally
+            unsafe {
+                std::arch::x86_64::_mm_prefetch(
+                    base.wrapping_add(at) as *const i8,
+                    std::arch::x86_64::_MM_HINT_T0,
+                )
+            };
+        }
+    }
+}
+
 /// The probe of each node of `nodes` into `out` as [`lanes`], and in `present` whether
 /// it has one (false: solid, its lanes zero): the part that can run on several
 /// threads, each on its own slices (all three of one length). Returns whether every
@@ -160,7 +194,18 @@ pub fn node_values<R: Real>(
 ) -> bool {
     let (plan, stride, nx) = (st.plan, st.stride, st.plan.nx);
     let mut all = true;
-    for ((o, h), &n) in out.iter_mut().zip(present.iter_mut()).zip(nodes) {
+    let streamed_form = matches!(st.view, View::Streamed { .. });
+    for (j, ((o, h), &n)) in out
+        .iter_mut()
+        .zip(present.iter_mut())
+        .zip(nodes)
+        .enumerate()
+    {
+        if let Some(&m) = nodes.get(j + PREFETCH_AHEAD) {
+            if !is_solid[m as usize] {
+                prefetch_node(st, src, m as usize, streamed_form);
+            }
+        }
         let n = n as usize;
         if is_solid[n] {
             (*o, *h, all) = ([0.0; 6], false, false);
