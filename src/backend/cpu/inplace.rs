@@ -540,3 +540,93 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod random_domains {
+    use super::super::{CpuBackend, Layout};
+    use crate::backend::Backend;
+    use crate::domain::{Domain, EdgeBc, Profile};
+
+    /// Random obstacles (single nodes, diagonal pairs, one-node gaps) under every
+    /// combination of edge rules: where the in-place step takes a domain it gives the
+    /// two-buffer bits, and where it refuses one the reason is printed.
+    #[test]
+    fn random_obstacles_give_the_two_buffer_bits() {
+        let vel = EdgeBc::Velocity {
+            u_max: 0.02,
+            profile: Profile::Uniform,
+        };
+        let edges = [
+            [vel, EdgeBc::Convective, EdgeBc::Wall, EdgeBc::Wall],
+            [
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+            ],
+            [
+                vel,
+                EdgeBc::ZeroGradient,
+                EdgeBc::MovingWall { speed: 0.01 },
+                EdgeBc::Pressure { rho: 1.0 },
+            ],
+            [
+                EdgeBc::Pressure { rho: 1.01 },
+                EdgeBc::Pressure { rho: 1.0 },
+                EdgeBc::Periodic,
+                EdgeBc::Periodic,
+            ],
+        ];
+        let mut x = 12345u64;
+        let mut rnd = |m: usize| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((x >> 33) as usize) % m
+        };
+        let (mut taken, mut refused) = (0, 0);
+        for (k, e) in edges.iter().enumerate() {
+            for trial in 0..12 {
+                let (nx, ny) = (16 + rnd(10), 10 + rnd(8));
+                let mut d = Domain::new_box(nx, ny, *e, 0.8);
+                for o in 0..(3 + rnd(12)) {
+                    // every third obstacle anywhere, edges included
+                    let (px, py) = if o % 3 == 0 {
+                        (rnd(nx - 1), rnd(ny - 1))
+                    } else {
+                        (2 + rnd(nx - 4), 2 + rnd(ny - 4))
+                    };
+                    d.solid[py * nx + px] = true;
+                    if rnd(2) == 0 {
+                        d.solid[(py + 1) * nx + px + 1] = true;
+                    }
+                }
+                d.body_force = [1e-5, 0.0];
+                let mut a = CpuBackend::<f64>::with_storage(&d, 2, Layout::new(&d, true), true);
+                let mut b = CpuBackend::<f64>::with_storage(&d, 2, Layout::new(&d, true), false);
+                if !a.in_place() {
+                    refused += 1;
+                    let why = super::unsupported(&a.plan, &d.solid);
+                    eprintln!("edges {k}, trial {trial}: refused: {why:?}");
+                    continue;
+                }
+                taken += 1;
+                for n in [1, 2, 5] {
+                    a.step(n);
+                    b.step(n);
+                    let (sa, sb) = (a.save_state(), b.save_state());
+                    let bad = (0..sa.g.len()).find(|&i| sa.g[i].to_bits() != sb.g[i].to_bits());
+                    assert!(
+                        bad.is_none(),
+                        "edges {k}, trial {trial}: population {:?} differs",
+                        bad.map(|i| (i / (nx * ny), i % (nx * ny)))
+                    );
+                    assert_eq!(sa.extra, sb.extra, "edges {k}, trial {trial}: history");
+                    assert_eq!(a.fields(), b.fields(), "edges {k}, trial {trial}: fields");
+                }
+            }
+        }
+        eprintln!("{taken} domains in place, {refused} refused");
+        assert!(taken > 0);
+    }
+}
