@@ -1,0 +1,293 @@
+//! `step`: one hand-over of `n` steps to the pool ([`CpuBackend::step_with`]), two-buffer
+//! or in place ([`super::inplace`]), with an optional side job on one thread.
+
+use super::boundary::{self, boundary_raw, Forcing};
+use super::chunks::{Chunk, Run};
+use super::inplace::{Form, Staged};
+use super::plan::BNode;
+use super::span_in_place::InPlaceSpan;
+use super::stream_collide::{self, Collision, SpanArgs};
+use super::stream_collide_trt::TrtSpan;
+use super::{pool, CpuBackend, PanicFlag, SendPtr};
+use crate::domain::Domain;
+use crate::lattice::{Real, OPP, Q};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
+
+/// The boundary nodes of `part` in an in-place step: plan index `g` read through
+/// `node(g)`, output `i` written to `write(g, i)`.
+///
+/// # Safety
+/// As [`boundary::boundary_batches`].
+#[allow(clippy::too_many_arguments)]
+#[inline]
+unsafe fn inplace_boundary<'a, R: Real + 'a>(
+    part: &Chunk<R>,
+    node: impl Fn(usize) -> (&'a BNode<R>, Staged<'a, R>),
+    write: impl Fn(usize, usize) -> *mut R,
+    csrc: &[R],
+    cdst: *mut R,
+    cp: &Collision<R>,
+    forcing: &Forcing<R>,
+) {
+    boundary::boundary_batches(
+        part.index.len(),
+        |k| node(part.index[k]),
+        |k, i| write(part.index[k], i),
+        csrc,
+        cdst,
+        cp,
+        None,
+        forcing,
+    )
+}
+
+impl<R: Real> CpuBackend<R> {
+    /// `step(n)`, with `side` (if any) run once on one thread of the pool while the
+    /// others start the fluid step; that thread then joins the step's work (chunks go
+    /// by ticket, so the split adapts). Same bits as `side(domain); step(n)`: the side job
+    /// must not touch the backend's state.
+    pub(super) fn step_with(&mut self, n: u64, side: Option<&(dyn Fn(&Domain) + Sync)>) {
+        if n == 0 {
+            if let Some(f) = side {
+                f(&self.domain);
+            }
+            return;
+        }
+        self.fields_cache = None;
+        let stride = self.stride;
+        let bufs = [
+            SendPtr(self.buf[0].as_mut_slice().as_mut_ptr()),
+            SendPtr(self.buf[1].as_mut_slice().as_mut_ptr()),
+        ];
+        let nt = self.nt;
+        let convs = [
+            SendPtr(self.conv[0].as_mut_ptr()),
+            SendPtr(self.conv[1].as_mut_ptr()),
+        ];
+        let conv_len = self.conv[0].len();
+        let force: &[R] = self.force.as_deref().unwrap_or(&[]);
+        let forcing = Forcing {
+            body: self.cp.body,
+            field: self.force.as_deref(),
+        };
+        let parts = if side.is_some() {
+            &self.side_parts
+        } else {
+            &self.parts
+        };
+        let cp = &self.cp;
+        let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
+        let trt = self.trt.as_ref();
+        let has_field = self.force.is_some();
+        let cur = self.cur;
+        // Work is handed out in row-band chunks by ticket (a counter over all steps:
+        // ticket t is chunk t % C of step t / C), and a step is over when C chunks are
+        // done. A thread that gets descheduled then holds up at most one chunk instead
+        // of half the lattice, which matters on a machine shared with other work.
+        let c = parts.len();
+        let next = AtomicUsize::new(0);
+        let done = AtomicUsize::new(0);
+        // steps over (and the next one's gather done)
+        let ready = AtomicUsize::new(0);
+        let run_chunk = |from: usize, part: &Chunk<R>| {
+            // SAFETY: during a step nobody writes buffer `from`; each chunk writes only
+            // its own spans and boundary nodes of buffer `1 - from` (disjoint row bands)
+            // and their conv slots; a step starts only once the previous one is done
+            // (Release on `done`, Acquire by the waiters).
+            let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
+            let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
+            let dst = bufs[1 - from].0;
+            for Run { span, off, row } in &part.runs {
+                let field = has_field && rows[*row];
+                if let Some(k) = trt {
+                    let a = TrtSpan {
+                        src,
+                        dst,
+                        stride,
+                        off: *off,
+                        span: *span,
+                        force,
+                    };
+                    // SAFETY: as for the BGK spans below
+                    unsafe { (if field { k.field } else { k.base })(&a, &k.t) };
+                    continue;
+                }
+                let a = SpanArgs {
+                    src,
+                    dst,
+                    stride,
+                    off: *off,
+                    span: *span,
+                    cp,
+                    force,
+                    nt,
+                };
+                unsafe {
+                    if field {
+                        kf(&a)
+                    } else {
+                        kb(&a)
+                    }
+                }
+            }
+            unsafe {
+                boundary_raw(
+                    &part.bnodes,
+                    src,
+                    dst,
+                    stride,
+                    csrc,
+                    convs[1 - from].0,
+                    cp,
+                    trt.map(|k| &k.t),
+                    &forcing,
+                )
+            };
+            if nt {
+                // streaming stores are not ordered by the Release below
+                stream_collide::store_fence();
+            }
+        };
+        // The in-place step of one chunk from form `form` (conv_prev `from`).
+        let (ipb, ipf) = (self.ip_base, self.ip_field);
+        let ip = self.inplace.as_ref();
+        let scratch = SendPtr(self.scratch.as_mut_ptr());
+        let scratch = &scratch;
+        let stored_bnodes = &self.stored_bnodes;
+        let run_in_place = |from: usize, form: Form, part: &Chunk<R>| {
+            let Some(t) = ip else { return };
+            // SAFETY: every node of the step reads and writes only its own nine
+            // locations of buffer 0 (checked when the tables were built), the
+            // scratch is only written between steps, each chunk writes only its own
+            // conv slots; steps are ordered as for `run_chunk`.
+            let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
+            let buf = bufs[0].0;
+            for Run { span, off, row } in &part.runs {
+                let rd: [usize; Q] = match form {
+                    Form::Post => std::array::from_fn(|i| (i * stride).wrapping_sub(off[i])),
+                    Form::Streamed => std::array::from_fn(|i| OPP[i] * stride),
+                };
+                let a = InPlaceSpan {
+                    buf,
+                    buf_len: Q * stride,
+                    start: span.start,
+                    len: span.len,
+                    rd,
+                    cp,
+                    force,
+                };
+                unsafe {
+                    if has_field && rows[*row] {
+                        ipf(&a)
+                    } else {
+                        ipb(&a)
+                    }
+                }
+            }
+            let source = |g: usize| Staged {
+                buf: buf as *const R,
+                scratch: scratch.0 as *const R,
+                slots: t.slots,
+                slot: &t.open_slot[g],
+            };
+            unsafe {
+                match form {
+                    Form::Post => inplace_boundary(
+                        part,
+                        |g| (&stored_bnodes[g], source(g)),
+                        |g, i| buf.add(t.write_post[g][i]),
+                        csrc,
+                        convs[1 - from].0,
+                        cp,
+                        &forcing,
+                    ),
+                    Form::Streamed => inplace_boundary(
+                        part,
+                        |g| (&t.from_streamed[g], source(g)),
+                        |g, i| buf.add(i * stride + stored_bnodes[g].node),
+                        csrc,
+                        convs[1 - from].0,
+                        cp,
+                        &forcing,
+                    ),
+                }
+            }
+        };
+        let form0 = self.form;
+        let form_of = |s: usize| {
+            if s.is_multiple_of(2) {
+                form0
+            } else {
+                form0.next()
+            }
+        };
+        let gathering = ip.is_some_and(|t| t.gathers());
+        let gather = |s: usize| {
+            if let (Some(t), true) = (ip, gathering) {
+                // SAFETY: called with no step running (before the first, or by the
+                // thread that finished a step's last chunk before releasing the next)
+                unsafe { t.gather(form_of(s), bufs[0].0 as *const R, scratch.0) }
+            }
+        };
+        gather(0);
+        // a panicking thread raises `poison` so that the others stop waiting for it
+        // (the pool then re-raises the panic on the caller)
+        let poison = AtomicBool::new(false);
+        // the side job goes to the last thread (a worker, often the last to wake up);
+        // the others take the step's first chunks meanwhile
+        let side_id = self.pool.threads() - 1;
+        let domain = &self.domain;
+        let job = |t: usize| {
+            let _flag = PanicFlag(&poison);
+            if t == side_id {
+                if let Some(f) = side {
+                    f(domain);
+                }
+            }
+            let mut ticket = next.fetch_add(1, Relaxed);
+            for s in 0..n as usize {
+                let (lo, hi) = (s * c, (s + 1) * c);
+                let from = (cur + s) & 1;
+                while ticket < hi {
+                    if ip.is_some() {
+                        run_in_place(from, form_of(s), &parts[ticket - lo]);
+                    } else {
+                        run_chunk(from, &parts[ticket - lo]);
+                    }
+                    // the thread that finishes a step's last chunk gathers for the next
+                    // one, then lets everyone go on (`done` carries the others' writes
+                    // to it, `ready` its own to them)
+                    if done.fetch_add(1, AcqRel) + 1 == hi {
+                        if s + 1 < n as usize {
+                            gather(s + 1);
+                        }
+                        ready.store(s + 1, Release);
+                    }
+                    // take a ticket of this step only: holding one of the next step
+                    // while descheduled would stall everyone
+                    ticket = if next.load(Relaxed) < hi {
+                        next.fetch_add(1, Relaxed)
+                    } else {
+                        usize::MAX
+                    };
+                }
+                let mut w = pool::Backoff::new();
+                while ready.load(Acquire) < s + 1 {
+                    if poison.load(Relaxed) {
+                        return;
+                    }
+                    w.snooze();
+                }
+                if ticket == usize::MAX {
+                    ticket = next.fetch_add(1, Relaxed);
+                }
+            }
+        };
+        self.pool.run(&job);
+        self.cur = (self.cur + n as usize) & 1;
+        if self.inplace.is_some() && n % 2 == 1 {
+            self.form = self.form.next();
+        }
+        self.steps += n;
+    }
+}
