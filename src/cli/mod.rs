@@ -30,8 +30,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run a scene (default: the paper's l/d = 5 expansion at l = 100, about a minute
-    /// on two cores) and write frames, fields and summary.json into --out.
+    /// Run a scene (default: the paper's l/d = 5 expansion at l = 100, well under a
+    /// minute on two cores) and write frames, fields and summary.json into --out.
     Run {
         /// Scene TOML file; omit for the built-in default.
         scene: Option<PathBuf>,

@@ -95,7 +95,7 @@ impl Resolved {
 }
 
 /// The scene `capflow run` uses without a file: the paper's l/d = 5 expansion, no
-/// capsules, at l = 100 nodes so it finishes in about a minute on two cores.
+/// capsules, at l = 100 nodes so it finishes in well under a minute on two cores.
 pub const DEFAULT_SCENE: &str = include_str!("../../cases/default.toml");
 
 /// Overrides from the command line, applied before validation.
