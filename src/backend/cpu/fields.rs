@@ -26,6 +26,26 @@ pub struct Stored<'a, R> {
     pub view: View<'a, R>,
 }
 
+impl<R> Stored<'_, R> {
+    /// Where bulk node `n` (lattice index) finds its streamed population of each
+    /// direction in the buffer: the post-collision one of neighbour `n - e_i`, or in the
+    /// streamed form plane `OPP[i]` of the node itself. Along a row of bulk nodes each
+    /// index grows by one per node.
+    #[inline]
+    pub fn bulk_reads(&self, n: usize) -> [usize; Q] {
+        match self.view {
+            View::Post => {
+                let y = n / self.plan.nx;
+                std::array::from_fn(|i| i * self.stride + self.layout.neighbour(n, y, i))
+            }
+            View::Streamed { .. } => {
+                let s = self.layout.at(n);
+                std::array::from_fn(|i| OPP[i] * self.stride + s)
+            }
+        }
+    }
+}
+
 /// What a population buffer holds: the post-collision state at each node's own planes
 /// (the two-buffer layout), or the in-place step's streamed form
 /// ([`super::inplace::Form::Streamed`]), with what reading it needs.
@@ -61,16 +81,7 @@ pub fn streamed<R: Real>(
     }
     let g = match st.plan.find_bnode(n) {
         Some(k) => boundary_streamed(st, k, src, conv_prev, forcing),
-        None => match st.view {
-            View::Post => {
-                let y = n / st.plan.nx;
-                std::array::from_fn(|i| src[i * st.stride + st.layout.neighbour(n, y, i)])
-            }
-            View::Streamed { .. } => {
-                let s = st.layout.at(n);
-                std::array::from_fn(|i| src[OPP[i] * st.stride + s])
-            }
-        },
+        None => st.bulk_reads(n).map(|at| src[at]),
     };
     Some(g.map(|v| v.to_f64()))
 }
@@ -138,7 +149,7 @@ pub fn fields_stored<R: Real>(
     conv_prev: &[R],
     forcing: &Forcing<R>,
 ) -> Fields {
-    let (plan, stride) = (st.plan, st.stride);
+    let plan = st.plan;
     let mut out = Fields::zeros(plan.nx, plan.ny);
     let mut put = |n: usize, s: usize, g: &[f64; Q]| {
         let (d, u) = moments(g, forcing.at(s).map(|v| v.to_f64()));
@@ -147,15 +158,7 @@ pub fn fields_stored<R: Real>(
         out.uy[n] = u[1];
     };
     for sp in &plan.spans {
-        let s0 = st.layout.at(sp.start);
-        // where node s0 reads each streamed population
-        let rd: [usize; Q] = match st.view {
-            View::Post => {
-                let off = st.layout.pull_offsets(sp.start);
-                std::array::from_fn(|i| (i * stride + s0).wrapping_sub(off[i]))
-            }
-            View::Streamed { .. } => std::array::from_fn(|i| OPP[i] * stride + s0),
-        };
+        let (s0, rd) = (st.layout.at(sp.start), st.bulk_reads(sp.start));
         for k in 0..sp.len {
             let g: [f64; Q] = std::array::from_fn(|i| src[rd[i] + k].to_f64());
             put(sp.start + k, s0 + k, &g);

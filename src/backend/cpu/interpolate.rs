@@ -4,10 +4,10 @@
 //! Solid stencil nodes contribute zero. Only the stencil nodes are visited.
 
 use super::boundary::Forcing;
-use super::fields::{in_plan_layout, moments, streamed, Stored, View};
+use super::fields::{in_plan_layout, moments, streamed, Stored};
 use super::plan::Plan;
 use crate::backend::{Probe, Stencils};
-use crate::lattice::{equilibrium_shifted, Real, E, OPP, Q};
+use crate::lattice::{equilibrium_shifted, Real, E, Q};
 
 /// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
 /// its streamed populations `g` under total force `f`.
@@ -149,21 +149,14 @@ const PREFETCH_AHEAD: usize = 8;
 /// A hint to fetch the populations fluid node `n` reads if it is a bulk node (none for
 /// a boundary node).
 #[inline(always)]
-#[allow(clippy::needless_range_loop)]
-fn prefetch_node<R: Real>(st: &Stored<R>, src: &[R], n: usize, streamed_form: bool) {
+fn prefetch_node<R: Real>(st: &Stored<R>, src: &[R], n: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         if st.plan.is_bnode[n] || !st.layout.stored(n) {
             return;
         }
-        let (stride, base) = (st.stride, src.as_ptr());
-        let y = n / st.plan.nx;
-        for i in 0..Q {
-            let at = if streamed_form {
-                OPP[i] * stride + st.layout.at(n)
-            } else {
-                i * stride + st.layout.neighbour(n, y, i)
-            };
+        let base = src.as_ptr();
+        for at in st.bulk_reads(n) {
             // SAFETY: a prefetch is a hint and does not access memory architecturally
             unsafe {
                 std::arch::x86_64::_mm_prefetch(
@@ -192,9 +185,8 @@ pub fn node_values<R: Real>(
     out: &mut [[f64; 6]],
     present: &mut [bool],
 ) -> bool {
-    let (plan, stride, nx) = (st.plan, st.stride, st.plan.nx);
+    let plan = st.plan;
     let mut all = true;
-    let streamed_form = matches!(st.view, View::Streamed { .. });
     for (j, ((o, h), &n)) in out
         .iter_mut()
         .zip(present.iter_mut())
@@ -203,7 +195,7 @@ pub fn node_values<R: Real>(
     {
         if let Some(&m) = nodes.get(j + PREFETCH_AHEAD) {
             if !is_solid[m as usize] {
-                prefetch_node(st, src, m as usize, streamed_form);
+                prefetch_node(st, src, m as usize);
             }
         }
         let n = n as usize;
@@ -219,12 +211,8 @@ pub fn node_values<R: Real>(
                     continue;
                 }
             }
-        } else if let View::Streamed { .. } = st.view {
-            let s = st.layout.at(n);
-            std::array::from_fn(|i| src[OPP[i] * stride + s].to_f64())
         } else {
-            let y = n / nx;
-            std::array::from_fn(|i| src[i * stride + st.layout.neighbour(n, y, i)].to_f64())
+            st.bulk_reads(n).map(|at| src[at].to_f64())
         };
         let f = forcing.at(st.layout.at(n)).map(|v| v.to_f64());
         *o = lanes(&node_probe(&g, f, tau));

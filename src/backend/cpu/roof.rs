@@ -452,9 +452,8 @@ pub fn ways_bandwidth(
 ) -> Vec<f64> {
     let n = (bytes_per_thread / 128).max(1);
     let iters = ((20usize << 20) / (n * 128 * threads)).clamp(1, 10_000);
-    // the in-place ways move the bytes of one buffer, as fast as several passes take
+    // a pass of an in-place way moves one buffer's bytes: several make a sample
     let passes = |way: usize| if way >= 7 { iters.max(4) } else { iters };
-    // (planes in place: the same bytes read and written, so `Planes::bytes` counts them)
     let reps = reps.max(1);
     let planes = Planes::new(n, nx, elem);
     let w = width();
@@ -493,6 +492,7 @@ pub fn ways_bandwidth(
     });
     (0..nw)
         .map(|way| {
+            // the plane ways move the bytes inside the planes' pull margins
             let bytes = if WAYS[way] == "stream only" || WAYS[way] == "planes in place" {
                 (threads * planes.bytes() * passes(way)) as f64
             } else {

@@ -9,7 +9,7 @@
 //! ([`super::stream_collide`]): same bits.
 
 use super::stream_collide::{
-    span_plain, unit_omega, Collision, Isa, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
+    isa_kernel, span_plain, unit_omega, Collision, Isa, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
 };
 use crate::lattice::{Real, OPP, Q};
 
@@ -174,39 +174,13 @@ unsafe fn in_place_generic<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
 
 /// The in-place span kernel for an instruction set and forcing mode.
 pub(crate) fn in_place_fn<R: Real>(isa: Isa, mode: u8) -> InPlaceFn<R> {
-    macro_rules! pick {
-        ($f:ident, $r:ty) => {
-            match mode {
-                MODE_NONE => $f::<MODE_NONE> as InPlaceFn<$r>,
-                MODE_UNIFORM => $f::<MODE_UNIFORM>,
-                _ => $f::<MODE_FIELD>,
-            }
-        };
-    }
-    use std::any::TypeId;
-    #[cfg(target_arch = "x86_64")]
-    {
-        let f32_ = TypeId::of::<R>() == TypeId::of::<f32>();
-        let f64_ = TypeId::of::<R>() == TypeId::of::<f64>();
-        let k: Option<*const ()> = match isa {
-            Isa::Avx512 if f32_ => Some(pick!(in_place_avx512_f32, f32) as *const ()),
-            Isa::Avx512 if f64_ => Some(pick!(in_place_avx512_f64, f64) as *const ()),
-            _ => None,
-        };
-        if let Some(p) = k {
-            // SAFETY: R is the precision the function was instantiated for (TypeId)
-            return unsafe { std::mem::transmute::<*const (), InPlaceFn<R>>(p) };
-        }
-    }
-    match (isa, mode) {
-        #[cfg(target_arch = "x86_64")]
-        (Isa::Avx2, MODE_NONE) => in_place_avx2::<R, MODE_NONE> as InPlaceFn<R>,
-        #[cfg(target_arch = "x86_64")]
-        (Isa::Avx2, MODE_UNIFORM) => in_place_avx2::<R, MODE_UNIFORM>,
-        #[cfg(target_arch = "x86_64")]
-        (Isa::Avx2, _) => in_place_avx2::<R, MODE_FIELD>,
-        (_, MODE_NONE) => in_place_generic::<R, MODE_NONE> as InPlaceFn<R>,
-        (_, MODE_UNIFORM) => in_place_generic::<R, MODE_UNIFORM>,
-        _ => in_place_generic::<R, MODE_FIELD>,
-    }
+    isa_kernel!(
+        InPlaceFn,
+        isa,
+        mode,
+        in_place_avx512_f32,
+        in_place_avx512_f64,
+        in_place_avx2,
+        in_place_generic
+    )
 }

@@ -628,43 +628,62 @@ impl Isa {
 
 pub(crate) type SpanFn<R> = unsafe fn(&SpanArgs<R>);
 
+/// The kernel of type `$ty<R>` for instruction set `$isa` and forcing mode `$mode`
+/// among the instantiations of one bulk kernel: AVX-512 per precision
+/// (`$f32_512::<MODE>`, `$f64_512::<MODE>`), AVX2 and baseline generic over `R`
+/// (`$avx2::<R, MODE>`, `$generic::<R, MODE>`).
+macro_rules! isa_kernel {
+    ($ty:ident, $isa:expr, $mode:expr, $f32_512:ident, $f64_512:ident, $avx2:ident, $generic:ident) => {{
+        macro_rules! pick {
+            ($f:ident, $r:ty) => {
+                match $mode {
+                    MODE_NONE => $f::<MODE_NONE> as $ty<$r>,
+                    MODE_UNIFORM => $f::<MODE_UNIFORM>,
+                    _ => $f::<MODE_FIELD>,
+                }
+            };
+        }
+        use std::any::TypeId;
+        #[cfg(target_arch = "x86_64")]
+        {
+            let f32_ = TypeId::of::<R>() == TypeId::of::<f32>();
+            let f64_ = TypeId::of::<R>() == TypeId::of::<f64>();
+            let k: Option<*const ()> = match $isa {
+                Isa::Avx512 if f32_ => Some(pick!($f32_512, f32) as *const ()),
+                Isa::Avx512 if f64_ => Some(pick!($f64_512, f64) as *const ()),
+                _ => None,
+            };
+            if let Some(p) = k {
+                // SAFETY: R is the precision the function was instantiated for (TypeId)
+                return unsafe { std::mem::transmute::<*const (), $ty<R>>(p) };
+            }
+        }
+        match ($isa, $mode) {
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2, MODE_NONE) => $avx2::<R, MODE_NONE> as $ty<R>,
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2, MODE_UNIFORM) => $avx2::<R, MODE_UNIFORM>,
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2, _) => $avx2::<R, MODE_FIELD>,
+            (_, MODE_NONE) => $generic::<R, MODE_NONE> as $ty<R>,
+            (_, MODE_UNIFORM) => $generic::<R, MODE_UNIFORM>,
+            _ => $generic::<R, MODE_FIELD>,
+        }
+    }};
+}
+pub(super) use isa_kernel;
+
 /// The span kernel for an instruction set and forcing mode.
 pub(crate) fn span_fn<R: Real>(isa: Isa, mode: u8) -> SpanFn<R> {
-    macro_rules! pick {
-        ($f:ident, $r:ty) => {
-            match mode {
-                MODE_NONE => $f::<MODE_NONE> as SpanFn<$r>,
-                MODE_UNIFORM => $f::<MODE_UNIFORM>,
-                _ => $f::<MODE_FIELD>,
-            }
-        };
-    }
-    use std::any::TypeId;
-    #[cfg(target_arch = "x86_64")]
-    {
-        let f32_ = TypeId::of::<R>() == TypeId::of::<f32>();
-        let f64_ = TypeId::of::<R>() == TypeId::of::<f64>();
-        let k: Option<*const ()> = match isa {
-            Isa::Avx512 if f32_ => Some(pick!(span_avx512_f32, f32) as *const ()),
-            Isa::Avx512 if f64_ => Some(pick!(span_avx512_f64, f64) as *const ()),
-            _ => None,
-        };
-        if let Some(p) = k {
-            // SAFETY: R is the precision the function was instantiated for (TypeId)
-            return unsafe { std::mem::transmute::<*const (), SpanFn<R>>(p) };
-        }
-    }
-    match (isa, mode) {
-        #[cfg(target_arch = "x86_64")]
-        (Isa::Avx2, MODE_NONE) => span_avx2::<R, MODE_NONE> as SpanFn<R>,
-        #[cfg(target_arch = "x86_64")]
-        (Isa::Avx2, MODE_UNIFORM) => span_avx2::<R, MODE_UNIFORM>,
-        #[cfg(target_arch = "x86_64")]
-        (Isa::Avx2, _) => span_avx2::<R, MODE_FIELD>,
-        (_, MODE_NONE) => span_generic::<R, MODE_NONE> as SpanFn<R>,
-        (_, MODE_UNIFORM) => span_generic::<R, MODE_UNIFORM>,
-        _ => span_generic::<R, MODE_FIELD>,
-    }
+    isa_kernel!(
+        SpanFn,
+        isa,
+        mode,
+        span_avx512_f32,
+        span_avx512_f64,
+        span_avx2,
+        span_generic
+    )
 }
 
 /// One step of the bulk: for every node of `plan.spans`, pull from `src`, collide,
