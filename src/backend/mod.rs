@@ -82,6 +82,14 @@ pub struct Probe {
     pub stress: [f64; 3],
 }
 
+impl Probe {
+    /// The six values in one array: `[drho, ux, uy, sxx, sxy, syy]`.
+    pub fn values(&self) -> [f64; 6] {
+        let (u, s) = (self.u, self.stress);
+        [self.drho, u[0], u[1], s[0], s[1], s[2]]
+    }
+}
+
 /// A snapshot of the populations, for checkpoints and for keeping the last good state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct State {

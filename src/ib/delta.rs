@@ -23,7 +23,7 @@ pub fn peskin4(r: f64) -> f64 {
 /// [`peskin4`] at `N` offsets at once, lane for lane the same operations (so the same
 /// bits), both branches computed and one selected: no data-dependent branch, and the
 /// lanes can share vector instructions.
-#[inline]
+#[inline(always)]
 pub fn peskin4_lanes<const N: usize>(r: [f64; N]) -> [f64; N] {
     let mut out = [0.0; N];
     for (o, r) in out.iter_mut().zip(r) {

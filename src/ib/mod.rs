@@ -247,26 +247,35 @@ fn whole_weights(
     Some(k)
 }
 
-/// The support of Peskin's 4-point function (half-width 2) at `c` along an axis of
-/// `len` nodes when it is four nodes `x0..x0 + 4` inside the lattice, all of nonzero
-/// weight (the common case): `x0` and the weights, the ones [`Axis::new`] gives there
-/// (same offsets `i - c`, [`delta::peskin4_lanes`] is `peskin4` lane for lane).
-/// `None` otherwise (a point on a node, next to an edge: [`Axis::new`] then).
-#[inline]
-fn axis4(c: f64, len: usize) -> Option<(usize, [f64; 4])> {
-    let (i0, i1) = (ceil_i64(c - 2.0), floor_i64(c + 2.0));
-    if i1 - i0 != 3 || i0 < 0 || i1 >= len as i64 {
-        return None;
-    }
-    let d: [f64; 4] = std::array::from_fn(|j| (i0 + j as i64) as f64 - c);
+/// The supports of Peskin's 4-point function (half-width 2) at `p` along both axes of
+/// an `nx` x `ny` lattice when each is four nodes `x0..x0 + 4` inside the lattice, all
+/// of nonzero weight (the common case): per axis `x0` and the weights, the ones
+/// [`Axis::new`] gives there (same offsets `i - c`; [`delta::peskin4_lanes`] is
+/// `peskin4` lane for lane, the eight weights in one call). `None` otherwise (a point
+/// on a node, next to an edge: [`Axis::new`] then).
+#[inline(always)]
+fn axes4(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
+    let first = |c: f64, len: usize| {
+        let (i0, i1) = (ceil_i64(c - 2.0), floor_i64(c + 2.0));
+        (i1 - i0 == 3 && i0 >= 0 && i1 < len as i64).then_some(i0)
+    };
+    let (x0, y0) = (first(p[0], nx)?, first(p[1], ny)?);
+    let d: [f64; 8] = std::array::from_fn(|j| {
+        let (i0, c) = if j < 4 { (x0, p[0]) } else { (y0, p[1]) };
+        (i0 + (j % 4) as i64) as f64 - c
+    });
     let w = delta::peskin4_lanes(d);
     if w.contains(&0.0) {
         return None;
     }
-    Some((i0 as usize, w))
+    let (wx, wy) = (
+        std::array::from_fn(|j| w[j]),
+        std::array::from_fn(|j| w[4 + j]),
+    );
+    Some([(x0 as usize, wx), (y0 as usize, wy)])
 }
 
-/// MLS at a point whose supports along both axes are [`axis4`]'s: append its 16
+/// MLS at a point whose supports along both axes are [`axes4`]'s: append its 16
 /// entries to `st` in the order of [`candidates`], unless a node is solid (false then,
 /// nothing appended). On such a whole support the weights are `phi(dx) phi(dy)` (see
 /// [`append_with`]); each is a product of two nonzero 1D weights, at least 1.4e-17 in
@@ -274,7 +283,7 @@ fn axis4(c: f64, len: usize) -> Option<(usize, [f64; 4])> {
 /// and their sum is at least the largest, about (1/4)^2 (four weights per axis
 /// summing to 1): every entry is kept and the no-fluid test cannot fire, so both
 /// tests are skipped.
-#[inline]
+#[inline(always)]
 fn push_whole4(
     domain: &Domain,
     (x0, wx): (usize, [f64; 4]),
@@ -373,8 +382,55 @@ pub fn build_stencils_parallel(
     Ok(out)
 }
 
-/// Append the stencils of `points` (numbered from `first` in errors) to `st`.
+/// Append the stencils of `points` (numbered from `first` in errors) to `st`, compiled
+/// for the widest vectors the CPU has (the weights' square roots go eight at a time;
+/// the same bits as without).
 fn append_stencils(
+    kernel: TransferKernel,
+    points: &[[f64; 2]],
+    first: usize,
+    domain: &Domain,
+    st: &mut Stencils,
+) -> Result<(), IbError> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: the running CPU has the features
+        if std::is_x86_feature_detected!("avx512f") {
+            return unsafe { append_avx512(kernel, points, first, domain, st) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            return unsafe { append_avx2(kernel, points, first, domain, st) };
+        }
+    }
+    append_any(kernel, points, first, domain, st)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2")]
+unsafe fn append_avx512(
+    kernel: TransferKernel,
+    points: &[[f64; 2]],
+    first: usize,
+    domain: &Domain,
+    st: &mut Stencils,
+) -> Result<(), IbError> {
+    append_any(kernel, points, first, domain, st)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn append_avx2(
+    kernel: TransferKernel,
+    points: &[[f64; 2]],
+    first: usize,
+    domain: &Domain,
+    st: &mut Stencils,
+) -> Result<(), IbError> {
+    append_any(kernel, points, first, domain, st)
+}
+
+#[inline(always)]
+fn append_any(
     kernel: TransferKernel,
     points: &[[f64; 2]],
     first: usize,
@@ -389,6 +445,7 @@ fn append_stencils(
 }
 
 /// [`append_stencils`] with the kernel's 1D weight function `phi`.
+#[inline(always)]
 fn append_with(
     kernel: TransferKernel,
     phi: impl Fn(f64) -> f64,
@@ -400,7 +457,7 @@ fn append_with(
     let mut cand = Vec::with_capacity(MAX_AXIS * MAX_AXIS);
     let mut wv = Vec::with_capacity(MAX_AXIS * MAX_AXIS);
     let half = kernel.half_width();
-    // weighs with Peskin's 4-point function (half-width 2): `axis4`, `push_whole4`
+    // weighs with Peskin's 4-point function (half-width 2): `axes4`, `push_whole4`
     let mls = kernel == TransferKernel::Mls;
     let px = domain.edge(Side::Left) == EdgeBc::Periodic;
     let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
@@ -414,7 +471,7 @@ fn append_with(
             return Err(IbError::NonFinite { point: i });
         }
         if mls {
-            if let (Some(sx), Some(sy)) = (axis4(p[0], domain.nx), axis4(p[1], domain.ny)) {
+            if let Some([sx, sy]) = axes4(p, domain.nx, domain.ny) {
                 if push_whole4(domain, sx, sy, st) {
                     st.start.push(st.node.len() as u32);
                     continue;

@@ -4,31 +4,13 @@
 //! Solid stencil nodes contribute zero. Only the stencil nodes are visited.
 
 use super::boundary::Forcing;
-use super::fields::{in_plan_layout, moments, streamed, Stored};
+use super::fields::in_plan_layout;
 use super::plan::Plan;
+pub use super::probes::node_probe;
+use super::probes::{node_values, Lanes};
+use super::stream_collide::Isa;
 use crate::backend::{Probe, Stencils};
-use crate::lattice::{equilibrium_shifted, Real, E, Q};
-
-/// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
-/// its streamed populations `g` under total force `f`.
-pub fn node_probe(g: &[f64; Q], f: [f64; 2], tau: f64) -> Probe {
-    let (drho, u) = moments(g, f);
-    let eq = equilibrium_shifted(drho, u);
-    let mut s = [0.0; 3];
-    for i in 0..Q {
-        let ne = g[i] - eq[i];
-        let (ex, ey) = (E[i][0] as f64, E[i][1] as f64);
-        s[0] += ne * ex * ex;
-        s[1] += ne * ex * ey;
-        s[2] += ne * ey * ey;
-    }
-    let pre = -(1.0 - 0.5 / tau);
-    Probe {
-        drho,
-        u,
-        stress: s.map(|v| pre * v),
-    }
-}
+use crate::lattice::Real;
 
 /// Interpolate the state `src` (+ `conv_prev`) at every point of `stencils`.
 pub fn interpolate<R: Real>(
@@ -46,25 +28,27 @@ pub fn interpolate<R: Real>(
     )
 }
 
-/// Scratch of [`interpolate_with`]: a lattice-sized map from node to its slot among the
-/// distinct stencil nodes (all `u32::MAX` between calls: only touched entries are
-/// reset), the slot of every stencil entry of the last [`distinct_nodes`] call, and
-/// the per-node values and flags of [`node_values`] (kept between calls, so a step
-/// allocates and clears none of them).
+/// Scratch of [`interpolate_with`]: a lattice-sized bit set of the distinct stencil
+/// nodes, a bit set of its nonzero words and each such word's first slot (all clear
+/// between calls: only touched words are reset), the slot of every stencil entry of
+/// the last [`distinct_nodes`] call, and the per-node values and flags of
+/// [`node_values`] (kept between calls, so a step allocates and clears none of them).
 #[derive(Debug, Default, Clone)]
 pub struct NodeMap {
-    slot: Vec<u32>,
+    bits: Vec<u64>,
+    words: Vec<u64>,
+    base: Vec<u32>,
     entry: Vec<u32>,
-    values: Vec<[f64; 6]>,
+    values: Vec<Lanes>,
     present: Vec<bool>,
 }
 
 impl NodeMap {
     /// The entry slots of the last [`distinct_nodes`] call, and value and flag slices
     /// for `n` nodes (contents left from earlier calls: [`node_values`] writes all).
-    pub fn parts(&mut self, n: usize) -> (&[u32], &mut [[f64; 6]], &mut [bool]) {
+    pub fn parts(&mut self, n: usize) -> (&[u32], &mut [Lanes], &mut [bool]) {
         if self.values.len() < n {
-            self.values.resize(n, [0.0; 6]);
+            self.values.resize(n, [0.0; 8]);
             self.present.resize(n, false);
         }
         (&self.entry, &mut self.values[..n], &mut self.present[..n])
@@ -90,7 +74,16 @@ pub fn interpolate_with<R: Real>(
     let (entry, values, present) = map.parts(nodes.len());
     let whole = in_plan_layout(plan, |st| {
         node_values(
-            st, is_solid, src, conv_prev, forcing, tau, &nodes, values, present,
+            Isa::detect(),
+            st,
+            is_solid,
+            src,
+            conv_prev,
+            forcing,
+            tau,
+            &nodes,
+            values,
+            present,
         )
     });
     let mut out = vec![Probe::default(); stencils.len()];
@@ -105,167 +98,219 @@ pub fn interpolate_with<R: Real>(
     out
 }
 
-/// The distinct nodes of `stencils` in order of first use; `map` then holds each
-/// entry's slot among them (for [`gather_values`]) and its node map is clear again.
+/// The distinct nodes of `stencils` in lattice order (so that runs of a row come
+/// together for [`node_values`]); `map` then holds each entry's slot among them (for
+/// [`gather_values`]) and its bit set is clear again.
 pub fn distinct_nodes(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usize) -> Vec<u32> {
-    if map.slot.len() != lattice_nodes {
-        map.slot = vec![u32::MAX; lattice_nodes];
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("popcnt") {
+        // SAFETY: the running CPU has the instruction
+        return unsafe { distinct_nodes_popcnt(stencils, map, lattice_nodes) };
     }
-    let mut nodes: Vec<u32> = Vec::with_capacity(stencils.node.len() / 4);
-    map.entry.resize(stencils.node.len(), 0);
-    for (&n, e) in stencils.node.iter().zip(map.entry.iter_mut()) {
-        let s = &mut map.slot[n as usize];
-        if *s == u32::MAX {
-            *s = nodes.len() as u32;
-            nodes.push(n);
+    distinct_nodes_any(stencils, map, lattice_nodes)
+}
+
+/// [`distinct_nodes`] with the population count instruction (a slot is one per entry).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "popcnt")]
+unsafe fn distinct_nodes_popcnt(
+    st: &Stencils,
+    map: &mut NodeMap,
+    lattice_nodes: usize,
+) -> Vec<u32> {
+    distinct_nodes_any(st, map, lattice_nodes)
+}
+
+#[inline(always)]
+fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usize) -> Vec<u32> {
+    let w = lattice_nodes.div_ceil(64);
+    if map.bits.len() != w {
+        map.bits = vec![0; w];
+        map.words = vec![0; w.div_ceil(64)];
+        map.base = vec![0; w];
+    }
+    let (bits, words, base) = (&mut map.bits, &mut map.words, &mut map.base);
+    // a stencil's rows are runs of neighbours: gather each word's bits before storing
+    // them (one read-modify-write per word and run, not per entry)
+    let (mut k, mut acc) = (usize::MAX, 0u64);
+    let node = &stencils.node;
+    let mut e = 0;
+    while e < node.len() {
+        let n = node[e];
+        let (kn, b) = (n as usize / 64, n % 64);
+        if kn != k {
+            if acc != 0 {
+                bits[k] |= acc;
+                words[k / 64] |= 1 << (k % 64);
+            }
+            (k, acc) = (kn, 0);
         }
-        *e = *s;
+        // four consecutive nodes within the word at once
+        if b <= 60
+            && node
+                .get(e..e + 4)
+                .is_some_and(|r| r[3] == n + 3 && r[1] == n + 1 && r[2] == n + 2)
+        {
+            acc |= 0xf << b;
+            e += 4;
+        } else {
+            acc |= 1 << b;
+            e += 1;
+        }
     }
-    for &n in &nodes {
-        map.slot[n as usize] = u32::MAX;
+    if acc != 0 {
+        bits[k] |= acc;
+        words[k / 64] |= 1 << (k % 64);
+    }
+    // marked words in order: their first slots, and the nodes
+    let mut nodes: Vec<u32> = Vec::with_capacity(stencils.node.len() / 4);
+    for (h, word) in words.iter().enumerate() {
+        let mut m = *word;
+        while m != 0 {
+            let k = 64 * h + m.trailing_zeros() as usize;
+            m &= m - 1;
+            base[k] = nodes.len() as u32;
+            let mut b = bits[k];
+            while b != 0 {
+                nodes.push((64 * k) as u32 + b.trailing_zeros());
+                b &= b - 1;
+            }
+        }
+    }
+    // entry slots; four entries of consecutive nodes (a row of a 4 x 4 stencil) have
+    // consecutive slots (nodes are numbered in order)
+    let (node, entry) = (&stencils.node, &mut map.entry);
+    entry.resize(node.len(), 0);
+    let slot = |n: u32| {
+        let (k, b) = (n as usize / 64, n % 64);
+        base[k] + (bits[k] & ((1u64 << b) - 1)).count_ones()
+    };
+    let mut e = 0;
+    while e < node.len() {
+        let s = slot(node[e]);
+        let n = node[e];
+        let run = node.get(e..e + 4).is_some_and(|r| {
+            r[1] == n.wrapping_add(1) && r[2] == n.wrapping_add(2) && r[3] == n.wrapping_add(3)
+        });
+        if run {
+            entry[e..e + 4].copy_from_slice(&[s, s + 1, s + 2, s + 3]);
+            e += 4;
+        } else {
+            entry[e] = s;
+            e += 1;
+        }
+    }
+    for (h, word) in words.iter_mut().enumerate() {
+        let mut m = std::mem::take(word);
+        while m != 0 {
+            bits[64 * h + m.trailing_zeros() as usize] = 0;
+            m &= m - 1;
+        }
     }
     nodes
-}
-
-/// One node's probe as `[drho, ux, uy, sxx, sxy, syy]` (the layout of the per-node
-/// values the gather sums: six independent sums, one per component).
-#[inline]
-fn lanes(q: &Probe) -> [f64; 6] {
-    [
-        q.drho,
-        q.u[0],
-        q.u[1],
-        q.stress[0],
-        q.stress[1],
-        q.stress[2],
-    ]
-}
-
-/// Nodes ahead of the one being computed whose populations [`node_values`] asks the
-/// caches for: the stencil nodes are scattered over many rows of a lattice the step has
-/// just streamed through, so each of their nine loads would otherwise wait on memory.
-const PREFETCH_AHEAD: usize = 8;
-
-/// A hint to fetch the populations fluid node `n` reads if it is a bulk node (none for
-/// a boundary node).
-#[inline(always)]
-fn prefetch_node<R: Real>(st: &Stored<R>, src: &[R], n: usize) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if st.plan.is_bnode[n] || !st.layout.stored(n) {
-            return;
-        }
-        let base = src.as_ptr();
-        for at in st.bulk_reads(n) {
-            // SAFETY: a prefetch is a hint and does not access memory architecturally
-            unsafe {
-                std::arch::x86_64::_mm_prefetch(
-                    base.wrapping_add(at) as *const i8,
-                    std::arch::x86_64::_MM_HINT_T0,
-                )
-            };
-        }
-    }
-}
-
-/// The probe of each node of `nodes` into `out` as [`lanes`], and in `present` whether
-/// it has one (false: solid, its lanes zero): the part that can run on several
-/// threads, each on its own slices (all three of one length). Returns whether every
-/// node has one. Buffers stored as `st` says; bulk nodes pull from their
-/// neighbours, boundary nodes go through [`streamed`] (same values).
-#[allow(clippy::too_many_arguments)]
-pub fn node_values<R: Real>(
-    st: &Stored<R>,
-    is_solid: &[bool],
-    src: &[R],
-    conv_prev: &[R],
-    forcing: &Forcing<R>,
-    tau: f64,
-    nodes: &[u32],
-    out: &mut [[f64; 6]],
-    present: &mut [bool],
-) -> bool {
-    let plan = st.plan;
-    let mut all = true;
-    for (j, ((o, h), &n)) in out
-        .iter_mut()
-        .zip(present.iter_mut())
-        .zip(nodes)
-        .enumerate()
-    {
-        if let Some(&m) = nodes.get(j + PREFETCH_AHEAD) {
-            if !is_solid[m as usize] {
-                prefetch_node(st, src, m as usize);
-            }
-        }
-        let n = n as usize;
-        if is_solid[n] {
-            (*o, *h, all) = ([0.0; 6], false, false);
-            continue;
-        }
-        let g = if plan.is_bnode[n] {
-            match streamed(st, is_solid, src, conv_prev, forcing, n) {
-                Some(g) => g,
-                None => {
-                    (*o, *h, all) = ([0.0; 6], false, false);
-                    continue;
-                }
-            }
-        } else {
-            st.bulk_reads(n).map(|at| src[at].to_f64())
-        };
-        let f = forcing.at(st.layout.at(n)).map(|v| v.to_f64());
-        *o = lanes(&node_probe(&g, f, tau));
-        *h = true;
-    }
-    all
 }
 
 /// Sum the node values into the points `first..first + out.len()` of `stencils` with
 /// their weights (`entry`: the entry slots of the [`distinct_nodes`] call that numbered
 /// `values`, [`NodeMap::parts`]); every point's sum runs over its entries in order,
 /// each component on its own, skipping the nodes without a value (`present`; `None`:
-/// every node has one).
+/// every node has one). Compiled for the widest vectors the CPU has (a node's values
+/// are one vector); the same bits as without.
 pub fn gather_values(
     stencils: &Stencils,
     entry: &[u32],
-    values: &[[f64; 6]],
+    values: &[Lanes],
     present: Option<&[bool]>,
     first: usize,
     out: &mut [Probe],
 ) {
-    for (k, o) in out.iter_mut().enumerate() {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the running CPU has the feature
+        return unsafe { gather_avx512(stencils, entry, values, present, first, out) };
+    }
+    gather_any(stencils, entry, values, present, first, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn gather_avx512(
+    stencils: &Stencils,
+    entry: &[u32],
+    values: &[Lanes],
+    present: Option<&[bool]>,
+    first: usize,
+    out: &mut [Probe],
+) {
+    gather_any(stencils, entry, values, present, first, out)
+}
+
+/// Points summed side by side where they all have [`BLOCK_ENTRIES`] entries (whole
+/// 4 x 4 stencils): independent sums, so that one point's additions do not wait on
+/// each other's latency.
+const BLOCK: usize = 4;
+
+/// See [`BLOCK`].
+const BLOCK_ENTRIES: usize = 16;
+
+#[inline(always)]
+fn probe_of(acc: &Lanes) -> Probe {
+    Probe {
+        drho: acc[0],
+        u: [acc[1], acc[2]],
+        stress: [acc[3], acc[4], acc[5]],
+    }
+}
+
+#[inline(always)]
+fn gather_any(
+    stencils: &Stencils,
+    entry: &[u32],
+    values: &[Lanes],
+    present: Option<&[bool]>,
+    first: usize,
+    out: &mut [Probe],
+) {
+    let start = &stencils.start;
+    let len = |p: usize| (start[p + 1] - start[p]) as usize;
+    let mut k = 0;
+    while k < out.len() {
         let p = first + k;
-        let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
-        let (slots, weights) = (&entry[a..b], &stencils.weight[a..b]);
-        let mut acc = [0.0f64; 6];
-        match present {
-            // the common case (no solid node): no test per entry
-            None => {
-                for (s, w) in slots.iter().zip(weights) {
-                    let q = &values[*s as usize];
-                    for c in 0..6 {
-                        acc[c] += w * q[c];
+        if present.is_none()
+            && k + BLOCK <= out.len()
+            && (p..p + BLOCK).all(|q| len(q) == BLOCK_ENTRIES)
+        {
+            let base: [usize; BLOCK] = std::array::from_fn(|j| start[p + j] as usize);
+            let mut acc = [[0.0f64; 8]; BLOCK];
+            for e in 0..BLOCK_ENTRIES {
+                for j in 0..BLOCK {
+                    let w = stencils.weight[base[j] + e];
+                    let q = &values[entry[base[j] + e] as usize];
+                    for c in 0..8 {
+                        acc[j][c] += w * q[c];
                     }
                 }
             }
-            Some(present) => {
-                for (s, w) in slots.iter().zip(weights) {
-                    if !present[*s as usize] {
-                        continue;
-                    }
-                    let q = &values[*s as usize];
-                    for c in 0..6 {
-                        acc[c] += w * q[c];
-                    }
-                }
+            for j in 0..BLOCK {
+                out[k + j] = probe_of(&acc[j]);
+            }
+            k += BLOCK;
+            continue;
+        }
+        let (a, b) = (start[p] as usize, start[p + 1] as usize);
+        let (slots, weights) = (&entry[a..b], &stencils.weight[a..b]);
+        let mut acc = [0.0f64; 8];
+        for (s, w) in slots.iter().zip(weights) {
+            if present.is_some_and(|h| !h[*s as usize]) {
+                continue;
+            }
+            let q = &values[*s as usize];
+            for c in 0..8 {
+                acc[c] += w * q[c];
             }
         }
-        *o = Probe {
-            drho: acc[0],
-            u: [acc[1], acc[2]],
-            stress: [acc[3], acc[4], acc[5]],
-        };
+        out[k] = probe_of(&acc);
+        k += 1;
     }
 }
 
@@ -331,6 +376,50 @@ mod tests {
         }
         // and a second call with the same scratch gives the same again
         assert_eq!(b.interpolate(&st), got);
+    }
+
+    /// The numbering lists every stencil node once, in lattice order, and maps each
+    /// entry back to its node: runs of four within and across 64-bit words,
+    /// repeats, lone nodes, the lattice's last node; twice on one scratch.
+    #[test]
+    fn distinct_nodes_are_sorted_and_every_entry_finds_its_node() {
+        let lattice = 64 * 9 + 5;
+        let mut st = Stencils {
+            start: vec![0],
+            ..Default::default()
+        };
+        let mut x = 12345u64;
+        for p in 0..300u32 {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let n0 = (x >> 33) as u32 % (lattice as u32 - 4);
+            let len = [4, 4, 3, 1, 6][p as usize % 5];
+            for k in 0..len {
+                // six: a run of four, then a repeat and a jump back
+                st.node.push(match k {
+                    4 => n0,
+                    5 => n0 / 2,
+                    _ => n0 + k,
+                });
+                st.weight.push(1.0);
+            }
+            st.start.push(st.node.len() as u32);
+        }
+        st.node.push(lattice as u32 - 1);
+        st.weight.push(1.0);
+        st.start.push(st.node.len() as u32);
+        let mut map = NodeMap::default();
+        for round in 0..2 {
+            let nodes = distinct_nodes(&st, &mut map, lattice);
+            let mut want = st.node.clone();
+            want.sort_unstable();
+            want.dedup();
+            assert_eq!(nodes, want, "round {round}");
+            for (e, &n) in st.node.iter().enumerate() {
+                assert_eq!(nodes[map.entry[e] as usize], n, "round {round}, entry {e}");
+            }
+        }
     }
 
     /// The threaded path (>= 256 distinct nodes on 2 threads) gives the same bits as

@@ -88,6 +88,13 @@ impl Layout {
         (lo..hi).contains(&(n % self.nx))
     }
 
+    /// The stored x range of row `y`.
+    #[inline]
+    pub fn row_extent(&self, y: usize) -> std::ops::Range<usize> {
+        let (lo, hi) = self.extent[y];
+        lo..hi
+    }
+
     /// Storage index of lattice node `n` (which must be [`stored`](Self::stored)).
     #[inline]
     pub fn at(&self, n: usize) -> usize {

@@ -60,6 +60,7 @@ pub mod inplace;
 pub mod interpolate;
 pub mod layout;
 pub mod pool;
+mod probes;
 mod span_in_place;
 pub mod spread;
 mod step;
@@ -482,7 +483,8 @@ impl<R: Real> CpuBackend<R> {
             // done).
             let mine = unsafe { std::slice::from_raw_parts_mut(vptr.0.add(a), b - a) };
             let have = unsafe { std::slice::from_raw_parts_mut(hptr.0.add(a), b - a) };
-            let all = interpolate::node_values(
+            let all = probes::node_values(
+                self.isa,
                 &st,
                 solid,
                 src,
@@ -656,15 +658,27 @@ impl<R: Real> Backend for CpuBackend<R> {
         let field = self
             .force
             .get_or_insert_with(|| vec![R::from_f64(0.0); 2 * stored]);
-        // the field is in storage order: spread at the stencil nodes' storage indices
-        let lay = &self.layout;
-        self.prev_spread = spread::spread_at(field, &self.prev_spread, stencils, forces, |n| {
-            lay.at(n as usize) as u32
-        });
-        self.force_rows.iter_mut().for_each(|r| *r = false);
-        for &n in &stencils.node {
-            self.force_rows[n as usize / self.plan.nx] = true;
-        }
+        // the field is in storage order: spread at the stencil nodes' storage indices,
+        // worked out row by row (a stencil's entries come in rows: one division per
+        // row, not per entry)
+        let (lay, nx) = (&self.layout, self.plan.nx);
+        let rows = &mut self.force_rows;
+        rows.iter_mut().for_each(|r| *r = false);
+        let mut row = (usize::MAX, 0);
+        let slots: Vec<u32> = stencils
+            .node
+            .iter()
+            .map(|&n| {
+                let n = n as usize;
+                if n.wrapping_sub(row.0) >= nx {
+                    // (row start, lattice minus storage index along the row)
+                    row = (n - n % nx, n - lay.at(n));
+                    rows[n / nx] = true;
+                }
+                (n - row.1) as u32
+            })
+            .collect();
+        self.prev_spread = spread::spread_slots(field, &self.prev_spread, slots, stencils, forces);
     }
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {

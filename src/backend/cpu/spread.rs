@@ -26,12 +26,30 @@ pub fn spread_at<R: Real>(
     forces: &[[f64; 2]],
     at: impl Fn(u32) -> u32,
 ) -> Vec<u32> {
+    let slots: Vec<u32> = stencils.node.iter().map(|&n| at(n)).collect();
+    spread_slots(force, prev, slots, stencils, forces)
+}
+
+/// [`spread_at`] with the slot of every stencil entry given (`slots`, one per entry of
+/// `stencils.node`); returns `slots` as the next call's `prev`.
+pub fn spread_slots<R: Real>(
+    force: &mut [R],
+    prev: &[u32],
+    slots: Vec<u32>,
+    stencils: &Stencils,
+    forces: &[[f64; 2]],
+) -> Vec<u32> {
     assert_eq!(
         stencils.len(),
         forces.len(),
         "one force per stencil point ({} points, {} forces)",
         stencils.len(),
         forces.len()
+    );
+    assert_eq!(
+        slots.len(),
+        stencils.node.len(),
+        "one slot per stencil entry"
     );
     let zero = R::from_f64(0.0);
     let (cells, _) = force.as_chunks_mut::<2>();
@@ -40,11 +58,11 @@ pub fn spread_at<R: Real>(
     }
     for (p, fp) in forces.iter().enumerate() {
         let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
-        for (&n, &w) in stencils.node[a..b].iter().zip(&stencils.weight[a..b]) {
-            let c = &mut cells[at(n) as usize];
+        for (&n, &w) in slots[a..b].iter().zip(&stencils.weight[a..b]) {
+            let c = &mut cells[n as usize];
             c[0] += R::from_f64(w * fp[0]);
             c[1] += R::from_f64(w * fp[1]);
         }
     }
-    stencils.node.iter().map(|&n| at(n)).collect()
+    slots
 }

@@ -37,14 +37,7 @@ fn probes_cm(p: &[Probe]) -> Vec<f64> {
     let n = p.len();
     let mut v = vec![0.0; 6 * n];
     for (k, q) in p.iter().enumerate() {
-        let c = [
-            q.drho,
-            q.u[0],
-            q.u[1],
-            q.stress[0],
-            q.stress[1],
-            q.stress[2],
-        ];
+        let c = q.values();
         for j in 0..6 {
             v[j * n + k] = c[j];
         }

@@ -1,0 +1,264 @@
+//! The fluid's values at single nodes for the interpolation: density deviation,
+//! velocity and viscous stress from a node's streamed populations ([`node_probe`]),
+//! over a list of nodes ([`node_values`]). Runs of consecutive bulk nodes of a row are
+//! computed a vector at a time, with the same bits as one by one.
+
+use super::boundary::Forcing;
+use super::fields::{streamed, Stored};
+use super::stream_collide::Isa;
+use crate::backend::Probe;
+#[cfg(doc)]
+use crate::lattice::{equilibrium_shifted, moments_shifted};
+use crate::lattice::{Real, E, Q, W};
+
+/// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
+/// its streamed populations `g` under total force `f`.
+pub fn node_probe(g: &[f64; Q], f: [f64; 2], tau: f64) -> Probe {
+    let v = node_probes::<1>(&g.map(|x| [x]), &f.map(|x| [x]), tau);
+    Probe {
+        drho: v[0][0],
+        u: [v[1][0], v[2][0]],
+        stress: [v[3][0], v[4][0], v[5][0]],
+    }
+}
+
+/// [`node_probe`] of `L` nodes at once, plane-major (`g[i][k]`: population `i` of node
+/// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`. Every node goes through the
+/// same operations in the same order (those of [`moments_shifted`] and
+/// [`equilibrium_shifted`]), so a lane's bits do not depend on `L`; the loop over
+/// nodes is what the compiler turns into vector instructions.
+#[inline(always)]
+pub fn node_probes<const L: usize>(
+    g: &[[f64; L]; Q],
+    f: &[[f64; L]; 2],
+    tau: f64,
+) -> [[f64; L]; 6] {
+    let pre = -(1.0 - 0.5 / tau);
+    let mut out = [[0.0; L]; 6];
+    for k in 0..L {
+        // moments_shifted
+        let (mut drho, mut jx, mut jy) = (0.0, 0.0, 0.0);
+        for i in 0..Q {
+            drho += g[i][k];
+            jx += g[i][k] * E[i][0] as f64;
+            jy += g[i][k] * E[i][1] as f64;
+        }
+        let rho = 1.0 + drho;
+        let u = [(jx + 0.5 * f[0][k]) / rho, (jy + 0.5 * f[1][k]) / rho];
+        // equilibrium_shifted, and the stress of the non-equilibrium part
+        let uu = 1.5 * (u[0] * u[0] + u[1] * u[1]);
+        let mut s = [0.0; 3];
+        for i in 0..Q {
+            let (ex, ey) = (E[i][0] as f64, E[i][1] as f64);
+            let eu = ex * u[0] + ey * u[1];
+            let ne = g[i][k] - W[i] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
+            s[0] += ne * ex * ex;
+            s[1] += ne * ex * ey;
+            s[2] += ne * ey * ey;
+        }
+        out[0][k] = drho;
+        out[1][k] = u[0];
+        out[2][k] = u[1];
+        for c in 0..3 {
+            out[3 + c][k] = pre * s[c];
+        }
+    }
+    out
+}
+
+/// A node's probe as the gather sums it: `[drho, ux, uy, sxx, sxy, syy]`, six
+/// independent sums, padded with zeros to one vector of eight.
+pub type Lanes = [f64; 8];
+
+/// [`Lanes`] of a probe.
+#[inline]
+fn lanes(q: &Probe) -> Lanes {
+    let v = q.values();
+    std::array::from_fn(|c| if c < 6 { v[c] } else { 0.0 })
+}
+
+/// Nodes computed at once where they are consecutive bulk nodes of a row: one vector
+/// of f64 with AVX-512.
+const LANES: usize = 8;
+
+/// The probe of each node of `nodes` into `out` as [`lanes`], and in `present` whether
+/// it has one (false: solid, its lanes zero): the part that can run on several
+/// threads, each on its own slices (all three of one length). Returns whether every
+/// node has one. Buffers stored as `st` says; bulk nodes pull from their
+/// neighbours, boundary nodes go through [`streamed`] (same values). Compiled for the
+/// best instruction set `isa` allows.
+#[allow(clippy::too_many_arguments)]
+pub fn node_values<R: Real>(
+    isa: Isa,
+    st: &Stored<R>,
+    is_solid: &[bool],
+    src: &[R],
+    conv_prev: &[R],
+    forcing: &Forcing<R>,
+    tau: f64,
+    nodes: &[u32],
+    out: &mut [Lanes],
+    present: &mut [bool],
+) -> bool {
+    let args = (st, is_solid, src, conv_prev, forcing, tau, nodes);
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: `isa` is one the running CPU supports (`Isa::detect`)
+        match isa {
+            Isa::Avx512 => return unsafe { values_avx512(args, out, present) },
+            Isa::Avx2 => return unsafe { values_avx2(args, out, present) },
+            Isa::Generic => {}
+        }
+    }
+    let _ = isa;
+    values_any(args, out, present)
+}
+
+/// [`node_values`]' arguments before its outputs.
+type Args<'a, 'b, R> = (
+    &'a Stored<'b, R>,
+    &'a [bool],
+    &'a [R],
+    &'a [R],
+    &'a Forcing<'b, R>,
+    f64,
+    &'a [u32],
+);
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn values_avx512<R: Real>(args: Args<R>, out: &mut [Lanes], present: &mut [bool]) -> bool {
+    values_any(args, out, present)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn values_avx2<R: Real>(args: Args<R>, out: &mut [Lanes], present: &mut [bool]) -> bool {
+    values_any(args, out, present)
+}
+
+/// The length of the run of consecutive bulk nodes of one row that starts at
+/// `nodes[j]` and reads (and takes its force) at consecutive indices: node `j + k` of
+/// it reads population `i` at `at[i] + k` and its force at slot `s + k`. Returns
+/// `(length, at, s)`, length 0 if `nodes[j]` is no bulk node.
+#[inline(always)]
+fn run_at<R>(
+    st: &Stored<R>,
+    is_solid: &[bool],
+    nodes: &[u32],
+    j: usize,
+) -> (usize, [usize; Q], usize) {
+    let n0 = nodes[j] as usize;
+    // the row once (no division per node)
+    let nx = st.plan.nx;
+    let row = n0 - n0 % nx;
+    let stored = st.layout.row_extent(row / nx);
+    let bulk = |n: usize| {
+        !is_solid[n] && !st.plan.is_bnode[n] && n < row + nx && stored.contains(&(n - row))
+    };
+    if !bulk(n0) {
+        return (0, [0; Q], 0);
+    }
+    let mut r = 1;
+    while let Some(&n) = nodes.get(j + r) {
+        let n = n as usize;
+        if n != n0 + r || !bulk(n) {
+            break;
+        }
+        r += 1;
+    }
+    let (a, b) = (st.bulk_reads(n0), st.bulk_reads(n0 + r - 1));
+    let (s0, s1) = (st.layout.at(n0), st.layout.at(n0 + r - 1));
+    // a row's bulk nodes read consecutive slots; checked at the run's ends regardless
+    if s1 != s0 + r - 1 || (0..Q).any(|i| b[i] != a[i] + r - 1) {
+        return (1, a, s0);
+    }
+    (r, a, s0)
+}
+
+/// The probes of the `L` nodes `off..off + L` of a run read at `at` (+ node offset),
+/// force slots from `s`, into `out[off..off + L]`.
+#[inline(always)]
+fn run_values<R: Real, const L: usize>(
+    src: &[R],
+    (forcing, tau): (&Forcing<R>, f64),
+    (at, s): (&[usize; Q], usize),
+    off: usize,
+    out: &mut [Lanes],
+) {
+    // one slice per plane (one bounds check, vector loads)
+    let g: [[f64; L]; Q] = std::array::from_fn(|i| {
+        let p: &[R; L] = src[at[i] + off..][..L].try_into().expect("L values");
+        p.map(R::to_f64)
+    });
+    // the force summed in the storage precision, as `Forcing::at` does
+    let f: [[f64; L]; 2] = match forcing.field {
+        Some(field) => {
+            let v = &field[2 * (s + off)..2 * (s + off + L)];
+            std::array::from_fn(|c| {
+                std::array::from_fn(|k| (forcing.body[c] + v[2 * k + c]).to_f64())
+            })
+        }
+        None => forcing.body.map(|b| [b.to_f64(); L]),
+    };
+    let v = node_probes::<L>(&g, &f, tau);
+    for (k, o) in out[off..off + L].iter_mut().enumerate() {
+        *o = std::array::from_fn(|c| if c < 6 { v[c][k] } else { 0.0 });
+    }
+}
+
+/// [`node_values`] for any instruction set (inlined into each one's function).
+#[inline(always)]
+fn values_any<R: Real>(
+    (st, is_solid, src, conv_prev, forcing, tau, nodes): Args<R>,
+    out: &mut [Lanes],
+    present: &mut [bool],
+) -> bool {
+    let mut all = true;
+    let mut j = 0;
+    while j < nodes.len() {
+        let (r, at, s) = run_at(st, is_solid, nodes, j);
+        if r >= LANES / 2 {
+            // vectors over the run, the last one ending at its end (overlapping the one
+            // before it, which computes the same bits)
+            let run = &mut out[j..j + r];
+            let l = if r >= LANES { LANES } else { LANES / 2 };
+            let mut off = 0;
+            while off < r {
+                let o = off.min(r - l);
+                if l == LANES {
+                    run_values::<R, LANES>(src, (forcing, tau), (&at, s), o, run);
+                } else {
+                    run_values::<R, { LANES / 2 }>(src, (forcing, tau), (&at, s), o, run);
+                }
+                off += l;
+            }
+            present[j..j + r].fill(true);
+            j += r;
+            continue;
+        }
+        let n = nodes[j] as usize;
+        let (o, h) = (&mut out[j], &mut present[j]);
+        j += 1;
+        if r > 0 {
+            run_values::<R, 1>(src, (forcing, tau), (&at, s), 0, std::slice::from_mut(o));
+            *h = true;
+            continue;
+        }
+        let g = if is_solid[n] {
+            None
+        } else {
+            // a boundary node (bulk nodes all have a run)
+            streamed(st, is_solid, src, conv_prev, forcing, n)
+        };
+        match g {
+            Some(g) => {
+                let f = forcing.at(st.layout.at(n)).map(|v| v.to_f64());
+                *o = lanes(&node_probe(&g, f, tau));
+                *h = true;
+            }
+            None => (*o, *h, all) = ([0.0; 8], false, false),
+        }
+    }
+    all
+}
