@@ -140,7 +140,8 @@ unsafe fn values_avx2<R: Real>(args: Args<R>, out: &mut [Lanes], present: &mut [
 /// The length of the run of consecutive bulk nodes of one row that starts at
 /// `nodes[j]` and reads (and takes its force) at consecutive indices: node `j + k` of
 /// it reads population `i` at `at[i] + k` and its force at slot `s + k`. Returns
-/// `(length, at, s)`, length 0 if `nodes[j]` is no bulk node.
+/// `(length, at, s)`: length 0 if `nodes[j]` is no bulk node, 1 (that node alone) if
+/// the run's reads were not consecutive.
 #[inline(always)]
 fn run_at<R>(
     st: &Stored<R>,
