@@ -88,6 +88,7 @@ pub fn interpolate_with<R: Real>(
     });
     let mut out = vec![Probe::default(); stencils.len()];
     gather_values(
+        Isa::detect(),
         stencils,
         entry,
         values,
@@ -214,9 +215,10 @@ fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
 /// their weights (`entry`: the entry slots of the [`distinct_nodes`] call that numbered
 /// `values`, [`NodeMap::parts`]); every point's sum runs over its entries in order,
 /// each component on its own, skipping the nodes without a value (`present`; `None`:
-/// every node has one). Compiled for the widest vectors the CPU has (a node's values
-/// are one vector); the same bits as without.
+/// every node has one). Compiled for AVX-512 where `isa` is it (a node's values are
+/// one vector); the same bits as without.
 pub fn gather_values(
+    isa: Isa,
     stencils: &Stencils,
     entry: &[u32],
     values: &[Lanes],
@@ -225,10 +227,11 @@ pub fn gather_values(
     out: &mut [Probe],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the running CPU has the feature
+    if isa == Isa::Avx512 {
+        // SAFETY: `isa` is one the running CPU supports (`Isa::detect`)
         return unsafe { gather_avx512(stencils, entry, values, present, first, out) };
     }
+    let _ = isa;
     gather_any(stencils, entry, values, present, first, out)
 }
 
@@ -252,6 +255,15 @@ const BLOCK: usize = 4;
 
 /// See [`BLOCK`].
 const BLOCK_ENTRIES: usize = 16;
+
+/// One entry of a point's sum: `acc += w q`, each value on its own (a multiply, then an
+/// add: the same bits in both paths of [`gather_any`]).
+#[inline(always)]
+fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes) {
+    for c in 0..8 {
+        acc[c] += w * q[c];
+    }
+}
 
 #[inline(always)]
 fn probe_of(acc: &Lanes) -> Probe {
@@ -285,10 +297,7 @@ fn gather_any(
             for e in 0..BLOCK_ENTRIES {
                 for j in 0..BLOCK {
                     let w = stencils.weight[base[j] + e];
-                    let q = &values[entry[base[j] + e] as usize];
-                    for c in 0..8 {
-                        acc[j][c] += w * q[c];
-                    }
+                    add_weighted(&mut acc[j], w, &values[entry[base[j] + e] as usize]);
                 }
             }
             for j in 0..BLOCK {
@@ -304,10 +313,7 @@ fn gather_any(
             if present.is_some_and(|h| !h[*s as usize]) {
                 continue;
             }
-            let q = &values[*s as usize];
-            for c in 0..8 {
-                acc[c] += w * q[c];
-            }
+            add_weighted(&mut acc, *w, &values[*s as usize]);
         }
         out[k] = probe_of(&acc);
         k += 1;

@@ -84,8 +84,7 @@ impl Layout {
 
     /// Whether lattice node `n` has storage.
     pub fn stored(&self, n: usize) -> bool {
-        let (lo, hi) = self.extent[n / self.nx];
-        (lo..hi).contains(&(n % self.nx))
+        self.row_extent(n / self.nx).contains(&(n % self.nx))
     }
 
     /// The stored x range of row `y`.

@@ -506,7 +506,7 @@ impl<R: Real> CpuBackend<R> {
             let present = partial.load(Relaxed).then_some(present);
             let (c, d) = ((id * pchunk).min(np), ((id + 1) * pchunk).min(np));
             let mine = unsafe { std::slice::from_raw_parts_mut(optr.0.add(c), d - c) };
-            interpolate::gather_values(stencils, entry, values, present, c, mine);
+            interpolate::gather_values(self.isa, stencils, entry, values, present, c, mine);
         };
         if parts == 1 {
             job(0);

@@ -154,9 +154,8 @@ fn run_at<R>(
     let nx = st.plan.nx;
     let row = n0 - n0 % nx;
     let stored = st.layout.row_extent(row / nx);
-    let bulk = |n: usize| {
-        !is_solid[n] && !st.plan.is_bnode[n] && n < row + nx && stored.contains(&(n - row))
-    };
+    // (past the row's end, `n - row` is beyond its stored range)
+    let bulk = |n: usize| stored.contains(&(n - row)) && !is_solid[n] && !st.plan.is_bnode[n];
     if !bulk(n0) {
         return (0, [0; Q], 0);
     }

@@ -14,24 +14,12 @@ pub fn spread<R: Real>(
     stencils: &Stencils,
     forces: &[[f64; 2]],
 ) -> Vec<u32> {
-    spread_at(force, prev, stencils, forces, |n| n)
+    spread_slots(force, prev, stencils.node.clone(), stencils, forces)
 }
 
-/// [`spread`] into a field stored in another order: stencil node `n` lands on slot
-/// `at(n)` (the CPU backend's storage index); `prev` and the result are slots.
-pub fn spread_at<R: Real>(
-    force: &mut [R],
-    prev: &[u32],
-    stencils: &Stencils,
-    forces: &[[f64; 2]],
-    at: impl Fn(u32) -> u32,
-) -> Vec<u32> {
-    let slots: Vec<u32> = stencils.node.iter().map(|&n| at(n)).collect();
-    spread_slots(force, prev, slots, stencils, forces)
-}
-
-/// [`spread_at`] with the slot of every stencil entry given (`slots`, one per entry of
-/// `stencils.node`); returns `slots` as the next call's `prev`.
+/// [`spread`] into a field stored in another order: the entry `e` of `stencils` lands
+/// on slot `slots[e]` (the CPU backend's storage index); `prev` and the result (`slots`,
+/// the next call's `prev`) are slots.
 pub fn spread_slots<R: Real>(
     force: &mut [R],
     prev: &[u32],
