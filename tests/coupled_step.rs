@@ -1,10 +1,12 @@
-//! `Backend::coupled_step` (spread, step, interpolate in one call) as the `Newton`
-//! coupling uses it: the next step's stencils built before the fluid step and the
-//! fluid read with it give the same bits as the separate calls one step later, on the
-//! CPU (the default method) and on the GPU (one submission, one readback per step).
-//! The baseline runs the separate calls: `Plain` forwards every method but
-//! `coupled_step` (so the trait's default makes the three calls), and `wrap_periodic`
-//! on a non-periodic domain (which moves nothing) drops the prefetched reading.
+//! `Backend::coupled_step` (spread, step, interpolate in one call) and
+//! `Backend::coupled_step_overlapped` (read, membrane work, spread and step in one
+//! hand-over) as the `Newton` coupling uses them: the next step's stencils built
+//! before the fluid step and the fluid read with it give the same bits as the
+//! separate calls one step later, on the CPU (the default method, overlapped) and on
+//! the GPU (one submission, one readback per step). The baseline runs the separate
+//! calls: `Plain` forwards every method but the coupled ones (so the trait's defaults
+//! make the calls one after the other), and `wrap_periodic` on a non-periodic domain
+//! (which moves nothing) drops the prefetched reading.
 
 #[path = "support/gpu.rs"]
 mod support;
@@ -19,10 +21,15 @@ use std::path::Path;
 const SCENE: &str = "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 2.5\n[flow]\nre = 0.1\n\
 [capsules]\nca = 1e-3\n[[capsules.list]]\nr_over_d = 0.5\ncenter = [1.0, 0.0]\ncount = 2\nspacing = 1.5\n[run]\nsteps = 60\n";
 
-/// A backend seen through the trait's default `coupled_step`.
-struct Plain<'a>(&'a mut dyn Backend);
+/// A backend seen through the trait's default coupled steps; `.1`: whether it says
+/// it overlaps host work (then the coupling calls the default
+/// `coupled_step_overlapped`).
+struct Plain<'a>(&'a mut dyn Backend, bool);
 
 impl Backend for Plain<'_> {
+    fn overlaps_host_work(&self) -> bool {
+        self.1
+    }
     fn info(&self) -> capflow::backend::BackendInfo {
         self.0.info()
     }
@@ -80,7 +87,7 @@ fn run_pair(
     for _ in 0..steps {
         a.step(x).unwrap();
         b.wrap_periodic(&r.domain);
-        b.step(&mut Plain(&mut *y)).unwrap();
+        b.step(&mut Plain(&mut *y, false)).unwrap();
     }
     (a, b)
 }
@@ -124,7 +131,7 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
     for _ in 0..n {
         a.step(&mut x).unwrap();
         b.wrap_periodic(&r.domain);
-        b.step(&mut Plain(&mut y)).unwrap();
+        b.step(&mut Plain(&mut y, false)).unwrap();
     }
     let (dx, dy) = (x.queue_stats().since(&sx), y.queue_stats().since(&sy));
     eprintln!("per coupled step: batched {dx:?} / {n}, separate {dy:?} / {n}");
@@ -136,4 +143,75 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
     );
     same_bits(&a, &b);
     assert_eq!(x.save_state(), y.save_state());
+}
+
+/// Three capsules, far enough from the lattice's top and bottom rows that the
+/// overlapped step has free row bands.
+const WIDE: &str = "[geometry]\ntype = \"expansion\"\nl = 60\nl_over_d = 5\n[flow]\nre = 0.1\n\
+[capsules]\nca = 1e-3\n[[capsules.list]]\nr_over_d = 0.5\ncenter = [1.0, 0.0]\ncount = 3\nspacing = 1.0\n[run]\nsteps = 40\n";
+
+/// Run `steps` coupled steps of the `WIDE` capsules on a `threads`-thread CPU backend,
+/// with `overlap` as given; the system and the backend's state.
+fn run_wide(
+    in_place: bool,
+    threads: usize,
+    overlap: bool,
+    steps: usize,
+) -> (CapsuleSystem, capflow::backend::State) {
+    let f = Path::new("wide.toml");
+    let r = scene::resolve(scene::parse(WIDE, f).unwrap(), f, &Overrides::default()).unwrap();
+    let lay = capflow::backend::cpu::layout::Layout::from_env(&r.domain);
+    let mut b = CpuBackend::<f32>::with_storage(&r.domain, threads, lay, in_place);
+    assert_eq!(b.in_place(), in_place);
+    let (mut s, _) = systems(&r);
+    s.overlap = overlap;
+    for _ in 0..steps {
+        s.step(&mut b).unwrap();
+    }
+    assert_eq!(b.steps_done(), steps as u64);
+    (s, b.save_state())
+}
+
+#[test]
+fn overlapped_step_gives_the_bits_of_the_step_between_fluid_steps() {
+    for in_place in [true, false] {
+        let (a, sa) = run_wide(in_place, 2, true, 40);
+        let (b, sb) = run_wide(in_place, 2, false, 40);
+        same_bits(&a, &b);
+        assert!(sa == sb, "populations differ (in place: {in_place})");
+        // and on one thread, where the side job runs before every band
+        let (c, sc) = run_wide(in_place, 1, true, 40);
+        same_bits(&a, &c);
+        assert!(sa == sc, "one thread differs (in place: {in_place})");
+    }
+}
+
+#[test]
+fn overlapped_step_matches_the_default_calls_one_after_the_other() {
+    let r = resolve();
+    let mut x = CpuBackend::<f64>::new(&r.domain, 2);
+    let mut y = CpuBackend::<f64>::new(&r.domain, 2);
+    let (mut a, mut b) = systems(&r);
+    for _ in 0..40 {
+        a.step(&mut x).unwrap();
+        b.step(&mut Plain(&mut y, true)).unwrap();
+    }
+    same_bits(&a, &b);
+    assert_eq!(x.save_state(), y.save_state());
+}
+
+#[test]
+fn a_membrane_failure_in_an_overlapped_step_is_not_counted_as_a_step() {
+    let r = resolve();
+    let mut x = CpuBackend::<f64>::new(&r.domain, 2);
+    let (mut a, _) = systems(&r);
+    a.step(&mut x).unwrap();
+    a.step(&mut x).unwrap();
+    // no area is good enough: the next step's check fails
+    a.params.max_area_error = -1.0;
+    let before = x.steps_done();
+    let e = a.step(&mut x).expect_err("the area check fails");
+    assert!(e.to_string().contains("invariant `area` failed"), "{e}");
+    assert_eq!(x.steps_done(), before);
+    assert_eq!(a.steps(), 2);
 }

@@ -7,6 +7,7 @@
 
 use crate::domain::{Domain, Fields};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 pub mod cpu;
 pub mod gpu;
@@ -244,6 +245,41 @@ pub trait Backend {
             }
         }
     }
+    /// Whether [`Backend::coupled_step_overlapped`] overlaps its host work with the
+    /// fluid step (the CPU backend). False (the default): it makes its calls one after
+    /// the other, and [`Backend::coupled_step_with`] serves a membrane better (on the
+    /// GPU, one round trip per step).
+    fn overlaps_host_work(&self) -> bool {
+        false
+    }
+    /// One coupled step for a membrane that reads the fluid before it knows its
+    /// forces: interpolate at `read` on the current state, hand that to `host`, which
+    /// returns the marker forces to spread with `spread` (`None`: stop), set them, run
+    /// `side` (as in [`Backend::coupled_step_with`], whose stencils the result holds)
+    /// and step once. The default makes these calls in this order. The CPU backend
+    /// makes them on one thread, the new force spread into a second field, while the
+    /// others step the row bands that neither `read`, `spread` nor the force now in
+    /// the lattice touch; the bands they touch wait for the new force. The same
+    /// calls on the same state, so the same bits. When `host` stops, the step is not
+    /// counted, but the CPU backend's free bands may have stepped: the populations are
+    /// then unspecified, and a caller that goes on restores a saved state (as
+    /// `capflow run` does after a membrane failure).
+    fn coupled_step_overlapped(
+        &mut self,
+        read: &Arc<Stencils>,
+        spread: &Stencils,
+        host: &HostWork,
+        side: &SideWork,
+    ) -> Overlapped {
+        let q = self.interpolate(read);
+        let Some(f) = host(q) else {
+            return Overlapped::Stopped;
+        };
+        self.set_marker_forces(spread, &f);
+        let next = side(self.domain());
+        self.step(1);
+        Overlapped::Stepped(next.map(Arc::new))
+    }
     /// Host threads [`Backend::host_run`] spreads work over (1: serial).
     fn host_threads(&self) -> usize {
         1
@@ -254,6 +290,24 @@ pub trait Backend {
     fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
         job(0)
     }
+}
+
+/// The membrane's host work in [`Backend::coupled_step_overlapped`]: from the fluid
+/// read at the points, the marker forces to spread (`None`: stop).
+pub type HostWork<'a> = dyn Fn(Vec<Probe>) -> Option<Vec<[f64; 2]>> + Sync + 'a;
+
+/// Host work beside a coupled step that the fluid step does not need, given the
+/// domain: the stencils to read at next, if any ([`Backend::coupled_step_with`]).
+pub type SideWork<'a> = dyn Fn(&Domain) -> Option<Stencils> + Sync + 'a;
+
+/// What [`Backend::coupled_step_overlapped`] did.
+#[derive(Debug)]
+pub enum Overlapped {
+    /// `host` stopped it: the step is not counted (see the method for the state).
+    Stopped,
+    /// The step ran; the stencils `side` built, if it built any (the next step's
+    /// `read`: the CPU backend then has their nodes numbered already).
+    Stepped(Option<Arc<Stencils>>),
 }
 
 /// Why a backend could not be created.

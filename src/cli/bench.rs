@@ -230,6 +230,10 @@ pub struct CapsuleOverhead {
     pub fluid_ms: f64,
     /// (capsules, vertices in all, median ms per coupled step, ratio to fluid only).
     pub rows: Vec<(usize, usize, f64, f64)>,
+    /// Where the backend overlaps the membrane work with the fluid step (the CPU): the
+    /// three capsules again with that work between the fluid steps
+    /// (`CapsuleSystem::overlap` off), median ms per step and ratio.
+    pub between: Option<(f64, f64)>,
 }
 
 impl std::fmt::Display for CapsuleOverhead {
@@ -247,6 +251,12 @@ impl std::fmt::Display for CapsuleOverhead {
         for (n, v, ms, r) in &self.rows {
             writeln!(f, "{n:>9} {v:>9} {ms:>10.3} {r:>7.3}x")?;
         }
+        if let Some((ms, r)) = self.between {
+            writeln!(
+                f,
+                "3 capsules, membrane work between the fluid steps (not overlapped): {ms:.3} ms/step, {r:.3}x"
+            )?;
+        }
         Ok(())
     }
 }
@@ -254,8 +264,9 @@ impl std::fmt::Display for CapsuleOverhead {
 /// The paper's capsules (r/d = 0.5, dynamic coupling, MLS) on the benchmark lattice:
 /// time blocks of `steps` coupled steps with 1 and 3 capsules, each right after a
 /// block of `steps` fluid-only steps, 15 times; report the median step times and the
-/// median of the per-block ratios. The lattice is the expansion's, so the capsules
-/// start in its channel.
+/// median of the per-block ratios (on a backend that overlaps the membrane work with
+/// the fluid step, the three capsules once more without the overlap). The lattice is
+/// the expansion's, so the capsules start in its channel.
 fn capsule_overhead(
     res: &scene::Resolved,
     gpu: bool,
@@ -274,8 +285,13 @@ fn capsule_overhead(
             .capsules
             .ok_or_else(|| anyhow::anyhow!("no capsules resolved"))
     };
-    let setups = [spec(1)?, spec(3)?];
     let (mut b, _) = create(kind, Precision::F32, &res.domain, threads)?;
+    // the last setup without the overlap, where the backend has one
+    let overlaps = b.overlaps_host_work();
+    let mut setups = vec![spec(1)?, spec(3)?];
+    if overlaps {
+        setups.push(spec(3)?);
+    }
     // A one-point interpolation reads back from the device: it waits for every step
     // submitted before it (the GPU backend's `step` only submits).
     let probe = crate::backend::Stencils {
@@ -293,6 +309,9 @@ fn capsule_overhead(
     // the ratio of two medians taken minutes apart. The systems persist across blocks.
     const BLOCKS: usize = 15;
     let mut systems: Vec<_> = setups.iter().map(|s| s.system()).collect();
+    if overlaps {
+        systems[2].overlap = false;
+    }
     let mut fluid = Vec::new();
     let mut coupled: Vec<Vec<f64>> = vec![Vec::new(); setups.len()];
     let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); setups.len()];
@@ -322,7 +341,7 @@ fn capsule_overhead(
         v[v.len() / 2]
     };
     let fluid_ms = med(&mut fluid);
-    let rows = setups
+    let mut rows: Vec<_> = setups
         .iter()
         .zip(coupled.iter_mut().zip(ratios.iter_mut()))
         .map(|(s, (c, r))| {
@@ -334,11 +353,15 @@ fn capsule_overhead(
             )
         })
         .collect();
+    let between = overlaps
+        .then(|| rows.pop().map(|(_, _, ms, r)| (ms, r)))
+        .flatten();
     Ok(CapsuleOverhead {
         backend: b.info().kind,
         nx: res.domain.nx,
         ny: res.domain.ny,
         fluid_ms,
         rows,
+        between,
     })
 }

@@ -28,6 +28,8 @@ pub(super) struct Chunk<R> {
     pub(super) bnodes: Vec<BNode<R>>,
     /// Index of each of `bnodes` among the plan's boundary nodes.
     pub(super) index: Vec<usize>,
+    /// The lattice rows of the band's nodes (empty: none).
+    pub(super) rows: std::ops::Range<usize>,
 }
 
 /// Row bands per thread of a step with a side job (see `CpuBackend::side_parts`).
@@ -83,6 +85,15 @@ pub(super) fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> 
         .into_iter()
         .map(|p: Part| {
             let bn = &plan.bnodes[p.bnodes.clone()];
+            let row_of = plan.spans[p.spans.clone()]
+                .iter()
+                .map(|sp| sp.start / nx)
+                .chain(bn.iter().map(|b| b.node / nx));
+            let rows = row_of
+                .fold(None, |r: Option<(usize, usize)>, y| {
+                    Some(r.map_or((y, y), |(a, b)| (a.min(y), b.max(y))))
+                })
+                .map_or(0..0, |(a, b)| a..b + 1);
             let sig: Vec<Option<[usize; Q]>> = bn
                 .iter()
                 .map(|b| wall_offsets(b, plan.stride, &off))
@@ -120,6 +131,7 @@ pub(super) fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> 
                 runs,
                 bnodes: rest,
                 index,
+                rows,
             }
         })
         .collect()

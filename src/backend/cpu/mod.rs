@@ -59,8 +59,10 @@ pub mod fields;
 pub mod inplace;
 pub mod interpolate;
 pub mod layout;
+mod overlap;
 pub mod pool;
 mod probes;
+mod reading;
 mod span_in_place;
 pub mod spread;
 mod step;
@@ -188,9 +190,16 @@ pub struct CpuBackend<R: Real> {
     force: Option<Vec<R>>,
     /// Rows that hold a non-zero marker force (their spans use the field kernel).
     force_rows: Vec<bool>,
+    /// The slots the last spread into `force` touched (the next one clears them).
     prev_spread: Vec<u32>,
+    /// The second marker force field of the overlapped step, which spreads the new
+    /// force there while the step's free row bands read `force` ([`overlap`]).
+    spare_force: Option<overlap::SpareField<R>>,
     /// Scratch of the deduplicating interpolation.
     node_map: interpolate::NodeMap,
+    /// The numbering of the stencils the last overlapped step's side job built, valid
+    /// with `node_map`'s entry slots as long as nothing else numbered since.
+    read_prep: Option<overlap::ReadPrep>,
     pool: pool::Pool,
     steps: u64,
     /// The fields `health` computed, kept for the `fields` call that follows it in
@@ -305,7 +314,9 @@ impl<R: Real> CpuBackend<R> {
             force: None,
             force_rows: vec![false; domain.ny],
             prev_spread: Vec::new(),
+            spare_force: None,
             node_map: Default::default(),
+            read_prep: None,
             plan,
             pool,
             steps: 0,
@@ -433,87 +444,54 @@ impl<R: Real> CpuBackend<R> {
         base != stream_collide::MODE_NONE || self.force.is_some()
     }
 
+    /// The state as it is held, for reading at nodes (`scratch` from
+    /// [`CpuBackend::gathered`]).
+    fn reading<'a>(&'a self, scratch: &'a [R]) -> reading::Reading<'a, R> {
+        reading::Reading {
+            st: self.reader(scratch),
+            solid: &self.domain.solid,
+            src: self.buf[self.pop()].as_slice(),
+            conv: &self.conv[self.cur],
+            forcing: self.forcing(),
+            tau: self.domain.tau,
+            isa: self.isa,
+        }
+    }
+
     /// Interpolate at `stencils` whose distinct nodes `nodes` and entry slots `map`
-    /// [`interpolate::distinct_nodes`] gave: the per-node moments, then the per-point
-    /// sums, each on every thread over its own contiguous slice (one hand-over, a
-    /// barrier between the two; few nodes: on the caller alone).
+    /// [`interpolate::distinct_nodes`] gave, on every thread ([`reading::Reading`]).
     fn interpolate_nodes(
         &self,
         stencils: &Stencils,
         nodes: &[u32],
         map: &mut interpolate::NodeMap,
     ) -> Vec<Probe> {
-        let (entry, values, present) = map.parts(nodes.len());
-        let mut out = vec![Probe::default(); stencils.len()];
         // only open edges that read at their inner node read the scratch
-        let open = |n: &u32| {
-            self.plan
-                .find_bnode(*n as usize)
-                .is_some_and(|k| !self.plan.bnodes[k].open.is_empty())
-        };
-        let scratch = self.gathered(nodes.iter().any(open));
-        let (st, solid, forcing) = (self.reader(&scratch), &self.domain.solid, self.forcing());
-        let (src, conv, tau) = (
-            self.buf[self.pop()].as_slice(),
-            &self.conv[self.cur][..],
-            self.domain.tau,
-        );
-        // Few nodes: not worth waking the pool.
-        let parts = if nodes.len() < 256 {
-            1
-        } else {
-            self.pool.threads()
-        };
-        let (nv, np) = (values.len(), out.len());
-        let (vchunk, pchunk) = (nv.div_ceil(parts).max(1), np.div_ceil(parts).max(1));
-        let vptr = SendPtr(values.as_mut_ptr());
-        let hptr = SendPtr(present.as_mut_ptr());
-        let optr = SendPtr(out.as_mut_ptr());
-        let (vptr, hptr, optr) = (&vptr, &hptr, &optr);
-        let barrier = pool::Barrier::new(parts);
-        let poison = AtomicBool::new(false);
-        // some node without a value (solid): the gather then tests every entry
-        let partial = AtomicBool::new(false);
-        let job = |id: usize| {
-            let _flag = PanicFlag(&poison);
-            let (a, b) = ((id * vchunk).min(nv), ((id + 1) * vchunk).min(nv));
-            // SAFETY: thread `id` alone writes values[a..b] and present[a..b] before the
-            // barrier and out[c..d] after it; every thread reads `values` and `present`
-            // only after the barrier. All outlive the job (pool.run returns when all are
-            // done).
-            let mine = unsafe { std::slice::from_raw_parts_mut(vptr.0.add(a), b - a) };
-            let have = unsafe { std::slice::from_raw_parts_mut(hptr.0.add(a), b - a) };
-            let all = probes::node_values(
-                self.isa,
-                &st,
-                solid,
-                src,
-                conv,
-                &forcing,
-                tau,
-                &nodes[a..b],
-                mine,
-                have,
-            );
-            if !all {
-                partial.store(true, Relaxed);
-            }
-            if !barrier.wait_unless(&poison) {
-                return;
-            }
-            let values = unsafe { std::slice::from_raw_parts(vptr.0 as *const _, nv) };
-            let present = unsafe { std::slice::from_raw_parts(hptr.0 as *const bool, nv) };
-            let present = partial.load(Relaxed).then_some(present);
-            let (c, d) = ((id * pchunk).min(np), ((id + 1) * pchunk).min(np));
-            let mine = unsafe { std::slice::from_raw_parts_mut(optr.0.add(c), d - c) };
-            interpolate::gather_values(self.isa, stencils, entry, values, present, c, mine);
-        };
-        if parts == 1 {
-            job(0);
-        } else {
-            self.pool.run(&job);
-        }
-        out
+        let scratch = self.gathered(reading::reads_open(&self.plan, nodes));
+        self.reading(&scratch)
+            .interpolate(stencils, nodes, map, Some(&self.pool))
+    }
+
+    /// The storage slot of every entry of `stencils` (the force field is in storage
+    /// order), worked out row by row: a stencil's entries come in rows, so one
+    /// division per row, not per entry. `rows` is set to the lattice rows they lie in.
+    fn spread_slots_of(&self, stencils: &Stencils, rows: &mut [bool]) -> Vec<u32> {
+        let (lay, nx) = (&self.layout, self.plan.nx);
+        rows.iter_mut().for_each(|r| *r = false);
+        let mut row = (usize::MAX, 0);
+        stencils
+            .node
+            .iter()
+            .map(|&n| {
+                let n = n as usize;
+                if n.wrapping_sub(row.0) >= nx {
+                    // (row start, lattice minus storage index along the row)
+                    row = (n - n % nx, n - lay.at(n));
+                    rows[n / nx] = true;
+                }
+                (n - row.1) as u32
+            })
+            .collect()
     }
 
     fn forcing(&self) -> Forcing<'_, R> {
@@ -549,7 +527,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn step(&mut self, n: u64) {
-        self.step_with(n, None);
+        self.step_with(n, None, None);
     }
 
     fn steps_done(&self) -> u64 {
@@ -655,33 +633,17 @@ impl<R: Real> Backend for CpuBackend<R> {
         }
         self.fields_cache = None;
         let stored = self.layout.nodes();
+        let mut rows = std::mem::take(&mut self.force_rows);
+        let slots = self.spread_slots_of(stencils, &mut rows);
+        self.force_rows = rows;
         let field = self
             .force
             .get_or_insert_with(|| vec![R::from_f64(0.0); 2 * stored]);
-        // the field is in storage order: spread at the stencil nodes' storage indices,
-        // worked out row by row (a stencil's entries come in rows: one division per
-        // row, not per entry)
-        let (lay, nx) = (&self.layout, self.plan.nx);
-        let rows = &mut self.force_rows;
-        rows.iter_mut().for_each(|r| *r = false);
-        let mut row = (usize::MAX, 0);
-        let slots: Vec<u32> = stencils
-            .node
-            .iter()
-            .map(|&n| {
-                let n = n as usize;
-                if n.wrapping_sub(row.0) >= nx {
-                    // (row start, lattice minus storage index along the row)
-                    row = (n - n % nx, n - lay.at(n));
-                    rows[n / nx] = true;
-                }
-                (n - row.1) as u32
-            })
-            .collect();
         self.prev_spread = spread::spread_slots(field, &self.prev_spread, slots, stencils, forces);
     }
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
+        self.read_prep = None;
         let mut map = std::mem::take(&mut self.node_map);
         let nodes = interpolate::distinct_nodes(stencils, &mut map, self.plan.nodes);
         let out = self.interpolate_nodes(stencils, &nodes, &mut map);
@@ -697,19 +659,20 @@ impl<R: Real> Backend for CpuBackend<R> {
         side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
     ) -> Option<(Stencils, Vec<Probe>)> {
         self.set_marker_forces(spread, forces);
+        self.read_prep = None;
         // the side thread also numbers the distinct stencil nodes for the
         // interpolation that follows the step
         let lattice_nodes = self.plan.nodes;
         let map = std::sync::Mutex::new(std::mem::take(&mut self.node_map));
         let got: std::sync::Mutex<Option<(Stencils, Vec<u32>)>> = Default::default();
-        let job = |dom: &Domain| {
-            if let Some(st) = side(dom) {
+        let job = |v: &step::SideView<R>| {
+            if let Some(st) = side(v.domain) {
                 let mut m = map.lock().unwrap_or_else(|e| e.into_inner());
                 let nodes = interpolate::distinct_nodes(&st, &mut m, lattice_nodes);
                 *got.lock().unwrap_or_else(|e| e.into_inner()) = Some((st, nodes));
             }
         };
-        self.step_with(n, Some(&job));
+        self.step_with(n, Some(&job), None);
         let mut map = map.into_inner().unwrap_or_else(|e| e.into_inner());
         let got = got.into_inner().unwrap_or_else(|e| e.into_inner());
         let out = got.map(|(st, nodes)| {
@@ -718,6 +681,20 @@ impl<R: Real> Backend for CpuBackend<R> {
         });
         self.node_map = map;
         out
+    }
+
+    fn overlaps_host_work(&self) -> bool {
+        true
+    }
+
+    fn coupled_step_overlapped(
+        &mut self,
+        read: &std::sync::Arc<Stencils>,
+        spread: &Stencils,
+        host: &crate::backend::HostWork,
+        side: &crate::backend::SideWork,
+    ) -> crate::backend::Overlapped {
+        self.overlapped(read, spread, host, side)
     }
 
     fn host_threads(&self) -> usize {

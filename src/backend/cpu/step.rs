@@ -5,13 +5,72 @@ use super::boundary::{self, boundary_raw, Forcing};
 use super::chunks::{Chunk, Run};
 use super::inplace::{Form, Staged};
 use super::plan::BNode;
+use super::reading::Reading;
 use super::span_in_place::InPlaceSpan;
 use super::stream_collide::{self, Collision, SpanArgs};
 use super::stream_collide_trt::TrtSpan;
 use super::{pool, CpuBackend, PanicFlag, SendPtr};
 use crate::domain::Domain;
 use crate::lattice::{Real, OPP, Q};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering::*};
+
+/// [`Gate::state`] before the gated chunks may run.
+pub(super) const WAIT: u8 = 0;
+/// [`Gate::state`]: the gated chunks' marker force is in place, they may run.
+pub(super) const GO: u8 = 1;
+/// [`Gate::state`]: the step is called off (the threads stop taking chunks).
+pub(super) const STOP: u8 = 2;
+
+/// The marker force the chunks of a step read: the field (empty: none), the rows
+/// that hold a non-zero force in it, and the boundary pass's view of it.
+#[derive(Clone, Copy)]
+struct FieldView<'a, R> {
+    force: &'a [R],
+    rows: &'a [bool],
+    forcing: Forcing<'a, R>,
+}
+
+/// A gated chunk's view of the marker force, once the gate says [`GO`].
+fn gated_view<'a, R: Real>(g: &Gate<'a, R>, body: [R; 2]) -> FieldView<'a, R> {
+    // SAFETY: the side job wrote the field before its Release of GO, which the caller
+    // Acquired; nobody writes it during the rest of the step
+    let f = unsafe { std::slice::from_raw_parts(g.field.0 as *const R, g.field_len) };
+    FieldView {
+        force: f,
+        rows: g.rows,
+        forcing: Forcing {
+            body,
+            field: Some(f),
+        },
+    }
+}
+
+/// What a side job is given: the domain, and the fluid's state as the step found it,
+/// for reading at nodes that no chunk steps until the job is done (the gated ones).
+pub(super) struct SideView<'a, R> {
+    pub(super) domain: &'a Domain,
+    pub(super) reading: Reading<'a, R>,
+}
+
+/// A side job: run once on one thread of a step's hand-over.
+pub(super) type SideJob<'a, R> = dyn Fn(&SideView<R>) + Sync + 'a;
+
+/// What an overlapped step ([`super::overlap`]) adds to a one-step hand-over: the
+/// chunks go in `order`, whose first `free` touch neither the marker force nor the
+/// nodes the side job reads; the others wait until `state` is [`GO`] and then read
+/// the marker force `field` (`field_len` values, written by the side job before it
+/// sets [`GO`]) with non-zero rows `rows`; at [`STOP`] the threads stop taking chunks.
+pub(super) struct Gate<'a, R> {
+    /// The in-place scratch of the open rules' inner reads for the side job's
+    /// [`SideView::reading`] ([`CpuBackend::gathered`]; empty if it reads no open edge).
+    pub(super) scratch: &'a [R],
+    pub(super) order: &'a [usize],
+    pub(super) free: usize,
+    pub(super) state: &'a AtomicU8,
+    pub(super) field: SendPtr<R>,
+    pub(super) field_len: usize,
+    pub(super) rows: &'a [bool],
+}
 
 /// The boundary nodes of `part` in an in-place step: plan index `g` read through
 /// `node(g)`, output `i` written to `write(g, i)`.
@@ -44,15 +103,31 @@ unsafe fn inplace_boundary<'a, R: Real + 'a>(
 impl<R: Real> CpuBackend<R> {
     /// `step(n)`, with `side` (if any) run once on one thread of the pool while the
     /// others start the fluid step; that thread then joins the step's work (chunks go
-    /// by ticket, so the split adapts). Same bits as `side(domain); step(n)`: the side job
-    /// must not touch the backend's state.
-    pub(super) fn step_with(&mut self, n: u64, side: Option<&(dyn Fn(&Domain) + Sync)>) {
+    /// by ticket, so the split adapts). Same bits as `side(view); step(n)`: the side job
+    /// must not touch the backend's state but through the gate. With a `gate` (one
+    /// step only, with a side job), the chunks go in its order and the gated ones wait
+    /// for it; returns false if the gate called the step off (then nothing is counted
+    /// as stepped, though the free chunks may have been).
+    pub(super) fn step_with(
+        &mut self,
+        n: u64,
+        side: Option<&SideJob<R>>,
+        gate: Option<&Gate<R>>,
+    ) -> bool {
         if n == 0 {
             if let Some(f) = side {
-                f(&self.domain);
+                let scratch = gate.map_or(&[][..], |g| g.scratch);
+                f(&SideView {
+                    domain: &self.domain,
+                    reading: self.reading(scratch),
+                });
             }
-            return;
+            return true;
         }
+        assert!(
+            gate.is_none() || (n == 1 && side.is_some()),
+            "a gated hand-over is one step with a side job"
+        );
         self.fields_cache = None;
         let stride = self.stride;
         let bufs = [
@@ -65,20 +140,23 @@ impl<R: Real> CpuBackend<R> {
             SendPtr(self.conv[1].as_mut_ptr()),
         ];
         let conv_len = self.conv[0].len();
-        let force: &[R] = self.force.as_deref().unwrap_or(&[]);
-        let forcing = Forcing {
-            body: self.cp.body,
-            field: self.force.as_deref(),
+        let base_view = FieldView {
+            force: self.force.as_deref().unwrap_or(&[]),
+            rows: &self.force_rows,
+            forcing: Forcing {
+                body: self.cp.body,
+                field: self.force.as_deref(),
+            },
         };
+        let body = self.cp.body;
         let parts = if side.is_some() {
             &self.side_parts
         } else {
             &self.parts
         };
         let cp = &self.cp;
-        let (kb, kf, rows) = (self.kern_base, self.kern_field, &self.force_rows);
+        let (kb, kf) = (self.kern_base, self.kern_field);
         let trt = self.trt.as_ref();
-        let has_field = self.force.is_some();
         let cur = self.cur;
         // Work is handed out in row-band chunks by ticket (a counter over all steps:
         // ticket t is chunk t % C of step t / C), and a step is over when C chunks are
@@ -89,7 +167,8 @@ impl<R: Real> CpuBackend<R> {
         let done = AtomicUsize::new(0);
         // steps over (and the next one's gather done)
         let ready = AtomicUsize::new(0);
-        let run_chunk = |from: usize, part: &Chunk<R>| {
+        let run_chunk = |from: usize, part: &Chunk<R>, v: &FieldView<R>| {
+            let (force, rows, has_field) = (v.force, v.rows, v.forcing.field.is_some());
             // SAFETY: during a step nobody writes buffer `from`; each chunk writes only
             // its own spans and boundary nodes of buffer `1 - from` (disjoint row bands)
             // and their conv slots; a step starts only once the previous one is done
@@ -140,7 +219,7 @@ impl<R: Real> CpuBackend<R> {
                     convs[1 - from].0,
                     cp,
                     trt.map(|k| &k.t),
-                    &forcing,
+                    &v.forcing,
                 )
             };
             if nt {
@@ -154,8 +233,9 @@ impl<R: Real> CpuBackend<R> {
         let scratch = SendPtr(self.scratch.as_mut_ptr());
         let scratch = &scratch;
         let stored_bnodes = &self.stored_bnodes;
-        let run_in_place = |from: usize, form: Form, part: &Chunk<R>| {
+        let run_in_place = |from: usize, form: Form, part: &Chunk<R>, v: &FieldView<R>| {
             let Some(t) = ip else { return };
+            let (force, rows, has_field) = (v.force, v.rows, v.forcing.field.is_some());
             // SAFETY: every node of the step reads and writes only its own nine
             // locations of buffer 0 (checked when the tables were built), the
             // scratch is only written between steps, each chunk writes only its own
@@ -199,7 +279,7 @@ impl<R: Real> CpuBackend<R> {
                         csrc,
                         convs[1 - from].0,
                         cp,
-                        &forcing,
+                        &v.forcing,
                     ),
                     Form::Streamed => inplace_boundary(
                         part,
@@ -208,7 +288,7 @@ impl<R: Real> CpuBackend<R> {
                         csrc,
                         convs[1 - from].0,
                         cp,
-                        &forcing,
+                        &v.forcing,
                     ),
                 }
             }
@@ -236,12 +316,21 @@ impl<R: Real> CpuBackend<R> {
         // the side job goes to the last thread (a worker, often the last to wake up);
         // the others take the step's first chunks meanwhile
         let side_id = self.pool.threads() - 1;
-        let domain = &self.domain;
+        // SAFETY: the side job reads the buffer only at nodes of the gated chunks, which
+        // nobody writes until it is done (ungated: it does not read it)
+        let reading = Reading {
+            src: unsafe { std::slice::from_raw_parts(bufs[self.pop()].0, Q * stride) },
+            ..self.reading(gate.map_or(&[][..], |g| g.scratch))
+        };
+        let view = SideView {
+            domain: &self.domain,
+            reading,
+        };
         let job = |t: usize| {
             let _flag = PanicFlag(&poison);
             if t == side_id {
                 if let Some(f) = side {
-                    f(domain);
+                    f(&view);
                 }
             }
             let mut ticket = next.fetch_add(1, Relaxed);
@@ -249,10 +338,28 @@ impl<R: Real> CpuBackend<R> {
                 let (lo, hi) = (s * c, (s + 1) * c);
                 let from = (cur + s) & 1;
                 while ticket < hi {
+                    let k = ticket - lo;
+                    let (part, view) = match gate {
+                        None => (&parts[k], base_view),
+                        Some(g) if g.state.load(Relaxed) == STOP => return,
+                        Some(g) if k < g.free => (&parts[g.order[k]], base_view),
+                        Some(g) => {
+                            let mut w = pool::Backoff::new();
+                            loop {
+                                match g.state.load(Acquire) {
+                                    GO => break,
+                                    STOP => return,
+                                    _ if poison.load(Relaxed) => return,
+                                    _ => w.snooze(),
+                                }
+                            }
+                            (&parts[g.order[k]], gated_view(g, body))
+                        }
+                    };
                     if ip.is_some() {
-                        run_in_place(from, form_of(s), &parts[ticket - lo]);
+                        run_in_place(from, form_of(s), part, &view);
                     } else {
-                        run_chunk(from, &parts[ticket - lo]);
+                        run_chunk(from, part, &view);
                     }
                     // the thread that finishes a step's last chunk gathers for the next
                     // one, then lets everyone go on (`done` carries the others' writes
@@ -273,7 +380,7 @@ impl<R: Real> CpuBackend<R> {
                 }
                 let mut w = pool::Backoff::new();
                 while ready.load(Acquire) < s + 1 {
-                    if poison.load(Relaxed) {
+                    if poison.load(Relaxed) || gate.is_some_and(|g| g.state.load(Relaxed) == STOP) {
                         return;
                     }
                     w.snooze();
@@ -284,10 +391,14 @@ impl<R: Real> CpuBackend<R> {
             }
         };
         self.pool.run(&job);
+        if gate.is_some_and(|g| g.state.load(Relaxed) == STOP) {
+            return false;
+        }
         self.cur = (self.cur + n as usize) & 1;
         if self.inplace.is_some() && n % 2 == 1 {
             self.form = self.form.next();
         }
         self.steps += n;
+        true
     }
 }

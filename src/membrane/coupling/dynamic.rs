@@ -2,13 +2,13 @@
 //! why each detail is there).
 
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
-use crate::backend::{Backend, Probe, Stencils};
+use crate::backend::{Backend, Overlapped, Probe, Stencils};
 use crate::domain::Domain;
 use crate::ib::{build_stencils, gather_range, prefix, spread};
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
 use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// What the side job of a Newton step leaves beside the probe stencils it returns:
 /// the marker stencils at X(t+1) and the internal forces there.
@@ -30,19 +30,16 @@ pub fn dynamic_step(
 ) -> Result<(), MembraneError> {
     let p = sys.params;
     let newton = sys.direct_forcing == DirectForcing::Newton;
-    let caps = &mut sys.capsules;
+    if newton && sys.overlap && backend.overlaps_host_work() {
+        return overlapped_step(sys, backend);
+    }
+    let caps = &sys.capsules;
     let n_tot: usize = caps.iter().map(|c| c.nv()).sum();
     // 1. points: markers (all capsules), then vertices, then probes (Newton: already
     //    in the prefetched stencils, built by the previous step)
     let pre = match sys.prefetched.take() {
-        Some(pre) if newton && pre.at == backend.steps_done() => Some(pre),
+        Some(pre) if newton && pre.at == backend.steps_done() && pre.probes.is_some() => Some(pre),
         _ => None,
-    };
-    // probe sets in the order of `Traction::probes`, each over all capsules
-    let probe_sets: &[(f64, f64)] = if p.hydrodynamic {
-        p.traction.probes()
-    } else {
-        &[]
     };
     // 2. interpolate. Newton: the lattice's own velocity u = (sum f e + F/2)/rho with
     //    the force the fluid is under, the previous marker force included; nothing is
@@ -50,13 +47,18 @@ pub fn dynamic_step(
     //    Length: the previous marker force cleared first, one set for all points.
     let mut lengths = Vec::new();
     let (spread_st, st, probes, f) = match pre {
-        Some(pre) => (pre.markers, pre.points, pre.probes, Some(pre.forces)),
+        Some(pre) => (
+            pre.markers,
+            pre.points,
+            pre.probes.unwrap_or_default(),
+            pre.forces,
+        ),
         None if newton => {
             let (markers, _, pts) = points(caps, &p, newton);
             let sm = stencils(sys.kernel, &markers, backend)?;
             let st = stencils(sys.kernel, &pts, backend)?;
             let probes = backend.interpolate(&st);
-            (sm, st, probes, None)
+            (sm, Arc::new(st), probes, None)
         }
         None => {
             let (_, l, pts) = points(caps, &p, newton);
@@ -64,8 +66,157 @@ pub fn dynamic_step(
             let st = stencils(sys.kernel, &pts, backend)?;
             backend.set_marker_forces(&no_stencils(), &[]);
             let probes = backend.interpolate(&st);
-            (prefix(&st, n_tot), st, probes, None)
+            (prefix(&st, n_tot), Arc::new(st), probes, None)
         }
+    };
+    let dom = backend.domain();
+    let (g, nodes) = (dom.body_force, dom.nx * dom.ny);
+    let fm = advance(sys, g, nodes, &spread_st, &st, &probes, f, &lengths)?;
+    // Newton: the next step's stencils and internal forces from X(t+1), built on the
+    // side while the fluid steps, so that its interpolation rides in one backend call
+    // with this step's spreading and fluid step (where the stencils cannot be built,
+    // the next step builds them again and reports why)
+    if newton {
+        let (caps, kernel) = (&sys.capsules, sys.kernel);
+        let extra: Mutex<Option<SideResult>> = Mutex::new(None);
+        let side = |dom: &Domain| next_stencils(caps, &p, kernel, dom, &extra);
+        let got = backend.coupled_step_with(&spread_st, &fm, 1, &side);
+        let extra = extra.into_inner().unwrap_or_else(|e| e.into_inner());
+        if let (Some((points, probes)), Some((markers, forces))) = (got, extra) {
+            sys.prefetched = Some(Prefetch {
+                at: backend.steps_done(),
+                markers,
+                points: Arc::new(points),
+                probes: Some(probes),
+                forces: Some(forces),
+            });
+        }
+    } else {
+        backend.set_marker_forces(&spread_st, &fm);
+        backend.step(1);
+    }
+    sys.prev_spread = Some((spread_st, fm));
+    sys.steps += 1;
+    Ok(())
+}
+
+/// A `Newton` step through [`Backend::coupled_step_overlapped`]: the fluid read at the
+/// prefetched stencils, [`advance`] and the next stencils all inside the fluid step's
+/// hand-over (the same calls on the same state as [`dynamic_step`]'s other path).
+fn overlapped_step(
+    sys: &mut CapsuleSystem,
+    backend: &mut dyn Backend,
+) -> Result<(), MembraneError> {
+    let (p, kernel) = (sys.params, sys.kernel);
+    let pre = match sys.prefetched.take() {
+        Some(pre) if pre.at == backend.steps_done() => pre,
+        _ => {
+            let (markers, _, pts) = points(&sys.capsules, &p, true);
+            Prefetch {
+                at: backend.steps_done(),
+                markers: stencils(kernel, &markers, backend)?,
+                points: Arc::new(stencils(kernel, &pts, backend)?),
+                probes: None,
+                forces: None,
+            }
+        }
+    };
+    let dom = backend.domain();
+    let (g, nodes) = (dom.body_force, dom.nx * dom.ny);
+    let (markers, read) = (pre.markers, pre.points);
+    let forces = Mutex::new(pre.forces);
+    let shared = Mutex::new(&mut *sys);
+    let failed: Mutex<Option<MembraneError>> = Mutex::new(None);
+    let set: Mutex<Option<Vec<[f64; 2]>>> = Mutex::new(None);
+    let host = |q: Vec<Probe>| {
+        let mut s = lock(&shared);
+        let f = lock(&forces).take();
+        match advance(&mut s, g, nodes, &markers, &read, &q, f, &[]) {
+            Ok(fm) => {
+                *lock(&set) = Some(fm.clone());
+                Some(fm)
+            }
+            Err(e) => {
+                *lock(&failed) = Some(e);
+                None
+            }
+        }
+    };
+    let extra: Mutex<Option<SideResult>> = Mutex::new(None);
+    let side = |dom: &Domain| next_stencils(&lock(&shared).capsules, &p, kernel, dom, &extra);
+    let done = backend.coupled_step_overlapped(&read, &markers, &host, &side);
+    let sys = shared.into_inner().unwrap_or_else(|e| e.into_inner());
+    let next = match done {
+        Overlapped::Stopped => {
+            let e = failed.into_inner().unwrap_or_else(|e| e.into_inner());
+            return Err(e.expect("the host work stops only on an error"));
+        }
+        Overlapped::Stepped(next) => next,
+    };
+    let extra = extra.into_inner().unwrap_or_else(|e| e.into_inner());
+    if let (Some(points), Some((markers, forces))) = (next, extra) {
+        sys.prefetched = Some(Prefetch {
+            at: backend.steps_done(),
+            markers,
+            points,
+            probes: None,
+            forces: Some(forces),
+        });
+    }
+    let fm = set.into_inner().unwrap_or_else(|e| e.into_inner());
+    sys.prev_spread = Some((markers, fm.expect("a stepped step has its forces")));
+    sys.steps += 1;
+    Ok(())
+}
+
+/// Lock `m`, whatever a panicking holder left (the panic is raised anyway).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The side job of a `Newton` step: the marker and point stencils at the capsules'
+/// positions X(t+1) and the internal forces there (the markers' stencils and the
+/// forces into `extra`; `None` where the stencils cannot be built).
+fn next_stencils(
+    caps: &[crate::membrane::capsule::Capsule],
+    p: &crate::membrane::params::MembraneParams,
+    kernel: crate::ib::TransferKernel,
+    dom: &Domain,
+    extra: &Mutex<Option<SideResult>>,
+) -> Option<Stencils> {
+    let (m, _, pts) = points(caps, p, true);
+    let sm = build_stencils(kernel, &m, dom).ok()?;
+    let st = build_stencils(kernel, &pts, dom).ok()?;
+    let forces = internal_forces(caps, p);
+    *lock(extra) = Some((sm, forces));
+    Some(st)
+}
+
+/// Steps 3-5 of the module docs and the invariant checks: from the fluid `probes` read
+/// at the points `st` (and the internal forces `f` at the capsules' positions, if
+/// known), the forces, the Verlet step, and the marker forces to spread with
+/// `spread_st` (returned); `sys.last` is set. `g` is the domain's body force, `nodes`
+/// its node count; `lengths` the element lengths (`Length` only).
+#[allow(clippy::too_many_arguments)]
+fn advance(
+    sys: &mut CapsuleSystem,
+    g: [f64; 2],
+    nodes: usize,
+    spread_st: &Stencils,
+    st: &Stencils,
+    probes: &[Probe],
+    f: Option<Vec<Vec<[f64; 2]>>>,
+    lengths: &[f64],
+) -> Result<Vec<[f64; 2]>, MembraneError> {
+    let p = sys.params;
+    let newton = sys.direct_forcing == DirectForcing::Newton;
+    let caps = &mut sys.capsules;
+    let n_tot: usize = caps.iter().map(|c| c.nv()).sum();
+    // probe sets in the order of `Traction::probes`, each over all capsules
+    let probe_sets: &[(f64, f64)] = if p.hydrodynamic {
+        p.traction.probes()
+    } else {
+        &[]
     };
     // vertex stencils and values start after the markers' (Length) or at 0 (Newton)
     let v0 = if newton { 0 } else { n_tot };
@@ -75,7 +226,6 @@ pub fn dynamic_step(
     // 3. forces (internal: Newton's previous step computed them at these positions
     //    while the fluid stepped)
     let mut f = f.unwrap_or_else(|| internal_forces(caps, &p));
-    let g = backend.domain().body_force;
     let mut last = StepForces::default();
     let mut off = 0;
     for (c, fc) in caps.iter().zip(f.iter_mut()) {
@@ -112,7 +262,7 @@ pub fn dynamic_step(
                 fm.push([0.5 * (fc[e][0] + fc[b][0]), 0.5 * (fc[e][1] + fc[b][1])]);
             }
         }
-        let du = half_force_change(sys, backend.domain(), &spread_st, &fm, &st, v0..v0 + n_tot);
+        let du = half_force_change(sys, nodes, spread_st, &fm, st, v0..v0 + n_tot);
         for ((u, d), q) in u_vertex.iter_mut().zip(&du).zip(at_vertices) {
             let rho = 1.0 + q.drho;
             u[0] += 0.5 * d[0] / rho;
@@ -146,16 +296,15 @@ pub fn dynamic_step(
     if !newton && sys.forcing_iterations > 1 {
         let slip: Vec<[f64; 2]> = fm
             .iter()
-            .zip(&lengths)
+            .zip(lengths)
             .map(|(f, l)| [f[0] / l, f[1] / l])
             .collect();
-        let nodes = backend.domain().nx * backend.domain().ny;
         for _ in 1..sys.forcing_iterations {
             let du = spread_and_gather(
                 &mut sys.scratch,
                 nodes,
-                &[(&spread_st, &fm)],
-                &spread_st,
+                &[(spread_st, &fm)],
+                spread_st,
                 0..n_tot,
             );
             for m in 0..n_tot {
@@ -165,45 +314,13 @@ pub fn dynamic_step(
         }
     }
     let mut off = 0;
-    for c in caps.iter() {
+    for c in sys.capsules.iter() {
         last.on_fluid.push(sum(&fm[off..off + c.nv()]));
         off += c.nv();
     }
     sys.last = last;
     sys.check_all()?;
-    // Newton: the next step's stencils and internal forces from X(t+1), built on the
-    // side while the fluid steps, so that its interpolation rides in one backend call
-    // with this step's spreading and fluid step (where the stencils cannot be built,
-    // the next step builds them again and reports why)
-    if newton {
-        let (caps, kernel) = (&sys.capsules, sys.kernel);
-        let extra: Mutex<Option<SideResult>> = Mutex::new(None);
-        let side = |dom: &Domain| -> Option<Stencils> {
-            let (m, _, pts) = points(caps, &p, true);
-            let sm = build_stencils(kernel, &m, dom).ok()?;
-            let st = build_stencils(kernel, &pts, dom).ok()?;
-            let forces = internal_forces(caps, &p);
-            *extra.lock().unwrap_or_else(|e| e.into_inner()) = Some((sm, forces));
-            Some(st)
-        };
-        let got = backend.coupled_step_with(&spread_st, &fm, 1, &side);
-        let extra = extra.into_inner().unwrap_or_else(|e| e.into_inner());
-        if let (Some((points, probes)), Some((markers, forces))) = (got, extra) {
-            sys.prefetched = Some(Prefetch {
-                at: backend.steps_done(),
-                markers,
-                points,
-                probes,
-                forces,
-            });
-        }
-    } else {
-        backend.set_marker_forces(&spread_st, &fm);
-        backend.step(1);
-    }
-    sys.prev_spread = Some((spread_st, fm));
-    sys.steps += 1;
-    Ok(())
+    Ok(fm)
 }
 
 /// The marker points (element midpoints, all capsules), the element lengths, and the
@@ -245,13 +362,12 @@ fn points(
 /// call.
 fn half_force_change(
     sys: &mut CapsuleSystem,
-    domain: &Domain,
+    nodes: usize,
     st: &Stencils,
     f: &[[f64; 2]],
     vst: &Stencils,
     vertices: std::ops::Range<usize>,
 ) -> Vec<[f64; 2]> {
-    let nodes = domain.nx * domain.ny;
     match &sys.prev_spread {
         None => spread_and_gather(&mut sys.scratch, nodes, &[(st, f)], vst, vertices),
         Some((pst, pf)) => {

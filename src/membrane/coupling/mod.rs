@@ -36,8 +36,10 @@
 //!    - `Length` (the paper's form): `F_e = (U_e - u*_e)/dt * l_e`, U_e the mean of the
 //!      element's two eq.-13 velocities, u*_e read at the marker, l_e its length
 //!      (optionally corrected, see [`CapsuleSystem::forcing_iterations`]);
-//! 6. invariant checks (on failure: error, fluid not stepped), `set_marker_forces`,
-//!    `backend.step(1)`.
+//! 6. invariant checks (on failure: error, the step not counted), `set_marker_forces`,
+//!    `backend.step(1)`. With [`CapsuleSystem::overlap`] (`Newton`, CPU) steps 2-6 run
+//!    on one thread inside the fluid step's hand-over, while the row bands away from
+//!    the capsules step ([`Backend::coupled_step_overlapped`]).
 //!
 //! Signs: `F_e` is the force on the fluid, along `U - u` (it drags the fluid toward
 //! the membrane's velocity); the probe traction `-p n + sigma.n` is the force of the
@@ -147,6 +149,13 @@ pub struct CapsuleSystem {
     /// `F += (U - u* - I S F) l` (velocity change of a collision = force density,
     /// rho ~ 1), computed on the CPU from the stencils (no extra backend calls).
     pub forcing_iterations: u32,
+    /// `Newton`, on a backend that overlaps host work with the fluid step
+    /// ([`Backend::overlaps_host_work`], the CPU's): run each step's membrane work
+    /// (reading the fluid, forces, Verlet, spreading, the next stencils) inside the
+    /// step's hand-over ([`Backend::coupled_step_overlapped`]), while the row bands
+    /// away from the capsules step (default true). False: that work runs between
+    /// fluid steps, as on the GPU. The same bits either way.
+    pub overlap: bool,
     /// Force totals of the last step.
     pub last: StepForces,
     /// The marker stencils and forces this system last handed the backend
@@ -158,12 +167,12 @@ pub struct CapsuleSystem {
     scratch: Vec<[f64; 2]>,
     steps: u64,
     /// `Newton`: the next step's stencils and internal forces, built from X(t+1) on
-    /// the side while this step's fluid step runs, and the fluid read at them right
-    /// after it, in one backend call ([`Backend::coupled_step_with`]: on the CPU the
-    /// side job runs on one pool thread during the fluid step; on the GPU one
-    /// submission and one readback). Used by the next step while the backend is still
-    /// at `Prefetch::at` steps; the same calls on the same state as building and
-    /// reading them then.
+    /// the side while this step's fluid step runs, and (without `overlap`) the fluid
+    /// read at them right after it, in one backend call
+    /// ([`Backend::coupled_step_with`]: on the CPU the side job runs on one pool
+    /// thread during the fluid step; on the GPU one submission and one readback).
+    /// Used by the next step while the backend is still at `Prefetch::at` steps; the
+    /// same calls on the same state as building and reading them then.
     prefetched: Option<Prefetch>,
 }
 
@@ -175,11 +184,12 @@ pub(super) struct Prefetch {
     /// Marker stencils (spreading).
     pub markers: Stencils,
     /// Vertex and probe stencils (interpolation).
-    pub points: Stencils,
-    /// The fluid at `points`.
-    pub probes: Vec<crate::backend::Probe>,
-    /// The internal vertex forces at the positions the stencils were built from.
-    pub forces: Vec<Vec<[f64; 2]>>,
+    pub points: std::sync::Arc<Stencils>,
+    /// The fluid at `points` (`None`: the overlapped step reads it).
+    pub probes: Option<Vec<crate::backend::Probe>>,
+    /// The internal vertex forces at the positions the stencils were built from
+    /// (`None`: computed when used).
+    pub forces: Option<Vec<Vec<[f64; 2]>>>,
 }
 
 pub(super) fn sum(v: &[[f64; 2]]) -> [f64; 2] {
@@ -203,6 +213,7 @@ impl CapsuleSystem {
             intersection_check_every: 10,
             direct_forcing: DirectForcing::Newton,
             forcing_iterations: 1,
+            overlap: true,
             last: StepForces::default(),
             prev_spread: None,
             scratch: Vec::new(),
@@ -283,7 +294,10 @@ impl CapsuleSystem {
     }
 
     /// One coupled step (membrane update, marker forces, `backend.step(1)`), by the
-    /// chosen method. On an error the fluid has not been stepped.
+    /// chosen method. On an error the step is not counted (`backend.steps_done()` is
+    /// unchanged) and, but for an overlapped step ([`CapsuleSystem::overlap`]), the
+    /// fluid has not been stepped; after an overlapped one its state is unspecified:
+    /// to go on, restore a saved state (as `capflow run` does).
     pub fn step(&mut self, backend: &mut dyn Backend) -> Result<(), MembraneError> {
         match self.coupling {
             Coupling::Dynamic => dynamic_step(self, backend),

@@ -1,0 +1,163 @@
+//! The overlapped coupled step ([`Backend::coupled_step_overlapped`] on the CPU): one
+//! hand-over to the pool per coupled step. One thread reads the fluid at the
+//! membrane's points, runs the membrane's host work, spreads the new marker force into
+//! the spare field and runs the side job (the next step's stencils, numbered here
+//! too); meanwhile the other threads step the row bands that none of this touches,
+//! and the bands it touches wait for the new force ([`Gate`]). Then the spare field
+//! becomes the lattice's. The same calls on the same state as the default, one after
+//! the other, so the same bits.
+//!
+//! Why the bands can run before the force is known: a band that holds no node of the
+//! reads, of the new spread or of the old one reads a zero force in either field, and
+//! it writes only its own nodes' populations (two buffers: the other buffer; in place:
+//! each node's own nine locations), which the reads do not look at.
+//!
+//! [`Backend::coupled_step_overlapped`]: crate::backend::Backend::coupled_step_overlapped
+
+use super::interpolate::{self, NodeMap};
+use super::reading::{reads_open, rows_of};
+use super::step::{Gate, SideView, GO, STOP, WAIT};
+use super::{spread, CpuBackend, SendPtr};
+use crate::backend::{HostWork, Overlapped, SideWork, Stencils};
+use crate::lattice::Real;
+use std::sync::atomic::{AtomicU8, Ordering::Release};
+use std::sync::{Arc, Mutex};
+
+/// A marker force field with the rows that hold a non-zero force and the slots its
+/// last spread touched (as the backend's own).
+pub(super) struct SpareField<R> {
+    field: Vec<R>,
+    rows: Vec<bool>,
+    prev: Vec<u32>,
+}
+
+/// Stencils to read at with their distinct nodes (the entry slots are in the
+/// backend's `node_map`), the rows those lie in, and whether one is an open-edge node.
+pub(super) struct ReadPrep {
+    stencils: Arc<Stencils>,
+    nodes: Vec<u32>,
+    rows: Vec<bool>,
+    open: bool,
+}
+
+/// Number `stencils`' nodes into `map` for reading at them.
+fn prepare<R: Real>(plan: &super::Plan<R>, stencils: Arc<Stencils>, map: &mut NodeMap) -> ReadPrep {
+    let nodes = interpolate::distinct_nodes(&stencils, map, plan.nodes);
+    ReadPrep {
+        rows: rows_of(plan, &nodes),
+        open: reads_open(plan, &nodes),
+        nodes,
+        stencils,
+    }
+}
+
+/// Lock `m`, whatever a panicking holder left (the pool re-raises its panic).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl<R: Real> CpuBackend<R> {
+    /// [`Backend::coupled_step_overlapped`](crate::backend::Backend::coupled_step_overlapped).
+    pub(super) fn overlapped(
+        &mut self,
+        read: &Arc<Stencils>,
+        spread: &Stencils,
+        host: &HostWork,
+        side: &SideWork,
+    ) -> Overlapped {
+        let mut map = std::mem::take(&mut self.node_map);
+        // numbered by the last side job if it built these very stencils
+        let prep = match self.read_prep.take() {
+            Some(p) if Arc::ptr_eq(&p.stencils, read) => p,
+            _ => prepare(&self.plan, read.clone(), &mut map),
+        };
+        let zero = R::from_f64(0.0);
+        let (stored, ny) = (self.layout.nodes(), self.plan.ny);
+        // the serial calls spread into the lattice's field before the step, so the
+        // free bands read one (of zeros) there too
+        self.force.get_or_insert_with(|| vec![zero; 2 * stored]);
+        let mut spare = self.spare_force.take().unwrap_or_else(|| SpareField {
+            field: vec![zero; 2 * stored],
+            rows: vec![false; ny],
+            prev: Vec::new(),
+        });
+        let slots = self.spread_slots_of(spread, &mut spare.rows);
+        // gated: the bands holding a read node, a node of the new spread or of the
+        // force now in the lattice; all of them where a read node's value comes from
+        // the in-place open-edge scratch, which the free bands' step would change
+        let all = prep.open && self.inplace.is_some();
+        let (mut order, mut gated) = (Vec::new(), Vec::new());
+        for (k, c) in self.side_parts.iter().enumerate() {
+            let touched = c
+                .rows
+                .clone()
+                .any(|y| prep.rows[y] || spare.rows[y] || self.force_rows[y]);
+            if all || touched {
+                gated.push(k);
+            } else {
+                order.push(k);
+            }
+        }
+        let free = order.len();
+        order.extend(gated);
+        let scratch = self.gathered(prep.open);
+        let state = AtomicU8::new(WAIT);
+        let (field, field_len) = (SendPtr(spare.field.as_mut_ptr()), spare.field.len());
+        let gate = Gate {
+            scratch: &scratch,
+            order: &order,
+            free,
+            state: &state,
+            field,
+            field_len,
+            rows: &spare.rows,
+        };
+        let map = Mutex::new(map);
+        let slots = Mutex::new(Some(slots));
+        let prev = &spare.prev;
+        let touched: Mutex<Option<Vec<u32>>> = Mutex::new(None);
+        let field = &gate.field;
+        let next: Mutex<Option<ReadPrep>> = Mutex::new(None);
+        let job = |v: &SideView<R>| {
+            let mut m = lock(&map);
+            let q = v
+                .reading
+                .interpolate(&prep.stencils, &prep.nodes, &mut m, None);
+            let Some(f) = host(q) else {
+                state.store(STOP, Release);
+                return;
+            };
+            let slots = lock(&slots).take().expect("one side job");
+            // SAFETY: the spare field is written here alone, and read only by the
+            // gated bands, after the Release below
+            let field = unsafe { std::slice::from_raw_parts_mut(field.0, field_len) };
+            *lock(&touched) = Some(spread::spread_slots(field, prev, slots, spread, &f));
+            state.store(GO, Release);
+            if let Some(st) = side(v.domain) {
+                *lock(&next) = Some(prepare(v.reading.st.plan, Arc::new(st), &mut m));
+            }
+        };
+        let stepped = self.step_with(1, Some(&job), Some(&gate));
+        self.node_map = map.into_inner().unwrap_or_else(|e| e.into_inner());
+        let touched = touched.into_inner().unwrap_or_else(|e| e.into_inner());
+        let next = next.into_inner().unwrap_or_else(|e| e.into_inner());
+        match (stepped, touched) {
+            (true, Some(touched)) => {
+                // the spare field is the lattice's now, and the old one the spare
+                let old = self.force.replace(spare.field).expect("a field");
+                spare.field = old;
+                std::mem::swap(&mut self.force_rows, &mut spare.rows);
+                spare.prev = std::mem::replace(&mut self.prev_spread, touched);
+                self.spare_force = Some(spare);
+                let out = next.as_ref().map(|p| p.stencils.clone());
+                self.read_prep = next;
+                Overlapped::Stepped(out)
+            }
+            _ => {
+                // stopped before the spread: the spare field is as it was
+                self.spare_force = Some(spare);
+                Overlapped::Stopped
+            }
+        }
+    }
+}
