@@ -215,3 +215,74 @@ fn a_membrane_failure_in_an_overlapped_step_is_not_counted_as_a_step() {
     assert_eq!(x.steps_done(), before);
     assert_eq!(a.steps(), 2);
 }
+
+fn probe_bits(q: &[capflow::backend::Probe]) -> Vec<[u64; 6]> {
+    q.iter().map(|p| p.values().map(f64::to_bits)).collect()
+}
+
+/// The CPU's overlapped step on its own against the calls one after the other on a
+/// twin: stencils reaching the open inlet and outlet (whose values read the in-place
+/// scratch of the open rules, so no band may step before them) or only the bulk,
+/// constant forces, both storage schemes, four steps (both in-place forms); then a
+/// host that stops, which leaves the step count as it was.
+#[test]
+fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
+    use capflow::backend::{Overlapped, Probe, Stencils};
+    use capflow::ib::{build_stencils, TransferKernel};
+    use std::sync::{Arc, Mutex};
+    let r = resolve();
+    let d = &r.domain;
+    let (nx, ny) = (d.nx as f64, d.ny as f64);
+    let open = [[1.3, 0.5 * ny + 0.4], [nx - 2.2, 0.5 * ny - 0.3]];
+    let bulk = [
+        [0.3 * nx + 0.37, 0.5 * ny + 0.21],
+        [0.3 * nx + 2.1, 0.5 * ny - 1.6],
+    ];
+    for in_place in [true, false] {
+        for pts in [&open[..], &bulk[..]] {
+            let st = Arc::new(build_stencils(TransferKernel::Mls, pts, d).unwrap());
+            let lay = capflow::backend::cpu::layout::Layout::from_env(d);
+            let mut x = CpuBackend::<f32>::with_storage(d, 2, lay.clone(), in_place);
+            let mut y = CpuBackend::<f32>::with_storage(d, 2, lay, in_place);
+            x.step(30);
+            y.step(30);
+            let forces: Vec<[f64; 2]> = (0..pts.len())
+                .map(|k| [1e-4 * (k as f64 + 1.0), -2e-4])
+                .collect();
+            for s in 0..4 {
+                let got: Mutex<Vec<Probe>> = Mutex::new(Vec::new());
+                let host = |q: Vec<Probe>| {
+                    *got.lock().unwrap() = q;
+                    Some(forces.clone())
+                };
+                let done =
+                    x.coupled_step_overlapped(&st, &st, &host, &|_: &capflow::domain::Domain| {
+                        None::<Stencils>
+                    });
+                assert!(matches!(done, Overlapped::Stepped(None)));
+                let want = y.interpolate(&st);
+                y.set_marker_forces(&st, &forces);
+                y.step(1);
+                let got = got.into_inner().unwrap();
+                assert_eq!(
+                    probe_bits(&got),
+                    probe_bits(&want),
+                    "step {s}, in place {in_place}, points {pts:?}"
+                );
+                assert!(
+                    x.save_state() == y.save_state(),
+                    "step {s}, in place {in_place}, points {pts:?}"
+                );
+            }
+            let before = x.steps_done();
+            let stop = x.coupled_step_overlapped(
+                &st,
+                &st,
+                &|_: Vec<Probe>| None,
+                &|_: &capflow::domain::Domain| None::<Stencils>,
+            );
+            assert!(matches!(stop, Overlapped::Stopped));
+            assert_eq!(x.steps_done(), before);
+        }
+    }
+}
