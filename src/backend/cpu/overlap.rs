@@ -83,8 +83,9 @@ impl<R: Real> CpuBackend<R> {
         });
         let slots = self.spread_slots_of(spread, &mut spare.rows);
         // gated: the bands holding a read node, a node of the new spread or of the
-        // force now in the lattice; all of them where a read node's value comes from
-        // the in-place open-edge scratch, which the free bands' step would change
+        // force now in the lattice; in place, all of them where a read node is an
+        // open-edge node (its open rule reads an inner node, which need not lie in a
+        // gated band, in the buffer or in a scratch gathered from it)
         let all = prep.open && self.inplace.is_some();
         let (mut order, mut gated) = (Vec::new(), Vec::new());
         for (k, c) in self.side_parts.iter().enumerate() {
