@@ -36,6 +36,42 @@ pub fn peskin4_lanes<const N: usize>(r: [f64; N]) -> [f64; N] {
     out
 }
 
+/// [`peskin4_lanes`] of eight offsets in one AVX-512 vector, with one square root per
+/// lane: each lane's radicand is that of its branch, so each lane goes through the
+/// operations [`peskin4`] makes for it (the same bits). The square roots bound the
+/// time here, and the generic version computes both branches' (over a 4-wide and two
+/// 2-wide vectors).
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+pub unsafe fn peskin4_x8(r: [f64; 8]) -> [f64; 8] {
+    use std::arch::x86_64::*;
+    let c = _mm512_set1_pd;
+    // SAFETY: eight values are read from and written to arrays of eight
+    let r = unsafe { _mm512_loadu_pd(r.as_ptr()) };
+    let a = _mm512_abs_pd(r);
+    let (two_a, four_a) = (_mm512_mul_pd(c(2.0), a), _mm512_mul_pd(c(4.0), a));
+    let four_aa = _mm512_mul_pd(four_a, a);
+    let near = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, c(1.0));
+    let within = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, c(2.0));
+    // a < 1: 1 + 4a - 4aa; else max(-7 + 12a - 4aa, 0), `max` as f64::max compiles it
+    // (the second operand where the first is NaN or both are zeros)
+    let inner = _mm512_sub_pd(_mm512_add_pd(c(1.0), four_a), four_aa);
+    let outer = _mm512_add_pd(c(-7.0), _mm512_mul_pd(c(12.0), a));
+    let outer = _mm512_max_pd(_mm512_sub_pd(outer, four_aa), _mm512_setzero_pd());
+    let root = _mm512_sqrt_pd(_mm512_mask_mov_pd(outer, near, inner));
+    // (3 - 2a + root) / 8 and (5 - 2a - root) / 8
+    let inner = _mm512_div_pd(_mm512_add_pd(_mm512_sub_pd(c(3.0), two_a), root), c(8.0));
+    let outer = _mm512_div_pd(_mm512_sub_pd(_mm512_sub_pd(c(5.0), two_a), root), c(8.0));
+    let w = _mm512_mask_mov_pd(_mm512_maskz_mov_pd(within, outer), near, inner);
+    let mut out = [0.0; 8];
+    // SAFETY: as above
+    unsafe { _mm512_storeu_pd(out.as_mut_ptr(), w) };
+    out
+}
+
 /// Roma, Peskin & Berger (1999) 3-point function, support |r| < 1.5.
 #[inline]
 pub fn roma3(r: f64) -> f64 {
@@ -129,6 +165,33 @@ mod tests {
             let mut lanes = [0.0; 5];
             lanes[..c.len()].copy_from_slice(c);
             let got = peskin4_lanes(lanes);
+            for (x, g) in c.iter().zip(got) {
+                assert_eq!(g.to_bits(), peskin4(*x).to_bits(), "at {x}");
+            }
+        }
+    }
+
+    /// The AVX-512 version gives `peskin4`'s bits at the same offsets.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn peskin4_x8_matches_peskin4_bit_for_bit() {
+        if !std::is_x86_feature_detected!("avx512f") {
+            eprintln!("no AVX-512F on this CPU: peskin4_x8 not checked");
+            return;
+        }
+        let mut r: Vec<f64> = (0..20_000)
+            .map(|k| (k as f64 - 10_000.0) * 2.7e-4)
+            .collect();
+        for b in [0.0f64, 1.0, 2.0, -1.0, -2.0] {
+            r.extend([b, b.next_up(), b.next_down()]);
+        }
+        r.extend((0..2000).map(|k| 1001.0 - (999.0 + k as f64 * 1.37e-3)));
+        r.extend([f64::NAN, f64::INFINITY, -0.0, 1e-300, -3.0]);
+        for c in r.chunks(8) {
+            let mut lanes = [0.0; 8];
+            lanes[..c.len()].copy_from_slice(c);
+            // SAFETY: checked above
+            let got = unsafe { peskin4_x8(lanes) };
             for (x, g) in c.iter().zip(got) {
                 assert_eq!(g.to_bits(), peskin4(*x).to_bits(), "at {x}");
             }

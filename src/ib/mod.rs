@@ -253,8 +253,11 @@ fn whole_weights(
 /// [`Axis::new`] gives there (same offsets `i - c`; [`delta::peskin4_lanes`] is
 /// `peskin4` lane for lane, the eight weights in one call). `None` otherwise (a point
 /// on a node, next to an edge: [`Axis::new`] then).
+///
+/// `WIDE`: with [`delta::peskin4_x8`] (only in code compiled for AVX-512F, which runs
+/// where the CPU has it).
 #[inline(always)]
-fn axes4(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
+fn axes4<const WIDE: bool>(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
     let first = |c: f64, len: usize| {
         let (i0, i1) = (ceil_i64(c - 2.0), floor_i64(c + 2.0));
         (i1 - i0 == 3 && i0 >= 0 && i1 < len as i64).then_some(i0)
@@ -264,6 +267,14 @@ fn axes4(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
         let (i0, c) = if j < 4 { (x0, p[0]) } else { (y0, p[1]) };
         (i0 + (j % 4) as i64) as f64 - c
     });
+    #[cfg(target_arch = "x86_64")]
+    let w = if WIDE {
+        // SAFETY: `WIDE` only in `append_avx512`, called where the CPU has AVX-512F
+        unsafe { delta::peskin4_x8(d) }
+    } else {
+        delta::peskin4_lanes(d)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
     let w = delta::peskin4_lanes(d);
     if w.contains(&0.0) {
         return None;
@@ -402,7 +413,7 @@ fn append_stencils(
             return unsafe { append_avx2(kernel, points, first, domain, st) };
         }
     }
-    append_any(kernel, points, first, domain, st)
+    append_any::<false>(kernel, points, first, domain, st)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -414,7 +425,7 @@ unsafe fn append_avx512(
     domain: &Domain,
     st: &mut Stencils,
 ) -> Result<(), IbError> {
-    append_any(kernel, points, first, domain, st)
+    append_any::<true>(kernel, points, first, domain, st)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -426,11 +437,12 @@ unsafe fn append_avx2(
     domain: &Domain,
     st: &mut Stencils,
 ) -> Result<(), IbError> {
-    append_any(kernel, points, first, domain, st)
+    append_any::<false>(kernel, points, first, domain, st)
 }
 
+/// `WIDE`: the 1D weights with [`delta::peskin4_x8`] (`append_avx512` only).
 #[inline(always)]
-fn append_any(
+fn append_any<const WIDE: bool>(
     kernel: TransferKernel,
     points: &[[f64; 2]],
     first: usize,
@@ -438,15 +450,19 @@ fn append_any(
     st: &mut Stencils,
 ) -> Result<(), IbError> {
     match kernel {
-        TransferKernel::Peskin4 => append_with(kernel, delta::peskin4, points, first, domain, st),
-        TransferKernel::Roma3 => append_with(kernel, delta::roma3, points, first, domain, st),
-        TransferKernel::Mls => append_with(kernel, mls::weight, points, first, domain, st),
+        TransferKernel::Peskin4 => {
+            append_with::<WIDE>(kernel, delta::peskin4, points, first, domain, st)
+        }
+        TransferKernel::Roma3 => {
+            append_with::<WIDE>(kernel, delta::roma3, points, first, domain, st)
+        }
+        TransferKernel::Mls => append_with::<WIDE>(kernel, mls::weight, points, first, domain, st),
     }
 }
 
 /// [`append_stencils`] with the kernel's 1D weight function `phi`.
 #[inline(always)]
-fn append_with(
+fn append_with<const WIDE: bool>(
     kernel: TransferKernel,
     phi: impl Fn(f64) -> f64,
     points: &[[f64; 2]],
@@ -471,7 +487,7 @@ fn append_with(
             return Err(IbError::NonFinite { point: i });
         }
         if mls {
-            if let Some([sx, sy]) = axes4(p, domain.nx, domain.ny) {
+            if let Some([sx, sy]) = axes4::<WIDE>(p, domain.nx, domain.ny) {
                 if push_whole4(domain, sx, sy, st) {
                     st.start.push(st.node.len() as u32);
                     continue;
