@@ -149,29 +149,39 @@ mod tests {
         assert!((e - o).abs() > 0.3, "{e} {o}");
     }
 
-    /// The lane version gives `peskin4`'s bits at every offset, the breakpoints, their
-    /// neighbours and beyond the support included.
-    #[test]
-    fn peskin4_lanes_matches_peskin4_bit_for_bit() {
+    /// Offsets over the support and beyond, the breakpoints and their neighbours, and
+    /// offsets as the stencils form them, `i - c` with c far from the origin.
+    fn offsets() -> Vec<f64> {
         let mut r: Vec<f64> = (0..20_000)
             .map(|k| (k as f64 - 10_000.0) * 2.7e-4)
             .collect();
         for b in [0.0f64, 1.0, 2.0, -1.0, -2.0] {
             r.extend([b, b.next_up(), b.next_down()]);
         }
-        // offsets as the stencils form them, `i - c` with c far from the origin
         r.extend((0..2000).map(|k| 1001.0 - (999.0 + k as f64 * 1.37e-3)));
-        for c in r.chunks(5) {
-            let mut lanes = [0.0; 5];
-            lanes[..c.len()].copy_from_slice(c);
-            let got = peskin4_lanes(lanes);
-            for (x, g) in c.iter().zip(got) {
+        r
+    }
+
+    /// `lanes` gives `peskin4`'s bits at every offset of `r`, `N` at a time.
+    fn matches_peskin4<const N: usize>(r: &[f64], lanes: impl Fn([f64; N]) -> [f64; N]) {
+        for c in r.chunks(N) {
+            let mut v = [0.0; N];
+            v[..c.len()].copy_from_slice(c);
+            for (x, g) in c.iter().zip(lanes(v)) {
                 assert_eq!(g.to_bits(), peskin4(*x).to_bits(), "at {x}");
             }
         }
     }
 
-    /// The AVX-512 version gives `peskin4`'s bits at the same offsets.
+    /// The lane version gives `peskin4`'s bits at every offset, the breakpoints, their
+    /// neighbours and beyond the support included.
+    #[test]
+    fn peskin4_lanes_matches_peskin4_bit_for_bit() {
+        matches_peskin4::<5>(&offsets(), peskin4_lanes);
+    }
+
+    /// The AVX-512 version gives `peskin4`'s bits at the same offsets and a few special
+    /// values.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn peskin4_x8_matches_peskin4_bit_for_bit() {
@@ -179,23 +189,10 @@ mod tests {
             eprintln!("no AVX-512F on this CPU: peskin4_x8 not checked");
             return;
         }
-        let mut r: Vec<f64> = (0..20_000)
-            .map(|k| (k as f64 - 10_000.0) * 2.7e-4)
-            .collect();
-        for b in [0.0f64, 1.0, 2.0, -1.0, -2.0] {
-            r.extend([b, b.next_up(), b.next_down()]);
-        }
-        r.extend((0..2000).map(|k| 1001.0 - (999.0 + k as f64 * 1.37e-3)));
+        let mut r = offsets();
         r.extend([f64::NAN, f64::INFINITY, -0.0, 1e-300, -3.0]);
-        for c in r.chunks(8) {
-            let mut lanes = [0.0; 8];
-            lanes[..c.len()].copy_from_slice(c);
-            // SAFETY: checked above
-            let got = unsafe { peskin4_x8(lanes) };
-            for (x, g) in c.iter().zip(got) {
-                assert_eq!(g.to_bits(), peskin4(*x).to_bits(), "at {x}");
-            }
-        }
+        // SAFETY: checked above
+        matches_peskin4::<8>(&r, |v| unsafe { peskin4_x8(v) });
     }
 
     #[test]
