@@ -1,11 +1,12 @@
-//! Vector types of the AVX-512 bulk kernel (x86_64): `F32x16` and `F64x8`. Each
+//! Vector types of the explicit-vector bulk kernels (x86_64): `F32x16` and `F64x8`
+//! (AVX-512), `F32x8` and `F64x4` (AVX2 + FMA, the in-place kernel). Each
 //! operator is one IEEE lane-wise instruction (`mul_add` the fused multiply-add,
 //! rounded once like the scalar `f32::mul_add`; nothing contracted or reassociated),
 //! so the collision written once over [`Lane`](super::Lane) gives the scalar path's
 //! bits in every lane. The methods call
 //! `std::arch` intrinsics and are `#[inline(always)]`: they are only sound, and only
 //! compile to single instructions, inside the `#[target_feature]` span functions of
-//! `stream_collide` that enable the matching instruction set.
+//! `stream_collide` and `span_in_place` that enable the matching instruction set.
 
 use super::Lane;
 use std::arch::x86_64::*;
@@ -81,18 +82,24 @@ macro_rules! vector {
                 $name(unsafe { $fmadd(self.0, a.0, b.0) })
             }
         }
-        impl $name {
+        // `load_pairs` is each type's own `pairs`
+        impl Vector<$r> for $name {
+            const LANES: usize = $lanes;
             #[inline(always)]
-            unsafe fn load_(p: *const $r) -> Self {
+            unsafe fn load(p: *const $r) -> Self {
                 $name($loadu(p as _))
             }
             #[inline(always)]
-            unsafe fn store_(self, p: *mut $r) {
+            unsafe fn store(self, p: *mut $r) {
                 $storeu(p as _, self.0)
             }
             #[inline(always)]
-            unsafe fn stream_(self, p: *mut $r) {
+            unsafe fn stream(self, p: *mut $r) {
                 $stream(p as _, self.0)
+            }
+            #[inline(always)]
+            unsafe fn load_pairs(p: *const $r) -> (Self, Self) {
+                Self::pairs(p)
             }
         }
         const _: () = assert!(std::mem::size_of::<$raw>() == $lanes * std::mem::size_of::<$r>());
@@ -129,22 +136,13 @@ vector!(
     _mm512_storeu_pd,
     _mm512_stream_pd
 );
-impl Vector<f32> for F32x16 {
-    const LANES: usize = 16;
+impl F32x16 {
+    /// [`Vector::load_pairs`].
+    ///
+    /// # Safety
+    /// As [`Vector::load_pairs`].
     #[inline(always)]
-    unsafe fn load(p: *const f32) -> Self {
-        Self::load_(p)
-    }
-    #[inline(always)]
-    unsafe fn store(self, p: *mut f32) {
-        self.store_(p)
-    }
-    #[inline(always)]
-    unsafe fn stream(self, p: *mut f32) {
-        self.stream_(p)
-    }
-    #[inline(always)]
-    unsafe fn load_pairs(p: *const f32) -> (Self, Self) {
+    unsafe fn pairs(p: *const f32) -> (Self, Self) {
         let (lo, hi) = (_mm512_loadu_ps(p), _mm512_loadu_ps(p.add(16)));
         let ev = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
         let od = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
@@ -155,28 +153,88 @@ impl Vector<f32> for F32x16 {
     }
 }
 
-impl Vector<f64> for F64x8 {
-    const LANES: usize = 8;
+impl F64x8 {
+    /// [`Vector::load_pairs`].
+    ///
+    /// # Safety
+    /// As [`Vector::load_pairs`].
     #[inline(always)]
-    unsafe fn load(p: *const f64) -> Self {
-        Self::load_(p)
-    }
-    #[inline(always)]
-    unsafe fn store(self, p: *mut f64) {
-        self.store_(p)
-    }
-    #[inline(always)]
-    unsafe fn stream(self, p: *mut f64) {
-        self.stream_(p)
-    }
-    #[inline(always)]
-    unsafe fn load_pairs(p: *const f64) -> (Self, Self) {
+    unsafe fn pairs(p: *const f64) -> (Self, Self) {
         let (lo, hi) = (_mm512_loadu_pd(p), _mm512_loadu_pd(p.add(8)));
         let ev = _mm512_set_epi64(14, 12, 10, 8, 6, 4, 2, 0);
         let od = _mm512_set_epi64(15, 13, 11, 9, 7, 5, 3, 1);
         (
             F64x8(_mm512_permutex2var_pd(lo, ev, hi)),
             F64x8(_mm512_permutex2var_pd(lo, od, hi)),
+        )
+    }
+}
+
+vector!(
+    F32x8,
+    __m256,
+    f32,
+    8,
+    _mm256_add_ps,
+    _mm256_sub_ps,
+    _mm256_mul_ps,
+    _mm256_div_ps,
+    _mm256_fmadd_ps,
+    _mm256_set1_ps,
+    _mm256_loadu_ps,
+    _mm256_storeu_ps,
+    _mm256_stream_ps
+);
+vector!(
+    F64x4,
+    __m256d,
+    f64,
+    4,
+    _mm256_add_pd,
+    _mm256_sub_pd,
+    _mm256_mul_pd,
+    _mm256_div_pd,
+    _mm256_fmadd_pd,
+    _mm256_set1_pd,
+    _mm256_loadu_pd,
+    _mm256_storeu_pd,
+    _mm256_stream_pd
+);
+
+impl F32x8 {
+    /// [`Vector::load_pairs`].
+    ///
+    /// # Safety
+    /// As [`Vector::load_pairs`].
+    #[inline(always)]
+    unsafe fn pairs(p: *const f32) -> (Self, Self) {
+        // per 128-bit half: x0 x1 x4 x5 | x2 x3 x6 x7, then the middle quarters swapped
+        let (lo, hi) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
+        let ev = _mm256_shuffle_ps::<0b10_00_10_00>(lo, hi);
+        let od = _mm256_shuffle_ps::<0b11_01_11_01>(lo, hi);
+        let order = |v: __m256| {
+            _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(v)))
+        };
+        (F32x8(order(ev)), F32x8(order(od)))
+    }
+}
+
+impl F64x4 {
+    /// [`Vector::load_pairs`].
+    ///
+    /// # Safety
+    /// As [`Vector::load_pairs`].
+    #[inline(always)]
+    unsafe fn pairs(p: *const f64) -> (Self, Self) {
+        // x0 x2 | x1 x3 (and the y), then the middle quarters swapped
+        let (lo, hi) = (_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4)));
+        (
+            F64x4(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpacklo_pd(
+                lo, hi,
+            ))),
+            F64x4(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpackhi_pd(
+                lo, hi,
+            ))),
         )
     }
 }

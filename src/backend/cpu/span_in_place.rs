@@ -7,6 +7,12 @@
 //! two-buffer loop's overlapping last vector would read values already written), so
 //! the tail goes through a block copy. Same collision as the two-buffer kernel
 //! ([`super::stream_collide`]): same bits.
+//!
+//! AVX-512 and AVX2 run explicit vectors ([`super::stream_collide::simd`]); the block
+//! copy is for the baseline only. Through blocks, AVX2 made a library `memcpy` call
+//! per plane and block (variable length) and ran the in-place step at half the
+//! two-buffer step's rate: 216 against 416 MLUPs (f32, 1 thread, 1500 x 500); with
+//! vectors it runs 600-800 (Zen 5, `CAPFLOW_ISA=avx2`, 2026-12-21).
 
 use super::stream_collide::{
     isa_kernel, span_plain, unit_omega, Collision, Isa, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
@@ -164,6 +170,19 @@ unsafe fn in_place_avx512_f64<const MODE: u8>(a: &InPlaceSpan<f64>) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+unsafe fn in_place_avx2_f32<const MODE: u8>(a: &InPlaceSpan<f32>) {
+    vectors::<f32, super::stream_collide::simd::F32x8, MODE>(a)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn in_place_avx2_f64<const MODE: u8>(a: &InPlaceSpan<f64>) {
+    vectors::<f64, super::stream_collide::simd::F64x4, MODE>(a)
+}
+
+/// Any other precision with AVX2: the blocks, compiled for it.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn in_place_avx2<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
     blocks::<R, MODE>(a)
 }
@@ -181,6 +200,76 @@ pub(crate) fn in_place_fn<R: Real>(isa: Isa, mode: u8) -> InPlaceFn<R> {
         in_place_avx512_f32,
         in_place_avx512_f64,
         in_place_avx2,
-        in_place_generic
+        in_place_generic;
+        avx2: in_place_avx2_f32,
+        in_place_avx2_f64
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::cpu::stream_collide::{
+        isas, test_cell, test_spans, test_state, TEST_MODES,
+    };
+
+    /// Every in-place span kernel (instruction set, forcing mode, omega = 1 or not),
+    /// on spans of every length and alignment, writes exactly the bits of
+    /// `collide_cell` node by node, output `o` where input `OPP[o]` was read, and
+    /// nothing outside the span. The reads are the streamed form's (each node its own
+    /// nine planes), so that the expected value of every node is known up front.
+    fn kernels_equal_the_cell<R: Real>() {
+        let (nx, stride, orig, force) = test_state::<R>(11);
+        let nodes = force.len() / 2;
+        let rd: [usize; Q] = std::array::from_fn(|i| OPP[i] * stride);
+        let mut buf = orig.clone();
+        for isa in isas() {
+            for (mode, body, tau) in TEST_MODES {
+                let cp = Collision::<R>::new(tau, body);
+                let kernel = in_place_fn::<R>(isa, mode);
+                for (start, len) in test_spans(nx) {
+                    buf.copy_from_slice(&orig);
+                    let a = InPlaceSpan {
+                        buf: buf.as_mut_ptr(),
+                        buf_len: buf.len(),
+                        start,
+                        len,
+                        rd,
+                        cp: &cp,
+                        force: &force,
+                    };
+                    // SAFETY: every node reads and writes its own nine planes
+                    unsafe { kernel(&a) };
+                    for n in 0..nodes {
+                        let g: [R; Q] = std::array::from_fn(|i| orig[OPP[i] * stride + n]);
+                        let want = if (start..start + len).contains(&n) {
+                            test_cell(mode, &cp, &g, &force, n)
+                        } else {
+                            // untouched: plane o still holds input o
+                            std::array::from_fn(|o| orig[o * stride + n])
+                        };
+                        for o in 0..Q {
+                            let got = buf[o * stride + n];
+                            assert!(
+                                got.to_f64().to_bits() == want[o].to_f64().to_bits(),
+                                "{isa:?} mode {mode} tau {tau} span {start}+{len} node {n} \
+                                 direction {o}: {got:?} vs {:?}",
+                                want[o]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn in_place_kernels_give_the_bits_of_the_cell_f32() {
+        kernels_equal_the_cell::<f32>();
+    }
+
+    #[test]
+    fn in_place_kernels_give_the_bits_of_the_cell_f64() {
+        kernels_equal_the_cell::<f64>();
+    }
 }

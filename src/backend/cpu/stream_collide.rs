@@ -631,9 +631,11 @@ pub(crate) type SpanFn<R> = unsafe fn(&SpanArgs<R>);
 /// The kernel of type `$ty<R>` for instruction set `$isa` and forcing mode `$mode`
 /// among the instantiations of one bulk kernel: AVX-512 per precision
 /// (`$f32_512::<MODE>`, `$f64_512::<MODE>`), AVX2 and baseline generic over `R`
-/// (`$avx2::<R, MODE>`, `$generic::<R, MODE>`).
+/// (`$avx2::<R, MODE>`, `$generic::<R, MODE>`), AVX2 per precision where given
+/// (`; avx2: $f32_2, $f64_2`, then `$avx2` serves any other `R`).
 macro_rules! isa_kernel {
-    ($ty:ident, $isa:expr, $mode:expr, $f32_512:ident, $f64_512:ident, $avx2:ident, $generic:ident) => {{
+    ($ty:ident, $isa:expr, $mode:expr, $f32_512:ident, $f64_512:ident, $avx2:ident,
+     $generic:ident $(; avx2: $f32_2:ident, $f64_2:ident)?) => {{
         macro_rules! pick {
             ($f:ident, $r:ty) => {
                 match $mode {
@@ -651,6 +653,10 @@ macro_rules! isa_kernel {
             let k: Option<*const ()> = match $isa {
                 Isa::Avx512 if f32_ => Some(pick!($f32_512, f32) as *const ()),
                 Isa::Avx512 if f64_ => Some(pick!($f64_512, f64) as *const ()),
+                $(
+                    Isa::Avx2 if f32_ => Some(pick!($f32_2, f32) as *const ()),
+                    Isa::Avx2 if f64_ => Some(pick!($f64_2, f64) as *const ()),
+                )?
                 _ => None,
             };
             if let Some(p) = k {
@@ -731,64 +737,106 @@ pub fn stream_collide<R: Real>(
     }
 }
 
+/// The instruction sets this machine can run (for tests that go through each).
+#[cfg(test)]
+pub(crate) fn isas() -> Vec<Isa> {
+    let mut v = vec![Isa::Generic];
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            v.push(Isa::Avx2);
+        }
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl") {
+            v.push(Isa::Avx512);
+        }
+    }
+    v
+}
+
+/// The forcing modes, body forces and relaxation times the kernel tests go through
+/// (tau = 1: the omega = 1 collision).
+#[cfg(test)]
+pub(crate) const TEST_MODES: [(u8, [f64; 2], f64); 6] = [
+    (MODE_NONE, [0.0, 0.0], 0.7),
+    (MODE_UNIFORM, [2e-4, -1e-4], 0.7),
+    (MODE_FIELD, [2e-4, -1e-4], 0.7),
+    (MODE_NONE, [0.0, 0.0], 1.0),
+    (MODE_UNIFORM, [2e-4, -1e-4], 1.0),
+    (MODE_FIELD, [2e-4, -1e-4], 1.0),
+];
+
+/// The spans `(first node, length)` of row 2 of an `nx`-wide lattice the kernel tests
+/// step: every alignment with short lengths, and long ones.
+#[cfg(test)]
+pub(crate) fn test_spans(nx: usize) -> Vec<(usize, usize)> {
+    (1..nx - 1)
+        .flat_map(|x0| (1..nx - x0).map(move |l| (x0, l)))
+        .filter(|(x0, l)| x0 * 7 + l * 3 < 60 || *l > 30)
+        .map(|(x0, l)| (x0 + 2 * nx, l))
+        .collect()
+}
+
+/// What `collide_cell` makes of populations `g` of node `n` in forcing `mode`, the
+/// per-node force `force[2 n + c]` added to the body force in `MODE_FIELD` (the
+/// kernel tests' expectation).
+#[cfg(test)]
+pub(crate) fn test_cell<R: Real>(
+    mode: u8,
+    cp: &Collision<R>,
+    g: &[R; Q],
+    force: &[R],
+    n: usize,
+) -> [R; Q] {
+    match mode {
+        MODE_NONE => collide_cell::<R, MODE_NONE>(g, cp, [R::from_f64(0.0); 2]),
+        MODE_UNIFORM => collide_cell::<R, MODE_UNIFORM>(g, cp, cp.body),
+        _ => collide_cell::<R, MODE_FIELD>(
+            g,
+            cp,
+            [cp.body[0] + force[2 * n], cp.body[1] + force[2 * n + 1]],
+        ),
+    }
+}
+
+/// The kernel tests' lattice: 45 x 6 nodes, its plane stride, random shifted
+/// populations (`Q` planes) and a random per-node force, from `seed`.
+#[cfg(test)]
+pub(crate) fn test_state<R: Real>(seed: u64) -> (usize, usize, Vec<R>, Vec<R>) {
+    use rand::{Rng, SeedableRng};
+    let (nx, ny): (usize, usize) = (45, 6);
+    let nodes = nx * ny;
+    let stride = nodes.div_ceil(16) * 16;
+    let mut r = rand::rngs::StdRng::seed_from_u64(seed);
+    let pops = (0..Q * stride)
+        .map(|_| R::from_f64(r.gen_range(-0.02..0.02)))
+        .collect();
+    let force = (0..2 * nodes)
+        .map(|_| R::from_f64(r.gen_range(-1e-3..1e-3)))
+        .collect();
+    (nx, stride, pops, force)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
-
-    /// The instruction sets this machine can run.
-    fn isas() -> Vec<Isa> {
-        let mut v = vec![Isa::Generic];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                v.push(Isa::Avx2);
-            }
-            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
-            {
-                v.push(Isa::Avx512);
-            }
-        }
-        v
-    }
 
     /// Every span kernel (instruction set, forcing mode, plain and streaming stores)
     /// writes, on spans of every length and alignment, exactly the bits of
     /// `collide_cell` node by node, and nothing outside the span.
     fn kernels_equal_the_cell<R: Real>() {
-        let (nx, ny): (usize, usize) = (45, 6);
-        let nodes = nx * ny;
-        let stride = nodes.div_ceil(16) * 16;
-        let mut r = rand::rngs::StdRng::seed_from_u64(7);
-        let src: Vec<R> = (0..Q * stride)
-            .map(|_| R::from_f64(r.gen_range(-0.02..0.02)))
-            .collect();
-        let force: Vec<R> = (0..2 * nodes)
-            .map(|_| R::from_f64(r.gen_range(-1e-3..1e-3)))
-            .collect();
+        let (nx, stride, src, force) = test_state::<R>(7);
+        let nodes = force.len() / 2;
         let off = offsets(nx);
         let sentinel = R::from_f64(1234.5);
         // a destination starting on a 64-byte boundary (streaming stores need it)
         let mut raw = vec![sentinel; Q * stride + 64];
         let a0 = raw.as_ptr().align_offset(64);
         for isa in isas() {
-            // tau = 1: the omega = 1 collision
-            for (mode, body, tau) in [
-                (MODE_NONE, [0.0, 0.0], 0.7),
-                (MODE_UNIFORM, [2e-4, -1e-4], 0.7),
-                (MODE_FIELD, [2e-4, -1e-4], 0.7),
-                (MODE_NONE, [0.0, 0.0], 1.0),
-                (MODE_UNIFORM, [2e-4, -1e-4], 1.0),
-                (MODE_FIELD, [2e-4, -1e-4], 1.0),
-            ] {
+            for (mode, body, tau) in TEST_MODES {
                 let cp = Collision::<R>::new(tau, body);
                 let kernel = span_fn::<R>(isa, mode);
                 for nt in [false, true] {
-                    for (start, len) in (1..nx - 1)
-                        .flat_map(|x0| (1..nx - x0).map(move |l| (x0, l)))
-                        .filter(|(x0, l)| x0 * 7 + l * 3 < 60 || *l > 30)
-                    {
-                        let start = start + 2 * nx;
+                    for (start, len) in test_spans(nx) {
                         let dst = &mut raw[a0..a0 + Q * stride];
                         dst.fill(sentinel);
                         let a = SpanArgs {
@@ -809,16 +857,7 @@ mod tests {
                                 let g = std::array::from_fn(|i| {
                                     src[(i * stride + n).wrapping_sub(off[i])]
                                 });
-                                let f = match mode {
-                                    MODE_NONE => [R::from_f64(0.0); 2],
-                                    MODE_UNIFORM => cp.body,
-                                    _ => [cp.body[0] + force[2 * n], cp.body[1] + force[2 * n + 1]],
-                                };
-                                match mode {
-                                    MODE_NONE => collide_cell::<R, MODE_NONE>(&g, &cp, f),
-                                    MODE_UNIFORM => collide_cell::<R, MODE_UNIFORM>(&g, &cp, f),
-                                    _ => collide_cell::<R, MODE_FIELD>(&g, &cp, f),
-                                }
+                                test_cell(mode, &cp, &g, &force, n)
                             } else {
                                 [sentinel; Q]
                             };
