@@ -232,7 +232,7 @@ pub fn gather_values(
         return unsafe { gather_avx512(stencils, entry, values, present, first, out) };
     }
     let _ = isa;
-    gather_any(stencils, entry, values, present, first, out)
+    gather_any(stencils, entry, values, present, first, out, false)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -245,7 +245,7 @@ unsafe fn gather_avx512(
     first: usize,
     out: &mut [Probe],
 ) {
-    gather_any(stencils, entry, values, present, first, out)
+    gather_any(stencils, entry, values, present, first, out, true)
 }
 
 /// Points summed side by side where they all have [`BLOCK_ENTRIES`] entries (whole
@@ -265,6 +265,67 @@ fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes) {
     }
 }
 
+/// The sums of [`BLOCK`] whole stencils whose entries start at `base`: the entries
+/// in order, each point's sum on its own, a multiply then an add per value (as
+/// [`add_weighted`]); one AVX-512 vector per node's values where the CPU has it
+/// (`wide`: one multiply and one add per entry, no bounds check but the slot's).
+#[inline(always)]
+fn block_sums(
+    weight: &[f64],
+    entry: &[u32],
+    values: &[Lanes],
+    base: [usize; BLOCK],
+    wide: bool,
+) -> [Lanes; BLOCK] {
+    for b in base {
+        assert!(b + BLOCK_ENTRIES <= weight.len() && b + BLOCK_ENTRIES <= entry.len());
+    }
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` only where `Isa::detect` found AVX-512; every entry index is
+        // in bounds (above)
+        return unsafe { block_sums_avx512(weight, entry, values, base) };
+    }
+    let _ = wide;
+    let mut acc = [[0.0f64; 8]; BLOCK];
+    for e in 0..BLOCK_ENTRIES {
+        for j in 0..BLOCK {
+            let w = weight[base[j] + e];
+            add_weighted(&mut acc[j], w, &values[entry[base[j] + e] as usize]);
+        }
+    }
+    acc
+}
+
+/// [`block_sums`] with AVX-512 (the same bits: lane-wise multiply, then add).
+///
+/// # Safety
+/// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`; the CPU has AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn block_sums_avx512(
+    weight: &[f64],
+    entry: &[u32],
+    values: &[Lanes],
+    base: [usize; BLOCK],
+) -> [Lanes; BLOCK] {
+    use std::arch::x86_64::*;
+    let mut acc = [_mm512_setzero_pd(); BLOCK];
+    for e in 0..BLOCK_ENTRIES {
+        for j in 0..BLOCK {
+            let i = base[j] + e;
+            let q: &Lanes = &values[*entry.get_unchecked(i) as usize];
+            let w = _mm512_set1_pd(*weight.get_unchecked(i));
+            acc[j] = _mm512_add_pd(acc[j], _mm512_mul_pd(w, _mm512_loadu_pd(q.as_ptr())));
+        }
+    }
+    acc.map(|a| {
+        let mut o = [0.0; 8];
+        _mm512_storeu_pd(o.as_mut_ptr(), a);
+        o
+    })
+}
+
 #[inline(always)]
 fn probe_of(acc: &Lanes) -> Probe {
     Probe {
@@ -274,6 +335,7 @@ fn probe_of(acc: &Lanes) -> Probe {
     }
 }
 
+/// [`gather_values`] (`wide`: the instruction set is AVX-512).
 #[inline(always)]
 fn gather_any(
     stencils: &Stencils,
@@ -282,6 +344,7 @@ fn gather_any(
     present: Option<&[bool]>,
     first: usize,
     out: &mut [Probe],
+    wide: bool,
 ) {
     let start = &stencils.start;
     let len = |p: usize| (start[p + 1] - start[p]) as usize;
@@ -293,13 +356,7 @@ fn gather_any(
             && (p..p + BLOCK).all(|q| len(q) == BLOCK_ENTRIES)
         {
             let base: [usize; BLOCK] = std::array::from_fn(|j| start[p + j] as usize);
-            let mut acc = [[0.0f64; 8]; BLOCK];
-            for e in 0..BLOCK_ENTRIES {
-                for j in 0..BLOCK {
-                    let w = stencils.weight[base[j] + e];
-                    add_weighted(&mut acc[j], w, &values[entry[base[j] + e] as usize]);
-                }
-            }
+            let acc = block_sums(&stencils.weight, entry, values, base, wide);
             for j in 0..BLOCK {
                 out[k + j] = probe_of(&acc[j]);
             }
@@ -352,36 +409,48 @@ mod tests {
     }
 
     /// The deduplicating path gives the same bits as evaluating every entry alone
-    /// (`interpolate` with a fresh map per point), with overlapping stencils.
+    /// (`interpolate` with a fresh map per point), with overlapping stencils: 3 x 3
+    /// (point by point) and 4 x 4 (whole stencils, summed four points at a time).
     #[test]
     fn dedup_matches_per_entry_evaluation_bit_for_bit() {
         let d = sheared_channel(24, 16, 7, 5);
-        let mut b = CpuBackend::<f64>::new(&d, 1);
-        b.step(3);
-        // 30 points whose 3x3 stencils overlap, one touching the wall row.
-        let mut st = Stencils {
-            start: vec![0],
-            ..Default::default()
-        };
-        for p in 0..30u32 {
-            for k in 0..9u32 {
-                st.node.push((p % 5) + 3 + (k % 3) + 24 * (p / 5 + k / 3));
-                st.weight.push(0.1 + 0.01 * (p + k) as f64);
-            }
-            st.start.push(st.node.len() as u32);
-        }
-        let got = b.interpolate(&st);
-        for p in 0..st.len() {
-            let one = Stencils {
-                start: vec![0, 9],
-                node: st.node[9 * p..9 * p + 9].to_vec(),
-                weight: st.weight[9 * p..9 * p + 9].to_vec(),
+        for f32_ in [false, true] {
+            let mut b: Box<dyn Backend> = if f32_ {
+                Box::new(CpuBackend::<f32>::new(&d, 1))
+            } else {
+                Box::new(CpuBackend::<f64>::new(&d, 1))
             };
-            let want = b.interpolate(&one)[0];
-            assert_eq!(got[p], want, "point {p}");
+            b.step(3);
+            for side in [3u32, 4] {
+                let k = (side * side) as usize;
+                // 30 points whose stencils overlap, the last of the 3 x 3 touching the
+                // wall row.
+                let mut st = Stencils {
+                    start: vec![0],
+                    ..Default::default()
+                };
+                for p in 0..30u32 {
+                    for e in 0..side * side {
+                        st.node
+                            .push((p % 5) + 3 + (e % side) + 24 * (p / 5 + e / side));
+                        st.weight.push(0.1 + 0.01 * (p + e) as f64);
+                    }
+                    st.start.push(st.node.len() as u32);
+                }
+                let got = b.interpolate(&st);
+                for p in 0..st.len() {
+                    let one = Stencils {
+                        start: vec![0, k as u32],
+                        node: st.node[k * p..k * (p + 1)].to_vec(),
+                        weight: st.weight[k * p..k * (p + 1)].to_vec(),
+                    };
+                    let want = b.interpolate(&one)[0];
+                    assert_eq!(got[p], want, "f32 {f32_}, {side} x {side}, point {p}");
+                }
+                // and a second call with the same scratch gives the same again
+                assert_eq!(b.interpolate(&st), got);
+            }
         }
-        // and a second call with the same scratch gives the same again
-        assert_eq!(b.interpolate(&st), got);
     }
 
     /// The numbering lists every stencil node once, in lattice order, and maps each
