@@ -8,11 +8,60 @@ use super::stream_collide::offsets;
 use crate::lattice::{Real, OPP, Q};
 
 /// A run of nodes of one row the bulk kernel steps: storage span, per-direction pull
-/// offsets in storage, and the lattice row (for its force flag).
+/// offsets in storage, the lattice row (for its force extent) and the lattice x of
+/// its first node.
 pub(super) struct Run {
     pub(super) span: Span,
     pub(super) off: [usize; Q],
     pub(super) row: usize,
+    pub(super) x: usize,
+}
+
+/// The lattice x range `lo..hi` of one row's non-zero marker force (empty: none).
+/// Only these nodes of a row take the field kernel: a row of the 1500-wide
+/// expansion crossed by three capsules holds force on about a fifth of its nodes,
+/// and the rest need not read the field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Extent {
+    pub(super) lo: u32,
+    pub(super) hi: u32,
+}
+
+impl Extent {
+    /// No force in the row.
+    pub(super) const NONE: Extent = Extent {
+        lo: u32::MAX,
+        hi: 0,
+    };
+
+    /// Whether the row holds force.
+    pub(super) fn any(self) -> bool {
+        self.lo < self.hi
+    }
+
+    /// Widened to hold node `x`.
+    pub(super) fn add(&mut self, x: u32) {
+        self.lo = self.lo.min(x);
+        self.hi = self.hi.max(x + 1);
+    }
+}
+
+impl Run {
+    /// The run's non-empty pieces before, within and after its row's force extent
+    /// among `rows` (`None`: no force field), each with whether it is within.
+    pub(super) fn pieces(&self, rows: Option<&[Extent]>) -> impl Iterator<Item = (Span, bool)> {
+        let e = rows.map_or(Extent::NONE, |r| r[self.row]);
+        let (a, b) = (self.x, self.x + self.span.len);
+        let lo = (e.lo as usize).clamp(a, b);
+        let hi = (e.hi as usize).clamp(lo, b);
+        let at = |x0: usize, x1: usize| Span {
+            start: self.span.start + (x0 - a),
+            len: x1 - x0,
+        };
+        [(at(a, lo), false), (at(lo, hi), true), (at(hi, b), false)]
+            .into_iter()
+            .filter(|(s, _)| s.len > 0)
+    }
 }
 
 /// One row band of a step's work: its bulk spans, then its wall spans, as runs, and
@@ -79,6 +128,7 @@ pub(super) fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> 
                 _ => lay.pull_offset(start, i),
             }),
             row: start / nx,
+            x: start % nx,
         }
     };
     plan.partition(parts)

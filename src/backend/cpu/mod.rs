@@ -77,7 +77,7 @@ use crate::lattice::{Real, Q};
 use boundary::Forcing;
 pub use buffers::NT_THRESHOLD_BYTES;
 use buffers::{padded_stride, scatter, want_nontemporal, AlignedBuf, BUFFER_SKEW};
-use chunks::{chunks_of, Chunk, SIDE_CHUNKS_PER_THREAD};
+use chunks::{chunks_of, Chunk, Extent, SIDE_CHUNKS_PER_THREAD};
 use fields::{Stored, View};
 use inplace::{Form, InPlace};
 use layout::Layout;
@@ -188,8 +188,9 @@ pub struct CpuBackend<R: Real> {
     /// Marker force field `force[2 s(n) + c]` (storage order), allocated on the first
     /// spread.
     force: Option<Vec<R>>,
-    /// Rows that hold a non-zero marker force (their spans use the field kernel).
-    force_rows: Vec<bool>,
+    /// Per row, the extent of its non-zero marker force (the nodes the field kernel
+    /// steps).
+    force_rows: Vec<Extent>,
     /// The slots the last spread into `force` touched (the next one clears them).
     prev_spread: Vec<u32>,
     /// The second marker force field of the overlapped step, which spreads the new
@@ -312,7 +313,7 @@ impl<R: Real> CpuBackend<R> {
             conv: [conv.clone(), conv],
             cur: 0,
             force: None,
-            force_rows: vec![false; domain.ny],
+            force_rows: vec![Extent::NONE; domain.ny],
             prev_spread: Vec::new(),
             spare_force: None,
             node_map: Default::default(),
@@ -474,21 +475,21 @@ impl<R: Real> CpuBackend<R> {
 
     /// The storage slot of every entry of `stencils` (the force field is in storage
     /// order), worked out row by row: a stencil's entries come in rows, so one
-    /// division per row, not per entry. `rows` is set to the lattice rows they lie in.
-    fn spread_slots_of(&self, stencils: &Stencils, rows: &mut [bool]) -> Vec<u32> {
+    /// division per row, not per entry. `rows` is set to each row's extent of them.
+    fn spread_slots_of(&self, stencils: &Stencils, rows: &mut [Extent]) -> Vec<u32> {
         let (lay, nx) = (&self.layout, self.plan.nx);
-        rows.iter_mut().for_each(|r| *r = false);
-        let mut row = (usize::MAX, 0);
+        rows.iter_mut().for_each(|r| *r = Extent::NONE);
+        let mut row = (usize::MAX, 0, 0);
         stencils
             .node
             .iter()
             .map(|&n| {
                 let n = n as usize;
                 if n.wrapping_sub(row.0) >= nx {
-                    // (row start, lattice minus storage index along the row)
-                    row = (n - n % nx, n - lay.at(n));
-                    rows[n / nx] = true;
+                    // (row start, lattice minus storage index along the row, row)
+                    row = (n - n % nx, n - lay.at(n), n / nx);
                 }
+                rows[row.2].add((n - row.0) as u32);
                 (n - row.1) as u32
             })
             .collect()
@@ -741,6 +742,64 @@ mod tests {
         assert_eq!(b.fields(), before, "load_state must drop the cache");
     }
 
+    /// One stencil of weight 1/4 at the nodes `c`, `c + 1` and the two above them (an
+    /// `nx`-wide lattice).
+    fn square(c: usize, nx: usize) -> Stencils {
+        Stencils {
+            start: vec![0, 4],
+            node: [c, c + 1, c + nx, c + nx + 1].map(|n| n as u32).to_vec(),
+            weight: vec![0.25; 4],
+        }
+    }
+
+    /// Only the nodes within a row's force extent take the field kernel, and that
+    /// gives the bits of stepping the whole row with it: a force patch against the
+    /// same patch plus a zero force at the row's far end (which widens the extent to
+    /// the whole row), in place and on two buffers, one and two threads.
+    #[test]
+    fn force_extent_gives_the_whole_row_bits() {
+        let res = crate::scene::default_scene(&crate::scene::Overrides {
+            l: Some(40),
+            ..Default::default()
+        })
+        .unwrap();
+        let d = &res.domain;
+        let y = d.ny / 2;
+        let c = y * d.nx + d.nx / 3;
+        let patch = square(c, d.nx);
+        let mut wide = patch.clone();
+        for x in [2, d.nx - 3] {
+            for row in [y, y + 1] {
+                wide.node.push((row * d.nx + x) as u32);
+                wide.weight.push(0.5);
+            }
+            wide.start.push(wide.node.len() as u32);
+        }
+        let f = [1e-4, -2e-5];
+        for (in_place, threads) in [(true, 1), (true, 2), (false, 1), (false, 2)] {
+            let make =
+                || CpuBackend::<f32>::with_storage(d, threads, Layout::new(d, true), in_place);
+            let (mut a, mut b) = (make(), make());
+            for k in [&mut a, &mut b] {
+                k.step(200);
+            }
+            a.set_marker_forces(&patch, &[f]);
+            b.set_marker_forces(&wide, &[f, [0.0; 2], [0.0; 2]]);
+            assert!(a.force_rows[y].hi - a.force_rows[y].lo == 2);
+            assert!(b.force_rows[y].hi - b.force_rows[y].lo > d.nx as u32 / 2);
+            for k in [&mut a, &mut b] {
+                k.step(20);
+            }
+            let (sa, sb) = (a.save_state(), b.save_state());
+            for (n, (x, w)) in sa.g.iter().zip(&sb.g).enumerate() {
+                assert!(
+                    x.to_bits() == w.to_bits(),
+                    "in place {in_place}, {threads} threads: saved population {n}: {x} vs {w}"
+                );
+            }
+        }
+    }
+
     /// The compact layout gives the whole-row layout's bits: populations, fields,
     /// interpolation and the convective outlet's history, with a marker force field
     /// in rows that start and end in solid.
@@ -763,16 +822,7 @@ mod tests {
         ];
         // a small force patch in the channel, whose rows end in solid
         let c = (d.ny / 2) * d.nx + d.nx / 6;
-        let st = Stencils {
-            start: vec![0, 4],
-            node: vec![
-                c as u32,
-                c as u32 + 1,
-                (c + d.nx) as u32,
-                (c + d.nx + 1) as u32,
-            ],
-            weight: vec![0.25; 4],
-        };
+        let st = square(c, d.nx);
         let probe = Stencils {
             start: vec![0, 3],
             node: vec![c as u32, (c + 2) as u32, (d.nx * (d.ny - 1) - 1) as u32],

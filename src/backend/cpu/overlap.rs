@@ -14,6 +14,7 @@
 //!
 //! [`Backend::coupled_step_overlapped`]: crate::backend::Backend::coupled_step_overlapped
 
+use super::chunks::Extent;
 use super::interpolate::{self, NodeMap};
 use super::reading::{reads_open, rows_of};
 use super::step::{Gate, SideView, GO, STOP, WAIT};
@@ -23,11 +24,11 @@ use crate::lattice::Real;
 use std::sync::atomic::{AtomicU8, Ordering::Release};
 use std::sync::{Arc, Mutex};
 
-/// A marker force field with the rows that hold a non-zero force and the slots its
+/// A marker force field with each row's extent of non-zero force and the slots its
 /// last spread touched (as the backend's own).
 pub(super) struct SpareField<R> {
     field: Vec<R>,
-    rows: Vec<bool>,
+    rows: Vec<Extent>,
     prev: Vec<u32>,
 }
 
@@ -78,7 +79,7 @@ impl<R: Real> CpuBackend<R> {
         self.force.get_or_insert_with(|| vec![zero; 2 * stored]);
         let mut spare = self.spare_force.take().unwrap_or_else(|| SpareField {
             field: vec![zero; 2 * stored],
-            rows: vec![false; ny],
+            rows: vec![Extent::NONE; ny],
             prev: Vec::new(),
         });
         let slots = self.spread_slots_of(spread, &mut spare.rows);
@@ -92,7 +93,7 @@ impl<R: Real> CpuBackend<R> {
             let touched = c
                 .rows
                 .clone()
-                .any(|y| prep.rows[y] || spare.rows[y] || self.force_rows[y]);
+                .any(|y| prep.rows[y] || spare.rows[y].any() || self.force_rows[y].any());
             if all || touched {
                 gated.push(k);
             } else {

@@ -2,7 +2,7 @@
 //! or in place ([`super::inplace`]), with an optional side job on one thread.
 
 use super::boundary::{self, boundary_raw, Forcing};
-use super::chunks::{Chunk, Run};
+use super::chunks::{Chunk, Extent};
 use super::inplace::{Form, Staged};
 use super::plan::BNode;
 use super::reading::Reading;
@@ -21,12 +21,12 @@ pub(super) const GO: u8 = 1;
 /// [`Gate::state`]: the step is called off (the threads stop taking chunks).
 pub(super) const STOP: u8 = 2;
 
-/// The marker force the chunks of a step read: the field (empty: none), the rows
-/// that hold a non-zero force in it, and the boundary pass's view of it.
+/// The marker force the chunks of a step read: the field (empty: none), each row's
+/// extent of non-zero force in it, and the boundary pass's view of it.
 #[derive(Clone, Copy)]
 struct FieldView<'a, R> {
     force: &'a [R],
-    rows: &'a [bool],
+    rows: &'a [Extent],
     forcing: Forcing<'a, R>,
 }
 
@@ -59,7 +59,8 @@ pub(super) type SideJob<'a, R> = dyn Fn(&SideView<R>) + Sync + 'a;
 /// chunks go in `order`, whose first `free` touch neither the marker force nor the
 /// nodes the side job reads; the others wait until `state` is [`GO`] and then read
 /// the marker force `field` (`field_len` values, written by the side job before it
-/// sets [`GO`]) with non-zero rows `rows`; at [`STOP`] the threads stop taking chunks.
+/// sets [`GO`]) with per-row extents `rows`; at [`STOP`] the threads stop taking
+/// chunks.
 pub(super) struct Gate<'a, R> {
     /// The in-place scratch of the open rules' inner reads for the side job's
     /// [`SideView::reading`] ([`CpuBackend::gathered`]; empty if it reads no open edge).
@@ -69,7 +70,7 @@ pub(super) struct Gate<'a, R> {
     pub(super) state: &'a AtomicU8,
     pub(super) field: SendPtr<R>,
     pub(super) field_len: usize,
-    pub(super) rows: &'a [bool],
+    pub(super) rows: &'a [Extent],
 }
 
 /// The boundary nodes of `part` in an in-place step: plan index `g` read through
@@ -176,36 +177,37 @@ impl<R: Real> CpuBackend<R> {
             let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
             let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
             let dst = bufs[1 - from].0;
-            for Run { span, off, row } in &part.runs {
-                let field = has_field && rows[*row];
-                if let Some(k) = trt {
-                    let a = TrtSpan {
+            for run in &part.runs {
+                for (span, field) in run.pieces(has_field.then_some(rows)) {
+                    if let Some(k) = trt {
+                        let a = TrtSpan {
+                            src,
+                            dst,
+                            stride,
+                            off: run.off,
+                            span,
+                            force,
+                        };
+                        // SAFETY: as for the BGK spans below
+                        unsafe { (if field { k.field } else { k.base })(&a, &k.t) };
+                        continue;
+                    }
+                    let a = SpanArgs {
                         src,
                         dst,
                         stride,
-                        off: *off,
-                        span: *span,
+                        off: run.off,
+                        span,
+                        cp,
                         force,
+                        nt,
                     };
-                    // SAFETY: as for the BGK spans below
-                    unsafe { (if field { k.field } else { k.base })(&a, &k.t) };
-                    continue;
-                }
-                let a = SpanArgs {
-                    src,
-                    dst,
-                    stride,
-                    off: *off,
-                    span: *span,
-                    cp,
-                    force,
-                    nt,
-                };
-                unsafe {
-                    if field {
-                        kf(&a)
-                    } else {
-                        kb(&a)
+                    unsafe {
+                        if field {
+                            kf(&a)
+                        } else {
+                            kb(&a)
+                        }
                     }
                 }
             }
@@ -242,25 +244,27 @@ impl<R: Real> CpuBackend<R> {
             // conv slots; steps are ordered as for `run_chunk`.
             let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
             let buf = bufs[0].0;
-            for Run { span, off, row } in &part.runs {
+            for run in &part.runs {
                 let rd: [usize; Q] = match form {
-                    Form::Post => std::array::from_fn(|i| (i * stride).wrapping_sub(off[i])),
+                    Form::Post => std::array::from_fn(|i| (i * stride).wrapping_sub(run.off[i])),
                     Form::Streamed => std::array::from_fn(|i| OPP[i] * stride),
                 };
-                let a = InPlaceSpan {
-                    buf,
-                    buf_len: Q * stride,
-                    start: span.start,
-                    len: span.len,
-                    rd,
-                    cp,
-                    force,
-                };
-                unsafe {
-                    if has_field && rows[*row] {
-                        ipf(&a)
-                    } else {
-                        ipb(&a)
+                for (span, field) in run.pieces(has_field.then_some(rows)) {
+                    let a = InPlaceSpan {
+                        buf,
+                        buf_len: Q * stride,
+                        start: span.start,
+                        len: span.len,
+                        rd,
+                        cp,
+                        force,
+                    };
+                    unsafe {
+                        if field {
+                            ipf(&a)
+                        } else {
+                            ipb(&a)
+                        }
                     }
                 }
             }
