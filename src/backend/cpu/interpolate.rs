@@ -267,8 +267,9 @@ fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes) {
 
 /// The sums of [`BLOCK`] whole stencils whose entries start at `base`: the entries
 /// in order, each point's sum on its own, a multiply then an add per value (as
-/// [`add_weighted`]); one AVX-512 vector per node's values where the CPU has it
-/// (`wide`: one multiply and one add per entry, no bounds check but the slot's).
+/// [`add_weighted`]). With `wide` (the instruction set is AVX-512) a node's values
+/// are one vector: one multiply and one add per entry, no bounds check but the
+/// slot's.
 #[inline(always)]
 fn block_sums(
     weight: &[f64],

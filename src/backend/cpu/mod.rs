@@ -755,7 +755,7 @@ mod tests {
     /// Only the nodes within a row's force extent take the field kernel, and that
     /// gives the bits of stepping the whole row with it: a force patch against the
     /// same patch plus a zero force at the row's far end (which widens the extent to
-    /// the whole row), in place and on two buffers, one and two threads.
+    /// the whole row), BGK in place and on two buffers, one and two threads, and TRT.
     #[test]
     fn force_extent_gives_the_whole_row_bits() {
         let res = crate::scene::default_scene(&crate::scene::Overrides {
@@ -763,7 +763,14 @@ mod tests {
             ..Default::default()
         })
         .unwrap();
-        let d = &res.domain;
+        let mut trt = res.domain.clone();
+        trt.collision.kind = crate::lattice::CollisionKind::Trt;
+        for d in [&res.domain, &trt] {
+            force_extent_case(d);
+        }
+    }
+
+    fn force_extent_case(d: &Domain) {
         let y = d.ny / 2;
         let c = y * d.nx + d.nx / 3;
         let patch = square(c, d.nx);
@@ -791,10 +798,12 @@ mod tests {
                 k.step(20);
             }
             let (sa, sb) = (a.save_state(), b.save_state());
+            let kind = d.collision.kind;
             for (n, (x, w)) in sa.g.iter().zip(&sb.g).enumerate() {
                 assert!(
                     x.to_bits() == w.to_bits(),
-                    "in place {in_place}, {threads} threads: saved population {n}: {x} vs {w}"
+                    "{kind:?}, in place {in_place}, {threads} threads: saved population {n}: \
+                     {x} vs {w}"
                 );
             }
         }

@@ -10,9 +10,9 @@
 //!
 //! AVX-512 and AVX2 run explicit vectors ([`super::stream_collide::simd`]); the block
 //! copy is for the baseline only. Through blocks, AVX2 made a library `memcpy` call
-//! per plane and block (variable length) and ran the in-place step at half the
-//! two-buffer step's rate: 216 against 416 MLUPs (f32, 1 thread, 1500 x 500); with
-//! vectors it runs 600-800 (Zen 5, `CAPFLOW_ISA=avx2`, 2026-12-21).
+//! per plane and block (variable length) and ran the in-place step at a third to a
+//! half of the two-buffer step's rate; with vectors it runs at 1.4-1.9x that rate
+//! (Zen 5, `CAPFLOW_ISA=avx2`, BENCHMARKS.md 2026-12-21).
 
 use super::stream_collide::{
     isa_kernel, span_plain, unit_omega, Collision, Isa, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
