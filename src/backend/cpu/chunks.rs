@@ -18,9 +18,9 @@ pub(super) struct Run {
 }
 
 /// The lattice x range `lo..hi` of one row's non-zero marker force (empty: none).
-/// Only these nodes of a row take the field kernel: a row of the 1500-wide
-/// expansion crossed by three capsules holds force on about a fifth of its nodes,
-/// and the rest need not read the field.
+/// Only these nodes of a row take the field kernel: three capsules in the 1500 x 500
+/// expansion put force in 54 rows, and 13 150 of those rows' 81 000 nodes lie
+/// within the extents; the rest need not read the field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) struct Extent {
     pub(super) lo: u32,

@@ -742,6 +742,16 @@ mod tests {
         assert_eq!(b.fields(), before, "load_state must drop the cache");
     }
 
+    /// The built-in default scene's expansion at l = 40 (solid row ends, open edges).
+    fn expansion_l40() -> Domain {
+        crate::scene::default_scene(&crate::scene::Overrides {
+            l: Some(40),
+            ..Default::default()
+        })
+        .unwrap()
+        .domain
+    }
+
     /// One stencil of weight 1/4 at the nodes `c`, `c + 1` and the two above them (an
     /// `nx`-wide lattice).
     fn square(c: usize, nx: usize) -> Stencils {
@@ -758,14 +768,10 @@ mod tests {
     /// the whole row), BGK in place and on two buffers, one and two threads, and TRT.
     #[test]
     fn force_extent_gives_the_whole_row_bits() {
-        let res = crate::scene::default_scene(&crate::scene::Overrides {
-            l: Some(40),
-            ..Default::default()
-        })
-        .unwrap();
-        let mut trt = res.domain.clone();
+        let d = expansion_l40();
+        let mut trt = d.clone();
         trt.collision.kind = crate::lattice::CollisionKind::Trt;
-        for d in [&res.domain, &trt] {
+        for d in [&d, &trt] {
             force_extent_case(d);
         }
     }
@@ -814,12 +820,7 @@ mod tests {
     /// in rows that start and end in solid.
     #[test]
     fn compact_layout_gives_the_same_bits() {
-        let res = crate::scene::default_scene(&crate::scene::Overrides {
-            l: Some(40),
-            ..Default::default()
-        })
-        .unwrap();
-        let d = &res.domain;
+        let d = &expansion_l40();
         let (compact, whole) = (Layout::new(d, true), Layout::new(d, false));
         assert!(
             compact.nodes() < whole.nodes(),

@@ -209,7 +209,7 @@ pub(crate) fn in_place_fn<R: Real>(isa: Isa, mode: u8) -> InPlaceFn<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::backend::cpu::stream_collide::{
+    use crate::backend::cpu::stream_collide::test_support::{
         isas, test_cell, test_spans, test_state, TEST_MODES,
     };
 

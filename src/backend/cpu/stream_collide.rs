@@ -737,87 +737,92 @@ pub fn stream_collide<R: Real>(
     }
 }
 
-/// The instruction sets this machine can run (for tests that go through each).
+/// What the kernel tests of this module and of `span_in_place` share: the instruction
+/// sets, forcing modes, spans and random state they go through, and what
+/// `collide_cell` expects of each node.
 #[cfg(test)]
-pub(crate) fn isas() -> Vec<Isa> {
-    let mut v = vec![Isa::Generic];
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            v.push(Isa::Avx2);
+pub(crate) mod test_support {
+    use super::*;
+
+    /// The instruction sets this machine can run (for tests that go through each).
+    pub(crate) fn isas() -> Vec<Isa> {
+        let mut v = vec![Isa::Generic];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                v.push(Isa::Avx2);
+            }
+            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+            {
+                v.push(Isa::Avx512);
+            }
         }
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl") {
-            v.push(Isa::Avx512);
+        v
+    }
+
+    /// The forcing modes, body forces and relaxation times the kernel tests go through
+    /// (tau = 1: the omega = 1 collision).
+    pub(crate) const TEST_MODES: [(u8, [f64; 2], f64); 6] = [
+        (MODE_NONE, [0.0, 0.0], 0.7),
+        (MODE_UNIFORM, [2e-4, -1e-4], 0.7),
+        (MODE_FIELD, [2e-4, -1e-4], 0.7),
+        (MODE_NONE, [0.0, 0.0], 1.0),
+        (MODE_UNIFORM, [2e-4, -1e-4], 1.0),
+        (MODE_FIELD, [2e-4, -1e-4], 1.0),
+    ];
+
+    /// The spans `(first node, length)` of row 2 of an `nx`-wide lattice the kernel tests
+    /// step: every alignment with short lengths, and long ones.
+    pub(crate) fn test_spans(nx: usize) -> Vec<(usize, usize)> {
+        (1..nx - 1)
+            .flat_map(|x0| (1..nx - x0).map(move |l| (x0, l)))
+            .filter(|(x0, l)| x0 * 7 + l * 3 < 60 || *l > 30)
+            .map(|(x0, l)| (x0 + 2 * nx, l))
+            .collect()
+    }
+
+    /// What `collide_cell` makes of populations `g` of node `n` in forcing `mode`, the
+    /// per-node force `force[2 n + c]` added to the body force in `MODE_FIELD` (the
+    /// kernel tests' expectation).
+    pub(crate) fn test_cell<R: Real>(
+        mode: u8,
+        cp: &Collision<R>,
+        g: &[R; Q],
+        force: &[R],
+        n: usize,
+    ) -> [R; Q] {
+        match mode {
+            MODE_NONE => collide_cell::<R, MODE_NONE>(g, cp, [R::from_f64(0.0); 2]),
+            MODE_UNIFORM => collide_cell::<R, MODE_UNIFORM>(g, cp, cp.body),
+            _ => collide_cell::<R, MODE_FIELD>(
+                g,
+                cp,
+                [cp.body[0] + force[2 * n], cp.body[1] + force[2 * n + 1]],
+            ),
         }
     }
-    v
-}
 
-/// The forcing modes, body forces and relaxation times the kernel tests go through
-/// (tau = 1: the omega = 1 collision).
-#[cfg(test)]
-pub(crate) const TEST_MODES: [(u8, [f64; 2], f64); 6] = [
-    (MODE_NONE, [0.0, 0.0], 0.7),
-    (MODE_UNIFORM, [2e-4, -1e-4], 0.7),
-    (MODE_FIELD, [2e-4, -1e-4], 0.7),
-    (MODE_NONE, [0.0, 0.0], 1.0),
-    (MODE_UNIFORM, [2e-4, -1e-4], 1.0),
-    (MODE_FIELD, [2e-4, -1e-4], 1.0),
-];
-
-/// The spans `(first node, length)` of row 2 of an `nx`-wide lattice the kernel tests
-/// step: every alignment with short lengths, and long ones.
-#[cfg(test)]
-pub(crate) fn test_spans(nx: usize) -> Vec<(usize, usize)> {
-    (1..nx - 1)
-        .flat_map(|x0| (1..nx - x0).map(move |l| (x0, l)))
-        .filter(|(x0, l)| x0 * 7 + l * 3 < 60 || *l > 30)
-        .map(|(x0, l)| (x0 + 2 * nx, l))
-        .collect()
-}
-
-/// What `collide_cell` makes of populations `g` of node `n` in forcing `mode`, the
-/// per-node force `force[2 n + c]` added to the body force in `MODE_FIELD` (the
-/// kernel tests' expectation).
-#[cfg(test)]
-pub(crate) fn test_cell<R: Real>(
-    mode: u8,
-    cp: &Collision<R>,
-    g: &[R; Q],
-    force: &[R],
-    n: usize,
-) -> [R; Q] {
-    match mode {
-        MODE_NONE => collide_cell::<R, MODE_NONE>(g, cp, [R::from_f64(0.0); 2]),
-        MODE_UNIFORM => collide_cell::<R, MODE_UNIFORM>(g, cp, cp.body),
-        _ => collide_cell::<R, MODE_FIELD>(
-            g,
-            cp,
-            [cp.body[0] + force[2 * n], cp.body[1] + force[2 * n + 1]],
-        ),
+    /// The kernel tests' lattice: 45 x 6 nodes, its plane stride, random shifted
+    /// populations (`Q` planes) and a random per-node force, from `seed`.
+    pub(crate) fn test_state<R: Real>(seed: u64) -> (usize, usize, Vec<R>, Vec<R>) {
+        use rand::{Rng, SeedableRng};
+        let (nx, ny): (usize, usize) = (45, 6);
+        let nodes = nx * ny;
+        let stride = nodes.div_ceil(16) * 16;
+        let mut r = rand::rngs::StdRng::seed_from_u64(seed);
+        let pops = (0..Q * stride)
+            .map(|_| R::from_f64(r.gen_range(-0.02..0.02)))
+            .collect();
+        let force = (0..2 * nodes)
+            .map(|_| R::from_f64(r.gen_range(-1e-3..1e-3)))
+            .collect();
+        (nx, stride, pops, force)
     }
-}
-
-/// The kernel tests' lattice: 45 x 6 nodes, its plane stride, random shifted
-/// populations (`Q` planes) and a random per-node force, from `seed`.
-#[cfg(test)]
-pub(crate) fn test_state<R: Real>(seed: u64) -> (usize, usize, Vec<R>, Vec<R>) {
-    use rand::{Rng, SeedableRng};
-    let (nx, ny): (usize, usize) = (45, 6);
-    let nodes = nx * ny;
-    let stride = nodes.div_ceil(16) * 16;
-    let mut r = rand::rngs::StdRng::seed_from_u64(seed);
-    let pops = (0..Q * stride)
-        .map(|_| R::from_f64(r.gen_range(-0.02..0.02)))
-        .collect();
-    let force = (0..2 * nodes)
-        .map(|_| R::from_f64(r.gen_range(-1e-3..1e-3)))
-        .collect();
-    (nx, stride, pops, force)
 }
 
 #[cfg(test)]
 mod tests {
+    use super::test_support::*;
     use super::*;
 
     /// Every span kernel (instruction set, forcing mode, plain and streaming stores)
