@@ -280,6 +280,16 @@ pub trait Backend {
         self.step(1);
         Overlapped::Stepped(next.map(Arc::new))
     }
+    /// Wall time spent so far in the side jobs of coupled steps on a thread of the
+    /// backend's own, beside the fluid step: on the CPU, the membrane work of
+    /// [`Backend::coupled_step_overlapped`] (reading, forces, spreading, the next
+    /// stencils) or the next stencils of [`Backend::coupled_step_with`]. `None` where
+    /// the host runs them before the fluid step instead (the GPU). With `T` threads
+    /// and a fluid step of `F`, a side job of `S` per step and an even split of all
+    /// the work make a coupled step `1 + S / (T F)` times the fluid step.
+    fn side_job_time(&self) -> Option<std::time::Duration> {
+        None
+    }
     /// Host threads [`Backend::host_run`] spreads work over (1: serial).
     fn host_threads(&self) -> usize {
         1

@@ -230,10 +230,29 @@ pub struct CapsuleOverhead {
     pub fluid_ms: f64,
     /// (capsules, vertices in all, median ms per coupled step, ratio to fluid only).
     pub rows: Vec<(usize, usize, f64, f64)>,
+    /// Threads of the backend.
+    pub threads: usize,
+    /// Per row of `rows`, where the backend runs the membrane work on a thread of its
+    /// own ([`Backend::side_job_time`](crate::backend::Backend::side_job_time)): the
+    /// median ms per coupled step of that side job, and the median over the blocks
+    /// of its share of the fluid-only step ([`CapsuleOverhead::side_share`], with the
+    /// block's fluid-only neighbour).
+    pub side_ms: Vec<Option<(f64, f64)>>,
     /// Where the backend overlaps the membrane work with the fluid step (the CPU): the
     /// three capsules again with that work between the fluid steps
     /// (`CapsuleSystem::overlap` off), median ms per step and ratio.
     pub between: Option<(f64, f64)>,
+}
+
+impl CapsuleOverhead {
+    /// A side job of `side_ms` per step as a share of a fluid-only step of `fluid_ms`
+    /// on `threads` threads in thread time, `side / (threads x fluid)`: an even split
+    /// of all the work over the threads would make the coupled step `1 + share` times
+    /// the fluid-only one. (A memory-bound fluid step runs faster on the threads the
+    /// side job leaves it, so the measured ratio can fall below that.)
+    pub fn side_share(side_ms: f64, fluid_ms: f64, threads: usize) -> f64 {
+        side_ms / (threads as f64 * fluid_ms)
+    }
 }
 
 impl std::fmt::Display for CapsuleOverhead {
@@ -243,13 +262,31 @@ impl std::fmt::Display for CapsuleOverhead {
             "capsule overhead ({}, {} x {}): fluid-only step {:.3} ms",
             self.backend, self.nx, self.ny, self.fluid_ms
         )?;
-        writeln!(
+        let side = self.side_ms.iter().any(Option::is_some);
+        write!(
             f,
             "{:>9} {:>9} {:>10} {:>8}",
             "capsules", "vertices", "ms/step", "ratio"
         )?;
-        for (n, v, ms, r) in &self.rows {
-            writeln!(f, "{n:>9} {v:>9} {ms:>10.3} {r:>7.3}x")?;
+        if side {
+            write!(f, " {:>13} {:>9}", "side job ms", "of fluid")?;
+        }
+        writeln!(f)?;
+        for (k, (n, v, ms, r)) in self.rows.iter().enumerate() {
+            write!(f, "{n:>9} {v:>9} {ms:>10.3} {r:>7.3}x")?;
+            if let Some(Some((s, share))) = self.side_ms.get(k) {
+                write!(f, " {s:>13.3} {:>8.0}%", 100.0 * share)?;
+            }
+            writeln!(f)?;
+        }
+        if side {
+            writeln!(
+                f,
+                "(side job: the membrane work on one thread beside the fluid step; of fluid: its \
+                 share of the fluid-only step's thread time, side / ({} x fluid-only), per block \
+                 as the ratio; an even split of the work gives a ratio of 1 + share)",
+                self.threads
+            )?;
         }
         if let Some((ms, r)) = self.between {
             writeln!(
@@ -313,6 +350,8 @@ fn capsule_overhead(
         systems[2].overlap = false;
     }
     let mut fluid = Vec::new();
+    let mut side: Vec<Vec<f64>> = vec![Vec::new(); setups.len()];
+    let mut shares: Vec<Vec<f64>> = vec![Vec::new(); setups.len()];
     let mut coupled: Vec<Vec<f64>> = vec![Vec::new(); setups.len()];
     let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); setups.len()];
     for _ in 0..BLOCKS {
@@ -325,12 +364,18 @@ fn capsule_overhead(
             sync(&mut b);
             let f = t.elapsed().as_secs_f64() * 1e3 / steps as f64;
             fluid.push(f);
+            let s0 = b.side_job_time();
             let t = Instant::now();
             for _ in 0..steps {
                 sys.step(b.as_mut())?;
             }
             sync(&mut b);
             let c = t.elapsed().as_secs_f64() * 1e3 / steps as f64;
+            if let (Some(s0), Some(s1)) = (s0, b.side_job_time()) {
+                let s = (s1 - s0).as_secs_f64() * 1e3 / steps as f64;
+                side[k].push(s);
+                shares[k].push(CapsuleOverhead::side_share(s, f, b.host_threads()));
+            }
             coupled[k].push(c);
             ratios[k].push(c / f);
         }
@@ -353,15 +398,23 @@ fn capsule_overhead(
             )
         })
         .collect();
+    let mut side_ms: Vec<Option<(f64, f64)>> = side
+        .iter_mut()
+        .zip(shares.iter_mut())
+        .map(|(v, sh)| (!v.is_empty()).then(|| (med(v), med(sh))))
+        .collect();
     let between = overlaps
         .then(|| rows.pop().map(|(_, _, ms, r)| (ms, r)))
         .flatten();
+    side_ms.truncate(rows.len());
     Ok(CapsuleOverhead {
         backend: b.info().kind,
         nx: res.domain.nx,
         ny: res.domain.ny,
         fluid_ms,
         rows,
+        threads: b.host_threads(),
+        side_ms,
         between,
     })
 }

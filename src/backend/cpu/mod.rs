@@ -203,6 +203,8 @@ pub struct CpuBackend<R: Real> {
     read_prep: Option<overlap::ReadPrep>,
     pool: pool::Pool,
     steps: u64,
+    /// [`Backend::side_job_time`]: wall time spent in side jobs so far.
+    side_time: std::time::Duration,
     /// The fields `health` computed, kept for the `fields` call that follows it in
     /// the driver (same step, no state change since): one pass instead of two.
     fields_cache: Option<(u64, Fields)>,
@@ -321,6 +323,7 @@ impl<R: Real> CpuBackend<R> {
             plan,
             pool,
             steps: 0,
+            side_time: std::time::Duration::ZERO,
             fields_cache: None,
         }
     }
@@ -475,24 +478,41 @@ impl<R: Real> CpuBackend<R> {
 
     /// The storage slot of every entry of `stencils` (the force field is in storage
     /// order), worked out row by row: a stencil's entries come in rows, so one
-    /// division per row, not per entry. `rows` is set to each row's extent of them.
+    /// division per row, not per entry, and a row of four consecutive nodes is one
+    /// lookup (this runs before the step's hand-over, with the pool waiting). `rows`
+    /// is set to each row's extent of them.
     fn spread_slots_of(&self, stencils: &Stencils, rows: &mut [Extent]) -> Vec<u32> {
         let (lay, nx) = (&self.layout, self.plan.nx);
         rows.iter_mut().for_each(|r| *r = Extent::NONE);
+        let node = &stencils.node;
+        let mut slots = Vec::with_capacity(node.len());
+        // (row start, lattice minus storage index along the row, row)
         let mut row = (usize::MAX, 0, 0);
-        stencils
-            .node
-            .iter()
-            .map(|&n| {
-                let n = n as usize;
-                if n.wrapping_sub(row.0) >= nx {
-                    // (row start, lattice minus storage index along the row, row)
-                    row = (n - n % nx, n - lay.at(n), n / nx);
-                }
-                rows[row.2].add((n - row.0) as u32);
-                (n - row.1) as u32
-            })
-            .collect()
+        let mut e = 0;
+        while e < node.len() {
+            let n = node[e] as usize;
+            if n.wrapping_sub(row.0) >= nx {
+                row = (n - n % nx, n - lay.at(n), n / nx);
+            }
+            let s = (n - row.1) as u32;
+            let x = (n - row.0) as u32;
+            // four consecutive nodes within the row: one extent update, four slots
+            let four = node.get(e..e + 4).is_some_and(|r| {
+                r[3] as usize == n + 3 && r[1] as usize == n + 1 && r[2] as usize == n + 2
+            }) && (x as usize) + 3 < nx;
+            if four {
+                let r = &mut rows[row.2];
+                r.add(x);
+                r.add(x + 3);
+                slots.extend_from_slice(&[s, s + 1, s + 2, s + 3]);
+                e += 4;
+            } else {
+                rows[row.2].add(x);
+                slots.push(s);
+                e += 1;
+            }
+        }
+        slots
     }
 
     fn forcing(&self) -> Forcing<'_, R> {
@@ -702,6 +722,10 @@ impl<R: Real> Backend for CpuBackend<R> {
         self.pool.threads()
     }
 
+    fn side_job_time(&self) -> Option<std::time::Duration> {
+        Some(self.side_time)
+    }
+
     fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
         self.pool.run(job)
     }
@@ -710,6 +734,86 @@ impl<R: Real> Backend for CpuBackend<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `side_job_time` adds up the side jobs' wall time, on one thread and on two, in
+    /// a step's hand-over and without one (no step).
+    #[test]
+    fn side_job_time_counts_the_side_jobs() {
+        let d = bench::channel_domain(40, 20);
+        for threads in [1, 2] {
+            let mut b = CpuBackend::<f32>::new(&d, threads);
+            assert_eq!(b.side_job_time(), Some(std::time::Duration::ZERO));
+            let nap =
+                |_: &step::SideView<f32>| std::thread::sleep(std::time::Duration::from_millis(3));
+            b.step_with(1, Some(&nap), None);
+            b.step_with(0, Some(&nap), None);
+            b.step(2);
+            let t = b.side_job_time().expect("the CPU has side jobs");
+            assert!(
+                t >= std::time::Duration::from_millis(6),
+                "{threads} threads: {t:?}"
+            );
+            assert!(
+                t < std::time::Duration::from_secs(2),
+                "{threads} threads: {t:?}"
+            );
+        }
+    }
+
+    /// The spread slots, rows of four consecutive nodes taken at once, are each entry's
+    /// storage index, and each row's extent runs from its first to its last entry, as
+    /// entry by entry: on a compact layout whose rows start at different x, with runs
+    /// of four, a run across a row's end, shorter runs, repeats and lone nodes.
+    #[test]
+    fn spread_slots_match_entry_by_entry() {
+        let (nx, ny) = (40, 20);
+        let mut d = bench::channel_domain(nx, ny);
+        // a solid block: rows 0..8 are stored from x = 6 on (the layout shifts them)
+        for y in 0..8 {
+            for x in 0..6 {
+                d.solid[y * nx + x] = true;
+            }
+        }
+        let b = CpuBackend::<f32>::new(&d, 1);
+        let at = |x: usize, y: usize| (y * nx + x) as u32;
+        let mut st = Stencils {
+            start: vec![0],
+            ..Default::default()
+        };
+        let mut point = |nodes: &[u32]| {
+            st.node.extend_from_slice(nodes);
+            st.weight.extend(nodes.iter().map(|_| 0.5));
+            st.start.push(st.node.len() as u32);
+        };
+        // a whole 4 x 4 stencil in the shifted rows and across the block's corner
+        point(
+            &(0..16)
+                .map(|e| at(6 + e % 4, 5 + e / 4))
+                .collect::<Vec<_>>(),
+        );
+        // a row's last two nodes and the next row's first two, consecutive indices
+        point(&[at(38, 10), at(39, 10), at(0, 11), at(1, 11)]);
+        // three, then a repeat, a jump back and a lone node
+        point(&[
+            at(20, 3),
+            at(21, 3),
+            at(22, 3),
+            at(22, 3),
+            at(9, 3),
+            at(30, 15),
+        ]);
+        point(&[at(12, 2), at(13, 2), at(14, 2), at(15, 2), at(16, 2)]);
+        let mut rows = vec![Extent::NONE; ny];
+        let slots = b.spread_slots_of(&st, &mut rows);
+        let mut want = vec![Extent::NONE; ny];
+        for (e, &n) in st.node.iter().enumerate() {
+            let n = n as usize;
+            assert_eq!(slots[e] as usize, b.layout.at(n), "entry {e} (node {n})");
+            want[n / nx].add((n % nx) as u32);
+        }
+        assert_eq!(slots.len(), st.node.len());
+        assert_eq!(rows, want);
+    }
 
     /// `health` hands its fields to the next `fields` call only while nothing changed.
     #[test]

@@ -12,7 +12,8 @@ use super::stream_collide_trt::TrtSpan;
 use super::{pool, CpuBackend, PanicFlag, SendPtr};
 use crate::domain::Domain;
 use crate::lattice::{Real, OPP, Q};
-use std::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering::*};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, AtomicUsize, Ordering::*};
+use std::time::Instant;
 
 /// [`Gate::state`] before the gated chunks may run.
 pub(super) const WAIT: u8 = 0;
@@ -118,10 +119,12 @@ impl<R: Real> CpuBackend<R> {
         if n == 0 {
             if let Some(f) = side {
                 let scratch = gate.map_or(&[][..], |g| g.scratch);
+                let t = Instant::now();
                 f(&SideView {
                     domain: &self.domain,
                     reading: self.reading(scratch),
                 });
+                self.side_time += t.elapsed();
             }
             return true;
         }
@@ -330,11 +333,14 @@ impl<R: Real> CpuBackend<R> {
             domain: &self.domain,
             reading,
         };
+        let side_ns = AtomicU64::new(0);
         let job = |t: usize| {
             let _flag = PanicFlag(&poison);
             if t == side_id {
                 if let Some(f) = side {
+                    let t = Instant::now();
                     f(&view);
+                    side_ns.store(t.elapsed().as_nanos() as u64, Relaxed);
                 }
             }
             let mut ticket = next.fetch_add(1, Relaxed);
@@ -395,6 +401,7 @@ impl<R: Real> CpuBackend<R> {
             }
         };
         self.pool.run(&job);
+        self.side_time += std::time::Duration::from_nanos(side_ns.into_inner());
         if gate.is_some_and(|g| g.state.load(Relaxed) == STOP) {
             return false;
         }
