@@ -4,7 +4,7 @@
 //! --toggle-collect='capsule_steps::measured' target/release/examples/capsule_steps
 //! CAPSULES STEPS [THREADS] [L] [WARMUP]` (CAPSULES 0: fluid only, one `step(STEPS)`
 //! call; WARMUP fluid steps first, default 20). Without valgrind it prints the wall
-//! time per step and the side job's share of it ([`Backend::side_job_time`]).
+//! time per step and the side job's time per step ([`Backend::side_job_time`]).
 
 use capflow::backend::{create, Backend, BackendKind, Precision};
 use capflow::membrane::CapsuleSystem;

@@ -6,7 +6,8 @@
 //! the stencil nodes, the force fields, the dense scratch of the half-force change)
 //! evicted. Loops that walk such data by index would otherwise wait on one line at a
 //! time; they ask for the lines of entries a fixed distance ahead. A prefetch
-//! changes no value, so the results keep their bits.
+//! changes no value, so the results keep their bits. Measured on a 2-core Zen 5, it
+//! takes 3-8% off the side job's time (BENCHMARKS.md, 2026-12-21).
 
 /// Entries ahead of the one in use at which the scattered loops prefetch: far enough
 /// to cover a load from the last-level cache, near enough that the lines are still

@@ -237,7 +237,7 @@ pub struct CapsuleOverhead {
     /// median ms per coupled step of that side job, and the median over the blocks
     /// of its share of the fluid-only step ([`CapsuleOverhead::side_share`], with the
     /// block's fluid-only neighbour).
-    pub side_ms: Vec<Option<(f64, f64)>>,
+    pub side_job: Vec<Option<(f64, f64)>>,
     /// Where the backend overlaps the membrane work with the fluid step (the CPU): the
     /// three capsules again with that work between the fluid steps
     /// (`CapsuleSystem::overlap` off), median ms per step and ratio.
@@ -262,7 +262,7 @@ impl std::fmt::Display for CapsuleOverhead {
             "capsule overhead ({}, {} x {}): fluid-only step {:.3} ms",
             self.backend, self.nx, self.ny, self.fluid_ms
         )?;
-        let side = self.side_ms.iter().any(Option::is_some);
+        let side = self.side_job.iter().any(Option::is_some);
         write!(
             f,
             "{:>9} {:>9} {:>10} {:>8}",
@@ -274,7 +274,7 @@ impl std::fmt::Display for CapsuleOverhead {
         writeln!(f)?;
         for (k, (n, v, ms, r)) in self.rows.iter().enumerate() {
             write!(f, "{n:>9} {v:>9} {ms:>10.3} {r:>7.3}x")?;
-            if let Some(Some((s, share))) = self.side_ms.get(k) {
+            if let Some(Some((s, share))) = self.side_job.get(k) {
                 write!(f, " {s:>13.3} {:>8.0}%", 100.0 * share)?;
             }
             writeln!(f)?;
@@ -283,8 +283,8 @@ impl std::fmt::Display for CapsuleOverhead {
             writeln!(
                 f,
                 "(side job: the membrane work on one thread beside the fluid step; of fluid: its \
-                 share of the fluid-only step's thread time, side / ({} x fluid-only), per block \
-                 as the ratio; an even split of the work gives a ratio of 1 + share)",
+                 share of the fluid-only step's thread time, side / ({} x fluid-only), median \
+                 over the blocks; an even split of all the work would give a ratio of 1 + share)",
                 self.threads
             )?;
         }
@@ -398,7 +398,7 @@ fn capsule_overhead(
             )
         })
         .collect();
-    let mut side_ms: Vec<Option<(f64, f64)>> = side
+    let mut side_job: Vec<Option<(f64, f64)>> = side
         .iter_mut()
         .zip(shares.iter_mut())
         .map(|(v, sh)| (!v.is_empty()).then(|| (med(v), med(sh))))
@@ -406,7 +406,7 @@ fn capsule_overhead(
     let between = overlaps
         .then(|| rows.pop().map(|(_, _, ms, r)| (ms, r)))
         .flatten();
-    side_ms.truncate(rows.len());
+    side_job.truncate(rows.len());
     Ok(CapsuleOverhead {
         backend: b.info().kind,
         nx: res.domain.nx,
@@ -414,7 +414,7 @@ fn capsule_overhead(
         fluid_ms,
         rows,
         threads: b.host_threads(),
-        side_ms,
+        side_job,
         between,
     })
 }

@@ -338,9 +338,9 @@ impl<R: Real> CpuBackend<R> {
             let _flag = PanicFlag(&poison);
             if t == side_id {
                 if let Some(f) = side {
-                    let t = Instant::now();
+                    let t0 = Instant::now();
                     f(&view);
-                    side_ns.store(t.elapsed().as_nanos() as u64, Relaxed);
+                    side_ns.store(t0.elapsed().as_nanos() as u64, Relaxed);
                 }
             }
             let mut ticket = next.fetch_add(1, Relaxed);
