@@ -22,7 +22,6 @@ pub mod ib;
 pub mod lattice;
 pub mod membrane;
 pub mod output;
-mod prefetch;
 pub mod run;
 pub mod scene;
 pub mod stability;

@@ -29,7 +29,6 @@
 
 use crate::backend::Stencils;
 use crate::domain::{Domain, EdgeBc, Side};
-use crate::prefetch;
 use serde::{Deserialize, Serialize};
 
 pub mod delta;
@@ -580,10 +579,6 @@ pub fn gather_range(
     points
         .map(|p| {
             let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
-            // the dense field is lattice-sized: its stencil nodes' lines are evicted
-            for k in a..b {
-                prefetch::ahead(&st.node, k, field);
-            }
             let mut u = [0.0; 2];
             for (&n, &w) in st.node[a..b].iter().zip(&st.weight[a..b]) {
                 let q = &field[n as usize];
@@ -600,9 +595,6 @@ pub fn gather_range(
 pub fn spread(st: &Stencils, forces: &[[f64; 2]], field: &mut [[f64; 2]]) {
     for (p, f) in forces.iter().enumerate().take(st.len()) {
         let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
-        for k in a..b {
-            prefetch::ahead(&st.node, k, field);
-        }
         for (&n, &w) in st.node[a..b].iter().zip(&st.weight[a..b]) {
             let c = &mut field[n as usize];
             c[0] += w * f[0];

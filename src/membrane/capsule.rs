@@ -187,31 +187,47 @@ impl Capsule {
 
     /// Element centroids (the Lagrangian markers).
     pub fn markers(&self) -> Vec<[f64; 2]> {
-        let n = self.nv();
-        (0..n)
-            .map(|e| scale(add(self.x[e], self.x[(e + 1) % n]), 0.5))
+        self.elements()
+            .map(|(a, b)| scale(add(a, b), 0.5))
             .collect()
     }
 
     /// Outward unit normal and length of each element.
     pub fn element_normals(&self) -> Vec<([f64; 2], f64)> {
-        let n = self.nv();
-        (0..n)
-            .map(|e| {
-                let d = sub(self.x[(e + 1) % n], self.x[e]);
+        self.elements()
+            .map(|(a, b)| {
+                let d = sub(b, a);
                 let l = norm(d);
                 (scale(perp(d), -1.0 / l), l)
             })
             .collect()
     }
 
+    /// Each element's two vertices, in order (the last element closes the chain).
+    fn elements(&self) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
+        self.x
+            .iter()
+            .copied()
+            .zip(self.x.iter().skip(1).chain(self.x.first()).copied())
+    }
+
     /// Hydrodynamic probe points: each marker moved `distance` along its outward normal.
     pub fn probe_points(&self, distance: f64) -> Vec<[f64; 2]> {
-        self.markers()
+        Self::probe_points_from(&self.markers(), &self.element_normals(), distance).collect()
+    }
+
+    /// [`Capsule::probe_points`] from the capsule's [`markers`](Capsule::markers) and
+    /// [`element_normals`](Capsule::element_normals), computed once for all of a
+    /// step's probe sets.
+    pub fn probe_points_from<'a>(
+        markers: &'a [[f64; 2]],
+        normals: &'a [([f64; 2], f64)],
+        distance: f64,
+    ) -> impl Iterator<Item = [f64; 2]> + 'a {
+        markers
             .iter()
-            .zip(self.element_normals())
-            .map(|(m, (n, _))| add(*m, scale(n, distance)))
-            .collect()
+            .zip(normals)
+            .map(move |(m, (n, _))| add(*m, scale(*n, distance)))
     }
 
     /// Outward unit normal at each vertex (normalised sum of the adjacent elements'

@@ -44,23 +44,6 @@ impl<R> Stored<'_, R> {
             }
         }
     }
-
-    /// [`Self::bulk_reads`] for any lattice node `n < nx * ny`, in wrapping
-    /// arithmetic: the indices are meaningful for bulk nodes only (a hint for
-    /// prefetching, which never faults).
-    #[inline]
-    pub fn reads_hint(&self, n: usize) -> [usize; Q] {
-        let y = n / self.plan.nx;
-        match self.view {
-            View::Post => std::array::from_fn(|i| {
-                (i * self.stride).wrapping_add(self.layout.neighbour_hint(n, y, i))
-            }),
-            View::Streamed { .. } => {
-                let s = self.layout.neighbour_hint(n, y, 0);
-                std::array::from_fn(|i| (OPP[i] * self.stride).wrapping_add(s))
-            }
-        }
-    }
 }
 
 /// What a population buffer holds: the post-collision state at each node's own planes

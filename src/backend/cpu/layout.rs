@@ -100,16 +100,6 @@ impl Layout {
         n - self.shift[n / self.nx]
     }
 
-    /// [`Self::neighbour`] in wrapping arithmetic for any node `n` of row `y`: the
-    /// index is meaningful only where `neighbour` is defined (a hint for prefetching,
-    /// which never faults).
-    #[inline]
-    pub fn neighbour_hint(&self, n: usize, y: usize, i: usize) -> usize {
-        let m = n.wrapping_sub((E[i][0] as isize + E[i][1] as isize * self.nx as isize) as usize);
-        let yy = y.wrapping_sub(E[i][1] as isize as usize);
-        m.wrapping_sub(self.shift.get(yy).copied().unwrap_or(0))
-    }
-
     /// Storage index of lattice node `n - e_i` for node `n` in row `y` (no wrap:
     /// `n - e_i` is in the lattice).
     #[inline]
@@ -199,34 +189,5 @@ mod tests {
         let whole = Layout::new(&d, false);
         assert_eq!(whole.nodes(), 40);
         assert!((0..40).all(|n| whole.at(n) == n));
-    }
-
-    /// The prefetch hint is the neighbour's storage index wherever that is defined,
-    /// across rows whose shifts differ.
-    #[test]
-    fn neighbour_hint_is_the_neighbour() {
-        let mut d = Domain::new_box(10, 5, [EdgeBc::Periodic; 4], 1.0);
-        for x in 0..3 {
-            d.solid[10 + 9 - x] = true; // row 1 ends at x = 7: rows 0, 1, 2 shift apart
-            d.solid[3 * 10 + x] = true; // row 3 starts at x = 3
-        }
-        let l = Layout::new(&d, true);
-        let shifts: Vec<usize> = (0..5).map(|y| 10 * y + 3 - l.at(10 * y + 3)).collect();
-        assert!(
-            shifts.windows(2).filter(|w| w[0] != w[1]).count() >= 2,
-            "{shifts:?}"
-        );
-        for n in 11..39 {
-            for (i, e) in E.iter().enumerate() {
-                let m = (n as i32 - e[0] - 10 * e[1]) as usize;
-                if l.stored(n) && l.stored(m) {
-                    assert_eq!(
-                        l.neighbour_hint(n, n / 10, i),
-                        l.neighbour(n, n / 10, i),
-                        "node {n} direction {i}"
-                    );
-                }
-            }
-        }
     }
 }

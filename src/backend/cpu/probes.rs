@@ -10,7 +10,6 @@ use crate::backend::Probe;
 #[cfg(doc)]
 use crate::lattice::{equilibrium_shifted, moments_shifted};
 use crate::lattice::{Real, E, Q, W};
-use crate::prefetch;
 
 /// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
 /// its streamed populations `g` under total force `f`.
@@ -208,31 +207,6 @@ fn run_values<R: Real, const L: usize>(
     }
 }
 
-/// How many nodes ahead of the one being computed [`node_values`] asks for reads
-/// ([`crate::prefetch`]): without, perf put a third of its samples on a run's nine
-/// population loads.
-const NODES_AHEAD: usize = 48;
-
-/// Prefetch for every this many nodes (a run of four f32 reads spans at most two
-/// lines of each plane; runs start anywhere).
-const PREFETCH_STEP: usize = 4;
-
-/// Ask the cache for node `n`'s reads (where it is a bulk node; elsewhere the
-/// addresses mean nothing, and a prefetch never faults), its force slot and its
-/// classification bytes.
-#[inline(always)]
-fn prefetch_node<R>(st: &Stored<R>, is_solid: &[bool], src: &[R], field: Option<&[R]>, n: usize) {
-    for a in st.reads_hint(n) {
-        prefetch::at(src, a);
-    }
-    if let Some(f) = field {
-        let s = st.layout.neighbour_hint(n, n / st.plan.nx, 0);
-        prefetch::at(f, s.wrapping_mul(2));
-    }
-    prefetch::at(is_solid, n);
-    prefetch::at(&st.plan.is_bnode, n);
-}
-
 /// [`node_values`] for any instruction set (inlined into each one's function).
 #[inline(always)]
 fn values_any<R: Real>(
@@ -242,13 +216,7 @@ fn values_any<R: Real>(
 ) -> bool {
     let mut all = true;
     let mut j = 0;
-    // next node to prefetch for
-    let mut pf = 0;
     while j < nodes.len() {
-        while pf < nodes.len().min(j + NODES_AHEAD) {
-            prefetch_node(st, is_solid, src, forcing.field, nodes[pf] as usize);
-            pf += PREFETCH_STEP;
-        }
         let (r, at, s) = run_at(st, is_solid, nodes, j);
         if r >= LANES / 2 {
             // vectors over the run, the last one ending at its end (overlapping the one

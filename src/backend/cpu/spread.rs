@@ -4,7 +4,6 @@
 
 use crate::backend::Stencils;
 use crate::lattice::Real;
-use crate::prefetch;
 
 /// Clear the nodes of the previous spread (`prev`), then accumulate `forces[p]` with the
 /// weights of `stencils` point p into `force[2 n + c]`. Returns the nodes touched
@@ -42,16 +41,11 @@ pub fn spread_slots<R: Real>(
     );
     let zero = R::from_f64(0.0);
     let (cells, _) = force.as_chunks_mut::<2>();
-    // the slots' lines were evicted by the fluid sweep since the last spread
-    for (k, &n) in prev.iter().enumerate() {
-        prefetch::ahead(prev, k, cells);
+    for &n in prev {
         cells[n as usize] = [zero; 2];
     }
     for (p, fp) in forces.iter().enumerate() {
         let (a, b) = (stencils.start[p] as usize, stencils.start[p + 1] as usize);
-        for k in a..b {
-            prefetch::ahead(&slots, k, cells);
-        }
         for (&n, &w) in slots[a..b].iter().zip(&stencils.weight[a..b]) {
             let c = &mut cells[n as usize];
             c[0] += R::from_f64(w * fp[0]);

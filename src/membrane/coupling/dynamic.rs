@@ -334,9 +334,14 @@ fn points(
     let n_tot: usize = caps.iter().map(|c| c.nv()).sum();
     let mut markers: Vec<[f64; 2]> = Vec::with_capacity(n_tot);
     let mut lengths: Vec<f64> = Vec::with_capacity(n_tot);
-    for c in caps.iter() {
-        markers.extend(c.markers());
-        lengths.extend(c.element_normals().iter().map(|(_, l)| *l));
+    // each capsule's markers and element normals once, for every probe set
+    let geometry: Vec<_> = caps
+        .iter()
+        .map(|c| (c.markers(), c.element_normals()))
+        .collect();
+    for (m, en) in &geometry {
+        markers.extend_from_slice(m);
+        lengths.extend(en.iter().map(|(_, l)| *l));
     }
     let mut pts: Vec<[f64; 2]> = Vec::with_capacity(3 * n_tot);
     if !newton {
@@ -348,8 +353,12 @@ fn points(
     // probe sets in the order of `Traction::probes`, each over all capsules
     if p.hydrodynamic {
         for &(s, _) in p.traction.probes() {
-            for c in caps.iter() {
-                pts.extend(c.probe_points(s * p.probe_distance));
+            for (m, en) in &geometry {
+                pts.extend(crate::membrane::capsule::Capsule::probe_points_from(
+                    m,
+                    en,
+                    s * p.probe_distance,
+                ));
             }
         }
     }
