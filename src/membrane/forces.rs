@@ -176,7 +176,13 @@ pub fn internal_forces(caps: &[Capsule], p: &MembraneParams) -> Vec<Vec<[f64; 2]
 /// `F_e = (-(p - p0) n + sigma . n) l`, `p - p0 = cs^2 drho`, `sigma` the viscous
 /// stress of [`Probe::stress`], `n` the outward unit normal, `l` the length.
 pub fn element_hydro_forces(c: &Capsule, probes: &[Probe]) -> Vec<[f64; 2]> {
-    c.element_normals()
+    hydro_forces(&c.element_normals(), probes)
+}
+
+/// [`element_hydro_forces`] with the capsule's element normals and lengths given
+/// ([`Capsule::element_normals`], computed once for all probe sets).
+fn hydro_forces(normals: &[([f64; 2], f64)], probes: &[Probe]) -> Vec<[f64; 2]> {
+    normals
         .iter()
         .zip(probes)
         .map(|((n, l), pr)| {
@@ -195,8 +201,9 @@ pub fn element_hydro_forces(c: &Capsule, probes: &[Probe]) -> Vec<[f64; 2]> {
 /// `(distance, w_k)` of `weights` (see [`crate::membrane::Traction::probes`]).
 pub fn element_loads(c: &Capsule, weights: &[(f64, f64)], sets: &[&[Probe]]) -> Vec<[f64; 2]> {
     let mut fe = vec![[0.0; 2]; c.nv()];
+    let normals = c.element_normals();
     for (&(_, w), probes) in weights.iter().zip(sets) {
-        for (a, b) in fe.iter_mut().zip(element_hydro_forces(c, probes)) {
+        for (a, b) in fe.iter_mut().zip(hydro_forces(&normals, probes)) {
             a[0] += w * b[0];
             a[1] += w * b[1];
         }
