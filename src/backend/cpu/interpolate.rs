@@ -131,37 +131,30 @@ fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
         map.base = vec![0; w];
     }
     let (bits, words, base) = (&mut map.bits, &mut map.words, &mut map.base);
-    // a stencil's rows are runs of neighbours: gather each word's bits before storing
-    // them (one read-modify-write per word and run, not per entry)
-    let (mut k, mut acc) = (usize::MAX, 0u64);
+    // a stencil's rows are runs of neighbours: four bits at once (spilling into the
+    // next word past bit 63), and the word's bit among the marked words with them
     let node = &stencils.node;
     let mut e = 0;
     while e < node.len() {
         let n = node[e];
-        let (kn, b) = (n as usize / 64, n % 64);
-        if kn != k {
-            if acc != 0 {
-                bits[k] |= acc;
-                words[k / 64] |= 1 << (k % 64);
+        let (k, b) = (n as usize / 64, n % 64);
+        let run = node.get(e..e + 4).is_some_and(|r| {
+            r[1] == n.wrapping_add(1) && r[2] == n.wrapping_add(2) && r[3] == n.wrapping_add(3)
+        });
+        if run {
+            bits[k] |= 0xf << b;
+            words[k / 64] |= 1 << (k % 64);
+            if b > 60 {
+                // the run's last nodes are stencil nodes, so within the lattice
+                bits[k + 1] |= 0xf >> (64 - b);
+                words[(k + 1) / 64] |= 1 << ((k + 1) % 64);
             }
-            (k, acc) = (kn, 0);
-        }
-        // four consecutive nodes within the word at once
-        if b <= 60
-            && node
-                .get(e..e + 4)
-                .is_some_and(|r| r[3] == n + 3 && r[1] == n + 1 && r[2] == n + 2)
-        {
-            acc |= 0xf << b;
             e += 4;
         } else {
-            acc |= 1 << b;
+            bits[k] |= 1 << b;
+            words[k / 64] |= 1 << (k % 64);
             e += 1;
         }
-    }
-    if acc != 0 {
-        bits[k] |= acc;
-        words[k / 64] |= 1 << (k % 64);
     }
     // marked words in order: their first slots, and the nodes
     let mut nodes: Vec<u32> = Vec::with_capacity(stencils.node.len() / 4);
@@ -450,6 +443,33 @@ mod tests {
                 }
                 // and a second call with the same scratch gives the same again
                 assert_eq!(b.interpolate(&st), got);
+            }
+        }
+    }
+
+    /// Runs of every length from 1 to 40 consecutive bulk nodes of a row (vectors of
+    /// eight and of four, overlapping at the run's end) give each node the bits it gets
+    /// alone.
+    #[test]
+    fn runs_of_every_length_match_nodes_alone() {
+        let d = sheared_channel(64, 16, 7, 5);
+        let mut b = CpuBackend::<f32>::new(&d, 1);
+        b.step(3);
+        let one = |n: u32| Stencils {
+            start: vec![0, 1],
+            node: vec![n],
+            weight: vec![1.0],
+        };
+        for len in 1..=40u32 {
+            let row: Vec<u32> = (0..len).map(|i| 5 * 64 + 3 + i).collect();
+            let st = Stencils {
+                start: (0..=len).collect(),
+                node: row.clone(),
+                weight: vec![1.0; len as usize],
+            };
+            let got = b.interpolate(&st);
+            for (i, &n) in row.iter().enumerate() {
+                assert_eq!(got[i], b.interpolate(&one(n))[0], "run of {len}, node {i}");
             }
         }
     }

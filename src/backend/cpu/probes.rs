@@ -220,18 +220,21 @@ fn values_any<R: Real>(
         let (r, at, s) = run_at(st, is_solid, nodes, j);
         if r >= LANES / 2 {
             // vectors over the run, the last one ending at its end (overlapping the one
-            // before it, which computes the same bits)
+            // before it, which computes the same bits): of eight nodes while more than
+            // four are left, then one of four (the bench's capsules read runs of 9 to
+            // 17 nodes mostly)
             let run = &mut out[j..j + r];
-            let l = if r >= LANES { LANES } else { LANES / 2 };
             let mut off = 0;
             while off < r {
-                let o = off.min(r - l);
-                if l == LANES {
+                if r >= LANES && r - off > LANES / 2 {
+                    let o = off.min(r - LANES);
                     run_values::<R, LANES>(src, (forcing, tau), (&at, s), o, run);
+                    off += LANES;
                 } else {
+                    let o = off.min(r - LANES / 2);
                     run_values::<R, { LANES / 2 }>(src, (forcing, tau), (&at, s), o, run);
+                    off += LANES / 2;
                 }
-                off += l;
             }
             present[j..j + r].fill(true);
             j += r;
