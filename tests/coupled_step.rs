@@ -227,7 +227,7 @@ fn probe_bits(q: &[capflow::backend::Probe]) -> Vec<[u64; 6]> {
 /// host that stops, which leaves the step count as it was.
 #[test]
 fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
-    use capflow::backend::{Overlapped, Probe, Stencils};
+    use capflow::backend::{NextStencils, Overlapped, Probe};
     use capflow::ib::{build_stencils, TransferKernel};
     use std::sync::{Arc, Mutex};
     let r = resolve();
@@ -257,7 +257,7 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
                 };
                 let done =
                     x.coupled_step_overlapped(&st, &st, &host, &|_: &capflow::domain::Domain| {
-                        None::<Stencils>
+                        None::<NextStencils>
                     });
                 assert!(matches!(done, Overlapped::Stepped(None)));
                 let want = y.interpolate(&st);
@@ -279,7 +279,7 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
                 &st,
                 &st,
                 &|_: Vec<Probe>| None,
-                &|_: &capflow::domain::Domain| None::<Stencils>,
+                &|_: &capflow::domain::Domain| None::<NextStencils>,
             );
             assert!(matches!(stop, Overlapped::Stopped));
             assert_eq!(x.steps_done(), before);

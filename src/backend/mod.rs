@@ -255,8 +255,9 @@ pub trait Backend {
     /// One coupled step for a membrane that reads the fluid before it knows its
     /// forces: interpolate at `read` on the current state, hand that to `host`, which
     /// returns the marker forces to spread with `spread` (`None`: stop), set them, run
-    /// `side` (as in [`Backend::coupled_step_with`], whose stencils the result holds)
-    /// and step once. The default makes these calls in this order. The CPU backend
+    /// `side` (whose read stencils the result holds; the CPU backend prepares its
+    /// spread stencils for the next call, which finds them by identity) and step
+    /// once. The default makes these calls in this order. The CPU backend
     /// makes them on one thread, the new force spread into a second field, while the
     /// others step the row bands that neither `read`, `spread` nor the force now in
     /// the lattice touch; the bands they touch wait for the new force. The same
@@ -267,7 +268,7 @@ pub trait Backend {
     fn coupled_step_overlapped(
         &mut self,
         read: &Arc<Stencils>,
-        spread: &Stencils,
+        spread: &Arc<Stencils>,
         host: &HostWork,
         side: &SideWork,
     ) -> Overlapped {
@@ -278,7 +279,7 @@ pub trait Backend {
         self.set_marker_forces(spread, &f);
         let next = side(self.domain());
         self.step(1);
-        Overlapped::Stepped(next.map(Arc::new))
+        Overlapped::Stepped(next.map(|n| Arc::new(n.read)))
     }
     /// Wall time spent so far in the side jobs of coupled steps on a thread of the
     /// backend's own, beside the fluid step: on the CPU, the membrane work of
@@ -306,9 +307,21 @@ pub trait Backend {
 /// read at the points, the marker forces to spread (`None`: stop).
 pub type HostWork<'a> = dyn Fn(Vec<Probe>) -> Option<Vec<[f64; 2]>> + Sync + 'a;
 
-/// Host work beside a coupled step that the fluid step does not need, given the
-/// domain: the stencils to read at next, if any ([`Backend::coupled_step_with`]).
-pub type SideWork<'a> = dyn Fn(&Domain) -> Option<Stencils> + Sync + 'a;
+/// Host work beside an overlapped coupled step that the fluid step does not need,
+/// given the domain: the next step's stencils, if it built them
+/// ([`Backend::coupled_step_overlapped`]).
+pub type SideWork<'a> = dyn Fn(&Domain) -> Option<NextStencils> + Sync + 'a;
+
+/// The stencils a [`SideWork`] built for the next coupled step.
+#[derive(Debug, Clone)]
+pub struct NextStencils {
+    /// The points to read at (the next step's `read`).
+    pub read: Stencils,
+    /// The markers to spread with (the next step's `spread`), if known: the CPU
+    /// backend then works out where their entries lie in its force field on the side
+    /// thread too, not before the next step's hand-over.
+    pub spread: Option<Arc<Stencils>>,
+}
 
 /// What [`Backend::coupled_step_overlapped`] did.
 #[derive(Debug)]

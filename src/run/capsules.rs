@@ -82,7 +82,7 @@ impl CapsuleRun {
             x: self.sys.capsules.iter().map(|c| c.x.clone()).collect(),
             v: self.sys.capsules.iter().map(|c| c.v.clone()).collect(),
             x_prev: self.sys.capsules.iter().map(|c| c.x_prev.clone()).collect(),
-            spread: spread.cloned(),
+            spread,
             steps,
             series: self.series.clone(),
             csv_bytes: self.csv.position()?,

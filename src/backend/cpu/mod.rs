@@ -201,6 +201,9 @@ pub struct CpuBackend<R: Real> {
     /// The numbering of the stencils the last overlapped step's side job built, valid
     /// with `node_map`'s entry slots as long as nothing else numbered since.
     read_prep: Option<overlap::ReadPrep>,
+    /// The storage slots and row extents of the next overlapped step's spread
+    /// stencils, worked out by the last side job that built them.
+    spread_prep: Option<overlap::SpreadPrep>,
     pool: pool::Pool,
     steps: u64,
     /// [`Backend::side_job_time`]: wall time spent in side jobs so far.
@@ -320,6 +323,7 @@ impl<R: Real> CpuBackend<R> {
             spare_force: None,
             node_map: Default::default(),
             read_prep: None,
+            spread_prep: None,
             plan,
             pool,
             steps: 0,
@@ -476,43 +480,10 @@ impl<R: Real> CpuBackend<R> {
             .interpolate(stencils, nodes, map, Some(&self.pool))
     }
 
-    /// The storage slot of every entry of `stencils` (the force field is in storage
-    /// order), worked out row by row: a stencil's entries come in rows, so one
-    /// division per row, not per entry, and a row of four consecutive nodes is one
-    /// lookup (this runs before the step's hand-over, with the pool waiting). `rows`
-    /// is set to each row's extent of them.
+    /// [`spread::slots_of`] on this backend's layout (before a hand-over, with the
+    /// pool waiting, unless a side job worked it out already).
     fn spread_slots_of(&self, stencils: &Stencils, rows: &mut [Extent]) -> Vec<u32> {
-        let (lay, nx) = (&self.layout, self.plan.nx);
-        rows.iter_mut().for_each(|r| *r = Extent::NONE);
-        let node = &stencils.node;
-        let mut slots = Vec::with_capacity(node.len());
-        // (row start, lattice minus storage index along the row, row)
-        let mut row = (usize::MAX, 0, 0);
-        let mut e = 0;
-        while e < node.len() {
-            let n = node[e] as usize;
-            if n.wrapping_sub(row.0) >= nx {
-                row = (n - n % nx, n - lay.at(n), n / nx);
-            }
-            let s = (n - row.1) as u32;
-            let x = (n - row.0) as u32;
-            // four consecutive nodes within the row: one extent update, four slots
-            let four = node.get(e..e + 4).is_some_and(|r| {
-                r[3] as usize == n + 3 && r[1] as usize == n + 1 && r[2] as usize == n + 2
-            }) && (x as usize) + 3 < nx;
-            if four {
-                let r = &mut rows[row.2];
-                r.add(x);
-                r.add(x + 3);
-                slots.extend_from_slice(&[s, s + 1, s + 2, s + 3]);
-                e += 4;
-            } else {
-                rows[row.2].add(x);
-                slots.push(s);
-                e += 1;
-            }
-        }
-        slots
+        spread::slots_of(&self.layout, self.plan.nx, stencils, rows)
     }
 
     fn forcing(&self) -> Forcing<'_, R> {
@@ -711,7 +682,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn coupled_step_overlapped(
         &mut self,
         read: &std::sync::Arc<Stencils>,
-        spread: &Stencils,
+        spread: &std::sync::Arc<Stencils>,
         host: &crate::backend::HostWork,
         side: &crate::backend::SideWork,
     ) -> crate::backend::Overlapped {

@@ -2,10 +2,10 @@
 //! hand-over to the pool per coupled step. One thread reads the fluid at the
 //! membrane's points, runs the membrane's host work, spreads the new marker force into
 //! the spare field and runs the side job (the next step's stencils, numbered here
-//! too); meanwhile the other threads step the row bands that none of this touches,
-//! and the bands it touches wait for the new force ([`Gate`]). Then the spare field
-//! becomes the lattice's. The same calls on the same state as the default, one after
-//! the other, so the same bits.
+//! too, and the storage slots of its marker stencils); meanwhile the other threads
+//! step the row bands that none of this touches, and the bands it touches wait for
+//! the new force ([`Gate`]). Then the spare field becomes the lattice's. The same
+//! calls on the same state as the default, one after the other, so the same bits.
 //!
 //! Why the bands can run before the force is known: a band that holds no node of the
 //! reads, of the new spread or of the old one reads a zero force in either field, and
@@ -41,6 +41,29 @@ pub(super) struct ReadPrep {
     open: bool,
 }
 
+/// Spread stencils with the storage slot of each entry and each row's extent of them
+/// ([`spread::slots_of`]), worked out by the side job that built them.
+pub(super) struct SpreadPrep {
+    stencils: Arc<Stencils>,
+    slots: Vec<u32>,
+    rows: Vec<Extent>,
+}
+
+/// [`SpreadPrep`] of `stencils` on a lattice of `ny` rows stored as `st` says.
+fn prepare_spread<R>(
+    st: &super::fields::Stored<R>,
+    ny: usize,
+    stencils: Arc<Stencils>,
+) -> SpreadPrep {
+    let mut rows = vec![Extent::NONE; ny];
+    let slots = spread::slots_of(st.layout, st.plan.nx, &stencils, &mut rows);
+    SpreadPrep {
+        stencils,
+        slots,
+        rows,
+    }
+}
+
 /// Number `stencils`' nodes into `map` for reading at them.
 fn prepare<R: Real>(plan: &super::Plan<R>, stencils: Arc<Stencils>, map: &mut NodeMap) -> ReadPrep {
     let nodes = interpolate::distinct_nodes(&stencils, map, plan.nodes);
@@ -62,7 +85,7 @@ impl<R: Real> CpuBackend<R> {
     pub(super) fn overlapped(
         &mut self,
         read: &Arc<Stencils>,
-        spread: &Stencils,
+        spread: &Arc<Stencils>,
         host: &HostWork,
         side: &SideWork,
     ) -> Overlapped {
@@ -82,7 +105,14 @@ impl<R: Real> CpuBackend<R> {
             rows: vec![Extent::NONE; ny],
             prev: Vec::new(),
         });
-        let slots = self.spread_slots_of(spread, &mut spare.rows);
+        // worked out by the last side job if it built these very stencils
+        let slots = match self.spread_prep.take() {
+            Some(p) if Arc::ptr_eq(&p.stencils, spread) => {
+                spare.rows = p.rows;
+                p.slots
+            }
+            _ => self.spread_slots_of(spread, &mut spare.rows),
+        };
         // gated: the bands holding a read node, a node of the new spread or of the
         // force now in the lattice; in place, all of them where a read node is an
         // open-edge node (its open rule reads an inner node, which need not lie in a
@@ -119,7 +149,7 @@ impl<R: Real> CpuBackend<R> {
         let prev = &spare.prev;
         let touched: Mutex<Option<Vec<u32>>> = Mutex::new(None);
         let field = &gate.field;
-        let next: Mutex<Option<ReadPrep>> = Mutex::new(None);
+        let next: Mutex<Option<(ReadPrep, Option<SpreadPrep>)>> = Mutex::new(None);
         let job = |v: &SideView<R>| {
             let mut m = lock(&map);
             let q = v
@@ -135,8 +165,11 @@ impl<R: Real> CpuBackend<R> {
             let field = unsafe { std::slice::from_raw_parts_mut(field.0, field_len) };
             *lock(&touched) = Some(spread::spread_slots(field, prev, slots, spread, &f));
             state.store(GO, Release);
-            if let Some(st) = side(v.domain) {
-                *lock(&next) = Some(prepare(v.reading.st.plan, Arc::new(st), &mut m));
+            if let Some(n) = side(v.domain) {
+                let st = &v.reading.st;
+                let read = prepare(st.plan, Arc::new(n.read), &mut m);
+                let spread = n.spread.map(|sp| prepare_spread(st, ny, sp));
+                *lock(&next) = Some((read, spread));
             }
         };
         let stepped = self.step_with(1, Some(&job), Some(&gate));
@@ -151,8 +184,10 @@ impl<R: Real> CpuBackend<R> {
                 std::mem::swap(&mut self.force_rows, &mut spare.rows);
                 spare.prev = std::mem::replace(&mut self.prev_spread, touched);
                 self.spare_force = Some(spare);
-                let out = next.as_ref().map(|p| p.stencils.clone());
-                self.read_prep = next;
+                let (read, spread) = next.map_or((None, None), |(r, s)| (Some(r), s));
+                let out = read.as_ref().map(|p| p.stencils.clone());
+                self.read_prep = read;
+                self.spread_prep = spread;
                 Overlapped::Stepped(out)
             }
             _ => {

@@ -2,7 +2,7 @@
 //! why each detail is there).
 
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
-use crate::backend::{Backend, Overlapped, Probe, Stencils};
+use crate::backend::{Backend, NextStencils, Overlapped, Probe, Stencils};
 use crate::domain::Domain;
 use crate::ib::{build_stencils, gather_range, prefix, spread};
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
@@ -12,7 +12,7 @@ use std::sync::{Arc, Mutex};
 
 /// What the side job of a Newton step leaves beside the probe stencils it returns:
 /// the marker stencils at X(t+1) and the internal forces there.
-type SideResult = (Stencils, Vec<Vec<[f64; 2]>>);
+type SideResult = (Arc<Stencils>, Vec<Vec<[f64; 2]>>);
 
 /// The empty stencil set (clears the marker forces).
 fn no_stencils() -> Stencils {
@@ -58,7 +58,7 @@ pub fn dynamic_step(
             let sm = stencils(sys.kernel, &markers, backend)?;
             let st = stencils(sys.kernel, &pts, backend)?;
             let probes = backend.interpolate(&st);
-            (sm, Arc::new(st), probes, None)
+            (Arc::new(sm), Arc::new(st), probes, None)
         }
         None => {
             let (_, l, pts) = points(caps, &p, newton);
@@ -66,7 +66,7 @@ pub fn dynamic_step(
             let st = stencils(sys.kernel, &pts, backend)?;
             backend.set_marker_forces(&no_stencils(), &[]);
             let probes = backend.interpolate(&st);
-            (prefix(&st, n_tot), Arc::new(st), probes, None)
+            (Arc::new(prefix(&st, n_tot)), Arc::new(st), probes, None)
         }
     };
     let dom = backend.domain();
@@ -114,7 +114,7 @@ fn overlapped_step(
             let (markers, _, pts) = points(&sys.capsules, &p, true);
             Prefetch {
                 at: backend.steps_done(),
-                markers: stencils(kernel, &markers, backend)?,
+                markers: Arc::new(stencils(kernel, &markers, backend)?),
                 points: Arc::new(stencils(kernel, &pts, backend)?),
                 probes: None,
                 forces: None,
@@ -143,7 +143,11 @@ fn overlapped_step(
         }
     };
     let extra: Mutex<Option<SideResult>> = Mutex::new(None);
-    let side = |dom: &Domain| next_stencils(&lock(&shared).capsules, &p, kernel, dom, &extra);
+    let side = |dom: &Domain| {
+        let read = next_stencils(&lock(&shared).capsules, &p, kernel, dom, &extra)?;
+        let spread = lock(&extra).as_ref().map(|(m, _)| m.clone());
+        Some(NextStencils { read, spread })
+    };
     let done = backend.coupled_step_overlapped(&read, &markers, &host, &side);
     let sys = shared.into_inner().unwrap_or_else(|e| e.into_inner());
     let next = match done {
@@ -188,7 +192,7 @@ fn next_stencils(
     let sm = build_stencils(kernel, &m, dom).ok()?;
     let st = build_stencils(kernel, &pts, dom).ok()?;
     let forces = internal_forces(caps, p);
-    *lock(extra) = Some((sm, forces));
+    *lock(extra) = Some((Arc::new(sm), forces));
     Some(st)
 }
 
@@ -381,7 +385,7 @@ fn half_force_change(
         None => spread_and_gather(&mut sys.scratch, nodes, &[(st, f)], vst, vertices),
         Some((pst, pf)) => {
             let neg: Vec<[f64; 2]> = pf.iter().map(|v| [-v[0], -v[1]]).collect();
-            let parts = [(st, f), (pst, neg.as_slice())];
+            let parts = [(st, f), (&**pst, neg.as_slice())];
             spread_and_gather(&mut sys.scratch, nodes, &parts, vst, vertices)
         }
     }

@@ -161,7 +161,7 @@ pub struct CapsuleSystem {
     /// The marker stencils and forces this system last handed the backend
     /// (`Newton`: the force now in the lattice, whose half-force the velocities read
     /// next step carry). The system assumes it alone sets the marker forces.
-    prev_spread: Option<(Stencils, Vec<[f64; 2]>)>,
+    prev_spread: Option<(std::sync::Arc<Stencils>, Vec<[f64; 2]>)>,
     /// Dense per-node scratch for multi-direct forcing; only stencil nodes are
     /// touched (and zeroed again after use).
     scratch: Vec<[f64; 2]>,
@@ -182,7 +182,7 @@ pub(super) struct Prefetch {
     /// Backend steps when read.
     pub at: u64,
     /// Marker stencils (spreading).
-    pub markers: Stencils,
+    pub markers: std::sync::Arc<Stencils>,
     /// Vertex and probe stencils (interpolation).
     pub points: std::sync::Arc<Stencils>,
     /// The fluid at `points` (`None`: the overlapped step reads it).
@@ -243,14 +243,18 @@ impl CapsuleSystem {
 
     /// The marker stencils and forces this system last set and its step count: what
     /// a checkpoint needs besides the capsules to repeat the run bit for bit.
-    pub fn spread_state(&self) -> (Option<&MarkerSpread>, u64) {
-        (self.prev_spread.as_ref(), self.steps)
+    pub fn spread_state(&self) -> (Option<MarkerSpread>, u64) {
+        let spread = self.prev_spread.as_ref();
+        (
+            spread.map(|(st, f)| ((**st).clone(), f.clone())),
+            self.steps,
+        )
     }
 
     /// Put back what [`CapsuleSystem::spread_state`] gave (then call
     /// [`CapsuleSystem::restore_marker_forces`] on the restored backend).
     pub fn set_spread_state(&mut self, spread: Option<MarkerSpread>, steps: u64) {
-        self.prev_spread = spread;
+        self.prev_spread = spread.map(|(st, f)| (std::sync::Arc::new(st), f));
         self.steps = steps;
     }
 
