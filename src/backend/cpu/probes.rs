@@ -25,8 +25,9 @@ pub fn node_probe(g: &[f64; Q], f: [f64; 2], tau: f64) -> Probe {
 /// [`node_probe`] of `L` nodes at once, plane-major (`g[i][k]`: population `i` of node
 /// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`. Every node goes through the
 /// same operations in the same order (those of [`moments_shifted`] and
-/// [`equilibrium_shifted`]), so a lane's bits do not depend on `L`; the loop over
-/// nodes is what the compiler turns into vector instructions.
+/// [`equilibrium_shifted`], less the terms with a zero velocity component, see
+/// [`term`]), so a lane's bits do not depend on `L`; the loop over nodes is what the
+/// compiler turns into vector instructions.
 #[inline(always)]
 pub fn node_probes<const L: usize>(
     g: &[[f64; L]; Q],
@@ -40,8 +41,8 @@ pub fn node_probes<const L: usize>(
         let (mut drho, mut jx, mut jy) = (0.0, 0.0, 0.0);
         for i in 0..Q {
             drho += g[i][k];
-            jx += g[i][k] * E[i][0] as f64;
-            jy += g[i][k] * E[i][1] as f64;
+            term(&mut jx, g[i][k], E[i][0]);
+            term(&mut jy, g[i][k], E[i][1]);
         }
         let rho = 1.0 + drho;
         let u = [(jx + 0.5 * f[0][k]) / rho, (jy + 0.5 * f[1][k]) / rho];
@@ -49,12 +50,14 @@ pub fn node_probes<const L: usize>(
         let uu = 1.5 * (u[0] * u[0] + u[1] * u[1]);
         let mut s = [0.0; 3];
         for i in 0..Q {
-            let (ex, ey) = (E[i][0] as f64, E[i][1] as f64);
-            let eu = ex * u[0] + ey * u[1];
+            let (ex, ey) = (E[i][0], E[i][1]);
+            let mut eu = 0.0;
+            term(&mut eu, u[0], ex);
+            term(&mut eu, u[1], ey);
             let ne = g[i][k] - W[i] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
-            s[0] += ne * ex * ex;
-            s[1] += ne * ex * ey;
-            s[2] += ne * ey * ey;
+            term(&mut s[0], ne, ex * ex);
+            term(&mut s[1], ne, ex * ey);
+            term(&mut s[2], ne, ey * ey);
         }
         out[0][k] = drho;
         out[1][k] = u[0];
@@ -64,6 +67,22 @@ pub fn node_probes<const L: usize>(
         }
     }
     out
+}
+
+/// `acc += x e` for a lattice velocity component (or product of two) `e` in
+/// {-1, 0, 1}, without the product: `x` or `-x` is the product's exact value, and
+/// where `e` is 0 the term is a zero, which leaves a sum started at +0 as it is (a
+/// round-to-nearest sum that starts at +0 is never -0, and `a + (±0) = a` for every
+/// other `a`). So the bits of the products written out, for finite `x`; with `e` a
+/// constant the branch goes at compile time.
+#[inline(always)]
+fn term(acc: &mut f64, x: f64, e: i32) {
+    match e {
+        0 => {}
+        1 => *acc += x,
+        -1 => *acc -= x,
+        _ => *acc += x * e as f64,
+    }
 }
 
 /// A node's probe as the gather sums it: `[drho, ux, uy, sxx, sxy, syy]`, six
@@ -264,4 +283,63 @@ fn values_any<R: Real>(
         }
     }
     all
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::{equilibrium_shifted, moments_shifted};
+
+    /// The probe as the reference operators give it, every product written out.
+    fn reference(g: &[f64; Q], f: [f64; 2], tau: f64) -> [f64; 6] {
+        let (drho, u) = moments_shifted(g, f);
+        let eq = equilibrium_shifted(drho, u);
+        let mut s = [0.0; 3];
+        for i in 0..Q {
+            let (ex, ey) = (E[i][0] as f64, E[i][1] as f64);
+            let ne = g[i] - eq[i];
+            s[0] += ne * ex * ex;
+            s[1] += ne * ex * ey;
+            s[2] += ne * ey * ey;
+        }
+        let pre = -(1.0 - 0.5 / tau);
+        [drho, u[0], u[1], pre * s[0], pre * s[1], pre * s[2]]
+    }
+
+    /// Without the zero terms and the products by one, the bits of the reference
+    /// operators: populations of both signs, zeros of both signs, a fluid at rest
+    /// (every velocity a zero, whose sign is where skipping a term could show).
+    #[test]
+    fn node_probes_match_the_reference_operators_bit_for_bit() {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut cases: Vec<([f64; Q], [f64; 2])> = (0..500)
+            .map(|_| {
+                let g = std::array::from_fn(|_| 0.02 * next());
+                (g, [1e-4 * next(), 1e-4 * next()])
+            })
+            .collect();
+        cases.push(([0.0; Q], [0.0; 2]));
+        cases.push(([-0.0; Q], [-0.0, 0.0]));
+        // opposite directions equal: no momentum, velocities zero
+        let mut g = [0.01; Q];
+        g[0] = -0.03;
+        cases.push((g, [0.0, -0.0]));
+        for (n, (g, f)) in cases.iter().enumerate() {
+            let got = node_probes::<1>(&g.map(|v| [v]), &f.map(|v| [v]), 0.8);
+            let want = reference(g, *f, 0.8);
+            for c in 0..6 {
+                assert_eq!(
+                    got[c][0].to_bits(),
+                    want[c].to_bits(),
+                    "case {n}, value {c}"
+                );
+            }
+        }
+    }
 }
