@@ -183,17 +183,8 @@ fn reference(c: &Case) -> Vec<f64> {
     o.extend_from_slice(&collide_shifted(&g, c.tau, [0.0; 2]));
     o.extend_from_slice(&collide_trt_shifted(&g, c.tau, c.magic, f));
     o.extend_from_slice(&collide_trt_shifted(&g, c.tau, c.magic, [0.0; 2]));
-    // sum_i (g_i - eq_i) e_i e_i (the stress of backend::cpu::interpolate before -pre)
-    let e = capflow::lattice::E;
-    let mut st = [0.0; 3];
-    for i in 0..Q {
-        let (ex, ey) = (e[i][0] as f64, e[i][1] as f64);
-        let ne = g[i] - eq[i];
-        st[0] += ne * ex * ex;
-        st[1] += ne * ex * ey;
-        st[2] += ne * ey * ey;
-    }
-    o.extend_from_slice(&st);
+    // the stress of backend::cpu::interpolate before -pre
+    o.extend_from_slice(&capflow::lattice::nonequilibrium_moment(&g, &eq));
     o
 }
 

@@ -117,6 +117,21 @@ pub fn equilibrium_shifted(drho: f64, u: [f64; 2]) -> [f64; Q] {
     g
 }
 
+/// The non-equilibrium second moment `sum_i (g_i - eq_i) e_ia e_ib` (xx, xy, yy) of
+/// shifted populations `g` and their equilibrium `eq`: times `-(1 - 1/(2 tau))` the
+/// viscous stress (the reference the interpolation's per-node values follow).
+pub fn nonequilibrium_moment(g: &[f64; Q], eq: &[f64; Q]) -> [f64; 3] {
+    let mut s = [0.0; 3];
+    for i in 0..Q {
+        let (ex, ey) = (E[i][0] as f64, E[i][1] as f64);
+        let ne = g[i] - eq[i];
+        s[0] += ne * ex * ex;
+        s[1] += ne * ex * ey;
+        s[2] += ne * ey * ey;
+    }
+    s
+}
+
 /// Guo forcing term (paper eq. 5) including its (1 - 1/(2 tau)) prefactor:
 /// `(1 - 1/(2 tau)) w_i [3 (e_i - u) + 9 (e_i.u) e_i] . F`.
 #[inline(always)]

@@ -8,7 +8,7 @@ use super::fields::{streamed, Stored};
 use super::stream_collide::Isa;
 use crate::backend::Probe;
 #[cfg(doc)]
-use crate::lattice::{equilibrium_shifted, moments_shifted};
+use crate::lattice::{equilibrium_shifted, moments_shifted, nonequilibrium_moment};
 use crate::lattice::{Real, E, Q, W};
 
 /// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
@@ -24,9 +24,9 @@ pub fn node_probe(g: &[f64; Q], f: [f64; 2], tau: f64) -> Probe {
 
 /// [`node_probe`] of `L` nodes at once, plane-major (`g[i][k]`: population `i` of node
 /// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`. Every node goes through the
-/// same operations in the same order (those of [`moments_shifted`] and
-/// [`equilibrium_shifted`], less the terms with a zero velocity component, see
-/// [`term`]), so a lane's bits do not depend on `L`; the loop over nodes is what the
+/// same operations in the same order (those of [`moments_shifted`],
+/// [`equilibrium_shifted`] and [`nonequilibrium_moment`], less the terms with a zero
+/// velocity component, see [`term`]), so a lane's bits do not depend on `L`; the loop over nodes is what the
 /// compiler turns into vector instructions.
 #[inline(always)]
 pub fn node_probes<const L: usize>(
@@ -288,20 +288,12 @@ fn values_any<R: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lattice::{equilibrium_shifted, moments_shifted};
+    use crate::lattice::{equilibrium_shifted, moments_shifted, nonequilibrium_moment};
 
     /// The probe as the reference operators give it, every product written out.
     fn reference(g: &[f64; Q], f: [f64; 2], tau: f64) -> [f64; 6] {
         let (drho, u) = moments_shifted(g, f);
-        let eq = equilibrium_shifted(drho, u);
-        let mut s = [0.0; 3];
-        for i in 0..Q {
-            let (ex, ey) = (E[i][0] as f64, E[i][1] as f64);
-            let ne = g[i] - eq[i];
-            s[0] += ne * ex * ex;
-            s[1] += ne * ex * ey;
-            s[2] += ne * ey * ey;
-        }
+        let s = nonequilibrium_moment(g, &equilibrium_shifted(drho, u));
         let pre = -(1.0 - 0.5 / tau);
         [drho, u[0], u[1], pre * s[0], pre * s[1], pre * s[2]]
     }
