@@ -72,6 +72,38 @@ pub unsafe fn peskin4_x8(r: [f64; 8]) -> [f64; 8] {
     out
 }
 
+/// [`peskin4_x8`] with AVX2: four offsets in one vector, one square root per lane.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub unsafe fn peskin4_x4(r: [f64; 4]) -> [f64; 4] {
+    use std::arch::x86_64::*;
+    let c = _mm256_set1_pd;
+    // SAFETY: four values are read from and written to arrays of four
+    let r = unsafe { _mm256_loadu_pd(r.as_ptr()) };
+    // |r|: the sign bit cleared
+    let a = _mm256_andnot_pd(c(-0.0), r);
+    let (two_a, four_a) = (_mm256_mul_pd(c(2.0), a), _mm256_mul_pd(c(4.0), a));
+    let four_aa = _mm256_mul_pd(four_a, a);
+    let near = _mm256_cmp_pd::<_CMP_LT_OQ>(a, c(1.0));
+    let within = _mm256_cmp_pd::<_CMP_LT_OQ>(a, c(2.0));
+    let inner = _mm256_sub_pd(_mm256_add_pd(c(1.0), four_a), four_aa);
+    let outer = _mm256_add_pd(c(-7.0), _mm256_mul_pd(c(12.0), a));
+    // `max` as f64::max compiles it (the second operand where the first is NaN)
+    let outer = _mm256_max_pd(_mm256_sub_pd(outer, four_aa), _mm256_setzero_pd());
+    let root = _mm256_sqrt_pd(_mm256_blendv_pd(outer, inner, near));
+    // (3 - 2a + root) / 8 and (5 - 2a - root) / 8 (x / 8 and x * 0.125 round alike)
+    let inner = _mm256_mul_pd(_mm256_add_pd(_mm256_sub_pd(c(3.0), two_a), root), c(0.125));
+    let outer = _mm256_mul_pd(_mm256_sub_pd(_mm256_sub_pd(c(5.0), two_a), root), c(0.125));
+    let w = _mm256_blendv_pd(_mm256_and_pd(outer, within), inner, near);
+    let mut out = [0.0; 4];
+    // SAFETY: as above
+    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), w) };
+    out
+}
+
 /// Roma, Peskin & Berger (1999) 3-point function, support |r| < 1.5.
 #[inline]
 pub fn roma3(r: f64) -> f64 {
@@ -193,6 +225,20 @@ mod tests {
         r.extend([f64::NAN, f64::INFINITY, -0.0, 1e-300, -3.0]);
         // SAFETY: checked above
         matches_peskin4::<8>(&r, |v| unsafe { peskin4_x8(v) });
+    }
+
+    /// The AVX2 version gives `peskin4`'s bits at the same offsets and special values.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn peskin4_x4_matches_peskin4_bit_for_bit() {
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: peskin4_x4 not checked");
+            return;
+        }
+        let mut r = offsets();
+        r.extend([f64::NAN, f64::INFINITY, -0.0, 1e-300, -3.0]);
+        // SAFETY: checked above
+        matches_peskin4::<4>(&r, |v| unsafe { peskin4_x4(v) });
     }
 
     #[test]

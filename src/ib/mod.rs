@@ -254,10 +254,11 @@ fn whole_weights(
 /// `peskin4` lane for lane, the eight weights in one call). `None` otherwise (a point
 /// on a node, next to an edge: [`Axis::new`] then).
 ///
-/// `WIDE`: with [`delta::peskin4_x8`] (only in code compiled for AVX-512F, which runs
-/// where the CPU has it).
+/// `LANES`: the widest vector of f64 the code is compiled for: 8, with
+/// [`delta::peskin4_x8`] (AVX-512F), 4 with [`delta::peskin4_x4`] (AVX2), each lane
+/// taking only its own branch's square root; otherwise [`delta::peskin4_lanes`].
 #[inline(always)]
-fn axes4<const WIDE: bool>(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
+fn axes4<const LANES: usize>(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
     let first = |c: f64, len: usize| {
         let (i0, i1) = (ceil_i64(c - 2.0), floor_i64(c + 2.0));
         (i1 - i0 == 3 && i0 >= 0 && i1 < len as i64).then_some(i0)
@@ -268,9 +269,14 @@ fn axes4<const WIDE: bool>(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize,
         (i0 + (j % 4) as i64) as f64 - c
     });
     #[cfg(target_arch = "x86_64")]
-    let w = if WIDE {
-        // SAFETY: `WIDE` only in `append_avx512`, called where the CPU has AVX-512F
+    let w = if LANES == 8 {
+        // SAFETY: 8 only in `append_avx512`, called where the CPU has AVX-512F
         unsafe { delta::peskin4_x8(d) }
+    } else if LANES == 4 {
+        let half = |h: usize| std::array::from_fn(|j| d[4 * h + j]);
+        // SAFETY: 4 only in `append_avx2`, called where the CPU has AVX2
+        let (x, y) = unsafe { (delta::peskin4_x4(half(0)), delta::peskin4_x4(half(1))) };
+        std::array::from_fn(|j| if j < 4 { x[j] } else { y[j - 4] })
     } else {
         delta::peskin4_lanes(d)
     };
@@ -394,8 +400,8 @@ pub fn build_stencils_parallel(
 }
 
 /// Append the stencils of `points` (numbered from `first` in errors) to `st`, compiled
-/// for the widest vectors the CPU has (the weights' square roots go eight at a time;
-/// the same bits as without).
+/// for the widest vectors the CPU has (the weights' square roots go eight or four at a
+/// time, one per weight; the same bits as without).
 fn append_stencils(
     kernel: TransferKernel,
     points: &[[f64; 2]],
@@ -413,7 +419,7 @@ fn append_stencils(
             return unsafe { append_avx2(kernel, points, first, domain, st) };
         }
     }
-    append_any::<false>(kernel, points, first, domain, st)
+    append_any::<1>(kernel, points, first, domain, st)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -425,7 +431,7 @@ unsafe fn append_avx512(
     domain: &Domain,
     st: &mut Stencils,
 ) -> Result<(), IbError> {
-    append_any::<true>(kernel, points, first, domain, st)
+    append_any::<8>(kernel, points, first, domain, st)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -437,12 +443,12 @@ unsafe fn append_avx2(
     domain: &Domain,
     st: &mut Stencils,
 ) -> Result<(), IbError> {
-    append_any::<false>(kernel, points, first, domain, st)
+    append_any::<4>(kernel, points, first, domain, st)
 }
 
-/// `WIDE`: the 1D weights with [`delta::peskin4_x8`] (`append_avx512` only).
+/// `LANES`: the vector width the 1D weights are computed with ([`axes4`]).
 #[inline(always)]
-fn append_any<const WIDE: bool>(
+fn append_any<const LANES: usize>(
     kernel: TransferKernel,
     points: &[[f64; 2]],
     first: usize,
@@ -451,18 +457,18 @@ fn append_any<const WIDE: bool>(
 ) -> Result<(), IbError> {
     match kernel {
         TransferKernel::Peskin4 => {
-            append_with::<WIDE>(kernel, delta::peskin4, points, first, domain, st)
+            append_with::<LANES>(kernel, delta::peskin4, points, first, domain, st)
         }
         TransferKernel::Roma3 => {
-            append_with::<WIDE>(kernel, delta::roma3, points, first, domain, st)
+            append_with::<LANES>(kernel, delta::roma3, points, first, domain, st)
         }
-        TransferKernel::Mls => append_with::<WIDE>(kernel, mls::weight, points, first, domain, st),
+        TransferKernel::Mls => append_with::<LANES>(kernel, mls::weight, points, first, domain, st),
     }
 }
 
 /// [`append_stencils`] with the kernel's 1D weight function `phi`.
 #[inline(always)]
-fn append_with<const WIDE: bool>(
+fn append_with<const LANES: usize>(
     kernel: TransferKernel,
     phi: impl Fn(f64) -> f64,
     points: &[[f64; 2]],
@@ -487,7 +493,7 @@ fn append_with<const WIDE: bool>(
             return Err(IbError::NonFinite { point: i });
         }
         if mls {
-            if let Some([sx, sy]) = axes4::<WIDE>(p, domain.nx, domain.ny) {
+            if let Some([sx, sy]) = axes4::<LANES>(p, domain.nx, domain.ny) {
                 if push_whole4(domain, sx, sy, st) {
                     st.start.push(st.node.len() as u32);
                     continue;

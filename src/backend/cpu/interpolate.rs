@@ -208,8 +208,8 @@ fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
 /// their weights (`entry`: the entry slots of the [`distinct_nodes`] call that numbered
 /// `values`, [`NodeMap::parts`]); every point's sum runs over its entries in order,
 /// each component on its own, skipping the nodes without a value (`present`; `None`:
-/// every node has one). Compiled for AVX-512 where `isa` is it (a node's values are
-/// one vector); the same bits as without.
+/// every node has one). Compiled for AVX-512 or AVX2 where `isa` is one (a node's
+/// values are one vector, or two); the same bits as without.
 pub fn gather_values(
     isa: Isa,
     stencils: &Stencils,
@@ -224,8 +224,13 @@ pub fn gather_values(
         // SAFETY: `isa` is one the running CPU supports (`Isa::detect`)
         return unsafe { gather_avx512(stencils, entry, values, present, first, out) };
     }
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2 {
+        // SAFETY: as above
+        return unsafe { gather_avx2(stencils, entry, values, present, first, out) };
+    }
     let _ = isa;
-    gather_any(stencils, entry, values, present, first, out, false)
+    gather_any(stencils, entry, values, present, first, out, Isa::Generic)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -238,7 +243,22 @@ unsafe fn gather_avx512(
     first: usize,
     out: &mut [Probe],
 ) {
-    gather_any(stencils, entry, values, present, first, out, true)
+    gather_any(stencils, entry, values, present, first, out, Isa::Avx512)
+}
+
+/// [`gather_any`] with AVX2: a node's values are two vectors, and [`BLOCK`] points'
+/// sums stay in registers (with SSE2's registers of two values they do not fit).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gather_avx2(
+    stencils: &Stencils,
+    entry: &[u32],
+    values: &[Lanes],
+    present: Option<&[bool]>,
+    first: usize,
+    out: &mut [Probe],
+) {
+    gather_any(stencils, entry, values, present, first, out, Isa::Avx2)
 }
 
 /// Points summed side by side where they all have [`BLOCK_ENTRIES`] entries (whole
@@ -260,7 +280,7 @@ fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes) {
 
 /// The sums of [`BLOCK`] whole stencils whose entries start at `base`: the entries
 /// in order, each point's sum on its own, a multiply then an add per value (as
-/// [`add_weighted`]). With `wide` (the instruction set is AVX-512) a node's values
+/// [`add_weighted`]). With AVX-512 (`isa`) a node's values
 /// are one vector: one multiply and one add per entry, no bounds check but the
 /// slot's.
 #[inline(always)]
@@ -269,18 +289,23 @@ fn block_sums(
     entry: &[u32],
     values: &[Lanes],
     base: [usize; BLOCK],
-    wide: bool,
+    isa: Isa,
 ) -> [Lanes; BLOCK] {
     for b in base {
         assert!(b + BLOCK_ENTRIES <= weight.len() && b + BLOCK_ENTRIES <= entry.len());
     }
     #[cfg(target_arch = "x86_64")]
-    if wide {
-        // SAFETY: `wide` only where `Isa::detect` found AVX-512; every entry index is
+    if isa == Isa::Avx512 {
+        // SAFETY: `isa` is one `Isa::detect` found; every entry index is
         // in bounds (above)
         return unsafe { block_sums_avx512(weight, entry, values, base) };
     }
-    let _ = wide;
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2 {
+        // SAFETY: as above (AVX2 implies AVX)
+        return unsafe { block_sums_avx(weight, entry, values, base) };
+    }
+    let _ = isa;
     let mut acc = [[0.0f64; 8]; BLOCK];
     for e in 0..BLOCK_ENTRIES {
         for j in 0..BLOCK {
@@ -320,6 +345,39 @@ unsafe fn block_sums_avx512(
     })
 }
 
+/// [`block_sums`] with AVX, a node's values as two vectors of four (the same bits:
+/// lane-wise multiply, then add).
+///
+/// # Safety
+/// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`; the CPU has AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn block_sums_avx(
+    weight: &[f64],
+    entry: &[u32],
+    values: &[Lanes],
+    base: [usize; BLOCK],
+) -> [Lanes; BLOCK] {
+    use std::arch::x86_64::*;
+    let mut lo = [_mm256_setzero_pd(); BLOCK];
+    let mut hi = [_mm256_setzero_pd(); BLOCK];
+    for e in 0..BLOCK_ENTRIES {
+        for j in 0..BLOCK {
+            let i = base[j] + e;
+            let q = values[*entry.get_unchecked(i) as usize].as_ptr();
+            let w = _mm256_broadcast_sd(weight.get_unchecked(i));
+            lo[j] = _mm256_add_pd(lo[j], _mm256_mul_pd(w, _mm256_loadu_pd(q)));
+            hi[j] = _mm256_add_pd(hi[j], _mm256_mul_pd(w, _mm256_loadu_pd(q.add(4))));
+        }
+    }
+    std::array::from_fn(|j| {
+        let mut o = [0.0; 8];
+        _mm256_storeu_pd(o.as_mut_ptr(), lo[j]);
+        _mm256_storeu_pd(o.as_mut_ptr().add(4), hi[j]);
+        o
+    })
+}
+
 #[inline(always)]
 fn probe_of(acc: &Lanes) -> Probe {
     Probe {
@@ -329,7 +387,7 @@ fn probe_of(acc: &Lanes) -> Probe {
     }
 }
 
-/// [`gather_values`] (`wide`: the instruction set is AVX-512).
+/// [`gather_values`] for the instruction set `isa` (inlined into each one's function).
 #[inline(always)]
 fn gather_any(
     stencils: &Stencils,
@@ -338,7 +396,7 @@ fn gather_any(
     present: Option<&[bool]>,
     first: usize,
     out: &mut [Probe],
-    wide: bool,
+    isa: Isa,
 ) {
     let start = &stencils.start;
     let len = |p: usize| (start[p + 1] - start[p]) as usize;
@@ -350,7 +408,7 @@ fn gather_any(
             && (p..p + BLOCK).all(|q| len(q) == BLOCK_ENTRIES)
         {
             let base: [usize; BLOCK] = std::array::from_fn(|j| start[p + j] as usize);
-            let acc = block_sums(&stencils.weight, entry, values, base, wide);
+            let acc = block_sums(&stencils.weight, entry, values, base, isa);
             for j in 0..BLOCK {
                 out[k + j] = probe_of(&acc[j]);
             }
