@@ -286,3 +286,82 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
         }
     }
 }
+
+/// The next stencils a side job returns, read and spread at in the next overlapped
+/// step, against the calls one after the other on a twin: points moved a little (the
+/// same nodes, new weights: the numbering and the spread's slots are reused) and
+/// across a lattice line (new nodes: numbered and slotted afresh), in turn, reading
+/// and spreading at different point sets, both storage schemes.
+#[test]
+fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built() {
+    use capflow::backend::{NextStencils, Overlapped, Probe, Stencils};
+    use capflow::ib::{build_stencils, TransferKernel};
+    use std::sync::{Arc, Mutex};
+    let r = resolve();
+    let d = &r.domain;
+    let (nx, ny) = (d.nx as f64, d.ny as f64);
+    let base = [
+        [0.3 * nx + 0.37, 0.5 * ny + 0.21],
+        [0.3 * nx + 2.1, 0.5 * ny - 1.6],
+        [0.4 * nx + 0.6, 0.5 * ny + 1.45],
+    ];
+    // step s's points: a shift of 0.01 s along x, and one lattice spacing more on
+    // steps 2 and 5 (each shift but those keeps every point's nodes)
+    let at = |s: usize, dy: f64| -> Vec<[f64; 2]> {
+        let jump = [0, 0, 1, 1, 1, 2, 2][s] as f64;
+        base.iter()
+            .map(|p| [p[0] + 0.01 * s as f64 + jump, p[1] + dy])
+            .collect()
+    };
+    let read_at = |s: usize| build_stencils(TransferKernel::Mls, &at(s, 0.0), d).unwrap();
+    let spread_at = |s: usize| build_stencils(TransferKernel::Mls, &at(s, 0.3), d).unwrap();
+    let same = |a: &Stencils, b: &Stencils| a.start == b.start && a.node == b.node;
+    assert!(same(&read_at(0), &read_at(1)) && !same(&read_at(1), &read_at(2)));
+    assert!(same(&spread_at(3), &spread_at(4)) && !same(&spread_at(4), &spread_at(5)));
+    for in_place in [true, false] {
+        let lay = capflow::backend::cpu::layout::Layout::from_env(d);
+        let mut x = CpuBackend::<f32>::with_storage(d, 2, lay.clone(), in_place);
+        let mut y = CpuBackend::<f32>::with_storage(d, 2, lay, in_place);
+        x.step(30);
+        y.step(30);
+        let (mut read, mut spread) = (Arc::new(read_at(0)), Arc::new(spread_at(0)));
+        for s in 0..6 {
+            let forces: Vec<[f64; 2]> = (0..base.len())
+                .map(|k| [1e-4 * (k as f64 + 1.0 + s as f64), -2e-4])
+                .collect();
+            let got: Mutex<Vec<Probe>> = Mutex::new(Vec::new());
+            let host = |q: Vec<Probe>| {
+                *got.lock().unwrap() = q;
+                Some(forces.clone())
+            };
+            // the next spread goes in as the side job gave it (its slots are found by
+            // identity)
+            let next_spread = Arc::new(spread_at(s + 1));
+            let side = |_: &capflow::domain::Domain| {
+                Some(NextStencils {
+                    read: read_at(s + 1),
+                    spread: Some(next_spread.clone()),
+                })
+            };
+            let done = x.coupled_step_overlapped(&read, &spread, &host, &side);
+            let want = y.interpolate(&read);
+            y.set_marker_forces(&spread, &forces);
+            y.step(1);
+            assert_eq!(
+                probe_bits(&got.into_inner().unwrap()),
+                probe_bits(&want),
+                "step {s}, in place {in_place}"
+            );
+            assert!(
+                x.save_state() == y.save_state(),
+                "step {s}, in place {in_place}"
+            );
+            let Overlapped::Stepped(Some(next)) = done else {
+                panic!("step {s}: no next stencils")
+            };
+            assert!(same(&next, &read_at(s + 1)), "step {s}");
+            read = next;
+            spread = next_spread;
+        }
+    }
+}

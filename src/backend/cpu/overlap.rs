@@ -75,6 +75,27 @@ fn prepare<R: Real>(plan: &super::Plan<R>, stencils: Arc<Stencils>, map: &mut No
     }
 }
 
+/// Whether `a` and `b` have the same entries' nodes, point by point (their weights
+/// aside): the numbering and storage slots of one hold for the other. At the paper's
+/// Reynolds numbers a membrane point crosses a lattice line once in thousands of
+/// steps, so most steps' stencils reach the same nodes as the last ones.
+fn same_nodes(a: &Stencils, b: &Stencils) -> bool {
+    a.start == b.start && a.node == b.node
+}
+
+impl ReadPrep {
+    /// These distinct nodes for `stencils`, which have the same nodes as the ones
+    /// numbered here ([`same_nodes`]): the node map's entry slots hold for them too.
+    fn reused_for(&self, stencils: Stencils) -> ReadPrep {
+        ReadPrep {
+            stencils: Arc::new(stencils),
+            nodes: self.nodes.clone(),
+            rows: self.rows.clone(),
+            open: self.open,
+        }
+    }
+}
+
 /// Lock `m`, whatever a panicking holder left (the pool re-raises its panic).
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
@@ -148,7 +169,7 @@ impl<R: Real> CpuBackend<R> {
         let slots = Mutex::new(Some(slots));
         let prev = &spare.prev;
         let touched: Mutex<Option<Vec<u32>>> = Mutex::new(None);
-        let field = &gate.field;
+        let (field, spread_rows) = (&gate.field, gate.rows);
         let next: Mutex<Option<(ReadPrep, Option<SpreadPrep>)>> = Mutex::new(None);
         let job = |v: &SideView<R>| {
             let mut m = lock(&map);
@@ -166,10 +187,22 @@ impl<R: Real> CpuBackend<R> {
             *lock(&touched) = Some(spread::spread_slots(field, prev, slots, spread, &f));
             state.store(GO, Release);
             if let Some(n) = side(v.domain) {
+                // numbered and slotted afresh only where some point's nodes changed
                 let st = &v.reading.st;
-                let read = prepare(st.plan, Arc::new(n.read), &mut m);
-                let spread = n.spread.map(|sp| prepare_spread(st, ny, sp));
-                *lock(&next) = Some((read, spread));
+                let read = if same_nodes(&prep.stencils, &n.read) {
+                    prep.reused_for(n.read)
+                } else {
+                    prepare(st.plan, Arc::new(n.read), &mut m)
+                };
+                let next_spread = n.spread.map(|sp| match &*lock(&touched) {
+                    Some(slots) if same_nodes(spread, &sp) => SpreadPrep {
+                        stencils: sp,
+                        slots: slots.clone(),
+                        rows: spread_rows.to_vec(),
+                    },
+                    _ => prepare_spread(st, ny, sp),
+                });
+                *lock(&next) = Some((read, next_spread));
             }
         };
         let stepped = self.step_with(1, Some(&job), Some(&gate));
