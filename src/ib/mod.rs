@@ -264,10 +264,10 @@ fn axes4<const LANES: usize>(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usiz
         (i1 - i0 == 3 && i0 >= 0 && i1 < len as i64).then_some(i0)
     };
     let (x0, y0) = (first(p[0], nx)?, first(p[1], ny)?);
-    let d: [f64; 8] = std::array::from_fn(|j| {
-        let (i0, c) = if j < 4 { (x0, p[0]) } else { (y0, p[1]) };
-        (i0 + (j % 4) as i64) as f64 - c
-    });
+    // `(i0 + j) - c` as `(i0 - c) + j`: both exact (multiples of c's ulp, below 2 in
+    // magnitude; c < 2^52), so the same offsets with two conversions in place of eight
+    let (rx, ry) = (x0 as f64 - p[0], y0 as f64 - p[1]);
+    let d: [f64; 8] = std::array::from_fn(|j| if j < 4 { rx } else { ry } + (j % 4) as f64);
     #[cfg(target_arch = "x86_64")]
     let w = if LANES == 8 {
         // SAFETY: 8 only in `append_avx512`, called where the CPU has AVX-512F
@@ -308,13 +308,14 @@ fn push_whole4(
     st: &mut Stencils,
 ) -> bool {
     let nx = domain.nx;
-    let mut solid = false;
+    // a row's four flags at once (a bool is one byte, 0 or 1)
+    let mut solid = 0u32;
     for j in 0..4 {
         let r = (y0 + j) * nx + x0;
-        let row = &domain.solid[r..r + 4];
-        solid |= row[0] | row[1] | row[2] | row[3];
+        let row: &[bool; 4] = domain.solid[r..r + 4].try_into().expect("four nodes");
+        solid |= u32::from_ne_bytes(row.map(u8::from));
     }
-    if solid {
+    if solid != 0 {
         return false;
     }
     let mut node = [0u32; 16];
