@@ -316,13 +316,16 @@ impl<R: Real> CpuBackend<R> {
                 unsafe { t.gather(form_of(s), bufs[0].0 as *const R, scratch.0) }
             }
         };
-        gather(0);
         // a panicking thread raises `poison` so that the others stop waiting for it
         // (the pool then re-raises the panic on the caller)
         let poison = AtomicBool::new(false);
         // the side job goes to the last thread (a worker, often the last to wake up);
         // the others take the step's first chunks meanwhile
         let side_id = self.pool.threads() - 1;
+        // The first step's gather is done by thread 0 inside the hand-over, so that a
+        // side job on another thread runs beside it (the job reads no scratch: its
+        // reading has one of its own, `Gate::scratch`); no chunk starts before it.
+        let gathered = AtomicBool::new(!gathering);
         // SAFETY: the side job reads the buffer only at nodes of the gated chunks, which
         // nobody writes until it is done (ungated: it does not read it)
         let reading = Reading {
@@ -342,6 +345,17 @@ impl<R: Real> CpuBackend<R> {
                     f(&view);
                     side_ns.store(t0.elapsed().as_nanos() as u64, Relaxed);
                 }
+            }
+            if t == 0 && gathering {
+                gather(0);
+                gathered.store(true, Release);
+            }
+            let mut w = pool::Backoff::new();
+            while !gathered.load(Acquire) {
+                if poison.load(Relaxed) {
+                    return;
+                }
+                w.snooze();
             }
             let mut ticket = next.fetch_add(1, Relaxed);
             for s in 0..n as usize {
