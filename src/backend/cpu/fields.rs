@@ -31,7 +31,7 @@ impl<R> Stored<'_, R> {
     /// direction in the buffer: the post-collision one of neighbour `n - e_i`, or in the
     /// streamed form plane `OPP[i]` of the node itself. Along a row of bulk nodes each
     /// index grows by one per node.
-    #[inline]
+    #[inline(always)]
     pub fn bulk_reads(&self, n: usize) -> [usize; Q] {
         match self.view {
             View::Post => {

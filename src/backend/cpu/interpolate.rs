@@ -281,10 +281,13 @@ fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes) {
 /// The sums of [`BLOCK`] whole stencils whose entries start at `base`: the entries
 /// in order, each point's sum on its own, a multiply then an add per value (as
 /// [`add_weighted`]). With AVX-512 (`isa`) a node's values
-/// are one vector: one multiply and one add per entry, no bounds check but the
-/// slot's.
+/// are one vector (with AVX2 two): one multiply and one add per entry.
+///
+/// # Safety
+/// Every slot in `entry` at the blocks' entries is below `values.len()` (the vector
+/// paths index without a check).
 #[inline(always)]
-fn block_sums(
+unsafe fn block_sums(
     weight: &[f64],
     entry: &[u32],
     values: &[Lanes],
@@ -296,8 +299,8 @@ fn block_sums(
     }
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
-        // SAFETY: `isa` is one `Isa::detect` found; every entry index is
-        // in bounds (above)
+        // SAFETY: `isa` is one `Isa::detect` found; every entry index is in bounds
+        // (above), and every slot (the caller's promise)
         return unsafe { block_sums_avx512(weight, entry, values, base) };
     }
     #[cfg(target_arch = "x86_64")]
@@ -319,7 +322,8 @@ fn block_sums(
 /// [`block_sums`] with AVX-512 (the same bits: lane-wise multiply, then add).
 ///
 /// # Safety
-/// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`; the CPU has AVX-512F.
+/// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`, their slots within
+/// `values`; the CPU has AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn block_sums_avx512(
@@ -333,7 +337,7 @@ unsafe fn block_sums_avx512(
     for e in 0..BLOCK_ENTRIES {
         for j in 0..BLOCK {
             let i = base[j] + e;
-            let q: &Lanes = &values[*entry.get_unchecked(i) as usize];
+            let q: &Lanes = values.get_unchecked(*entry.get_unchecked(i) as usize);
             let w = _mm512_set1_pd(*weight.get_unchecked(i));
             acc[j] = _mm512_add_pd(acc[j], _mm512_mul_pd(w, _mm512_loadu_pd(q.as_ptr())));
         }
@@ -349,7 +353,8 @@ unsafe fn block_sums_avx512(
 /// lane-wise multiply, then add).
 ///
 /// # Safety
-/// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`; the CPU has AVX.
+/// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`, their slots within
+/// `values`; the CPU has AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn block_sums_avx(
@@ -364,7 +369,9 @@ unsafe fn block_sums_avx(
     for e in 0..BLOCK_ENTRIES {
         for j in 0..BLOCK {
             let i = base[j] + e;
-            let q = values[*entry.get_unchecked(i) as usize].as_ptr();
+            let q = values
+                .get_unchecked(*entry.get_unchecked(i) as usize)
+                .as_ptr();
             let w = _mm256_broadcast_sd(weight.get_unchecked(i));
             lo[j] = _mm256_add_pd(lo[j], _mm256_mul_pd(w, _mm256_loadu_pd(q)));
             hi[j] = _mm256_add_pd(hi[j], _mm256_mul_pd(w, _mm256_loadu_pd(q.add(4))));
@@ -400,6 +407,19 @@ fn gather_any(
 ) {
     let start = &stencils.start;
     let len = |p: usize| (start[p + 1] - start[p]) as usize;
+    // every slot is a value's (the numbering's promise), checked once here: the block
+    // sums index the values without a check per entry
+    let (e0, e1) = (start[first] as usize, start[first + out.len()] as usize);
+    let top = entry[e0..e1]
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| m as usize + 1);
+    assert!(
+        top <= values.len(),
+        "an entry slot beyond the {} values",
+        values.len()
+    );
     let mut k = 0;
     while k < out.len() {
         let p = first + k;
@@ -408,7 +428,8 @@ fn gather_any(
             && (p..p + BLOCK).all(|q| len(q) == BLOCK_ENTRIES)
         {
             let base: [usize; BLOCK] = std::array::from_fn(|j| start[p + j] as usize);
-            let acc = block_sums(&stencils.weight, entry, values, base, isa);
+            // SAFETY: every slot is below `top` (checked above)
+            let acc = unsafe { block_sums(&stencils.weight, entry, values, base, isa) };
             for j in 0..BLOCK {
                 out[k + j] = probe_of(&acc[j]);
             }
@@ -529,6 +550,61 @@ mod tests {
             for (i, &n) in row.iter().enumerate() {
                 assert_eq!(got[i], b.interpolate(&one(n))[0], "run of {len}, node {i}");
             }
+        }
+    }
+
+    /// Runs cut where a row ends and at solid and boundary nodes (a solid node mid-row,
+    /// its fluid neighbours boundary nodes; a channel's outlet) give each node the bits
+    /// it gets alone.
+    #[test]
+    fn runs_cut_at_solid_boundary_nodes_and_row_ends_match_nodes_alone() {
+        let nx = 64;
+        let mut d = sheared_channel(nx, 16, 7, 5);
+        d.solid[5 * nx + 20] = true;
+        let mut b = CpuBackend::<f32>::new(&d, 1);
+        b.step(3);
+        let one = |n: u32| Stencils {
+            start: vec![0, 1],
+            node: vec![n],
+            weight: vec![1.0],
+        };
+        let row = 5 * nx as u32;
+        // across the solid node, from the row's last nodes into the next row, and
+        // from a bulk node into the wall's boundary row
+        let runs: [Vec<u32>; 3] = [
+            (row + 8..row + 33).collect(),
+            (row + 50..row + 64 + 12).collect(),
+            (nx as u32 + 40..2 * nx as u32 + 8)
+                .map(|n| n - nx as u32)
+                .collect(),
+        ];
+        for nodes in &runs {
+            let st = Stencils {
+                start: (0..=nodes.len() as u32).collect(),
+                node: nodes.clone(),
+                weight: vec![1.0; nodes.len()],
+            };
+            let got = b.interpolate(&st);
+            for (i, &n) in nodes.iter().enumerate() {
+                assert_eq!(got[i], b.interpolate(&one(n))[0], "node {n}");
+            }
+        }
+        // a channel's outlet node and the next row's inlet and bulk nodes, in a moving
+        // fluid: an open rule gives what no bulk pull does (a run through the outlet
+        // node reads wrong there)
+        let mut e = crate::backend::cpu::bench::channel_domain(nx, 16);
+        e.init_u = sheared_channel(nx, 16, 7, 5).init_u;
+        let mut c = CpuBackend::<f32>::new(&e, 1);
+        c.step(3);
+        let nodes: Vec<u32> = (row + 50..row + nx as u32 + 12).collect();
+        let st = Stencils {
+            start: (0..=nodes.len() as u32).collect(),
+            node: nodes.clone(),
+            weight: vec![1.0; nodes.len()],
+        };
+        let got = c.interpolate(&st);
+        for (i, &n) in nodes.iter().enumerate() {
+            assert_eq!(got[i], c.interpolate(&one(n))[0], "channel node {n}");
         }
     }
 

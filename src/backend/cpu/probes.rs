@@ -130,7 +130,7 @@ pub fn node_values<R: Real>(
         }
     }
     let _ = isa;
-    values_any(args, out, present)
+    values_any::<R, false>(args, out, present)
 }
 
 /// [`node_values`]' arguments before its outputs.
@@ -147,13 +147,13 @@ type Args<'a, 'b, R> = (
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 unsafe fn values_avx512<R: Real>(args: Args<R>, out: &mut [Lanes], present: &mut [bool]) -> bool {
-    values_any(args, out, present)
+    values_any::<R, true>(args, out, present)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn values_avx2<R: Real>(args: Args<R>, out: &mut [Lanes], present: &mut [bool]) -> bool {
-    values_any(args, out, present)
+    values_any::<R, true>(args, out, present)
 }
 
 /// The length of the run of consecutive bulk nodes of one row that starts at
@@ -178,13 +178,18 @@ fn run_at<R>(
     if !bulk(n0) {
         return (0, [0; Q], 0);
     }
+    // the consecutive nodes, cut at the row's stored end, then at the first solid or
+    // boundary node (the longest run of bulk nodes, as node by node)
     let mut r = 1;
-    while let Some(&n) = nodes.get(j + r) {
-        let n = n as usize;
-        if n != n0 + r || !bulk(n) {
-            break;
-        }
+    while nodes.get(j + r).is_some_and(|&n| n as usize == n0 + r) {
         r += 1;
+    }
+    r = r.min(stored.end - (n0 - row));
+    let flags = is_solid[n0..n0 + r]
+        .iter()
+        .zip(&st.plan.is_bnode[n0..n0 + r]);
+    if let Some(k) = flags.map(|(s, b)| *s | *b).position(|x| x) {
+        r = k;
     }
     let (a, b) = (st.bulk_reads(n0), st.bulk_reads(n0 + r - 1));
     let (s0, s1) = (st.layout.at(n0), st.layout.at(n0 + r - 1));
@@ -198,7 +203,7 @@ fn run_at<R>(
 /// The probes of the `L` nodes `off..off + L` of a run read at `at` (+ node offset),
 /// force slots from `s`, into `out[off..off + L]`.
 #[inline(always)]
-fn run_values<R: Real, const L: usize>(
+fn run_values<R: Real, const L: usize, const AVX: bool>(
     src: &[R],
     (forcing, tau): (&Forcing<R>, f64),
     (at, s): (&[usize; Q], usize),
@@ -221,14 +226,74 @@ fn run_values<R: Real, const L: usize>(
         None => forcing.body.map(|b| [b.to_f64(); L]),
     };
     let v = node_probes::<L>(&g, &f, tau);
-    for (k, o) in out[off..off + L].iter_mut().enumerate() {
+    let out = &mut out[off..off + L];
+    #[cfg(target_arch = "x86_64")]
+    if AVX && L.is_multiple_of(4) {
+        for (b, o) in out.chunks_exact_mut(4).enumerate() {
+            let q: [[f64; 4]; 6] =
+                std::array::from_fn(|c| std::array::from_fn(|k| v[c][4 * b + k]));
+            // SAFETY: `AVX` only in code compiled for AVX2 or AVX-512F, which runs where
+            // the CPU has it; `o` is four lanes
+            unsafe { lanes_avx(&q, o.try_into().expect("four nodes")) };
+        }
+        return;
+    }
+    for (k, o) in out.iter_mut().enumerate() {
         *o = std::array::from_fn(|c| if c < 6 { v[c][k] } else { 0.0 });
     }
 }
 
-/// [`node_values`] for any instruction set (inlined into each one's function).
+/// Four nodes' six values (`v[c][k]`: value `c` of node `k`) as their [`Lanes`]: a
+/// transpose in registers (the same values as element by element).
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn lanes_avx(v: &[[f64; 4]; 6], out: &mut [Lanes; 4]) {
+    use std::arch::x86_64::*;
+    // SAFETY: the loads read `v`'s rows of four, the stores write `out`'s lanes
+    unsafe {
+        let r: [__m256d; 6] = std::array::from_fn(|c| _mm256_loadu_pd(v[c].as_ptr()));
+        // values 0-3: a 4 x 4 transpose
+        let (t0, t1) = (
+            _mm256_unpacklo_pd(r[0], r[1]),
+            _mm256_unpackhi_pd(r[0], r[1]),
+        );
+        let (t2, t3) = (
+            _mm256_unpacklo_pd(r[2], r[3]),
+            _mm256_unpackhi_pd(r[2], r[3]),
+        );
+        let lo = [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+            _mm256_permute2f128_pd::<0x31>(t1, t3),
+        ];
+        // values 4 and 5, then the two zero lanes
+        let (u0, u1) = (
+            _mm256_unpacklo_pd(r[4], r[5]),
+            _mm256_unpackhi_pd(r[4], r[5]),
+        );
+        let z = _mm256_setzero_pd();
+        let hi = [
+            _mm256_permute2f128_pd::<0x20>(u0, z),
+            _mm256_permute2f128_pd::<0x20>(u1, z),
+            _mm256_permute2f128_pd::<0x31>(u0, z),
+            _mm256_permute2f128_pd::<0x31>(u1, z),
+        ];
+        for k in 0..4 {
+            _mm256_storeu_pd(out[k].as_mut_ptr(), lo[k]);
+            _mm256_storeu_pd(out[k].as_mut_ptr().add(4), hi[k]);
+        }
+    }
+}
+
+/// [`node_values`] for any instruction set (inlined into each one's function; `AVX`:
+/// it has AVX, for [`lanes_avx`]).
 #[inline(always)]
-fn values_any<R: Real>(
+fn values_any<R: Real, const AVX: bool>(
     (st, is_solid, src, conv_prev, forcing, tau, nodes): Args<R>,
     out: &mut [Lanes],
     present: &mut [bool],
@@ -247,11 +312,11 @@ fn values_any<R: Real>(
             while off < r {
                 if r >= LANES && r - off > LANES / 2 {
                     let o = off.min(r - LANES);
-                    run_values::<R, LANES>(src, (forcing, tau), (&at, s), o, run);
+                    run_values::<R, LANES, AVX>(src, (forcing, tau), (&at, s), o, run);
                     off += LANES;
                 } else {
                     let o = off.min(r - LANES / 2);
-                    run_values::<R, { LANES / 2 }>(src, (forcing, tau), (&at, s), o, run);
+                    run_values::<R, { LANES / 2 }, AVX>(src, (forcing, tau), (&at, s), o, run);
                     off += LANES / 2;
                 }
             }
@@ -263,7 +328,7 @@ fn values_any<R: Real>(
         let (o, h) = (&mut out[j], &mut present[j]);
         j += 1;
         if r > 0 {
-            run_values::<R, 1>(src, (forcing, tau), (&at, s), 0, std::slice::from_mut(o));
+            run_values::<R, 1, AVX>(src, (forcing, tau), (&at, s), 0, std::slice::from_mut(o));
             *h = true;
             continue;
         }
