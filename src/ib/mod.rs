@@ -260,7 +260,12 @@ fn whole_weights(
 #[inline(always)]
 fn axes4<const LANES: usize>(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
     let first = |c: f64, len: usize| {
-        let (i0, i1) = (ceil_i64(c - 2.0), floor_i64(c + 2.0));
+        // compiled for AVX2 or AVX-512F, `floor` and `ceil` are one instruction each
+        let (i0, i1) = if LANES >= 4 {
+            ((c - 2.0).ceil() as i64, (c + 2.0).floor() as i64)
+        } else {
+            (ceil_i64(c - 2.0), floor_i64(c + 2.0))
+        };
         (i1 - i0 == 3 && i0 >= 0 && i1 < len as i64).then_some(i0)
     };
     let (x0, y0) = (first(p[0], nx)?, first(p[1], ny)?);

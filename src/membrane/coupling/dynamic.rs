@@ -410,10 +410,44 @@ fn spread_and_gather(
         spread(st, f, scratch);
     }
     let du = gather_range(at, range, scratch);
-    for (st, _) in parts {
+    for (k, (st, _)) in parts.iter().enumerate() {
+        // a set on the nodes of the one before it (most steps: the markers moved less
+        // than a node spacing) has no others to clear
+        if k > 0 && st.node == parts[k - 1].0.node {
+            continue;
+        }
         for &n in &st.node {
             scratch[n as usize] = [0.0; 2];
         }
     }
     du
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The scratch is all zeros again after every call, whether the two sets share
+    /// their nodes (cleared once) or not: each call gives the result of a fresh
+    /// scratch, and a call that leaves a node set would show in the next one.
+    #[test]
+    fn spread_and_gather_leaves_the_scratch_clear() {
+        let st = |nodes: &[u32], w: f64| Stencils {
+            start: (0..=nodes.len() as u32).step_by(2).collect(),
+            node: nodes.to_vec(),
+            weight: nodes.iter().map(|&n| w + n as f64 * 1e-3).collect(),
+        };
+        let (a, b) = (st(&[3, 4, 10, 11], 0.5), st(&[3, 4, 10, 11], 0.25));
+        let c = st(&[5, 6, 12, 13], 0.75);
+        let f = [[1.0, -2.0], [0.5, 3.0]];
+        let neg = [[-0.7, 1.1], [0.2, -0.4]];
+        let mut scratch = Vec::new();
+        for (p, q) in [(&a, &b), (&a, &c), (&c, &a), (&b, &a)] {
+            let parts = [(p, &f[..]), (q, &neg[..])];
+            let got = spread_and_gather(&mut scratch, 20, &parts, q, 0..2);
+            let want = spread_and_gather(&mut Vec::new(), 20, &parts, q, 0..2);
+            assert_eq!(got, want);
+            assert!(scratch.iter().all(|v| *v == [0.0; 2]), "{:?}", scratch);
+        }
+    }
 }
