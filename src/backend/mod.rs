@@ -69,6 +69,14 @@ impl Stencils {
             .zip(&self.weight[a..b])
             .map(|(n, w)| (*n as usize, *w))
     }
+    /// Whether `other` has the same entries' nodes, point by point (the weights
+    /// aside): what is worked out from the nodes alone (a numbering, storage slots,
+    /// the nodes to clear) holds for both. At the paper's Reynolds numbers a membrane
+    /// point crosses a lattice line once in thousands of steps, so one step's
+    /// stencils mostly reach the same nodes as the last one's.
+    pub fn same_nodes(&self, other: &Stencils) -> bool {
+        self.start == other.start && self.node == other.node
+    }
 }
 
 /// Fluid values interpolated at one point.

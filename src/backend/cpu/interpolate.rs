@@ -246,8 +246,9 @@ unsafe fn gather_avx512(
     gather_any(stencils, entry, values, present, first, out, Isa::Avx512)
 }
 
-/// [`gather_any`] with AVX2: a node's values are two vectors, and [`BLOCK`] points'
-/// sums stay in registers (with SSE2's registers of two values they do not fit).
+/// [`gather_any`] compiled for AVX2 (the blocks' sums go to [`block_sums_avx`], whose
+/// [`BLOCK`] points' sums stay in registers; in SSE2's registers of two values they
+/// do not fit).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn gather_avx2(
@@ -280,8 +281,8 @@ fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes) {
 
 /// The sums of [`BLOCK`] whole stencils whose entries start at `base`: the entries
 /// in order, each point's sum on its own, a multiply then an add per value (as
-/// [`add_weighted`]). With AVX-512 (`isa`) a node's values
-/// are one vector (with AVX2 two): one multiply and one add per entry.
+/// [`add_weighted`]). With AVX-512 (`isa`) a node's values are one vector, with AVX2
+/// two: one multiply and one add per entry and vector.
 ///
 /// # Safety
 /// Every slot in `entry` at the blocks' entries is below `values.len()` (the vector

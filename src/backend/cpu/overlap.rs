@@ -75,17 +75,10 @@ fn prepare<R: Real>(plan: &super::Plan<R>, stencils: Arc<Stencils>, map: &mut No
     }
 }
 
-/// Whether `a` and `b` have the same entries' nodes, point by point (their weights
-/// aside): the numbering and storage slots of one hold for the other. At the paper's
-/// Reynolds numbers a membrane point crosses a lattice line once in thousands of
-/// steps, so most steps' stencils reach the same nodes as the last ones.
-fn same_nodes(a: &Stencils, b: &Stencils) -> bool {
-    a.start == b.start && a.node == b.node
-}
-
 impl ReadPrep {
     /// These distinct nodes for `stencils`, which have the same nodes as the ones
-    /// numbered here ([`same_nodes`]): the node map's entry slots hold for them too.
+    /// numbered here ([`Stencils::same_nodes`]): the node map's entry slots hold for
+    /// them too.
     fn reused_for(&self, stencils: Stencils) -> ReadPrep {
         ReadPrep {
             stencils: Arc::new(stencils),
@@ -189,13 +182,13 @@ impl<R: Real> CpuBackend<R> {
             if let Some(n) = side(v.domain) {
                 // numbered and slotted afresh only where some point's nodes changed
                 let st = &v.reading.st;
-                let read = if same_nodes(&prep.stencils, &n.read) {
+                let read = if prep.stencils.same_nodes(&n.read) {
                     prep.reused_for(n.read)
                 } else {
                     prepare(st.plan, Arc::new(n.read), &mut m)
                 };
                 let next_spread = n.spread.map(|sp| match &*lock(&touched) {
-                    Some(slots) if same_nodes(spread, &sp) => SpreadPrep {
+                    Some(slots) if spread.same_nodes(&sp) => SpreadPrep {
                         stencils: sp,
                         slots: slots.clone(),
                         rows: spread_rows.to_vec(),

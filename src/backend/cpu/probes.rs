@@ -26,8 +26,8 @@ pub fn node_probe(g: &[f64; Q], f: [f64; 2], tau: f64) -> Probe {
 /// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`. Every node goes through the
 /// same operations in the same order (those of [`moments_shifted`],
 /// [`equilibrium_shifted`] and [`nonequilibrium_moment`], less the terms with a zero
-/// velocity component, see [`term`]), so a lane's bits do not depend on `L`; the loop over nodes is what the
-/// compiler turns into vector instructions.
+/// velocity component, see [`term`]), so a lane's bits do not depend on `L`; the loop
+/// over nodes is what the compiler turns into vector instructions.
 #[inline(always)]
 pub fn node_probes<const L: usize>(
     g: &[[f64; L]; Q],

@@ -411,9 +411,8 @@ fn spread_and_gather(
     }
     let du = gather_range(at, range, scratch);
     for (k, (st, _)) in parts.iter().enumerate() {
-        // a set on the nodes of the one before it (most steps: the markers moved less
-        // than a node spacing) has no others to clear
-        if k > 0 && st.node == parts[k - 1].0.node {
+        // a set on the nodes of the one before it (most steps) has no others to clear
+        if k > 0 && st.same_nodes(parts[k - 1].0) {
             continue;
         }
         for &n in &st.node {
