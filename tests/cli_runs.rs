@@ -257,8 +257,10 @@ fn an_earlier_runs_files_are_refused_and_force_clears_only_them() {
 fn a_second_sigint_exits_at_once() {
     let d = tmp("sigint2");
     // a large lattice: the first SIGINT is answered after a piece of steps and a
-    // checkpoint, long enough for the second to come first
-    let text = long(4_000_000, 1_000_000).replace("nx=100\nny=50", "nx=1000\nny=500");
+    // checkpoint, long enough for the second to come first even where the other
+    // tests of this file keep both cores busy (at 1000 x 500 a piece took about 60 ms,
+    // and the test thread's 20 ms sleep could outlast it)
+    let text = long(4_000_000, 1_000_000).replace("nx=100\nny=50", "nx=2000\nny=1000");
     let s = scene(&d, &text);
     let out = d.join("out");
     let o = out.to_str().unwrap();
