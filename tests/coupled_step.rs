@@ -220,14 +220,35 @@ fn probe_bits(q: &[capflow::backend::Probe]) -> Vec<[u64; 6]> {
     q.iter().map(|p| p.values().map(f64::to_bits)).collect()
 }
 
+/// `q` with the values `reads` does not ask for at each point zeroed, as the CPU's
+/// overlapped step returns them.
+fn only(
+    reads: capflow::backend::Reads,
+    q: Vec<capflow::backend::Probe>,
+) -> Vec<capflow::backend::Probe> {
+    use capflow::backend::Reads;
+    q.into_iter()
+        .enumerate()
+        .map(|(k, mut p)| {
+            match reads {
+                Reads::All => {}
+                Reads::Split(n) if k < n => p.stress = [0.0; 3],
+                Reads::Split(_) => p.u = [0.0; 2],
+            }
+            p
+        })
+        .collect()
+}
+
 /// The CPU's overlapped step on its own against the calls one after the other on a
 /// twin: stencils reaching the open inlet and outlet (whose values read the in-place
 /// scratch of the open rules, so no band may step before them) or only the bulk,
-/// constant forces, both storage schemes, four steps (both in-place forms); then a
+/// constant forces, both storage schemes, four steps (both in-place forms), reading
+/// every value or the first point's velocity and the second's stress in turn; then a
 /// host that stops, which leaves the step count as it was.
 #[test]
 fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
-    use capflow::backend::{NextStencils, Overlapped, Probe};
+    use capflow::backend::{NextStencils, Overlapped, Probe, Reads};
     use capflow::ib::{build_stencils, TransferKernel};
     use std::sync::{Arc, Mutex};
     let r = resolve();
@@ -255,12 +276,11 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
                     *got.lock().unwrap() = q;
                     Some(forces.clone())
                 };
-                let done =
-                    x.coupled_step_overlapped(&st, &st, &host, &|_: &capflow::domain::Domain| {
-                        None::<NextStencils>
-                    });
+                let reads = [Reads::All, Reads::Split(1)][s % 2];
+                let none = |_: &capflow::domain::Domain| None::<NextStencils>;
+                let done = x.coupled_step_overlapped(&st, reads, &st, &host, &none);
                 assert!(matches!(done, Overlapped::Stepped(None)));
-                let want = y.interpolate(&st);
+                let want = only(reads, y.interpolate(&st));
                 y.set_marker_forces(&st, &forces);
                 y.step(1);
                 let got = got.into_inner().unwrap();
@@ -277,6 +297,7 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
             let before = x.steps_done();
             let stop = x.coupled_step_overlapped(
                 &st,
+                Reads::All,
                 &st,
                 &|_: Vec<Probe>| None,
                 &|_: &capflow::domain::Domain| None::<NextStencils>,
@@ -291,10 +312,11 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
 /// step, against the calls one after the other on a twin: points moved a little (the
 /// same nodes, new weights: the numbering and the spread's slots are reused) and
 /// across a lattice line (new nodes: numbered and slotted afresh), in turn, reading
-/// and spreading at different point sets, both storage schemes.
+/// and spreading at different point sets, both storage schemes; two points read for
+/// their velocity, one for its stress.
 #[test]
 fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built() {
-    use capflow::backend::{NextStencils, Overlapped, Probe, Stencils};
+    use capflow::backend::{NextStencils, Overlapped, Probe, Reads, Stencils};
     use capflow::ib::{build_stencils, TransferKernel};
     use std::sync::{Arc, Mutex};
     let r = resolve();
@@ -343,8 +365,9 @@ fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built(
                     spread: Some(next_spread.clone()),
                 })
             };
-            let done = x.coupled_step_overlapped(&read, &spread, &host, &side);
-            let want = y.interpolate(&read);
+            let reads = Reads::Split(2);
+            let done = x.coupled_step_overlapped(&read, reads, &spread, &host, &side);
+            let want = only(reads, y.interpolate(&read));
             y.set_marker_forces(&spread, &forces);
             y.step(1);
             assert_eq!(

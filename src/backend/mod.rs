@@ -79,6 +79,18 @@ impl Stencils {
     }
 }
 
+/// Which values of a [`Probe`] the points of a read need: the CPU backend sums only
+/// those (the others come back as zeros there).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Reads {
+    /// Every value at every point.
+    #[default]
+    All,
+    /// The first `n` points need the density and the velocity only (a membrane's
+    /// vertices), the others the density and the stress only (its traction probes).
+    Split(usize),
+}
+
 /// Fluid values interpolated at one point.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Probe {
@@ -261,7 +273,8 @@ pub trait Backend {
         false
     }
     /// One coupled step for a membrane that reads the fluid before it knows its
-    /// forces: interpolate at `read` on the current state, hand that to `host`, which
+    /// forces: interpolate at `read` on the current state (`reads`: the values each
+    /// point needs; the others may come back as zeros), hand that to `host`, which
     /// returns the marker forces to spread with `spread` (`None`: stop), set them, run
     /// `side` (whose read stencils the result holds; the CPU backend prepares its
     /// spread stencils for the next call, which finds them by identity) and step
@@ -276,10 +289,12 @@ pub trait Backend {
     fn coupled_step_overlapped(
         &mut self,
         read: &Arc<Stencils>,
+        reads: Reads,
         spread: &Arc<Stencils>,
         host: &HostWork,
         side: &SideWork,
     ) -> Overlapped {
+        let _ = reads;
         let q = self.interpolate(read);
         let Some(f) = host(q) else {
             return Overlapped::Stopped;

@@ -9,7 +9,7 @@ use super::plan::Plan;
 pub use super::probes::node_probe;
 use super::probes::{node_values, Lanes};
 use super::stream_collide::Isa;
-use crate::backend::{Probe, Stencils};
+use crate::backend::{Probe, Reads, Stencils};
 use crate::lattice::Real;
 
 /// Interpolate the state `src` (+ `conv_prev`) at every point of `stencils`.
@@ -95,6 +95,7 @@ pub fn interpolate_with<R: Real>(
         (!whole).then_some(&present[..]),
         0,
         &mut out,
+        Reads::All,
     );
     out
 }
@@ -208,8 +209,10 @@ fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
 /// their weights (`entry`: the entry slots of the [`distinct_nodes`] call that numbered
 /// `values`, [`NodeMap::parts`]); every point's sum runs over its entries in order,
 /// each component on its own, skipping the nodes without a value (`present`; `None`:
-/// every node has one). Compiled for AVX-512 or AVX2 where `isa` is one (a node's
-/// values are one vector, or two); the same bits as without.
+/// every node has one). A point sums only the half of the [`Lanes`] that `reads`
+/// says it needs (the other values zero). Compiled for AVX-512 or AVX2 where `isa` is
+/// one (a node's values are one vector, or two); the same bits as without.
+#[allow(clippy::too_many_arguments)]
 pub fn gather_values(
     isa: Isa,
     stencils: &Stencils,
@@ -218,32 +221,36 @@ pub fn gather_values(
     present: Option<&[bool]>,
     first: usize,
     out: &mut [Probe],
+    reads: Reads,
 ) {
+    let args = (stencils, entry, values, present, first);
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
         // SAFETY: `isa` is one the running CPU supports (`Isa::detect`)
-        return unsafe { gather_avx512(stencils, entry, values, present, first, out) };
+        return unsafe { gather_avx512(args, out, reads) };
     }
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx2 {
         // SAFETY: as above
-        return unsafe { gather_avx2(stencils, entry, values, present, first, out) };
+        return unsafe { gather_avx2(args, out, reads) };
     }
     let _ = isa;
-    gather_any(stencils, entry, values, present, first, out, Isa::Generic)
+    gather_any(args, out, reads, Isa::Generic)
 }
+
+/// [`gather_values`]' inputs.
+type GatherArgs<'a> = (
+    &'a Stencils,
+    &'a [u32],
+    &'a [Lanes],
+    Option<&'a [bool]>,
+    usize,
+);
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn gather_avx512(
-    stencils: &Stencils,
-    entry: &[u32],
-    values: &[Lanes],
-    present: Option<&[bool]>,
-    first: usize,
-    out: &mut [Probe],
-) {
-    gather_any(stencils, entry, values, present, first, out, Isa::Avx512)
+unsafe fn gather_avx512(args: GatherArgs, out: &mut [Probe], reads: Reads) {
+    gather_any(args, out, reads, Isa::Avx512)
 }
 
 /// [`gather_any`] compiled for AVX2 (the blocks' sums go to [`block_sums_avx`], whose
@@ -251,15 +258,40 @@ unsafe fn gather_avx512(
 /// do not fit).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn gather_avx2(
-    stencils: &Stencils,
-    entry: &[u32],
-    values: &[Lanes],
-    present: Option<&[bool]>,
-    first: usize,
-    out: &mut [Probe],
-) {
-    gather_any(stencils, entry, values, present, first, out, Isa::Avx2)
+unsafe fn gather_avx2(args: GatherArgs, out: &mut [Probe], reads: Reads) {
+    gather_any(args, out, reads, Isa::Avx2)
+}
+
+/// The halves of the [`Lanes`] a point sums.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Half {
+    Both,
+    /// `[drho, ux, uy, 0]`.
+    Velocity,
+    /// `[drho, sxx, sxy, syy]`.
+    Stress,
+}
+
+impl Half {
+    /// Point `p`'s under `reads`.
+    #[inline(always)]
+    fn of(reads: Reads, p: usize) -> Half {
+        match reads {
+            Reads::All => Half::Both,
+            Reads::Split(n) if p < n => Half::Velocity,
+            Reads::Split(_) => Half::Stress,
+        }
+    }
+
+    /// The lanes it sums.
+    #[inline(always)]
+    fn lanes(self) -> std::ops::Range<usize> {
+        match self {
+            Half::Both => 0..8,
+            Half::Velocity => 0..4,
+            Half::Stress => 4..8,
+        }
+    }
 }
 
 /// Points summed side by side where they all have [`BLOCK_ENTRIES`] entries (whole
@@ -270,19 +302,20 @@ const BLOCK: usize = 4;
 /// See [`BLOCK`].
 const BLOCK_ENTRIES: usize = 16;
 
-/// One entry of a point's sum: `acc += w q`, each value on its own (a multiply, then an
-/// add: the same bits in both paths of [`gather_any`]).
+/// One entry of a point's sum: `acc += w q` over `lanes`, each value on its own (a
+/// multiply, then an add: the same bits in both paths of [`gather_any`]).
 #[inline(always)]
-fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes) {
-    for c in 0..8 {
+fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes, lanes: std::ops::Range<usize>) {
+    for c in lanes {
         acc[c] += w * q[c];
     }
 }
 
-/// The sums of [`BLOCK`] whole stencils whose entries start at `base`: the entries
-/// in order, each point's sum on its own, a multiply then an add per value (as
-/// [`add_weighted`]). With AVX-512 (`isa`) a node's values are one vector, with AVX2
-/// two: one multiply and one add per entry and vector.
+/// The sums of [`BLOCK`] whole stencils whose entries start at `base`, over the
+/// lanes of `half` (with AVX-512 all of them, one vector): the entries in order, each
+/// point's sum on its own, a multiply then an add per value (as [`add_weighted`]).
+/// With AVX-512 (`isa`) a node's values are one vector, with AVX2 two: one multiply
+/// and one add per entry and vector.
 ///
 /// # Safety
 /// Every slot in `entry` at the blocks' entries is below `values.len()` (the vector
@@ -293,6 +326,7 @@ unsafe fn block_sums(
     entry: &[u32],
     values: &[Lanes],
     base: [usize; BLOCK],
+    half: Half,
     isa: Isa,
 ) -> [Lanes; BLOCK] {
     for b in base {
@@ -307,14 +341,21 @@ unsafe fn block_sums(
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx2 {
         // SAFETY: as above (AVX2 implies AVX)
-        return unsafe { block_sums_avx(weight, entry, values, base) };
+        return unsafe {
+            match half {
+                Half::Both => block_sums_avx::<true, true>(weight, entry, values, base),
+                Half::Velocity => block_sums_avx::<true, false>(weight, entry, values, base),
+                Half::Stress => block_sums_avx::<false, true>(weight, entry, values, base),
+            }
+        };
     }
     let _ = isa;
     let mut acc = [[0.0f64; 8]; BLOCK];
     for e in 0..BLOCK_ENTRIES {
         for j in 0..BLOCK {
             let w = weight[base[j] + e];
-            add_weighted(&mut acc[j], w, &values[entry[base[j] + e] as usize]);
+            let q = &values[entry[base[j] + e] as usize];
+            add_weighted(&mut acc[j], w, q, half.lanes());
         }
     }
     acc
@@ -350,15 +391,15 @@ unsafe fn block_sums_avx512(
     })
 }
 
-/// [`block_sums`] with AVX, a node's values as two vectors of four (the same bits:
-/// lane-wise multiply, then add).
+/// [`block_sums`] with AVX, a node's values as two vectors of four, the first summed
+/// where `LO`, the second where `HI` (the same bits: lane-wise multiply, then add).
 ///
 /// # Safety
 /// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`, their slots within
 /// `values`; the CPU has AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn block_sums_avx(
+unsafe fn block_sums_avx<const LO: bool, const HI: bool>(
     weight: &[f64],
     entry: &[u32],
     values: &[Lanes],
@@ -374,8 +415,12 @@ unsafe fn block_sums_avx(
                 .get_unchecked(*entry.get_unchecked(i) as usize)
                 .as_ptr();
             let w = _mm256_broadcast_sd(weight.get_unchecked(i));
-            lo[j] = _mm256_add_pd(lo[j], _mm256_mul_pd(w, _mm256_loadu_pd(q)));
-            hi[j] = _mm256_add_pd(hi[j], _mm256_mul_pd(w, _mm256_loadu_pd(q.add(4))));
+            if LO {
+                lo[j] = _mm256_add_pd(lo[j], _mm256_mul_pd(w, _mm256_loadu_pd(q)));
+            }
+            if HI {
+                hi[j] = _mm256_add_pd(hi[j], _mm256_mul_pd(w, _mm256_loadu_pd(q.add(4))));
+            }
         }
     }
     std::array::from_fn(|j| {
@@ -386,24 +431,34 @@ unsafe fn block_sums_avx(
     })
 }
 
+/// The probe of a point's sums over `half` (zeros for the values it does not hold).
 #[inline(always)]
-fn probe_of(acc: &Lanes) -> Probe {
-    Probe {
-        drho: acc[0],
-        u: [acc[1], acc[2]],
-        stress: [acc[3], acc[4], acc[5]],
+fn probe_of(acc: &Lanes, half: Half) -> Probe {
+    match half {
+        Half::Both => Probe {
+            drho: acc[0],
+            u: [acc[1], acc[2]],
+            stress: [acc[5], acc[6], acc[7]],
+        },
+        Half::Velocity => Probe {
+            drho: acc[0],
+            u: [acc[1], acc[2]],
+            stress: [0.0; 3],
+        },
+        Half::Stress => Probe {
+            drho: acc[4],
+            u: [0.0; 2],
+            stress: [acc[5], acc[6], acc[7]],
+        },
     }
 }
 
 /// [`gather_values`] for the instruction set `isa` (inlined into each one's function).
 #[inline(always)]
 fn gather_any(
-    stencils: &Stencils,
-    entry: &[u32],
-    values: &[Lanes],
-    present: Option<&[bool]>,
-    first: usize,
+    (stencils, entry, values, present, first): GatherArgs,
     out: &mut [Probe],
+    reads: Reads,
     isa: Isa,
 ) {
     let start = &stencils.start;
@@ -424,15 +479,16 @@ fn gather_any(
     let mut k = 0;
     while k < out.len() {
         let p = first + k;
+        let half = Half::of(reads, p);
         if present.is_none()
             && k + BLOCK <= out.len()
-            && (p..p + BLOCK).all(|q| len(q) == BLOCK_ENTRIES)
+            && (p..p + BLOCK).all(|q| len(q) == BLOCK_ENTRIES && Half::of(reads, q) == half)
         {
             let base: [usize; BLOCK] = std::array::from_fn(|j| start[p + j] as usize);
             // SAFETY: every slot is below `top` (checked above)
-            let acc = unsafe { block_sums(&stencils.weight, entry, values, base, isa) };
+            let acc = unsafe { block_sums(&stencils.weight, entry, values, base, half, isa) };
             for j in 0..BLOCK {
-                out[k + j] = probe_of(&acc[j]);
+                out[k + j] = probe_of(&acc[j], half);
             }
             k += BLOCK;
             continue;
@@ -444,9 +500,9 @@ fn gather_any(
             if present.is_some_and(|h| !h[*s as usize]) {
                 continue;
             }
-            add_weighted(&mut acc, *w, &values[*s as usize]);
+            add_weighted(&mut acc, *w, &values[*s as usize], half.lanes());
         }
-        out[k] = probe_of(&acc);
+        out[k] = probe_of(&acc, half);
         k += 1;
     }
 }
@@ -655,6 +711,65 @@ mod tests {
 
     /// The threaded path (>= 256 distinct nodes on 2 threads) gives the same bits as
     /// one thread.
+    /// Points read for their velocity or their stress alone (`Reads::Split` at every
+    /// cut, through blocks of whole stencils and across them, with points of nine
+    /// entries between) get the bits of reading everything, the values not asked for
+    /// zero, with every instruction set this CPU has.
+    #[test]
+    fn split_reads_sum_the_values_asked_for_with_the_bits_of_all() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let values: Vec<Lanes> = (0..40)
+            .map(|_| {
+                let v: [f64; 6] = std::array::from_fn(|_| next());
+                [v[0], v[1], v[2], 0.0, v[0], v[3], v[4], v[5]]
+            })
+            .collect();
+        let mut st = Stencils {
+            start: vec![0],
+            ..Default::default()
+        };
+        let mut entry = Vec::new();
+        for p in 0..14u32 {
+            let k = if p == 9 { 9 } else { 16 };
+            for e in 0..k {
+                entry.push((p * 3 + e * 7) % 40);
+                st.node.push(0);
+                st.weight.push(next());
+            }
+            st.start.push(st.node.len() as u32);
+        }
+        let run = |isa: Isa, reads: Reads| {
+            let mut out = vec![Probe::default(); st.len()];
+            gather_values(isa, &st, &entry, &values, None, 0, &mut out, reads);
+            out
+        };
+        let all = run(Isa::Generic, Reads::All);
+        for isa in [Isa::Generic, Isa::detect()] {
+            assert_eq!(run(isa, Reads::All), all, "{isa:?}");
+            for n in [0, 1, 3, 4, 5, 8, 9, 10, 13, 14] {
+                let got = run(isa, Reads::Split(n));
+                for (p, (g, a)) in got.iter().zip(&all).enumerate() {
+                    let want = if p < n {
+                        Probe {
+                            stress: [0.0; 3],
+                            ..*a
+                        }
+                    } else {
+                        Probe { u: [0.0; 2], ..*a }
+                    };
+                    let bits = |q: &Probe| q.values().map(f64::to_bits);
+                    assert_eq!(bits(g), bits(&want), "{isa:?}, split {n}, point {p}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn threaded_matches_one_thread() {
         let d = sheared_channel(64, 48, 11, 7);

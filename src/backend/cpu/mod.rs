@@ -476,8 +476,13 @@ impl<R: Real> CpuBackend<R> {
     ) -> Vec<Probe> {
         // only open edges that read at their inner node read the scratch
         let scratch = self.gathered(reading::reads_open(&self.plan, nodes));
-        self.reading(&scratch)
-            .interpolate(stencils, nodes, map, Some(&self.pool))
+        self.reading(&scratch).interpolate(
+            stencils,
+            nodes,
+            map,
+            Some(&self.pool),
+            crate::backend::Reads::All,
+        )
     }
 
     /// [`spread::slots_of`] on this backend's layout (before a hand-over, with the
@@ -682,11 +687,12 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn coupled_step_overlapped(
         &mut self,
         read: &std::sync::Arc<Stencils>,
+        reads: crate::backend::Reads,
         spread: &std::sync::Arc<Stencils>,
         host: &crate::backend::HostWork,
         side: &crate::backend::SideWork,
     ) -> crate::backend::Overlapped {
-        self.overlapped(read, spread, host, side)
+        self.overlapped(read, reads, spread, host, side)
     }
 
     fn host_threads(&self) -> usize {

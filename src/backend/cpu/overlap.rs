@@ -19,7 +19,7 @@ use super::interpolate::{self, NodeMap};
 use super::reading::{reads_open, rows_of};
 use super::step::{Gate, SideView, GO, STOP, WAIT};
 use super::{spread, CpuBackend, SendPtr};
-use crate::backend::{HostWork, Overlapped, SideWork, Stencils};
+use crate::backend::{HostWork, Overlapped, Reads, SideWork, Stencils};
 use crate::lattice::Real;
 use std::sync::atomic::{AtomicU8, Ordering::Release};
 use std::sync::{Arc, Mutex};
@@ -99,6 +99,7 @@ impl<R: Real> CpuBackend<R> {
     pub(super) fn overlapped(
         &mut self,
         read: &Arc<Stencils>,
+        reads: Reads,
         spread: &Arc<Stencils>,
         host: &HostWork,
         side: &SideWork,
@@ -168,7 +169,7 @@ impl<R: Real> CpuBackend<R> {
             let mut m = lock(&map);
             let q = v
                 .reading
-                .interpolate(&prep.stencils, &prep.nodes, &mut m, None);
+                .interpolate(&prep.stencils, &prep.nodes, &mut m, None, reads);
             let Some(f) = host(q) else {
                 state.store(STOP, Release);
                 return;

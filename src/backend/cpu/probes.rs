@@ -9,7 +9,7 @@ use super::stream_collide::Isa;
 use crate::backend::Probe;
 #[cfg(doc)]
 use crate::lattice::{equilibrium_shifted, moments_shifted, nonequilibrium_moment};
-use crate::lattice::{Real, E, Q, W};
+use crate::lattice::{Real, E, Q};
 
 /// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
 /// its streamed populations `g` under total force `f`.
@@ -23,11 +23,15 @@ pub fn node_probe(g: &[f64; Q], f: [f64; 2], tau: f64) -> Probe {
 }
 
 /// [`node_probe`] of `L` nodes at once, plane-major (`g[i][k]`: population `i` of node
-/// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`. Every node goes through the
-/// same operations in the same order (those of [`moments_shifted`],
-/// [`equilibrium_shifted`] and [`nonequilibrium_moment`], less the terms with a zero
-/// velocity component, see [`term`]), so a lane's bits do not depend on `L`; the loop
-/// over nodes is what the compiler turns into vector instructions.
+/// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`. The density and velocity
+/// are [`moments_shifted`]'s (its operations in its order, less the terms with a zero
+/// velocity component, see [`term`]); the stress is [`nonequilibrium_moment`] of
+/// [`equilibrium_shifted`] with the equilibrium's second moment in closed form,
+/// `sum_i e_ia e_ib g_i - drho/3 delta_ab - rho u_a u_b` (D2Q9's weights make
+/// `sum_i w_i e_a e_b [drho + rho (3 e.u + 4.5 (e.u)^2 - 1.5 u.u)]` exactly that): 16
+/// additions in place of nine equilibria, the same value to rounding. Every node goes
+/// through the same operations in the same order, so a lane's bits do not depend on
+/// `L`; the loop over nodes is what the compiler turns into vector instructions.
 #[inline(always)]
 pub fn node_probes<const L: usize>(
     g: &[[f64; L]; Q],
@@ -46,19 +50,21 @@ pub fn node_probes<const L: usize>(
         }
         let rho = 1.0 + drho;
         let u = [(jx + 0.5 * f[0][k]) / rho, (jy + 0.5 * f[1][k]) / rho];
-        // equilibrium_shifted, and the stress of the non-equilibrium part
-        let uu = 1.5 * (u[0] * u[0] + u[1] * u[1]);
-        let mut s = [0.0; 3];
+        // the second moments, less the equilibrium's in closed form:
+        // sum_i w_i e_a e_b g_i^eq = drho / 3 delta_ab + rho u_a u_b
+        let mut m = [0.0; 3];
         for i in 0..Q {
             let (ex, ey) = (E[i][0], E[i][1]);
-            let mut eu = 0.0;
-            term(&mut eu, u[0], ex);
-            term(&mut eu, u[1], ey);
-            let ne = g[i][k] - W[i] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
-            term(&mut s[0], ne, ex * ex);
-            term(&mut s[1], ne, ex * ey);
-            term(&mut s[2], ne, ey * ey);
+            term(&mut m[0], g[i][k], ex * ex);
+            term(&mut m[1], g[i][k], ex * ey);
+            term(&mut m[2], g[i][k], ey * ey);
         }
+        let third = drho * (1.0 / 3.0);
+        let s = [
+            m[0] - third - rho * u[0] * u[0],
+            m[1] - rho * u[0] * u[1],
+            m[2] - third - rho * u[1] * u[1],
+        ];
         out[0][k] = drho;
         out[1][k] = u[0];
         out[2][k] = u[1];
@@ -85,15 +91,23 @@ fn term(acc: &mut f64, x: f64, e: i32) {
     }
 }
 
-/// A node's probe as the gather sums it: `[drho, ux, uy, sxx, sxy, syy]`, six
-/// independent sums, padded with zeros to one vector of eight.
+/// A node's probe as the gather sums it, eight independent sums in two halves of
+/// four: `[drho, ux, uy, 0]`, what a point read for its velocity needs, and
+/// `[drho, sxx, sxy, syy]`, what a point read for its traction needs
+/// ([`crate::backend::Reads`]), so that such a point sums one vector of four with
+/// AVX2.
 pub type Lanes = [f64; 8];
+
+/// [`Lanes`] of the six values `[drho, ux, uy, sxx, sxy, syy]`.
+#[inline(always)]
+fn lanes_of(v: [f64; 6]) -> Lanes {
+    [v[0], v[1], v[2], 0.0, v[0], v[3], v[4], v[5]]
+}
 
 /// [`Lanes`] of a probe.
 #[inline]
 fn lanes(q: &Probe) -> Lanes {
-    let v = q.values();
-    std::array::from_fn(|c| if c < 6 { v[c] } else { 0.0 })
+    lanes_of(q.values())
 }
 
 /// Nodes computed at once where they are consecutive bulk nodes of a row: one vector
@@ -239,12 +253,12 @@ fn run_values<R: Real, const L: usize, const AVX: bool>(
         return;
     }
     for (k, o) in out.iter_mut().enumerate() {
-        *o = std::array::from_fn(|c| if c < 6 { v[c][k] } else { 0.0 });
+        *o = lanes_of(std::array::from_fn(|c| v[c][k]));
     }
 }
 
-/// Four nodes' six values (`v[c][k]`: value `c` of node `k`) as their [`Lanes`]: a
-/// transpose in registers (the same values as element by element).
+/// Four nodes' six values (`v[c][k]`: value `c` of node `k`) as their [`Lanes`]: two
+/// 4 x 4 transposes in registers (the same values as [`lanes_of`] node by node).
 ///
 /// # Safety
 /// The CPU must have AVX.
@@ -253,36 +267,23 @@ fn run_values<R: Real, const L: usize, const AVX: bool>(
 #[inline]
 unsafe fn lanes_avx(v: &[[f64; 4]; 6], out: &mut [Lanes; 4]) {
     use std::arch::x86_64::*;
-    // SAFETY: the loads read `v`'s rows of four, the stores write `out`'s lanes
-    unsafe {
-        let r: [__m256d; 6] = std::array::from_fn(|c| _mm256_loadu_pd(v[c].as_ptr()));
-        // values 0-3: a 4 x 4 transpose
-        let (t0, t1) = (
-            _mm256_unpacklo_pd(r[0], r[1]),
-            _mm256_unpackhi_pd(r[0], r[1]),
-        );
-        let (t2, t3) = (
-            _mm256_unpacklo_pd(r[2], r[3]),
-            _mm256_unpackhi_pd(r[2], r[3]),
-        );
-        let lo = [
+    /// Rows `a, b, c, d` of four as four columns.
+    #[inline(always)]
+    unsafe fn transpose(a: __m256d, b: __m256d, c: __m256d, d: __m256d) -> [__m256d; 4] {
+        let (t0, t1) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+        let (t2, t3) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
+        [
             _mm256_permute2f128_pd::<0x20>(t0, t2),
             _mm256_permute2f128_pd::<0x20>(t1, t3),
             _mm256_permute2f128_pd::<0x31>(t0, t2),
             _mm256_permute2f128_pd::<0x31>(t1, t3),
-        ];
-        // values 4 and 5, then the two zero lanes
-        let (u0, u1) = (
-            _mm256_unpacklo_pd(r[4], r[5]),
-            _mm256_unpackhi_pd(r[4], r[5]),
-        );
-        let z = _mm256_setzero_pd();
-        let hi = [
-            _mm256_permute2f128_pd::<0x20>(u0, z),
-            _mm256_permute2f128_pd::<0x20>(u1, z),
-            _mm256_permute2f128_pd::<0x31>(u0, z),
-            _mm256_permute2f128_pd::<0x31>(u1, z),
-        ];
+        ]
+    }
+    // SAFETY: the loads read `v`'s rows of four, the stores write `out`'s lanes
+    unsafe {
+        let r: [__m256d; 6] = std::array::from_fn(|c| _mm256_loadu_pd(v[c].as_ptr()));
+        let lo = transpose(r[0], r[1], r[2], _mm256_setzero_pd());
+        let hi = transpose(r[0], r[3], r[4], r[5]);
         for k in 0..4 {
             _mm256_storeu_pd(out[k].as_mut_ptr(), lo[k]);
             _mm256_storeu_pd(out[k].as_mut_ptr().add(4), hi[k]);
@@ -363,11 +364,16 @@ mod tests {
         [drho, u[0], u[1], pre * s[0], pre * s[1], pre * s[2]]
     }
 
-    /// Without the zero terms and the products by one, the bits of the reference
-    /// operators: populations of both signs, zeros of both signs, a fluid at rest
-    /// (every velocity a zero, whose sign is where skipping a term could show).
+    /// The density and velocity with the bits of the reference operators (without
+    /// the zero terms and the products by one), the stress within rounding of theirs:
+    /// populations of both signs, zeros of both signs, a fluid at rest (every velocity
+    /// a zero, whose sign is where skipping a term could show), and flows far from
+    /// rest, where the closed form's `rho u u` is most of the second moment. The
+    /// bound is four roundings of the sum of the terms' sizes (the largest difference
+    /// here is about 6% of it), far below the equilibrium terms the closed form stands
+    /// for (one off by a relative 1e-9 fails it).
     #[test]
-    fn node_probes_match_the_reference_operators_bit_for_bit() {
+    fn node_probes_match_the_reference_operators() {
         let mut x = 0x2545_f491_4f6c_dd1du64;
         let mut next = || {
             x ^= x << 13;
@@ -381,6 +387,10 @@ mod tests {
                 (g, [1e-4 * next(), 1e-4 * next()])
             })
             .collect();
+        // a fast flow: the shifted equilibrium of drho = 0.01, u = (0.1, -0.05), plus
+        // a small non-equilibrium part
+        let eq = equilibrium_shifted(0.01, [0.1, -0.05]);
+        cases.extend((0..100).map(|_| (eq.map(|e| e + 1e-4 * next()), [0.0; 2])));
         cases.push(([0.0; Q], [0.0; 2]));
         cases.push(([-0.0; Q], [-0.0, 0.0]));
         // opposite directions equal: no momentum, velocities zero
@@ -390,11 +400,27 @@ mod tests {
         for (n, (g, f)) in cases.iter().enumerate() {
             let got = node_probes::<1>(&g.map(|v| [v]), &f.map(|v| [v]), 0.8);
             let want = reference(g, *f, 0.8);
-            for c in 0..6 {
+            for c in 0..3 {
                 assert_eq!(
                     got[c][0].to_bits(),
                     want[c].to_bits(),
                     "case {n}, value {c}"
+                );
+            }
+            let (drho, u) = (want[0], [want[1], want[2]]);
+            let rho = 1.0 + drho;
+            let feq = equilibrium_shifted(drho, u);
+            let scale = (0..Q).map(|i| g[i].abs() + feq[i].abs()).sum::<f64>()
+                + rho.abs() * (u[0] * u[0] + u[1] * u[1])
+                + drho.abs();
+            let tol = 4.0 * f64::EPSILON * scale;
+            for c in 3..6 {
+                let d = (got[c][0] - want[c]).abs();
+                assert!(
+                    d <= tol,
+                    "case {n}, value {c}: {} against {} (tolerance {tol:e})",
+                    got[c][0],
+                    want[c]
                 );
             }
         }

@@ -9,7 +9,7 @@ use super::interpolate::{self, NodeMap};
 use super::plan::Plan;
 use super::stream_collide::Isa;
 use super::{pool, probes, PanicFlag, SendPtr};
-use crate::backend::{Probe, Stencils};
+use crate::backend::{Probe, Reads, Stencils};
 use crate::lattice::Real;
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 
@@ -61,13 +61,15 @@ impl<R: Real> Reading<'_, R> {
     /// slots `map` [`interpolate::distinct_nodes`] gave: the per-node values, then the
     /// per-point sums. With a `pool` (and enough nodes to be worth it) each part runs
     /// on every thread over its own contiguous slice (one hand-over, a barrier between
-    /// the two); without, on the caller alone. Same bits either way.
+    /// the two); without, on the caller alone. Same bits either way. `reads`: the
+    /// values each point needs (the others zero).
     pub(super) fn interpolate(
         &self,
         stencils: &Stencils,
         nodes: &[u32],
         map: &mut NodeMap,
         pool: Option<&pool::Pool>,
+        reads: Reads,
     ) -> Vec<Probe> {
         let (entry, values, present) = map.parts(nodes.len());
         let mut out = vec![Probe::default(); stencils.len()];
@@ -118,7 +120,7 @@ impl<R: Real> Reading<'_, R> {
             let present = partial.load(Relaxed).then_some(present);
             let (c, d) = ((id * pchunk).min(np), ((id + 1) * pchunk).min(np));
             let mine = unsafe { std::slice::from_raw_parts_mut(optr.0.add(c), d - c) };
-            interpolate::gather_values(self.isa, stencils, entry, values, present, c, mine);
+            interpolate::gather_values(self.isa, stencils, entry, values, present, c, mine, reads);
         };
         match pool {
             Some(p) if parts > 1 => p.run(&job),

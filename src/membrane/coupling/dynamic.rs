@@ -2,9 +2,9 @@
 //! why each detail is there).
 
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
-use crate::backend::{Backend, NextStencils, Overlapped, Probe, Stencils};
+use crate::backend::{Backend, NextStencils, Overlapped, Probe, Reads, Stencils};
 use crate::domain::Domain;
-use crate::ib::{build_stencils, gather_range, prefix, spread};
+use crate::ib::{build_stencils, prefix};
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
 use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;
@@ -124,6 +124,13 @@ fn overlapped_step(
     let dom = backend.domain();
     let (g, nodes) = (dom.body_force, dom.nx * dom.ny);
     let (markers, read) = (pre.markers, pre.points);
+    // the vertices need the velocity, the probes the traction
+    let n_tot = sys.capsules.iter().map(|c| c.nv()).sum();
+    let reads = if p.hydrodynamic {
+        Reads::Split(n_tot)
+    } else {
+        Reads::All
+    };
     let forces = Mutex::new(pre.forces);
     let shared = Mutex::new(&mut *sys);
     let failed: Mutex<Option<MembraneError>> = Mutex::new(None);
@@ -148,7 +155,7 @@ fn overlapped_step(
         let spread = lock(&extra).as_ref().map(|(m, _)| m.clone());
         Some(NextStencils { read, spread })
     };
-    let done = backend.coupled_step_overlapped(&read, &markers, &host, &side);
+    let done = backend.coupled_step_overlapped(&read, reads, &markers, &host, &side);
     let sys = shared.into_inner().unwrap_or_else(|e| e.into_inner());
     let next = match done {
         Overlapped::Stopped => {
@@ -304,13 +311,9 @@ fn advance(
             .map(|(f, l)| [f[0] / l, f[1] / l])
             .collect();
         for _ in 1..sys.forcing_iterations {
-            let du = spread_and_gather(
-                &mut sys.scratch,
-                nodes,
-                &[(spread_st, &fm)],
-                spread_st,
-                0..n_tot,
-            );
+            let du = sys
+                .scratch
+                .spread_and_gather(nodes, &[(spread_st, &fm)], spread_st, 0..n_tot);
             for m in 0..n_tot {
                 fm[m][0] += (slip[m][0] - du[m][0]) * lengths[m];
                 fm[m][1] += (slip[m][1] - du[m][1]) * lengths[m];
@@ -382,71 +385,13 @@ fn half_force_change(
     vertices: std::ops::Range<usize>,
 ) -> Vec<[f64; 2]> {
     match &sys.prev_spread {
-        None => spread_and_gather(&mut sys.scratch, nodes, &[(st, f)], vst, vertices),
+        None => sys
+            .scratch
+            .spread_and_gather(nodes, &[(st, f)], vst, vertices),
         Some((pst, pf)) => {
             let neg: Vec<[f64; 2]> = pf.iter().map(|v| [-v[0], -v[1]]).collect();
             let parts = [(st, f), (&**pst, neg.as_slice())];
-            spread_and_gather(&mut sys.scratch, nodes, &parts, vst, vertices)
-        }
-    }
-}
-
-/// `I S F` on the CPU, the velocity change a spread force makes in one collision
-/// (rho ~ 1): spread every `(stencils, forces)` of `parts` onto the dense `scratch`
-/// (sized to the lattice's `nodes` on first use), gather at the points `range` of
-/// `at`, and zero the touched nodes again, so the scratch is all zeros between calls
-/// and only stencil nodes are ever visited.
-fn spread_and_gather(
-    scratch: &mut Vec<[f64; 2]>,
-    nodes: usize,
-    parts: &[(&Stencils, &[[f64; 2]])],
-    at: &Stencils,
-    range: std::ops::Range<usize>,
-) -> Vec<[f64; 2]> {
-    if scratch.len() != nodes {
-        *scratch = vec![[0.0; 2]; nodes];
-    }
-    for (st, f) in parts {
-        spread(st, f, scratch);
-    }
-    let du = gather_range(at, range, scratch);
-    for (k, (st, _)) in parts.iter().enumerate() {
-        // a set on the nodes of the one before it (most steps) has no others to clear
-        if k > 0 && st.same_nodes(parts[k - 1].0) {
-            continue;
-        }
-        for &n in &st.node {
-            scratch[n as usize] = [0.0; 2];
-        }
-    }
-    du
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The scratch is all zeros again after every call, whether the two sets share
-    /// their nodes (cleared once) or not: each call gives the result of a fresh
-    /// scratch, and a call that leaves a node set would show in the next one.
-    #[test]
-    fn spread_and_gather_leaves_the_scratch_clear() {
-        let st = |nodes: &[u32], w: f64| Stencils {
-            start: (0..=nodes.len() as u32).step_by(2).collect(),
-            node: nodes.to_vec(),
-            weight: nodes.iter().map(|&n| w + n as f64 * 1e-3).collect(),
-        };
-        let (a, b) = (st(&[3, 4, 10, 11], 0.5), st(&[3, 4, 10, 11], 0.25));
-        let c = st(&[5, 6, 12, 13], 0.75);
-        let f = [[1.0, -2.0], [0.5, 3.0]];
-        let neg = [[-0.7, 1.1], [0.2, -0.4]];
-        let mut scratch = Vec::new();
-        for (p, q) in [(&a, &b), (&a, &c), (&c, &a), (&b, &a)] {
-            let parts = [(p, &f[..]), (q, &neg[..])];
-            let got = spread_and_gather(&mut scratch, 20, &parts, q, 0..2);
-            let want = spread_and_gather(&mut Vec::new(), 20, &parts, q, 0..2);
-            assert_eq!(got, want);
-            assert!(scratch.iter().all(|v| *v == [0.0; 2]), "{:?}", scratch);
+            sys.scratch.spread_and_gather(nodes, &parts, vst, vertices)
         }
     }
 }

@@ -68,6 +68,7 @@ use serde::{Deserialize, Serialize};
 
 mod dynamic;
 mod peskin;
+mod scratch;
 
 pub use dynamic::dynamic_step;
 pub use peskin::peskin_step;
@@ -162,9 +163,8 @@ pub struct CapsuleSystem {
     /// (`Newton`: the force now in the lattice, whose half-force the velocities read
     /// next step carry). The system assumes it alone sets the marker forces.
     prev_spread: Option<(std::sync::Arc<Stencils>, Vec<[f64; 2]>)>,
-    /// Dense per-node scratch for multi-direct forcing; only stencil nodes are
-    /// touched (and zeroed again after use).
-    scratch: Vec<[f64; 2]>,
+    /// The scratch of the half-force change and the multi-direct forcing (`I S F`).
+    scratch: scratch::Scratch,
     steps: u64,
     /// `Newton`: the next step's stencils and internal forces, built from X(t+1) on
     /// the side while this step's fluid step runs, and (without `overlap`) the fluid
@@ -216,7 +216,7 @@ impl CapsuleSystem {
             overlap: true,
             last: StepForces::default(),
             prev_spread: None,
-            scratch: Vec::new(),
+            scratch: scratch::Scratch::default(),
             steps: 0,
             prefetched: None,
         }
