@@ -33,13 +33,16 @@ impl<R> Stored<'_, R> {
     /// index grows by one per node.
     #[inline(always)]
     pub fn bulk_reads(&self, n: usize) -> [usize; Q] {
+        self.bulk_reads_in_row(n, n / self.plan.nx)
+    }
+
+    /// [`Stored::bulk_reads`] of node `n` of row `y` (no division).
+    #[inline(always)]
+    pub fn bulk_reads_in_row(&self, n: usize, y: usize) -> [usize; Q] {
         match self.view {
-            View::Post => {
-                let y = n / self.plan.nx;
-                std::array::from_fn(|i| i * self.stride + self.layout.neighbour(n, y, i))
-            }
+            View::Post => std::array::from_fn(|i| i * self.stride + self.layout.neighbour(n, y, i)),
             View::Streamed { .. } => {
-                let s = self.layout.at(n);
+                let s = self.layout.at_in_row(n, y);
                 std::array::from_fn(|i| OPP[i] * self.stride + s)
             }
         }

@@ -97,7 +97,12 @@ impl Layout {
     /// Storage index of lattice node `n` (which must be [`stored`](Self::stored)).
     #[inline]
     pub fn at(&self, n: usize) -> usize {
-        n - self.shift[n / self.nx]
+        self.at_in_row(n, n / self.nx)
+    }
+    /// [`Layout::at`] of node `n` of row `y` (no division).
+    #[inline]
+    pub fn at_in_row(&self, n: usize, y: usize) -> usize {
+        n - self.shift[y]
     }
 
     /// Storage index of lattice node `n - e_i` for node `n` in row `y` (no wrap:

@@ -183,10 +183,12 @@ fn run_at<R>(
     j: usize,
 ) -> (usize, [usize; Q], usize) {
     let n0 = nodes[j] as usize;
-    // the row once (no division per node)
+    // the row once, one division per run (a node index fits 32 bits, and so does the
+    // quotient's cheaper division)
     let nx = st.plan.nx;
-    let row = n0 - n0 % nx;
-    let stored = st.layout.row_extent(row / nx);
+    let y = (nodes[j] / nx as u32) as usize;
+    let row = y * nx;
+    let stored = st.layout.row_extent(y);
     // (past the row's end, `n - row` is beyond its stored range)
     let bulk = |n: usize| stored.contains(&(n - row)) && !is_solid[n] && !st.plan.is_bnode[n];
     if !bulk(n0) {
@@ -205,8 +207,14 @@ fn run_at<R>(
     if let Some(k) = flags.map(|(s, b)| *s | *b).position(|x| x) {
         r = k;
     }
-    let (a, b) = (st.bulk_reads(n0), st.bulk_reads(n0 + r - 1));
-    let (s0, s1) = (st.layout.at(n0), st.layout.at(n0 + r - 1));
+    let (a, b) = (
+        st.bulk_reads_in_row(n0, y),
+        st.bulk_reads_in_row(n0 + r - 1, y),
+    );
+    let (s0, s1) = (
+        st.layout.at_in_row(n0, y),
+        st.layout.at_in_row(n0 + r - 1, y),
+    );
     // a row's bulk nodes read consecutive slots; checked at the run's ends regardless
     if s1 != s0 + r - 1 || (0..Q).any(|i| b[i] != a[i] + r - 1) {
         return (1, a, s0);
@@ -216,17 +224,22 @@ fn run_at<R>(
 
 /// The probes of the `L` nodes `off..off + L` of a run read at `at` (+ node offset),
 /// force slots from `s`, into `out[off..off + L]`.
+///
+/// # Safety
+/// `at[i] + off + L <= src.len()` for every `i` (the loads go unchecked; the caller
+/// checks once per run).
 #[inline(always)]
-fn run_values<R: Real, const L: usize, const AVX: bool>(
+unsafe fn run_values<R: Real, const L: usize, const AVX: bool>(
     src: &[R],
     (forcing, tau): (&Forcing<R>, f64),
     (at, s): (&[usize; Q], usize),
     off: usize,
     out: &mut [Lanes],
 ) {
-    // one slice per plane (one bounds check, vector loads)
+    // one vector load per plane
     let g: [[f64; L]; Q] = std::array::from_fn(|i| {
-        let p: &[R; L] = src[at[i] + off..][..L].try_into().expect("L values");
+        // SAFETY: within `src` (the caller's promise)
+        let p = unsafe { &*(src.as_ptr().add(at[i] + off) as *const [R; L]) };
         p.map(R::to_f64)
     });
     // the force summed in the storage precision, as `Forcing::at` does
@@ -303,6 +316,11 @@ fn values_any<R: Real, const AVX: bool>(
     let mut j = 0;
     while j < nodes.len() {
         let (r, at, s) = run_at(st, is_solid, nodes, j);
+        // every read of the run within the buffer, checked once for its vectors
+        assert!(
+            at.iter().all(|&a| a + r <= src.len()),
+            "a run's reads beyond the buffer"
+        );
         if r >= LANES / 2 {
             // vectors over the run, the last one ending at its end (overlapping the one
             // before it, which computes the same bits): of eight nodes while more than
@@ -313,11 +331,15 @@ fn values_any<R: Real, const AVX: bool>(
             while off < r {
                 if r >= LANES && r - off > LANES / 2 {
                     let o = off.min(r - LANES);
-                    run_values::<R, LANES, AVX>(src, (forcing, tau), (&at, s), o, run);
+                    // SAFETY: o + LANES <= r (checked above)
+                    unsafe { run_values::<R, LANES, AVX>(src, (forcing, tau), (&at, s), o, run) };
                     off += LANES;
                 } else {
                     let o = off.min(r - LANES / 2);
-                    run_values::<R, { LANES / 2 }, AVX>(src, (forcing, tau), (&at, s), o, run);
+                    // SAFETY: as above
+                    unsafe {
+                        run_values::<R, { LANES / 2 }, AVX>(src, (forcing, tau), (&at, s), o, run)
+                    };
                     off += LANES / 2;
                 }
             }
@@ -329,7 +351,10 @@ fn values_any<R: Real, const AVX: bool>(
         let (o, h) = (&mut out[j], &mut present[j]);
         j += 1;
         if r > 0 {
-            run_values::<R, 1, AVX>(src, (forcing, tau), (&at, s), 0, std::slice::from_mut(o));
+            // SAFETY: as above (r = 1)
+            unsafe {
+                run_values::<R, 1, AVX>(src, (forcing, tau), (&at, s), 0, std::slice::from_mut(o))
+            };
             *h = true;
             continue;
         }
