@@ -7,101 +7,65 @@
 //! which makes the interpolation shift-invariant in its smoothing.
 
 /// Peskin's classic 4-point function (the "cosine-free" one, Peskin 2002, eq. 6.27),
-/// support |r| < 2.
+/// support |r| < 2: `(3 - 2a + q(a)) / 8` for `a = |r| < 1`, `(5 - 2a - q(a - 1)) / 8`
+/// for `1 <= a < 2`, with [`peskin4_root`] `q` (the radicands `1 + 4a - 4a^2` and
+/// `-7 + 12a - 4a^2` of eq. 6.27 are both `1 + 4s(1 - s)`, at `s = a` and `s = a - 1`).
 #[inline]
 pub fn peskin4(r: f64) -> f64 {
     let a = r.abs();
     if a < 1.0 {
-        (3.0 - 2.0 * a + (1.0 + 4.0 * a - 4.0 * a * a).sqrt()) / 8.0
+        (3.0 - 2.0 * a + peskin4_root(a)) / 8.0
     } else if a < 2.0 {
-        (5.0 - 2.0 * a - (-7.0 + 12.0 * a - 4.0 * a * a).max(0.0).sqrt()) / 8.0
+        (5.0 - 2.0 * a - peskin4_root(a - 1.0)) / 8.0
     } else {
         0.0
     }
 }
 
-/// [`peskin4`] at `N` offsets at once, lane for lane the same operations (so the same
-/// bits), both branches computed and one selected: no data-dependent branch, and the
-/// lanes can share vector instructions.
+/// `sqrt(1 + 4 s (1 - s))`, the square root of [`peskin4`] at `s` in [0, 1]. Written
+/// so that `s` and `1 - s` give the same bits where both are exact: the four nodes
+/// of a support share one root ([`peskin4_axis`]).
 #[inline(always)]
-pub fn peskin4_lanes<const N: usize>(r: [f64; N]) -> [f64; N] {
-    let mut out = [0.0; N];
-    for (o, r) in out.iter_mut().zip(r) {
-        let a = r.abs();
-        let inner = (3.0 - 2.0 * a + (1.0 + 4.0 * a - 4.0 * a * a).sqrt()) / 8.0;
-        let outer = (5.0 - 2.0 * a - (-7.0 + 12.0 * a - 4.0 * a * a).max(0.0).sqrt()) / 8.0;
-        let far = if a < 2.0 { outer } else { 0.0 };
-        *o = if a < 1.0 { inner } else { far };
+pub fn peskin4_root(s: f64) -> f64 {
+    (1.0 + 4.0 * (s * (1.0 - s))).sqrt()
+}
+
+/// [`peskin4`] at the four offsets `d0 + j` (j = 0..4) of a whole support, `d0` in
+/// (-2, -1), given the support's root `q = peskin4_root(d0 + 2)`: the same bits as
+/// `peskin4(d0 + j)` wherever `d0 + j`, `d0 + 2` and `1 - (d0 + 2)` are exact (offsets
+/// `i - c` of a point `c >= 1`, multiples of its ulp): each node's own root is `q`
+/// then (at `s = d0 + 2` or `s = -1 - d0 = 1 - (d0 + 2)`). One square root per support
+/// in place of four; [`peskin4_roots`] takes the two of a point at once.
+#[inline(always)]
+pub fn peskin4_axis(d0: f64, q: f64) -> [f64; 4] {
+    // |d_j|: the outer, inner, inner and outer node
+    let a = [-d0, -(d0 + 1.0), d0 + 2.0, d0 + 3.0];
+    [
+        (5.0 - 2.0 * a[0] - q) * 0.125,
+        (3.0 - 2.0 * a[1] + q) * 0.125,
+        (3.0 - 2.0 * a[2] + q) * 0.125,
+        (5.0 - 2.0 * a[3] - q) * 0.125,
+    ]
+}
+
+/// [`peskin4_root`] of both axes' `s` in one instruction where the CPU has vectors of
+/// two doubles (the same bits: a square root is correctly rounded either way).
+#[inline(always)]
+pub fn peskin4_roots(s: [f64; 2]) -> [f64; 2] {
+    let r = s.map(|s| 1.0 + 4.0 * (s * (1.0 - s)));
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86_64; two values in, two out
+        unsafe {
+            let v = _mm_sqrt_pd(_mm_loadu_pd(r.as_ptr()));
+            let mut out = [0.0; 2];
+            _mm_storeu_pd(out.as_mut_ptr(), v);
+            out
+        }
     }
-    out
-}
-
-/// [`peskin4_lanes`] of eight offsets in one AVX-512 vector, with one square root per
-/// lane: each lane's radicand is that of its branch, so each lane goes through the
-/// operations [`peskin4`] makes for it (the same bits). The square roots bound the
-/// time here, and the generic version computes both branches' (over a 4-wide and two
-/// 2-wide vectors).
-///
-/// # Safety
-/// The CPU must have AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-pub unsafe fn peskin4_x8(r: [f64; 8]) -> [f64; 8] {
-    use std::arch::x86_64::*;
-    let c = _mm512_set1_pd;
-    // SAFETY: eight values are read from and written to arrays of eight
-    let r = unsafe { _mm512_loadu_pd(r.as_ptr()) };
-    let a = _mm512_abs_pd(r);
-    let (two_a, four_a) = (_mm512_mul_pd(c(2.0), a), _mm512_mul_pd(c(4.0), a));
-    let four_aa = _mm512_mul_pd(four_a, a);
-    let near = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, c(1.0));
-    let within = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, c(2.0));
-    // a < 1: 1 + 4a - 4aa; else max(-7 + 12a - 4aa, 0), `max` as f64::max compiles it
-    // (the second operand where the first is NaN or both are zeros)
-    let inner = _mm512_sub_pd(_mm512_add_pd(c(1.0), four_a), four_aa);
-    let outer = _mm512_add_pd(c(-7.0), _mm512_mul_pd(c(12.0), a));
-    let outer = _mm512_max_pd(_mm512_sub_pd(outer, four_aa), _mm512_setzero_pd());
-    let root = _mm512_sqrt_pd(_mm512_mask_mov_pd(outer, near, inner));
-    // (3 - 2a + root) / 8 and (5 - 2a - root) / 8
-    let inner = _mm512_div_pd(_mm512_add_pd(_mm512_sub_pd(c(3.0), two_a), root), c(8.0));
-    let outer = _mm512_div_pd(_mm512_sub_pd(_mm512_sub_pd(c(5.0), two_a), root), c(8.0));
-    let w = _mm512_mask_mov_pd(_mm512_maskz_mov_pd(within, outer), near, inner);
-    let mut out = [0.0; 8];
-    // SAFETY: as above
-    unsafe { _mm512_storeu_pd(out.as_mut_ptr(), w) };
-    out
-}
-
-/// [`peskin4_x8`] with AVX2: four offsets in one vector, one square root per lane.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-pub unsafe fn peskin4_x4(r: [f64; 4]) -> [f64; 4] {
-    use std::arch::x86_64::*;
-    let c = _mm256_set1_pd;
-    // SAFETY: four values are read from and written to arrays of four
-    let r = unsafe { _mm256_loadu_pd(r.as_ptr()) };
-    // |r|: the sign bit cleared
-    let a = _mm256_andnot_pd(c(-0.0), r);
-    let (two_a, four_a) = (_mm256_mul_pd(c(2.0), a), _mm256_mul_pd(c(4.0), a));
-    let four_aa = _mm256_mul_pd(four_a, a);
-    let near = _mm256_cmp_pd::<_CMP_LT_OQ>(a, c(1.0));
-    let within = _mm256_cmp_pd::<_CMP_LT_OQ>(a, c(2.0));
-    let inner = _mm256_sub_pd(_mm256_add_pd(c(1.0), four_a), four_aa);
-    let outer = _mm256_add_pd(c(-7.0), _mm256_mul_pd(c(12.0), a));
-    // `max` as f64::max compiles it (the second operand where the first is NaN)
-    let outer = _mm256_max_pd(_mm256_sub_pd(outer, four_aa), _mm256_setzero_pd());
-    let root = _mm256_sqrt_pd(_mm256_blendv_pd(outer, inner, near));
-    // (3 - 2a + root) / 8 and (5 - 2a - root) / 8 (x / 8 and x * 0.125 round alike)
-    let inner = _mm256_mul_pd(_mm256_add_pd(_mm256_sub_pd(c(3.0), two_a), root), c(0.125));
-    let outer = _mm256_mul_pd(_mm256_sub_pd(_mm256_sub_pd(c(5.0), two_a), root), c(0.125));
-    let w = _mm256_blendv_pd(_mm256_and_pd(outer, within), inner, near);
-    let mut out = [0.0; 4];
-    // SAFETY: as above
-    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), w) };
-    out
+    #[cfg(not(target_arch = "x86_64"))]
+    r.map(f64::sqrt)
 }
 
 /// Roma, Peskin & Berger (1999) 3-point function, support |r| < 1.5.
@@ -181,64 +145,49 @@ mod tests {
         assert!((e - o).abs() > 0.3, "{e} {o}");
     }
 
-    /// Offsets over the support and beyond, the breakpoints and their neighbours, and
-    /// offsets as the stencils form them, `i - c` with c far from the origin.
-    fn offsets() -> Vec<f64> {
-        let mut r: Vec<f64> = (0..20_000)
-            .map(|k| (k as f64 - 10_000.0) * 2.7e-4)
-            .collect();
-        for b in [0.0f64, 1.0, 2.0, -1.0, -2.0] {
-            r.extend([b, b.next_up(), b.next_down()]);
-        }
-        r.extend((0..2000).map(|k| 1001.0 - (999.0 + k as f64 * 1.37e-3)));
-        r
-    }
-
-    /// `lanes` gives `peskin4`'s bits at every offset of `r`, `N` at a time.
-    fn matches_peskin4<const N: usize>(r: &[f64], lanes: impl Fn([f64; N]) -> [f64; N]) {
-        for c in r.chunks(N) {
-            let mut v = [0.0; N];
-            v[..c.len()].copy_from_slice(c);
-            for (x, g) in c.iter().zip(lanes(v)) {
-                assert_eq!(g.to_bits(), peskin4(*x).to_bits(), "at {x}");
+    /// The axis form gives `peskin4`'s bits at the four offsets of whole supports, for
+    /// points across the lattice (near the origin and far from it, near nodes and
+    /// between them), and sums to one within rounding. A root taken from `1 - s` where
+    /// that is not exact would show in the bits.
+    #[test]
+    fn peskin4_axis_matches_peskin4_bit_for_bit() {
+        let mut cs: Vec<f64> = (0..20_000).map(|k| 1.0 + k as f64 * 0.0731).collect();
+        cs.extend((0..2000).map(|k| 1500.0 + 1e-9 * k as f64));
+        cs.extend((1..2000).map(|k| 37.0 - 1e-12 * k as f64));
+        let mut tested = 0;
+        for c in cs {
+            let i0 = (c - 2.0).ceil();
+            if (c + 2.0).floor() - i0 != 3.0 {
+                continue; // on a node: not a whole support of four
             }
+            let d0 = i0 - c;
+            let [q, _] = peskin4_roots([d0 + 2.0, 0.5]);
+            let w = peskin4_axis(d0, q);
+            for (j, w) in w.iter().enumerate() {
+                let want = peskin4(d0 + j as f64);
+                assert_eq!(w.to_bits(), want.to_bits(), "c {c}, node {j}");
+            }
+            assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15, "c {c}");
+            tested += 1;
         }
+        assert!(tested > 20_000);
     }
 
-    /// The lane version gives `peskin4`'s bits at every offset, the breakpoints, their
-    /// neighbours and beyond the support included.
+    /// Both branches' radicand form is eq. 6.27's, to rounding.
     #[test]
-    fn peskin4_lanes_matches_peskin4_bit_for_bit() {
-        matches_peskin4::<5>(&offsets(), peskin4_lanes);
-    }
-
-    /// The AVX-512 version gives `peskin4`'s bits at the same offsets and a few special
-    /// values.
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn peskin4_x8_matches_peskin4_bit_for_bit() {
-        if !std::is_x86_feature_detected!("avx512f") {
-            eprintln!("no AVX-512F on this CPU: peskin4_x8 not checked");
-            return;
+    fn peskin4_is_eq_6_27() {
+        for k in 0..4000 {
+            let a = k as f64 * 5e-4;
+            let want = if a < 1.0 {
+                (3.0 - 2.0 * a + (1.0 + 4.0 * a - 4.0 * a * a).sqrt()) / 8.0
+            } else {
+                (5.0 - 2.0 * a - (-7.0 + 12.0 * a - 4.0 * a * a).max(0.0).sqrt()) / 8.0
+            };
+            assert!((peskin4(a) - want).abs() < 1e-15, "at {a}");
+            assert_eq!(peskin4(-a), peskin4(a));
         }
-        let mut r = offsets();
-        r.extend([f64::NAN, f64::INFINITY, -0.0, 1e-300, -3.0]);
-        // SAFETY: checked above
-        matches_peskin4::<8>(&r, |v| unsafe { peskin4_x8(v) });
-    }
-
-    /// The AVX2 version gives `peskin4`'s bits at the same offsets and special values.
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn peskin4_x4_matches_peskin4_bit_for_bit() {
-        if !std::is_x86_feature_detected!("avx2") {
-            eprintln!("no AVX2 on this CPU: peskin4_x4 not checked");
-            return;
-        }
-        let mut r = offsets();
-        r.extend([f64::NAN, f64::INFINITY, -0.0, 1e-300, -3.0]);
-        // SAFETY: checked above
-        matches_peskin4::<4>(&r, |v| unsafe { peskin4_x4(v) });
+        assert_eq!(peskin4(2.0), 0.0);
+        assert_eq!(peskin4(-3.5), 0.0);
     }
 
     #[test]

@@ -250,51 +250,34 @@ fn whole_weights(
 /// The supports of Peskin's 4-point function (half-width 2) at `p` along both axes of
 /// an `nx` x `ny` lattice when each is four nodes `x0..x0 + 4` inside the lattice, all
 /// of nonzero weight (the common case): per axis `x0` and the weights, the ones
-/// [`Axis::new`] gives there (same offsets `i - c`; [`delta::peskin4_lanes`] is
-/// `peskin4` lane for lane, the eight weights in one call). `None` otherwise (a point
-/// on a node, next to an edge: [`Axis::new`] then).
+/// [`Axis::new`] gives there (same offsets `i - c`; [`delta::peskin4_axis`] is
+/// `peskin4` node for node, with one square root per axis, both in one instruction).
+/// `None` otherwise (a point on a node, next to an edge: [`Axis::new`] then).
 ///
-/// `LANES`: the widest vector of f64 the code is compiled for: 8, with
-/// [`delta::peskin4_x8`] (AVX-512F), 4 with [`delta::peskin4_x4`] (AVX2), each lane
-/// taking only its own branch's square root; otherwise [`delta::peskin4_lanes`].
+/// `LANES`: the widest vector of f64 the code is compiled for (4 or more: AVX2 or
+/// AVX-512F, where `floor` and `ceil` are one instruction each).
 #[inline(always)]
 fn axes4<const LANES: usize>(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
+    // the first node and the offset to it, `i0 - c`: exact (a multiple of c's ulp,
+    // below 2 in magnitude; c < 2^52), so `i0 + j - c` is `(i0 - c) + j`
     let first = |c: f64, len: usize| {
-        // compiled for AVX2 or AVX-512F, `floor` and `ceil` are one instruction each
         let (i0, i1) = if LANES >= 4 {
-            ((c - 2.0).ceil() as i64, (c + 2.0).floor() as i64)
+            ((c - 2.0).ceil(), (c + 2.0).floor())
         } else {
-            (ceil_i64(c - 2.0), floor_i64(c + 2.0))
+            (ceil_i64(c - 2.0) as f64, floor_i64(c + 2.0) as f64)
         };
-        (i1 - i0 == 3 && i0 >= 0 && i1 < len as i64).then_some(i0)
+        // (comparisons of integral doubles below 2^53: exact)
+        let whole = i1 - i0 == 3.0 && i0 >= 0.0 && i1 < len as f64;
+        // SAFETY: an integral double in 0..len, so within usize
+        whole.then(|| (unsafe { i0.to_int_unchecked::<usize>() }, i0 - c))
     };
-    let (x0, y0) = (first(p[0], nx)?, first(p[1], ny)?);
-    // `(i0 + j) - c` as `(i0 - c) + j`: both exact (multiples of c's ulp, below 2 in
-    // magnitude; c < 2^52), so the same offsets with two conversions in place of eight
-    let (rx, ry) = (x0 as f64 - p[0], y0 as f64 - p[1]);
-    let d: [f64; 8] = std::array::from_fn(|j| if j < 4 { rx } else { ry } + (j % 4) as f64);
-    #[cfg(target_arch = "x86_64")]
-    let w = if LANES == 8 {
-        // SAFETY: 8 only in `append_avx512`, called where the CPU has AVX-512F
-        unsafe { delta::peskin4_x8(d) }
-    } else if LANES == 4 {
-        let half = |h: usize| std::array::from_fn(|j| d[4 * h + j]);
-        // SAFETY: 4 only in `append_avx2`, called where the CPU has AVX2
-        let (x, y) = unsafe { (delta::peskin4_x4(half(0)), delta::peskin4_x4(half(1))) };
-        std::array::from_fn(|j| if j < 4 { x[j] } else { y[j - 4] })
-    } else {
-        delta::peskin4_lanes(d)
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let w = delta::peskin4_lanes(d);
-    if w.contains(&0.0) {
+    let ((x0, rx), (y0, ry)) = (first(p[0], nx)?, first(p[1], ny)?);
+    let [qx, qy] = delta::peskin4_roots([rx + 2.0, ry + 2.0]);
+    let (wx, wy) = (delta::peskin4_axis(rx, qx), delta::peskin4_axis(ry, qy));
+    if wx.contains(&0.0) || wy.contains(&0.0) {
         return None;
     }
-    let (wx, wy) = (
-        std::array::from_fn(|j| w[j]),
-        std::array::from_fn(|j| w[4 + j]),
-    );
-    Some([(x0 as usize, wx), (y0 as usize, wy)])
+    Some([(x0, wx), (y0, wy)])
 }
 
 /// MLS at a point whose supports along both axes are [`axes4`]'s: append its 16
@@ -313,11 +296,14 @@ fn push_whole4(
     st: &mut Stencils,
 ) -> bool {
     let nx = domain.nx;
+    // the support's flags, four rows of four, one bounds check
+    let r0 = y0 * nx + x0;
+    let flags = &domain.solid[r0..r0 + 3 * nx + 4];
     // a row's four flags at once (a bool is one byte, 0 or 1)
     let mut solid = 0u32;
     for j in 0..4 {
-        let r = (y0 + j) * nx + x0;
-        let row: &[bool; 4] = domain.solid[r..r + 4].try_into().expect("four nodes");
+        // SAFETY: j nx + 4 <= 3 nx + 4, the slice's length
+        let row = unsafe { &*(flags.as_ptr().add(j * nx) as *const [bool; 4]) };
         solid |= u32::from_ne_bytes(row.map(u8::from));
     }
     if solid != 0 {
@@ -406,8 +392,8 @@ pub fn build_stencils_parallel(
 }
 
 /// Append the stencils of `points` (numbered from `first` in errors) to `st`, compiled
-/// for the widest vectors the CPU has (the weights' square roots go eight or four at a
-/// time, one per weight; the same bits as without).
+/// for the widest vectors the CPU has (floor and ceil one instruction each there, the
+/// weights' arithmetic in vectors; the same bits as without).
 fn append_stencils(
     kernel: TransferKernel,
     points: &[[f64; 2]],
