@@ -294,6 +294,7 @@ pub trait Backend {
         host: &HostWork,
         side: &SideWork,
     ) -> Overlapped {
+        // every value at every point, whatever `reads` leaves out
         let _ = reads;
         let q = self.interpolate(read);
         let Some(f) = host(q) else {
