@@ -209,7 +209,7 @@ fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
 /// their weights (`entry`: the entry slots of the [`distinct_nodes`] call that numbered
 /// `values`, [`NodeMap::parts`]); every point's sum runs over its entries in order,
 /// each component on its own, skipping the nodes without a value (`present`; `None`:
-/// every node has one). A point sums only the half of the [`Lanes`] that `reads`
+/// every node has one). A point sums only the half of a node's values that `reads`
 /// says it needs (the other values zero). Compiled for AVX-512 or AVX2 where `isa` is
 /// one (a node's values are one vector, or two); the same bits as without.
 #[allow(clippy::too_many_arguments)]
