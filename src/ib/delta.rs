@@ -27,7 +27,13 @@ pub fn peskin4(r: f64) -> f64 {
 /// of a support share one root ([`peskin4_axis`]).
 #[inline(always)]
 pub fn peskin4_root(s: f64) -> f64 {
-    (1.0 + 4.0 * (s * (1.0 - s))).sqrt()
+    radicand(s).sqrt()
+}
+
+/// `1 + 4 s (1 - s)`, [`peskin4_root`]'s radicand.
+#[inline(always)]
+fn radicand(s: f64) -> f64 {
+    1.0 + 4.0 * (s * (1.0 - s))
 }
 
 /// [`peskin4`] at the four offsets `d0 + j` (j = 0..4) of a whole support, `d0` in
@@ -52,7 +58,7 @@ pub fn peskin4_axis(d0: f64, q: f64) -> [f64; 4] {
 /// two doubles (the same bits: a square root is correctly rounded either way).
 #[inline(always)]
 pub fn peskin4_roots(s: [f64; 2]) -> [f64; 2] {
-    let r = s.map(|s| 1.0 + 4.0 * (s * (1.0 - s)));
+    let r = s.map(radicand);
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::*;

@@ -635,16 +635,20 @@ mod tests {
                 .map(|n| n - nx as u32)
                 .collect(),
         ];
-        for nodes in &runs {
+        // every node of `nodes` as one point each, against the node alone
+        let alone = |b: &mut CpuBackend<f32>, nodes: &[u32], what: &str| {
             let st = Stencils {
                 start: (0..=nodes.len() as u32).collect(),
-                node: nodes.clone(),
+                node: nodes.to_vec(),
                 weight: vec![1.0; nodes.len()],
             };
             let got = b.interpolate(&st);
             for (i, &n) in nodes.iter().enumerate() {
-                assert_eq!(got[i], b.interpolate(&one(n))[0], "node {n}");
+                assert_eq!(got[i], b.interpolate(&one(n))[0], "{what} {n}");
             }
+        };
+        for nodes in &runs {
+            alone(&mut b, nodes, "node");
         }
         // a channel's outlet node and the next row's inlet and bulk nodes, in a moving
         // fluid: an open rule gives what no bulk pull does (a run through the outlet
@@ -654,15 +658,7 @@ mod tests {
         let mut c = CpuBackend::<f32>::new(&e, 1);
         c.step(3);
         let nodes: Vec<u32> = (row + 50..row + nx as u32 + 12).collect();
-        let st = Stencils {
-            start: (0..=nodes.len() as u32).collect(),
-            node: nodes.clone(),
-            weight: vec![1.0; nodes.len()],
-        };
-        let got = c.interpolate(&st);
-        for (i, &n) in nodes.iter().enumerate() {
-            assert_eq!(got[i], c.interpolate(&one(n))[0], "channel node {n}");
-        }
+        alone(&mut c, &nodes, "channel node");
     }
 
     /// The numbering lists every stencil node once, in lattice order, and maps each
