@@ -3,7 +3,8 @@
 //!
 //! Only the nodes the gather reads matter, so those alone get a slot (numbered once
 //! per node set, kept while the gather's nodes stay) and each spread entry the slot
-//! of its node, or none where the gather never reads it. A dense per-node scratch
+//! of its node, or a sink slot where the gather never reads it (no branch per
+//! entry; the sink is never read). A dense per-node scratch
 //! (16 bytes a lattice node) is touched at scattered rows each step, after the fluid
 //! step swept the caches: on the 1500 x 500 bench with three capsules its spreads and
 //! gather took about 50 us a step, most of it waiting on memory. The slots hold a
@@ -14,6 +15,26 @@ use crate::backend::Stencils;
 
 /// No slot: the gather reads no value at this node.
 const NONE: u32 = u32::MAX;
+
+/// `c += w f`, both components (one packed multiply and add on x86-64: the bits of
+/// `c[0] += w * f[0]; c[1] += w * f[1]`).
+#[inline(always)]
+fn add_scaled(c: &mut [f64; 2], w: f64, f: &[f64; 2]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_add_pd, _mm_loadu_pd, _mm_mul_pd, _mm_set1_pd, _mm_storeu_pd};
+        // SAFETY: SSE2 is part of x86-64; both pointers are to two f64s
+        unsafe {
+            let p = _mm_mul_pd(_mm_set1_pd(w), _mm_loadu_pd(f.as_ptr()));
+            _mm_storeu_pd(c.as_mut_ptr(), _mm_add_pd(_mm_loadu_pd(c.as_ptr()), p));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        c[0] += w * f[0];
+        c[1] += w * f[1];
+    }
+}
 
 /// A spread set's nodes and its entries' slots, for the numbering now in place.
 #[derive(Debug, Clone, Default)]
@@ -34,7 +55,8 @@ pub(super) struct Scratch {
     /// The last spread sets' slots (a step spreads this step's markers and last
     /// step's, which were this step's the step before).
     sets: Vec<SetSlots>,
-    /// One value per slot, all zeros between calls.
+    /// One value per slot and the sink last, all zeros between calls. Every slot in
+    /// `at_slot` and `sets` is below its length (`number` sets both anew).
     value: Vec<[f64; 2]>,
 }
 
@@ -60,32 +82,30 @@ impl Scratch {
             };
         }
         let (a, b) = (at.start[range.start] as usize, at.start[range.end] as usize);
-        if self.at_node != at.node[a..b] {
+        // (numbered at least once: the sink exists)
+        if self.value.is_empty() || self.at_node != at.node[a..b] {
             self.number(&at.node[a..b]);
         }
         for (st, f) in parts {
             let k = self.slots_of(st);
-            let set = &self.sets[k];
+            let (set, value) = (&self.sets[k], &mut self.value);
             for (p, f) in f.iter().enumerate().take(st.len()) {
                 let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
                 for (&s, &w) in set.slot[a..b].iter().zip(&st.weight[a..b]) {
-                    if s != NONE {
-                        let c = &mut self.value[s as usize];
-                        c[0] += w * f[0];
-                        c[1] += w * f[1];
-                    }
+                    // SAFETY: below value.len() (see `value`)
+                    add_scaled(unsafe { value.get_unchecked_mut(s as usize) }, w, f);
                 }
             }
         }
+        let value = &self.value;
         let du = range
             .map(|p| {
                 let (pa, pb) = (at.start[p] as usize - a, at.start[p + 1] as usize - a);
                 let mut u = [0.0; 2];
                 let entries = self.at_slot[pa..pb].iter().zip(&at.weight[pa + a..pb + a]);
                 for (&s, &w) in entries {
-                    let q = &self.value[s as usize];
-                    u[0] += w * q[0];
-                    u[1] += w * q[1];
+                    // SAFETY: as above
+                    add_scaled(&mut u, w, unsafe { value.get_unchecked(s as usize) });
                 }
                 u
             })
@@ -111,7 +131,8 @@ impl Scratch {
             self.at_slot.push(*s);
         }
         self.at_node = node.to_vec();
-        self.value = vec![[0.0; 2]; count as usize];
+        // (the sink last)
+        self.value = vec![[0.0; 2]; count as usize + 1];
         self.sets.clear();
     }
 
@@ -127,7 +148,16 @@ impl Scratch {
         if self.sets.len() == KEPT {
             self.sets.remove(0);
         }
-        let slot = st.node.iter().map(|&n| self.slot_of[n as usize]).collect();
+        // the entries the gather never reads go to the sink
+        let sink = self.value.len() as u32 - 1;
+        let slot = st
+            .node
+            .iter()
+            .map(|&n| match self.slot_of[n as usize] {
+                NONE => sink,
+                s => s,
+            })
+            .collect();
         self.sets.push(SetSlots {
             start: st.start.clone(),
             node: st.node.clone(),
