@@ -33,6 +33,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod delta;
 pub mod mls;
+mod whole4;
 
 /// Interpolation/spreading kernel.
 #[derive(
@@ -323,6 +324,30 @@ fn push_whole4(
     true
 }
 
+/// MLS at a point whose supports along both axes are four nodes of nonzero weight,
+/// none solid: its 16 entries appended to `st` (true), else nothing (false). With
+/// `LANES` of 4 or more (code compiled for AVX2 or AVX-512F) in vector registers
+/// ([`whole4`]), else through [`axes4`] and [`push_whole4`]; the same bits.
+#[inline(always)]
+fn push_whole<const LANES: usize>(
+    p: [f64; 2],
+    domain: &Domain,
+    lens: [f64; 2],
+    st: &mut Stencils,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if LANES >= 4 {
+        // SAFETY: `LANES` of 4 or more only in code compiled for AVX2 (and AVX-512F),
+        // which runs where the CPU has it; the caller checked `p` finite
+        return unsafe { whole4::push_whole4(p, (domain.nx, lens), &domain.solid, st) };
+    }
+    let _ = lens;
+    match axes4::<LANES>(p, domain.nx, domain.ny) {
+        Some([sx, sy]) => push_whole4(domain, sx, sy, st),
+        None => false,
+    }
+}
+
 /// Build the stencils of `points` with `kernel` on `domain` (see the module docs for
 /// walls, solids and periodic edges). Entries with zero weight are left out.
 pub fn build_stencils(
@@ -477,6 +502,7 @@ fn append_with<const LANES: usize>(
     let py = domain.edge(Side::Bottom) == EdgeBc::Periodic;
     let mut node = [0u32; MAX_AXIS * MAX_AXIS];
     let mut w = [0.0f64; MAX_AXIS * MAX_AXIS];
+    let lens = [domain.nx as f64, domain.ny as f64];
     st.node.reserve(points.len() * 16);
     st.weight.reserve(points.len() * 16);
     for (i, &p) in points.iter().enumerate() {
@@ -484,13 +510,9 @@ fn append_with<const LANES: usize>(
         if !(p[0].is_finite() && p[1].is_finite()) {
             return Err(IbError::NonFinite { point: i });
         }
-        if mls {
-            if let Some([sx, sy]) = axes4::<LANES>(p, domain.nx, domain.ny) {
-                if push_whole4(domain, sx, sy, st) {
-                    st.start.push(st.node.len() as u32);
-                    continue;
-                }
-            }
+        if mls && push_whole::<LANES>(p, domain, lens, st) {
+            st.start.push(st.node.len() as u32);
+            continue;
         }
         let ax = Axis::new(p[0], half, domain.nx, px, &phi);
         let ay = Axis::new(p[1], half, domain.ny, py, &phi);

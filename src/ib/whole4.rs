@@ -1,0 +1,134 @@
+//! MLS's common case, a point whose 4 x 4 support lies whole in the fluid, in AVX2
+//! registers: both axes' first nodes, roots and weights as packed arithmetic, a row's
+//! four nodes and four weights one store each. The same operations on the same
+//! values as the portable path (`axes4` and `push_whole4` in the parent module), so
+//! the same bits; `fast_path_matches_the_general_path_bit_for_bit` checks it on every
+//! CPU with AVX2.
+//!
+//! Why: three capsules' markers, vertices and probes are about 2 800 points a step.
+//! The builder's loop ran about 200 instructions a point with the portable path
+//! compiled for AVX2 (scalar stores of the 32 entries, the tests as branches), and
+//! runs about 155 with this one (callgrind).
+
+use crate::backend::Stencils;
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+/// Append the 16 entries of the point `p` to `st` (nodes `y * nx + x` in the order of
+/// `candidates`: row by row, x fastest; weights `phi(dx) phi(dy)`) if its support
+/// along both axes is four nodes inside the `nx` x `ny` lattice, all of nonzero
+/// weight and none `solid`; false otherwise (nothing appended: the portable path
+/// then). `st.start` is the caller's.
+///
+/// `lens`: `[nx, ny]` as doubles (converted once, by the caller).
+///
+/// # Safety
+/// Only inlined into code compiled for AVX2, run where the CPU has it (inlined
+/// always, so that the intrinsics are too); `p` finite; `solid` is the lattice's
+/// `nx * ny` flags.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) unsafe fn push_whole4(
+    p: [f64; 2],
+    (nx, lens): (usize, [f64; 2]),
+    solid: &[bool],
+    st: &mut Stencils,
+) -> bool {
+    // lane 0 the x axis, lane 1 the y axis
+    let c = _mm_loadu_pd(p.as_ptr());
+    let two = _mm_set1_pd(2.0);
+    let i0 = _mm_ceil_pd(_mm_sub_pd(c, two));
+    let i1 = _mm_floor_pd(_mm_add_pd(c, two));
+    // four nodes, inside the lattice (integral doubles below 2^53: exact compares)
+    let len = _mm_loadu_pd(lens.as_ptr());
+    let four = _mm_cmpeq_pd(_mm_sub_pd(i1, i0), _mm_set1_pd(3.0));
+    let inside = _mm_and_pd(_mm_cmpge_pd(i0, _mm_setzero_pd()), _mm_cmplt_pd(i1, len));
+    if _mm_movemask_pd(_mm_and_pd(four, inside)) != 0b11 {
+        return false;
+    }
+    // the offset to the first node, `i0 - c` (exact), and the root of `peskin4_root`
+    // at `d0 + 2`: `sqrt(1 + 4 (s (1 - s)))`
+    let d0 = _mm_sub_pd(i0, c);
+    let s = _mm_add_pd(d0, two);
+    let one = _mm_set1_pd(1.0);
+    let rad = _mm_add_pd(
+        one,
+        _mm_mul_pd(_mm_set1_pd(4.0), _mm_mul_pd(s, _mm_sub_pd(one, s))),
+    );
+    let q = _mm_sqrt_pd(rad);
+    let (wx, wy) = (
+        axis(_mm256_broadcastsd_pd(d0), _mm256_broadcastsd_pd(q)),
+        axis(
+            _mm256_broadcastsd_pd(_mm_unpackhi_pd(d0, d0)),
+            _mm256_broadcastsd_pd(_mm_unpackhi_pd(q, q)),
+        ),
+    );
+    let zero = _mm256_setzero_pd();
+    let any_zero = _mm256_or_pd(
+        _mm256_cmp_pd::<_CMP_EQ_OQ>(wx, zero),
+        _mm256_cmp_pd::<_CMP_EQ_OQ>(wy, zero),
+    );
+    if _mm256_movemask_pd(any_zero) != 0 {
+        return false;
+    }
+    // the first node; its support's solid flags, a row's four at once (a bool is one
+    // byte, 0 or 1), one bounds check
+    let first = _mm_cvttpd_epi32(i0);
+    let (x0, y0) = (
+        _mm_cvtsi128_si32(first) as usize,
+        _mm_extract_epi32::<1>(first) as usize,
+    );
+    let r0 = y0 * nx + x0;
+    let flags = &solid[r0..r0 + 3 * nx + 4];
+    let mut wet = 0u32;
+    for j in 0..4 {
+        // SAFETY: j nx + 4 <= 3 nx + 4, the slice's length
+        wet |= flags.as_ptr().add(j * nx).cast::<u32>().read_unaligned();
+    }
+    if wet != 0 {
+        return false;
+    }
+    // written in place, one capacity check per vector (`node` and `weight` have one
+    // length); a node index fits 32 bits, as the lattice's nodes do
+    let at = st.node.len();
+    st.node.reserve(16);
+    st.weight.reserve(16);
+    let (np, wp) = (st.node.as_mut_ptr().add(at), st.weight.as_mut_ptr().add(at));
+    let row = _mm_add_epi32(_mm_set1_epi32(r0 as i32), _mm_setr_epi32(0, 1, 2, 3));
+    let wy_j = [
+        _mm256_permute4x64_pd::<0x00>(wy),
+        _mm256_permute4x64_pd::<0x55>(wy),
+        _mm256_permute4x64_pd::<0xaa>(wy),
+        _mm256_permute4x64_pd::<0xff>(wy),
+    ];
+    for (j, wyj) in wy_j.into_iter().enumerate() {
+        let nodes = _mm_add_epi32(row, _mm_set1_epi32((j * nx) as i32));
+        _mm_storeu_si128(np.add(4 * j).cast(), nodes);
+        _mm256_storeu_pd(wp.add(4 * j), _mm256_mul_pd(wx, wyj));
+    }
+    // SAFETY: the 16 entries past the old length are written, within the capacity
+    st.node.set_len(at + 16);
+    st.weight.set_len(at + 16);
+    true
+}
+
+/// `delta::peskin4_axis(d0, q)` on four lanes (`d0` and `q` in every lane): `|d_j|`
+/// as `s_j d0 + o_j` (`-d0 + -1` is `-(d0 + 1)`: rounding is symmetric) and
+/// `(c_j - 2 |d_j|) -+ q` as the addition of `-+q` (the same as subtracting `q`).
+///
+/// # Safety
+/// As [`push_whole4`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn axis(d0: __m256d, q: __m256d) -> __m256d {
+    let s = _mm256_setr_pd(-1.0, -1.0, 1.0, 1.0);
+    let o = _mm256_setr_pd(0.0, -1.0, 2.0, 3.0);
+    let c = _mm256_setr_pd(5.0, 3.0, 3.0, 5.0);
+    let qs = _mm256_setr_pd(-1.0, 1.0, 1.0, -1.0);
+    let a = _mm256_add_pd(_mm256_mul_pd(s, d0), o);
+    let t = _mm256_sub_pd(c, _mm256_mul_pd(_mm256_set1_pd(2.0), a));
+    _mm256_mul_pd(
+        _mm256_add_pd(t, _mm256_mul_pd(qs, q)),
+        _mm256_set1_pd(0.125),
+    )
+}
