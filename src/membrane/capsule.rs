@@ -237,7 +237,7 @@ impl Capsule {
         let n = self.nv();
         (0..n)
             .map(|v| {
-                let s = add(en[(v + n - 1) % n].0, en[v].0);
+                let s = add(en[super::prev(v, n)].0, en[v].0);
                 let l = norm(s);
                 if l > 0.0 {
                     scale(s, 1.0 / l)
@@ -294,7 +294,9 @@ pub fn polygon_area(x: &[[f64; 2]]) -> f64 {
 /// Element lengths |x_{e+1} - x_e|.
 pub fn edge_lengths(x: &[[f64; 2]]) -> Vec<f64> {
     let n = x.len();
-    (0..n).map(|e| norm(sub(x[(e + 1) % n], x[e]))).collect()
+    (0..n)
+        .map(|e| norm(sub(x[super::next(e, n)], x[e])))
+        .collect()
 }
 
 /// Signed turning angle at each vertex: the angle from the incoming edge
@@ -304,8 +306,8 @@ pub fn turning_angles(x: &[[f64; 2]]) -> Vec<f64> {
     let n = x.len();
     (0..n)
         .map(|v| {
-            let a = sub(x[v], x[(v + n - 1) % n]);
-            let b = sub(x[(v + 1) % n], x[v]);
+            let a = sub(x[v], x[super::prev(v, n)]);
+            let b = sub(x[super::next(v, n)], x[v]);
             cross(a, b).atan2(dot(a, b))
         })
         .collect()

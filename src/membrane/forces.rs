@@ -28,7 +28,7 @@ use crate::lattice::units::Units;
 pub fn add_stretch(c: &Capsule, k_s: f64, f: &mut [[f64; 2]]) {
     let n = c.nv();
     for e in 0..n {
-        let (a, b) = (e, (e + 1) % n);
+        let (a, b) = (e, super::next(e, n));
         let d = sub(c.x[b], c.x[a]);
         let l = norm(d);
         // F_a = -k_s (l - l0) (x_a - x_b)/l = +k_s (l - l0) d / l
@@ -56,7 +56,7 @@ pub fn add_bending(c: &Capsule, k_b: f64, form: BendingForm, f: &mut [[f64; 2]])
         BendingForm::Gradient => None,
     };
     for v in 0..n {
-        let (l, r) = ((v + n - 1) % n, (v + 1) % n);
+        let (l, r) = (super::prev(v, n), super::next(v, n));
         let k = k_b * (theta[v] - c.rest.theta0[v]);
         let el = sub(c.x[v], c.x[l]);
         let er = sub(c.x[r], c.x[v]);
@@ -93,7 +93,7 @@ pub fn add_area(c: &Capsule, k_a: f64, p_ref: f64, f: &mut [[f64; 2]]) {
     let n = c.nv();
     let g = -k_a * (1.0 - c.area() / c.rest.area0) * p_ref;
     for e in 0..n {
-        let (a, b) = (e, (e + 1) % n);
+        let (a, b) = (e, super::next(e, n));
         // n_in l = J (x_b - x_a) for a counter-clockwise chain
         let fe = scale(perp(sub(c.x[b], c.x[a])), g * 0.5);
         add_to(&mut f[a], fe);
@@ -217,6 +217,6 @@ pub fn add_element_forces_to_vertices(fe: &[[f64; 2]], f: &mut [[f64; 2]]) {
     for (e, g) in fe.iter().enumerate() {
         let h = scale(*g, 0.5);
         add_to(&mut f[e], h);
-        add_to(&mut f[(e + 1) % n], h);
+        add_to(&mut f[super::next(e, n)], h);
     }
 }

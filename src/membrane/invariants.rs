@@ -53,7 +53,7 @@ pub fn check(
 /// intersect, if any. Sweep over the elements sorted by their smallest x.
 pub fn self_intersection(x: &[[f64; 2]]) -> Option<(usize, usize)> {
     let n = x.len();
-    let seg = |e: usize| (x[e], x[(e + 1) % n]);
+    let seg = |e: usize| (x[e], x[super::next(e, n)]);
     let mut order: Vec<(f64, f64, usize)> = (0..n)
         .map(|e| {
             let (p, q) = seg(e);
@@ -187,7 +187,7 @@ fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
     let n = poly.len();
     let mut c = false;
     for i in 0..n {
-        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        let (a, b) = (poly[i], poly[super::next(i, n)]);
         if (a[1] > p[1]) != (b[1] > p[1]) {
             let x = a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
             if p[0] < x {

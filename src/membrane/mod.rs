@@ -48,6 +48,28 @@ use serde::{Deserialize, Serialize};
 
 pub mod capsule;
 pub mod coupling;
+
+/// The index after `i` on a closed ring of `n` (`(i + 1) % n` without the division:
+/// a membrane's loops take it per vertex, and an integer division costs tens of
+/// cycles).
+#[inline(always)]
+pub(crate) fn next(i: usize, n: usize) -> usize {
+    if i + 1 == n {
+        0
+    } else {
+        i + 1
+    }
+}
+
+/// The index before `i` on a closed ring of `n` (`(i + n - 1) % n`, as [`next`]).
+#[inline(always)]
+pub(crate) fn prev(i: usize, n: usize) -> usize {
+    if i == 0 {
+        n - 1
+    } else {
+        i - 1
+    }
+}
 pub mod diagnostics;
 pub mod forces;
 pub mod invariants;

@@ -269,7 +269,7 @@ fn advance(
         for fc in &f {
             let n = fc.len();
             for e in 0..n {
-                let b = (e + 1) % n;
+                let b = crate::membrane::next(e, n);
                 fm.push([0.5 * (fc[e][0] + fc[b][0]), 0.5 * (fc[e][1] + fc[b][1])]);
             }
         }
@@ -294,7 +294,7 @@ fn advance(
         for c in caps.iter() {
             let n = c.nv();
             for e in 0..n {
-                let b = (e + 1) % n;
+                let b = crate::membrane::next(e, n);
                 let (ua, ub) = (c.v[e], c.v[b]);
                 let um = [0.5 * (ua[0] + ub[0]), 0.5 * (ua[1] + ub[1])];
                 let q: &Probe = &at_markers[off + e];
