@@ -10,6 +10,7 @@
 //! compiled for AVX2 (scalar stores of the 32 entries, the tests as branches), and
 //! runs about 155 with this one (callgrind).
 
+#[cfg(target_arch = "x86_64")]
 use crate::backend::Stencils;
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
