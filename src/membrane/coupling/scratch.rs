@@ -88,12 +88,14 @@ impl Scratch {
         }
         for (st, f) in parts {
             let k = self.slots_of(st);
-            let (set, value) = (&self.sets[k], &mut self.value);
-            for (p, f) in f.iter().enumerate().take(st.len()) {
+            // (a slice and a copy of the force: kept in registers, as no store of the
+            // loop can change them)
+            let (set, value) = (&self.sets[k], &mut self.value[..]);
+            for (p, &f) in f.iter().enumerate().take(st.len()) {
                 let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
                 for (&s, &w) in set.slot[a..b].iter().zip(&st.weight[a..b]) {
                     // SAFETY: below value.len() (see `value`)
-                    add_scaled(unsafe { value.get_unchecked_mut(s as usize) }, w, f);
+                    add_scaled(unsafe { value.get_unchecked_mut(s as usize) }, w, &f);
                 }
             }
         }
