@@ -13,6 +13,8 @@
 // of the integration tests, which names the crate `capflow`.
 #[cfg(test)]
 extern crate self as capflow;
+#[cfg(test)]
+mod test_rng;
 
 pub mod backend;
 pub mod cli;

@@ -253,20 +253,14 @@ fn whole_weights(
 /// of nonzero weight (the common case): per axis `x0` and the weights, the ones
 /// [`Axis::new`] gives there (same offsets `i - c`; [`delta::peskin4_axis`] is
 /// `peskin4` node for node, with one square root per axis, both in one instruction).
-/// `None` otherwise (a point on a node, next to an edge: [`Axis::new`] then).
-///
-/// `LANES`: the widest vector of f64 the code is compiled for (4 or more: AVX2 or
-/// AVX-512F, where `floor` and `ceil` are one instruction each).
+/// `None` otherwise (a point on a node, next to an edge: [`Axis::new`] then). The
+/// portable form of [`whole4`]'s (which code compiled for AVX2 takes instead).
 #[inline(always)]
-fn axes4<const LANES: usize>(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
+fn axes4(p: [f64; 2], nx: usize, ny: usize) -> Option<[(usize, [f64; 4]); 2]> {
     // the first node and the offset to it, `i0 - c`: exact (a multiple of c's ulp,
     // below 2 in magnitude; c < 2^52), so `i0 + j - c` is `(i0 - c) + j`
     let first = |c: f64, len: usize| {
-        let (i0, i1) = if LANES >= 4 {
-            ((c - 2.0).ceil(), (c + 2.0).floor())
-        } else {
-            (ceil_i64(c - 2.0) as f64, floor_i64(c + 2.0) as f64)
-        };
+        let (i0, i1) = (ceil_i64(c - 2.0) as f64, floor_i64(c + 2.0) as f64);
         // (comparisons of integral doubles below 2^53: exact)
         let whole = i1 - i0 == 3.0 && i0 >= 0.0 && i1 < len as f64;
         // SAFETY: an integral double in 0..len, so within usize
@@ -342,7 +336,7 @@ fn push_whole<const LANES: usize>(
         return unsafe { whole4::push_whole4(p, (domain.nx, lens), &domain.solid, st) };
     }
     let _ = lens;
-    match axes4::<LANES>(p, domain.nx, domain.ny) {
+    match axes4(p, domain.nx, domain.ny) {
         Some([sx, sy]) => push_whole4(domain, sx, sy, st),
         None => false,
     }
@@ -463,7 +457,8 @@ unsafe fn append_avx2(
     append_any::<4>(kernel, points, first, domain, st)
 }
 
-/// `LANES`: the vector width the 1D weights are computed with ([`axes4`]).
+/// `LANES`: the widest vector of f64 the code is compiled for (4 or more: AVX2 or
+/// AVX-512F, whose whole supports take [`whole4`]; see [`push_whole`]).
 #[inline(always)]
 fn append_any<const LANES: usize>(
     kernel: TransferKernel,
@@ -683,14 +678,7 @@ mod tests {
                 d.solid[y * 40 + x] = true;
             }
         }
-        // a fixed pseudo-random sequence (no dependency in the library's tests)
-        let mut s = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::test_rng::uniform(0x2545_f491_4f6c_dd1d);
         let mut pts: Vec<[f64; 2]> = (0..3000)
             .map(|_| [next() * 44.0 - 2.0, 0.6 + next() * 22.8])
             .filter(|p| !(19.0..27.0).contains(&p[0]) || !(7.0..13.0).contains(&p[1]))
@@ -717,6 +705,16 @@ mod tests {
                 general.weight.iter().map(|w| w.to_bits()).collect(),
             );
             assert_eq!(a, b, "{kernel:?}");
+            // the portable path too (the one above is the CPU's widest)
+            let mut portable = Stencils {
+                start: vec![0],
+                ..Default::default()
+            };
+            append_any::<1>(kernel, &pts, 0, &d, &mut portable).unwrap();
+            assert_eq!(portable.start, general.start, "{kernel:?}, portable");
+            assert_eq!(portable.node, general.node, "{kernel:?}, portable");
+            let c: Vec<u64> = portable.weight.iter().map(|w| w.to_bits()).collect();
+            assert_eq!(c, b, "{kernel:?}, portable");
         }
     }
 

@@ -705,21 +705,14 @@ mod tests {
         }
     }
 
-    /// The threaded path (>= 256 distinct nodes on 2 threads) gives the same bits as
-    /// one thread.
     /// Points read for their velocity or their stress alone (`Reads::Split` at every
     /// cut, through blocks of whole stencils and across them, with points of nine
     /// entries between) get the bits of reading everything, the values not asked for
     /// zero, with every instruction set this CPU has.
     #[test]
     fn split_reads_sum_the_values_asked_for_with_the_bits_of_all() {
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut u = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15u64);
+        let mut next = || u() - 0.5;
         let values: Vec<Lanes> = (0..40)
             .map(|_| {
                 let v: [f64; 6] = std::array::from_fn(|_| next());
@@ -766,6 +759,8 @@ mod tests {
         }
     }
 
+    /// The threaded path (>= 256 distinct nodes on 2 threads) gives the same bits as
+    /// one thread.
     #[test]
     fn threaded_matches_one_thread() {
         let d = sheared_channel(64, 48, 11, 7);

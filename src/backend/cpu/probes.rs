@@ -399,13 +399,8 @@ mod tests {
     /// for (one off by a relative 1e-9 fails it).
     #[test]
     fn node_probes_match_the_reference_operators() {
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut u = crate::test_rng::uniform(0x2545_f491_4f6c_dd1du64);
+        let mut next = || u() - 0.5;
         let mut cases: Vec<([f64; Q], [f64; 2])> = (0..500)
             .map(|_| {
                 let g = std::array::from_fn(|_| 0.02 * next());
