@@ -342,6 +342,26 @@ fn push_whole<const LANES: usize>(
     }
 }
 
+/// [`push_whole`] of four points (their 64 entries and four `start` values appended,
+/// true) if all four qualify, in vector registers ([`whole4::push_block4`]); false
+/// otherwise (nothing appended), always with `LANES` below 4.
+#[inline(always)]
+fn push_block<const LANES: usize>(
+    p: &[[f64; 2]; 4],
+    domain: &Domain,
+    lens: [f64; 2],
+    st: &mut Stencils,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if LANES >= 4 {
+        assert_eq!(domain.solid.len(), domain.nx * domain.ny);
+        // SAFETY: as in `push_whole`; the flags are the lattice's (above)
+        return unsafe { whole4::push_block4(p, (domain.nx, lens), &domain.solid, st) };
+    }
+    let _ = (p, domain, lens, st);
+    false
+}
+
 /// Build the stencils of `points` with `kernel` on `domain` (see the module docs for
 /// walls, solids and periodic edges). Entries with zero weight are left out.
 pub fn build_stencils(
@@ -500,8 +520,21 @@ fn append_with<const LANES: usize>(
     let lens = [domain.nx as f64, domain.ny as f64];
     st.node.reserve(points.len() * 16);
     st.weight.reserve(points.len() * 16);
-    for (i, &p) in points.iter().enumerate() {
-        let i = first + i;
+    // MLS with vectors of four: four points at a time where all four have whole
+    // supports (`push_block`), else one by one; the points below `done` are in
+    let block = mls && LANES >= 4;
+    let mut done = 0;
+    for (k, &p) in points.iter().enumerate() {
+        if block && k % 4 == 0 && k + 4 <= points.len() {
+            let four: &[[f64; 2]; 4] = points[k..k + 4].try_into().expect("four");
+            if push_block::<LANES>(four, domain, lens, st) {
+                done = k + 4;
+            }
+        }
+        if k < done {
+            continue;
+        }
+        let i = first + k;
         if !(p[0].is_finite() && p[1].is_finite()) {
             return Err(IbError::NonFinite { point: i });
         }

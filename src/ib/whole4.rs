@@ -133,3 +133,162 @@ unsafe fn axis(d0: __m256d, q: __m256d) -> __m256d {
         _mm256_set1_pd(0.125),
     )
 }
+
+/// [`push_whole4`] of four points at once, a point a lane (the axes' nodes, roots and
+/// weights of four points in one vector each): the 64 entries and the four `start`
+/// values appended if all four qualify, false otherwise (nothing appended: the
+/// caller then takes the points one by one). The same operations on the same values
+/// as [`push_whole4`], so the same bits.
+///
+/// Why: on the three-capsule bench the builder ran about 135 instructions a point
+/// with [`push_whole4`] alone, most of them spent on one point's two lanes.
+///
+/// # Safety
+/// As [`push_whole4`]; `solid.len()` is `nx * ny` (`lens` as doubles).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) unsafe fn push_block4(
+    p: &[[f64; 2]; 4],
+    (nx, lens): (usize, [f64; 2]),
+    solid: &[bool],
+    st: &mut Stencils,
+) -> bool {
+    // [x0 y0 x1 y1] and [x2 y2 x3 y3] to [x0 x1 x2 x3] and [y0 y1 y2 y3]
+    let a = _mm256_loadu_pd(p.as_ptr().cast());
+    let b = _mm256_loadu_pd(p.as_ptr().add(2).cast());
+    let xs = _mm256_permute4x64_pd::<0xd8>(_mm256_unpacklo_pd(a, b));
+    let ys = _mm256_permute4x64_pd::<0xd8>(_mm256_unpackhi_pd(a, b));
+    // a non-finite coordinate fails here (x - x is NaN), and the caller's one by one
+    // path reports it
+    let finite = _mm256_and_pd(
+        _mm256_cmp_pd::<_CMP_EQ_OQ>(_mm256_sub_pd(xs, xs), _mm256_setzero_pd()),
+        _mm256_cmp_pd::<_CMP_EQ_OQ>(_mm256_sub_pd(ys, ys), _mm256_setzero_pd()),
+    );
+    if _mm256_movemask_pd(finite) != 0b1111 {
+        return false;
+    }
+    let (okx, i0x, wx) = axis_block(xs, lens[0]);
+    let (oky, i0y, wy) = axis_block(ys, lens[1]);
+    if _mm256_movemask_pd(_mm256_and_pd(okx, oky)) != 0b1111 {
+        return false;
+    }
+    // each point's first node, `y0 nx + x0` (fits 32 bits, as the lattice's nodes)
+    let r0 = _mm_add_epi32(
+        _mm_mullo_epi32(_mm256_cvttpd_epi32(i0y), _mm_set1_epi32(nx as i32)),
+        _mm256_cvttpd_epi32(i0x),
+    );
+    let mut first = [0u32; 4];
+    _mm_storeu_si128(first.as_mut_ptr().cast(), r0);
+    // the supports' solid flags, a row's four at once (as in `push_whole4`); inside
+    // the lattice (`axis_block`), so `r0 + 3 nx + 4 <= nx ny`, checked once
+    let top = first.iter().max().map_or(0, |&r| r as usize);
+    assert!(top + 3 * nx + 4 <= solid.len());
+    let mut wet = 0u32;
+    for &r in &first {
+        let f = solid.as_ptr().add(r as usize);
+        for j in 0..4 {
+            // SAFETY: within the slice (above)
+            wet |= f.add(j * nx).cast::<u32>().read_unaligned();
+        }
+    }
+    if wet != 0 {
+        return false;
+    }
+    let (wx, wy) = (transpose(wx), transpose(wy));
+    let at = st.node.len();
+    st.node.reserve(64);
+    st.weight.reserve(64);
+    let (np, wp) = (st.node.as_mut_ptr().add(at), st.weight.as_mut_ptr().add(at));
+    let ramp = _mm_setr_epi32(0, 1, 2, 3);
+    for k in 0..4 {
+        let row = _mm_add_epi32(_mm_set1_epi32(first[k] as i32), ramp);
+        let wy_j = [
+            _mm256_permute4x64_pd::<0x00>(wy[k]),
+            _mm256_permute4x64_pd::<0x55>(wy[k]),
+            _mm256_permute4x64_pd::<0xaa>(wy[k]),
+            _mm256_permute4x64_pd::<0xff>(wy[k]),
+        ];
+        for (j, wyj) in wy_j.into_iter().enumerate() {
+            let e = 16 * k + 4 * j;
+            let nodes = _mm_add_epi32(row, _mm_set1_epi32((j * nx) as i32));
+            _mm_storeu_si128(np.add(e).cast(), nodes);
+            _mm256_storeu_pd(wp.add(e), _mm256_mul_pd(wx[k], wyj));
+        }
+    }
+    // SAFETY: the 64 entries past the old length are written, within the capacity
+    st.node.set_len(at + 64);
+    st.weight.set_len(at + 64);
+    let s = at as u32;
+    st.start
+        .extend_from_slice(&[s + 16, s + 32, s + 48, s + 64]);
+    true
+}
+
+/// One axis of four points (`c`, a point a lane, finite) on a lattice `len` nodes
+/// long: whether each point's support is four nodes inside the lattice, all of
+/// nonzero weight (a mask), its first node, and the weights of its four nodes (one
+/// vector a node). The operations of [`push_whole4`] and [`axis`], lane by lane.
+///
+/// # Safety
+/// As [`push_whole4`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn axis_block(c: __m256d, len: f64) -> (__m256d, __m256d, [__m256d; 4]) {
+    let two = _mm256_set1_pd(2.0);
+    let i0 = _mm256_ceil_pd(_mm256_sub_pd(c, two));
+    let i1 = _mm256_floor_pd(_mm256_add_pd(c, two));
+    let four = _mm256_cmp_pd::<_CMP_EQ_OQ>(_mm256_sub_pd(i1, i0), _mm256_set1_pd(3.0));
+    let inside = _mm256_and_pd(
+        _mm256_cmp_pd::<_CMP_GE_OQ>(i0, _mm256_setzero_pd()),
+        _mm256_cmp_pd::<_CMP_LT_OQ>(i1, _mm256_set1_pd(len)),
+    );
+    let d0 = _mm256_sub_pd(i0, c);
+    let s = _mm256_add_pd(d0, two);
+    let one = _mm256_set1_pd(1.0);
+    let rad = _mm256_add_pd(
+        one,
+        _mm256_mul_pd(_mm256_set1_pd(4.0), _mm256_mul_pd(s, _mm256_sub_pd(one, s))),
+    );
+    let q = _mm256_sqrt_pd(rad);
+    // `axis`'s constants, node j's in every lane
+    const S: [f64; 4] = [-1.0, -1.0, 1.0, 1.0];
+    const O: [f64; 4] = [0.0, -1.0, 2.0, 3.0];
+    const C: [f64; 4] = [5.0, 3.0, 3.0, 5.0];
+    const QS: [f64; 4] = [-1.0, 1.0, 1.0, -1.0];
+    let mut ok = _mm256_and_pd(four, inside);
+    // a loop, not `array::from_fn`: a closure would not inherit the AVX2 code
+    let mut w = [_mm256_setzero_pd(); 4];
+    for j in 0..4 {
+        let a = _mm256_add_pd(
+            _mm256_mul_pd(_mm256_set1_pd(S[j]), d0),
+            _mm256_set1_pd(O[j]),
+        );
+        let t = _mm256_sub_pd(_mm256_set1_pd(C[j]), _mm256_mul_pd(two, a));
+        w[j] = _mm256_mul_pd(
+            _mm256_add_pd(t, _mm256_mul_pd(_mm256_set1_pd(QS[j]), q)),
+            _mm256_set1_pd(0.125),
+        );
+        ok = _mm256_andnot_pd(_mm256_cmp_pd::<_CMP_EQ_OQ>(w[j], _mm256_setzero_pd()), ok);
+    }
+    (ok, i0, w)
+}
+
+/// The 4 x 4 transpose: from node j's vector of four points' weights to point k's
+/// vector of its four nodes' weights.
+///
+/// # Safety
+/// The CPU has AVX.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn transpose(w: [__m256d; 4]) -> [__m256d; 4] {
+    let t0 = _mm256_unpacklo_pd(w[0], w[1]);
+    let t1 = _mm256_unpackhi_pd(w[0], w[1]);
+    let t2 = _mm256_unpacklo_pd(w[2], w[3]);
+    let t3 = _mm256_unpackhi_pd(w[2], w[3]);
+    [
+        _mm256_permute2f128_pd::<0x20>(t0, t2),
+        _mm256_permute2f128_pd::<0x20>(t1, t3),
+        _mm256_permute2f128_pd::<0x31>(t0, t2),
+        _mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
+}

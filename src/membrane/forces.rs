@@ -124,7 +124,9 @@ pub fn add_repulsion(caps: &[Capsule], strength: f64, cutoff: f64, f: &mut [Vec<
         return;
     }
     let boxes: Vec<[f64; 4]> = caps.iter().map(|c| c.bbox()).collect();
-    let normals: Vec<Vec<[f64; 2]>> = caps.iter().map(|c| c.vertex_normals()).collect();
+    // a capsule's normals only once a pair of it is near (apart, as capsules mostly
+    // are, the pass is the boxes alone)
+    let mut normals: Vec<Option<Vec<[f64; 2]>>> = vec![None; caps.len()];
     for a in 0..caps.len() {
         for b in a + 1..caps.len() {
             let (ba, bb) = (boxes[a], boxes[b]);
@@ -135,6 +137,15 @@ pub fn add_repulsion(caps: &[Capsule], strength: f64, cutoff: f64, f: &mut [Vec<
             {
                 continue;
             }
+            for k in [a, b] {
+                if normals[k].is_none() {
+                    normals[k] = Some(caps[k].vertex_normals());
+                }
+            }
+            let (na, nb) = (
+                normals[a].as_deref().unwrap_or_default(),
+                normals[b].as_deref().unwrap_or_default(),
+            );
             for i in 0..caps[a].nv() {
                 for j in 0..caps[b].nv() {
                     let d = norm(sub(caps[a].x[i], caps[b].x[j]));
@@ -143,8 +154,8 @@ pub fn add_repulsion(caps: &[Capsule], strength: f64, cutoff: f64, f: &mut [Vec<
                     // forces instead of being dropped
                     if m != 0.0 {
                         // along each vertex's own inward normal (-outward)
-                        add_to(&mut f[a][i], scale(normals[a][i], -m));
-                        add_to(&mut f[b][j], scale(normals[b][j], -m));
+                        add_to(&mut f[a][i], scale(na[i], -m));
+                        add_to(&mut f[b][j], scale(nb[j], -m));
                     }
                 }
             }

@@ -192,7 +192,7 @@ pub struct CpuBackend<R: Real> {
     /// steps).
     force_rows: Vec<Extent>,
     /// The slots the last spread into `force` touched (the next one clears them).
-    prev_spread: Vec<u32>,
+    prev_spread: spread::Slots,
     /// The second marker force field of the overlapped step, which spreads the new
     /// force there while the step's free row bands read `force` ([`overlap`]).
     spare_force: Option<overlap::SpareField<R>>,
@@ -319,7 +319,7 @@ impl<R: Real> CpuBackend<R> {
             cur: 0,
             force: None,
             force_rows: vec![Extent::NONE; domain.ny],
-            prev_spread: Vec::new(),
+            prev_spread: spread::Slots::default(),
             spare_force: None,
             node_map: Default::default(),
             read_prep: None,
@@ -487,8 +487,8 @@ impl<R: Real> CpuBackend<R> {
 
     /// [`spread::slots_of`] on this backend's layout (before a hand-over, with the
     /// pool waiting, unless a side job worked it out already).
-    fn spread_slots_of(&self, stencils: &Stencils, rows: &mut [Extent]) -> Vec<u32> {
-        spread::slots_of(&self.layout, self.plan.nx, stencils, rows)
+    fn spread_slots_of(&self, stencils: &Stencils, rows: &mut [Extent]) -> spread::Slots {
+        std::sync::Arc::new(spread::slots_of(&self.layout, self.plan.nx, stencils, rows))
     }
 
     fn forcing(&self) -> Forcing<'_, R> {

@@ -17,8 +17,9 @@
 use super::chunks::Extent;
 use super::interpolate::{self, NodeMap};
 use super::reading::{reads_open, rows_of};
+use super::spread::{self, Slots};
 use super::step::{Gate, SideView, GO, STOP, WAIT};
-use super::{spread, CpuBackend, SendPtr};
+use super::{CpuBackend, SendPtr};
 use crate::backend::{HostWork, Overlapped, Reads, SideWork, Stencils};
 use crate::lattice::Real;
 use std::sync::atomic::{AtomicU8, Ordering::Release};
@@ -29,15 +30,16 @@ use std::sync::{Arc, Mutex};
 pub(super) struct SpareField<R> {
     field: Vec<R>,
     rows: Vec<Extent>,
-    prev: Vec<u32>,
+    prev: Slots,
 }
 
 /// Stencils to read at with their distinct nodes (the entry slots are in the
-/// backend's `node_map`), the rows those lie in, and whether one is an open-edge node.
+/// backend's `node_map`), the rows those lie in, and whether one is an open-edge node
+/// (the nodes and rows shared with the next step's where its stencils keep the nodes).
 pub(super) struct ReadPrep {
     stencils: Arc<Stencils>,
-    nodes: Vec<u32>,
-    rows: Vec<bool>,
+    nodes: Arc<Vec<u32>>,
+    rows: Arc<Vec<bool>>,
     open: bool,
 }
 
@@ -45,7 +47,7 @@ pub(super) struct ReadPrep {
 /// ([`spread::slots_of`]), worked out by the side job that built them.
 pub(super) struct SpreadPrep {
     stencils: Arc<Stencils>,
-    slots: Vec<u32>,
+    slots: Slots,
     rows: Vec<Extent>,
 }
 
@@ -56,7 +58,9 @@ fn prepare_spread<R>(
     stencils: Arc<Stencils>,
 ) -> SpreadPrep {
     let mut rows = vec![Extent::NONE; ny];
-    let slots = spread::slots_of(st.layout, st.plan.nx, &stencils, &mut rows);
+    let slots = Arc::new(spread::slots_of(
+        st.layout, st.plan.nx, &stencils, &mut rows,
+    ));
     SpreadPrep {
         stencils,
         slots,
@@ -68,9 +72,9 @@ fn prepare_spread<R>(
 fn prepare<R: Real>(plan: &super::Plan<R>, stencils: Arc<Stencils>, map: &mut NodeMap) -> ReadPrep {
     let nodes = interpolate::distinct_nodes(&stencils, map, plan.nodes);
     ReadPrep {
-        rows: rows_of(plan, &nodes),
+        rows: Arc::new(rows_of(plan, &nodes)),
         open: reads_open(plan, &nodes),
-        nodes,
+        nodes: Arc::new(nodes),
         stencils,
     }
 }
@@ -118,7 +122,7 @@ impl<R: Real> CpuBackend<R> {
         let mut spare = self.spare_force.take().unwrap_or_else(|| SpareField {
             field: vec![zero; 2 * stored],
             rows: vec![Extent::NONE; ny],
-            prev: Vec::new(),
+            prev: Slots::default(),
         });
         // worked out by the last side job if it built these very stencils
         let slots = match self.spread_prep.take() {
@@ -162,7 +166,7 @@ impl<R: Real> CpuBackend<R> {
         let map = Mutex::new(map);
         let slots = Mutex::new(Some(slots));
         let prev = &spare.prev;
-        let touched: Mutex<Option<Vec<u32>>> = Mutex::new(None);
+        let touched: Mutex<Option<Slots>> = Mutex::new(None);
         let (field, spread_rows) = (&gate.field, gate.rows);
         let next: Mutex<Option<(ReadPrep, Option<SpreadPrep>)>> = Mutex::new(None);
         let job = |v: &SideView<R>| {
