@@ -39,19 +39,33 @@ pub struct NodeMap {
     words: Vec<u64>,
     base: Vec<u32>,
     entry: Vec<u32>,
+    rows: Vec<bool>,
     values: Vec<Lanes>,
     present: Vec<bool>,
 }
 
+/// The entry slots of a [`distinct_nodes`] call, and per point whether it is a
+/// whole 4 x 4 stencil whose rows are four consecutive slots each (its rows' values
+/// then lie side by side).
+#[derive(Debug, Clone, Copy)]
+pub struct Entries<'a> {
+    pub slot: &'a [u32],
+    pub rows: &'a [bool],
+}
+
 impl NodeMap {
-    /// The entry slots of the last [`distinct_nodes`] call, and value and flag slices
+    /// The entries of the last [`distinct_nodes`] call, and value and flag slices
     /// for `n` nodes (contents left from earlier calls: [`node_values`] writes all).
-    pub fn parts(&mut self, n: usize) -> (&[u32], &mut [Lanes], &mut [bool]) {
+    pub fn parts(&mut self, n: usize) -> (Entries<'_>, &mut [Lanes], &mut [bool]) {
         if self.values.len() < n {
             self.values.resize(n, [0.0; 8]);
             self.present.resize(n, false);
         }
-        (&self.entry, &mut self.values[..n], &mut self.present[..n])
+        let entries = Entries {
+            slot: &self.entry,
+            rows: &self.rows,
+        };
+        (entries, &mut self.values[..n], &mut self.present[..n])
     }
 }
 
@@ -195,6 +209,7 @@ fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
             e += 1;
         }
     }
+    rows_of(&stencils.start, entry, &mut map.rows);
     for (h, word) in words.iter_mut().enumerate() {
         let mut m = std::mem::take(word);
         while m != 0 {
@@ -205,8 +220,22 @@ fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
     nodes
 }
 
+/// [`Entries::rows`] of the points `start` with entry slots `entry`, into `rows`.
+fn rows_of(start: &[u32], entry: &[u32], rows: &mut Vec<bool>) {
+    rows.clear();
+    rows.extend(start.windows(2).map(|p| {
+        let (a, b) = (p[0] as usize, p[1] as usize);
+        b - a == BLOCK_ENTRIES
+            && entry[a..b].chunks_exact(4).all(|r| {
+                r[1] == r[0].wrapping_add(1)
+                    && r[2] == r[0].wrapping_add(2)
+                    && r[3] == r[0].wrapping_add(3)
+            })
+    }));
+}
+
 /// Sum the node values into the points `first..first + out.len()` of `stencils` with
-/// their weights (`entry`: the entry slots of the [`distinct_nodes`] call that numbered
+/// their weights (`entries`: those of the [`distinct_nodes`] call that numbered
 /// `values`, [`NodeMap::parts`]); every point's sum runs over its entries in order,
 /// each component on its own, skipping the nodes without a value (`present`; `None`:
 /// every node has one). A point sums only the half of a node's values that `reads`
@@ -216,14 +245,14 @@ fn distinct_nodes_any(stencils: &Stencils, map: &mut NodeMap, lattice_nodes: usi
 pub fn gather_values(
     isa: Isa,
     stencils: &Stencils,
-    entry: &[u32],
+    entries: Entries,
     values: &[Lanes],
     present: Option<&[bool]>,
     first: usize,
     out: &mut [Probe],
     reads: Reads,
 ) {
-    let args = (stencils, entry, values, present, first);
+    let args = (stencils, entries, values, present, first);
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
         // SAFETY: `isa` is one the running CPU supports (`Isa::detect`)
@@ -241,7 +270,7 @@ pub fn gather_values(
 /// [`gather_values`]' inputs.
 type GatherArgs<'a> = (
     &'a Stencils,
-    &'a [u32],
+    Entries<'a>,
     &'a [Lanes],
     Option<&'a [bool]>,
     usize,
@@ -319,13 +348,15 @@ fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes, lanes: std::ops::Range<usize
 ///
 /// # Safety
 /// Every slot in `entry` at the blocks' entries is below `values.len()` (the vector
-/// paths index without a check).
+/// paths index without a check); with `rows`, each point's rows are four consecutive
+/// slots ([`Entries::rows`]: with AVX2 a row's values are then addressed from its
+/// first slot).
 #[inline(always)]
 unsafe fn block_sums(
     weight: &[f64],
     entry: &[u32],
     values: &[Lanes],
-    base: [usize; BLOCK],
+    (base, rows): ([usize; BLOCK], bool),
     half: Half,
     isa: Isa,
 ) -> [Lanes; BLOCK] {
@@ -342,10 +373,14 @@ unsafe fn block_sums(
     if isa == Isa::Avx2 {
         // SAFETY: as above (AVX2 implies AVX)
         return unsafe {
-            match half {
-                Half::Both => block_sums_avx::<true, true>(weight, entry, values, base),
-                Half::Velocity => block_sums_avx::<true, false>(weight, entry, values, base),
-                Half::Stress => block_sums_avx::<false, true>(weight, entry, values, base),
+            match (half, rows) {
+                (Half::Both, _) => block_sums_avx::<true, true>(weight, entry, values, base),
+                (Half::Velocity, false) => {
+                    block_sums_avx::<true, false>(weight, entry, values, base)
+                }
+                (Half::Stress, false) => block_sums_avx::<false, true>(weight, entry, values, base),
+                (Half::Velocity, true) => rows_avx::<true, false>(weight, entry, values, base),
+                (Half::Stress, true) => rows_avx::<false, true>(weight, entry, values, base),
             }
         };
     }
@@ -431,6 +466,52 @@ unsafe fn block_sums_avx<const LO: bool, const HI: bool>(
     })
 }
 
+/// [`block_sums_avx`] of points whose rows are four consecutive slots: a row's
+/// values addressed from its first slot (one slot load a row, not one an entry). The
+/// entries in the same order, so the same bits.
+///
+/// # Safety
+/// As [`block_sums_avx`]; every row of the points is four consecutive slots.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn rows_avx<const LO: bool, const HI: bool>(
+    weight: &[f64],
+    entry: &[u32],
+    values: &[Lanes],
+    base: [usize; BLOCK],
+) -> [Lanes; BLOCK] {
+    use std::arch::x86_64::*;
+    let mut lo = [_mm256_setzero_pd(); BLOCK];
+    let mut hi = [_mm256_setzero_pd(); BLOCK];
+    for r in 0..4 {
+        let mut q = [std::ptr::null::<f64>(); BLOCK];
+        for j in 0..BLOCK {
+            q[j] = values
+                .get_unchecked(*entry.get_unchecked(base[j] + 4 * r) as usize)
+                .as_ptr();
+        }
+        for i in 0..4 {
+            for j in 0..BLOCK {
+                let w = _mm256_broadcast_sd(weight.get_unchecked(base[j] + 4 * r + i));
+                // the row's value i, `Lanes` of eight
+                let v = q[j].add(8 * i);
+                if LO {
+                    lo[j] = _mm256_add_pd(lo[j], _mm256_mul_pd(w, _mm256_loadu_pd(v)));
+                }
+                if HI {
+                    hi[j] = _mm256_add_pd(hi[j], _mm256_mul_pd(w, _mm256_loadu_pd(v.add(4))));
+                }
+            }
+        }
+    }
+    std::array::from_fn(|j| {
+        let mut o = [0.0; 8];
+        _mm256_storeu_pd(o.as_mut_ptr(), lo[j]);
+        _mm256_storeu_pd(o.as_mut_ptr().add(4), hi[j]);
+        o
+    })
+}
+
 /// The probe of a point's sums over `half` (zeros for the values it does not hold).
 #[inline(always)]
 fn probe_of(acc: &Lanes, half: Half) -> Probe {
@@ -456,12 +537,13 @@ fn probe_of(acc: &Lanes, half: Half) -> Probe {
 /// [`gather_values`] for the instruction set `isa` (inlined into each one's function).
 #[inline(always)]
 fn gather_any(
-    (stencils, entry, values, present, first): GatherArgs,
+    (stencils, entries, values, present, first): GatherArgs,
     out: &mut [Probe],
     reads: Reads,
     isa: Isa,
 ) {
     let start = &stencils.start;
+    let entry = entries.slot;
     let len = |p: usize| (start[p + 1] - start[p]) as usize;
     // every slot is a value's (the numbering's promise), checked once here: the block
     // sums index the values without a check per entry
@@ -485,8 +567,13 @@ fn gather_any(
             && (p..p + BLOCK).all(|q| len(q) == BLOCK_ENTRIES && Half::of(reads, q) == half)
         {
             let base: [usize; BLOCK] = std::array::from_fn(|j| start[p + j] as usize);
-            // SAFETY: every slot is below `top` (checked above)
-            let acc = unsafe { block_sums(&stencils.weight, entry, values, base, half, isa) };
+            let rows = entries
+                .rows
+                .get(p..p + BLOCK)
+                .is_some_and(|r| r.iter().all(|&w| w));
+            // SAFETY: every slot is below `top` (checked above), a row's last too
+            let acc =
+                unsafe { block_sums(&stencils.weight, entry, values, (base, rows), half, isa) };
             for j in 0..BLOCK {
                 out[k + j] = probe_of(&acc[j], half);
             }
@@ -707,8 +794,9 @@ mod tests {
 
     /// Points read for their velocity or their stress alone (`Reads::Split` at every
     /// cut, through blocks of whole stencils and across them, with points of nine
-    /// entries between) get the bits of reading everything, the values not asked for
-    /// zero, with every instruction set this CPU has.
+    /// entries between, and points whose rows are four consecutive slots, addressed
+    /// by row) get the bits of reading everything, the values not asked for zero, with
+    /// every instruction set this CPU has.
     #[test]
     fn split_reads_sum_the_values_asked_for_with_the_bits_of_all() {
         let mut u = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15u64);
@@ -727,15 +815,27 @@ mod tests {
         for p in 0..14u32 {
             let k = if p == 9 { 9 } else { 16 };
             for e in 0..k {
-                entry.push((p * 3 + e * 7) % 40);
+                // rows of four consecutive slots but in points 2 and 6
+                entry.push(if k == 16 && p != 2 && p != 6 {
+                    (p * 3 + (e / 4) * 7) % 36 + e % 4
+                } else {
+                    (p * 3 + e * 7) % 40
+                });
                 st.node.push(0);
                 st.weight.push(next());
             }
             st.start.push(st.node.len() as u32);
         }
+        let mut rows = Vec::new();
+        rows_of(&st.start, &entry, &mut rows);
+        assert_eq!(rows.iter().filter(|&&r| r).count(), 11);
         let run = |isa: Isa, reads: Reads| {
             let mut out = vec![Probe::default(); st.len()];
-            gather_values(isa, &st, &entry, &values, None, 0, &mut out, reads);
+            let entries = Entries {
+                slot: &entry,
+                rows: &rows,
+            };
+            gather_values(isa, &st, entries, &values, None, 0, &mut out, reads);
             out
         };
         let all = run(Isa::Generic, Reads::All);

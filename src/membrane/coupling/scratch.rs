@@ -63,6 +63,9 @@ pub(super) struct Scratch {
 /// Spread sets whose slots are kept.
 const KEPT: usize = 3;
 
+/// The entries of a whole 4 x 4 stencil.
+const WHOLE: usize = 16;
+
 impl Scratch {
     /// Spread every `(stencils, forces)` of `parts` (in order, each force onto its
     /// point's entries) and gather the sum at the points `range` of `at`:
@@ -93,8 +96,20 @@ impl Scratch {
             let (set, value) = (&self.sets[k], &mut self.value[..]);
             for (p, &f) in f.iter().enumerate().take(st.len()) {
                 let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
-                for (&s, &w) in set.slot[a..b].iter().zip(&st.weight[a..b]) {
-                    // SAFETY: below value.len() (see `value`)
+                let (slot, weight) = (&set.slot[a..b], &st.weight[a..b]);
+                // a whole 4 x 4 stencil (the common case) as a loop of known length
+                if let (Ok(slot), Ok(weight)) = (
+                    <&[u32; WHOLE]>::try_from(slot),
+                    <&[f64; WHOLE]>::try_from(weight),
+                ) {
+                    for (&s, &w) in slot.iter().zip(weight) {
+                        // SAFETY: below value.len() (see `value`)
+                        add_scaled(unsafe { value.get_unchecked_mut(s as usize) }, w, &f);
+                    }
+                    continue;
+                }
+                for (&s, &w) in slot.iter().zip(weight) {
+                    // SAFETY: as above
                     add_scaled(unsafe { value.get_unchecked_mut(s as usize) }, w, &f);
                 }
             }
@@ -104,8 +119,18 @@ impl Scratch {
             .map(|p| {
                 let (pa, pb) = (at.start[p] as usize - a, at.start[p + 1] as usize - a);
                 let mut u = [0.0; 2];
-                let entries = self.at_slot[pa..pb].iter().zip(&at.weight[pa + a..pb + a]);
-                for (&s, &w) in entries {
+                let (slot, weight) = (&self.at_slot[pa..pb], &at.weight[pa + a..pb + a]);
+                if let (Ok(slot), Ok(weight)) = (
+                    <&[u32; WHOLE]>::try_from(slot),
+                    <&[f64; WHOLE]>::try_from(weight),
+                ) {
+                    for (&s, &w) in slot.iter().zip(weight) {
+                        // SAFETY: as above
+                        add_scaled(&mut u, w, unsafe { value.get_unchecked(s as usize) });
+                    }
+                    return u;
+                }
+                for (&s, &w) in slot.iter().zip(weight) {
                     // SAFETY: as above
                     add_scaled(&mut u, w, unsafe { value.get_unchecked(s as usize) });
                 }
