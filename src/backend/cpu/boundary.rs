@@ -232,11 +232,6 @@ pub(crate) unsafe fn boundary_batches<'a, R: Real + 'a, S: Source<R>>(
     trt: Option<&Trt<R>>,
     forcing: &Forcing<R>,
 ) {
-    let mode = if forcing.field.is_some() {
-        MODE_FIELD
-    } else {
-        cp.base_mode()
-    };
     let zero = r::<R>(0.0);
     let mut c0 = 0;
     while c0 < count {
@@ -256,6 +251,14 @@ pub(crate) unsafe fn boundary_batches<'a, R: Real + 'a, S: Source<R>>(
                 f[2 * k + 1] = field[2 * b.node + 1];
             }
         }
+        // the field kernel only for a batch with some marker force: with a zero field
+        // the base kernel gives the same bits (as the bulk's spans outside a row's
+        // force extent), and most batches lie in rows without force
+        let mode = if forcing.field.is_some() && f[..2 * m].iter().any(|&v| v != zero) {
+            MODE_FIELD
+        } else {
+            cp.base_mode()
+        };
         let s: [&[R]; Q] = std::array::from_fn(|i| &pre[i][..m]);
         let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = &mut post;
         let d = [d0, d1, d2, d3, d4, d5, d6, d7, d8].map(|t| &mut t[..m]);

@@ -49,7 +49,10 @@ pub struct NodeMap {
 /// then lie side by side).
 #[derive(Debug, Clone, Copy)]
 pub struct Entries<'a> {
+    /// Each entry's slot among the distinct nodes.
     pub slot: &'a [u32],
+    /// Per point: whole, its rows four consecutive slots each (empty: unknown, none
+    /// taken as such).
     pub rows: &'a [bool],
 }
 

@@ -5,14 +5,18 @@
 //! writes are the same nine locations and no other node of the step touches them, so
 //! the vector loop needs no copy; it must not compute a node twice, though (the
 //! two-buffer loop's overlapping last vector would read values already written), so
-//! the tail goes through a block copy. Same collision as the two-buffer kernel
-//! ([`super::stream_collide`]): same bits.
+//! the tail is one vector of masked loads and stores
+//! ([`super::stream_collide::Io::First`]). Same collision as the two-buffer
+//! kernel ([`super::stream_collide`]): same bits.
 //!
-//! AVX-512 and AVX2 run explicit vectors ([`super::stream_collide::simd`]); the block
-//! copy is for the baseline only. Through blocks, AVX2 made a library `memcpy` call
-//! per plane and block (variable length) and ran the in-place step at a third to a
-//! half of the two-buffer step's rate; with vectors it runs at 1.4-1.9x that rate
-//! (Zen 5, `CAPFLOW_ISA=avx2`, BENCHMARKS.md 2026-12-21).
+//! AVX-512 and AVX2 run explicit vectors ([`super::stream_collide::simd`]); the
+//! baseline goes through blocks of [`BLK`] nodes copied in and out. Through blocks,
+//! AVX2 made a library `memcpy` call per plane and block (variable length) and ran
+//! the in-place step at a third to a half of the two-buffer step's rate; with vectors
+//! it runs at 1.4-1.9x that rate (Zen 5, `CAPFLOW_ISA=avx2`, BENCHMARKS.md
+//! 2026-12-21). A tail through such a block costs 18 `memcpy` calls, and the
+//! 1500 x 500 channel has about 1 200 tails a step: with the masked vector the
+//! fluid step runs 4% fewer instructions (callgrind, AVX2, f32).
 
 use super::stream_collide::{
     isa_kernel, span_plain, unit_omega, Collision, Isa, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
@@ -106,7 +110,8 @@ fn check<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
     }
 }
 
-/// Whole vectors through [`super::stream_collide::vec_node`], the tail in a block.
+/// Whole vectors through [`super::stream_collide::vec_node`], the tail one masked
+/// vector ([`super::stream_collide::Io::First`]).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 unsafe fn vectors<R: Real, V: super::stream_collide::simd::Vector<R>, const MODE: u8>(
@@ -152,7 +157,17 @@ unsafe fn vectors_loop<
         k += n;
     }
     if k < a.len {
-        block::<R, MODE>(&s, &d, a, k, a.len - k);
+        // the tail as one vector, masked
+        let (s, d) = std::hint::black_box((&s, &d));
+        let io = super::stream_collide::Io::First(a.len - k);
+        super::stream_collide::vec_nodes::<R, V, MODE, UNIT>(
+            s,
+            d,
+            fp,
+            ([b0, b1], omega, guo),
+            k,
+            io,
+        );
     }
 }
 

@@ -527,24 +527,64 @@ pub(super) unsafe fn vec_node<R: Real, V: simd::Vector<R>, const MODE: u8, const
     k: usize,
     nt: bool,
 ) {
+    let io = if nt { Io::Stream } else { Io::Plain };
+    vec_nodes::<R, V, MODE, UNIT>(s, d, fp, (body, omega, guo), k, io)
+}
+
+/// How [`vec_nodes`] loads and stores a vector.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub(super) enum Io {
+    /// Whole vectors, plain stores.
+    Plain,
+    /// Whole vectors, streaming stores.
+    Stream,
+    /// The first `n` lanes alone (`n < LANES`), no streaming stores: masked loads and
+    /// stores, so nothing past the `n` nodes is read or written (the other lanes
+    /// collide zeros and are dropped). Each lane the same operations as a whole
+    /// vector's, so the same bits.
+    First(usize),
+}
+
+/// [`vec_node`] with its loads and stores as `io` says (a constant at each call site
+/// once inlined, so its branches go at compile time).
+///
+/// # Safety
+/// As [`vec_node`], for the nodes `io` covers.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) unsafe fn vec_nodes<R: Real, V: simd::Vector<R>, const MODE: u8, const UNIT: bool>(
+    s: &[*const R; Q],
+    d: &[*mut R; Q],
+    fp: *const R,
+    (body, omega, guo): ([V; 2], R, R),
+    k: usize,
+    io: Io,
+) {
     let mut g = [V::splat(R::from_f64(0.0)); Q];
     for i in 0..Q {
-        g[i] = V::load(s[i].add(k));
+        g[i] = match io {
+            Io::First(n) => V::load_first(s[i].add(k), n),
+            _ => V::load(s[i].add(k)),
+        };
     }
     let f = match MODE {
         MODE_NONE => [V::splat(R::from_f64(0.0)); 2],
         MODE_UNIFORM => body,
         _ => {
-            let (fx, fy) = V::load_pairs(fp.add(2 * k));
+            let (fx, fy) = match io {
+                Io::First(n) => V::load_pairs_first(fp.add(2 * k), n),
+                _ => V::load_pairs(fp.add(2 * k)),
+            };
             [body[0] + fx, body[1] + fy]
         }
     };
     let o = collide_lanes::<R, V, MODE, UNIT>(g, omega, guo, f);
     for i in 0..Q {
-        if nt {
-            o[i].stream(d[i].add(k))
-        } else {
-            o[i].store(d[i].add(k))
+        match io {
+            Io::Plain => o[i].store(d[i].add(k)),
+            Io::Stream => o[i].stream(d[i].add(k)),
+            Io::First(n) => o[i].store_first(d[i].add(k), n),
         }
     }
 }
