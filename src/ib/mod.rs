@@ -521,7 +521,8 @@ fn append_with<const LANES: usize>(
     st.node.reserve(points.len() * 16);
     st.weight.reserve(points.len() * 16);
     // MLS with vectors of four: four points at a time where all four have whole
-    // supports (`push_block`), else one by one; the points below `done` are in
+    // supports (`push_block`), else one by one; the points below `done` are
+    // appended already
     let block = mls && LANES >= 4;
     let mut done = 0;
     for (k, &p) in points.iter().enumerate() {
