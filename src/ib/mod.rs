@@ -354,8 +354,7 @@ fn push_block<const LANES: usize>(
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
     if LANES >= 4 {
-        assert_eq!(domain.solid.len(), domain.nx * domain.ny);
-        // SAFETY: as in `push_whole`; the flags are the lattice's (above)
+        // SAFETY: as in `push_whole`
         return unsafe { whole4::push_block4(p, (domain.nx, lens), &domain.solid, st) };
     }
     let _ = (p, domain, lens, st);

@@ -1,14 +1,16 @@
 //! MLS's common case, a point whose 4 x 4 support lies whole in the fluid, in AVX2
-//! registers: both axes' first nodes, roots and weights as packed arithmetic, a row's
-//! four nodes and four weights one store each. The same operations on the same
-//! values as the portable path (`axes4` and `push_whole4` in the parent module), so
-//! the same bits; `fast_path_matches_the_general_path_bit_for_bit` checks it on every
-//! CPU with AVX2.
+//! registers: the axes' first nodes, roots and weights as packed arithmetic
+//! ([`axis_block`], a lane an axis of a point), a row's four nodes and four weights
+//! one store each. Four points at a time ([`push_block4`], a point a lane) where all
+//! four qualify, else one ([`push_whole4`], its x and y axes two lanes). The same
+//! operations on the same values as the portable path (`axes4` and `push_whole4` in
+//! the parent module), so the same bits; `fast_path_matches_the_general_path_bit_for_bit`
+//! checks both on every CPU with AVX2.
 //!
 //! Why: three capsules' markers, vertices and probes are about 2 800 points a step.
 //! The builder's loop ran about 200 instructions a point with the portable path
-//! compiled for AVX2 (scalar stores of the 32 entries, the tests as branches), and
-//! runs about 155 with this one (callgrind).
+//! compiled for AVX2 (scalar stores of the 32 entries, the tests as branches), about
+//! 135 a point at a time in vectors, and about 100 four points at a time (callgrind).
 
 #[cfg(target_arch = "x86_64")]
 use crate::backend::Stencils;
@@ -25,8 +27,7 @@ use std::arch::x86_64::*;
 ///
 /// # Safety
 /// Only inlined into code compiled for AVX2, run where the CPU has it (inlined
-/// always, so that the intrinsics are too); `p` finite; `solid` is the lattice's
-/// `nx * ny` flags.
+/// always, so that the intrinsics are too); `p` finite.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(super) unsafe fn push_whole4(
@@ -35,116 +36,48 @@ pub(super) unsafe fn push_whole4(
     solid: &[bool],
     st: &mut Stencils,
 ) -> bool {
-    // lane 0 the x axis, lane 1 the y axis
-    let c = _mm_loadu_pd(p.as_ptr());
-    let two = _mm_set1_pd(2.0);
-    let i0 = _mm_ceil_pd(_mm_sub_pd(c, two));
-    let i1 = _mm_floor_pd(_mm_add_pd(c, two));
-    // four nodes, inside the lattice (integral doubles below 2^53: exact compares)
-    let len = _mm_loadu_pd(lens.as_ptr());
-    let four = _mm_cmpeq_pd(_mm_sub_pd(i1, i0), _mm_set1_pd(3.0));
-    let inside = _mm_and_pd(_mm_cmpge_pd(i0, _mm_setzero_pd()), _mm_cmplt_pd(i1, len));
-    if _mm_movemask_pd(_mm_and_pd(four, inside)) != 0b11 {
+    // lane 0 the x axis, lane 1 the y axis (lanes 2 and 3 the same again, unused)
+    let c = _mm256_setr_pd(p[0], p[1], p[0], p[1]);
+    let len = _mm256_setr_pd(lens[0], lens[1], lens[0], lens[1]);
+    let (ok, i0, w) = axis_block(c, len);
+    if _mm256_movemask_pd(ok) & 0b11 != 0b11 {
         return false;
     }
-    // the offset to the first node, `i0 - c` (exact), and the root of `peskin4_root`
-    // at `d0 + 2`: `sqrt(1 + 4 (s (1 - s)))`
-    let d0 = _mm_sub_pd(i0, c);
-    let s = _mm_add_pd(d0, two);
-    let one = _mm_set1_pd(1.0);
-    let rad = _mm_add_pd(
-        one,
-        _mm_mul_pd(_mm_set1_pd(4.0), _mm_mul_pd(s, _mm_sub_pd(one, s))),
-    );
-    let q = _mm_sqrt_pd(rad);
-    let (wx, wy) = (
-        axis(_mm256_broadcastsd_pd(d0), _mm256_broadcastsd_pd(q)),
-        axis(
-            _mm256_broadcastsd_pd(_mm_unpackhi_pd(d0, d0)),
-            _mm256_broadcastsd_pd(_mm_unpackhi_pd(q, q)),
-        ),
-    );
-    let zero = _mm256_setzero_pd();
-    let any_zero = _mm256_or_pd(
-        _mm256_cmp_pd::<_CMP_EQ_OQ>(wx, zero),
-        _mm256_cmp_pd::<_CMP_EQ_OQ>(wy, zero),
-    );
-    if _mm256_movemask_pd(any_zero) != 0 {
-        return false;
-    }
-    // the first node; its support's solid flags, a row's four at once (a bool is one
-    // byte, 0 or 1), one bounds check
-    let first = _mm_cvttpd_epi32(i0);
+    let first = _mm256_cvttpd_epi32(i0);
     let (x0, y0) = (
         _mm_cvtsi128_si32(first) as usize,
         _mm_extract_epi32::<1>(first) as usize,
     );
     let r0 = y0 * nx + x0;
+    // one bounds check for the support's flags
     let flags = &solid[r0..r0 + 3 * nx + 4];
-    let mut wet = 0u32;
-    for j in 0..4 {
-        // SAFETY: j nx + 4 <= 3 nx + 4, the slice's length
-        wet |= flags.as_ptr().add(j * nx).cast::<u32>().read_unaligned();
-    }
-    if wet != 0 {
+    if !dry(flags.as_ptr(), nx) {
         return false;
     }
-    // written in place, one capacity check per vector (`node` and `weight` have one
-    // length); a node index fits 32 bits, as the lattice's nodes do
+    // lane 0's weights (the x axis), lane 1's (the y axis)
+    let w = transpose(w);
     let at = st.node.len();
     st.node.reserve(16);
     st.weight.reserve(16);
-    let (np, wp) = (st.node.as_mut_ptr().add(at), st.weight.as_mut_ptr().add(at));
-    let row = _mm_add_epi32(_mm_set1_epi32(r0 as i32), _mm_setr_epi32(0, 1, 2, 3));
-    let wy_j = [
-        _mm256_permute4x64_pd::<0x00>(wy),
-        _mm256_permute4x64_pd::<0x55>(wy),
-        _mm256_permute4x64_pd::<0xaa>(wy),
-        _mm256_permute4x64_pd::<0xff>(wy),
-    ];
-    for (j, wyj) in wy_j.into_iter().enumerate() {
-        let nodes = _mm_add_epi32(row, _mm_set1_epi32((j * nx) as i32));
-        _mm_storeu_si128(np.add(4 * j).cast(), nodes);
-        _mm256_storeu_pd(wp.add(4 * j), _mm256_mul_pd(wx, wyj));
-    }
+    write_point(
+        (st.node.as_mut_ptr().add(at), st.weight.as_mut_ptr().add(at)),
+        r0 as u32,
+        (w[0], w[1]),
+        nx,
+    );
     // SAFETY: the 16 entries past the old length are written, within the capacity
     st.node.set_len(at + 16);
     st.weight.set_len(at + 16);
     true
 }
 
-/// `delta::peskin4_axis(d0, q)` on four lanes (`d0` and `q` in every lane): `|d_j|`
-/// as `s_j d0 + o_j` (`-d0 + -1` is `-(d0 + 1)`: rounding is symmetric) and
-/// `(c_j - 2 |d_j|) -+ q` as the addition of `-+q` (the same as subtracting `q`).
+/// [`push_whole4`] of four points at once, a point a lane: the 64 entries and the
+/// four `start` values appended if all four qualify, false otherwise (nothing
+/// appended: the caller then takes the points one by one). The same operations on
+/// the same values as [`push_whole4`], so the same bits.
 ///
 /// # Safety
-/// As [`push_whole4`].
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn axis(d0: __m256d, q: __m256d) -> __m256d {
-    let s = _mm256_setr_pd(-1.0, -1.0, 1.0, 1.0);
-    let o = _mm256_setr_pd(0.0, -1.0, 2.0, 3.0);
-    let c = _mm256_setr_pd(5.0, 3.0, 3.0, 5.0);
-    let qs = _mm256_setr_pd(-1.0, 1.0, 1.0, -1.0);
-    let a = _mm256_add_pd(_mm256_mul_pd(s, d0), o);
-    let t = _mm256_sub_pd(c, _mm256_mul_pd(_mm256_set1_pd(2.0), a));
-    _mm256_mul_pd(
-        _mm256_add_pd(t, _mm256_mul_pd(qs, q)),
-        _mm256_set1_pd(0.125),
-    )
-}
-
-/// [`push_whole4`] of four points at once, a point a lane (the axes' nodes, roots and
-/// weights of four points in one vector each): the 64 entries and the four `start`
-/// values appended if all four qualify, false otherwise (nothing appended: the
-/// caller then takes the points one by one). The same operations on the same values
-/// as [`push_whole4`], so the same bits.
-///
-/// Why: on the three-capsule bench the builder ran about 135 instructions a point
-/// with [`push_whole4`] alone, most of them spent on one point's two lanes.
-///
-/// # Safety
-/// As [`push_whole4`]; `solid.len()` is `nx * ny` (`lens` as doubles).
+/// As [`push_whole4`], without `p` finite (a non-finite point makes it false).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(super) unsafe fn push_block4(
@@ -167,8 +100,8 @@ pub(super) unsafe fn push_block4(
     if _mm256_movemask_pd(finite) != 0b1111 {
         return false;
     }
-    let (okx, i0x, wx) = axis_block(xs, lens[0]);
-    let (oky, i0y, wy) = axis_block(ys, lens[1]);
+    let (okx, i0x, wx) = axis_block(xs, _mm256_set1_pd(lens[0]));
+    let (oky, i0y, wy) = axis_block(ys, _mm256_set1_pd(lens[1]));
     if _mm256_movemask_pd(_mm256_and_pd(okx, oky)) != 0b1111 {
         return false;
     }
@@ -179,19 +112,13 @@ pub(super) unsafe fn push_block4(
     );
     let mut first = [0u32; 4];
     _mm_storeu_si128(first.as_mut_ptr().cast(), r0);
-    // the supports' solid flags, a row's four at once (as in `push_whole4`); inside
-    // the lattice (`axis_block`), so `r0 + 3 nx + 4 <= nx ny`, checked once
+    // the supports' flags within `solid`, checked once for all four
     let top = first.iter().max().map_or(0, |&r| r as usize);
     assert!(top + 3 * nx + 4 <= solid.len());
-    let mut wet = 0u32;
-    for &r in &first {
-        let f = solid.as_ptr().add(r as usize);
-        for j in 0..4 {
-            // SAFETY: within the slice (above)
-            wet |= f.add(j * nx).cast::<u32>().read_unaligned();
-        }
-    }
-    if wet != 0 {
+    if !first
+        .iter()
+        .all(|&r| dry(solid.as_ptr().add(r as usize), nx))
+    {
         return false;
     }
     let (wx, wy) = (transpose(wx), transpose(wy));
@@ -199,21 +126,9 @@ pub(super) unsafe fn push_block4(
     st.node.reserve(64);
     st.weight.reserve(64);
     let (np, wp) = (st.node.as_mut_ptr().add(at), st.weight.as_mut_ptr().add(at));
-    let ramp = _mm_setr_epi32(0, 1, 2, 3);
     for k in 0..4 {
-        let row = _mm_add_epi32(_mm_set1_epi32(first[k] as i32), ramp);
-        let wy_j = [
-            _mm256_permute4x64_pd::<0x00>(wy[k]),
-            _mm256_permute4x64_pd::<0x55>(wy[k]),
-            _mm256_permute4x64_pd::<0xaa>(wy[k]),
-            _mm256_permute4x64_pd::<0xff>(wy[k]),
-        ];
-        for (j, wyj) in wy_j.into_iter().enumerate() {
-            let e = 16 * k + 4 * j;
-            let nodes = _mm_add_epi32(row, _mm_set1_epi32((j * nx) as i32));
-            _mm_storeu_si128(np.add(e).cast(), nodes);
-            _mm256_storeu_pd(wp.add(e), _mm256_mul_pd(wx[k], wyj));
-        }
+        let e = 16 * k;
+        write_point((np.add(e), wp.add(e)), first[k], (wx[k], wy[k]), nx);
     }
     // SAFETY: the 64 entries past the old length are written, within the capacity
     st.node.set_len(at + 64);
@@ -224,24 +139,29 @@ pub(super) unsafe fn push_block4(
     true
 }
 
-/// One axis of four points (`c`, a point a lane, finite) on a lattice `len` nodes
-/// long: whether each point's support is four nodes inside the lattice, all of
-/// nonzero weight (a mask), its first node, and the weights of its four nodes (one
-/// vector a node). The operations of [`push_whole4`] and [`axis`], lane by lane.
+/// One axis of four lanes (`c`, finite) on lattices `len` nodes long (a lane each):
+/// whether each lane's support is four nodes inside its lattice, all of nonzero
+/// weight (a mask), its first node, and the weights of its four nodes (one vector a
+/// node): `delta::peskin4_axis` lane by lane, `|d_j|` as `s_j d0 + o_j` (`-d0 + -1`
+/// is `-(d0 + 1)`: rounding is symmetric) and `(c_j - 2 |d_j|) -+ q` as the addition
+/// of `-+q` (the same as subtracting `q`).
 ///
 /// # Safety
 /// As [`push_whole4`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn axis_block(c: __m256d, len: f64) -> (__m256d, __m256d, [__m256d; 4]) {
+unsafe fn axis_block(c: __m256d, len: __m256d) -> (__m256d, __m256d, [__m256d; 4]) {
     let two = _mm256_set1_pd(2.0);
     let i0 = _mm256_ceil_pd(_mm256_sub_pd(c, two));
     let i1 = _mm256_floor_pd(_mm256_add_pd(c, two));
+    // four nodes, inside the lattice (integral doubles below 2^53: exact compares)
     let four = _mm256_cmp_pd::<_CMP_EQ_OQ>(_mm256_sub_pd(i1, i0), _mm256_set1_pd(3.0));
     let inside = _mm256_and_pd(
         _mm256_cmp_pd::<_CMP_GE_OQ>(i0, _mm256_setzero_pd()),
-        _mm256_cmp_pd::<_CMP_LT_OQ>(i1, _mm256_set1_pd(len)),
+        _mm256_cmp_pd::<_CMP_LT_OQ>(i1, len),
     );
+    // the offset to the first node, `i0 - c` (exact), and the root of `peskin4_root`
+    // at `d0 + 2`: `sqrt(1 + 4 (s (1 - s)))`
     let d0 = _mm256_sub_pd(i0, c);
     let s = _mm256_add_pd(d0, two);
     let one = _mm256_set1_pd(1.0);
@@ -250,7 +170,7 @@ unsafe fn axis_block(c: __m256d, len: f64) -> (__m256d, __m256d, [__m256d; 4]) {
         _mm256_mul_pd(_mm256_set1_pd(4.0), _mm256_mul_pd(s, _mm256_sub_pd(one, s))),
     );
     let q = _mm256_sqrt_pd(rad);
-    // `axis`'s constants, node j's in every lane
+    // node j's constants in every lane
     const S: [f64; 4] = [-1.0, -1.0, 1.0, 1.0];
     const O: [f64; 4] = [0.0, -1.0, 2.0, 3.0];
     const C: [f64; 4] = [5.0, 3.0, 3.0, 5.0];
@@ -273,7 +193,49 @@ unsafe fn axis_block(c: __m256d, len: f64) -> (__m256d, __m256d, [__m256d; 4]) {
     (ok, i0, w)
 }
 
-/// The 4 x 4 transpose: from node j's vector of four points' weights to point k's
+/// Whether no node of the 4 x 4 support whose first node's flag is at `f` is solid:
+/// a row's four flags at once (a bool is one byte, 0 or 1).
+///
+/// # Safety
+/// `f..f + 3 nx + 4` readable.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn dry(f: *const bool, nx: usize) -> bool {
+    let mut wet = 0u32;
+    for j in 0..4 {
+        wet |= f.add(j * nx).cast::<u32>().read_unaligned();
+    }
+    wet == 0
+}
+
+/// A point's 16 entries at `np` and `wp`: the nodes from `r0` row by row, the weights
+/// `wx_i wy_j` (`w`: the x and y axes' four weights).
+///
+/// # Safety
+/// 16 writable entries at each pointer; AVX2 code (as [`push_whole4`]).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn write_point(
+    (np, wp): (*mut u32, *mut f64),
+    r0: u32,
+    (wx, wy): (__m256d, __m256d),
+    nx: usize,
+) {
+    let row = _mm_add_epi32(_mm_set1_epi32(r0 as i32), _mm_setr_epi32(0, 1, 2, 3));
+    let wy_j = [
+        _mm256_permute4x64_pd::<0x00>(wy),
+        _mm256_permute4x64_pd::<0x55>(wy),
+        _mm256_permute4x64_pd::<0xaa>(wy),
+        _mm256_permute4x64_pd::<0xff>(wy),
+    ];
+    for (j, wyj) in wy_j.into_iter().enumerate() {
+        let nodes = _mm_add_epi32(row, _mm_set1_epi32((j * nx) as i32));
+        _mm_storeu_si128(np.add(4 * j).cast(), nodes);
+        _mm256_storeu_pd(wp.add(4 * j), _mm256_mul_pd(wx, wyj));
+    }
+}
+
+/// The 4 x 4 transpose: from node j's vector of four lanes' weights to lane k's
 /// vector of its four nodes' weights.
 ///
 /// # Safety

@@ -376,14 +376,14 @@ unsafe fn block_sums(
     if isa == Isa::Avx2 {
         // SAFETY: as above (AVX2 implies AVX)
         return unsafe {
+            let args = (weight, entry, values, base);
             match (half, rows) {
-                (Half::Both, _) => block_sums_avx::<true, true>(weight, entry, values, base),
-                (Half::Velocity, false) => {
-                    block_sums_avx::<true, false>(weight, entry, values, base)
-                }
-                (Half::Stress, false) => block_sums_avx::<false, true>(weight, entry, values, base),
-                (Half::Velocity, true) => rows_avx::<true, false>(weight, entry, values, base),
-                (Half::Stress, true) => rows_avx::<false, true>(weight, entry, values, base),
+                (Half::Both, false) => block_sums_avx::<true, true, false>(args),
+                (Half::Velocity, false) => block_sums_avx::<true, false, false>(args),
+                (Half::Stress, false) => block_sums_avx::<false, true, false>(args),
+                (Half::Both, true) => block_sums_avx::<true, true, true>(args),
+                (Half::Velocity, true) => block_sums_avx::<true, false, true>(args),
+                (Half::Stress, true) => block_sums_avx::<false, true, true>(args),
             }
         };
     }
@@ -431,78 +431,46 @@ unsafe fn block_sums_avx512(
 
 /// [`block_sums`] with AVX, a node's values as two vectors of four, the first summed
 /// where `LO`, the second where `HI` (the same bits: lane-wise multiply, then add).
+/// With `ROWS` every row of the points is four consecutive slots, and a row's values
+/// are addressed from its first slot (one slot load a row, not one an entry); the
+/// entries in the same order either way.
 ///
 /// # Safety
 /// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`, their slots within
-/// `values`; the CPU has AVX.
+/// `values`; the CPU has AVX; with `ROWS`, the rows as said.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn block_sums_avx<const LO: bool, const HI: bool>(
-    weight: &[f64],
-    entry: &[u32],
-    values: &[Lanes],
-    base: [usize; BLOCK],
-) -> [Lanes; BLOCK] {
-    use std::arch::x86_64::*;
-    let mut lo = [_mm256_setzero_pd(); BLOCK];
-    let mut hi = [_mm256_setzero_pd(); BLOCK];
-    for e in 0..BLOCK_ENTRIES {
-        for j in 0..BLOCK {
-            let i = base[j] + e;
-            let q = values
-                .get_unchecked(*entry.get_unchecked(i) as usize)
-                .as_ptr();
-            let w = _mm256_broadcast_sd(weight.get_unchecked(i));
-            if LO {
-                lo[j] = _mm256_add_pd(lo[j], _mm256_mul_pd(w, _mm256_loadu_pd(q)));
-            }
-            if HI {
-                hi[j] = _mm256_add_pd(hi[j], _mm256_mul_pd(w, _mm256_loadu_pd(q.add(4))));
-            }
-        }
-    }
-    std::array::from_fn(|j| {
-        let mut o = [0.0; 8];
-        _mm256_storeu_pd(o.as_mut_ptr(), lo[j]);
-        _mm256_storeu_pd(o.as_mut_ptr().add(4), hi[j]);
-        o
-    })
-}
-
-/// [`block_sums_avx`] of points whose rows are four consecutive slots: a row's
-/// values addressed from its first slot (one slot load a row, not one an entry). The
-/// entries in the same order, so the same bits.
-///
-/// # Safety
-/// As [`block_sums_avx`]; every row of the points is four consecutive slots.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn rows_avx<const LO: bool, const HI: bool>(
-    weight: &[f64],
-    entry: &[u32],
-    values: &[Lanes],
-    base: [usize; BLOCK],
+unsafe fn block_sums_avx<const LO: bool, const HI: bool, const ROWS: bool>(
+    (weight, entry, values, base): (&[f64], &[u32], &[Lanes], [usize; BLOCK]),
 ) -> [Lanes; BLOCK] {
     use std::arch::x86_64::*;
     let mut lo = [_mm256_setzero_pd(); BLOCK];
     let mut hi = [_mm256_setzero_pd(); BLOCK];
     for r in 0..4 {
-        let mut q = [std::ptr::null::<f64>(); BLOCK];
-        for j in 0..BLOCK {
-            q[j] = values
-                .get_unchecked(*entry.get_unchecked(base[j] + 4 * r) as usize)
-                .as_ptr();
+        let mut row = [std::ptr::null::<f64>(); BLOCK];
+        if ROWS {
+            for j in 0..BLOCK {
+                let s = *entry.get_unchecked(base[j] + 4 * r) as usize;
+                row[j] = values.get_unchecked(s).as_ptr();
+            }
         }
         for i in 0..4 {
             for j in 0..BLOCK {
-                let w = _mm256_broadcast_sd(weight.get_unchecked(base[j] + 4 * r + i));
-                // the row's value i, `Lanes` of eight
-                let v = q[j].add(8 * i);
+                let e = base[j] + 4 * r + i;
+                // (`Lanes` of eight: a row's value i lies eight doubles on)
+                let q = if ROWS {
+                    row[j].add(8 * i)
+                } else {
+                    values
+                        .get_unchecked(*entry.get_unchecked(e) as usize)
+                        .as_ptr()
+                };
+                let w = _mm256_broadcast_sd(weight.get_unchecked(e));
                 if LO {
-                    lo[j] = _mm256_add_pd(lo[j], _mm256_mul_pd(w, _mm256_loadu_pd(v)));
+                    lo[j] = _mm256_add_pd(lo[j], _mm256_mul_pd(w, _mm256_loadu_pd(q)));
                 }
                 if HI {
-                    hi[j] = _mm256_add_pd(hi[j], _mm256_mul_pd(w, _mm256_loadu_pd(v.add(4))));
+                    hi[j] = _mm256_add_pd(hi[j], _mm256_mul_pd(w, _mm256_loadu_pd(q.add(4))));
                 }
             }
         }
