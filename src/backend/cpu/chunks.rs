@@ -110,6 +110,25 @@ fn wall_offsets<R: Real>(b: &BNode<R>, stride: usize, off: &[usize; Q]) -> Optio
     Some(o)
 }
 
+/// The position in a list of `c` bands of the band that ticket `k` takes: the two
+/// halves interleaved (`0, h, 1, h + 1, ...`, `h = ceil(c / 2)`), so that the bands
+/// that threads take at the same time lie about half the lattice apart. Two threads on
+/// neighbouring bands at once pass the cache lines of their common edge back and
+/// forth: in place, an edge row's nodes keep some of their nine locations in the next
+/// band's first row, whose lines that band's thread writes too. The coupled step's
+/// lists take this order (its 32 bands on two threads: 4% less kernel time than in
+/// lattice order, BENCHMARKS.md); the plain step's 8 bands keep lattice order (no
+/// gain there). The order of the bands within a step changes no value.
+#[inline]
+pub(super) fn interleaved(k: usize, c: usize) -> usize {
+    let h = c.div_ceil(2);
+    if k.is_multiple_of(2) {
+        k / 2
+    } else {
+        h + k / 2
+    }
+}
+
 /// The plan's row bands ([`Plan::partition`]) with their wall spans split off, in the
 /// storage of `st`.
 pub(super) fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> {
@@ -185,4 +204,33 @@ pub(super) fn chunks_of<R: Real>(st: &Stored<R>, parts: usize) -> Vec<Chunk<R>> 
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::interleaved;
+
+    /// Every band count's order takes each band once, and the first two tickets take
+    /// bands half the list apart.
+    #[test]
+    fn interleaved_order_is_a_permutation_with_far_neighbours() {
+        for c in 1..=70 {
+            let mut seen = vec![false; c];
+            for k in 0..c {
+                let b = interleaved(k, c);
+                assert!(
+                    b < c && !seen[b],
+                    "{c} bands: ticket {k} takes band {b} again or beyond"
+                );
+                seen[b] = true;
+            }
+            if c >= 2 {
+                assert_eq!(
+                    interleaved(1, c) - interleaved(0, c),
+                    c.div_ceil(2),
+                    "{c} bands"
+                );
+            }
+        }
+    }
 }

@@ -14,7 +14,7 @@
 //!
 //! [`Backend::coupled_step_overlapped`]: crate::backend::Backend::coupled_step_overlapped
 
-use super::chunks::Extent;
+use super::chunks::{interleaved, Extent};
 use super::interpolate::{self, NodeMap};
 use super::reading::{reads_open, rows_of};
 use super::spread::{self, Slots};
@@ -137,7 +137,7 @@ impl<R: Real> CpuBackend<R> {
         // open-edge node (its open rule reads an inner node, which need not lie in a
         // gated band, in the buffer or in a scratch gathered from it)
         let all = prep.open && self.inplace.is_some();
-        let (mut order, mut gated) = (Vec::new(), Vec::new());
+        let (mut free, mut gated) = (Vec::new(), Vec::new());
         for (k, c) in self.side_parts.iter().enumerate() {
             let touched = c
                 .rows
@@ -146,11 +146,16 @@ impl<R: Real> CpuBackend<R> {
             if all || touched {
                 gated.push(k);
             } else {
-                order.push(k);
+                free.push(k);
             }
         }
-        let free = order.len();
-        order.extend(gated);
+        // each list in the order of `interleaved` (bands taken at once lie apart)
+        let spaced = |v: &[usize]| -> Vec<usize> {
+            (0..v.len()).map(|k| v[interleaved(k, v.len())]).collect()
+        };
+        let mut order = spaced(&free);
+        order.extend(spaced(&gated));
+        let free = free.len();
         let scratch = self.gathered(prep.open);
         let state = AtomicU8::new(WAIT);
         let (field, field_len) = (SendPtr(spare.field.as_mut_ptr()), spare.field.len());
