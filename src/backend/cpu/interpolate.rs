@@ -343,8 +343,8 @@ fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes, lanes: std::ops::Range<usize
     }
 }
 
-/// The sums of [`BLOCK`] whole stencils whose entries start at `base`, over the
-/// lanes of `half` (with AVX-512 all of them, one vector): the entries in order, each
+/// The sums of [`BLOCK`] whole stencils whose entries follow each other from `base`
+/// (point `j`'s from `base + j BLOCK_ENTRIES`), over the lanes of `half` (with AVX-512 all of them, one vector): the entries in order, each
 /// point's sum on its own, a multiply then an add per value (as [`add_weighted`]).
 /// With AVX-512 (`isa`) a node's values are one vector, with AVX2 two: one multiply
 /// and one add per entry and vector.
@@ -359,13 +359,12 @@ unsafe fn block_sums(
     weight: &[f64],
     entry: &[u32],
     values: &[Lanes],
-    (base, rows): ([usize; BLOCK], bool),
+    (base, rows): (usize, bool),
     half: Half,
     isa: Isa,
 ) -> [Lanes; BLOCK] {
-    for b in base {
-        assert!(b + BLOCK_ENTRIES <= weight.len() && b + BLOCK_ENTRIES <= entry.len());
-    }
+    let end = base + BLOCK * BLOCK_ENTRIES;
+    assert!(end <= weight.len() && end <= entry.len());
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
         // SAFETY: `isa` is one `Isa::detect` found; every entry index is in bounds
@@ -390,10 +389,10 @@ unsafe fn block_sums(
     let _ = isa;
     let mut acc = [[0.0f64; 8]; BLOCK];
     for e in 0..BLOCK_ENTRIES {
-        for j in 0..BLOCK {
-            let w = weight[base[j] + e];
-            let q = &values[entry[base[j] + e] as usize];
-            add_weighted(&mut acc[j], w, q, half.lanes());
+        for (j, a) in acc.iter_mut().enumerate() {
+            let i = base + j * BLOCK_ENTRIES + e;
+            let (w, q) = (weight[i], &values[entry[i] as usize]);
+            add_weighted(a, w, q, half.lanes());
         }
     }
     acc
@@ -402,7 +401,7 @@ unsafe fn block_sums(
 /// [`block_sums`] with AVX-512 (the same bits: lane-wise multiply, then add).
 ///
 /// # Safety
-/// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`, their slots within
+/// `base + BLOCK BLOCK_ENTRIES` within `weight` and `entry`, their slots within
 /// `values`; the CPU has AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
@@ -410,16 +409,16 @@ unsafe fn block_sums_avx512(
     weight: &[f64],
     entry: &[u32],
     values: &[Lanes],
-    base: [usize; BLOCK],
+    base: usize,
 ) -> [Lanes; BLOCK] {
     use std::arch::x86_64::*;
     let mut acc = [_mm512_setzero_pd(); BLOCK];
     for e in 0..BLOCK_ENTRIES {
-        for j in 0..BLOCK {
-            let i = base[j] + e;
+        for (j, a) in acc.iter_mut().enumerate() {
+            let i = base + j * BLOCK_ENTRIES + e;
             let q: &Lanes = values.get_unchecked(*entry.get_unchecked(i) as usize);
             let w = _mm512_set1_pd(*weight.get_unchecked(i));
-            acc[j] = _mm512_add_pd(acc[j], _mm512_mul_pd(w, _mm512_loadu_pd(q.as_ptr())));
+            *a = _mm512_add_pd(*a, _mm512_mul_pd(w, _mm512_loadu_pd(q.as_ptr())));
         }
     }
     acc.map(|a| {
@@ -436,12 +435,12 @@ unsafe fn block_sums_avx512(
 /// entries in the same order either way.
 ///
 /// # Safety
-/// `base[j] + BLOCK_ENTRIES` within `weight` and `entry`, their slots within
+/// `base + BLOCK BLOCK_ENTRIES` within `weight` and `entry`, their slots within
 /// `values`; the CPU has AVX; with `ROWS`, the rows as said.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn block_sums_avx<const LO: bool, const HI: bool, const ROWS: bool>(
-    (weight, entry, values, base): (&[f64], &[u32], &[Lanes], [usize; BLOCK]),
+    (weight, entry, values, base): (&[f64], &[u32], &[Lanes], usize),
 ) -> [Lanes; BLOCK] {
     use std::arch::x86_64::*;
     let mut lo = [_mm256_setzero_pd(); BLOCK];
@@ -449,14 +448,14 @@ unsafe fn block_sums_avx<const LO: bool, const HI: bool, const ROWS: bool>(
     for r in 0..4 {
         let mut row = [std::ptr::null::<f64>(); BLOCK];
         if ROWS {
-            for j in 0..BLOCK {
-                let s = *entry.get_unchecked(base[j] + 4 * r) as usize;
-                row[j] = values.get_unchecked(s).as_ptr();
+            for (j, p) in row.iter_mut().enumerate() {
+                let s = *entry.get_unchecked(base + j * BLOCK_ENTRIES + 4 * r) as usize;
+                *p = values.get_unchecked(s).as_ptr();
             }
         }
         for i in 0..4 {
             for j in 0..BLOCK {
-                let e = base[j] + 4 * r + i;
+                let e = base + j * BLOCK_ENTRIES + 4 * r + i;
                 // (`Lanes` of eight: a row's value i lies eight doubles on)
                 let q = if ROWS {
                     row[j].add(8 * i)
@@ -515,7 +514,6 @@ fn gather_any(
 ) {
     let start = &stencils.start;
     let entry = entries.slot;
-    let len = |p: usize| (start[p + 1] - start[p]) as usize;
     // every slot is a value's (the numbering's promise), checked once here: the block
     // sums index the values without a check per entry
     let (e0, e1) = (start[first] as usize, start[first + out.len()] as usize);
@@ -533,11 +531,20 @@ fn gather_any(
     while k < out.len() {
         let p = first + k;
         let half = Half::of(reads, p);
+        // a block: BLOCK whole stencils (so their entries follow each other from the
+        // first's) read for the same half
+        let uniform = match reads {
+            Reads::All => true,
+            Reads::Split(n) => p + BLOCK <= n || p >= n,
+        };
         if present.is_none()
+            && uniform
             && k + BLOCK <= out.len()
-            && (p..p + BLOCK).all(|q| len(q) == BLOCK_ENTRIES && Half::of(reads, q) == half)
+            && start[p..=p + BLOCK]
+                .windows(2)
+                .all(|w| w[1] - w[0] == BLOCK_ENTRIES as u32)
         {
-            let base: [usize; BLOCK] = std::array::from_fn(|j| start[p + j] as usize);
+            let base = start[p] as usize;
             let rows = entries
                 .rows
                 .get(p..p + BLOCK)
