@@ -344,8 +344,9 @@ fn add_weighted(acc: &mut Lanes, w: f64, q: &Lanes, lanes: std::ops::Range<usize
 }
 
 /// The sums of [`BLOCK`] whole stencils whose entries follow each other from `base`
-/// (point `j`'s from `base + j BLOCK_ENTRIES`), over the lanes of `half` (with AVX-512 all of them, one vector): the entries in order, each
-/// point's sum on its own, a multiply then an add per value (as [`add_weighted`]).
+/// (point `j`'s from `base + j BLOCK_ENTRIES`), over the lanes of `half` (with
+/// AVX-512 all of them, one vector): the entries in order, each point's sum on its
+/// own, a multiply then an add per value (as [`add_weighted`]).
 /// With AVX-512 (`isa`) a node's values are one vector, with AVX2 two: one multiply
 /// and one add per entry and vector.
 ///
