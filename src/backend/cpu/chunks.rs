@@ -115,10 +115,11 @@ fn wall_offsets<R: Real>(b: &BNode<R>, stride: usize, off: &[usize; Q]) -> Optio
 /// that threads take at the same time lie about half the lattice apart. Two threads on
 /// neighbouring bands at once pass the cache lines of their common edge back and
 /// forth: in place, an edge row's nodes keep some of their nine locations in the next
-/// band's first row, whose lines that band's thread writes too. The coupled step's
-/// lists take this order (its 32 bands on two threads: 4% less kernel time than in
-/// lattice order, BENCHMARKS.md); the plain step's 8 bands keep lattice order (no
-/// gain there). The order of the bands within a step changes no value.
+/// band's first row, whose lines that band's thread writes too. The overlapped
+/// coupled step's free and gated lists take this order (its 32 bands on two threads:
+/// 4% less kernel time than in lattice order, BENCHMARKS.md); the other steps keep
+/// lattice order (the plain step's 8 bands: no gain). The order of the bands within a
+/// step changes no value.
 #[inline]
 pub(super) fn interleaved(k: usize, c: usize) -> usize {
     let h = c.div_ceil(2);
