@@ -123,7 +123,7 @@ fn f64_on_gpu_is_refused() {
         "--until",
         "0",
     ]);
-    refused(&o, &["f32"]);
+    cli::usage(&o, &["--precision f64", "f32"]);
 }
 
 #[test]

@@ -6,7 +6,7 @@
 #[path = "support/cli.rs"]
 mod cli;
 
-use cli::{capflow, refused, scene, EXP};
+use cli::{capflow, case, refused, scene, usage, EXP};
 use std::io::Read;
 use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
@@ -23,12 +23,20 @@ fn sizes_that_cannot_fit_are_refused_before_allocating() {
     let d = tmp("sizes");
     let s = scene(&d, &EXP.replace("l = 40", "l = 1000000"));
     refused(&capflow(&["check", &s]), &["geometry.l", "lattice"]);
-    for l in ["1000000", "18446744073709551615"] {
-        refused(
-            &capflow(&["check", "cases/default.toml", "--l", l]),
-            &["geometry.l", "u32 node indices"],
-        );
-    }
+    // an --l the scene cannot take is a bad command line, named with the key it sets
+    usage(
+        &capflow(&["check", &case("default.toml"), "--l", "1000000"]),
+        &["--l 1000000", "geometry.l", "u32 node indices"],
+    );
+    usage(
+        &capflow(&[
+            "check",
+            &case("default.toml"),
+            "--l",
+            "18446744073709551615",
+        ]),
+        &["--l", "1 to 1000000"],
+    );
     for (nx, ny) in [(1_000_000, 1_000_000), (100_000, 100_000), (60_000, 60_000)] {
         let s = scene(&d, &boxed(nx, ny));
         refused(&capflow(&["check", &s]), &["geometry.nx"]);
@@ -46,7 +54,10 @@ fn sizes_that_cannot_fit_are_refused_before_allocating() {
     }
     // 60000 x 60000 fits the node indices but not the memory: the number and the limit
     let s = scene(&d, &boxed(60_000, 60_000));
-    refused(&capflow(&["check", &s]), &["of memory", "this machine has"]);
+    refused(
+        &capflow(&["check", &s]),
+        &["of memory", "this process may use"],
+    );
     let caps = EXP.to_string()
         + "[capsules]\nca = 1e-3\nnv = 100000000\n[[capsules.list]]\nr_over_d = 0.5\ncenter = [1.0, 0.0]\n";
     let s = scene(&d, &caps);
@@ -64,7 +75,7 @@ fn threads_and_until_are_bounded() {
     let o = d.join("o");
     let o = o.to_str().unwrap();
     for t in ["0", "1000", "100000000"] {
-        refused(
+        usage(
             &capflow(&[
                 "run",
                 "--backend",
@@ -76,12 +87,12 @@ fn threads_and_until_are_bounded() {
                 "--out",
                 o,
             ]),
-            &[&format!("--threads {t}"), "give 1 to"],
+            &["--threads", "give 1 to"],
         );
     }
-    refused(
-        &capflow(&["check", "cases/default.toml", "--until", "1e300"]),
-        &["run.until", "steps over", "hours at 1000 MLUPs"],
+    usage(
+        &capflow(&["check", &case("default.toml"), "--until", "1e300"]),
+        &["--until", "run.until", "steps over", "hours at 1000 MLUPs"],
     );
     let s = scene(&d, &EXP.replace("until = 0.01", "until = 1e300"));
     refused(&capflow(&["check", &s]), &["run.until", "1e12 steps"]);
@@ -91,9 +102,8 @@ fn threads_and_until_are_bounded() {
 
 /// Run with stdout a pipe whose reading end is closed at once.
 fn closed_stdout(args: &[&str]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_capflow"))
+    let mut c = cli::bin()
         .args(args)
-        .env("NODEVICE_SELECT", "1")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -110,9 +120,8 @@ fn closed_stdout(args: &[&str]) -> Output {
 }
 
 fn full_stdout(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_capflow"))
+    cli::bin()
         .args(args)
-        .env("NODEVICE_SELECT", "1")
         .stdout(std::fs::File::create("/dev/full").unwrap())
         .output()
         .unwrap()
@@ -123,7 +132,8 @@ fn a_closed_or_full_stdout_never_panics() {
     let d = tmp("stdout");
     let out = d.join("o");
     let o = out.to_str().unwrap();
-    for args in [vec!["check", "cases/cavity.toml"], vec!["info"]] {
+    let cavity = case("cavity.toml");
+    for args in [vec!["check", cavity.as_str()], vec!["info"]] {
         let r = closed_stdout(&args);
         assert_eq!(r.status.code(), Some(0), "{args:?}: {}", cli::stderr(&r));
         assert!(!cli::stderr(&r).contains("panicked"), "{}", cli::stderr(&r));
@@ -132,7 +142,7 @@ fn a_closed_or_full_stdout_never_panics() {
     // a run goes on and writes its files whatever happens to stdout
     let run = [
         "run",
-        "cases/cavity.toml",
+        cavity.as_str(),
         "--backend",
         "cpu",
         "--until",
@@ -148,7 +158,7 @@ fn a_closed_or_full_stdout_never_panics() {
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(summary.contains("\"ending\": \"end_time\""));
     // warnings of check go to stderr (the cavity's lid is above Mach 0.1)
-    let r = capflow(&["check", "cases/cavity.toml"]);
+    let r = capflow(&["check", &case("cavity.toml")]);
     let stdout = String::from_utf8_lossy(&r.stdout);
     assert!(
         stdout.contains("ok:") && !stdout.contains("warning"),
@@ -231,7 +241,7 @@ fn message_fixes() {
         cli::stderr(&r)
     );
     // frames after the end time are named, and a frame is written at the end
-    let r = capflow(&["check", "cases/default.toml", "--until", "0.5"]);
+    let r = capflow(&["check", &case("default.toml"), "--until", "0.5"]);
     assert!(
         cli::stderr(&r).contains("run.frames_at") && cli::stderr(&r).contains("not written"),
         "{}",
@@ -269,4 +279,24 @@ fn message_fixes() {
 
 fn tmp(name: &str) -> PathBuf {
     cli::tmp("limits", name)
+}
+
+/// The memory check is against what the process may use, not the machine's memory: a
+/// scene that fits the machine is refused under `ulimit -v` (a batch job's limit),
+/// naming both numbers, and accepted without it.
+#[test]
+fn the_memory_check_respects_the_process_limit() {
+    let d = tmp("ulimit");
+    // 3000 x 1000 nodes: about 1.3 GB at f32 with its fields, states and .vti writer
+    let s = scene(&d, &EXP.replace("l = 40", "l = 1000"));
+    let free = capflow(&["check", &s]);
+    assert!(free.status.success(), "{}", cli::stderr(&free));
+    let o = Command::new("sh")
+        .current_dir(&d)
+        .env("NODEVICE_SELECT", "1")
+        .args(["-c", "ulimit -v 1000000 && exec \"$0\" check \"$1\""])
+        .args([env!("CARGO_BIN_EXE_capflow"), &s])
+        .output()
+        .unwrap();
+    refused(&o, &["of memory", "this process may use", "ulimit"]);
 }

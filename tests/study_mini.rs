@@ -8,10 +8,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "support/cli.rs"]
+mod cli;
+
 fn capflow() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_capflow"));
-    c.env("NODEVICE_SELECT", "1");
-    c
+    cli::bin()
 }
 
 fn run(args: &[&str]) -> Output {
@@ -256,4 +257,76 @@ fn emitted_jobs_run_with_gnu_parallel_are_the_studys_runs() {
     assert_eq!(t.matches("finished already").count(), 6, "{t}");
     let rep = run(&["study", "--report-only", "--out", o]);
     assert!(rep.status.success(), "{}", text(&rep));
+}
+
+/// A study never replaces a finished run of another scene: the second call with
+/// another `--l` is refused naming the run and what changed, with every file as it
+/// was; `--force` reruns it.
+#[test]
+fn a_finished_run_of_another_scene_is_refused_until_forced() {
+    let dir = tmp("ocases");
+    std::fs::write(
+        dir.join("ld2.5_rd0.50_one.toml"),
+        "[geometry]\ntype = \"expansion\"\nl = 30\nl_over_d = 2.5\n[flow]\nre = 0.1\n[capsules]\nca = 1e-3\n\
+         [[capsules.list]]\nr_over_d = 0.5\ncenter = [0.5, 0.0]\n[run]\nuntil = 0.05\nframes_at = [0.0]\n",
+    )
+    .unwrap();
+    let out = tmp("oout");
+    let (d, o) = (dir.to_str().unwrap(), out.to_str().unwrap());
+    let args = |l: &'static str| {
+        [
+            "study",
+            d,
+            "--out",
+            o,
+            "--no-probe",
+            "--frame-every",
+            "0",
+            "--l",
+            l,
+        ]
+    };
+    let first = run(&args("30"));
+    assert!(first.status.success(), "{}", text(&first));
+    let summary = out.join("runs/ld2.5_rd0.50_one/summary.json");
+    let before: Vec<(PathBuf, Vec<u8>, std::time::SystemTime)> = walk(&out);
+    let second = run(&args("32"));
+    let t = text(&second);
+    assert_eq!(second.status.code(), Some(1), "{t}");
+    for w in [
+        "runs/ld2.5_rd0.50_one",
+        "finished (end_time)",
+        "geometry.l: 30 -> 32",
+        "--force",
+    ] {
+        assert!(t.contains(w), "lacks `{w}`:\n{t}");
+    }
+    assert!(walk(&out) == before, "the refused study changed its folder");
+    let forced = run(&[&args("32")[..], &["--force"]].concat());
+    assert!(forced.status.success(), "{}", text(&forced));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["scene"]["geometry"]["l"], 32, "{s}");
+}
+
+fn walk(dir: &Path) -> Vec<(PathBuf, Vec<u8>, std::time::SystemTime)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            let m = e.metadata().unwrap();
+            if m.is_dir() {
+                stack.push(p.clone());
+            }
+            let bytes = if m.is_file() {
+                std::fs::read(&p).unwrap()
+            } else {
+                Vec::new()
+            };
+            out.push((p, bytes, m.modified().unwrap()));
+        }
+    }
+    out.sort();
+    out
 }

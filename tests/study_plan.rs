@@ -113,7 +113,16 @@ fn baselines_come_from_the_resolved_domain_not_the_file_name() {
     };
     assert_eq!(of("alpha"), of("beta"));
     assert_ne!(of("alpha"), of("ld5.0_rd0.50_one_copy"));
-    // no no-capsule scene in the folder: the baselines are written from a capsule scene
+    // no no-capsule scene in the folder: the baselines are written from a capsule scene,
+    // and only when asked (planning writes nothing)
+    for j in p.jobs.iter().filter(|j| j.run.role == Role::Baseline) {
+        assert!(
+            !j.scene.exists(),
+            "{} written by the plan",
+            j.scene.display()
+        );
+    }
+    p.write_scenes().unwrap();
     for j in p.jobs.iter().filter(|j| j.run.role == Role::Baseline) {
         assert!(j.scene.starts_with(&out), "{}", j.scene.display());
         let r = scene::load(&j.scene, &Overrides::default()).unwrap();

@@ -373,6 +373,17 @@ pub fn available_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
+/// Refuse a backend and precision that can never run together (f64 on the GPU), before
+/// anything is started.
+pub fn check_request(kind: BackendKind, precision: Precision) -> Result<(), BackendError> {
+    if kind == BackendKind::Gpu && precision == Precision::F64 {
+        return Err(BackendError::Unsupported(
+            "the GPU backend stores f32 only (WGSL has no f64); use --backend cpu for f64".into(),
+        ));
+    }
+    Ok(())
+}
+
 /// Create the backend asked for, with a sentence saying which one and why.
 pub fn create(
     kind: BackendKind,
@@ -394,13 +405,9 @@ pub fn create(
     match kind {
         BackendKind::Cpu => Ok(cpu("asked for with --backend cpu".into())),
         BackendKind::Gpu | BackendKind::Auto => {
+            check_request(kind, precision)?;
             if precision == Precision::F64 {
-                return match kind {
-                    BackendKind::Gpu => Err(BackendError::Unsupported(
-                        "the GPU backend stores f32 only (WGSL has no f64); use --backend cpu for f64".into(),
-                    )),
-                    _ => Ok(cpu("f64 asked for, which only the CPU path offers".into())),
-                };
+                return Ok(cpu("f64 asked for, which only the CPU path offers".into()));
             }
             let sel = gpu::select(kind).map_err(|e| BackendError::Gpu(e.to_string()))?;
             match sel.choice {

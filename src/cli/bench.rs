@@ -14,6 +14,7 @@ mod bench_effects;
 
 /// Options of `capflow bench`.
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct BenchArgs {
     /// Backend to measure (auto: the one `run` would take).
     #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
@@ -22,8 +23,8 @@ pub struct BenchArgs {
     /// l = 500, a 1500 x 500 lattice).
     #[arg(long)]
     scene: Option<PathBuf>,
-    /// Domain height for the expansion (default 500).
-    #[arg(long)]
+    /// Domain height for the expansion, 1 to 10^6 (default 500).
+    #[arg(long, value_parser = super::args::height)]
     l: Option<usize>,
     /// Thread counts to measure on the CPU path, e.g. `--threads 1,2` (each 1 to four
     /// times the cores available: oversubscription is worth measuring, a thousand
@@ -31,10 +32,10 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2], value_parser = thread_count)]
     threads: Vec<usize>,
     /// Repetitions per configuration (the median is reported), at least 1.
-    #[arg(long, default_value_t = 5, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 5, value_parser = super::args::count)]
     reps: usize,
     /// Seconds per repetition (finite, > 0).
-    #[arg(long, default_value_t = 0.5, value_parser = positive_seconds)]
+    #[arg(long, default_value_t = 0.5, value_parser = super::args::positive_seconds)]
     rep_seconds: f64,
     /// Also write the report as JSON here.
     #[arg(long)]
@@ -44,15 +45,17 @@ pub struct BenchArgs {
     no_capsules: bool,
     /// Steps per timed block in the capsule overhead (15 blocks per configuration,
     /// each coupled block right after a fluid-only one; the ratio is the median of
-    /// the 15 neighbour ratios).
-    #[arg(long, default_value_t = 100)]
+    /// the 15 neighbour ratios); 1 to 10^9.
+    #[arg(long, default_value_t = 100, value_parser = super::args::steps)]
     capsule_steps: u64,
     /// Steps of each whole run the GPU driver rows count (fluid only, three
-    /// capsules): queue submissions, waits and bytes per step of `capflow run`.
-    #[arg(long, default_value_t = 1000)]
+    /// capsules): queue submissions, waits and bytes per step of `capflow run`; 1 to
+    /// 10^9.
+    #[arg(long, default_value_t = 1000, value_parser = super::args::steps)]
     driver_steps: u64,
     /// A peer's figure to put against this run's roof, `NAME:PRECISION:THREADS:MLUPS`
-    /// (e.g. `lbmpy:f32:2:700`), repeatable: for side-by-side runs.
+    /// (e.g. `lbmpy:f32:2:700`; THREADS at least 1, MLUPS finite and > 0),
+    /// repeatable: for side-by-side runs.
     #[arg(long, value_parser = parse_peer)]
     peer: Vec<(String, String, usize, f64)>,
     /// CPU path: how the bulk keeps the populations, kinds to compare, e.g. `--stores
@@ -72,19 +75,13 @@ fn parse_peer(s: &str) -> Result<(String, String, usize, f64), String> {
     if p.len() != 4 || !matches!(p[1], "f32" | "f64") {
         return Err(bad());
     }
-    Ok((
-        p[0].to_string(),
-        p[1].to_string(),
-        p[2].parse().map_err(|_| bad())?,
-        p[3].parse().map_err(|_| bad())?,
-    ))
-}
-
-fn at_least_one(s: &str) -> Result<usize, String> {
-    match s.parse::<usize>() {
-        Ok(n) if n >= 1 => Ok(n),
-        _ => Err(format!("{s}: give a whole number >= 1")),
+    let threads = super::args::count(p[2]).map_err(|e| format!("{} (THREADS: {e})", bad()))?;
+    let mlups = super::args::positive(p[3])
+        .map_err(|_| format!("{} (MLUPS: give a finite number > 0)", bad()))?;
+    if p[0].is_empty() {
+        return Err(format!("{} (NAME is empty)", bad()));
     }
+    Ok((p[0].to_string(), p[1].to_string(), threads, mlups))
 }
 
 fn thread_count(s: &str) -> Result<usize, String> {
@@ -97,15 +94,11 @@ fn thread_count(s: &str) -> Result<usize, String> {
     }
 }
 
-fn positive_seconds(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("{s}: give finite seconds > 0")),
-    }
-}
-
 /// Run the benchmark and print its table.
 pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
+    if let Some(p) = &a.json {
+        super::args::output_file("--json", p)?;
+    }
     let ov = Overrides {
         l: Some(a.l.unwrap_or(500)),
         until: Some(0.0),

@@ -8,6 +8,7 @@ use console::{note, say, Console};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+pub mod args;
 mod bench;
 pub mod console;
 mod run;
@@ -32,6 +33,7 @@ pub struct Cli {
 enum Command {
     /// Run a scene (default: the paper's l/d = 5 expansion at l = 100, well under a
     /// minute on two cores) and write frames, fields and summary.json into --out.
+    #[command(allow_negative_numbers = true)]
     Run {
         /// Scene TOML file; omit for the built-in default.
         scene: Option<PathBuf>,
@@ -44,18 +46,19 @@ enum Command {
         /// Population storage precision (the GPU runs f32 only).
         #[arg(long, value_enum, default_value_t = Precision::F32)]
         precision: Precision,
-        /// End time t* (overrides the scene's run.until / run.steps).
-        #[arg(long)]
+        /// End time t* >= 0 (overrides the scene's run.until / run.steps).
+        #[arg(long, value_parser = args::time)]
         until: Option<f64>,
-        /// Domain height l in nodes for the paper's expansion, keeping every
+        /// Domain height l in nodes (1 to 10^6) for the paper's expansion, keeping every
         /// dimensionless group (e.g. run a paper scene at l = 100 on a laptop).
-        #[arg(long)]
+        #[arg(long, value_parser = args::height)]
         l: Option<usize>,
-        /// A frame every T in t* (the scene's frames_at times stay in).
-        #[arg(long, value_name = "T")]
+        /// A frame every T > 0 in t* (the scene's frames_at times stay in; at most
+        /// 100000 frames).
+        #[arg(long, value_name = "T", value_parser = args::positive_time)]
         frame_every: Option<f64>,
         /// CPU threads, 1 to the cores available (default: all of them).
-        #[arg(long)]
+        #[arg(long, value_parser = args::threads)]
         threads: Option<usize>,
         /// No progress bar.
         #[arg(long)]
@@ -67,13 +70,14 @@ enum Command {
         /// others stay) instead of refusing the folder.
         #[arg(long)]
         force: bool,
-        /// Minutes of wall time between checkpoints (checkpoint.capflow in --out);
-        /// 0: only when a signal stops the run.
-        #[arg(long, default_value_t = 10.0, value_parser = run::minutes)]
+        /// Minutes of wall time between checkpoints (checkpoint.capflow in --out),
+        /// >= 0; 0: only when a signal stops the run.
+        #[arg(long, default_value_t = 10.0, value_parser = args::minutes)]
         checkpoint_every: f64,
     },
     /// Continue an interrupted run in DIR from its checkpoint to its end (the same
     /// files and bits as an uninterrupted run).
+    #[command(allow_negative_numbers = true)]
     Resume {
         /// The run's output folder.
         dir: PathBuf,
@@ -85,24 +89,25 @@ enum Command {
         #[arg(long)]
         scene: Option<PathBuf>,
         /// CPU threads, as for `run`.
-        #[arg(long)]
+        #[arg(long, value_parser = args::threads)]
         threads: Option<usize>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
         /// Minutes between checkpoints, as for `run`.
-        #[arg(long, default_value_t = 10.0, value_parser = run::minutes)]
+        #[arg(long, default_value_t = 10.0, value_parser = args::minutes)]
         checkpoint_every: f64,
     },
     /// Validate a scene and print its unit table without running it.
+    #[command(allow_negative_numbers = true)]
     Check {
         /// Scene TOML file.
         scene: PathBuf,
         /// Domain height override, as for `run`.
-        #[arg(long)]
+        #[arg(long, value_parser = args::height)]
         l: Option<usize>,
         /// End time override, as for `run`.
-        #[arg(long)]
+        #[arg(long, value_parser = args::time)]
         until: Option<f64>,
         /// Backend whose passes to list (auto: the one `run` would take).
         #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
@@ -120,17 +125,19 @@ enum Command {
     Stability(StabilityArgs),
     /// What accuracy costs in time: run an expansion scene at several resolutions and
     /// precisions and print each one's error against the finest next to its wall time.
+    #[command(allow_negative_numbers = true)]
     Converge {
         /// Expansion scene, with or without capsules (default: the built-in default scene).
         scene: Option<PathBuf>,
-        /// Domain heights l to run, e.g. `--l 40,60,80,120` (the finest is the reference).
-        #[arg(long, value_delimiter = ',', default_values_t = [40usize, 60, 80, 120])]
+        /// Domain heights l to run, at least two and all different, e.g. `--l
+        /// 40,60,80,120` (the finest is the reference).
+        #[arg(long, value_delimiter = ',', default_values_t = [40usize, 60, 80, 120], value_parser = args::height)]
         l: Vec<usize>,
         /// Precisions to run at each height.
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Precision::F32, Precision::F64])]
         precision: Vec<Precision>,
-        /// Relaxation times to run (Re kept; default: the scene's).
-        #[arg(long, value_delimiter = ',')]
+        /// Relaxation times to run, each above 1/2 (Re kept; default: the scene's).
+        #[arg(long, value_delimiter = ',', value_parser = args::tau)]
         tau: Vec<f64>,
         /// Collision operators to run (default: the scene's).
         #[arg(long, value_enum, value_delimiter = ',')]
@@ -141,11 +148,11 @@ enum Command {
         /// Transfer kernels to run (capsule scenes; default: the scene's).
         #[arg(long, value_enum, value_delimiter = ',')]
         kernel: Vec<crate::ib::TransferKernel>,
-        /// Compare at this t* (default 2).
-        #[arg(long, default_value_t = 2.0)]
+        /// Compare at this t* > 0 (default 2).
+        #[arg(long, default_value_t = 2.0, value_parser = args::positive_time)]
         until: f64,
-        /// Capsule observables are compared at this many t* intervals.
-        #[arg(long, default_value_t = 20)]
+        /// Capsule observables are compared at this many t* intervals (1 to 10^6).
+        #[arg(long, default_value_t = 20, value_parser = args::count)]
         samples: usize,
         /// Backend.
         #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
@@ -161,20 +168,21 @@ enum Command {
 
 /// Arguments of `capflow stability`.
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 struct StabilityArgs {
     /// Scene with capsules.
     scene: PathBuf,
     /// Domain height override, as for `run`.
-    #[arg(long)]
+    #[arg(long, value_parser = args::height)]
     l: Option<usize>,
     /// Couplings to map.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [crate::membrane::Coupling::Dynamic, crate::membrane::Coupling::Peskin])]
     coupling: Vec<crate::membrane::Coupling>,
-    /// Steps each trial must hold.
-    #[arg(long, default_value_t = 2000)]
+    /// Steps each trial must hold (1 to 10^9).
+    #[arg(long, default_value_t = 2000, value_parser = args::steps)]
     steps: u64,
-    /// Bisection rounds per search.
-    #[arg(long, default_value_t = 8)]
+    /// Bisection rounds per search (1 to 30).
+    #[arg(long, default_value_t = 8, value_parser = args::rounds)]
     rounds: usize,
     /// Also write the map as JSON.
     #[arg(long)]
@@ -182,6 +190,16 @@ struct StabilityArgs {
 }
 
 fn stability(a: StabilityArgs, con: &mut Console) -> anyhow::Result<ExitCode> {
+    args::distinct(
+        "--coupling",
+        &a.coupling
+            .iter()
+            .map(|c| format!("{c:?}"))
+            .collect::<Vec<_>>(),
+    )?;
+    if let Some(p) = &a.json {
+        args::output_file("--json", p)?;
+    }
     let r = resolve(
         Some(&a.scene),
         &Overrides {
@@ -227,7 +245,7 @@ pub fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             note!("error: {}", console::error_message(&e));
-            return ExitCode::from(1);
+            return ExitCode::from(args::exit_code(&e));
         }
     };
     match con.check() {
@@ -321,6 +339,52 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             json,
             plots,
         } => {
+            args::distinct("--l", &l)?;
+            args::distinct(
+                "--precision",
+                &precision
+                    .iter()
+                    .map(|p| format!("{p:?}"))
+                    .collect::<Vec<_>>(),
+            )?;
+            args::distinct("--tau", &tau)?;
+            args::distinct(
+                "--collision",
+                &collision
+                    .iter()
+                    .map(|c| format!("{c:?}"))
+                    .collect::<Vec<_>>(),
+            )?;
+            args::distinct(
+                "--coupling",
+                &coupling
+                    .iter()
+                    .map(|c| format!("{c:?}"))
+                    .collect::<Vec<_>>(),
+            )?;
+            args::distinct(
+                "--kernel",
+                &kernel.iter().map(|k| format!("{k:?}")).collect::<Vec<_>>(),
+            )?;
+            let runs = l.len()
+                * precision.len()
+                * tau.len().max(1)
+                * collision.len().max(1)
+                * coupling.len().max(1)
+                * kernel.len().max(1);
+            if runs < 2 {
+                args::usage!("converge compares runs with the finest: give at least two --l values (or two --precision, --tau, ...)");
+            }
+            for p in &precision {
+                crate::backend::check_request(backend, *p)
+                    .map_err(|e| args::Usage(format!("--backend gpu --precision f64: {e}")))?;
+            }
+            if let Some(p) = &json {
+                args::output_file("--json", p)?;
+            }
+            if let Some(p) = &plots {
+                args::output_folder("--plots", p)?;
+            }
             let s = crate::converge::sweep(&crate::converge::Sweep {
                 scene,
                 ls: l,

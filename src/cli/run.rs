@@ -1,6 +1,7 @@
 //! `capflow run` and `capflow resume`: checks before anything is allocated (threads,
 //! memory), the backend, signals, and the exit code of how the run ended.
 
+use super::args::Usage;
 use super::console::{note, say, Console};
 use crate::backend::{BackendKind, Precision};
 use crate::run::{self, RunError, RunOptions, EXIT_INTERRUPTED, EXIT_UNSTABLE};
@@ -18,33 +19,13 @@ pub(super) struct Common {
     pub checkpoint_every: f64,
 }
 
-/// `--checkpoint-every`: finite minutes >= 0.
-pub(super) fn minutes(s: &str) -> Result<f64, String> {
-    let m: f64 = s.parse().map_err(|e| format!("{s:?}: {e}"))?;
-    if !(m.is_finite() && m >= 0.0) {
-        return Err(format!(
-            "{s}: give finite minutes >= 0 (0 turns periodic checkpoints off)"
-        ));
-    }
-    // a year: beyond it the interval means "never"
-    Ok(m.min(525_600.0))
-}
-
 fn interval(minutes: f64) -> Option<Duration> {
     (minutes > 0.0).then(|| Duration::from_secs_f64(minutes * 60.0))
 }
 
-/// `--threads`: 1 to the cores this process may use (more only slows the
-/// barrier-synchronised pool).
-fn threads(t: Option<usize>) -> anyhow::Result<usize> {
-    let cores = crate::backend::available_threads();
-    match t {
-        None => Ok(cores),
-        Some(n) if (1..=cores).contains(&n) => Ok(n),
-        Some(n) => {
-            anyhow::bail!("--threads {n}: give 1 to {cores} (the cores available to this process)")
-        }
-    }
+/// `--threads` (its range checked by [`super::args::threads`]), default all cores.
+fn threads(t: Option<usize>) -> usize {
+    t.unwrap_or_else(crate::backend::available_threads)
 }
 
 /// The memory the run needs, refused when the machine does not have it.
@@ -74,6 +55,13 @@ pub(super) fn run(
     force: bool,
     c: &Common,
 ) -> anyhow::Result<ExitCode> {
+    // Everything that can be refused without the disk is refused before the folder.
+    crate::backend::check_request(c.backend, precision)
+        .map_err(|e| Usage(format!("--backend gpu --precision f64: {e}")))?;
+    check_memory(r, precision)?;
+    // A folder that is not one, or holds another run's files, is refused before a
+    // backend is started; it is locked (and cleared with --force) only by the run.
+    run::check_folder(out, force)?;
     // From here a signal stops the run cleanly (at its first step boundary if it comes
     // while the backend starts).
     let signals = run::signal::install();
@@ -81,11 +69,7 @@ pub(super) fn run(
     for w in &r.warnings {
         note!("warning: {w}");
     }
-    let threads = threads(c.threads)?;
-    check_memory(r, precision)?;
-    // refuse a locked or occupied folder before a backend is started
-    drop(run::claim(out, force)?);
-    let (mut b, why) = crate::backend::create(c.backend, precision, &r.domain, threads)
+    let (mut b, why) = crate::backend::create(c.backend, precision, &r.domain, threads(c.threads))
         .context("cannot start the backend")?;
     say!(con, "backend: {why}");
     let opts = options(out, force, c, signals);
@@ -122,7 +106,7 @@ pub(super) fn resume(
         r.steps,
         r.units.t_star(ck.state.step)
     );
-    let threads = threads(c.threads)?;
+    let threads = threads(c.threads);
     check_memory(&r, ck.precision)?;
     let kind = match (backend_given, ck.backend.as_str()) {
         (true, _) => c.backend,

@@ -1,5 +1,7 @@
 //! `capflow study`: plan, run and report the paper's study (see [`crate::study`]).
 
+use super::args::{self, usage};
+use super::console::note;
 use crate::backend::BackendKind;
 use crate::study::{self, exec, jobs, StudyConfig};
 use anyhow::Context;
@@ -8,21 +10,22 @@ use std::process::ExitCode;
 
 /// Arguments of `capflow study`.
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct StudyArgs {
     /// Folder of scene files.
     #[arg(default_value = "cases/paper")]
     cases: PathBuf,
-    /// Domain height l of every run (keeps every dimensionless group).
-    #[arg(long)]
+    /// Domain height l of every run, 1 to 10^6 (keeps every dimensionless group).
+    #[arg(long, value_parser = args::height)]
     l: Option<usize>,
-    /// End time t* of every run (default: each scene's own).
-    #[arg(long)]
+    /// End time t* >= 0 of every run (default: each scene's own).
+    #[arg(long, value_parser = args::time)]
     until: Option<f64>,
-    /// Runs at a time (the CPU threads are split between them).
-    #[arg(long, default_value_t = 1)]
+    /// Runs at a time, 1 to --threads (the CPU threads are split between them).
+    #[arg(long, default_value_t = 1, value_parser = args::count)]
     jobs: usize,
-    /// CPU threads in all (default: all cores).
-    #[arg(long)]
+    /// CPU threads in all, 1 to the cores available (default: all of them).
+    #[arg(long, value_parser = args::threads)]
     threads: Option<usize>,
     /// Output folder: study.json, runs/NAME, the report.
     #[arg(long, default_value = "out/study")]
@@ -36,7 +39,7 @@ pub struct StudyArgs {
     /// Frame interval in t* for every run; the scenes' own frame times stay in. The
     /// default gives about 20 frames through the ejection (t* ~ 5-10), enough for the
     /// animations to play; 0: only the scenes' own frame times.
-    #[arg(long, default_value_t = study::DEFAULT_FRAME_EVERY)]
+    #[arg(long, default_value_t = study::DEFAULT_FRAME_EVERY, value_parser = args::frame_interval)]
     frame_every: f64,
     /// Print the plan (with the speed probe's estimates) and stop.
     #[arg(long)]
@@ -53,24 +56,46 @@ pub struct StudyArgs {
     /// With --emit-slurm: request one GPU per task.
     #[arg(long)]
     slurm_gpu: bool,
-    /// Build the report from the runs finished under --out; run nothing.
+    /// Build the report from the runs finished under --out; run nothing. What it
+    /// could not read is listed on stderr, and the exit code is 1 when the report is
+    /// incomplete.
     #[arg(long)]
     report_only: bool,
+    /// Rerun the runs whose folders hold a finished or cut run of another scene
+    /// (their capflow files are cleared) instead of refusing the study.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Run `capflow study`.
 pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     if a.report_only {
         let path = a.out.join(study::MANIFEST_FILE);
-        let text = std::fs::read_to_string(&path).with_context(|| {
+        let limit = crate::output::limited::JSON_BYTES;
+        let text = crate::output::limited::read_text_limited(&path, limit).with_context(|| {
             format!(
-                "{}: no study here (run `capflow study --plan` or `--emit-jobs` first)",
+                "{}: cannot read the study's manifest (run `capflow study --plan` or `--emit-jobs` first)",
                 path.display()
             )
         })?;
-        let m: study::Manifest =
-            serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        let m: study::Manifest = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a study manifest", path.display()))?;
         return report(&a.out, &m);
+    }
+    for (option, path) in [
+        ("--emit-jobs", &a.emit_jobs),
+        ("--emit-slurm", &a.emit_slurm),
+    ] {
+        if let Some(p) = path {
+            args::created_file(option, p)?;
+        }
+    }
+    let threads = a.threads.unwrap_or_else(crate::backend::available_threads);
+    if a.jobs > threads {
+        usage!(
+            "--jobs {}: give 1 to {threads} (each job needs a thread of the {threads} it shares)",
+            a.jobs
+        );
     }
     let cfg = StudyConfig {
         cases: a.cases.clone(),
@@ -78,13 +103,24 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
         l: a.l,
         until: a.until,
         backend: a.backend,
-        jobs: a.jobs.max(1),
-        threads: a.threads.unwrap_or_else(crate::backend::available_threads),
+        jobs: a.jobs,
+        threads,
         only: a.only.clone(),
         frame_every: (a.frame_every > 0.0).then_some(a.frame_every),
         exe: std::env::current_exe().context("cannot find the capflow binary")?,
     };
     let mut plan = study::plan(&cfg)?;
+    // Nothing is written before every run is known to be runnable and no finished run
+    // of another scene would be replaced.
+    crate::run::folder::missing_part(&a.out)?;
+    let conflicts = exec::conflicts(&plan);
+    if !conflicts.is_empty() && !a.force {
+        anyhow::bail!(
+            "{} holds runs this study would replace:\n  {}\n--force reruns them (their capflow files are cleared), or choose another --out",
+            a.out.display(),
+            conflicts.join("\n  ")
+        );
+    }
     let emitting = a.emit_jobs.is_some() || a.emit_slurm.is_some();
     if !a.no_probe && !emitting {
         study::probe::estimate(&mut plan)?;
@@ -92,6 +128,7 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     print!("{}", jobs::plan_table(&plan));
     // The manifest goes out before any run starts (also for emitted jobs, so that
     // `--report-only` finds it).
+    plan.write_scenes()?;
     let mpath = a.out.join(study::MANIFEST_FILE);
     let json = serde_json::to_string_pretty(&plan.manifest)?;
     jobs::write_text(&mpath, &json)?;
@@ -147,10 +184,23 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
+/// Build the report; what it could not read goes to stderr, and an incomplete report
+/// exits with 1.
 fn report(out: &std::path::Path, m: &study::Manifest) -> anyhow::Result<ExitCode> {
     let r = study::report::build(out, m).map_err(|e| anyhow::anyhow!("report: {e}"))?;
     for p in &r.written {
         println!("wrote {}", p.display());
     }
-    Ok(ExitCode::SUCCESS)
+    if r.problems.is_empty() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    for p in &r.problems {
+        note!("report: {p}");
+    }
+    note!(
+        "error: the report in {} is incomplete ({} problems above)",
+        out.display(),
+        r.problems.len()
+    );
+    Ok(ExitCode::from(1))
 }

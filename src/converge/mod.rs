@@ -207,14 +207,21 @@ pub fn sweep(sw: &Sweep) -> Result<Study, StudyError> {
         ));
     }
     let settings = settings(sw, &base);
-    let mut done = Vec::new();
-    let mut backend_name = String::new();
+    // Every run resolved and checked before the first one starts.
+    let mut plan = Vec::new();
     for &l in &sw.ls {
         for s in &settings {
-            let (d, name) = one_run(sw, &base, l, s)?;
-            backend_name = name;
-            done.push(d);
+            backend::check_request(sw.kind, s.precision)?;
+            plan.push((l, *s, resolve_one(sw, &base, l, s)?));
         }
+    }
+    check_memory(&plan)?;
+    let mut done = Vec::new();
+    let mut backend_name = String::new();
+    for (l, s, res) in plan {
+        let (d, name) = one_run(sw, res, l, &s)?;
+        backend_name = name;
+        done.push(d);
     }
     // The reference: the finest lattice, f64 if run, then the first setting listed.
     let r = (0..done.len())
@@ -271,13 +278,7 @@ pub fn sweep(sw: &Sweep) -> Result<Study, StudyError> {
 
 fn load_scene(path: Option<&Path>) -> Result<scene::Scene, StudyError> {
     Ok(match path {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|source| SceneError::Io {
-                file: p.to_path_buf(),
-                source,
-            })?;
-            scene::parse(&text, p)?
-        }
+        Some(p) => scene::read(p)?,
         None => scene::parse(scene::DEFAULT_SCENE, Path::new("<built-in default scene>"))?,
     })
 }
@@ -323,13 +324,41 @@ fn settings(sw: &Sweep, base: &scene::Scene) -> Vec<Setting> {
     out
 }
 
-/// Resolve and run one combination.
-fn one_run(
+/// The memory of the sweep: the largest run while it runs, plus the f64 fields every
+/// finished run keeps for the comparison.
+fn check_memory(plan: &[(usize, Setting, Resolved)]) -> Result<(), StudyError> {
+    let kept: u64 = plan
+        .iter()
+        .map(|(_, _, r)| (r.domain.nx as u64 * r.domain.ny as u64).saturating_mul(3 * 8))
+        .sum();
+    let Some((l, s, largest)) = plan
+        .iter()
+        .max_by_key(|(_, s, r)| scene::memory::Estimate::of(r, s.precision).total())
+    else {
+        return Ok(());
+    };
+    let need = scene::memory::Estimate::of(largest, s.precision)
+        .total()
+        .saturating_add(kept);
+    let have = scene::memory::machine_memory();
+    if need > have {
+        return Err(StudyError::Invalid(format!(
+            "the sweep needs about {} MB of memory (its largest run, l = {l} {}, and the fields of every run kept for the comparison) and this process may use {} MB",
+            need >> 20,
+            s.label(),
+            have >> 20
+        )));
+    }
+    Ok(())
+}
+
+/// The scene of one combination, resolved.
+fn resolve_one(
     sw: &Sweep,
     base: &scene::Scene,
     l: usize,
     s: &Setting,
-) -> Result<(Done, String), StudyError> {
+) -> Result<Resolved, StudyError> {
     let mut sc = base.clone();
     sc.flow.tau = s.tau;
     sc.flow.collision = s.collision;
@@ -347,9 +376,17 @@ fn one_run(
         ..Overrides::default()
     };
     let res = scene::resolve(sc, &file, &ov)?;
-    let lay = res.expansion.ok_or_else(|| {
-        StudyError::Invalid("the study needs an expansion scene (it varies l)".into())
-    })?;
+    if res.expansion.is_none() {
+        return Err(StudyError::Invalid(
+            "the study needs an expansion scene (it varies l)".into(),
+        ));
+    }
+    Ok(res)
+}
+
+/// Run one resolved combination.
+fn one_run(sw: &Sweep, res: Resolved, l: usize, s: &Setting) -> Result<(Done, String), StudyError> {
+    let lay = res.expansion.expect("resolve_one keeps expansions only");
     let (mut b, _) = backend::create(sw.kind, s.precision, &res.domain, sw.threads)?;
     let info = b.info();
     let t = Instant::now();

@@ -81,7 +81,7 @@ pub fn decode_apng(path: &Path) -> std::result::Result<(u32, u32, usize), String
 
 /// Read an 8-bit RGB PNG (as [`Image::save_png`] writes them).
 pub fn read_png_rgb(path: &Path) -> Result<Image> {
-    let bad = |e: String| OutputError::invalid(path, e);
+    let bad = |e: String| OutputError::unreadable(path, e);
     let file = std::fs::File::open(path).map_err(|e| OutputError::io("open", path, e))?;
     let mut reader = png::Decoder::new(file)
         .read_info()

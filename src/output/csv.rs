@@ -47,11 +47,12 @@ pub fn read_csv(path: &Path) -> Result<CsvTable> {
     } else {
         (partial_path(path), false)
     };
-    let text = std::fs::read_to_string(&source).map_err(|e| OutputError::io("read", &source, e))?;
+    let text = super::limited::read_text_limited(&source, super::limited::DATA_BYTES)
+        .map_err(|e| OutputError::io("read", &source, e))?;
     let mut lines = text.lines();
     let header: Vec<String> = lines
         .next()
-        .ok_or_else(|| OutputError::invalid(&source, "empty file, no header"))?
+        .ok_or_else(|| OutputError::unreadable(&source, "empty file, no header"))?
         .split(',')
         .map(|h| h.trim().to_string())
         .collect();
@@ -67,7 +68,7 @@ pub fn read_csv(path: &Path) -> Result<CsvTable> {
             Some(r) => rows.push(r),
             None if k + 2 == n && torn_ok => {}
             None => {
-                return Err(OutputError::invalid(
+                return Err(OutputError::unreadable(
                     &source,
                     format!("line {}: {line:?} is not {} numbers", k + 2, header.len()),
                 ))
@@ -179,12 +180,12 @@ impl CsvWriter {
         } else {
             return Self::create(path, header);
         };
-        let text =
-            std::fs::read_to_string(&source).map_err(|e| OutputError::io("read", &source, e))?;
+        let text = super::limited::read_text_limited(&source, super::limited::DATA_BYTES)
+            .map_err(|e| OutputError::io("read", &source, e))?;
         let mut lines = text.lines();
         let want = header_line(header);
         if lines.next().map(|l| format!("{l}\n")) != Some(want.clone()) {
-            return Err(OutputError::invalid(
+            return Err(OutputError::unreadable(
                 &source,
                 format!("its header is not {:?}", want.trim_end()),
             ));

@@ -24,7 +24,8 @@
 //! - [`plot`]: PNG line plots of series against t*;
 //! - [`figure`]: multi-panel figures with shared colour bars, arrows on a field;
 //! - [`apng`]: animated PNG of a frame sequence;
-//! - [`summary`]: pretty-printed `summary.json`.
+//! - [`summary`]: pretty-printed `summary.json`;
+//! - [`limited`]: reading files with a size limit.
 
 pub mod apng;
 pub mod atomic;
@@ -35,6 +36,7 @@ pub mod figure;
 pub mod font;
 pub mod frame;
 pub mod image;
+pub mod limited;
 pub mod plot;
 pub mod quantity;
 pub mod sequence;
@@ -88,6 +90,14 @@ pub enum OutputError {
         #[source]
         source: serde_json::Error,
     },
+    /// A file read back is not what capflow writes (a missing array, a torn row...).
+    #[error("cannot read {}: {problem}", path.display())]
+    Unreadable {
+        /// The file that was read.
+        path: PathBuf,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// The data handed to a writer does not fit what the file needs (sizes that do not
     /// match, an empty series, a CSV row of the wrong length...).
     #[error("cannot write {}: {problem}", path.display())]
@@ -106,6 +116,14 @@ impl OutputError {
             action,
             path: path.to_path_buf(),
             source,
+        }
+    }
+
+    /// An [`OutputError::Unreadable`] for `path`.
+    pub fn unreadable(path: &Path, problem: impl Into<String>) -> Self {
+        OutputError::Unreadable {
+            path: path.to_path_buf(),
+            problem: problem.into(),
         }
     }
 

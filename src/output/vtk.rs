@@ -380,7 +380,7 @@ impl PvdWriter {
     /// A missing file starts an empty collection.
     pub fn resume(path: impl Into<PathBuf>, keep_until: f64) -> Result<Self> {
         let path = path.into();
-        let text = match std::fs::read_to_string(&path) {
+        let text = match super::limited::read_text_limited(&path, super::limited::DATA_BYTES) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
             Err(e) => return Err(OutputError::io("read", &path, e)),

@@ -72,9 +72,9 @@ impl VtiImage {
     fn sized(&self, name: &str, comps: usize, path: &Path) -> Result<&[f64]> {
         let a = self
             .array(name)
-            .ok_or_else(|| OutputError::invalid(path, format!("no `{name}` array")))?;
+            .ok_or_else(|| OutputError::unreadable(path, format!("no `{name}` array")))?;
         if a.values.len() != comps * self.nx * self.ny {
-            return Err(OutputError::invalid(
+            return Err(OutputError::unreadable(
                 path,
                 format!(
                     "`{name}` holds {} values, not {comps} x {} x {}",
@@ -92,7 +92,7 @@ impl VtiImage {
 pub fn read_vti(path: &Path) -> Result<VtiImage> {
     let text = read(path)?;
     let tag = open_tag(&text, "ImageData")
-        .ok_or_else(|| OutputError::invalid(path, "no <ImageData> element"))?;
+        .ok_or_else(|| OutputError::unreadable(path, "no <ImageData> element"))?;
     let ext: Vec<i64> = attr(tag, "WholeExtent")
         .map(|s| {
             s.split_whitespace()
@@ -101,7 +101,7 @@ pub fn read_vti(path: &Path) -> Result<VtiImage> {
         })
         .unwrap_or_default();
     if ext.len() != 6 || ext[0] != 0 || ext[2] != 0 || ext[1] < 0 || ext[3] < 0 {
-        return Err(OutputError::invalid(path, "cannot read WholeExtent"));
+        return Err(OutputError::unreadable(path, "cannot read WholeExtent"));
     }
     let (nx, ny) = (ext[1] as usize + 1, ext[3] as usize + 1);
     let mut arrays = parse_arrays(&text, path)?;
@@ -127,7 +127,7 @@ pub fn read_vtp_polygons(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
         arrays
             .iter()
             .find(|a| a.name == name)
-            .ok_or_else(|| OutputError::invalid(path, format!("no `{name}` array")))
+            .ok_or_else(|| OutputError::unreadable(path, format!("no `{name}` array")))
     };
     let points = get("Points")?;
     let conn = get("connectivity")?;
@@ -137,13 +137,13 @@ pub fn read_vtp_polygons(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
     for end in &offsets.values {
         let end = *end as usize;
         if end < start || end > conn.values.len() {
-            return Err(OutputError::invalid(path, "offsets out of range"));
+            return Err(OutputError::unreadable(path, "offsets out of range"));
         }
         let mut poly = Vec::with_capacity(end - start);
         for c in &conn.values[start..end] {
             let p = *c as usize;
             if 3 * p + 1 >= points.values.len() {
-                return Err(OutputError::invalid(path, "connectivity out of range"));
+                return Err(OutputError::unreadable(path, "connectivity out of range"));
             }
             poly.push([points.values[3 * p], points.values[3 * p + 1]]);
         }
@@ -165,7 +165,7 @@ pub fn read_pvd(path: &Path) -> Result<Vec<(f64, PathBuf)>> {
         match (t, f) {
             (Some(t), Some(f)) => out.push((t, dir.join(unescape(f)))),
             _ => {
-                return Err(OutputError::invalid(
+                return Err(OutputError::unreadable(
                     path,
                     format!("cannot parse entry {line:?}"),
                 ))
@@ -176,7 +176,8 @@ pub fn read_pvd(path: &Path) -> Result<Vec<(f64, PathBuf)>> {
 }
 
 fn read(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| OutputError::io("read", path, e))
+    super::limited::read_text_limited(path, super::limited::DATA_BYTES)
+        .map_err(|e| OutputError::io("read", path, e))
 }
 
 fn unescape(s: &str) -> String {
@@ -216,9 +217,9 @@ fn parse_arrays(text: &str, path: &Path) -> Result<Vec<VtkArray>> {
         let after = &rest[k..];
         let close = after
             .find('>')
-            .ok_or_else(|| OutputError::invalid(path, "unterminated <DataArray>"))?;
+            .ok_or_else(|| OutputError::unreadable(path, "unterminated <DataArray>"))?;
         let tag = &after[..close];
-        let bad = |what: &str| OutputError::invalid(path, format!("DataArray: {what}"));
+        let bad = |what: &str| OutputError::unreadable(path, format!("DataArray: {what}"));
         let name = attr(tag, "Name").ok_or_else(|| bad("no Name"))?.to_string();
         let ty = attr(tag, "type").ok_or_else(|| bad("no type"))?;
         let comps = attr(tag, "NumberOfComponents")

@@ -492,13 +492,35 @@ impl Checkpoint {
         crate::output::atomic::write_bytes_durable(&dir.join(CHECKPOINT_FILE), &self.encode())
     }
 
-    /// Read and check `dir/checkpoint.capflow`.
+    /// The scene hash of `dir/checkpoint.capflow`, read from its first bytes only (no
+    /// checksum: enough to tell whose run a checkpoint is, not to resume it).
+    pub fn peek_scene_hash(dir: &Path) -> Option<String> {
+        use std::io::Read;
+        let mut head = Vec::new();
+        std::fs::File::open(dir.join(CHECKPOINT_FILE))
+            .ok()?
+            .take(4096)
+            .read_to_end(&mut head)
+            .ok()?;
+        if head.get(..MAGIC.len()) != Some(&MAGIC[..]) {
+            return None;
+        }
+        let mut d = Dec { b: &head, at: 12 };
+        d.str("the version").ok()?;
+        d.str("the scene hash").ok()
+    }
+
+    /// Read and check `dir/checkpoint.capflow` (refused when larger than the memory
+    /// this process may use).
     pub fn read(dir: &Path) -> Result<Self, CheckpointError> {
         let path = dir.join(CHECKPOINT_FILE);
-        let bytes = std::fs::read(&path).map_err(|source| CheckpointError::Io {
-            action: "cannot read the checkpoint",
-            path: path.clone(),
-            source,
+        let limit = crate::scene::memory::machine_memory();
+        let bytes = crate::output::limited::read_limited(&path, limit).map_err(|source| {
+            CheckpointError::Io {
+                action: "cannot read the checkpoint",
+                path: path.clone(),
+                source,
+            }
         })?;
         Self::decode(&bytes, &path)
     }

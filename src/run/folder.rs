@@ -6,7 +6,9 @@
 //!
 //! How the lock is held, per platform:
 //! - Unix: an advisory `flock` on `capflow.lock`, held for the life of the run, so a
-//!   killed run releases it;
+//!   killed run releases it; the holder removes the file while it still holds the
+//!   lock, and a new holder checks that the file it locked is still the one at the
+//!   path (else it takes the lock again), so removing it never lets two runs in;
 //! - Windows: `capflow.lock` open for writing without write sharing: the system
 //!   refuses a second writer until the handle closes, which a killed run's does too;
 //! - elsewhere, and with `RUSTFLAGS='--cfg capflow_force_portable'` (which builds
@@ -69,26 +71,51 @@ fn list(files: &[PathBuf]) -> String {
     s.join(", ")
 }
 
-/// The lock on a folder; released when dropped (or when the process ends).
+/// The lock on a folder; released when dropped (or when the process ends). Dropped,
+/// it removes the lock file, `frames/` and `fields/` when they are empty, and the
+/// folders it created when they are empty: a run that fails before writing anything
+/// leaves nothing behind.
 #[derive(Debug)]
 pub struct FolderLock {
-    _file: File,
-    /// The lock file to remove when dropped (the exclusive-create lock only).
-    remove: Option<PathBuf>,
+    file: Option<File>,
+    /// The lock file, removed when dropped.
+    path: PathBuf,
+    /// The output folder.
+    dir: PathBuf,
+    /// The outermost folder [`lock`] created (it and those below it up to `dir` are
+    /// removed when left empty).
+    created: Option<PathBuf>,
 }
 
 impl Drop for FolderLock {
     fn drop(&mut self) {
-        if let Some(p) = &self.remove {
-            let _ = std::fs::remove_file(p);
+        // Unix: removed while the flock is held (see the module doc); elsewhere the
+        // handle is closed first, which the exclusive-create and share-mode locks need.
+        #[cfg(all(unix, not(capflow_force_portable)))]
+        let _ = std::fs::remove_file(&self.path);
+        drop(self.file.take());
+        #[cfg(not(all(unix, not(capflow_force_portable))))]
+        let _ = std::fs::remove_file(&self.path);
+        for sub in ["frames", "fields"] {
+            // fails when not empty: files stay
+            let _ = std::fs::remove_dir(self.dir.join(sub));
+        }
+        if let Some(top) = &self.created {
+            let mut d = self.dir.as_path();
+            while std::fs::remove_dir(d).is_ok() && d != top {
+                match d.parent() {
+                    Some(p) => d = p,
+                    None => break,
+                }
+            }
         }
     }
 }
 
 /// What taking the lock found.
 enum Hold {
-    /// The lock is this process's: the open lock file, and whether to remove it.
-    Ours(File, Option<PathBuf>),
+    /// The lock is this process's: the open lock file.
+    Ours(File),
     /// Another run holds it: its pid and a hint.
     Theirs(String, &'static str),
 }
@@ -98,8 +125,8 @@ type Taken = Result<Hold, (&'static str, std::io::Error)>;
 /// The pid a lock file holds ("unknown" when empty or unreadable).
 fn pid_in(file: Option<File>) -> String {
     let mut pid = String::new();
-    if let Some(mut f) = file {
-        let _ = f.read_to_string(&mut pid);
+    if let Some(f) = file {
+        let _ = f.take(64).read_to_string(&mut pid);
     }
     match pid.trim() {
         "" => "unknown".into(),
@@ -110,23 +137,32 @@ fn pid_in(file: Option<File>) -> String {
 #[cfg(all(unix, not(capflow_force_portable)))]
 fn hold(path: &Path) -> Taken {
     use std::os::fd::AsRawFd;
-    let file = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(path)
-        .map_err(|e| ("open the lock file", e))?;
-    // SAFETY: flock on a file descriptor we own.
-    let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-    if r != 0 {
-        let e = std::io::Error::last_os_error();
-        if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-            return Ok(Hold::Theirs(pid_in(Some(file)), ""));
+    use std::os::unix::fs::MetadataExt;
+    loop {
+        let file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .map_err(|e| ("open the lock file", e))?;
+        // SAFETY: flock on a file descriptor we own.
+        let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        if r != 0 {
+            let e = std::io::Error::last_os_error();
+            if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+                return Ok(Hold::Theirs(pid_in(Some(file)), ""));
+            }
+            return Err(("lock", e));
         }
-        return Err(("lock", e));
+        // The holder before us may have removed the file between our open and our
+        // flock: then we hold a lock nobody else can see; take the new file's.
+        let ours = file.metadata().map_err(|e| ("lock", e))?;
+        match std::fs::metadata(path) {
+            Ok(m) if m.dev() == ours.dev() && m.ino() == ours.ino() => return Ok(Hold::Ours(file)),
+            _ => continue,
+        }
     }
-    Ok(Hold::Ours(file, None))
 }
 
 #[cfg(all(windows, not(capflow_force_portable)))]
@@ -142,7 +178,7 @@ fn hold(path: &Path) -> Taken {
         .share_mode(FILE_SHARE_READ)
         .open(path);
     match open {
-        Ok(file) => Ok(Hold::Ours(file, None)),
+        Ok(file) => Ok(Hold::Ours(file)),
         Err(e) if e.raw_os_error() == Some(ERROR_SHARING_VIOLATION) => {
             Ok(Hold::Theirs(pid_in(File::open(path).ok()), ""))
         }
@@ -168,7 +204,7 @@ fn hold_exclusive(path: &Path) -> Taken {
         .create_new(true)
         .open(path)
     {
-        Ok(file) => Ok(Hold::Ours(file, Some(path.to_path_buf()))),
+        Ok(file) => Ok(Hold::Ours(file)),
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(Hold::Theirs(
             pid_in(File::open(path).ok()),
             ", or left behind by a run that was killed: if no run uses the folder, remove capflow.lock",
@@ -177,8 +213,45 @@ fn hold_exclusive(path: &Path) -> Taken {
     }
 }
 
+/// The outermost folder of `dir` that does not exist yet (`None` when `dir` exists),
+/// refused when something on the way is not a folder.
+pub fn missing_part(dir: &Path) -> Result<Option<PathBuf>, FolderError> {
+    let mut missing = None;
+    for a in dir.ancestors().filter(|a| !a.as_os_str().is_empty()) {
+        match std::fs::metadata(a) {
+            Ok(m) if m.is_dir() => return Ok(missing),
+            Ok(_) => {
+                return Err(FolderError::Io {
+                    action: "use as the output folder",
+                    path: dir.to_path_buf(),
+                    source: std::io::Error::other(format!(
+                        "{} is a file, not a folder",
+                        a.display()
+                    )),
+                })
+            }
+            // under a file the path is "not a directory": the walk up finds the file
+            Err(e)
+                if e.kind() == std::io::ErrorKind::NotFound
+                    || e.kind() == std::io::ErrorKind::NotADirectory =>
+            {
+                missing = Some(a.to_path_buf())
+            }
+            Err(source) => {
+                return Err(FolderError::Io {
+                    action: "use as the output folder",
+                    path: a.to_path_buf(),
+                    source,
+                })
+            }
+        }
+    }
+    Ok(missing)
+}
+
 /// Create `dir` if needed and lock it for this process.
 pub fn lock(dir: &Path) -> Result<FolderLock, FolderError> {
+    let created = missing_part(dir)?;
     std::fs::create_dir_all(dir).map_err(|source| FolderError::Io {
         action: "create the output folder",
         path: dir.to_path_buf(),
@@ -190,8 +263,8 @@ pub fn lock(dir: &Path) -> Result<FolderLock, FolderError> {
         path: path.clone(),
         source,
     };
-    let (mut file, remove) = match hold(&path).map_err(|(action, e)| io(action, e))? {
-        Hold::Ours(file, remove) => (file, remove),
+    let file = match hold(&path).map_err(|(action, e)| io(action, e))? {
+        Hold::Ours(file) => file,
         Hold::Theirs(pid, hint) => {
             return Err(FolderError::Locked {
                 dir: dir.to_path_buf(),
@@ -200,13 +273,18 @@ pub fn lock(dir: &Path) -> Result<FolderLock, FolderError> {
             })
         }
     };
-    file.set_len(0).map_err(|e| io("write the lock file", e))?;
-    file.rewind().map_err(|e| io("write the lock file", e))?;
-    write!(file, "{}", std::process::id()).map_err(|e| io("write the lock file", e))?;
-    Ok(FolderLock {
-        _file: file,
-        remove,
-    })
+    // From here the guard cleans up whatever fails.
+    let mut lock = FolderLock {
+        file: Some(file),
+        path: path.clone(),
+        dir: dir.to_path_buf(),
+        created,
+    };
+    let f = lock.file.as_mut().expect("just set");
+    f.set_len(0).map_err(|e| io("write the lock file", e))?;
+    f.rewind().map_err(|e| io("write the lock file", e))?;
+    write!(f, "{}", std::process::id()).map_err(|e| io("write the lock file", e))?;
+    Ok(lock)
 }
 
 fn numbered(name: &str, prefix: &str, ext: &str) -> bool {
@@ -308,18 +386,46 @@ mod tests {
     }
 
     #[test]
+    fn a_lock_dropped_leaves_only_what_was_written() {
+        let top = std::env::temp_dir().join(format!("capflow-lock-drop-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&top);
+        let dir = top.join("a/b");
+        let first = lock(&dir).unwrap();
+        assert!(dir.join(LOCK_FILE).is_file());
+        assert!(matches!(lock(&dir), Err(FolderError::Locked { .. })));
+        std::fs::create_dir_all(dir.join("frames")).unwrap();
+        drop(first);
+        assert!(
+            !top.exists(),
+            "the folders the lock created, left empty, go with it"
+        );
+        let second = lock(&dir).unwrap();
+        std::fs::write(dir.join("summary.json"), "{}").unwrap();
+        drop(second);
+        assert!(dir.join("summary.json").is_file(), "a written file stays");
+        assert!(!dir.join(LOCK_FILE).exists(), "the lock file goes");
+        let file = top.join("file");
+        std::fs::write(&file, "").unwrap();
+        let e = lock(&file.join("out")).unwrap_err().to_string();
+        assert!(e.contains("is a file, not a folder"), "{e}");
+        let _ = std::fs::remove_dir_all(&top);
+    }
+
+    #[test]
     fn the_exclusive_create_lock_refuses_a_second_holder_and_goes_with_the_first() {
         let dir = std::env::temp_dir().join(format!("capflow-lock-test-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join(LOCK_FILE);
-        let Ok(Hold::Ours(mut f, Some(p))) = hold_exclusive(&path) else {
+        let Ok(Hold::Ours(mut f)) = hold_exclusive(&path) else {
             panic!("the first holder should get the lock");
         };
         write!(f, "4242").unwrap();
         let first = FolderLock {
-            _file: f,
-            remove: Some(p),
+            file: Some(f),
+            path: path.clone(),
+            dir: dir.clone(),
+            created: None,
         };
         match hold_exclusive(&path) {
             Ok(Hold::Theirs(pid, hint)) => {

@@ -148,39 +148,49 @@ pub fn run(
 }
 
 /// Take `out` for a new run: lock it, and refuse it when it holds another run's
-/// files unless `force`, which removes them (only files capflow writes). The CLI
-/// calls it before starting a backend, to refuse early; [`run`] calls it again.
+/// files unless `force`, which removes them (only files capflow writes).
 pub fn claim(out: &Path, force: bool) -> Result<folder::FolderLock, RunError> {
     let lock = folder::lock(out)?;
-    let files = folder::capflow_files(out);
-    if !files.is_empty() {
-        if !force {
-            let interrupted =
-                files.iter().any(|f| f == Path::new(CHECKPOINT_FILE)) && finished(out).is_none();
-            let hint = if interrupted {
-                format!(
-                    "it stopped before its end: `capflow resume {}` continues it, --force starts again",
-                    out.display()
-                )
-            } else {
-                "--force clears them (only files capflow writes), or choose another --out".into()
-            };
-            return Err(FolderError::Occupied {
-                dir: out.to_path_buf(),
-                files,
-                hint,
-            }
-            .into());
-        }
-        folder::clear(out, &files)?;
-    }
+    check_folder(out, force)?;
+    folder::clear(out, &folder::capflow_files(out))?;
     Ok(lock)
+}
+
+/// Refuse `out` for a new run, without creating or changing anything, when it is not
+/// a folder or, unless `force`, holds another run's files. The CLI calls it before it
+/// starts a backend; [`claim`] calls it again under the lock.
+pub fn check_folder(out: &Path, force: bool) -> Result<(), RunError> {
+    folder::missing_part(out)?;
+    let files = folder::capflow_files(out);
+    if files.is_empty() || force {
+        return Ok(());
+    }
+    let interrupted =
+        files.iter().any(|f| f == Path::new(CHECKPOINT_FILE)) && finished(out).is_none();
+    let hint = if interrupted {
+        format!(
+            "it stopped before its end: `capflow resume {}` continues it, --force starts again",
+            out.display()
+        )
+    } else {
+        "--force clears them (only files capflow writes), or choose another --out".into()
+    };
+    Err(FolderError::Occupied {
+        dir: out.to_path_buf(),
+        files,
+        hint,
+    }
+    .into())
 }
 
 /// How the run in `dir` ended, from its `summary.json`, when it is finished (`None`
 /// when there is no summary or the run was interrupted).
 pub fn finished(dir: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let text = crate::output::limited::read_text_limited(
+        &dir.join("summary.json"),
+        crate::output::limited::JSON_BYTES,
+    )
+    .ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     let ending = v.get("ending")?.as_str()?;
     (ending != "interrupted").then(|| ending.to_string())
@@ -221,7 +231,11 @@ pub fn load(dir: &Path) -> Result<(Checkpoint, Resolved), RunError> {
 }
 
 fn summary_hash(dir: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let text = crate::output::limited::read_text_limited(
+        &dir.join("summary.json"),
+        crate::output::limited::JSON_BYTES,
+    )
+    .ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     Some(v.get("scene_hash")?.as_str()?.to_string())
 }

@@ -17,6 +17,8 @@ use std::path::Path;
 pub const MAX_NODES: u64 = u32::MAX as u64;
 /// Bytes per node that any run needs at least: f32 populations, fields, a state.
 const MIN_BYTES_PER_NODE: u64 = 2 * 9 * 4 + 3 * 8 + 9 * 8;
+/// Bytes per node of a `.vti` while it is written (see [`Estimate::of`]).
+const VTI_BYTES_PER_NODE: u64 = 41 + 24 + 2 * 56;
 /// Bytes per membrane vertex: positions, velocities, history, forces, and three
 /// stencils (marker, vertex, probe) of up to 16 nodes with u32 index and f64 weight.
 const BYTES_PER_VERTEX: u64 = 8 * 2 * 8 + 3 * 16 * 12;
@@ -82,8 +84,18 @@ impl Estimate {
             .map_or(0, |c| c.capsules.iter().map(|c| c.x.len() as u64).sum());
         Self {
             populations: nodes.saturating_mul((2 * 9 + 2) * b),
-            // fields x2 and a state (f64) kept, a state and its encoding per checkpoint
-            driver: nodes.saturating_mul(2 * 3 * 8 + 3 * 9 * 8),
+            // fields x2 and a state (f64) kept, a state and its encoding per checkpoint,
+            // and a .vti being written: its 41 bytes a node, a copy of the largest
+            // array and the base64 text twice (appended section, then the document)
+            driver: nodes.saturating_mul(
+                2 * 3 * 8
+                    + 3 * 9 * 8
+                    + if res.scene.output.vtk {
+                        VTI_BYTES_PER_NODE
+                    } else {
+                        0
+                    },
+            ),
             frames,
             membranes: vertices.saturating_mul(BYTES_PER_VERTEX),
             precision,
@@ -104,7 +116,7 @@ impl Estimate {
             return Ok(());
         }
         Err(format!(
-            "the run needs about {} of memory and this machine has {}: {self}",
+            "the run needs about {} of memory and this process may use {} (physical memory, cgroup and ulimit): {self}",
             mb(self.total()),
             mb(limit)
         ))
@@ -126,20 +138,85 @@ impl fmt::Display for Estimate {
     }
 }
 
-/// The machine's memory in bytes: physical memory, or the cgroup's limit when lower
-/// (a batch job's allocation).
+/// The memory this process may use, in bytes: the least of physical memory, the
+/// memory limit of its cgroup and of every cgroup above it (a batch job's allocation),
+/// and its resource limits on address space and data (`ulimit -v`, `ulimit -d`) less
+/// what it already uses of them.
 pub fn machine_memory() -> u64 {
-    let phys = physical_memory().unwrap_or(u64::MAX);
-    let cgroup = [
-        "/sys/fs/cgroup/memory.max",
-        "/sys/fs/cgroup/memory/memory.limit_in_bytes",
-    ]
-    .iter()
-    .filter_map(|p| std::fs::read_to_string(p).ok())
-    .filter_map(|s| s.trim().parse::<u64>().ok())
-    .min()
-    .unwrap_or(u64::MAX);
-    phys.min(cgroup)
+    let mut have = physical_memory().unwrap_or(u64::MAX);
+    for limit in cgroup_limits().into_iter().chain(rlimits()) {
+        have = have.min(limit);
+    }
+    have
+}
+
+/// The memory limits of this process's cgroups (v2 `memory.max`, v1
+/// `memory.limit_in_bytes`), from its own cgroup up to the root.
+fn cgroup_limits() -> Vec<u64> {
+    let root = Path::new("/sys/fs/cgroup");
+    let own = crate::output::limited::read_text_limited(Path::new("/proc/self/cgroup"), 1 << 16)
+        .unwrap_or_default();
+    let mut files = Vec::new();
+    for line in own.lines() {
+        // `0::/path` (v2) or `N:memory:/path` (v1)
+        let mut parts = line.splitn(3, ':');
+        let (_, controllers, path) = (parts.next(), parts.next(), parts.next());
+        let Some(path) = path else { continue };
+        let (base, file) = match controllers {
+            Some("") => (root.to_path_buf(), "memory.max"),
+            Some(c) if c.split(',').any(|c| c == "memory") => {
+                (root.join("memory"), "memory.limit_in_bytes")
+            }
+            _ => continue,
+        };
+        let mut dir = base.join(path.trim_start_matches('/'));
+        loop {
+            files.push(dir.join(file));
+            if dir == base || !dir.pop() {
+                break;
+            }
+        }
+    }
+    // a cgroup namespace shows the process's own cgroup as the root
+    files.push(root.join("memory.max"));
+    files.push(root.join("memory/memory.limit_in_bytes"));
+    files
+        .iter()
+        .filter_map(|p| crate::output::limited::read_text_limited(p, 256).ok())
+        .filter_map(|t| t.trim().parse::<u64>().ok())
+        .collect()
+}
+
+/// What the address-space and data limits leave this process (Linux: less its
+/// current `VmSize` and `VmData`).
+#[cfg(unix)]
+fn rlimits() -> Vec<u64> {
+    let status = crate::output::limited::read_text_limited(Path::new("/proc/self/status"), 1 << 16)
+        .unwrap_or_default();
+    let used = |key: &str| -> u64 {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .and_then(|r| r.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            .map_or(0, |kb| kb.saturating_mul(1024))
+    };
+    let mut out = Vec::new();
+    for (res, key) in [(libc::RLIMIT_AS, "VmSize:"), (libc::RLIMIT_DATA, "VmData:")] {
+        let mut r = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: getrlimit writes the struct it is given.
+        if unsafe { libc::getrlimit(res, &mut r) } == 0 && r.rlim_cur != libc::RLIM_INFINITY {
+            out.push((r.rlim_cur as u64).saturating_sub(used(key)));
+        }
+    }
+    out
+}
+
+#[cfg(not(unix))]
+fn rlimits() -> Vec<u64> {
+    Vec::new()
 }
 
 /// Physical memory in bytes, where the platform says.
@@ -218,7 +295,7 @@ pub(super) fn lattice(file: &Path, key: &str, nx: usize, ny: usize) -> Result<u6
             file,
             key,
             format!(
-                "a {nx} x {ny} lattice needs at least {} of memory ({MIN_BYTES_PER_NODE} bytes a node) and this machine has {}",
+                "a {nx} x {ny} lattice needs at least {} of memory ({MIN_BYTES_PER_NODE} bytes a node) and this process may use {}",
                 mb(need),
                 mb(have)
             ),
@@ -262,7 +339,7 @@ pub(super) fn membranes(file: &Path, spec: &Capsules, l_ref: f64) -> Result<(), 
             file,
             key,
             format!(
-                "{v:.3e} membrane vertices in all need about {} of memory ({BYTES_PER_VERTEX} bytes each) and this machine has {}",
+                "{v:.3e} membrane vertices in all need about {} of memory ({BYTES_PER_VERTEX} bytes each) and this process may use {}",
                 mb(need.min(u64::MAX as f64) as u64),
                 mb(have)
             ),
@@ -283,7 +360,7 @@ pub(super) fn frame_scale(file: &Path, nx: usize, ny: usize, scale: u32) -> Resu
             file,
             "output.png_scale",
             format!(
-                "{scale} pixels a node makes {} x {} pixel frames, about {} each, and this machine has {}",
+                "{scale} pixels a node makes {} x {} pixel frames, about {} each, and this process may use {}",
                 (nx as u64).saturating_mul(u64::from(scale)),
                 (ny as u64).saturating_mul(u64::from(scale)),
                 mb(bytes),

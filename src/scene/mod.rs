@@ -58,6 +58,19 @@ pub enum SceneError {
         /// What is wrong and what would be valid.
         problem: String,
     },
+    /// A command-line override the scene cannot take (`--l`, `--until`,
+    /// `--frame-every`): a bad command line, not a bad scene.
+    #[error("{option}: {problem} ({file}, key `{key}`)")]
+    Override {
+        /// The option and its value, e.g. `--l 20`.
+        option: String,
+        /// Scene path.
+        file: PathBuf,
+        /// The scene key the option set.
+        key: String,
+        /// What is wrong and what would be valid.
+        problem: String,
+    },
 }
 
 /// A scene ready to run: its source, the parsed description, the lattice problem and
@@ -186,13 +199,21 @@ fn geometry_error(text: &str) -> Option<String> {
     Some(e.to_string())
 }
 
+/// Read and parse a scene file (at most [`crate::output::limited::SCENE_BYTES`]).
+pub fn read(path: &Path) -> Result<Scene, SceneError> {
+    let limit = crate::output::limited::SCENE_BYTES;
+    let text = crate::output::limited::read_text_limited(path, limit).map_err(|source| {
+        SceneError::Io {
+            file: path.to_path_buf(),
+            source,
+        }
+    })?;
+    parse(&text, path)
+}
+
 /// Read, parse, override and validate a scene file.
 pub fn load(path: &Path, ov: &Overrides) -> Result<Resolved, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
-    resolve(parse(&text, path)?, path, ov)
+    resolve(read(path)?, path, ov)
 }
 
 /// The built-in default scene, resolved.
@@ -206,11 +227,14 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
     if let Some(l) = ov.l {
         match &mut scene.geometry {
             Geometry::Expansion(e) => e.l = l,
-            Geometry::Box(_) => return Err(invalid(
-                file,
-                "geometry.l",
-                "--l applies to the paper's expansion geometry only; a box scene sets nx and ny",
-            )),
+            Geometry::Box(_) => return Err(SceneError::Override {
+                option: format!("--l {l}"),
+                file: file.to_path_buf(),
+                key: "geometry.l".into(),
+                problem:
+                    "--l applies to the paper's expansion geometry only; a box scene sets nx and ny"
+                        .into(),
+            }),
         }
     }
     if let Some(t) = ov.until {
@@ -220,31 +244,51 @@ pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved
     if ov.steady {
         scene.run.stop_at_steady = true;
     }
-    let mut res = geometry::resolve(scene, file)?;
+    let mut res = geometry::resolve(scene, file).map_err(|e| blame_override(e, ov))?;
     if let Some(every) = ov.frame_every {
         add_frame_interval(&mut res, every, file)?;
     }
     Ok(res)
 }
 
+/// An error on a key that a command-line option set is the option's.
+fn blame_override(e: SceneError, ov: &Overrides) -> SceneError {
+    let SceneError::Invalid { file, key, problem } = e else {
+        return e;
+    };
+    let option = match (key.as_str(), ov.l, ov.until) {
+        ("geometry.l", Some(l), _) => format!("--l {l}"),
+        ("run.until" | "run.steps", _, Some(t)) => format!("--until {t}"),
+        _ => return SceneError::Invalid { file, key, problem },
+    };
+    SceneError::Override {
+        option,
+        file,
+        key,
+        problem,
+    }
+}
+
 /// Merge frames every `every` t* (0, every, 2 every, ..., and the last step) into the
 /// resolved frame schedule.
 fn add_frame_interval(res: &mut Resolved, every: f64, file: &Path) -> Result<(), SceneError> {
+    let refuse = |problem: String| SceneError::Override {
+        option: format!("--frame-every {every}"),
+        file: file.to_path_buf(),
+        key: "run.frames_at".into(),
+        problem,
+    };
     if !(every.is_finite() && every > 0.0) {
-        return Err(invalid(
-            file,
-            "--frame-every",
-            format!("{every}: must be a finite t* > 0"),
-        ));
+        return Err(refuse("give a finite t* > 0".into()));
     }
-    let n = (res.units.t_star(res.steps) / every + 1e-9).floor() as u64;
-    if n > 100_000 {
-        return Err(invalid(
-            file,
-            "--frame-every",
-            format!("{every}: gives {n} frames; at most 100000"),
-        ));
+    let n = (res.units.t_star(res.steps) / every + 1e-9).floor();
+    if n > 100_000.0 {
+        return Err(refuse(format!(
+            "gives {n:.0} frames to t* = {:.4}; at most 100000",
+            res.units.t_star(res.steps)
+        )));
     }
+    let n = n as u64;
     let grid = (0..=n).map(|k| (res.units.steps_at(k as f64 * every) as u64).min(res.steps));
     res.frame_steps.extend(grid);
     res.frame_steps.push(res.steps);

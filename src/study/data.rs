@@ -247,7 +247,8 @@ pub fn frame_tolerance(frames: &[(f64, PathBuf)]) -> f64 {
 }
 
 fn read_summary(path: &Path, notes: &mut Vec<String>) -> Option<SummaryInfo> {
-    let text = std::fs::read_to_string(path).ok()?;
+    let text =
+        crate::output::limited::read_text_limited(path, crate::output::limited::JSON_BYTES).ok()?;
     let v: serde_json::Value = match serde_json::from_str(&text) {
         Ok(v) => v,
         Err(e) => {

@@ -31,10 +31,16 @@ pub enum Status {
     Fresh,
     /// Finished with this ending (`end_time`, `steady_state`, `unstable`, ...).
     Finished(String),
-    /// Cut: a checkpoint and no finished summary; resume it.
+    /// Cut: a checkpoint of this scene and no finished summary; resume it.
     Cut,
-    /// Files of another scene (or a summary the study cannot vouch for): run afresh.
-    Stale,
+    /// Files of another run: of another scene, or with a summary the study cannot
+    /// vouch for. `kept` is what would be lost by running afresh: the ending of a
+    /// finished run, or "cut" for a resumable checkpoint; `None` for the leftovers of
+    /// a run killed before its first checkpoint.
+    Other {
+        /// The finished run's ending, or "cut".
+        kept: Option<String>,
+    },
 }
 
 /// The study's marker: which scene finished, how.
@@ -46,18 +52,32 @@ pub struct Marker {
     pub ending: String,
 }
 
+/// A run folder's `summary.json`, parsed (`None` when missing or unreadable).
+pub fn summary(dir: &Path) -> Option<serde_json::Value> {
+    let limit = crate::output::limited::JSON_BYTES;
+    let t = crate::output::limited::read_text_limited(&dir.join("summary.json"), limit).ok()?;
+    serde_json::from_str(&t).ok()
+}
+
 /// The status of `dir` for a run whose scene hashes to `hash`.
 pub fn status(dir: &Path, hash: &str) -> Status {
-    let summary = std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-    let cut = dir.join(CHECKPOINT_FILE).exists();
+    let summary = summary(dir);
+    // a checkpoint is this run's only when it is of the same scene
+    let cut = dir.join(CHECKPOINT_FILE).exists().then(|| {
+        if crate::run::Checkpoint::peek_scene_hash(dir).as_deref() == Some(hash) {
+            Status::Cut
+        } else {
+            Status::Other {
+                kept: Some("cut".into()),
+            }
+        }
+    });
     let Some(s) = summary else {
-        return if cut { Status::Cut } else { Status::Fresh };
+        return cut.unwrap_or(Status::Fresh);
     };
     let ending = s["ending"].as_str().unwrap_or("").to_string();
     if ending == "interrupted" || ending.is_empty() {
-        return if cut { Status::Cut } else { Status::Stale };
+        return cut.unwrap_or(Status::Other { kept: None });
     }
     // The summary's own hash, else the study's marker, else the hash of the scene the
     // summary says it ran (a run made by an emitted job line has no marker).
@@ -71,19 +91,67 @@ pub fn status(dir: &Path, hash: &str) -> Status {
     };
     match recorded {
         Some(h) if h == hash => Status::Finished(ending),
-        _ => Status::Stale,
+        _ => Status::Other { kept: Some(ending) },
+    }
+}
+
+/// What differs between the scene a run folder's `summary.json` records and `scene`:
+/// up to five dotted keys with both values (`geometry.l: 20 -> 24`).
+pub fn changes(dir: &Path, scene: &Scene) -> Vec<String> {
+    let Some(old) = summary(dir)
+        .map(|s| s["scene"].clone())
+        .filter(|v| !v.is_null())
+    else {
+        return vec!["the run records no scene".into()];
+    };
+    let new = serde_json::to_value(scene).unwrap_or_default();
+    let mut out = Vec::new();
+    diff("", &old, &new, &mut out);
+    if out.is_empty() {
+        out.push("the same keys, another scene hash (another capflow version?)".into());
+    }
+    out.truncate(5);
+    out
+}
+
+fn diff(key: &str, old: &serde_json::Value, new: &serde_json::Value, out: &mut Vec<String>) {
+    use serde_json::Value;
+    match (old, new) {
+        (Value::Object(a), Value::Object(b)) => {
+            let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let sub = if key.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{key}.{k}")
+                };
+                let none = Value::Null;
+                diff(
+                    &sub,
+                    a.get(k).unwrap_or(&none),
+                    b.get(k).unwrap_or(&none),
+                    out,
+                );
+            }
+        }
+        (a, b) if a != b => out.push(format!("{key}: {a} -> {b}")),
+        _ => {}
     }
 }
 
 fn read_marker(dir: &Path) -> Option<Marker> {
-    let t = std::fs::read_to_string(dir.join(MARKER_FILE)).ok()?;
+    let limit = crate::output::limited::JSON_BYTES;
+    let t = crate::output::limited::read_text_limited(&dir.join(MARKER_FILE), limit).ok()?;
     serde_json::from_str(&t).ok()
 }
 
 /// Write the marker after a run ended; reads the ending from its summary.
 pub fn write_marker(dir: &Path, hash: &str) -> Result<Option<String>, StudyError> {
     let path = dir.join("summary.json");
-    let Ok(text) = std::fs::read_to_string(&path) else {
+    let limit = crate::output::limited::JSON_BYTES;
+    let Ok(text) = crate::output::limited::read_text_limited(&path, limit) else {
         return Ok(None);
     };
     let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| StudyError::Manifest {

@@ -44,6 +44,28 @@ struct Running {
     started: Instant,
 }
 
+/// The runs of the plan whose folders hold a finished (or resumable) run of another
+/// scene, each with what would be lost and what changed: running the plan would
+/// replace them, so the study refuses unless told `--force`.
+pub fn conflicts(plan: &Plan) -> Vec<String> {
+    plan.jobs
+        .iter()
+        .filter_map(|j| match done::status(&j.dir, &j.scene_hash) {
+            Status::Other { kept: Some(kept) } => Some(format!(
+                "{} holds a {} run of another scene ({})",
+                j.run.dir.display(),
+                if kept == "cut" {
+                    "cut".to_string()
+                } else {
+                    format!("finished ({kept})")
+                },
+                done::changes(&j.dir, &j.resolved.scene).join("; ")
+            )),
+            _ => None,
+        })
+        .collect()
+}
+
 /// Run every job of the plan; `say` gets one line per event.
 pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, StudyError> {
     let n = plan.jobs.len();
@@ -64,9 +86,10 @@ pub fn execute(plan: &Plan, say: &mut dyn FnMut(&str)) -> Result<Vec<Outcome>, S
                 });
             }
             Status::Cut => queue.push((i, Mode::Resume)),
-            // Files of another scene, or of a run killed before its first checkpoint:
-            // cleared by `capflow run --force`.
-            Status::Stale => {
+            // Files of another scene (refused before the study starts unless
+            // --force: see `conflicts`), or of a run killed before its first
+            // checkpoint: cleared by `capflow run --force`.
+            Status::Other { .. } => {
                 done::clear_stale(&j.dir)?;
                 queue.push((i, Mode::Force));
             }
@@ -307,7 +330,11 @@ fn spawn(plan: &Plan, j: &Job, mode: Mode) -> Result<Child, StudyError> {
 
 fn finish(j: &Job, code: Option<i32>) -> Result<Result_, StudyError> {
     let log_tail = || {
-        let t = std::fs::read_to_string(j.dir.join("run.log")).unwrap_or_default();
+        let t = crate::output::limited::read_text_limited(
+            &j.dir.join("run.log"),
+            crate::output::limited::DATA_BYTES,
+        )
+        .unwrap_or_default();
         t.lines()
             .rev()
             .find(|l| l.starts_with("error"))

@@ -66,6 +66,7 @@ pub struct Job {
 }
 
 /// The plan: the manifest and the jobs in the order they run (baselines first).
+/// Making it writes nothing; [`Plan::write_scenes`] writes the baseline scenes it made.
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// What `study.json` holds.
@@ -74,6 +75,27 @@ pub struct Plan {
     pub jobs: Vec<Job>,
     /// The request.
     pub config: StudyConfig,
+    /// Baseline scenes the study made (path under `OUT/scenes/`, TOML text), for the
+    /// groups that have no scene without capsules.
+    pub scenes: Vec<(PathBuf, String)>,
+}
+
+impl Plan {
+    /// Write the baseline scenes the jobs run ([`Plan::scenes`]).
+    pub fn write_scenes(&self) -> Result<(), StudyError> {
+        for (path, text) in &self.scenes {
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+            }
+            crate::output::write_bytes_atomic(path, text.as_bytes()).map_err(|e| {
+                StudyError::Io {
+                    path: path.clone(),
+                    source: std::io::Error::other(e.to_string()),
+                }
+            })?;
+        }
+        Ok(())
+    }
 }
 
 /// Hash of the fluid problem a scene resolves to: everything the baseline's fluid
@@ -122,15 +144,20 @@ pub fn matches(pattern: &str, name: &str) -> bool {
 struct Case {
     path: PathBuf,
     stem: String,
+    /// The scene as read, before the overrides.
+    parsed: scene::Scene,
     res: Resolved,
     key: String,
     l_over_d: f64,
 }
 
 fn overrides(cfg: &StudyConfig, until: Option<f64>, steady: bool) -> Overrides {
-    let mut ov = Overrides::default();
-    (ov.l, ov.until, ov.steady) = (cfg.l, until, steady);
-    ov
+    Overrides {
+        l: cfg.l,
+        until,
+        frame_every: cfg.frame_every,
+        steady,
+    }
 }
 
 /// The straight channel (d = l) has no step: its flow and its capsules settle to a
@@ -157,7 +184,8 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
     }
     let mut cases = Vec::new();
     for path in files {
-        let res = scene::load(&path, &overrides(cfg, cfg.until, false))?;
+        let parsed = scene::read(&path)?;
+        let res = scene::resolve(parsed.clone(), &path, &overrides(cfg, cfg.until, false))?;
         let Geometry::Expansion(e) = &res.scene.geometry else {
             return Err(StudyError::Plan(format!(
                 "{}: the study runs the paper's expansion scenes; this is a box scene",
@@ -173,6 +201,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
             key: fluid_key(&res.domain, res.units.u_ref, res.units.l_ref),
             path,
             stem,
+            parsed,
             res,
             l_over_d,
         });
@@ -193,6 +222,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
     let mut baselines = Vec::new();
     let mut capsule_runs = Vec::new();
     let mut names: Vec<String> = Vec::new();
+    let mut scenes = Vec::new();
     for (key, members) in &order {
         let first = &cases[members[0]];
         let mut name = format!("baseline_ld{:.1}", first.l_over_d);
@@ -225,15 +255,20 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
             .iter()
             .map(|&i| &cases[i])
             .find(|c| c.res.capsules.is_none());
-        let scene_path = match none_scene {
-            Some(c) => c.path.clone(),
-            None => write_baseline_scene(&out, &name, &first.res)?,
+        let (scene_path, parsed) = match none_scene {
+            Some(c) => (c.path.clone(), c.parsed.clone()),
+            None => {
+                let (path, text) = baseline_scene(&out, &name, &first.res)?;
+                let parsed = scene::parse(&text, &path)?;
+                scenes.push((path.clone(), text));
+                (path, parsed)
+            }
         };
         baselines.push(job(
             cfg,
             &out,
             &name,
-            &scene_path,
+            (&scene_path, &parsed),
             Role::Baseline,
             None,
             first.l_over_d,
@@ -254,7 +289,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
                 cfg,
                 &out,
                 &c.stem,
-                &c.path,
+                (&c.path, &c.parsed),
                 Role::Capsules,
                 Some(name.clone()),
                 c.l_over_d,
@@ -278,11 +313,38 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
         backend: format!("{:?}", cfg.backend).to_lowercase(),
         runs: jobs.iter().map(|j| j.run.clone()).collect(),
     };
+    check_memory(&jobs, cfg.jobs)?;
     Ok(Plan {
         manifest,
         jobs,
         config: cfg.clone(),
+        scenes,
     })
+}
+
+/// Refuse a plan whose `slots` largest runs, running at once, need more memory than
+/// this process may use.
+fn check_memory(jobs: &[Job], slots: usize) -> Result<(), StudyError> {
+    let mut est: Vec<(u64, &Job)> = jobs
+        .iter()
+        .map(|j| {
+            let e = crate::scene::memory::Estimate::of(&j.resolved, crate::backend::Precision::F32);
+            (e.total(), j)
+        })
+        .collect();
+    est.sort_by(|a, b| b.0.cmp(&a.0));
+    let at_once = slots.clamp(1, est.len().max(1));
+    let need: u64 = est.iter().take(at_once).map(|e| e.0).sum();
+    let have = crate::scene::memory::machine_memory();
+    if need > have {
+        let largest = est.first().map_or("", |e| e.1.run.name.as_str());
+        return Err(StudyError::Plan(format!(
+            "{at_once} runs at a time need about {} MB of memory (the largest: {largest}) and this process may use {} MB; give fewer --jobs or a smaller --l",
+            need >> 20,
+            have >> 20
+        )));
+    }
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -290,7 +352,7 @@ fn job(
     cfg: &StudyConfig,
     out: &Path,
     name: &str,
-    scene_path: &Path,
+    (scene_path, parsed): (&Path, &scene::Scene),
     role: Role,
     baseline: Option<String>,
     l_over_d: f64,
@@ -298,9 +360,15 @@ fn job(
     until: f64,
 ) -> Result<Job, StudyError> {
     // Resolve as the command will run it, to plan steps and hash the scene.
-    let probe = scene::load(scene_path, &overrides(cfg, Some(until), false))?;
-    let steady = needs_steady(&probe);
-    let res = scene::load(scene_path, &overrides(cfg, Some(until), steady))?;
+    let resolve = |steady| {
+        scene::resolve(
+            parsed.clone(),
+            scene_path,
+            &overrides(cfg, Some(until), steady),
+        )
+    };
+    let steady = needs_steady(&resolve(false)?);
+    let res = resolve(steady)?;
     let (r_over_d, capsules) = match (&res.scene.capsules, &res.capsules) {
         (Some(spec), Some(setup)) => (spec.list.first().map(|c| c.r_over_d), setup.capsules.len()),
         _ => (None, 0),
@@ -357,21 +425,19 @@ fn outlet_time(res: &Resolved, l_over_d: f64) -> Option<f64> {
 }
 
 /// A baseline for a group without a no-capsule scene: the first scene without its
-/// capsules, written to `OUT/scenes/NAME.toml`.
-fn write_baseline_scene(out: &Path, name: &str, res: &Resolved) -> Result<PathBuf, StudyError> {
+/// capsules, for `OUT/scenes/NAME.toml` (path and text; [`Plan::write_scenes`]
+/// writes it).
+fn baseline_scene(out: &Path, name: &str, res: &Resolved) -> Result<(PathBuf, String), StudyError> {
     let mut s = res.scene.clone();
     s.capsules = None;
     s.name = Some(format!("{name} (no capsules)"));
-    let dir = out.join("scenes");
-    std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
-    let path = dir.join(format!("{name}.toml"));
+    let path = out.join("scenes").join(format!("{name}.toml"));
     let text = format!(
         "# Baseline written by `capflow study` from {} without its capsules.\n{}",
         res.source.display(),
         toml::to_string(&s).map_err(|e| StudyError::Plan(e.to_string()))?
     );
-    std::fs::write(&path, text).map_err(io_err(&path))?;
-    Ok(path)
+    Ok((path, text))
 }
 
 /// `p` made absolute against the current folder (it need not exist yet).

@@ -165,6 +165,7 @@ pub fn cli_run(text: &str, l: usize, until: f64, name: &str) -> (i32, String) {
     )
     .unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_capflow"))
+        .current_dir(&dir)
         .args([
             "run",
             scene.to_str().unwrap(),
