@@ -267,8 +267,16 @@ fn a_second_sigint_exits_at_once() {
     let mut child = spawn(&["run", &s, "--backend", "cpu", "--quiet", "--out", o]);
     wait_for(&out.join("checkpoint.capflow"), &mut child);
     signal(&child, libc::SIGINT);
-    std::thread::sleep(Duration::from_millis(20));
-    signal(&child, libc::SIGINT);
+    // Two SIGINTs sent while the child is not scheduled merge into one pending
+    // signal (a loaded machine): send again every 20 ms until it has exited, so a
+    // second one arrives after the first was handled.
+    for _ in 0..200 {
+        std::thread::sleep(Duration::from_millis(20));
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        signal(&child, libc::SIGINT);
+    }
     let r = child.wait_with_output().unwrap();
     let e = stderr(&r);
     assert_eq!(r.status.code(), Some(130), "{e}");
