@@ -58,6 +58,7 @@ fn capsule_scene_compares_capsule_observables_and_reports_orders() {
     let s = sweep(&Sweep {
         scene: Some(file.clone()),
         ls: vec![40, 50, 60],
+        ds: Vec::new(),
         precisions: vec![Precision::F64],
         taus: vec![],
         collisions: vec![],

@@ -13,6 +13,7 @@ fn run(kind: BackendKind, file: &std::path::Path) -> Study {
     sweep(&Sweep {
         scene: Some(file.to_path_buf()),
         ls: vec![30, 40],
+        ds: Vec::new(),
         precisions: vec![Precision::F32],
         taus: vec![],
         collisions: vec![],

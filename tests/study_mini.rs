@@ -330,3 +330,56 @@ fn walk(dir: &Path) -> Vec<(PathBuf, Vec<u8>, std::time::SystemTime)> {
     out.sort();
     out
 }
+
+/// `--d` gives every l/d the height whose channel is d nodes wide, and `--set` changes
+/// every scene (the runs' summaries record both); the plan prints d, the capsule's
+/// diameter in nodes and the predicted injection.
+#[test]
+fn d_and_set_apply_to_every_run() {
+    let dir = tmp("dcases");
+    cases(&dir);
+    let out = tmp("dout");
+    let (d, o) = (dir.to_str().unwrap(), out.to_str().unwrap());
+    let only = ["--only", "*_one"];
+    let r = run(&[
+        &[
+            "study",
+            d,
+            "--out",
+            o,
+            "--no-probe",
+            "--frame-every",
+            "0",
+            "--d",
+            "8",
+        ][..],
+        &["--set", "capsules.ca=1e-2", "--until", "0.1", "--jobs", "2"],
+        &only,
+    ]
+    .concat());
+    let t = text(&r);
+    assert!(r.status.success(), "{t}");
+    assert!(t.contains("inj t*") && t.contains("caps"), "{t}");
+    for (run, l) in [
+        ("ld2.5_rd0.50_one", 20),
+        ("ld5.0_rd0.50_one", 40),
+        ("baseline_ld5.0", 40),
+    ] {
+        let s: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("runs").join(run).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s["scene"]["geometry"]["l"], l, "{run}: {s}");
+        if run.ends_with("_one") {
+            assert_eq!(s["scene"]["capsules"]["ca"], 1e-2, "{run}");
+        }
+    }
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    assert_eq!(m["d"], 8);
+    assert_eq!(m["sets"][0], "capsules.ca=0.01");
+    assert!(
+        m["runs"].as_array().unwrap().iter().all(|r| r["d"] == 8),
+        "{m}"
+    );
+}

@@ -11,6 +11,8 @@ fn config(cases: &Path, out: &Path) -> StudyConfig {
         cases: cases.to_path_buf(),
         out: out.to_path_buf(),
         l: Some(100),
+        d: None,
+        sets: Vec::new(),
         until: None,
         backend: BackendKind::Cpu,
         jobs: 2,

@@ -29,6 +29,8 @@ fn planned(name: &str, role: Role, rd: Option<f64>, n: usize) -> PlannedRun {
         l_over_d: 5.0,
         r_over_d: rd,
         capsules: n,
+        d: 6,
+        capsule_nodes: rd.map(|r| r * 6.0),
         fluid_key: "ld5".into(),
         steps: 0,
         node_updates: 0.0,
@@ -92,6 +94,8 @@ fn study_dir() -> &'static Path {
         let m = Manifest {
             cases: "cases/paper".into(),
             l: Some(30),
+            d: None,
+            sets: Vec::new(),
             until: UNTIL,
             frame_every: Some(EVERY),
             backend: "cpu".into(),

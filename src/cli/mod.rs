@@ -53,6 +53,11 @@ enum Command {
         /// dimensionless group (e.g. run a paper scene at l = 100 on a laptop).
         #[arg(long, value_parser = args::height)]
         l: Option<usize>,
+        /// Channel width d in nodes (1 to 10^6) for the paper's expansion, instead of
+        /// --l: the domain height is the one whose channel is d nodes wide, so capsules
+        /// of one r/d are resolved alike at every l/d.
+        #[arg(long, value_parser = args::height, conflicts_with = "l")]
+        d: Option<usize>,
         /// A frame every T > 0 in t* (the scene's frames_at times stay in; at most
         /// 100000 frames).
         #[arg(long, value_name = "T", value_parser = args::positive_time)]
@@ -106,6 +111,9 @@ enum Command {
         /// Domain height override, as for `run`.
         #[arg(long, value_parser = args::height)]
         l: Option<usize>,
+        /// Channel width override, as for `run`.
+        #[arg(long, value_parser = args::height, conflicts_with = "l")]
+        d: Option<usize>,
         /// End time override, as for `run`.
         #[arg(long, value_parser = args::time)]
         until: Option<f64>,
@@ -133,6 +141,10 @@ enum Command {
         /// 40,60,80,120` (the finest is the reference).
         #[arg(long, value_delimiter = ',', default_values_t = [40usize, 60, 80, 120], value_parser = args::height)]
         l: Vec<usize>,
+        /// Channel widths d in nodes to run instead of --l, e.g. `--d 8,12,16,24`
+        /// (the finest is the reference).
+        #[arg(long, value_delimiter = ',', value_parser = args::height, conflicts_with = "l")]
+        d: Vec<usize>,
         /// Precisions to run at each height.
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Precision::F32, Precision::F64])]
         precision: Vec<Precision>,
@@ -274,6 +286,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
         Command::Check {
             scene,
             l,
+            d,
             until,
             backend,
         } => {
@@ -281,6 +294,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
                 Some(&scene),
                 &Overrides {
                     l,
+                    d,
                     until,
                     ..Overrides::default()
                 },
@@ -328,6 +342,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
         Command::Converge {
             scene,
             l,
+            d,
             precision,
             tau,
             collision,
@@ -340,6 +355,8 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             plots,
         } => {
             args::distinct("--l", &l)?;
+            args::distinct("--d", &d)?;
+            let heights = if d.is_empty() { l.len() } else { d.len() };
             args::distinct(
                 "--precision",
                 &precision
@@ -366,7 +383,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
                 "--kernel",
                 &kernel.iter().map(|k| format!("{k:?}")).collect::<Vec<_>>(),
             )?;
-            let runs = l.len()
+            let runs = heights
                 * precision.len()
                 * tau.len().max(1)
                 * collision.len().max(1)
@@ -388,6 +405,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             let s = crate::converge::sweep(&crate::converge::Sweep {
                 scene,
                 ls: l,
+                ds: d,
                 precisions: precision,
                 taus: tau,
                 collisions: collision,
@@ -416,6 +434,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             precision,
             until,
             l,
+            d,
             frame_every,
             threads,
             quiet,
@@ -425,6 +444,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
         } => {
             let ov = Overrides {
                 l,
+                d,
                 until,
                 frame_every,
                 steady,

@@ -18,6 +18,16 @@ pub struct StudyArgs {
     /// Domain height l of every run, 1 to 10^6 (keeps every dimensionless group).
     #[arg(long, value_parser = args::height)]
     l: Option<usize>,
+    /// Channel width d in nodes of every run, instead of --l: every l/d gets the height
+    /// whose channel is d nodes wide, so a capsule of one r/d is resolved alike in
+    /// every case.
+    #[arg(long, value_parser = args::height, conflicts_with = "l")]
+    d: Option<usize>,
+    /// Set a scene key in every scene, e.g. `--set capsules.traction=outside` (the
+    /// paper's one-sided load) or `--set geometry.length_over_l=3` (the paper's
+    /// literal 3 l domain); repeatable. VALUE is TOML (a bare word is a string).
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = crate::scene::assign::parse_assignment)]
+    set: Vec<crate::scene::assign::Assignment>,
     /// End time t* >= 0 of every run (default: each scene's own).
     #[arg(long, value_parser = args::time)]
     until: Option<f64>,
@@ -101,6 +111,8 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
         cases: a.cases.clone(),
         out: a.out.clone(),
         l: a.l,
+        d: a.d,
+        sets: a.set.clone(),
         until: a.until,
         backend: a.backend,
         jobs: a.jobs,

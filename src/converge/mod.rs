@@ -29,6 +29,8 @@ pub struct Sweep {
     pub scene: Option<PathBuf>,
     /// Domain heights l.
     pub ls: Vec<usize>,
+    /// Channel widths d, run instead of `ls` when not empty.
+    pub ds: Vec<usize>,
     /// Precisions.
     pub precisions: Vec<Precision>,
     /// Relaxation times (Re, and so u_max = Re nu / d, kept).
@@ -177,6 +179,7 @@ pub fn run(
     sweep(&Sweep {
         scene: scene.map(Path::to_path_buf),
         ls: ls.to_vec(),
+        ds: Vec::new(),
         precisions: precisions.to_vec(),
         taus: Vec::new(),
         collisions: Vec::new(),
@@ -191,7 +194,7 @@ pub fn run(
 
 /// Run every combination of the sweep's knobs and compare.
 pub fn sweep(sw: &Sweep) -> Result<Study, StudyError> {
-    if sw.ls.is_empty() || sw.precisions.is_empty() {
+    if (sw.ls.is_empty() && sw.ds.is_empty()) || sw.precisions.is_empty() {
         return Err(StudyError::Invalid(
             "give at least one --l and one --precision".into(),
         ));
@@ -209,10 +212,16 @@ pub fn sweep(sw: &Sweep) -> Result<Study, StudyError> {
     let settings = settings(sw, &base);
     // Every run resolved and checked before the first one starts.
     let mut plan = Vec::new();
-    for &l in &sw.ls {
+    let resolutions: Vec<Resolution> = if sw.ds.is_empty() {
+        sw.ls.iter().map(|&l| Resolution::L(l)).collect()
+    } else {
+        sw.ds.iter().map(|&d| Resolution::D(d)).collect()
+    };
+    for &at in &resolutions {
         for s in &settings {
             backend::check_request(sw.kind, s.precision)?;
-            plan.push((l, *s, resolve_one(sw, &base, l, s)?));
+            let res = resolve_one(sw, &base, at, s)?;
+            plan.push((res.domain.ny, *s, res));
         }
     }
     check_memory(&plan)?;
@@ -352,11 +361,18 @@ fn check_memory(plan: &[(usize, Setting, Resolved)]) -> Result<(), StudyError> {
     Ok(())
 }
 
+/// A resolution of the sweep: a domain height or a channel width, in nodes.
+#[derive(Debug, Clone, Copy)]
+enum Resolution {
+    L(usize),
+    D(usize),
+}
+
 /// The scene of one combination, resolved.
 fn resolve_one(
     sw: &Sweep,
     base: &scene::Scene,
-    l: usize,
+    at: Resolution,
     s: &Setting,
 ) -> Result<Resolved, StudyError> {
     let mut sc = base.clone();
@@ -370,8 +386,13 @@ fn resolve_one(
         .scene
         .clone()
         .unwrap_or_else(|| PathBuf::from("<built-in default scene>"));
+    let (l, d) = match at {
+        Resolution::L(l) => (Some(l), None),
+        Resolution::D(d) => (None, Some(d)),
+    };
     let ov = Overrides {
-        l: Some(l),
+        l,
+        d,
         until: Some(sw.until),
         ..Overrides::default()
     };

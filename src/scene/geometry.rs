@@ -22,6 +22,33 @@ pub struct ExpansionLayout {
     pub axis_y: f64,
 }
 
+/// The channel width d in nodes of a domain l nodes high at `l_over_d`: l / (l/d)
+/// rounded to the nearest width with the parity of l, so that the channel is
+/// symmetric about the axis.
+pub fn channel_nodes(l: usize, l_over_d: f64) -> usize {
+    let d_exact = l as f64 / l_over_d;
+    let mut d = d_exact.round() as usize;
+    if d % 2 != l % 2 {
+        d = if (d as f64) < d_exact {
+            d + 1
+        } else {
+            d.saturating_sub(1)
+        };
+    }
+    d.min(l)
+}
+
+/// The domain height l whose channel is `d` nodes wide at `l_over_d` ([`channel_nodes`]),
+/// the one nearest d (l/d) when several are (`None` when none is).
+pub fn height_for(d: usize, l_over_d: f64) -> Option<usize> {
+    let near = (d as f64 * l_over_d).round() as i64;
+    (0..=4i64)
+        .flat_map(|k| [near - k, near + k])
+        .filter(|&l| l >= d as i64)
+        .map(|l| l as usize)
+        .find(|&l| channel_nodes(l, l_over_d) == d)
+}
+
 fn finite_positive(file: &Path, key: &str, v: f64) -> Result<(), SceneError> {
     if !(v.is_finite() && v > 0.0) {
         return Err(invalid(
@@ -181,17 +208,7 @@ fn expansion(
         return Err(invalid(file, "flow", "body_force, u_ref and l_ref are for box scenes; the expansion's scales are u_max and d"));
     }
     let l = e.l;
-    // Round d to the nearest width with the parity of l, so the channel is symmetric.
-    let d_exact = l as f64 / e.l_over_d;
-    let mut d = d_exact.round() as usize;
-    if d % 2 != l % 2 {
-        d = if (d as f64) < d_exact {
-            d + 1
-        } else {
-            d.saturating_sub(1)
-        };
-    }
-    let d = d.min(l);
+    let d = channel_nodes(l, e.l_over_d);
     if d < MIN_CHANNEL_NODES {
         return Err(invalid(
             file,
@@ -610,4 +627,31 @@ fn schedule(
     frames.sort_unstable();
     frames.dedup();
     Ok((steps, frames))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_height_is_found_for_every_channel_width_it_can_give() {
+        for l_over_d in [1.0, 2.5, 5.0, 3.0, 1.7] {
+            for d in 4..60 {
+                match height_for(d, l_over_d) {
+                    Some(l) => {
+                        assert_eq!(channel_nodes(l, l_over_d), d, "l/d {l_over_d}, d {d}");
+                        assert!((l as f64 - d as f64 * l_over_d).abs() <= 4.0);
+                    }
+                    None => {
+                        let near = (d as f64 * l_over_d) as usize;
+                        assert!((near.saturating_sub(8)..near + 8)
+                            .all(|l| channel_nodes(l, l_over_d) != d));
+                    }
+                }
+            }
+        }
+        assert_eq!(height_for(20, 5.0), Some(100));
+        assert_eq!(height_for(12, 2.5), Some(30));
+        assert_eq!(height_for(20, 1.0), Some(20));
+    }
 }

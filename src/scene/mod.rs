@@ -6,8 +6,10 @@
 //! boundary condition per edge and rectangle/circle obstacles. Unknown keys are
 //! refused by name; every semantic error names the file, the key and the problem.
 
+pub mod assign;
 mod capsules;
 mod geometry;
+pub use geometry::{channel_nodes, height_for};
 pub mod memory;
 pub mod passes;
 mod schema;
@@ -116,6 +118,10 @@ pub const DEFAULT_SCENE: &str = include_str!("../../cases/default.toml");
 pub struct Overrides {
     /// Domain height l in nodes (expansion only): keeps every dimensionless group.
     pub l: Option<usize>,
+    /// Channel width d in nodes (expansion only; instead of `l`): the height is the one
+    /// whose channel is d nodes wide ([`height_for`]), so that capsules of a
+    /// given r/d are resolved alike at every l/d.
+    pub d: Option<usize>,
     /// End time t*.
     pub until: Option<f64>,
     /// A frame every this many t* (`--frame-every`), added to the scene's own frame
@@ -201,6 +207,11 @@ fn geometry_error(text: &str) -> Option<String> {
 
 /// Read and parse a scene file (at most [`crate::output::limited::SCENE_BYTES`]).
 pub fn read(path: &Path) -> Result<Scene, SceneError> {
+    read_with(path, &[])
+}
+
+/// [`read`] with `--set` assignments applied ([`assign::apply`]).
+pub fn read_with(path: &Path, sets: &[assign::Assignment]) -> Result<Scene, SceneError> {
     let limit = crate::output::limited::SCENE_BYTES;
     let text = crate::output::limited::read_text_limited(path, limit).map_err(|source| {
         SceneError::Io {
@@ -208,7 +219,7 @@ pub fn read(path: &Path) -> Result<Scene, SceneError> {
             source,
         }
     })?;
-    parse(&text, path)
+    assign::apply(&text, path, sets)
 }
 
 /// Read, parse, override and validate a scene file.
@@ -224,6 +235,29 @@ pub fn default_scene(ov: &Overrides) -> Result<Resolved, SceneError> {
 
 /// Apply overrides, validate and build the domain.
 pub fn resolve(mut scene: Scene, file: &Path, ov: &Overrides) -> Result<Resolved, SceneError> {
+    if let Some(d) = ov.d {
+        let refuse = |problem: String| SceneError::Override {
+            option: format!("--d {d}"),
+            file: file.to_path_buf(),
+            key: "geometry.l".into(),
+            problem,
+        };
+        let Geometry::Expansion(e) = &mut scene.geometry else {
+            return Err(refuse(
+                "--d applies to the paper's expansion geometry only; a box scene sets nx and ny"
+                    .into(),
+            ));
+        };
+        if ov.l.is_some() {
+            return Err(refuse("give --l or --d, not both".into()));
+        }
+        e.l = geometry::height_for(d, e.l_over_d).ok_or_else(|| {
+            refuse(format!(
+                "no domain height gives a channel {d} nodes wide at l/d = {}",
+                e.l_over_d
+            ))
+        })?;
+    }
     if let Some(l) = ov.l {
         match &mut scene.geometry {
             Geometry::Expansion(e) => e.l = l,
@@ -258,6 +292,7 @@ fn blame_override(e: SceneError, ov: &Overrides) -> SceneError {
     };
     let option = match (key.as_str(), ov.l, ov.until) {
         ("geometry.l", Some(l), _) => format!("--l {l}"),
+        ("geometry.l", None, _) if ov.d.is_some() => format!("--d {}", ov.d.unwrap_or(0)),
         ("run.until" | "run.steps", _, Some(t)) => format!("--until {t}"),
         _ => return SceneError::Invalid { file, key, problem },
     };

@@ -25,6 +25,9 @@ pub fn run_argv(plan: &Plan, job: &Job) -> Vec<String> {
     if let Some(l) = cfg.l {
         a.extend(["--l".into(), l.to_string()]);
     }
+    if let Some(d) = cfg.d {
+        a.extend(["--d".into(), d.to_string()]);
+    }
     if cfg.backend != BackendKind::Auto {
         a.extend([
             "--backend".into(),
@@ -117,8 +120,8 @@ pub fn plan_table(plan: &Plan) -> String {
     );
     let _ = writeln!(
         s,
-        "{:<20} {:<15} {:>5} {:>10} {:>10} {:>7} {:>9}  note",
-        "run", "baseline", "l", "steps", "updates", "ends t*", "estimate"
+        "{:<20} {:<15} {:>5} {:>4} {:>5} {:>10} {:>10} {:>7} {:>7} {:>9}  note",
+        "run", "baseline", "l", "d", "caps", "steps", "updates", "inj t*", "ends t*", "estimate"
     );
     let mut total = 0.0;
     for j in &plan.jobs {
@@ -132,12 +135,15 @@ pub fn plan_table(plan: &Plan) -> String {
         };
         let _ = writeln!(
             s,
-            "{:<20} {:<15} {:>5} {:>10} {:>10.3e} {:>7.2} {:>9}  {}",
+            "{:<20} {:<15} {:>5} {:>4} {:>5} {:>10} {:>10.3e} {:>7} {:>7.2} {:>9}  {}",
             r.name,
             r.baseline.as_deref().unwrap_or("-"),
             l,
+            r.d,
+            r.capsule_nodes.map_or("-".into(), |n| format!("{n:.1}")),
             expected_steps(j),
             expected_steps(j) as f64 * j.resolved.domain.fluid_nodes() as f64,
+            j.last_injection.map_or("-".into(), |t| format!("{t:.2}")),
             j.expected_t,
             est,
             match (r.steady, j.expected_t < j.until) {
@@ -160,6 +166,21 @@ pub fn plan_table(plan: &Plan) -> String {
         hms(wall_estimate(plan)),
         cfg.jobs
     );
+    let short: Vec<String> = plan
+        .jobs
+        .iter()
+        .filter_map(|j| j.phase_shortfall())
+        .collect();
+    if short.is_empty() {
+        let _ = writeln!(
+            s,
+            "phases: every capsule run has its channel phase, its ejection and at least {} t* of reservoir (l/d = 1: of channel)",
+            super::plan::MIN_PHASE
+        );
+    }
+    for w in short {
+        let _ = writeln!(s, "phase short: {w}");
+    }
     s
 }
 

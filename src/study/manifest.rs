@@ -40,6 +40,12 @@ pub struct PlannedRun {
     pub r_over_d: Option<f64>,
     /// Number of capsules (0 for a baseline).
     pub capsules: usize,
+    /// Channel width d in nodes, as resolved.
+    #[serde(default)]
+    pub d: usize,
+    /// Capsule diameter in nodes (None for a baseline).
+    #[serde(default)]
+    pub capsule_nodes: Option<f64>,
     /// Hash of the resolved fluid problem (capsules left out): equal for runs that
     /// share a baseline.
     pub fluid_key: String,
@@ -63,6 +69,12 @@ pub struct Manifest {
     pub cases: PathBuf,
     /// Domain height l the scenes were run at (None: each scene's own).
     pub l: Option<usize>,
+    /// Channel width d the scenes were run at, instead of `l` (None: each scene's own).
+    #[serde(default)]
+    pub d: Option<usize>,
+    /// Scene keys set in every scene (`--set KEY=VALUE`).
+    #[serde(default)]
+    pub sets: Vec<String>,
     /// End time t*.
     pub until: f64,
     /// Frame interval in t* (the paper's snapshot times are always included).

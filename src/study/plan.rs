@@ -20,6 +20,10 @@ pub struct StudyConfig {
     pub out: PathBuf,
     /// Domain height override for every scene.
     pub l: Option<usize>,
+    /// Channel width override for every scene (instead of `l`).
+    pub d: Option<usize>,
+    /// Scene keys set in every scene (`--set KEY=VALUE`).
+    pub sets: Vec<crate::scene::assign::Assignment>,
     /// End time override for every scene.
     pub until: Option<f64>,
     /// Backend of every run.
@@ -63,7 +67,50 @@ pub struct Job {
     pub expected_t: f64,
     /// The resolved scene (for the speed probe).
     pub resolved: Resolved,
+    /// Predicted t* at which the last capsule's centre passes the channel end (its
+    /// injection; None without capsules or a step).
+    pub last_injection: Option<f64>,
 }
+
+impl Job {
+    /// What the predicted run leaves a finding to read, when too little: under 3 t*
+    /// of reservoir phase after the last capsule's injection, or under 3 t* of
+    /// straight channel. `None` when every phase is there (or it is a baseline).
+    pub fn phase_shortfall(&self) -> Option<String> {
+        let caps = self.resolved.capsules.as_ref()?;
+        let straight = self.run.l_over_d <= 1.0 + 1e-9;
+        if straight {
+            return (self.expected_t < MIN_PHASE).then(|| {
+                format!(
+                    "{}: {:.2} t* in the channel (under {MIN_PHASE}): `ld1_constant` reads the speed and stretch after the adjustment",
+                    self.run.name, self.expected_t
+                )
+            });
+        }
+        let inj = match self.last_injection {
+            Some(t) if t < self.expected_t => t,
+            _ => {
+                return Some(format!(
+                    "{}: the last capsule is not injected before the predicted end (t* = {:.2}): every reservoir finding loses it",
+                    self.run.name, self.expected_t
+                ))
+            }
+        };
+        let reservoir = self.expected_t - inj;
+        (reservoir < MIN_PHASE).then(|| {
+            format!(
+                "{}: {reservoir:.2} t* of reservoir phase after the last of {} capsule(s) is injected (under {MIN_PHASE}): `ucm_traces`, `secondary_peak`, `stretch`{} read it",
+                self.run.name,
+                caps.capsules.len(),
+                if caps.capsules.len() > 1 { ", `three_capsules`" } else { ", `one_capsule_vortices`" }
+            )
+        })
+    }
+}
+
+/// The least phase (t*) a finding is read over: the channel before the ejection, the
+/// reservoir after it.
+pub const MIN_PHASE: f64 = 3.0;
 
 /// The plan: the manifest and the jobs in the order they run (baselines first).
 /// Making it writes nothing; [`Plan::write_scenes`] writes the baseline scenes it made.
@@ -154,6 +201,7 @@ struct Case {
 fn overrides(cfg: &StudyConfig, until: Option<f64>, steady: bool) -> Overrides {
     Overrides {
         l: cfg.l,
+        d: cfg.d,
         until,
         frame_every: cfg.frame_every,
         steady,
@@ -184,7 +232,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
     }
     let mut cases = Vec::new();
     for path in files {
-        let parsed = scene::read(&path)?;
+        let parsed = scene::read_with(&path, &cfg.sets)?;
         let res = scene::resolve(parsed.clone(), &path, &overrides(cfg, cfg.until, false))?;
         let Geometry::Expansion(e) = &res.scene.geometry else {
             return Err(StudyError::Plan(format!(
@@ -256,8 +304,8 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
             .map(|&i| &cases[i])
             .find(|c| c.res.capsules.is_none());
         let (scene_path, parsed) = match none_scene {
-            Some(c) => (c.path.clone(), c.parsed.clone()),
-            None => {
+            Some(c) if cfg.sets.is_empty() => (c.path.clone(), c.parsed.clone()),
+            _ => {
                 let (path, text) = baseline_scene(&out, &name, &first.res)?;
                 let parsed = scene::parse(&text, &path)?;
                 scenes.push((path.clone(), text));
@@ -276,6 +324,20 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
             until,
         )?);
         for c in selected {
+            // a scene changed by --set runs from its own copy under OUT/scenes/
+            let scene_path = if cfg.sets.is_empty() {
+                c.path.clone()
+            } else {
+                let path = out.join("scenes").join(format!("{}.toml", c.stem));
+                let text = format!(
+                    "# Written by `capflow study` from {} with --set {}.\n{}",
+                    c.path.display(),
+                    sets_text(&cfg.sets),
+                    toml::to_string(&c.parsed).map_err(|e| StudyError::Plan(e.to_string()))?
+                );
+                scenes.push((path.clone(), text));
+                path
+            };
             if names.contains(&c.stem) {
                 return Err(StudyError::Plan(format!(
                     "{}: run name `{}` is used twice",
@@ -289,7 +351,7 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
                 cfg,
                 &out,
                 &c.stem,
-                (&c.path, &c.parsed),
+                (&scene_path, &c.parsed),
                 Role::Capsules,
                 Some(name.clone()),
                 c.l_over_d,
@@ -308,6 +370,8 @@ pub fn plan(cfg: &StudyConfig) -> Result<Plan, StudyError> {
     let manifest = Manifest {
         cases: cases_dir,
         l: cfg.l,
+        d: cfg.d,
+        sets: cfg.sets.iter().map(|a| a.to_string()).collect(),
         until: jobs.iter().map(|j| j.until).fold(0.0, f64::max),
         frame_every: cfg.frame_every,
         backend: format!("{:?}", cfg.backend).to_lowercase(),
@@ -367,12 +431,22 @@ fn job(
             &overrides(cfg, Some(until), steady),
         )
     };
-    let steady = needs_steady(&resolve(false)?);
+    // capsule runs go on to their end or the outlet: their phases are what the
+    // findings read (a straight channel settles, but "constant" needs several t*)
+    let steady = {
+        let r = resolve(false)?;
+        needs_steady(&r) && r.capsules.is_none()
+    };
     let res = resolve(steady)?;
     let (r_over_d, capsules) = match (&res.scene.capsules, &res.capsules) {
         (Some(spec), Some(setup)) => (spec.list.first().map(|c| c.r_over_d), setup.capsules.len()),
         _ => (None, 0),
     };
+    let d = res.expansion.map_or(res.domain.ny, |e| e.d);
+    let capsule_nodes = res
+        .capsules
+        .as_ref()
+        .and_then(|c| c.diameters.first().copied());
     let dir_rel = PathBuf::from("runs").join(name);
     let expected_t = until.min(outlet_time(&res, l_over_d).unwrap_or(f64::INFINITY));
     Ok(Job {
@@ -385,6 +459,8 @@ fn job(
             l_over_d,
             r_over_d,
             capsules,
+            d,
+            capsule_nodes,
             fluid_key: key.to_string(),
             steps: res.steps,
             node_updates: res.steps as f64 * res.domain.fluid_nodes() as f64,
@@ -397,6 +473,7 @@ fn job(
         steady,
         scene_hash: scene_hash(&res.scene),
         expected_t,
+        last_injection: last_injection(&res, l_over_d),
         resolved: res,
     })
 }
@@ -422,6 +499,34 @@ fn outlet_time(res: &Resolved, l_over_d: f64) -> Option<f64> {
         l_over_d,
         x_stop,
     ))
+}
+
+/// `KEY=VALUE, ...` of the study's `--set` assignments.
+fn sets_text(sets: &[crate::scene::assign::Assignment]) -> String {
+    sets.iter()
+        .map(|a| a.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Predicted t* at which the last (upstream) capsule's centre passes L_c, at its
+/// measured channel speed ([`super::layout::channel_speed`]).
+fn last_injection(res: &Resolved, l_over_d: f64) -> Option<f64> {
+    let (setup, e) = (res.capsules.as_ref()?, res.expansion?);
+    if e.lc == 0 || l_over_d <= 1.0 + 1e-9 {
+        return None;
+    }
+    let u = &res.units;
+    setup
+        .capsules
+        .iter()
+        .zip(&setup.diameters)
+        .map(|(c, dia)| {
+            let x = c.x.iter().map(|p| p[0]).sum::<f64>() / c.x.len() as f64;
+            let v = super::layout::channel_speed(u.length(*dia));
+            (u.length(e.lc as f64) - u.length(x)).max(0.0) / v
+        })
+        .max_by(f64::total_cmp)
 }
 
 /// A baseline for a group without a no-capsule scene: the first scene without its
