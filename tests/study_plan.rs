@@ -66,10 +66,31 @@ fn paper_scenes_give_three_baselines_and_eighteen_capsule_runs() {
         assert_eq!(bj.run.fluid_key, j.run.fluid_key);
         assert!(j.run.capsules == 1 || j.run.capsules == 3);
     }
-    // the straight channel (l/d = 1) and only it may stop at steady state
+    // the straight channel's baseline (l/d = 1) and only it may stop at steady state:
+    // capsule runs go on, so that "constant after the adjustment" is read over t*
     for j in &p.jobs {
-        assert_eq!(j.steady, j.run.l_over_d == 1.0, "{}", j.run.name);
+        let may = j.run.l_over_d == 1.0 && j.run.role == Role::Baseline;
+        assert_eq!(j.steady, may, "{}", j.run.name);
     }
+    // every capsule run has its phases in the 15 d domains (issue: channel, ejection
+    // and at least 3 t* of reservoir; l/d = 1: of channel)
+    let short: Vec<String> = p.jobs.iter().filter_map(|j| j.phase_shortfall()).collect();
+    assert!(short.is_empty(), "{short:#?}");
+    // the paper's literal 3 l layout (--set) loses them at l/d = 2.5 and 1, not at 5
+    let mut literal = config(&paper(), &out);
+    literal.sets =
+        vec![capflow::scene::assign::parse_assignment("geometry.length_over_l=3").unwrap()];
+    let lp = study::plan(&literal).unwrap();
+    for j in lp.jobs.iter().filter(|j| j.run.role == Role::Capsules) {
+        let short = j.phase_shortfall();
+        assert_eq!(
+            short.is_some(),
+            j.run.l_over_d < 5.0,
+            "{}: {short:?}",
+            j.run.name
+        );
+    }
+    assert_eq!(lp.manifest.sets, ["geometry.length_over_l=3"]);
     // the manifest written by the CLI is the plan's; it round-trips through JSON
     let json = serde_json::to_string(&p.manifest).unwrap();
     let back: study::Manifest = serde_json::from_str(&json).unwrap();

@@ -67,6 +67,7 @@ fn study_dir() -> &'static Path {
             let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(&p.scene);
             let ov = Overrides {
                 l: Some(30),
+                d: None,
                 until: Some(UNTIL),
                 frame_every: Some(EVERY),
                 steady: false,
@@ -140,6 +141,7 @@ fn frame_every_adds_frames_and_keeps_the_scenes_own() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/paper/ld5.0_rd0.50_one.toml");
     let ov = Overrides {
         l: Some(30),
+        d: None,
         until: Some(6.0),
         frame_every: Some(4.0),
         steady: false,
@@ -310,6 +312,7 @@ fn run_frames_do_not_fit_their_range_on_the_rest_field() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/paper/ld5.0_rd0.50_none.toml");
     let ov = Overrides {
         l: Some(60),
+        d: None,
         until: Some(0.5),
         frame_every: Some(0.5),
         steady: false,
