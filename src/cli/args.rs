@@ -137,9 +137,11 @@ pub fn minutes(s: &str) -> Result<f64, String> {
 }
 
 /// A list option's values must differ: `--l 20,20` would compare a run with itself.
-pub fn distinct<T: PartialEq + Display>(option: &str, values: &[T]) -> Result<(), Usage> {
+pub fn distinct<T: PartialEq + std::fmt::Debug>(option: &str, values: &[T]) -> Result<(), Usage> {
     for (i, v) in values.iter().enumerate() {
         if values[..i].contains(v) {
+            // Debug of a number or a unit variant, as the command line spells it
+            let v = format!("{v:?}").to_lowercase();
             return Err(Usage(format!("{option}: {v} is given twice")));
         }
     }

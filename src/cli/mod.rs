@@ -202,13 +202,7 @@ struct StabilityArgs {
 }
 
 fn stability(a: StabilityArgs, con: &mut Console) -> anyhow::Result<ExitCode> {
-    args::distinct(
-        "--coupling",
-        &a.coupling
-            .iter()
-            .map(|c| format!("{c:?}"))
-            .collect::<Vec<_>>(),
-    )?;
+    args::distinct("--coupling", &a.coupling)?;
     if let Some(p) = &a.json {
         args::output_file("--json", p)?;
     }
@@ -357,32 +351,11 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             args::distinct("--l", &l)?;
             args::distinct("--d", &d)?;
             let heights = if d.is_empty() { l.len() } else { d.len() };
-            args::distinct(
-                "--precision",
-                &precision
-                    .iter()
-                    .map(|p| format!("{p:?}"))
-                    .collect::<Vec<_>>(),
-            )?;
+            args::distinct("--precision", &precision)?;
             args::distinct("--tau", &tau)?;
-            args::distinct(
-                "--collision",
-                &collision
-                    .iter()
-                    .map(|c| format!("{c:?}"))
-                    .collect::<Vec<_>>(),
-            )?;
-            args::distinct(
-                "--coupling",
-                &coupling
-                    .iter()
-                    .map(|c| format!("{c:?}"))
-                    .collect::<Vec<_>>(),
-            )?;
-            args::distinct(
-                "--kernel",
-                &kernel.iter().map(|k| format!("{k:?}")).collect::<Vec<_>>(),
-            )?;
+            args::distinct("--collision", &collision)?;
+            args::distinct("--coupling", &coupling)?;
+            args::distinct("--kernel", &kernel)?;
             let runs = heights
                 * precision.len()
                 * tau.len().max(1)

@@ -208,6 +208,8 @@ fn rlimits() -> Vec<u64> {
         };
         // SAFETY: getrlimit writes the struct it is given.
         if unsafe { libc::getrlimit(res, &mut r) } == 0 && r.rlim_cur != libc::RLIM_INFINITY {
+            // rlim_t is not u64 on every Unix
+            #[allow(clippy::unnecessary_cast)]
             out.push((r.rlim_cur as u64).saturating_sub(used(key)));
         }
     }

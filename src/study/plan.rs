@@ -396,7 +396,7 @@ fn check_memory(jobs: &[Job], slots: usize) -> Result<(), StudyError> {
             (e.total(), j)
         })
         .collect();
-    est.sort_by(|a, b| b.0.cmp(&a.0));
+    est.sort_by_key(|e| std::cmp::Reverse(e.0));
     let at_once = slots.clamp(1, est.len().max(1));
     let need: u64 = est.iter().take(at_once).map(|e| e.0).sum();
     let have = crate::scene::memory::machine_memory();
