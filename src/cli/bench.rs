@@ -47,8 +47,9 @@ pub struct BenchArgs {
     /// the 15 neighbour ratios).
     #[arg(long, default_value_t = 100)]
     capsule_steps: u64,
-    /// Steps of each whole run the GPU driver rows count (fluid only, three
-    /// capsules): queue submissions, waits and bytes per step of `capflow run`.
+    /// Steps of each whole run the GPU driver rows count (fluid only, one and three
+    /// capsules): queue submissions, waits, dispatches and bytes per step of
+    /// `capflow run`.
     #[arg(long, default_value_t = 1000)]
     driver_steps: u64,
     /// A peer's figure to put against this run's roof, `NAME:PRECISION:THREADS:MLUPS`
@@ -183,10 +184,15 @@ pub fn run(a: BenchArgs, con: &mut super::Console) -> anyhow::Result<ExitCode> {
         ));
     }
     if gpu {
-        let three = capsule_scene(&res, 3)?;
+        let (one, three) = (capsule_scene(&res, 1)?, capsule_scene(&res, 3)?);
+        let scenes = [
+            ("fluid only", &res),
+            ("1 capsule", &one),
+            ("3 capsules", &three),
+        ];
         con.out(format_args!(
             "{}",
-            bench_driver::driver_queue(&res, &three, a.driver_steps)?
+            bench_driver::driver_queue(&scenes, a.driver_steps)?
         ));
     }
     if let Some(p) = a.json {

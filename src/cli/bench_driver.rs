@@ -1,6 +1,7 @@
 //! The driver rows of `capflow bench --backend gpu`: what a whole `capflow run` asks
-//! of the GPU queue per step (submissions, synchronous waits, bytes each way), for the
-//! bench's fluid-only scene and the same lattice with three capsules. The run goes
+//! of the GPU queue per step (submissions, synchronous waits, dispatches, bytes each
+//! way), for the bench's fluid-only scene and the same lattice with one and three
+//! capsules. The run goes
 //! through [`crate::run::run`] with no frames and no timed checkpoints, so the rows
 //! count the stepping, the stability checks and the last-good-state keeping (and
 //! the coupling round trip with capsules) and nothing written for the user.
@@ -49,18 +50,19 @@ impl std::fmt::Display for DriverQueue {
         )?;
         writeln!(
             f,
-            "{:<12} {:>6} {:>7} {:>11} {:>9} {:>12} {:>12}",
-            "scene", "steps", "checks", "submits", "waits", "B up", "B down"
+            "{:<12} {:>6} {:>7} {:>11} {:>9} {:>11} {:>12} {:>12}",
+            "scene", "steps", "checks", "submits", "waits", "dispatches", "B up", "B down"
         )?;
         for r in &self.rows {
             writeln!(
                 f,
-                "{:<12} {:>6} {:>7} {:>11.3} {:>9.3} {:>12.1} {:>12.1}",
+                "{:<12} {:>6} {:>7} {:>11.3} {:>9.3} {:>11.3} {:>12.1} {:>12.1}",
                 r.scene,
                 r.steps,
                 r.checks,
                 r.per_step(r.total.submits),
                 r.per_step(r.total.waits),
+                r.per_step(r.total.dispatches),
                 r.per_step(r.total.bytes_up),
                 r.per_step(r.total.bytes_down)
             )?;
@@ -90,16 +92,13 @@ fn checks(res: &Resolved) -> u64 {
         .count() as u64
 }
 
-/// Run `fluid` and `capsules` (the same lattice) for `steps` steps each on a fresh
-/// GPU backend and count the queue use.
-pub fn driver_queue(
-    fluid: &Resolved,
-    capsules: &Resolved,
-    steps: u64,
-) -> anyhow::Result<DriverQueue> {
+/// Run each named scene (the same lattice: fluid only first) for `steps` steps on a
+/// fresh GPU backend and count the queue use.
+pub fn driver_queue(scenes: &[(&str, &Resolved)], steps: u64) -> anyhow::Result<DriverQueue> {
     let dir = std::env::temp_dir().join(format!("capflow-bench-driver-{}", std::process::id()));
     let mut rows = Vec::new();
-    for (name, res) in [("fluid only", fluid), ("3 capsules", capsules)] {
+    let fluid = scenes.first().map(|s| s.1).expect("a scene");
+    for &(name, res) in scenes {
         let r = for_steps(res, steps);
         let sel = select(BackendKind::Gpu)?;
         let Choice::Gpu(adapter) = sel.choice else {

@@ -463,12 +463,7 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
                 }
                 amortized.push((m, t.elapsed().as_secs_f64() / (r2 as u64 * m) as f64 * 1e6));
             }
-            let per = |q: super::QueueStats, n: u64| super::QueueStats {
-                submits: q.submits / n,
-                waits: q.waits / n,
-                bytes_up: q.bytes_up / n,
-                bytes_down: q.bytes_down / n,
-            };
+            let per = |q: super::QueueStats, n: u64| q.per(n);
             let s0 = b.queue_stats();
             for _ in 0..10 {
                 let _ = b.coupled_step(&st, &forces, 1, &st);
@@ -604,8 +599,8 @@ impl std::fmt::Display for GpuBenchReport {
             )?;
             let q = |q: &super::QueueStats| {
                 format!(
-                    "{} submissions, {} waits, {} B up, {} B down",
-                    q.submits, q.waits, q.bytes_up, q.bytes_down
+                    "{} submissions, {} waits, {} dispatches, {} B up, {} B down",
+                    q.submits, q.waits, q.dispatches, q.bytes_up, q.bytes_down
                 )
             };
             writeln!(

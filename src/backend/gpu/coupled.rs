@@ -49,6 +49,7 @@ impl GpuBackend {
                 pass.set_pipeline(self.pipeline(Kernel::Interpolate));
                 let (x, y) = workgroups(np as u32);
                 pass.dispatch_workgroups(x, y, 1);
+                self.count(|s| s.dispatches += 1);
             }
         }
         self.steps += n;

@@ -263,15 +263,18 @@ impl GpuBackend {
             let pad = self.params.nodes.div_ceil(WORKGROUP) * WORKGROUP;
             let (x, y) = workgroups(pad + self.params.n_bnd);
             pass.dispatch_workgroups(x, y, 1);
+            self.count(|s| s.dispatches += 1);
             return;
         }
         pass.set_pipeline(sc);
         let (x, y) = workgroups(self.params.nodes);
         pass.dispatch_workgroups(x, y, 1);
+        self.count(|s| s.dispatches += 1);
         if self.params.n_bnd > 0 {
             pass.set_pipeline(bnd);
             let (x, y) = workgroups(self.params.n_bnd);
             pass.dispatch_workgroups(x, y, 1);
+            self.count(|s| s.dispatches += 1);
         }
     }
 
@@ -282,10 +285,12 @@ impl GpuBackend {
         pass.set_pipeline(self.pipeline(k));
         let (x, y) = workgroups(count);
         pass.dispatch_workgroups(x, y, 1);
+        self.count(|s| s.dispatches += 1);
         if k == Kernel::Fields && self.params.n_bnd > 0 {
             pass.set_pipeline(&self.pipes.fields_edge);
             let (x, y) = workgroups(self.params.n_bnd);
             pass.dispatch_workgroups(x, y, 1);
+            self.count(|s| s.dispatches += 1);
         }
     }
 }

@@ -192,6 +192,7 @@ impl GpuBackend {
                 pass.set_bind_group(0, &self.health.bind, &[]);
                 let (x, y) = super::device::workgroups(nodes);
                 pass.dispatch_workgroups(x, y, 1);
+                self.count(|s| s.dispatches += 1);
             }
             let word = self.read_back(enc, &self.health.result, 4);
             let n = u32::from_le_bytes(word[..4].try_into().unwrap());

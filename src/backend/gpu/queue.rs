@@ -1,4 +1,4 @@
-//! Host-device traffic: submits, waits, uploads and readbacks (all counted in
+//! Host-device traffic: submits, waits, dispatches, uploads and readbacks (all counted in
 //! [`QueueStats`]), and raw access to the device buffers (what `save_state` /
 //! `load_state` and the per-kernel tests, `backend::twins`, read and write).
 
@@ -14,6 +14,8 @@ pub struct QueueStats {
     pub submits: u64,
     /// Times the host blocked on the device (readbacks, bounded queue depth).
     pub waits: u64,
+    /// Compute dispatches recorded (kernel launches; a step is one or two).
+    pub dispatches: u64,
     /// Bytes written to device buffers from the host.
     pub bytes_up: u64,
     /// Bytes read back to the host.
@@ -21,11 +23,24 @@ pub struct QueueStats {
 }
 
 impl QueueStats {
+    /// Each count divided by `n` (rounded down): per step of `n` steps.
+    pub fn per(&self, n: u64) -> QueueStats {
+        let n = n.max(1);
+        QueueStats {
+            submits: self.submits / n,
+            waits: self.waits / n,
+            dispatches: self.dispatches / n,
+            bytes_up: self.bytes_up / n,
+            bytes_down: self.bytes_down / n,
+        }
+    }
+
     /// The difference `self - earlier`.
     pub fn since(&self, earlier: &QueueStats) -> QueueStats {
         QueueStats {
             submits: self.submits - earlier.submits,
             waits: self.waits - earlier.waits,
+            dispatches: self.dispatches - earlier.dispatches,
             bytes_up: self.bytes_up - earlier.bytes_up,
             bytes_down: self.bytes_down - earlier.bytes_down,
         }
@@ -40,7 +55,7 @@ impl GpuBackend {
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
     }
 
-    /// Queue use so far (submits, waits, bytes each way).
+    /// Queue use so far (submits, waits, dispatches, bytes each way).
     pub fn queue_stats(&self) -> QueueStats {
         self.stats.get()
     }
