@@ -1,24 +1,33 @@
 #!/usr/bin/env bash
-# One-shot GPU check for a machine with a real GPU (or lavapipe): builds, runs the
-# kernel-vs-CPU comparison tests (backend::twins), the GPU unit tests and the whole-run tests with CI=1 (so a missing
-# adapter FAILS instead of skipping), then the GPU benchmark (incl. 1500 x 500), the
-# capsule overhead and a short run of the paper's l/d = 5, r/d = 0.75 scene at l = 500,
-# and prints a table ready for BENCHMARKS.md.
+# One-shot GPU check for a machine with a real GPU (or lavapipe), meant to fit one
+# call of at most 8 minutes: builds, `capflow info`, the kernel-vs-CPU comparison
+# tests (backend::twins), the GPU unit tests and the whole-run tests with CI=1 (so a
+# missing adapter FAILS instead of skipping), then `capflow bench --backend gpu` at
+# 1500 x 500 (fluid-only step against the device copy roof, the coupled step with 1
+# and 3 capsules, the driver's queue counts per step) and a fixed number of steps of
+# the paper's l/d = 5, r/d = 0.75 scene at l = 500 with its MLUPs, and prints one
+# table, headed by the card's name, to paste into BENCHMARKS.md. Each section prints
+# its wall time.
 # Usage: scripts/gpu-check.sh [out_dir]   (default target/gpu-check)
 # PAPER_STEPS (default 2000) sets the length of the paper-scene run; GPU_CHECK_L
-# (default 500) the lattice height of the bench and the paper scene (smoke tests).
-# SKIP_TESTS=1 runs only the measurements.
+# (default 500) the lattice height of the bench and the paper scene (smoke tests on
+# software adapters: e.g. GPU_CHECK_L=60). SKIP_TESTS=1 runs only the measurements.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-target/gpu-check}"
 mkdir -p "$OUT"
 export NODEVICE_SELECT=1 CI=1
 
+T0=$SECONDS
+lap() { echo "   ($(( SECONDS - T0 )) s so far)"; }
 echo "== adapters"
 if command -v vulkaninfo >/dev/null; then vulkaninfo --summary 2>/dev/null | grep -E "deviceName|deviceType|driverName" || true; fi
 
 echo "== build"
 cargo build --release 2>&1 | tail -n 2
+lap
+echo "== capflow info"
+target/release/capflow info 2>&1 | tee "$OUT/info.log" | sed -n '1,20p'
 
 status=0
 run_tests() { # name, cargo test args...
@@ -39,24 +48,20 @@ run_tests resume --test resume
 run_tests health --test gpu_health
 run_tests health_reduction --test gpu_health_reduction
 run_tests coupled_step --test coupled_step
+run_tests driver --test gpu_driver
+lap
 fi
 
-echo "== benchmark"
-if [ "${SKIP_TESTS:-0}" = 1 ]; then :; elif CAPFLOW_BENCH_JSON="$OUT/bench.json" cargo test --release --test gpu_bench bench_full \
-        -- --ignored --nocapture >"$OUT/bench.log" 2>&1; then
-    echo "PASS bench (JSON: $OUT/bench.json)"
-else
-    echo "FAIL bench (see $OUT/bench.log)"; status=1
-fi
-
-echo "== capflow bench --backend gpu (1500 x 500 expansion, capsule overhead)"
+echo "== capflow bench --backend gpu (1500 x 500 expansion, 1 and 3 capsules, driver counts)"
 BIN=target/release/capflow
 L=${GPU_CHECK_L:-500}
-if "$BIN" bench --backend gpu --l "$L" --json "$OUT/gpu-bench.json" >"$OUT/cli-bench.log" 2>&1; then
+if "$BIN" bench --backend gpu --l "$L" --capsule-steps 50 --driver-steps 300 \
+        --json "$OUT/gpu-bench.json" >"$OUT/cli-bench.log" 2>&1; then
     echo "PASS cli bench"
 else
     echo "FAIL cli bench (see $OUT/cli-bench.log)"; status=1
 fi
+lap
 echo "== paper scene l/d = 5, r/d = 0.75, one capsule, l = ${GPU_CHECK_L:-500}"
 SCENE=cases/paper/ld5.0_rd0.75_one.toml
 STEPS=${PAPER_STEPS:-2000}
@@ -68,6 +73,7 @@ if "$BIN" run "$SCENE" --backend gpu --l "$L" \
 else
     echo "FAIL paper scene (see $OUT/paper.log)"; status=1
 fi
+lap
 
 echo
 echo "================ summary ================"
@@ -79,10 +85,10 @@ grep -h "perturbed kernel caught" "$OUT/kernels.log" | cut -c1-160 || true
 echo "-- whole runs (2000 steps, tolerance 1e-4 vs CPU f32)"
 grep -hE "after 2000 steps" "$OUT/scenes.log" | grep -v perturbed | cut -c1-200 || true
 echo "-- benchmark"
-sed -n '/^GPU benchmark on/,/per coupled step/p' "$OUT/bench.log" || true
+sed -n '/^GPU benchmark on/,$p' "$OUT/cli-bench.log" || true
 echo
 echo "-- table for BENCHMARKS.md"
-python3 - "$OUT" "${GPU_CHECK_L:-500}" <<'PY' || true
+python3 - "$OUT" "${GPU_CHECK_L:-500}" "$(( SECONDS - T0 ))" <<'PY' || true
 import json, re, sys, pathlib
 out = pathlib.Path(sys.argv[1])
 b = json.loads((out / "gpu-bench.json").read_text())
@@ -93,10 +99,11 @@ caps = dict((int(n), float(r)) for n, r in re.findall(r"^\s+(\d+)\s+\d+\s+[\d.]+
 try:
     summ = json.loads((out / "paper" / "summary.json").read_text())
     per_t = summ["step_s"] / summ["t_star"]
-    paper = f"{per_t:.0f} s of stepping per t* ({summ['steps']} steps, {summ['wall_s']:.1f} s wall incl. start-up and output)"
+    paper = (f"{summ['mlups']:.0f} MLUPs, {per_t:.0f} s of stepping per t* ({summ['steps']} steps, "
+             f"{summ['wall_s']:.1f} s wall incl. start-up and output)")
 except Exception as e:
     paper = f"not measured ({e})"
-drv = re.findall(r"^(fluid only|3 capsules)\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s*$", log, re.M)
+drv = re.findall(r"^(fluid only|1 capsule|3 capsules)\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s*$", log, re.M)
 name = b["adapter"]["name"]
 ok = lambda v, goal: "met" if v else f"NOT met (goal {goal})"
 print(f"| GPU | {name} ({b['adapter']['backend']} / {b['adapter']['device_type']}) |")
@@ -114,10 +121,11 @@ for n in (1, 3):
 r = b.get("round_trip")
 if r:
     q = r["coupled_queue"]
-    print(f"| per coupled step | {q['submits']} submission(s), {q['waits']} wait(s), {q['bytes_up']} B up, {q['bytes_down']} B down |")
-for scene, steps, checks, sub, waits, up, down in drv:
-    print(f"| `capflow run` per step, {scene} ({steps} steps, {checks} checks) | {sub} submissions, {waits} waits, {up} B up, {down} B down |")
+    print(f"| bench round trip per coupled step ({r['points']} points) | {q['submits']} submission(s), {q['waits']} wait(s), {q['dispatches']} dispatches, {q['bytes_up']} B up, {q['bytes_down']} B down |")
+for scene, steps, checks, sub, waits, disp, up, down in drv:
+    print(f"| `capflow run` per step, {scene} ({steps} steps, {checks} checks) | {sub} submissions, {waits} waits, {disp} dispatches, {up} B up, {down} B down |")
 print(f"| paper l/d = 5, r/d = 0.75, one capsule, l = {sys.argv[2]} | {paper} |")
+print(f"| script wall time | {sys.argv[3]} s |")
 print("| per-kernel (" + ("timestamps" if b["timestamps"] else "wall clock") + ") | "
       + ", ".join(f"{p['kernel']} {p['us']:.1f} us" for p in s["passes"]) + " |")
 PY

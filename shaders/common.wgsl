@@ -50,6 +50,10 @@ struct MarkerHeader {
     off_tnode: u32,
     off_tstart: u32,
     off_tent: u32,
+    // NONE: every weight at off_weight + entry; else per point a word: NONE, the
+    // weights from the point's offset (Peskin's 4-point function), or the index from
+    // off_weight of its uploaded weights.
+    off_wofs: u32,
 }
 
 struct Markers {

@@ -57,6 +57,13 @@ impl Backend for Plain<'_> {
     fn interpolate(&mut self, st: &capflow::backend::Stencils) -> Vec<capflow::backend::Probe> {
         self.0.interpolate(st)
     }
+    fn interpolate_at(
+        &mut self,
+        st: &capflow::backend::Stencils,
+        at: capflow::backend::ReadAt<'_>,
+    ) -> Vec<capflow::backend::Probe> {
+        self.0.interpolate_at(st, at)
+    }
     fn host_threads(&self) -> usize {
         self.0.host_threads()
     }
@@ -137,6 +144,30 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
     eprintln!("per coupled step: batched {dx:?} / {n}, separate {dy:?} / {n}");
     assert_eq!(dx.submits, n, "one submission per coupled step");
     assert_eq!(dx.waits, n, "one wait (the readback) per coupled step");
+    assert!(dx.dispatches <= 4 * n, "spread, two per step, interpolate");
+    same_bits(&a, &b);
+    // bytes up per step: while the stencils reach the same nodes, 8 bytes a read
+    // point (its offset) and per marker its force and weights (16 at most), nothing
+    // else; a step whose stencils moved to other nodes uploads them too
+    let markers: usize = a.capsules.iter().map(|c| c.nv()).sum();
+    let reads = 5 * markers; // vertices and the traction's four probe sets
+    let bound = (8 * reads + (8 + 4 * 16) * markers) as u64;
+    let mut per: Vec<u64> = (0..n)
+        .map(|_| {
+            let s = x.queue_stats();
+            a.step(&mut x).unwrap();
+            b.wrap_periodic(&r.domain);
+            b.step(&mut Plain(&mut y, false)).unwrap();
+            x.queue_stats().since(&s).bytes_up
+        })
+        .collect();
+    per.sort_unstable();
+    eprintln!("bytes up per coupled step {per:?}, bound {bound} ({markers} markers)");
+    assert!(
+        per[per.len() / 2] <= bound,
+        "median {} > {bound}",
+        per[per.len() / 2]
+    );
     assert!(
         dy.submits >= 3 * n,
         "separate calls: spread, step, interpolate"

@@ -265,6 +265,31 @@ pub trait Backend {
             }
         }
     }
+    /// [`Backend::interpolate`] of stencils built at the points `at` (in their
+    /// order): a backend may weigh the points itself from their positions (the GPU
+    /// backend, where a support is whole), with the same result within its precision.
+    /// The default is [`Backend::interpolate`].
+    fn interpolate_at(&mut self, stencils: &Stencils, at: ReadAt<'_>) -> Vec<Probe> {
+        let _ = at;
+        self.interpolate(stencils)
+    }
+    /// [`Backend::coupled_step_with`] whose `side` builds its stencils at the points
+    /// `at` (in their order), known before the step: the GPU backend then uploads 8
+    /// bytes a point instead of the stencils and, where the points' supports reach the
+    /// same nodes as the last read's, submits the step before running `side`, which
+    /// then runs while the device steps. The default is
+    /// [`Backend::coupled_step_with`] (the same calls, the same bits).
+    fn coupled_step_at(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        at: ReadAt<'_>,
+        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+    ) -> Option<(Stencils, Vec<Probe>)> {
+        let _ = at;
+        self.coupled_step_with(spread, forces, n, side)
+    }
     /// Whether [`Backend::coupled_step_overlapped`] overlaps its host work with the
     /// fluid step (the CPU backend). False (the default): it makes its calls one after
     /// the other, and [`Backend::coupled_step_with`] serves a membrane better (on the
@@ -325,6 +350,18 @@ pub trait Backend {
     fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
         job(0)
     }
+}
+
+/// The points a read's stencils were built at ([`Backend::interpolate_at`],
+/// [`Backend::coupled_step_at`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ReadAt<'a> {
+    /// The points, one per stencil, in the stencils' order.
+    pub xy: &'a [[f64; 2]],
+    /// Whether a whole support's weights are Peskin's 4-point function,
+    /// `phi(x_k - X) phi(y_k - Y)` (the `mls` and `peskin4` kernels: see `ib`), so
+    /// that a backend can compute them from the point's position.
+    pub peskin4: bool,
 }
 
 /// The membrane's host work in [`Backend::coupled_step_overlapped`]: from the fluid

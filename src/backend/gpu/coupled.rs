@@ -1,41 +1,23 @@
-//! The coupled step in one submission ([`crate::backend::Backend::coupled_step`] on the GPU): both
-//! marker packs in one upload (the interpolation's at an aligned offset of the marker
-//! buffer, bound with an offset), spread, n steps, interpolate, one readback.
+//! The coupled step in one submission ([`crate::backend::Backend::coupled_step`] and
+//! [`crate::backend::Backend::coupled_step_at`] on the GPU): the spread's and the
+//! read's marker buffers filled (only what changed goes up), spread, n steps,
+//! interpolate, one readback. With the read's points known before their stencils
+//! (`coupled_step_at`) and their supports on the nodes of the last read, the step is
+//! submitted first and the host's side job (the next stencils, the internal forces)
+//! runs while the device steps: one submission and one wait per coupled step, and
+//! nothing between the readback and the next submission but what needs the readback.
 
-use super::device::workgroups;
-use super::markers::{probe_bytes, probes};
+use super::markers::{probe_bytes, probes, Pack};
 use super::{GpuBackend, Kernel};
-use crate::backend::{Probe, Stencils};
+use crate::backend::{Probe, ReadAt, Stencils};
+use crate::domain::Domain;
 
 impl GpuBackend {
-    /// [`crate::backend::Backend::coupled_step`] in one submission: both marker packs in one upload
-    /// (the interpolation's at an aligned offset of the marker buffer), spread, `n`
-    /// steps, interpolate, one readback.
-    pub(super) fn coupled_step_impl(
-        &mut self,
-        spread: &Stencils,
-        forces: &[[f64; 2]],
-        n: u64,
-        probe: &Stencils,
-    ) -> Vec<Probe> {
-        let (hs, ws) = self.pack(spread, forces, true);
-        let (hi, wi) = self.pack(probe, &[], false);
-        let (n_touched, np) = (hs.n_touched, hi.n_points as usize);
-        let align = self
-            .device
-            .limits()
-            .min_storage_buffer_offset_alignment
-            .max(4) as usize;
-        let off_i = (ws.len() * 4).next_multiple_of(align);
-        let mut words = ws;
-        words.resize(off_i / 4, 0);
-        words.extend_from_slice(&wi);
-        self.upload_markers(&words, probe_bytes(np));
+    /// Record spread, `n` steps and (with `np > 0` points) the interpolation of the
+    /// read buffer into one encoder.
+    fn record_coupled(&mut self, n_touched: u32, n: u64, np: usize) -> wgpu::CommandEncoder {
+        self.ensure_marker_room(Pack::Read, 0, probe_bytes(np));
         self.set_use_force(true);
-        // the interpolation reads the state after the n steps
-        let parity = self.cur ^ (n as usize & 1);
-        let interp_bind =
-            (np > 0).then(|| self.bind_markers_at(parity, off_i as u64, (wi.len() * 4) as u64));
         let mut enc = self.encoder();
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
@@ -44,15 +26,29 @@ impl GpuBackend {
                 self.record_step(&mut pass, self.cur);
                 self.cur ^= 1;
             }
-            if let Some(bg) = &interp_bind {
-                pass.set_bind_group(0, bg, &[]);
-                pass.set_pipeline(self.pipeline(Kernel::Interpolate));
-                let (x, y) = workgroups(np as u32);
-                pass.dispatch_workgroups(x, y, 1);
-                self.count(|s| s.dispatches += 1);
+            if np > 0 {
+                self.record_read(&mut pass, self.cur, np as u32);
             }
         }
         self.steps += n;
+        enc
+    }
+
+    /// [`crate::backend::Backend::coupled_step`] in one submission and one readback.
+    pub(super) fn coupled_step_impl(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        probe: &Stencils,
+        at: Option<ReadAt<'_>>,
+    ) -> Vec<Probe> {
+        let hs = self.upload_spread(spread, forces);
+        let np = probe.len();
+        if np > 0 {
+            self.upload_read(probe, at);
+        }
+        let enc = self.record_coupled(hs.n_touched, n, np);
         if np == 0 {
             self.submit(enc.finish());
             return Vec::new();
@@ -61,34 +57,41 @@ impl GpuBackend {
         probes(&bytes, np)
     }
 
-    /// The bind group reading parity `p` with the marker binding at `offset`.
-    fn bind_markers_at(&self, p: usize, offset: u64, size: u64) -> wgpu::BindGroup {
-        fn buf(b: &wgpu::Buffer) -> wgpu::BindingResource<'_> {
-            b.as_entire_binding()
+    /// [`crate::backend::Backend::coupled_step_at`]: where the points `at` reach the
+    /// nodes of the last read ([`GpuBackend::upload_read_points`]), submit, run `side`
+    /// while the device steps, then wait; else `side` first.
+    pub(super) fn coupled_step_at_impl(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        at: ReadAt<'_>,
+        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+    ) -> Option<(Stencils, Vec<Probe>)> {
+        let np = at.xy.len();
+        if np == 0 || !self.upload_read_points(at) {
+            let Some(probe) = side(&self.domain) else {
+                let hs = self.upload_spread(spread, forces);
+                let enc = self.record_coupled(hs.n_touched, n, 0);
+                self.submit(enc.finish());
+                return None;
+            };
+            let q = self.coupled_step_impl(spread, forces, n, &probe, Some(at));
+            return Some((probe, q));
         }
-        fn e(binding: u32, resource: wgpu::BindingResource<'_>) -> wgpu::BindGroupEntry<'_> {
-            wgpu::BindGroupEntry { binding, resource }
+        let hs = self.upload_spread(spread, forces);
+        let enc = self.record_coupled(hs.n_touched, n, np);
+        let bytes = self.read_back_start(enc, &self.out, probe_bytes(np));
+        let next = side(&self.domain);
+        let q = probes(&self.read_back_finish(bytes), np);
+        let probe = next?;
+        let r = self.read_resident.as_ref().expect("the read is resident");
+        if probe.start == r.start && probe.node == r.node {
+            return Some((probe, q));
         }
-        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("lb markers"),
-            layout: &self.layout,
-            entries: &[
-                e(0, buf(&self.params_buf)),
-                e(1, buf(&self.g[p])),
-                e(2, buf(&self.g[1 - p])),
-                e(3, buf(&self.geo)),
-                e(4, buf(&self.conv)),
-                e(5, buf(&self.force)),
-                e(
-                    6,
-                    wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                        buffer: &self.mk,
-                        offset,
-                        size: std::num::NonZeroU64::new(size.max(4)),
-                    }),
-                ),
-                e(7, buf(&self.out)),
-            ],
-        })
+        // A support the points did not tell apart (an entry of weight zero at its
+        // edge dropped): read again at the stencils themselves, on the same state.
+        let q = self.interpolate_impl(&probe, Some(at));
+        Some((probe, q))
     }
 }

@@ -1,10 +1,40 @@
-//! Marker transfers: the packed marker buffer (a [`MarkerHeader`] and its sections,
-//! one upload per call), the spreading gather map built on the host, and the
-//! spread / interpolate submissions.
+//! Marker transfers: the spread's packed marker buffer (a [`MarkerHeader`] and its
+//! sections: forces, weights, stencils and the spreading gather map built on the
+//! host; while the stencils reach the same nodes, only forces and weights go up) and
+//! the spread / interpolate submissions (the interpolation has its own buffer:
+//! `reads`).
 
-use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS, PROBE_WORDS};
+use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS, NO_SLOT, PROBE_WORDS};
 use super::GpuBackend;
-use crate::backend::{Probe, Stencils};
+use crate::backend::{Probe, ReadAt, Stencils};
+
+/// Words of a [`MarkerHeader`] at the start of a pack.
+pub(super) const HEADER_WORDS: usize = std::mem::size_of::<MarkerHeader>() / 4;
+
+/// Which marker buffer: the spread's (`mk`, with its gather map) or the read's
+/// (`mk_read`, the interpolation's points).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Pack {
+    /// The spreading pack.
+    Spread,
+    /// The interpolation pack.
+    Read,
+}
+
+/// What a marker buffer holds of the last pack uploaded to it: its stencils' nodes
+/// and its header; for the spread, whether its gather map lists only those nodes
+/// (none left to clear from an earlier spread), so that the map holds for the next
+/// spread over the same nodes; for the read, each point's support (`reads::key`;
+/// none when some point takes uploaded weights) and which points take them.
+#[derive(Debug, Clone)]
+pub(super) struct Resident {
+    pub start: Vec<u32>,
+    pub node: Vec<u32>,
+    pub h: MarkerHeader,
+    pub clean: bool,
+    pub keys: Vec<[i64; 4]>,
+    pub own: Vec<bool>,
+}
 
 /// Probes from the interpolation output ([`PROBE_WORDS`] f32 per point).
 pub(super) fn probes(bytes: &[u8], np: usize) -> Vec<Probe> {
@@ -24,6 +54,16 @@ pub(super) fn probe_bytes(np: usize) -> u64 {
     4 * PROBE_WORDS as u64 * np as u64
 }
 
+/// The f32 bits of the forces, then of the weights: the section of a spread pack
+/// that changes while its stencils reach the same nodes.
+fn forces_and_weights(st: &Stencils, forces: &[[f64; 2]], out: &mut Vec<u32>) {
+    for p in 0..st.len() {
+        let f = forces.get(p).copied().unwrap_or([0.0; 2]);
+        out.extend_from_slice(&[(f[0] as f32).to_bits(), (f[1] as f32).to_bits()]);
+    }
+    out.extend(st.weight.iter().map(|w| (*w as f32).to_bits()));
+}
+
 impl GpuBackend {
     /// For `capflow bench`, which times the coupling round trip with it: spread
     /// `forces` over `stencils`, advance `n` steps, interpolate at the same stencils,
@@ -34,9 +74,9 @@ impl GpuBackend {
         forces: &[[f64; 2]],
         n: u64,
     ) -> Vec<Probe> {
-        let (h, words) = self.pack(stencils, forces, true);
+        let h = self.upload_spread(stencils, forces);
         let np = h.n_points as usize;
-        self.upload_markers(&words, probe_bytes(np));
+        self.ensure_marker_room(Pack::Spread, 0, probe_bytes(np));
         self.set_use_force(true);
         let mut enc = self.encoder();
         {
@@ -47,6 +87,7 @@ impl GpuBackend {
                 self.cur ^= 1;
             }
             if np > 0 {
+                // the spread pack's own weights (no per-point section)
                 self.record_kernel(&mut pass, Kernel::Interpolate, np as u32);
             }
         }
@@ -55,18 +96,26 @@ impl GpuBackend {
         probes(&bytes, np)
     }
 
-    /// Upload the packed marker buffer (one write), growing it (and the output, to
-    /// `out_bytes`) if needed.
-    pub(super) fn upload_markers(&mut self, words: &[u32], out_bytes: u64) {
-        let bytes = (words.len() * 4) as u64;
+    /// Make the marker buffer `which` hold at least `bytes` (and the output
+    /// `out_bytes`), growing them (their contents are then lost: the resident pack is
+    /// forgotten) and rebinding.
+    pub(super) fn ensure_marker_room(&mut self, which: Pack, bytes: u64, out_bytes: u64) {
         let mut rebind = false;
-        if bytes > self.mk.size() {
-            self.mk = self.device.create_buffer(&wgpu::BufferDescriptor {
+        let buf = match which {
+            Pack::Spread => &mut self.mk,
+            Pack::Read => &mut self.mk_read,
+        };
+        if bytes > buf.size() {
+            *buf = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("markers"),
                 size: bytes.next_power_of_two(),
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
+            match which {
+                Pack::Spread => self.spread_resident = None,
+                Pack::Read => self.read_resident = None,
+            }
             rebind = true;
         }
         if out_bytes > self.out.size() {
@@ -83,13 +132,24 @@ impl GpuBackend {
         if rebind {
             self.rebind();
         }
-        self.upload(&self.mk, bytemuck::cast_slice(words));
     }
 
-    /// Pack marker data: the header (returned, and the first words of the pack), per
-    /// point its force ([`MARKER_POINT_WORDS`]), the stencils `st`; `with_inverse` adds
-    /// the spreading gather map over them (and, for it, the clearing of the previous
-    /// stencils' nodes).
+    /// Upload a whole pack into the marker buffer `which` (growing it if needed).
+    pub(super) fn upload_pack(&mut self, which: Pack, words: &[u32], out_bytes: u64) {
+        self.ensure_marker_room(which, (words.len() * 4) as u64, out_bytes);
+        let buf = match which {
+            Pack::Spread => &self.mk,
+            Pack::Read => &self.mk_read,
+        };
+        self.upload(buf, bytemuck::cast_slice(words));
+    }
+
+    /// Pack marker data, header first (also returned): per point its force
+    /// ([`MARKER_POINT_WORDS`]), the weights, the stencils' offsets and nodes, and
+    /// with `with_inverse` the spreading gather map over them (and, for it, the
+    /// clearing of the previous stencils' nodes). The forces and the weights follow
+    /// each other, so that a spread over the same nodes as the last one uploads them
+    /// in one write ([`GpuBackend::upload_spread`]).
     pub(crate) fn pack(
         &mut self,
         st: &Stencils,
@@ -99,24 +159,23 @@ impl GpuBackend {
         let np = st.len();
         let mut h = MarkerHeader {
             n_points: np as u32,
+            off_wofs: NO_SLOT,
             ..Default::default()
         };
-        let mut data: Vec<u32> = Vec::with_capacity(MARKER_POINT_WORDS as usize * np);
+        let words = HEADER_WORDS + MARKER_POINT_WORDS as usize * np + 2 * st.node.len() + np + 1;
+        let mut data: Vec<u32> = Vec::with_capacity(words);
+        data.resize(HEADER_WORDS, 0);
+        let at = |d: &Vec<u32>| (d.len() - HEADER_WORDS) as u32;
         h.off_pts = 0;
-        for p in 0..np {
-            let f = forces.get(p).copied().unwrap_or([0.0; 2]);
-            data.extend_from_slice(&[(f[0] as f32).to_bits(), (f[1] as f32).to_bits()]);
-        }
-        debug_assert_eq!(data.len(), MARKER_POINT_WORDS as usize * np);
-        h.off_start = data.len() as u32;
+        forces_and_weights(st, forces, &mut data);
+        h.off_weight = MARKER_POINT_WORDS * np as u32;
+        h.off_start = at(&data);
         data.extend_from_slice(&st.start);
         if st.start.is_empty() {
             data.push(0);
         }
-        h.off_node = data.len() as u32;
+        h.off_node = at(&data);
         data.extend_from_slice(&st.node);
-        h.off_weight = data.len() as u32;
-        data.extend(st.weight.iter().map(|w| (*w as f32).to_bits()));
         if with_inverse {
             // (node, point, entry) in marker order, stably grouped by node.
             let mut ent: Vec<(u32, u32, u32)> = Vec::with_capacity(st.node.len());
@@ -132,9 +191,9 @@ impl GpuBackend {
             all.extend_from_slice(&self.prev_touched);
             all.sort_unstable();
             all.dedup();
-            h.off_tnode = data.len() as u32;
+            h.off_tnode = at(&data);
             data.extend_from_slice(&all);
-            h.off_tstart = data.len() as u32;
+            h.off_tstart = at(&data);
             let mut k = 0;
             for n in &all {
                 data.push(k as u32);
@@ -143,7 +202,7 @@ impl GpuBackend {
                 }
             }
             data.push(k as u32);
-            h.off_tent = data.len() as u32;
+            h.off_tent = at(&data);
             for t in &ent {
                 data.extend_from_slice(&[t.1, t.2]);
             }
@@ -151,15 +210,47 @@ impl GpuBackend {
             h.n_inv = ent.len() as u32;
             self.prev_touched = touched;
         }
-        let mut words: Vec<u32> = bytemuck::cast_slice(bytemuck::bytes_of(&h)).to_vec();
-        words.extend_from_slice(&data);
-        (h, words)
+        data[..HEADER_WORDS].copy_from_slice(bytemuck::cast_slice(bytemuck::bytes_of(&h)));
+        (h, data)
     }
 
-    /// Spread: pack with the gather map, upload, one dispatch (no wait).
-    pub(super) fn spread_impl(&mut self, st: &Stencils, forces: &[[f64; 2]]) {
+    /// Put the spread of `forces` over `st` into the marker buffer: where the last
+    /// spread's stencils reach the same nodes and its gather map cleared no others,
+    /// the map on the device holds for these too and only the forces and the weights
+    /// go up (one write); else the whole pack. Returns the header of what the buffer
+    /// holds. (The weights stay the stencils' own: a checkpoint stores them, so a
+    /// resumed run spreads the same bits.)
+    pub(super) fn upload_spread(&mut self, st: &Stencils, forces: &[[f64; 2]]) -> MarkerHeader {
+        if let Some(r) = &self.spread_resident {
+            if r.clean && r.start == st.start && r.node == st.node {
+                let h = r.h;
+                let mut w =
+                    Vec::with_capacity(MARKER_POINT_WORDS as usize * st.len() + st.node.len());
+                forces_and_weights(st, forces, &mut w);
+                self.upload_at(
+                    &self.mk,
+                    (4 * HEADER_WORDS) as u64,
+                    bytemuck::cast_slice(&w),
+                );
+                return h;
+            }
+        }
         let (h, words) = self.pack(st, forces, true);
-        self.upload_markers(&words, 0);
+        self.upload_pack(Pack::Spread, &words, 0);
+        self.spread_resident = Some(Resident {
+            start: st.start.clone(),
+            node: st.node.clone(),
+            h,
+            clean: h.n_touched as usize == self.prev_touched.len(),
+            keys: Vec::new(),
+            own: Vec::new(),
+        });
+        h
+    }
+
+    /// Spread: upload ([`GpuBackend::upload_spread`]), one dispatch (no wait).
+    pub(super) fn spread_impl(&mut self, st: &Stencils, forces: &[[f64; 2]]) {
+        let h = self.upload_spread(st, forces);
         self.set_use_force(true);
         let mut enc = self.encoder();
         {
@@ -169,18 +260,18 @@ impl GpuBackend {
         self.submit(enc.finish());
     }
 
-    /// Interpolate: pack, upload, one dispatch, one readback.
-    pub(super) fn interpolate_impl(&mut self, st: &Stencils) -> Vec<Probe> {
-        let (h, words) = self.pack(st, &[], false);
-        let np = h.n_points as usize;
+    /// Interpolate at `st` (built at `at`, if known: see [`GpuBackend::upload_read`]):
+    /// upload, one dispatch, one readback.
+    pub(super) fn interpolate_impl(&mut self, st: &Stencils, at: Option<ReadAt<'_>>) -> Vec<Probe> {
+        let np = st.len();
         if np == 0 {
             return Vec::new();
         }
-        self.upload_markers(&words, probe_bytes(np));
+        self.upload_read(st, at);
         let mut enc = self.encoder();
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
-            self.record_kernel(&mut pass, Kernel::Interpolate, np as u32);
+            self.record_read(&mut pass, self.cur, np as u32);
         }
         let bytes = self.read_back(enc, &self.out, probe_bytes(np));
         probes(&bytes, np)

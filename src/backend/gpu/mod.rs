@@ -16,17 +16,21 @@
 //!   boundary workgroups side by side, no barrier between them); the benchmark
 //!   measures both (the ratio: BENCHMARKS.md, "The fused GPU step").
 //! - **Transfers**: nothing leaves the GPU unless asked. `fields()` and
-//!   `interpolate()` do one readback each; marker coupling uploads one packed buffer
-//!   per call.
-//! - **The coupled step** ([`Backend::coupled_step`], what the `Newton` capsule
-//!   coupling calls): spread, n steps and the interpolation at the next step's
-//!   stencils in one submission (both marker packs in one upload, the interpolation's
-//!   at an aligned offset) and one readback: 1 submission and 1 wait per coupled step
-//!   (the separate calls take 3-4 and 2-3).
+//!   `interpolate()` do one readback each. Marker coupling keeps two packs on the
+//!   device, the spread's (`markers`: forces, weights, stencils, gather map) and the
+//!   read's (`reads`: per point its offset, stencils); while their nodes stay the
+//!   same only the forces and weights, and the points' offsets, go up.
+//! - **The coupled step** ([`Backend::coupled_step`], [`Backend::coupled_step_at`],
+//!   what the `Newton` capsule coupling calls; `coupled`): spread, n steps and the
+//!   interpolation at the next step's points in one submission and one readback: 1
+//!   submission, 1 wait and 4 dispatches per coupled step (the separate calls take 3-4
+//!   and 2-3). Where the next points reach the nodes of the last read, the step is
+//!   submitted before the host's side job, which runs while the device steps.
 //! - **The stability check** ([`Backend::health`], `health`): a reduction over the
 //!   fields on the device with its own small bind group; 4 bytes come back instead of
 //!   the fields.
-//! - [`GpuBackend::queue_stats`] counts submissions, waits and bytes each way.
+//! - [`GpuBackend::queue_stats`] counts submissions, waits, dispatches and bytes each
+//!   way.
 //! - **Deterministic spreading** is a gather: per touched node, its contributions
 //!   summed in marker order from a CPU-built inverse map (see `shaders/spread.wgsl`
 //!   for why not fixed-point atomics). Same input, same bits; bit-identical to the
@@ -38,7 +42,8 @@
 //!
 //! Files: `device` (device, pipelines, bind groups, a step's dispatches), `geometry`
 //! (the buffers encoded from the plan), `markers` (marker packing, spread and
-//! interpolate), `queue` (transfers and their counts), `coupled` (the coupled step),
+//! interpolate), `reads` (the interpolation's pack, weights from positions), `queue`
+//! (transfers and their counts), `coupled` (the coupled step),
 //! `health` (the stability reduction), `test_hooks` (`cfg(test)` only: run one kernel
 //! alone, read any buffer, for the per-kernel twin tests in `backend::twins`); this
 //! file holds the backend and its [`Backend`] implementation.
@@ -52,6 +57,7 @@ mod health;
 mod markers;
 pub mod params;
 mod queue;
+mod reads;
 mod snapshot;
 #[cfg(test)]
 mod test_hooks;
@@ -64,7 +70,7 @@ use params::Params;
 pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
-use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
+use crate::backend::{Backend, BackendInfo, Probe, ReadAt, State, Stencils};
 use crate::domain::{Domain, Fields};
 use crate::lattice::Q;
 use device::storage;
@@ -101,14 +107,21 @@ pub struct GpuBackend {
     conv: wgpu::Buffer,
     force: wgpu::Buffer,
     mk: wgpu::Buffer,
+    mk_read: wgpu::Buffer,
     pub(crate) out: wgpu::Buffer,
     layout: wgpu::BindGroupLayout,
     pipes: device::Pipelines,
     pub(crate) bind: [wgpu::BindGroup; 2],
+    /// As `bind`, with the interpolation's marker buffer `mk_read` at binding 6.
+    bind_read: [wgpu::BindGroup; 2],
     pub(crate) cur: usize,
     steps: u64,
     pub(crate) n_conv: usize,
     pub(crate) prev_touched: Vec<u32>,
+    /// What `mk` holds of the last spread (`markers::Resident`).
+    spread_resident: Option<markers::Resident>,
+    /// What `mk_read` holds of the last read.
+    read_resident: Option<markers::Resident>,
     in_flight: std::collections::VecDeque<wgpu::SubmissionIndex>,
     staging: std::cell::RefCell<Option<wgpu::Buffer>>,
     health: health::Health,
@@ -154,23 +167,13 @@ impl GpuBackend {
         let conv = storage(&device, "conv_prev", bytemuck::cast_slice(&geo.conv0), none);
         let force = storage(&device, "force", &vec![0u8; 8 * nodes], none);
         let mk = storage(&device, "markers", &vec![0u8; 4096], none);
+        let mk_read = storage(&device, "markers read", &vec![0u8; 4096], none);
         let out = storage(&device, "out", &vec![0u8; 12 * nodes], none);
         let layout = device::layout(&device);
         let pipes = device::Pipelines::build(&device, &layout, domain, &opts);
-        let bind = device::bind_groups(
-            &device,
-            &layout,
-            [
-                &params_buf,
-                &g[0],
-                &g[1],
-                &geo_buf,
-                &conv,
-                &force,
-                &mk,
-                &out,
-            ],
-        );
+        let bufs = |m| [&params_buf, &g[0], &g[1], &geo_buf, &conv, &force, m, &out];
+        let bind = device::bind_groups(&device, &layout, bufs(&mk));
+        let bind_read = device::bind_groups(&device, &layout, bufs(&mk_read));
         let health = health::Health::new(&device, &out);
         Ok(Self {
             domain: domain.clone(),
@@ -184,14 +187,18 @@ impl GpuBackend {
             conv,
             force,
             mk,
+            mk_read,
             out,
             layout,
             pipes,
             bind,
+            bind_read,
             cur: 0,
             steps: 0,
             n_conv: geo.n_conv,
             prev_touched: Vec::new(),
+            spread_resident: None,
+            read_resident: None,
             in_flight: Default::default(),
             staging: Default::default(),
             health,
@@ -202,17 +209,20 @@ impl GpuBackend {
     /// Rebuild the bind groups after a buffer was replaced (grown).
     fn rebind(&mut self) {
         self.health.rebind(&self.device, &self.out);
-        let b = [
-            &self.params_buf,
-            &self.g[0],
-            &self.g[1],
-            &self.geo,
-            &self.conv,
-            &self.force,
-            &self.mk,
-            &self.out,
-        ];
-        self.bind = device::bind_groups(&self.device, &self.layout, b);
+        let b = |m| {
+            [
+                &self.params_buf,
+                &self.g[0],
+                &self.g[1],
+                &self.geo,
+                &self.conv,
+                &self.force,
+                m,
+                &self.out,
+            ]
+        };
+        self.bind = device::bind_groups(&self.device, &self.layout, b(&self.mk));
+        self.bind_read = device::bind_groups(&self.device, &self.layout, b(&self.mk_read));
     }
 
     /// Whether the next step runs the pipelines that read a force and add the Guo
@@ -328,7 +338,11 @@ impl Backend for GpuBackend {
     }
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
-        self.interpolate_impl(stencils)
+        self.interpolate_impl(stencils, None)
+    }
+
+    fn interpolate_at(&mut self, stencils: &Stencils, at: ReadAt<'_>) -> Vec<Probe> {
+        self.interpolate_impl(stencils, Some(at))
     }
 
     fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::run::Breach> {
@@ -343,6 +357,18 @@ impl Backend for GpuBackend {
         probe: &Stencils,
     ) -> Vec<Probe> {
         assert_eq!(spread.len(), forces.len(), "one force per stencil point");
-        self.coupled_step_impl(spread, forces, n, probe)
+        self.coupled_step_impl(spread, forces, n, probe, None)
+    }
+
+    fn coupled_step_at(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        at: ReadAt<'_>,
+        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+    ) -> Option<(Stencils, Vec<Probe>)> {
+        assert_eq!(spread.len(), forces.len(), "one force per stencil point");
+        self.coupled_step_at_impl(spread, forces, n, at, side)
     }
 }

@@ -233,6 +233,12 @@ pub(crate) struct MarkerHeader {
     pub off_tstart: u32,
     /// Inverse entries, (point, stencil entry) pairs.
     pub off_tent: u32,
+    /// Per point, where its weights come from: [`NO_SLOT`] (`NONE` in WGSL) when
+    /// the point's support is whole and the kernel weighs it with Peskin's 4-point
+    /// function from the point's offset at `off_pts`, else the word index (from
+    /// `off_weight`) of its first weight. [`NO_SLOT`] itself here: every weight at
+    /// `off_weight` + entry (the stencils' own, uploaded).
+    pub off_wofs: u32,
 }
 
 /// The kernels, one WGSL file each in `shaders/`.
@@ -433,6 +439,7 @@ mod tests {
             ("off_tnode", offset_of!(MarkerHeader, off_tnode)),
             ("off_tstart", offset_of!(MarkerHeader, off_tstart)),
             ("off_tent", offset_of!(MarkerHeader, off_tent)),
+            ("off_wofs", offset_of!(MarkerHeader, off_wofs)),
         ];
         assert_eq!(members.len(), rust.len(), "MarkerHeader member count");
         for ((wn, wo), (rn, ro)) in members.iter().zip(&rust) {

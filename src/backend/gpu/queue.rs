@@ -74,8 +74,16 @@ impl GpuBackend {
 
     /// Write `data` to the start of `buf` (counted; lands before the next submit).
     pub(crate) fn upload(&self, buf: &wgpu::Buffer, data: &[u8]) {
+        self.upload_at(buf, 0, data);
+    }
+
+    /// Write `data` to `buf` at byte `offset` (counted; lands before the next submit).
+    pub(crate) fn upload_at(&self, buf: &wgpu::Buffer, offset: u64, data: &[u8]) {
+        if data.is_empty() {
+            return;
+        }
         self.count(|s| s.bytes_up += data.len() as u64);
-        self.queue.write_buffer(buf, 0, data);
+        self.queue.write_buffer(buf, offset, data);
     }
 
     /// Read the f32 words at `idx` of `buf` (one submit + wait, 4 bytes each).
@@ -104,6 +112,19 @@ impl GpuBackend {
         buf: &wgpu::Buffer,
         bytes: u64,
     ) -> Vec<u8> {
+        let bytes = self.read_back_start(encoder, buf, bytes);
+        self.read_back_finish(bytes)
+    }
+
+    /// The first half of [`GpuBackend::read_back`]: record the copy of `bytes` of
+    /// `buf` into the staging buffer, submit and ask for the mapping, no wait; the
+    /// host may work until [`GpuBackend::read_back_finish`] (given the returned size).
+    pub(crate) fn read_back_start(
+        &self,
+        encoder: wgpu::CommandEncoder,
+        buf: &wgpu::Buffer,
+        bytes: u64,
+    ) -> u64 {
         let mut encoder = encoder;
         let bytes = bytes.max(4).next_multiple_of(4);
         // One persistent staging buffer, grown on demand (no allocation per readback).
@@ -120,9 +141,18 @@ impl GpuBackend {
         encoder.copy_buffer_to_buffer(buf, 0, staging, 0, bytes);
         self.count(|s| s.bytes_down += bytes);
         self.submit(encoder.finish());
-        let slice = staging.slice(..bytes);
-        slice.map_async(wgpu::MapMode::Read, |_| {});
+        staging
+            .slice(..bytes)
+            .map_async(wgpu::MapMode::Read, |_| {});
+        bytes
+    }
+
+    /// Wait for the readback [`GpuBackend::read_back_start`] started and return it.
+    pub(crate) fn read_back_finish(&self, bytes: u64) -> Vec<u8> {
         self.wait();
+        let cache = self.staging.borrow();
+        let staging = cache.as_ref().expect("a readback was started");
+        let slice = staging.slice(..bytes);
         let v = slice.get_mapped_range().expect("mapped readback").to_vec();
         staging.unmap();
         v

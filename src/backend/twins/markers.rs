@@ -135,3 +135,87 @@ fn spread_matches_cpu_clears_previous_and_is_bitwise_deterministic() {
     );
     assert!(f1.iter().any(|v| *v != 0.0));
 }
+
+/// Random points of `d` with their MLS stencils (points without a fluid node in
+/// their support left out), some of them on lattice lines and some near edges.
+fn mls_points(d: &Domain, n: usize, seed: u64) -> (Stencils, Vec<[f64; 2]>) {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut xy = Vec::new();
+    while xy.len() < n {
+        let mut p = [
+            rng.gen_range(-0.5..d.nx as f64 - 0.5),
+            rng.gen_range(-0.5..d.ny as f64 - 0.5),
+        ];
+        if xy.len() % 5 == 0 {
+            p[xy.len() % 2] = p[xy.len() % 2].round();
+        }
+        if crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &[p], d).is_ok() {
+            xy.push(p);
+        }
+    }
+    let st = crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &xy, d).unwrap();
+    (st, xy)
+}
+
+#[test]
+fn interpolate_at_positions_weighs_whole_supports_on_the_device_and_matches_cpu() {
+    let Some(a) = adapter("interpolate_at_positions_weighs_whole_supports_on_the_device") else {
+        return;
+    };
+    for (name, d) in domains() {
+        let mut s = setup(&a, &d, 41, true, GpuOptions::default());
+        let forcing = Forcing {
+            body: s.cp.body,
+            field: s.force.as_deref(),
+        };
+        let (st, xy) = mls_points(&d, 60, 11);
+        let at = crate::backend::ReadAt {
+            xy: &xy,
+            peskin4: true,
+        };
+        let pc = cpu_interpolate(&s.plan, &d.solid, &s.g, &s.conv, &forcing, d.tau, &st);
+        let pg = s.gpu.interpolate_at(&st, at);
+        let m = compare(
+            "interpolate_at",
+            &probes_cm(&pg),
+            &probes_cm(&pc),
+            6,
+            None,
+            &|p| format!("point {p} at {:?}", xy[p % xy.len()]),
+            TOL,
+        )
+        .unwrap_or_else(|e| panic!("[{name}] {e}"));
+        // the device's own weights: with the uploaded ones zeroed, the points whose
+        // support is whole (16 or 9 entries here, no wall or solid cut) read the same
+        let mut zeroed = st.clone();
+        zeroed.weight.iter_mut().for_each(|w| *w = 0.0);
+        let pz = s.gpu.interpolate_at(&zeroed, at);
+        let mut whole = 0;
+        for p in 0..st.len() {
+            let n = st.start[p + 1] - st.start[p];
+            let per = |c: f64| if c.fract() == 0.0 { 3 } else { 4 };
+            if n == per(xy[p][0]) * per(xy[p][1]) {
+                whole += 1;
+                assert_eq!(
+                    pz[p], pg[p],
+                    "[{name}] point {p}: weights from the position"
+                );
+            } else {
+                assert_eq!(
+                    pz[p],
+                    Probe::default(),
+                    "[{name}] point {p}: uploaded weights"
+                );
+            }
+        }
+        assert!(
+            whole > 0 && whole < st.len(),
+            "[{name}] both kinds of points"
+        );
+        eprintln!(
+            "interpolate_at [{name}, MLS at {} points, {whole} weighed on the device]: max rel diff {:.3e}",
+            st.len(),
+            m.max_rel
+        );
+    }
+}

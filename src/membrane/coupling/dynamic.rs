@@ -2,7 +2,7 @@
 //! why each detail is there).
 
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
-use crate::backend::{Backend, NextStencils, Overlapped, Probe, Reads, Stencils};
+use crate::backend::{Backend, NextStencils, Overlapped, Probe, ReadAt, Reads, Stencils};
 use crate::domain::Domain;
 use crate::ib::{build_stencils, prefix};
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
@@ -57,7 +57,7 @@ pub fn dynamic_step(
             let (markers, _, pts) = points(caps, &p, newton);
             let sm = stencils(sys.kernel, &markers, backend)?;
             let st = stencils(sys.kernel, &pts, backend)?;
-            let probes = backend.interpolate(&st);
+            let probes = backend.interpolate_at(&st, read_at(sys.kernel, &pts));
             (Arc::new(sm), Arc::new(st), probes, None)
         }
         None => {
@@ -79,8 +79,12 @@ pub fn dynamic_step(
     if newton {
         let (caps, kernel) = (&sys.capsules, sys.kernel);
         let extra: Mutex<Option<SideResult>> = Mutex::new(None);
-        let side = |dom: &Domain| next_stencils(caps, &p, kernel, dom, &extra);
-        let got = backend.coupled_step_with(&spread_st, &fm, 1, &side);
+        // the points at X(t+1) first: a backend may read at them before their
+        // stencils are built (the GPU, while the side job runs)
+        let (m, _, pts) = points(caps, &p, true);
+        let side = |dom: &Domain| next_stencils_at(caps, &p, kernel, dom, (&m, &pts), &extra);
+        let at = read_at(kernel, &pts);
+        let got = backend.coupled_step_at(&spread_st, &fm, 1, at, &side);
         let extra = extra.into_inner().unwrap_or_else(|e| e.into_inner());
         if let (Some((points, probes)), Some((markers, forces))) = (got, extra) {
             sys.prefetched = Some(Prefetch {
@@ -196,11 +200,32 @@ fn next_stencils(
     extra: &Mutex<Option<SideResult>>,
 ) -> Option<Stencils> {
     let (m, _, pts) = points(caps, p, true);
-    let sm = build_stencils(kernel, &m, dom).ok()?;
-    let st = build_stencils(kernel, &pts, dom).ok()?;
+    next_stencils_at(caps, p, kernel, dom, (&m, &pts), extra)
+}
+
+/// [`next_stencils`] with the marker and read points at X(t+1) given.
+fn next_stencils_at(
+    caps: &[crate::membrane::capsule::Capsule],
+    p: &crate::membrane::params::MembraneParams,
+    kernel: crate::ib::TransferKernel,
+    dom: &Domain,
+    (m, pts): (&[[f64; 2]], &[[f64; 2]]),
+    extra: &Mutex<Option<SideResult>>,
+) -> Option<Stencils> {
+    let sm = build_stencils(kernel, m, dom).ok()?;
+    let st = build_stencils(kernel, pts, dom).ok()?;
     let forces = internal_forces(caps, p);
     *lock(extra) = Some((Arc::new(sm), forces));
     Some(st)
+}
+
+/// The points of a read with the kernel its stencils are built with.
+fn read_at(kernel: crate::ib::TransferKernel, xy: &[[f64; 2]]) -> ReadAt<'_> {
+    use crate::ib::TransferKernel as K;
+    ReadAt {
+        xy,
+        peskin4: matches!(kernel, K::Mls | K::Peskin4),
+    }
 }
 
 /// Steps 3-5 of the module docs and the invariant checks: from the fluid `probes` read

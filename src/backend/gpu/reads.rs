@@ -1,0 +1,166 @@
+//! The interpolation's marker buffer (`mk_read`): per point the offset of its
+//! position from its first node, the uploaded weights of the points that need them,
+//! the stencils' offsets and nodes, and per point where its weights come from
+//! (`MarkerHeader::off_wofs`). Where a point's support is whole and the kernel weighs
+//! it with Peskin's 4-point function (`ReadAt::peskin4`: the `mls` and `peskin4`
+//! kernels), `shaders/interpolate.wgsl` computes the weights from the offset, the
+//! same function the CPU's stencil builder evaluates there (in f32); the other
+//! points (supports cut by walls or solids, where MLS refits) take the host's
+//! weights. While the points' supports reach the same nodes, only the offsets (8
+//! bytes a point) and those weights go up, in one write.
+
+use super::markers::{Pack, Resident, HEADER_WORDS};
+use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS, NO_SLOT};
+use super::GpuBackend;
+use crate::backend::{ReadAt, Stencils};
+use crate::domain::{EdgeBc, Side};
+
+/// What the nodes of a point's 4-point support follow from, given the domain: per
+/// axis the first and last lattice line within 2 of the point (`ib` takes the nodes
+/// in between with a nonzero weight, wrapped, neither solid nor outside).
+pub(super) fn key(p: [f64; 2]) -> [i64; 4] {
+    let lo = |c: f64| (c - 2.0).ceil() as i64;
+    let hi = |c: f64| (c + 2.0).floor() as i64;
+    [lo(p[0]), hi(p[0]), lo(p[1]), hi(p[1])]
+}
+
+/// Whether point `p` of `st`, at `xy`, has its whole support: as many entries as a
+/// support without walls or solids has (four per axis, three where the point lies on
+/// a lattice line, whose outer two nodes weigh nothing).
+fn whole(st: &Stencils, p: usize, xy: [f64; 2]) -> bool {
+    let per_axis = |c: f64| if c.fract() == 0.0 { 3 } else { 4 };
+    let n = (st.start[p + 1] - st.start[p]) as usize;
+    n == per_axis(xy[0]) * per_axis(xy[1])
+}
+
+impl GpuBackend {
+    /// The offsets `x(node0) - X` (f32 bits, unwrapped across a periodic edge) of
+    /// each point at `xy` from its first node `node0[p]`, appended to `out`.
+    fn offsets(&self, xy: &[[f64; 2]], node0: impl Iterator<Item = u32>, out: &mut Vec<u32>) {
+        let (nx, ny) = (self.domain.nx, self.domain.ny);
+        let px = self.domain.edge(Side::Left) == EdgeBc::Periodic;
+        let py = self.domain.edge(Side::Bottom) == EdgeBc::Periodic;
+        let unwrap = |d: f64, len: usize, periodic: bool| match () {
+            _ if periodic && d > 2.5 => d - len as f64,
+            _ if periodic && d < -2.5 => d + len as f64,
+            _ => d,
+        };
+        for (p, n0) in xy.iter().zip(node0) {
+            let (x0, y0) = ((n0 as usize % nx) as f64, (n0 as usize / nx) as f64);
+            let dx = unwrap(x0 - p[0], nx, px) as f32;
+            let dy = unwrap(y0 - p[1], ny, py) as f32;
+            out.extend_from_slice(&[dx.to_bits(), dy.to_bits()]);
+        }
+    }
+
+    /// Put the read at `st` into the interpolation buffer. With `at` (the points `st`
+    /// was built at), whole supports are weighed on the device and, where the nodes
+    /// are those on the device already, only the offsets and the other points'
+    /// weights go up; without, the stencils' own weights, all of it.
+    pub(super) fn upload_read(&mut self, st: &Stencils, at: Option<ReadAt<'_>>) {
+        let np = st.len();
+        let at = at.filter(|a| a.peskin4 && a.xy.len() == np);
+        let Some(at) = at else {
+            let (_, words) = self.pack(st, &[], false);
+            self.upload_pack(Pack::Read, &words, super::markers::probe_bytes(np));
+            self.read_resident = None;
+            return;
+        };
+        let first = || st.start[..np].iter().map(|&s| st.node[s as usize]);
+        let own: Vec<bool> = (0..np).map(|p| !whole(st, p, at.xy[p])).collect();
+        let mut dynamic = Vec::with_capacity(MARKER_POINT_WORDS as usize * np);
+        self.offsets(at.xy, first(), &mut dynamic);
+        for p in (0..np).filter(|&p| own[p]) {
+            let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
+            dynamic.extend(st.weight[a..b].iter().map(|w| (*w as f32).to_bits()));
+        }
+        let same = self
+            .read_resident
+            .as_ref()
+            .is_some_and(|r| r.start == st.start && r.node == st.node && r.own == own);
+        if same {
+            self.upload_at(
+                &self.mk_read,
+                (4 * HEADER_WORDS) as u64,
+                bytemuck::cast_slice(&dynamic),
+            );
+        } else {
+            let h_words = HEADER_WORDS;
+            let mut h = MarkerHeader {
+                n_points: np as u32,
+                off_pts: 0,
+                off_weight: MARKER_POINT_WORDS * np as u32,
+                ..Default::default()
+            };
+            let mut data = vec![0u32; h_words];
+            data.extend_from_slice(&dynamic);
+            h.off_start = (data.len() - h_words) as u32;
+            data.extend_from_slice(&st.start);
+            h.off_node = (data.len() - h_words) as u32;
+            data.extend_from_slice(&st.node);
+            h.off_wofs = (data.len() - h_words) as u32;
+            let mut next = 0u32;
+            for p in 0..np {
+                if own[p] {
+                    data.push(next);
+                    next += st.start[p + 1] - st.start[p];
+                } else {
+                    data.push(NO_SLOT);
+                }
+            }
+            data[..h_words].copy_from_slice(bytemuck::cast_slice(bytemuck::bytes_of(&h)));
+            self.upload_pack(Pack::Read, &data, super::markers::probe_bytes(np));
+        }
+        // (a pack that takes uploaded weights is not reused from the points alone)
+        let keys = if own.iter().any(|&o| o) {
+            Vec::new()
+        } else {
+            at.xy.iter().map(|&p| key(p)).collect()
+        };
+        self.read_resident = Some(Resident {
+            start: st.start.clone(),
+            node: st.node.clone(),
+            h: MarkerHeader::default(),
+            clean: true,
+            keys,
+            own,
+        });
+    }
+
+    /// Put the read at the points `at` into the interpolation buffer from the points
+    /// alone, before their stencils are built, where that gives what
+    /// [`GpuBackend::upload_read`] of those stencils would: each point's support
+    /// reaches the nodes of the last read's (the same [`key`]s), all of them whole.
+    /// Then only the offsets go up, and true is returned.
+    pub(super) fn upload_read_points(&mut self, at: ReadAt<'_>) -> bool {
+        let Some(r) = &self.read_resident else {
+            return false;
+        };
+        let np = r.start.len().saturating_sub(1);
+        if !at.peskin4 || at.xy.len() != np || r.keys.len() != np {
+            return false;
+        }
+        if at.xy.iter().zip(&r.keys).any(|(&p, k)| key(p) != *k) {
+            return false;
+        }
+        let first: Vec<u32> = r.start[..np].iter().map(|&s| r.node[s as usize]).collect();
+        let mut w = Vec::with_capacity(MARKER_POINT_WORDS as usize * np);
+        self.offsets(at.xy, first.into_iter(), &mut w);
+        self.upload_at(
+            &self.mk_read,
+            (4 * HEADER_WORDS) as u64,
+            bytemuck::cast_slice(&w),
+        );
+        true
+    }
+
+    /// Record the interpolation of `np` points from the interpolation buffer, on the
+    /// state of parity `parity`.
+    pub(super) fn record_read(&self, pass: &mut wgpu::ComputePass<'_>, parity: usize, np: u32) {
+        pass.set_bind_group(0, &self.bind_read[parity], &[]);
+        pass.set_pipeline(self.pipeline(Kernel::Interpolate));
+        let (x, y) = super::device::workgroups(np);
+        pass.dispatch_workgroups(x, y, 1);
+        self.count(|s| s.dispatches += 1);
+    }
+}
