@@ -133,3 +133,44 @@ fn both_backends_write_the_same_files_with_the_same_values() {
     );
     let _ = cpu.steps_done();
 }
+
+#[test]
+fn the_steady_watch_reads_the_fields_only_when_it_samples() {
+    let Some(adapter) = support::adapter("the_steady_watch_reads_the_fields_only_when_it_samples")
+    else {
+        return;
+    };
+    let text = "[geometry]\ntype = \"expansion\"\nl = 20\nl_over_d = 2.5\n[flow]\nre = 0.1\n\
+                [run]\nsteps = 400\ncheck_every = 20\nstop_at_steady = true\nsteady_tol = 1e-300\n";
+    let r0 = resolve(text);
+    // a sample every 100 steps (a tenth of the window), a check every 20
+    let window = 1000.0 * r0.units.t_star(1);
+    let mut r = resolve(&format!("{text}steady_window = {window:e}\n"));
+    r.frame_steps.clear();
+    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("gpu-driver-steady");
+    let _ = std::fs::remove_dir_all(&root);
+    let opts = RunOptions {
+        out: root.clone(),
+        progress: false,
+        ..Default::default()
+    };
+    let mut gpu = GpuBackend::new(&r.domain, &adapter).unwrap();
+    let s0 = gpu.queue_stats();
+    let sum = run::run(&r, &mut gpu, &opts).unwrap();
+    let q = gpu.queue_stats().since(&s0);
+    assert_eq!(sum.steps, 400, "no steady stop at this tolerance");
+    let full = 12 * (r.domain.nx * r.domain.ny) as u64;
+    // the samples (one every 100 steps) and the end's: a handful of readbacks of the
+    // fields, not one per check (20)
+    eprintln!(
+        "bytes down {} = {:.2} field readbacks",
+        q.bytes_down,
+        q.bytes_down as f64 / full as f64
+    );
+    assert!(
+        q.bytes_down < 10 * full,
+        "{} B down, {full} B a readback",
+        q.bytes_down
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -191,13 +191,15 @@ pub(super) fn drive(
         if !matches!(stop, Some(Stop::Membrane(..))) {
             good.keep(backend, &caps);
         }
-        if let (Some(w), None) = (steady.as_mut(), &stop) {
+        // (the fields only when the watch samples: a whole-lattice readback on the GPU)
+        let t_now = res.units.t_star(backend.steps_done());
+        if let (Some(w), None) = (steady.as_mut().filter(|w| w.due(t_now)), &stop) {
             let diag = caps
                 .as_ref()
                 .map(|c| c.sys.diagnostics())
                 .unwrap_or_default();
             let f = fields.get_or_insert_with(|| backend.fields());
-            if let Some(r) = w.observe(res.units.t_star(backend.steps_done()), f, &diag) {
+            if let Some(r) = w.observe(t_now, f, &diag) {
                 stop = Some(Stop::Steady(r));
             }
         }

@@ -98,6 +98,14 @@ impl SteadyWatch {
         })
     }
 
+    /// Whether [`SteadyWatch::observe`] at t* would sample (else it ignores the
+    /// fields, which the caller then need not compute).
+    pub fn due(&self, t: f64) -> bool {
+        self.prev
+            .as_ref()
+            .is_none_or(|p| t - p.t >= self.sample * (1.0 - 1e-9))
+    }
+
     /// Look at the state at t*; Some when the run has been steady over the window.
     pub fn observe(
         &mut self,
@@ -105,10 +113,8 @@ impl SteadyWatch {
         fields: &Fields,
         caps: &[CapsuleDiagnostics],
     ) -> Option<SteadyReport> {
-        if let Some(p) = &self.prev {
-            if t - p.t < self.sample * (1.0 - 1e-9) {
-                return None;
-            }
+        if !self.due(t) {
+            return None;
         }
         let s = self.take(t, fields, caps);
         if let Some(p) = self.prev.take() {
