@@ -4,8 +4,8 @@
 //! step, check the fields, keep the state as the last good one. The check reduces on
 //! the backend and the last good state is a [`Snapshot`] the backend keeps (device
 //! buffers on the GPU), so a check reads back a few bytes; the fields are computed
-//! only for a frame, the steady-state watch and the summary, and the snapshot is read
-//! back only for a checkpoint. At each chunk
+//! only for a frame, the steady-state watch when it samples and the summary, and the
+//! snapshot is read back only for a checkpoint. At each chunk
 //! boundary, in this order: the series row and frame due at this step, the end test,
 //! a stop request (signal or [`RunOptions::interrupt_at`]) and the checkpoint when its
 //! interval has passed. A checkpoint at step s therefore follows everything written

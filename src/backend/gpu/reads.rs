@@ -74,11 +74,40 @@ impl GpuBackend {
             let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
             dynamic.extend(st.weight[a..b].iter().map(|w| (*w as f32).to_bits()));
         }
+        // the layout on the device holds where every point has as many entries and
+        // the same weights' source as there: then only the points whose nodes
+        // changed send them (a point crosses a lattice line now and then)
         let same = self
             .read_resident
             .as_ref()
-            .is_some_and(|r| r.start == st.start && r.node == st.node && r.own == own);
+            .is_some_and(|r| r.start == st.start && r.own == own);
+        let mut header = None;
         if same {
+            let r = self.read_resident.as_ref().expect("resident");
+            let node_at = 4 * (HEADER_WORDS as u64 + r.h.off_node as u64);
+            let mut p = 0;
+            while p < np {
+                let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
+                if r.node[a..b] == st.node[a..b] {
+                    p += 1;
+                    continue;
+                }
+                // a run of points whose nodes changed, in one write
+                let mut q = p + 1;
+                while q < np && {
+                    let (c, d) = (st.start[q] as usize, st.start[q + 1] as usize);
+                    r.node[c..d] != st.node[c..d]
+                } {
+                    q += 1;
+                }
+                let e = st.start[q] as usize;
+                self.upload_at(
+                    &self.mk_read,
+                    node_at + 4 * a as u64,
+                    bytemuck::cast_slice(&st.node[a..e]),
+                );
+                p = q;
+            }
             self.upload_at(
                 &self.mk_read,
                 (4 * HEADER_WORDS) as u64,
@@ -110,6 +139,7 @@ impl GpuBackend {
             }
             data[..h_words].copy_from_slice(bytemuck::cast_slice(bytemuck::bytes_of(&h)));
             self.upload_pack(Pack::Read, &data, super::markers::probe_bytes(np));
+            header = Some(h);
         }
         // (a pack that takes uploaded weights is not reused from the points alone)
         let keys = if own.iter().any(|&o| o) {
@@ -117,10 +147,14 @@ impl GpuBackend {
         } else {
             at.xy.iter().map(|&p| key(p)).collect()
         };
+        let h = match (&self.read_resident, same) {
+            (Some(r), true) => r.h,
+            _ => header.expect("a whole pack was uploaded"),
+        };
         self.read_resident = Some(Resident {
             start: st.start.clone(),
             node: st.node.clone(),
-            h: MarkerHeader::default(),
+            h,
             clean: true,
             keys,
             own,
