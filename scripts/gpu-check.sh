@@ -52,7 +52,7 @@ run_tests driver --test gpu_driver
 lap
 fi
 
-echo "== capflow bench --backend gpu (1500 x 500 expansion, 1 and 3 capsules, driver counts)"
+echo "== capflow bench --backend gpu (expansion at l = ${GPU_CHECK_L:-500}: 1500 x 500 by default; 1 and 3 capsules, driver counts)"
 BIN=target/release/capflow
 L=${GPU_CHECK_L:-500}
 if "$BIN" bench --backend gpu --l "$L" --capsule-steps 50 --driver-steps 300 \

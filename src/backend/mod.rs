@@ -225,7 +225,7 @@ pub trait Backend {
     /// One coupled step as the membrane side needs it: set the marker forces (as
     /// [`Backend::set_marker_forces`]), advance `n` steps, then interpolate at `probe`
     /// on the new state. The default makes exactly those three calls; the GPU backend
-    /// records all of it in one submission with one upload and one readback (the one
+    /// records all of it in one submission and one readback (the one
     /// synchronous wait a coupled step cannot avoid: the next forces depend on these
     /// velocities).
     fn coupled_step(
