@@ -129,8 +129,8 @@ impl GpuBackend {
             data.extend_from_slice(&st.node);
             h.off_wofs = (data.len() - h_words) as u32;
             let mut next = 0u32;
-            for p in 0..np {
-                if own[p] {
+            for (p, &o) in own.iter().enumerate() {
+                if o {
                     data.push(next);
                     next += st.start[p + 1] - st.start[p];
                 } else {
