@@ -1,4 +1,4 @@
-//! Host-device traffic: submits, waits, uploads and readbacks (all counted in
+//! Host-device traffic: submits, waits, dispatches, uploads and readbacks (all counted in
 //! [`QueueStats`]), and raw access to the device buffers (what `save_state` /
 //! `load_state` and the per-kernel tests, `backend::twins`, read and write).
 
@@ -14,6 +14,8 @@ pub struct QueueStats {
     pub submits: u64,
     /// Times the host blocked on the device (readbacks, bounded queue depth).
     pub waits: u64,
+    /// Compute dispatches recorded (kernel launches; a step is one or two).
+    pub dispatches: u64,
     /// Bytes written to device buffers from the host.
     pub bytes_up: u64,
     /// Bytes read back to the host.
@@ -21,11 +23,24 @@ pub struct QueueStats {
 }
 
 impl QueueStats {
+    /// Each count divided by `n` (rounded down): per step of `n` steps.
+    pub fn per(&self, n: u64) -> QueueStats {
+        let n = n.max(1);
+        QueueStats {
+            submits: self.submits / n,
+            waits: self.waits / n,
+            dispatches: self.dispatches / n,
+            bytes_up: self.bytes_up / n,
+            bytes_down: self.bytes_down / n,
+        }
+    }
+
     /// The difference `self - earlier`.
     pub fn since(&self, earlier: &QueueStats) -> QueueStats {
         QueueStats {
             submits: self.submits - earlier.submits,
             waits: self.waits - earlier.waits,
+            dispatches: self.dispatches - earlier.dispatches,
             bytes_up: self.bytes_up - earlier.bytes_up,
             bytes_down: self.bytes_down - earlier.bytes_down,
         }
@@ -40,7 +55,7 @@ impl GpuBackend {
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
     }
 
-    /// Queue use so far (submits, waits, bytes each way).
+    /// Queue use so far (submits, waits, dispatches, bytes each way).
     pub fn queue_stats(&self) -> QueueStats {
         self.stats.get()
     }
@@ -59,8 +74,16 @@ impl GpuBackend {
 
     /// Write `data` to the start of `buf` (counted; lands before the next submit).
     pub(crate) fn upload(&self, buf: &wgpu::Buffer, data: &[u8]) {
+        self.upload_at(buf, 0, data);
+    }
+
+    /// Write `data` to `buf` at byte `offset` (counted; lands before the next submit).
+    pub(crate) fn upload_at(&self, buf: &wgpu::Buffer, offset: u64, data: &[u8]) {
+        if data.is_empty() {
+            return;
+        }
         self.count(|s| s.bytes_up += data.len() as u64);
-        self.queue.write_buffer(buf, 0, data);
+        self.queue.write_buffer(buf, offset, data);
     }
 
     /// Read the f32 words at `idx` of `buf` (one submit + wait, 4 bytes each).
@@ -89,6 +112,19 @@ impl GpuBackend {
         buf: &wgpu::Buffer,
         bytes: u64,
     ) -> Vec<u8> {
+        let bytes = self.read_back_start(encoder, buf, bytes);
+        self.read_back_finish(bytes)
+    }
+
+    /// The first half of [`GpuBackend::read_back`]: record the copy of `bytes` of
+    /// `buf` into the staging buffer, submit and ask for the mapping, no wait; the
+    /// host may work until [`GpuBackend::read_back_finish`] (given the returned size).
+    pub(crate) fn read_back_start(
+        &self,
+        encoder: wgpu::CommandEncoder,
+        buf: &wgpu::Buffer,
+        bytes: u64,
+    ) -> u64 {
         let mut encoder = encoder;
         let bytes = bytes.max(4).next_multiple_of(4);
         // One persistent staging buffer, grown on demand (no allocation per readback).
@@ -105,9 +141,18 @@ impl GpuBackend {
         encoder.copy_buffer_to_buffer(buf, 0, staging, 0, bytes);
         self.count(|s| s.bytes_down += bytes);
         self.submit(encoder.finish());
-        let slice = staging.slice(..bytes);
-        slice.map_async(wgpu::MapMode::Read, |_| {});
+        staging
+            .slice(..bytes)
+            .map_async(wgpu::MapMode::Read, |_| {});
+        bytes
+    }
+
+    /// Wait for the readback [`GpuBackend::read_back_start`] started and return it.
+    pub(crate) fn read_back_finish(&self, bytes: u64) -> Vec<u8> {
         self.wait();
+        let cache = self.staging.borrow();
+        let staging = cache.as_ref().expect("a readback was started");
+        let slice = staging.slice(..bytes);
         let v = slice.get_mapped_range().expect("mapped readback").to_vec();
         staging.unmap();
         v
