@@ -98,6 +98,10 @@ fn capsule_scene_compares_capsule_observables_and_reports_orders() {
     assert!((1.0..3.0).contains(&p), "field order {p}");
     let tmp = std::env::temp_dir().join(format!("capflow-converge-{}", std::process::id()));
     let files = capflow::converge::report::write_plots(&s, &tmp).unwrap();
-    assert_eq!(files.len(), 3, "field, x_cm and stretch plots: {files:?}");
+    assert_eq!(
+        files.len(),
+        6,
+        "field, x_cm and stretch plots, PNG and SVG: {files:?}"
+    );
     std::fs::remove_dir_all(&tmp).ok();
 }

@@ -88,6 +88,7 @@ fn largest_single_capsule_stays_stable_round_and_on_the_axis() {
     for f in [
         "capsules.csv",
         "capsules.png",
+        "capsules.svg",
         "frames/ux_0000.png",
         "fields/capsules_0000.vtp",
     ] {

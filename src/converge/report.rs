@@ -115,9 +115,10 @@ impl fmt::Display for Study {
     }
 }
 
-/// Write the error-against-wall-time plots into `dir` (log10 of both, one line per
+/// Write the error-against-wall-time plots into `dir` (log axes, one line per
 /// setting, points in order of l): `converge_field.png` and, for a capsule scene,
-/// `converge_x_cm.png`, `converge_stretch.png`. Returns the files written.
+/// `converge_x_cm.png`, `converge_stretch.png`, each with its `.svg`. Returns the
+/// files written.
 pub fn write_plots(study: &Study, dir: &Path) -> output::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)
         .map_err(|source| output::OutputError::io("create the folder", dir, source))?;
@@ -131,19 +132,17 @@ pub fn write_plots(study: &Study, dir: &Path) -> output::Result<Vec<PathBuf>> {
     let metric = |name: &str, get: &dyn Fn(&Row) -> Option<f64>| {
         let mut p = Plot::new(
             format!("{}: {name} error against wall time", study.scene),
-            "log10 wall time (s)",
-            format!("log10 {name} error"),
+            "wall time (s), log",
+            format!("{name} error, log"),
         );
+        p.x_log = true;
+        p.y_log = true;
         for l in &labels {
             let mut pts: Vec<(usize, [f64; 2])> = study
                 .rows
                 .iter()
                 .filter(|r| &r.setting.label() == l && !r.reference)
-                .filter_map(|r| {
-                    get(r)
-                        .filter(|v| *v > 0.0)
-                        .map(|v| (r.l, [r.wall_s.log10(), v.log10()]))
-                })
+                .filter_map(|r| get(r).filter(|v| *v > 0.0).map(|v| (r.l, [r.wall_s, v])))
                 .collect();
             pts.sort_by_key(|p| p.0);
             p = p.with(l.clone(), pts.into_iter().map(|p| p.1).collect());
@@ -164,8 +163,8 @@ pub fn write_plots(study: &Study, dir: &Path) -> output::Result<Vec<PathBuf>> {
     }
     for (file, plot) in plots {
         let path = dir.join(file);
-        if output::plot::write_plot_png(&path, &plot).is_ok() {
-            out.push(path);
+        if let Ok(files) = output::plot::write_plot(&path, &plot) {
+            out.extend(files);
         }
     }
     Ok(out)

@@ -2,8 +2,9 @@
 //!
 //! Layout: a title line at the top (quantity and caption, e.g. "u_x/u_max   t* = 5.00"),
 //! the field below it with a thin frame, and a vertical colour bar with tick labels on
-//! the right. Node (x, y) is a block of `upscale` x `upscale` pixels; the image's y
-//! axis points up like the lattice's (row y = 0 at the bottom). Solid nodes are grey,
+//! the right, all text set by [`super::chart`]. Iso-lines at the colour bar's ticks
+//! can be drawn over the colours ([`FrameStyle::contours`]). Node (x, y) is a block
+//! of `upscale` x `upscale` pixels; the image's y axis points up like the lattice's (row y = 0 at the bottom). Solid nodes are grey,
 //! non-finite values magenta (an unstable run shows at once), and closed polylines
 //! (capsule outlines, in lattice coordinates: node (x, y) at the point (x, y)) are
 //! drawn on top, clipped to the field.
@@ -11,9 +12,10 @@
 use std::path::Path;
 
 use super::axis::{format_ticks, nice_ticks};
+use super::chart::{render_png, text_width, Anchor, Canvas, Item, Rect};
 use super::colormap::{ColorMap, Range};
-use super::font::{text_height, text_width, LINE_HEIGHT};
 use super::image::{Image, Rgb, BLACK, WHITE};
+use super::overlay::draw_iso_lines;
 use super::{OutputError, Result};
 
 /// One field to draw.
@@ -45,8 +47,8 @@ pub struct Frame<'a> {
 pub struct FrameStyle {
     /// Pixels per node along each axis (>= 1).
     pub upscale: u32,
-    /// Font scale (0: chosen from the field's height).
-    pub text_scale: u32,
+    /// Text height in pixels (0: chosen from the field's size).
+    pub text_px: u32,
     /// Draw the colour bar and the title line.
     pub decorations: bool,
     /// Colour of solid nodes.
@@ -60,19 +62,22 @@ pub struct FrameStyle {
     /// A halo drawn under the outlines, one pixel wider each side, so they show on
     /// dark and light colours alike (None: no halo).
     pub outline_halo: Option<Rgb>,
+    /// Iso-lines at the colour bar's ticks inside the range ([`contour_levels`]).
+    pub contours: bool,
 }
 
 impl Default for FrameStyle {
     fn default() -> Self {
         Self {
             upscale: 1,
-            text_scale: 0,
+            text_px: 0,
             decorations: true,
             solid_color: [128, 128, 128],
             nan_color: [255, 0, 255],
             outline_color: BLACK,
             outline_width: 0.0,
             outline_halo: Some(WHITE),
+            contours: false,
         }
     }
 }
@@ -89,18 +94,82 @@ impl FrameStyle {
         }
     }
 
-    fn font_scale(&self, field_w: u32, field_h: u32) -> u32 {
-        if self.text_scale > 0 {
-            self.text_scale
+    fn font_px(&self, field_w: u32, field_h: u32) -> f64 {
+        if self.text_px > 0 {
+            self.text_px as f64
         } else {
-            ((field_h.max(field_w / 3) + 40) / 120).clamp(1, 3)
+            (field_h.max(field_w / 3) as f64 / 14.0).clamp(13.0, 30.0)
         }
     }
 }
 
 /// Render a frame to an image (see the module docs for the layout).
-pub fn render_frame(frame: &Frame, style: &FrameStyle) -> Image {
+pub fn render_frame(frame: &Frame, style: &FrameStyle) -> Result<Image> {
     render_frame_over(frame, style, |_| {})
+}
+
+/// The colour bar's tick values for `range`: nice steps, plus an end of the range
+/// that lies far from every tick (a range of +-800 would otherwise read only "0").
+/// The iso-lines of a frame are drawn at the ticks inside the range.
+pub fn bar_ticks(range: Range) -> Vec<f64> {
+    let mut ticks = nice_ticks(range.lo, range.hi, 6);
+    for end in [range.lo, range.hi] {
+        if ticks
+            .iter()
+            .all(|t| (t - end).abs() > 0.2 * (range.hi - range.lo))
+        {
+            ticks.push(end);
+        }
+    }
+    ticks.sort_by(|a, b| a.total_cmp(b));
+    ticks
+}
+
+/// The iso-line levels of a frame: the colour bar's ticks strictly inside the range.
+pub fn contour_levels(range: Range) -> Vec<f64> {
+    let eps = 1e-9 * (range.hi - range.lo).abs();
+    bar_ticks(range)
+        .into_iter()
+        .filter(|t| *t > range.lo + eps && *t < range.hi - eps)
+        .collect()
+}
+
+/// Add a vertical colour bar in `rect` (hi at the top) with its ticks and labels at
+/// its right, text `font` pixels high; returns the width used right of the bar.
+pub fn push_colorbar(c: &mut Canvas, rect: Rect, cm: ColorMap, range: Range, font: f64) -> i32 {
+    let [x, y, w, h] = rect;
+    let mut bar = Image::new(w.max(1) as u32, h.max(1) as u32, WHITE);
+    for r in 0..h.max(1) {
+        let t = 1.0 - (r as f64 + 0.5) / h.max(1) as f64;
+        bar.fill_rect(0, r as i64, w as i64, 1, cm.color(t));
+    }
+    c.items.push(Item::Raster([x, y], bar));
+    c.items
+        .push(Item::Frame([x - 1, y - 1, w + 2, h + 2], BLACK));
+    let ticks = bar_ticks(range);
+    let labels = format_ticks(&ticks);
+    let tick = (0.35 * font).round() as i32;
+    let mut used = 0;
+    for (v, label) in ticks.iter().zip(&labels) {
+        let ty = y + ((1.0 - range.normalise(*v)) * (h - 1) as f64).round() as i32;
+        c.items
+            .push(Item::Segment([x + w, ty], [x + w + tick, ty], BLACK, 1.0));
+        let lx = x + w + tick + (0.3 * font) as i32;
+        c.text([lx, ty], label.clone(), font, Anchor::Left);
+        used = used.max(lx - x - w + text_width(label, font));
+    }
+    used
+}
+
+/// Width that [`push_colorbar`]'s labels take for `range` at `font`.
+pub fn colorbar_label_width(range: Range, font: f64) -> i32 {
+    let labels = format_ticks(&bar_ticks(range));
+    let tick = (0.35 * font).round() as i32 + (0.3 * font) as i32;
+    tick + labels
+        .iter()
+        .map(|l| text_width(l, font))
+        .max()
+        .unwrap_or(0)
 }
 
 /// [`render_frame`] with `overlay` drawn on the field image (pixel coordinates of
@@ -109,76 +178,46 @@ pub fn render_frame_over(
     frame: &Frame,
     style: &FrameStyle,
     overlay: impl FnOnce(&mut Image),
-) -> Image {
+) -> Result<Image> {
     let mut field = render_field(frame, style);
     overlay(&mut field);
     if !style.decorations {
-        return field;
+        return Ok(field);
     }
-    let (fw, fh) = (field.width as i64, field.height as i64);
-    let ts = style.font_scale(field.width, field.height);
-    let line = (LINE_HEIGHT * ts) as i64;
-    let m = 8 * ts as i64; // outer margin
+    let (fw, fh) = (field.width as i32, field.height as i32);
+    let font = style.font_px(field.width, field.height);
+    let m = (0.8 * font) as i32;
     let header = if frame.title.is_empty() && frame.caption.is_empty() {
         0
     } else {
-        line + ts as i64 * 3
+        (1.6 * font) as i32
     };
-
-    // colour bar geometry: at least five label lines tall
-    let bar_w = 10 * ts as i64 + 2;
-    let bar_h = fh.max(5 * line);
-    let max_ticks = ((bar_h / (2 * line)) as usize).clamp(2, 11);
-    let ticks = nice_ticks(frame.range.lo, frame.range.hi, max_ticks);
-    let labels = format_ticks(&ticks);
-    let label_w = labels
-        .iter()
-        .map(|l| text_width(l, ts) as i64)
-        .max()
-        .unwrap_or(0);
-    let tick_len = 3 * ts as i64;
-    let gap = 2 * m;
-
-    let width = m + 1 + fw + 1 + gap + bar_w + tick_len + ts as i64 * 3 + label_w + m;
+    let bar_w = (1.1 * font) as i32;
+    let bar_h = fh.max((5.0 * 1.6 * font) as i32);
+    let gap = (1.2 * font) as i32;
+    let label_w = colorbar_label_width(frame.range, font);
+    let width = m + 1 + fw + 1 + gap + bar_w + label_w + m;
     let height = m + header + bar_h.max(fh + 2) + m;
-    let mut img = Image::new(width as u32, height as u32, WHITE);
-
-    // title line
+    let mut c = Canvas::new(width as u32, height as u32);
     let text = match (frame.title.is_empty(), frame.caption.is_empty()) {
         (false, false) => format!("{}   {}", frame.title, frame.caption),
         (false, true) => frame.title.to_string(),
         _ => frame.caption.to_string(),
     };
-    img.draw_text(m, m, &text, ts, BLACK);
-
-    // field with a 1-pixel frame around it
+    c.text([m, m + header / 2], text, font, Anchor::Left);
     let (x0, y0) = (m + 1, m + header + 1 + (bar_h - fh - 2).max(0) / 2);
-    img.stroke_rect(x0 - 1, y0 - 1, fw + 2, fh + 2, 1, [60, 60, 60]);
-    for y in 0..field.height {
-        let src = 3 * (y * field.width) as usize;
-        let dst = 3 * ((y0 as u32 + y) * img.width + x0 as u32) as usize;
-        img.data[dst..dst + 3 * field.width as usize]
-            .copy_from_slice(&field.data[src..src + 3 * field.width as usize]);
-    }
-
-    // colour bar: top row = hi, bottom row = lo
+    c.items.push(Item::Raster([x0, y0], field));
+    c.items
+        .push(Item::Frame([x0 - 1, y0 - 1, fw + 2, fh + 2], [60, 60, 60]));
     let bx = x0 + fw + 1 + gap;
-    let by = m + header;
-    for r in 0..bar_h {
-        let t = 1.0 - (r as f64 + 0.5) / bar_h as f64;
-        let c = frame.colormap.color(t);
-        img.fill_rect(bx, by + r, bar_w, 1, c);
-    }
-    img.stroke_rect(bx - 1, by - 1, bar_w + 2, bar_h + 2, 1, BLACK);
-    let th = text_height(ts) as i64;
-    for (v, label) in ticks.iter().zip(&labels) {
-        let t = frame.range.normalise(*v);
-        let ty = by + ((1.0 - t) * (bar_h - 1) as f64).round() as i64;
-        img.fill_rect(bx + bar_w, ty, tick_len, ts as i64, BLACK);
-        let ly = (ty - th / 2).clamp(0, height - th);
-        img.draw_text(bx + bar_w + tick_len + 3 * ts as i64, ly, label, ts, BLACK);
-    }
-    img
+    push_colorbar(
+        &mut c,
+        [bx, m + header, bar_w, bar_h],
+        frame.colormap,
+        frame.range,
+        font,
+    );
+    render_png(&c).map_err(|e| OutputError::invalid(std::path::Path::new("(frame)"), e))
 }
 
 /// Pixel position (in the field image of [`render_field`]) of the lattice point p, for
@@ -213,6 +252,21 @@ pub fn render_field(frame: &Frame, style: &FrameStyle) -> Image {
                 }
             }
         }
+    }
+    if style.contours {
+        let lw = (0.2 * s as f64).clamp(1.0, 1.6);
+        let levels = contour_levels(frame.range);
+        draw_iso_lines(
+            &mut img,
+            nx,
+            ny,
+            frame.values,
+            frame.solid,
+            &levels,
+            s as u32,
+            lw,
+            [25, 25, 25],
+        );
     }
     let lw = if style.outline_width > 0.0 {
         style.outline_width
@@ -260,5 +314,10 @@ pub fn write_frame_png(path: &Path, frame: &Frame, style: &FrameStyle) -> Result
             "the solid mask does not match the lattice size",
         ));
     }
-    render_frame(frame, style).save_png(path)
+    render_frame(frame, style)
+        .map_err(|e| match e {
+            OutputError::Invalid { problem, .. } => OutputError::invalid(path, problem),
+            e => e,
+        })?
+        .save_png(path)
 }

@@ -1,6 +1,7 @@
-//! A small 8-bit RGB canvas with just what frames and plots need: rectangles,
-//! antialiased thick line segments, text in the built-in bitmap font, and PNG
-//! encoding (written atomically).
+//! A small 8-bit RGB canvas with just what rendered fields need: rectangles,
+//! antialiased thick line segments (outlines, arrows, iso-lines), copying one image
+//! into another, and PNG encoding (written atomically). Text and axes are drawn by
+//! [`super::chart`].
 //!
 //! Pixel coordinates: (0, 0) is the top-left pixel, x to the right, y down; pixel
 //! (i, j) covers [i, i+1) x [j, j+1), so its centre is (i + 0.5, j + 0.5).
@@ -8,7 +9,6 @@
 use std::path::Path;
 
 use super::atomic::write_atomic;
-use super::font;
 use super::{OutputError, Result};
 
 /// An RGB colour.
@@ -144,40 +144,22 @@ impl Image {
         }
     }
 
-    /// Text with the top-left of its first glyph at (x, y), each font pixel drawn as a
-    /// `scale` x `scale` block.
-    pub fn draw_text(&mut self, x: i64, y: i64, text: &str, scale: u32, c: Rgb) {
-        let s = scale.max(1) as i64;
-        for (k, ch) in text.chars().enumerate() {
-            let ox = x + k as i64 * font::ADVANCE as i64 * s;
-            for gy in 0..font::GLYPH_H {
-                for gx in 0..font::GLYPH_W {
-                    if font::ink(ch, gx, gy) {
-                        self.fill_rect(ox + gx as i64 * s, y + gy as i64 * s, s, s, c);
-                    }
-                }
+    /// Copy `src` into this image with its top-left at (x, y), clipped.
+    pub fn blit(&mut self, src: &Image, x: i64, y: i64) {
+        for r in 0..src.height as i64 {
+            let yy = y + r;
+            if yy < 0 || yy >= self.height as i64 {
+                continue;
             }
-        }
-    }
-
-    /// Text rotated a quarter turn counter-clockwise (reading bottom to top), for a y
-    /// axis label. (x, y) is the top-left of the rotated text's bounding box, which is
-    /// `text_height(scale)` wide and `text_width(text, scale)` tall.
-    pub fn draw_text_vertical(&mut self, x: i64, y: i64, text: &str, scale: u32, c: Rgb) {
-        let s = scale.max(1) as i64;
-        let tall = font::text_width(text, scale) as i64;
-        for (k, ch) in text.chars().enumerate() {
-            let along = k as i64 * font::ADVANCE as i64 * s;
-            for gy in 0..font::GLYPH_H {
-                for gx in 0..font::GLYPH_W {
-                    if font::ink(ch, gx, gy) {
-                        // glyph column -> upwards, glyph row -> rightwards
-                        let px = x + gy as i64 * s;
-                        let py = y + tall - along - (gx as i64 + 1) * s;
-                        self.fill_rect(px, py, s, s, c);
-                    }
-                }
+            let c0 = (-x).max(0);
+            let c1 = (self.width as i64 - x).min(src.width as i64);
+            if c1 <= c0 {
+                continue;
             }
+            let s0 = 3 * (r * src.width as i64 + c0) as usize;
+            let d0 = 3 * (yy * self.width as i64 + x + c0) as usize;
+            let n = 3 * (c1 - c0) as usize;
+            self.data[d0..d0 + n].copy_from_slice(&src.data[s0..s0 + n]);
         }
     }
 

@@ -1,6 +1,6 @@
 //! Everything a run writes to disk: PNG frames of the fields with a colour bar and
-//! capsule outlines, VTK files for ParaView, CSV time series, PNG line plots and the
-//! summary JSON.
+//! capsule outlines and iso-lines, VTK files for ParaView, CSV time series, line
+//! plots (PNG and SVG) and the summary JSON.
 //!
 //! Every file goes through [`atomic`]: it is written under a temporary name in the
 //! same folder and renamed into place, so a killed run never leaves a half-written
@@ -10,31 +10,35 @@
 //!
 //! Modules:
 //! - [`atomic`]: the write-to-temporary-and-rename rule;
-//! - [`image`], [`font`]: a small RGB canvas (lines, rectangles, text in a built-in
-//!   5x7 bitmap font) encoded as PNG;
+//! - [`image`]: a small RGB canvas (lines, rectangles) encoded as PNG;
+//! - [`chart`]: figures drawn with plotters (text in DejaVu Sans, line charts with
+//!   linear or log axes, embedded rasters) written as PNG and SVG;
 //! - [`colormap`]: colour maps and value ranges (fixed per sequence);
 //! - [`quantity`]: the scalar fields the driver asks for ([`Quantity`]), normalised
 //!   by u_max;
-//! - [`frame`]: a PNG frame of one scalar field with colour bar, solids and outlines;
+//! - [`frame`]: a PNG frame of one scalar field with colour bar, solids, outlines
+//!   and iso-lines;
+//! - [`grid`]: grids of line charts that share axes;
+//! - [`overlay`]: iso-lines (marching squares) and arrows drawn over a field;
 //! - [`sequence`]: numbered frames of one quantity with one fixed range;
 //! - [`axis`]: nice ticks and their labels;
 //! - [`vtk`]: `.vti` image data, `.vtp` capsule polygons and the `.pvd` collection;
 //! - [`vtk_read`]: reading those back (the study's report works from finished runs);
 //! - [`csv`]: time-series CSV, flushed per row;
-//! - [`plot`]: PNG line plots of series against t*;
-//! - [`figure`]: multi-panel figures with shared colour bars, arrows on a field;
+//! - [`plot`]: line plots of series against t* (or any x), PNG and SVG;
 //! - [`apng`]: animated PNG of a frame sequence;
 //! - [`summary`]: pretty-printed `summary.json`.
 
 pub mod apng;
 pub mod atomic;
 pub mod axis;
+pub mod chart;
 pub mod colormap;
 pub mod csv;
-pub mod figure;
-pub mod font;
 pub mod frame;
+pub mod grid;
 pub mod image;
+pub mod overlay;
 pub mod plot;
 pub mod quantity;
 pub mod sequence;
@@ -49,7 +53,7 @@ pub use colormap::{ColorMap, Range};
 pub use csv::{read_csv, CsvTable, CsvWriter};
 pub use frame::{render_frame, render_frame_over, write_frame_png, Frame, FrameStyle};
 pub use image::Image;
-pub use plot::{write_plot_png, Plot, Series};
+pub use plot::{write_plot, Plot, Series};
 pub use quantity::{Quantity, Scales};
 pub use sequence::FrameSequence;
 pub use summary::write_summary;

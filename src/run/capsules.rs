@@ -5,7 +5,7 @@ use super::checkpoint::CapsulesState;
 use crate::backend::Backend;
 use crate::lattice::units::Units;
 use crate::membrane::{CapsuleSystem, MembraneError};
-use crate::output::{self, CsvWriter, OutputError, Plot};
+use crate::output::{self, CsvWriter, OutputError};
 use crate::scene::Resolved;
 use std::path::{Path, PathBuf};
 
@@ -182,40 +182,74 @@ impl CapsuleRun {
         self.csv.position().map(|_| ())
     }
 
-    /// Close `capsules.csv` and draw `capsules.png`: x_cm/d, u_cm_x/u_max and the
-    /// perimeter stretch against t*, one line per capsule.
+    /// Close `capsules.csv` and draw `capsules.png` (and `capsules.svg`): x_cm/d,
+    /// u_cm_x/u_max and the perimeter stretch (log axis) against t*, stacked on one
+    /// t* axis, one line per capsule and one legend above.
     pub fn finish(self, out: &Path) -> Result<(), OutputError> {
         self.csv.finish()?;
         let _ = &self.csv_path;
         if self.series.len() < 2 {
             return Ok(());
         }
-        let n = self.series[0].1.len();
-        let names = ["x_cm/d", "u_cm,x/u_max", "perimeter stretch (p-p0)/p0"];
-        // Three panels stacked in one image, sharing the t* axis.
-        let mut panels = Vec::new();
-        for (j, name) in names.iter().enumerate() {
-            let mut plot = Plot::new(*name, "t*", *name);
-            plot.height = 360;
-            for k in 0..n {
-                let pts: Vec<[f64; 2]> = self.series.iter().map(|(t, v)| [*t, v[k][j]]).collect();
-                plot = plot.with(format!("capsule {}", k + 1), pts);
-            }
-            panels.push(output::plot::render_plot(&plot));
-        }
-        let w = panels.iter().map(|p| p.width).max().unwrap_or(1);
-        let h: u32 = panels.iter().map(|p| p.height).sum();
-        let mut img = output::Image::new(w, h, [255, 255, 255]);
-        let mut y0 = 0;
-        for p in &panels {
-            for y in 0..p.height {
-                for x in 0..p.width {
-                    img.set(x as i64, (y0 + y) as i64, p.get(x, y));
-                }
-            }
-            y0 += p.height;
-        }
-        img.save_png(&out.join("capsules.png"))?;
+        let canvas = traces_canvas(&self.series);
+        output::chart::write_png_svg(&canvas, &out.join("capsules.png"))?;
         Ok(())
     }
+}
+
+/// The three traces of every capsule, stacked (see [`CapsuleRun::finish`]).
+fn traces_canvas(series: &[(f64, Vec<[f64; 3]>)]) -> output::chart::Canvas {
+    use output::chart::{Axis, Canvas};
+    use output::grid::{line, Grid, GridPanel};
+    let n = series[0].1.len();
+    let font = 20.0;
+    let names = ["x_cm / d", "u_cm,x / u_max", "(p − p₀)/p₀, log"];
+    let t_end = series.last().map_or(1.0, |s| s.0).max(1e-9);
+    let panels = names
+        .iter()
+        .enumerate()
+        .map(|(j, name)| {
+            let log = j == 2;
+            let lines: Vec<_> = (0..n)
+                .map(|k| {
+                    let pts = series.iter().map(|(t, v)| [*t, v[k][j]]).collect();
+                    line(pts, output::plot::palette(k), font)
+                })
+                .collect();
+            let y = output::plot::fit_range(lines.iter().flat_map(|l| l.points.iter()), 1, log)
+                .unwrap_or([1e-8, 1e-7]);
+            GridPanel {
+                x: Axis {
+                    tick_labels: j == 2,
+                    ..Axis::linear([0.0, t_end], if j == 2 { "t* = t u_max / d" } else { "" })
+                },
+                y: Axis {
+                    log,
+                    ..Axis::linear(y, *name)
+                },
+                lines,
+                letter: ["a", "b", "c"][j].into(),
+                title: String::new(),
+                note: "no positive stretch".into(),
+            }
+        })
+        .collect();
+    let grid = Grid {
+        cols: 1,
+        cell: [820, 230],
+        font,
+        panels,
+        col_titles: vec![],
+        row_titles: vec![],
+    };
+    let (w, h) = grid.size();
+    let legend_h = (2.0 * font) as i32;
+    let m = font as i32;
+    let mut c = Canvas::new((w + 2 * m) as u32, (h + legend_h + m) as u32);
+    let entries: Vec<(String, output::image::Rgb)> = (0..n)
+        .map(|k| (format!("capsule {}", k + 1), output::plot::palette(k)))
+        .collect();
+    c.legend([(w + 2 * m) / 2, legend_h / 2 + m / 2], &entries, font);
+    grid.draw(&mut c, [m, legend_h]);
+    c
 }

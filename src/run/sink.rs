@@ -24,6 +24,7 @@ pub struct Sink {
     right_open: bool,
     u_ref: f64,
     quantities: Vec<Quantity>,
+    contours: Vec<Quantity>,
     ranges: BTreeMap<Quantity, Range>,
     vtk: bool,
     style: FrameStyle,
@@ -60,6 +61,7 @@ impl Sink {
                 && !matches!(d.edge(Side::Right), EdgeBc::Velocity { .. }),
             u_ref: res.units.u_ref,
             quantities: res.scene.output.quantities.clone(),
+            contours: res.scene.output.contours.clone(),
             ranges: res
                 .scene
                 .output
@@ -183,10 +185,14 @@ impl Sink {
             caption: &caption,
             outlines,
         };
+        let style = FrameStyle {
+            contours: self.contours.contains(&q),
+            ..self.style.clone()
+        };
         output::write_frame_png(
             &self.out.join(format!("frames/{}_{k:04}.png", q.name())),
             &frame,
-            &self.style,
+            &style,
         )
     }
 

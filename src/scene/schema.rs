@@ -342,6 +342,21 @@ pub struct OutputSpec {
     /// Pixels per node in PNG frames (0: chosen so the image is at least ~600 px wide).
     #[serde(default)]
     pub png_scale: u32,
+    /// Sequences whose frames get iso-lines at the colour bar's ticks (default: ux
+    /// and speed; `[]` for none). Left out of the written scene when default, so a
+    /// scene's hash does not change with it.
+    #[serde(
+        default = "default_contours",
+        skip_serializing_if = "is_default_contours"
+    )]
+    pub contours: Vec<Quantity>,
+}
+
+fn default_contours() -> Vec<Quantity> {
+    vec![Quantity::Ux, Quantity::Speed]
+}
+fn is_default_contours(q: &[Quantity]) -> bool {
+    q == default_contours().as_slice()
 }
 
 fn default_quantities() -> Vec<Quantity> {
@@ -358,6 +373,7 @@ impl Default for OutputSpec {
             ranges: BTreeMap::new(),
             vtk: true,
             png_scale: 0,
+            contours: default_contours(),
         }
     }
 }

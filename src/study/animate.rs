@@ -81,15 +81,16 @@ pub fn animate_ux(
             outlines: &outlines,
             arrows: None,
             arrow_ref: 0.0,
+            contours: true,
         };
         let caption = format!("{}   t* = {t:.2}", run.plan.name);
-        Ok(draw(
+        draw(
             &field,
             ColorMap::Viridis,
             ranges.ux,
             FRAME_WIDTH,
             Some(("u_x/u_max", &caption)),
-        ))
+        )
     })?;
     Ok(vec![path])
 }
@@ -136,6 +137,7 @@ pub fn animate_relative(
             outlines: &rf.outlines,
             arrows: Some((&rf.du, &rf.dv)),
             arrow_ref: aref,
+            contours: false,
         };
         let caption = format!("t* = {:.2}   arrows <= {:.1e} u_max", rf.t, aref / umax);
         let img = draw(
@@ -144,7 +146,7 @@ pub fn animate_relative(
             ranges.dux,
             FRAME_WIDTH,
             Some(("(u_x-u_x,NoC)/u_max", &caption)),
-        );
+        )?;
         let png = dir.join(format!("relative_ux_{j:04}.png"));
         img.save_png(&png)?;
         written.push(png);

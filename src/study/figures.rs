@@ -1,100 +1,77 @@
-//! The paper's figures as PNG under `OUT/figures/`, one file per figure, named after
-//! it (`fig2_flow_patterns.png`...). Field panels of one block share the study's
-//! colour range for their quantity and one colour bar; a panel whose run is missing
-//! or too short says so in place of the field, so every figure is always written.
+//! The paper's figures under `OUT/figures/`, one PNG and one SVG per figure, named
+//! after it (`fig2_flow_patterns.png`...). Field figures (2, 3, 5, A1) are blocks
+//! lettered as in the paper's captions, each a grid of rendered fields sharing the
+//! study's colour range for its quantity and one colour bar; the line-plot figures
+//! (4, 6, A2) are in [`super::traces`]. A panel whose run is missing or too short
+//! says so in place of the field, so every figure is always written.
 
 use std::path::{Path, PathBuf};
 
 use super::animate::SNAPSHOTS;
-use super::data::{RunData, Sample, Study};
+use super::data::{RunData, Study};
 use super::relative::{self, baseline_frame};
 use super::render::{draw, drawn_size, u_max, Field, StudyRanges};
-use crate::output::figure::{compose, Block, Panel};
-use crate::output::font::text_width;
-use crate::output::plot::{palette, render_plot};
-use crate::output::{ColorMap, Image, OutputError, Plot, Range};
+use super::traces::{self, FONT, TRACES};
+use crate::output::chart::{log_label, write_png_svg, Anchor, Canvas, Item};
+use crate::output::frame::{colorbar_label_width, push_colorbar};
+use crate::output::{ColorMap, Image, OutputError, Range};
 
 /// Pixels across a field panel.
-const PANEL_W: usize = 460;
-/// Font scale of the figures.
-const TS: u32 = 2;
+const PANEL_W: usize = 760;
 
 /// The l/d and r/d values of the paper's grid.
 pub const LD: [f64; 3] = [1.0, 2.5, 5.0];
 /// See [`LD`].
 pub const RD: [f64; 3] = [0.25, 0.5, 0.75];
 
-/// Write every figure; returns the files.
+/// The figures' files (PNG; each has an SVG beside it) and the paper's captions,
+/// shortened.
+pub const FIGURES: [(&str, &str); 7] = [
+    ("fig2_flow_patterns.png", "Fig. 2. Flow without capsules, l/d = 2.5 (left) and 5 (right): a u_x, b u_y, c pressure relative to the outlet's."),
+    ("fig3_one_capsule_fields.png", "Fig. 3. One capsule, l/d = 5, r/d = 0.5, at t* = 0, 5, 10, 20: a u_x, b u_x − u_x,NoC with the arrows of u − u_NoC."),
+    ("fig4_one_capsule_traces.png", "Fig. 4. One capsule, every l/d (rows) and r/d (colours): a x_cm, b u_cm,x, c perimeter stretch against t*."),
+    ("fig5_three_capsule_fields.png", "Fig. 5. Three capsules, l/d = 5, r/d = 0.5, at t* = 0, 5, 10, 20: a u_x, b u_x − u_x,NoC."),
+    ("fig6_three_capsule_traces.png", "Fig. 6. Three capsules, columns r/d, rows l/d = 2.5 and 5: a x_cm, b u_cm,x, c perimeter stretch."),
+    ("figA1_flow_patterns_ld1.png", "Fig. A1. Flow without capsules, l/d = 1: a u_x, b u_y, c pressure."),
+    ("figA2_three_capsules_ld1.png", "Fig. A2. Three capsules, l/d = 1: x_cm for r/d = 0.25 (a), 0.5 (b), 0.75 (c)."),
+];
+
+/// Write every figure (PNG and SVG); returns the files.
 pub fn write_all(
     out: &Path,
     study: &Study,
     ranges: &StudyRanges,
 ) -> Result<Vec<PathBuf>, OutputError> {
     let dir = out.join("figures");
-    let figs: [(&str, Image); 7] = [
-        (
-            "fig2_flow_patterns.png",
-            flow_figure(
-                study,
-                ranges,
-                &[2.5, 5.0],
-                "Fig. 2  Flow without capsules, l/d = 2.5 and 5",
-            ),
-        ),
-        (
-            "fig3_one_capsule_fields.png",
-            snapshot_figure(study, ranges, 1, "Fig. 3  One capsule, l/d = 5, r/d = 0.5"),
-        ),
-        ("fig4_one_capsule_traces.png", traces_figure(study)),
-        (
-            "fig5_three_capsule_fields.png",
-            snapshot_figure(
-                study,
-                ranges,
-                3,
-                "Fig. 5  Three capsules, l/d = 5, r/d = 0.5",
-            ),
-        ),
-        (
-            "fig6_three_capsule_traces.png",
-            train_figure(
-                study,
-                &[2.5, 5.0],
-                true,
-                "Fig. 6  Three capsules: columns r/d, rows l/d",
-            ),
-        ),
-        (
-            "figA1_flow_patterns_ld1.png",
-            flow_figure(
-                study,
-                ranges,
-                &[1.0],
-                "Fig. A1  Flow without capsules, l/d = 1",
-            ),
-        ),
-        (
-            "figA2_three_capsules_ld1.png",
-            train_figure(
-                study,
-                &[1.0],
-                false,
-                "Fig. A2  Three capsules, l/d = 1: x_cm/d",
-            ),
-        ),
+    let figs: [Canvas; 7] = [
+        flow_figure(study, ranges, &[2.5, 5.0]),
+        snapshot_figure(study, ranges, 1),
+        traces::one_capsule(study),
+        snapshot_figure(study, ranges, 3),
+        traces::three_capsules(study, &[2.5, 5.0], &TRACES),
+        flow_figure(study, ranges, &[1.0]),
+        traces::three_capsules(study, &[1.0], &TRACES[..1]),
     ];
     let mut written = Vec::new();
-    for (name, img) in figs {
-        let p = dir.join(name);
-        img.save_png(&p)?;
-        written.push(p);
+    for ((name, _), c) in FIGURES.iter().zip(figs) {
+        written.extend(write_png_svg(&c, &dir.join(name))?);
     }
     Ok(written)
 }
 
-/// A grey panel with a message, in place of a missing field or plot.
-fn placeholder(msg: &str, w: usize) -> Image {
-    placeholder_sized(msg, w, (w / 3).max(60))
+/// A panel of a field block: the text above it and the field (or why there is none).
+struct FieldPanel {
+    label: String,
+    image: Result<Image, String>,
+}
+
+/// A lettered block of field panels in `cols` columns with one colour bar.
+struct FieldBlock {
+    letter: &'static str,
+    title: String,
+    cols: usize,
+    panels: Vec<FieldPanel>,
+    bar: (ColorMap, Range, &'static str),
 }
 
 /// The size of a field panel of `run` (from its first frame), or a default.
@@ -106,16 +83,98 @@ fn panel_dims(run: Option<&RunData>) -> (usize, usize) {
         })
 }
 
-fn placeholder_sized(msg: &str, w: usize, h: usize) -> Image {
-    let mut img = Image::new(w as u32, h as u32, [235, 235, 235]);
-    img.stroke_rect(0, 0, w as i64, h as i64, 1, [150, 150, 150]);
-    let ts = if text_width(msg, TS) + 20 <= w as u32 {
-        TS
-    } else {
-        1
+/// Field blocks stacked, panels `pw` x `ph` (smaller images centred).
+fn field_figure(blocks: Vec<FieldBlock>, pw: usize, ph: usize) -> Canvas {
+    let f = FONT;
+    let m = (0.8 * f) as i32;
+    let (pw, ph) = (pw as i32, ph as i32);
+    let head = (1.8 * f) as i32;
+    let label_h = (1.3 * f) as i32;
+    let gap = (0.8 * f) as i32;
+    let bar_w = (1.1 * f) as i32;
+    let label_w = blocks
+        .iter()
+        .map(|b| colorbar_label_width(b.bar.1, 0.85 * f))
+        .max()
+        .unwrap_or(0);
+    let cols = blocks.iter().map(|b| b.cols).max().unwrap_or(1) as i32;
+    let grid_w = cols * pw + (cols - 1) * gap;
+    let width = m + grid_w + 2 * gap + bar_w + label_w + (1.6 * f) as i32 + m;
+    let block_h = |b: &FieldBlock| {
+        let rows = b.panels.len().div_ceil(b.cols) as i32;
+        head + rows * (label_h + ph) + (rows - 1) * gap
     };
-    img.draw_text(10, h as i64 / 2 - 4 * ts as i64, msg, ts, [90, 90, 90]);
-    img
+    let height = m + blocks.iter().map(|b| block_h(b) + m).sum::<i32>();
+    let mut c = Canvas::new(width as u32, height as u32);
+    let mut y = m;
+    for b in &blocks {
+        c.letter([m, y + (0.3 * f) as i32], b.letter, 1.1 * f);
+        let lx = m + crate::output::chart::text_width(b.letter, 1.1 * f) + (0.5 * f) as i32;
+        c.text(
+            [lx, y + (0.3 * f + 0.55 * f) as i32],
+            b.title.clone(),
+            f,
+            Anchor::Left,
+        );
+        let top = y + head;
+        for (k, p) in b.panels.iter().enumerate() {
+            let (r, col) = ((k / b.cols) as i32, (k % b.cols) as i32);
+            let x0 = m + col * (pw + gap);
+            let y0 = top + r * (label_h + ph + gap);
+            c.text(
+                [x0, y0 + label_h / 2],
+                p.label.clone(),
+                0.9 * f,
+                Anchor::Left,
+            );
+            let py = y0 + label_h;
+            match &p.image {
+                Ok(img) => {
+                    let (dx, dy) = ((pw - img.width as i32) / 2, (ph - img.height as i32) / 2);
+                    c.items
+                        .push(Item::Raster([x0 + dx.max(0), py + dy.max(0)], img.clone()));
+                    c.items.push(Item::Frame(
+                        [
+                            x0 + dx.max(0) - 1,
+                            py + dy.max(0) - 1,
+                            img.width as i32 + 2,
+                            img.height as i32 + 2,
+                        ],
+                        [60, 60, 60],
+                    ));
+                }
+                Err(msg) => {
+                    c.items.push(Item::Raster(
+                        [x0, py],
+                        Image::new(pw as u32, ph as u32, [238, 238, 238]),
+                    ));
+                    c.items.push(Item::Frame([x0, py, pw, ph], [150, 150, 150]));
+                    c.text(
+                        [x0 + pw / 2, py + ph / 2],
+                        msg.clone(),
+                        0.8 * f,
+                        Anchor::Center,
+                    );
+                }
+            }
+        }
+        let (cm, range, name) = b.bar;
+        let rows = b.panels.len().div_ceil(b.cols) as i32;
+        let bar_top = top + label_h;
+        let bar_h = rows * (label_h + ph) + (rows - 1) * gap - label_h;
+        let bx = m + grid_w + 2 * gap;
+        let used = push_colorbar(&mut c, [bx, bar_top, bar_w, bar_h], cm, range, 0.85 * f);
+        c.vertical_text(
+            [
+                bx + bar_w + used.max(label_w) + (0.9 * f) as i32,
+                bar_top + bar_h / 2,
+            ],
+            name,
+            0.9 * f,
+        );
+        y += block_h(b) + m;
+    }
+    c
 }
 
 /// One field quantity of a frame image, normalised.
@@ -126,7 +185,14 @@ enum Q {
     P,
 }
 
-fn field_panel(run: &RunData, k: usize, q: Q, cm: ColorMap, range: Range, umax: f64) -> Image {
+fn field_panel(
+    run: &RunData,
+    k: usize,
+    q: Q,
+    cm: ColorMap,
+    range: Range,
+    umax: f64,
+) -> Result<Image, String> {
     let (t, p) = &run.frames[k];
     let drawn = relative::read_frame(p).and_then(|(img, outl)| {
         let f = img.fields(p)?;
@@ -144,14 +210,15 @@ fn field_panel(run: &RunData, k: usize, q: Q, cm: ColorMap, range: Range, umax: 
             outlines: &outl,
             arrows: None,
             arrow_ref: 0.0,
+            contours: true,
         };
-        Ok(draw(&field, cm, range, PANEL_W, None))
+        draw(&field, cm, range, PANEL_W, None)
     });
-    drawn.unwrap_or_else(|e| placeholder(&format!("t* = {t:.1}: {e}"), PANEL_W))
+    drawn.map_err(|e| format!("t* = {t:.1}: {e}"))
 }
 
 /// Fig. 2 / A1: u_x, u_y and p - p0 of the baselines at their last frame.
-fn flow_figure(study: &Study, r: &StudyRanges, lds: &[f64], title: &str) -> Image {
+fn flow_figure(study: &Study, r: &StudyRanges, lds: &[f64]) -> Canvas {
     let present = lds
         .iter()
         .filter_map(|ld| study.find(*ld, None, 0))
@@ -159,21 +226,38 @@ fn flow_figure(study: &Study, r: &StudyRanges, lds: &[f64], title: &str) -> Imag
         .find(|r| !r.frames.is_empty());
     let (pw, ph) = panel_dims(present);
     let quantities = [
-        ("a  u_x/u_max", Q::Ux, ColorMap::Viridis, r.ux),
-        ("b  u_y/u_max", Q::Uy, ColorMap::Diverging, r.uy),
         (
-            "c  (p-p0)/(rho u_max^2), p0 at the outlet",
+            "a",
+            "longitudinal velocity",
+            Q::Ux,
+            ColorMap::Viridis,
+            r.ux,
+            "u_x / u_max",
+        ),
+        (
+            "b",
+            "vertical velocity",
+            Q::Uy,
+            ColorMap::Diverging,
+            r.uy,
+            "u_y / u_max",
+        ),
+        (
+            "c",
+            "pressure, p₀ at the outlet",
             Q::P,
             ColorMap::Diverging,
             r.pressure,
+            "(p − p₀) / (ρ u_max²)",
         ),
     ];
     let blocks = quantities
-        .iter()
-        .map(|(name, q, cm, range)| Block {
-            title: name.to_string(),
-            columns: lds.len(),
-            bar: Some((*cm, *range)),
+        .into_iter()
+        .map(|(letter, title, q, cm, range, bar)| FieldBlock {
+            letter,
+            title: title.into(),
+            cols: lds.len(),
+            bar: (cm, range, bar),
             panels: lds
                 .iter()
                 .map(
@@ -181,70 +265,65 @@ fn flow_figure(study: &Study, r: &StudyRanges, lds: &[f64], title: &str) -> Imag
                         Some(run) if !run.frames.is_empty() => {
                             let k = run.frames.len() - 1;
                             let umax = u_max(run, None).unwrap_or(1.0);
-                            Panel {
-                                label: format!("l/d = {ld}   t* = {:.1}", run.frames[k].0),
-                                image: field_panel(run, k, *q, *cm, *range, umax),
+                            FieldPanel {
+                                label: format!("l/d = {ld},  t* = {:.1}", run.frames[k].0),
+                                image: field_panel(run, k, q, cm, range, umax),
                             }
                         }
-                        _ => Panel {
+                        _ => FieldPanel {
                             label: format!("l/d = {ld}"),
-                            image: placeholder_sized("no baseline run", pw, ph),
+                            image: Err("no baseline run".into()),
                         },
                     },
                 )
                 .collect(),
         })
         .collect::<Vec<_>>();
-    compose(title, &blocks, TS)
+    field_figure(blocks, pw, ph)
 }
 
 /// Fig. 3 / 5: u_x and u_x - u_x,NoC at the snapshot times, l/d = 5, r/d = 0.5.
-fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize, title: &str) -> Image {
+fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize) -> Canvas {
     let run = study.find(5.0, Some(0.5), n).map(|i| &study.runs[i]);
     let base = run.and_then(|r| study.baseline_of(r));
     let (pw, ph) = panel_dims(run);
-    let placeholder = |msg: &str, _w: usize| placeholder_sized(msg, pw, ph);
     let mut a = Vec::new();
     let mut b = Vec::new();
     for t in SNAPSHOTS {
-        let mut label = format!("t* = {t}");
+        let label = format!("t* = {t}");
         let Some(run) = run else {
-            a.push(Panel {
-                label: label.clone(),
-                image: placeholder("no run", PANEL_W),
-            });
-            b.push(Panel {
-                label,
-                image: placeholder("no run", PANEL_W),
-            });
+            for v in [&mut a, &mut b] {
+                v.push(FieldPanel {
+                    label: label.clone(),
+                    image: Err("no run".into()),
+                });
+            }
             continue;
         };
         let umax = u_max(run, base).unwrap_or(1.0);
         let Some(k) = run.frame_at(t) else {
             let msg = format!("no frame at t* = {t} (run ends at {:.2})", run.t_end());
-            a.push(Panel {
-                label: label.clone(),
-                image: placeholder(&msg, PANEL_W),
-            });
-            b.push(Panel {
-                label,
-                image: placeholder(&msg, PANEL_W),
-            });
+            for v in [&mut a, &mut b] {
+                v.push(FieldPanel {
+                    label: label.clone(),
+                    image: Err(msg.clone()),
+                });
+            }
             continue;
         };
-        a.push(Panel {
+        a.push(FieldPanel {
             label: label.clone(),
             image: field_panel(run, k, Q::Ux, ColorMap::Viridis, r.ux, umax),
         });
+        let mut label = label;
         let rel = base.and_then(|bs| baseline_frame(bs, t).map(|s| (bs, s)));
-        let img = match rel {
-            None => placeholder("no baseline frame at this t*", PANEL_W),
+        let image = match rel {
+            None => Err("no baseline frame at this t*".to_string()),
             Some((bs, s)) => match relative::relative_frame(run, k, bs, s) {
                 Ok(rf) => {
                     let aref = super::render::arrow_ref(&rf.du, &rf.dv, &rf.solid);
                     if aref > 0.0 {
-                        let v = crate::output::axis::format_value(aref / umax);
-                        label = format!("{label}  arrows <= {v}");
+                        label = format!("{label},  longest arrow {} u_max", log_label(aref / umax));
                     }
                     let v: Vec<f64> = rf.du.iter().map(|u| u / umax).collect();
                     let f = Field {
@@ -255,122 +334,31 @@ fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize, title: &str) -> Ima
                         outlines: &rf.outlines,
                         arrows: Some((&rf.du, &rf.dv)),
                         arrow_ref: aref,
+                        contours: false,
                     };
-                    draw(&f, ColorMap::Diverging, r.dux, PANEL_W, None)
+                    draw(&f, ColorMap::Diverging, r.dux, PANEL_W, None).map_err(|e| e.to_string())
                 }
-                Err(e) => placeholder(&e.to_string(), PANEL_W),
+                Err(e) => Err(e.to_string()),
             },
         };
-        b.push(Panel {
-            label: label.clone(),
-            image: img,
-        });
+        b.push(FieldPanel { label, image });
     }
-    let blocks = [
-        Block {
-            title: "a  u_x/u_max".into(),
+    let blocks = vec![
+        FieldBlock {
+            letter: "a",
+            title: "longitudinal velocity".into(),
             panels: a,
-            columns: 2,
-            bar: Some((ColorMap::Viridis, r.ux)),
+            cols: 2,
+            bar: (ColorMap::Viridis, r.ux, "u_x / u_max"),
         },
-        Block {
-            title:
-                "b  (u_x - u_x,NoC)/u_max; arrows u - u_NoC, longest <= the label's value (u_max)"
-                    .into(),
+        FieldBlock {
+            letter: "b",
+            title: "difference from the flow without capsules; arrows u − u_NoC, scaled per panel"
+                .into(),
             panels: b,
-            columns: 2,
-            bar: Some((ColorMap::Diverging, r.dux)),
+            cols: 2,
+            bar: (ColorMap::Diverging, r.dux, "(u_x − u_x,NoC) / u_max"),
         },
     ];
-    compose(title, &blocks, TS)
-}
-
-/// The three traces of a series: title, short axis label, value.
-type Trace = (&'static str, &'static str, fn(&Sample) -> f64);
-const TRACES: [Trace; 3] = [
-    ("x_cm/d", "x_cm/d", |s| s.x),
-    ("u_cm,x/u_max", "u_cm,x/u_max", |s| s.u),
-    ("perimeter stretch (p-p0)/p0", "stretch", |s| s.stretch),
-];
-
-fn points(s: &[Sample], f: fn(&Sample) -> f64) -> Vec<[f64; 2]> {
-    s.iter().map(|p| [p.t, f(p)]).collect()
-}
-
-/// Fig. 4: the one-capsule traces of every l/d and r/d on one figure.
-fn traces_figure(study: &Study) -> Image {
-    let mut panels = Vec::new();
-    for (name, _, f) in TRACES {
-        let mut plot = Plot::new(name, "t*", name);
-        plot.width = 1000;
-        plot.height = 420;
-        for (j, ld) in LD.iter().enumerate() {
-            for (i, rd) in RD.iter().enumerate() {
-                let Some(run) = study.find(*ld, Some(*rd), 1).map(|k| &study.runs[k]) else {
-                    continue;
-                };
-                if let Some(s) = run.series.first().filter(|s| !s.is_empty()) {
-                    let mut series =
-                        crate::output::Series::new(format!("l/d={ld} r/d={rd:.2}"), points(s, f));
-                    series.color = Some(palette(3 * j + i));
-                    plot.series.push(series);
-                }
-            }
-        }
-        let img = if plot.series.is_empty() {
-            placeholder("no one-capsule run", 1000)
-        } else {
-            render_plot(&plot)
-        };
-        panels.push(Panel {
-            label: String::new(),
-            image: img,
-        });
-    }
-    let block = Block {
-        title: "a  x_cm/d   b  u_cm,x/u_max   c  perimeter stretch".into(),
-        panels,
-        columns: 1,
-        bar: None,
-    };
-    compose("Fig. 4  One capsule: every l/d and r/d", &[block], TS)
-}
-
-/// Fig. 6 (all three traces) or A2 (x_cm only): a grid of columns r/d, rows l/d,
-/// capsules 1-3 (left to right) told apart by colour.
-fn train_figure(study: &Study, lds: &[f64], all: bool, title: &str) -> Image {
-    let traces = if all { &TRACES[..] } else { &TRACES[..1] };
-    let blocks: Vec<Block> = traces
-        .iter()
-        .zip(["a", "b", "c"])
-        .map(|((name, short, f), letter)| {
-            let mut panels = Vec::new();
-            for ld in lds {
-                for rd in RD {
-                    let label = format!("l/d = {ld}, r/d = {rd:.2}");
-                    let run = study.find(*ld, Some(rd), 3).map(|k| &study.runs[k]);
-                    let image = match run.filter(|r| r.series.iter().any(|s| !s.is_empty())) {
-                        None => placeholder_sized("no three-capsule run", 520, 330),
-                        Some(run) => {
-                            let mut plot = Plot::new("", "t*", *short);
-                            plot.width = 520;
-                            plot.height = 330;
-                            for (c, s) in run.series.iter().enumerate() {
-                                plot = plot.with(format!("capsule {}", c + 1), points(s, *f));
-                            }
-                            render_plot(&plot)
-                        }
-                    };
-                    panels.push(Panel { label, image });
-                }
-            }
-            Block {
-                title: format!("{letter}  {name}"),
-                panels,
-                columns: RD.len(),
-                bar: None,
-            }
-        })
-        .collect();
-    compose(title, &blocks, TS)
+    field_figure(blocks, pw, ph)
 }

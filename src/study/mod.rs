@@ -14,6 +14,7 @@ pub mod done;
 pub mod exec;
 pub mod figures;
 pub mod findings;
+pub mod html;
 pub mod jobs;
 pub mod layout;
 pub mod manifest;
@@ -22,6 +23,7 @@ pub mod probe;
 pub mod relative;
 pub mod render;
 pub mod report;
+pub mod traces;
 
 pub use manifest::{Manifest, PlannedRun, Role, MANIFEST_FILE};
 pub use plan::{plan, Job, Plan, StudyConfig};

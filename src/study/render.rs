@@ -10,8 +10,8 @@
 
 use super::data::RunData;
 use super::relative::BaselineSource;
-use crate::output::figure::draw_arrows;
-use crate::output::{render_frame_over, ColorMap, Frame, FrameStyle, Image, Range};
+use crate::output::overlay::draw_arrows;
+use crate::output::{render_frame_over, ColorMap, Frame, FrameStyle, Image, OutputError, Range};
 
 /// Frames sampled per run when fitting the ranges.
 const RANGE_SAMPLES: usize = 8;
@@ -138,6 +138,8 @@ pub struct Field<'a> {
     pub arrows: Option<(&'a [f64], &'a [f64])>,
     /// The arrow magnitude drawn one grid cell long (0: the panel's largest).
     pub arrow_ref: f64,
+    /// Iso-lines at the colour bar's ticks.
+    pub contours: bool,
 }
 
 /// Draw `f` with `cm` over `range` at about `width` pixels: thinned to at most
@@ -150,7 +152,7 @@ pub fn draw(
     range: Range,
     width: usize,
     decor: Option<(&str, &str)>,
-) -> Image {
+) -> Result<Image, OutputError> {
     let k = f.nx.div_ceil(MAX_DRAWN_NODES.min(width.max(1))).max(1);
     let (nxs, nys) = (f.nx.div_ceil(k), f.ny.div_ceil(k));
     let pick = |v: &[f64]| -> Vec<f64> {
@@ -176,6 +178,7 @@ pub fn draw(
     let mut style = FrameStyle::auto(nxs, nys);
     style.upscale = (width / nxs).clamp(1, 8) as u32;
     style.decorations = decor.is_some();
+    style.contours = f.contours;
     let (title, caption) = decor.unwrap_or(("", ""));
     let frame = Frame {
         nx: nxs,

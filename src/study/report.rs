@@ -1,8 +1,9 @@
 //! The study's report, built from whatever runs are finished in the study folder
 //! (`capflow study --report-only` calls it on runs made elsewhere): per run the u_x
 //! animation and, for capsule runs, the relative fields and their animation; the
-//! paper's figures under `figures/`; and `report.md` / `report.json` with the
-//! findings, each checked, and the table of runs. A run that is missing or was cut
+//! paper's figures under `figures/` (PNG and SVG); and `report.md`, `report.html`
+//! (see [`super::html`]) and `report.json` with the findings, each checked, and the
+//! table of runs. A run that is missing or was cut
 //! short is listed as such; what it lacks makes the findings that need it "not
 //! measurable", never an error.
 
@@ -194,6 +195,38 @@ pub fn build(out: &Path, manifest: &Manifest) -> Result<ReportOutcome, ReportErr
         .as_bytes(),
     )?;
     written.push(md);
+    let html = out.join("report.html");
+    let figs: Vec<(String, String)> = super::figures::FIGURES
+        .iter()
+        .map(|(f, caption)| (format!("figures/{f}"), caption.to_string()))
+        .filter(|(f, _)| out.join(f).is_file())
+        .collect();
+    let mut anims = Vec::new();
+    for r in &study.runs {
+        for (file, what) in [
+            ("animation_ux.png", "u_x/u_max"),
+            ("animation_relative_ux.png", "(u_x − u_x,NoC)/u_max"),
+        ] {
+            if r.dir.join(file).is_file() {
+                anims.push((
+                    format!("runs/{}/{file}", r.plan.name),
+                    format!("{}: {what}", r.plan.name),
+                ));
+            }
+        }
+    }
+    let page = super::html::Page {
+        manifest,
+        findings: &findings,
+        rows: &rows,
+        total_s: total,
+        problems: &problems,
+        ranges: &ranges,
+        figures: &figs,
+        animations: &anims,
+    };
+    output::write_bytes_atomic(&html, super::html::page(&page).as_bytes())?;
+    written.push(html);
     let json = out.join("report.json");
     output::write_summary(
         &json,
