@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use capflow::domain::Fields;
 use capflow::lattice::CS2;
 use capflow::output::{
-    render_frame, write_frame_png, write_plot_png, ColorMap, Frame, FrameStyle, Plot, Quantity,
-    Range, Scales,
+    render_frame, write_frame_png, write_plot, ColorMap, Frame, FrameStyle, Plot, Quantity, Range,
+    Scales,
 };
 
 fn sample_dir() -> PathBuf {
@@ -122,12 +122,12 @@ fn sample_frames_and_plot_decode() {
                 .collect(),
         );
     let path = dir.join("plot_xcm.png");
-    write_plot_png(&path, &plot).unwrap();
+    write_plot(&path, &plot).unwrap();
     let plot = Plot::new("perimeter stretch", "t*", "(P-P0)/P0").with(
         "capsule 1",
         t.iter().map(|t| [*t, 2e-3 * (t / 3.0).sin()]).collect(),
     );
-    write_plot_png(&dir.join("plot_stretch.png"), &plot).unwrap();
+    write_plot(&dir.join("plot_stretch.png"), &plot).unwrap();
     eprintln!("samples in {}", dir.display());
 }
 
@@ -238,14 +238,16 @@ fn decorated_frame_contains_the_field_and_a_colour_bar() {
             decorations: false,
             ..FrameStyle::default()
         },
-    );
+    )
+    .unwrap();
     let full = render_frame(
         &frame,
         &FrameStyle {
             upscale: 4,
             ..FrameStyle::default()
         },
-    );
+    )
+    .unwrap();
     assert!(full.width > bare.width + 20 && full.height > bare.height);
     // the bare field appears verbatim somewhere in the decorated frame
     let found = (0..=full.height - bare.height).any(|oy| {
@@ -259,6 +261,24 @@ fn decorated_frame_contains_the_field_and_a_colour_bar() {
         })
     });
     assert!(found, "field block not found in the decorated frame");
+    // iso-lines at the colour bar's ticks darken pixels of the field
+    let lined = render_frame(
+        &frame,
+        &FrameStyle {
+            upscale: 4,
+            decorations: false,
+            contours: true,
+            ..FrameStyle::default()
+        },
+    )
+    .unwrap();
+    let dark = |img: &capflow::output::Image| {
+        img.data
+            .chunks(3)
+            .filter(|p| p.iter().all(|c| *c < 60))
+            .count()
+    };
+    assert!(dark(&lined) > dark(&bare) + 20, "no iso-lines drawn");
     // the colour bar: some column holds both ends of the map
     let lo = colorous::VIRIDIS.eval_continuous(0.0).as_array();
     let hi = colorous::VIRIDIS.eval_continuous(1.0).as_array();
@@ -305,7 +325,7 @@ fn plot_decodes_with_series_colours_and_refuses_no_data() {
     plot.width = 640;
     plot.height = 400;
     let path = dir.join("plot_ucm.png");
-    write_plot_png(&path, &plot).unwrap();
+    write_plot(&path, &plot).unwrap();
     let img = decode(&path);
     assert_eq!((img.0, img.1), (640, 400));
     for k in 0..2 {
@@ -316,8 +336,14 @@ fn plot_decodes_with_series_colours_and_refuses_no_data() {
             .count();
         assert!(n > 100, "series {k} drawn ({n} pixels)");
     }
+    // the SVG beside it parses and carries the text as text
+    let svg = std::fs::read_to_string(dir.join("plot_ucm.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    assert!(doc
+        .descendants()
+        .any(|n| n.has_tag_name("text") && n.text() == Some("capsule 2")));
     let empty = Plot::new("", "t*", "y").with("nothing", vec![[f64::NAN, 1.0]]);
-    assert!(write_plot_png(&dir.join("empty.png"), &empty).is_err());
+    assert!(write_plot(&dir.join("empty.png"), &empty).is_err());
 }
 
 #[test]

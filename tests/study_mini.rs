@@ -1,8 +1,10 @@
 //! A mini-study through the binary: two geometries (l/d = 2.5 and 5), one and three
 //! capsules, l = 30, to t* = 1 (one run to t* = 3): plan, run with 2 jobs, kill and
 //! rerun (finished runs skipped, the cut ones resumed from their checkpoints),
-//! report-only; and the emitted job file run with GNU
-//! parallel, whose runs the study then recognises as its own.
+//! report-only, its SVGs parsed and report.html opened in headless Chromium (every
+//! image loaded, a verdict row per finding, a screenshot kept in target/tmp/); and
+//! the emitted job file run with GNU parallel, whose runs the study then recognises
+//! as its own.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -188,6 +190,9 @@ fn plan_run_kill_rerun_report() {
             "{id} missing from report.md"
         );
     }
+    // 7 figures and the capsules.svg of 4 capsule runs
+    assert_eq!(svgs_parse(&out), 11);
+    report_opens_in_a_browser(&out);
 }
 
 #[test]
@@ -256,4 +261,165 @@ fn emitted_jobs_run_with_gnu_parallel_are_the_studys_runs() {
     assert_eq!(t.matches("finished already").count(), 6, "{t}");
     let rep = run(&["study", "--report-only", "--out", o]);
     assert!(rep.status.success(), "{}", text(&rep));
+}
+
+/// Every SVG under `dir/figures` and `dir/runs/*/` parses as XML with an `<svg>` root.
+fn svgs_parse(dir: &Path) -> usize {
+    let mut files: Vec<PathBuf> = Vec::new();
+    let mut look = |d: &Path| {
+        for e in std::fs::read_dir(d).into_iter().flatten().flatten() {
+            if e.path().extension().is_some_and(|x| x == "svg") {
+                files.push(e.path());
+            }
+        }
+    };
+    look(&dir.join("figures"));
+    for e in std::fs::read_dir(dir.join("runs")).unwrap().flatten() {
+        look(&e.path());
+    }
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        let doc = roxmltree::Document::parse(&text)
+            .unwrap_or_else(|e| panic!("{}: not XML: {e}", f.display()));
+        assert_eq!(
+            doc.root_element().tag_name().name(),
+            "svg",
+            "{}",
+            f.display()
+        );
+    }
+    files.len()
+}
+
+/// The Chromium binary, or None (then the browser test is skipped, except in CI).
+fn chromium() -> Option<PathBuf> {
+    let p = std::env::var_os("CHROMIUM")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
+    if p.is_file() {
+        return Some(p);
+    }
+    assert!(
+        std::env::var("CI").as_deref() != Ok("true"),
+        "chromium is missing (CI installs the Debian package `chromium`)"
+    );
+    eprintln!("skipped: no chromium at {}", p.display());
+    None
+}
+
+/// Run headless Chromium on `url` with `extra` arguments; its stdout. Killed after
+/// two minutes (a browser that hangs fails the test rather than the CI job).
+fn headless(bin: &Path, profile: &Path, extra: &[&str], url: &str) -> String {
+    let mut child = Command::new(bin)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--virtual-time-budget=10000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(extra)
+        .arg(url)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start chromium");
+    let mut out = child.stdout.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut out, &mut s).ok();
+        s
+    });
+    let t0 = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if t0.elapsed() > Duration::from_secs(120) {
+            child.kill().ok();
+            panic!("chromium did not finish in two minutes on {url}");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    reader.join().unwrap()
+}
+
+/// The script appended to a probe copy of report.html: once every image has loaded
+/// (or failed), it writes what it saw into the page as JSON.
+const PROBE: &str = r#"<script>
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.map.call(document.images, function (i) {
+    return { src: i.getAttribute('src'), complete: i.complete, width: i.naturalWidth };
+  });
+  var rows = document.querySelectorAll('#verdict-table tbody tr').length;
+  var pre = document.createElement('pre');
+  pre.id = 'probe-result';
+  pre.textContent = JSON.stringify({ images: imgs, verdict_rows: rows });
+  document.body.appendChild(pre);
+});
+</script>"#;
+
+/// Open the report in headless Chromium: every image (figures and animations) loads,
+/// the verdict table has one row per finding; a screenshot is kept under target/.
+fn report_opens_in_a_browser(out: &Path) {
+    let Some(bin) = chromium() else {
+        return;
+    };
+    let html = std::fs::read_to_string(out.join("report.html")).expect("report.html");
+    let probe = out.join("report-probe.html");
+    std::fs::write(&probe, html.replace("</body>", &format!("{PROBE}</body>"))).unwrap();
+    let profile = tmp("chromium-profile");
+    let url = format!("file://{}", probe.display());
+    let dom = headless(&bin, &profile, &["--dump-dom"], &url);
+    std::fs::remove_file(&probe).ok();
+    let start = dom
+        .find("<pre id=\"probe-result\">")
+        .unwrap_or_else(|| panic!("the probe did not run; DOM:\n{dom}"));
+    let body = &dom[start + "<pre id=\"probe-result\">".len()..];
+    let json = body[..body.find("</pre>").unwrap()]
+        .replace("&quot;", "\"")
+        .replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&amp;", "&");
+    let v: serde_json::Value = serde_json::from_str(&json).expect("probe JSON");
+    let imgs = v["images"].as_array().unwrap();
+    let figures = imgs
+        .iter()
+        .filter(|i| i["src"].as_str().unwrap().starts_with("figures/"))
+        .count();
+    let animations = imgs
+        .iter()
+        .filter(|i| i["src"].as_str().unwrap().contains("animation_"))
+        .count();
+    assert_eq!(figures, 7, "{imgs:?}");
+    assert_eq!(animations, 10, "u_x of 6 runs, relative of 4: {imgs:?}");
+    for i in imgs {
+        assert!(
+            i["complete"].as_bool() == Some(true) && i["width"].as_u64().unwrap_or(0) > 0,
+            "image did not load: {i}"
+        );
+    }
+    assert_eq!(
+        v["verdict_rows"].as_u64(),
+        Some(capflow::study::findings::FINDINGS.len() as u64),
+        "verdict rows"
+    );
+    let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("report-screenshot.png");
+    let _ = std::fs::remove_file(&shot);
+    let arg = format!("--screenshot={}", shot.display());
+    headless(
+        &bin,
+        &profile,
+        &[&arg, "--window-size=1280,2400", "--hide-scrollbars"],
+        &format!("file://{}", out.join("report.html").display()),
+    );
+    let (w, h, _) = capflow::output::apng::decode_apng(&shot)
+        .unwrap_or_else(|e| panic!("screenshot {}: {e}", shot.display()));
+    assert!(w >= 1000 && h >= 1000, "screenshot {w} x {h}");
+    eprintln!("report screenshot: {}", shot.display());
 }

@@ -14,12 +14,14 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::ranged1d::{AsRangedCoord, Ranged, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::FontStyle;
 
+use super::axis::format_ticks;
 use super::image::{Image, Rgb, WHITE};
 use super::{write_bytes_atomic, OutputError, Result};
 
@@ -245,25 +247,6 @@ pub fn text_width(text: &str, size: f64) -> i32 {
     font.box_size(text).map_or(0, |(w, _)| w as i32)
 }
 
-/// Labels for ticks on a linear axis spanning `span`: decimals enough for its steps.
-fn linear_label(v: f64, span: f64) -> String {
-    if span > 0.0 && span < 1e-3 || v.abs() >= 1e5 {
-        return format!("{v:.1e}");
-    }
-    let step = span / 5.0;
-    let d = if step > 0.0 {
-        (-(step.log10().floor()) as i32).clamp(0, 6) as usize
-    } else {
-        1
-    };
-    let s = format!("{v:.d$}");
-    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
-        s[1..].to_string()
-    } else {
-        s
-    }
-}
-
 /// A log-axis tick label: "10⁻⁵", or "2×10⁻⁵" between decades.
 pub fn log_label(v: f64) -> String {
     if v <= 0.0 || !v.is_finite() {
@@ -285,7 +268,7 @@ pub fn log_label(v: f64) -> String {
     } else if m >= 9.95 {
         log_label(10f64.powi(e + 1))
     } else {
-        format!("{}×10{sup}", linear_label(m, 1.0).trim_end_matches(".0"))
+        format!("{}×10{sup}", format!("{m:.1}").trim_end_matches(".0"))
     }
 }
 
@@ -360,18 +343,65 @@ fn paint<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Canvas) -> DrawR
     Ok(())
 }
 
+/// Tick values of a linear axis as plotters' mesh places them (at most `max_n`),
+/// and their labels with the decimals the steps need ([`format_ticks`]).
+fn linear_ticks(range: [f64; 2], max_n: usize) -> (Vec<f64>, Vec<String>) {
+    let coord: RangedCoordf64 = (range[0]..range[1]).into();
+    let t = coord.key_points(max_n);
+    let l = format_ticks(&t);
+    (t, l)
+}
+
 fn paint_axes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Axes) -> DrawResult {
     let [x0, x1] = a.x.range;
     let [y0, y1] = a.y.range;
+    let nx = ((a.rect[2] as f64) / (4.5 * a.font)).clamp(2.0, 10.0) as usize;
+    let ny = ((a.rect[3] as f64) / (2.2 * a.font)).clamp(2.0, 10.0) as usize;
+    let (xt, xl) = linear_ticks(a.x.range, nx);
+    let (yt, yl) = linear_ticks(a.y.range, ny);
+    let label = |ticks: &[f64], labels: &[String], v: f64| {
+        ticks
+            .iter()
+            .zip(labels)
+            .min_by(|p, q| (p.0 - v).abs().total_cmp(&(q.0 - v).abs()))
+            .map_or(String::new(), |p| p.1.clone())
+    };
+    let fx = |v: &f64| match (a.x.tick_labels, a.x.log) {
+        (false, _) => String::new(),
+        (true, true) => log_label(*v),
+        (true, false) => label(&xt, &xl, *v),
+    };
+    let fy = |v: &f64| match (a.y.tick_labels, a.y.log) {
+        (false, _) => String::new(),
+        (true, true) => log_label(*v),
+        (true, false) => label(&yt, &yl, *v),
+    };
+    let (lx, ly) = (x0..x1, y0..y1);
     match (a.x.log, a.y.log) {
-        (false, false) => chart(root, a, x0..x1, y0..y1),
-        (false, true) => chart(root, a, x0..x1, (y0..y1).log_scale()),
-        (true, false) => chart(root, a, (x0..x1).log_scale(), y0..y1),
-        (true, true) => chart(root, a, (x0..x1).log_scale(), (y0..y1).log_scale()),
+        (false, false) => chart(root, a, lx, ly, &fx, &fy),
+        (false, true) => chart(root, a, lx, (y0..y1).log_scale(), &fx, &fy),
+        (true, false) => chart(root, a, (x0..x1).log_scale(), ly, &fx, &fy),
+        (true, true) => chart(
+            root,
+            a,
+            (x0..x1).log_scale(),
+            (y0..y1).log_scale(),
+            &fx,
+            &fy,
+        ),
     }
 }
 
-fn chart<DB, X, Y>(root: &DrawingArea<DB, Shift>, a: &Axes, x: X, y: Y) -> DrawResult
+type Fmt<'a> = &'a dyn Fn(&f64) -> String;
+
+fn chart<DB, X, Y>(
+    root: &DrawingArea<DB, Shift>,
+    a: &Axes,
+    x: X,
+    y: Y,
+    fx: Fmt,
+    fy: Fmt,
+) -> DrawResult
 where
     DB: DrawingBackend,
     X: AsRangedCoord<Value = f64>,
@@ -391,22 +421,13 @@ where
         .build_cartesian_2d(x, y)
         .map_err(err)?;
     let tick_font = font(0.85 * a.font, false);
-    let (xs, ys) = (a.x.range[1] - a.x.range[0], a.y.range[1] - a.y.range[0]);
+    let xs = a.x.range[1] - a.x.range[0];
     let (xlog, ylog) = (a.x.log, a.y.log);
-    let (xl, yl) = (a.x.tick_labels, a.y.tick_labels);
-    let fx = move |v: &f64| match (xl, xlog) {
-        (false, _) => String::new(),
-        (true, true) => log_label(*v),
-        (true, false) => linear_label(*v, xs),
-    };
-    let fy = move |v: &f64| match (yl, ylog) {
-        (false, _) => String::new(),
-        (true, true) => log_label(*v),
-        (true, false) => linear_label(*v, ys),
-    };
+    let nx = ((rw as f64) / (4.5 * a.font)).clamp(2.0, 10.0) as usize;
+    let ny = ((rh as f64) / (2.2 * a.font)).clamp(2.0, 10.0) as usize;
     ch.configure_mesh()
-        .x_labels(((rw as f64) / (4.5 * a.font)).clamp(2.0, 10.0) as usize)
-        .y_labels(((rh as f64) / (2.2 * a.font)).clamp(2.0, 10.0) as usize)
+        .x_labels(nx)
+        .y_labels(ny)
         .x_label_formatter(&fx)
         .y_label_formatter(&fy)
         .x_desc(a.x.label.clone())
@@ -571,7 +592,8 @@ mod tests {
         assert_eq!(log_label(1e-5), "10⁻⁵");
         assert_eq!(log_label(100.0), "10²");
         assert_eq!(log_label(2e-7), "2×10⁻⁷");
-        assert_eq!(linear_label(-0.0001, 2.0), "0.0");
-        assert_eq!(linear_label(15.0, 20.0), "15");
+        let (t, l) = linear_ticks([0.0, 3.0], 5);
+        assert_eq!(t, [0.0, 1.0, 2.0, 3.0]);
+        assert_eq!(l, ["0", "1", "2", "3"]);
     }
 }

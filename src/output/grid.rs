@@ -92,11 +92,12 @@ impl Grid {
             0
         };
         let row = if self.row_titles.iter().any(|t| !t.is_empty()) {
-            (1.6 * f) as i32
+            (2.2 * f) as i32
         } else {
             0
         };
-        (head, col, row, (0.9 * f) as i32)
+        // room for half of the last x tick label
+        (head, col, row, (1.5 * f) as i32)
     }
 
     /// Width and height in pixels.

@@ -210,7 +210,8 @@ fn field_panel(
             outlines: &outl,
             arrows: None,
             arrow_ref: 0.0,
-            contours: true,
+            // iso-lines on u_x only: the zero level of u_y and p follows noise
+            contours: matches!(q, Q::Ux),
         };
         draw(&field, cm, range, PANEL_W, None)
     });

@@ -12,7 +12,7 @@ use crate::output::image::Rgb;
 use crate::output::plot::{fit_range, palette};
 
 /// Text size of the figures, pixels.
-pub const FONT: f64 = 24.0;
+pub const FONT: f64 = 26.0;
 /// Title of every t* axis.
 pub const T_LABEL: &str = "t* = t u_max / d";
 
@@ -52,9 +52,12 @@ pub const TRACES: [Trace; 3] = [
 
 const LETTERS: [&str; 9] = ["a", "b", "c", "d", "e", "f", "g", "h", "i"];
 
-/// The colour of r/d value k in Fig. 4 (apart from the capsules' colours).
+/// The colour of r/d value k in Fig. 4: r/d is ordered, so a sequential map (viridis,
+/// short of its light yellow end), apart from the capsules' category colours.
 fn rd_color(k: usize) -> Rgb {
-    palette(3 + k)
+    colorous::VIRIDIS
+        .eval_continuous([0.0, 0.42, 0.78][k.min(2)])
+        .as_array()
 }
 
 fn points(s: &[Sample], f: fn(&Sample) -> f64) -> Vec<[f64; 2]> {
@@ -215,7 +218,10 @@ pub fn three_capsules(study: &Study, lds: &[f64], traces: &[Trace]) -> Canvas {
                         (String::new(), String::new())
                     };
                     GridPanel {
-                        x: Axis::linear(xr, if r == lds.len() - 1 { T_LABEL } else { "" }),
+                        x: Axis {
+                            tick_labels: r == lds.len() - 1,
+                            ..Axis::linear(xr, if r == lds.len() - 1 { T_LABEL } else { "" })
+                        },
                         y: Axis {
                             log: tr.log,
                             tick_labels: c == 0,
