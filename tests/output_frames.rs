@@ -261,7 +261,8 @@ fn decorated_frame_contains_the_field_and_a_colour_bar() {
         })
     });
     assert!(found, "field block not found in the decorated frame");
-    // iso-lines at the colour bar's ticks darken pixels of the field
+    // iso-lines at the colour bar's ticks (0.2, 0.4 ... on this ramp) darken pixels
+    // of the field, and only darken them
     let lined = render_frame(
         &frame,
         &FrameStyle {
@@ -272,13 +273,16 @@ fn decorated_frame_contains_the_field_and_a_colour_bar() {
         },
     )
     .unwrap();
-    let dark = |img: &capflow::output::Image| {
-        img.data
-            .chunks(3)
-            .filter(|p| p.iter().all(|c| *c < 60))
-            .count()
-    };
-    assert!(dark(&lined) > dark(&bare) + 20, "no iso-lines drawn");
+    let luma = |p: &[u8]| p.iter().map(|c| *c as u32).sum::<u32>();
+    let changed: Vec<(u32, u32)> = lined
+        .data
+        .chunks(3)
+        .zip(bare.data.chunks(3))
+        .filter(|(a, b)| a != b)
+        .map(|(a, b)| (luma(a), luma(b)))
+        .collect();
+    assert!(changed.len() > 20, "no iso-lines drawn: {}", changed.len());
+    assert!(changed.iter().all(|(a, b)| a < b), "iso-lines are dark");
     // the colour bar: some column holds both ends of the map
     let lo = colorous::VIRIDIS.eval_continuous(0.0).as_array();
     let hi = colorous::VIRIDIS.eval_continuous(1.0).as_array();
@@ -341,7 +345,7 @@ fn plot_decodes_with_series_colours_and_refuses_no_data() {
     let doc = roxmltree::Document::parse(&svg).unwrap();
     assert!(doc
         .descendants()
-        .any(|n| n.has_tag_name("text") && n.text() == Some("capsule 2")));
+        .any(|n| n.has_tag_name("text") && n.text().map(str::trim) == Some("capsule 2")));
     let empty = Plot::new("", "t*", "y").with("nothing", vec![[f64::NAN, 1.0]]);
     assert!(write_plot(&dir.join("empty.png"), &empty).is_err());
 }
@@ -369,12 +373,32 @@ fn a_sequence_keeps_the_range_of_its_first_frame() {
 }
 
 #[test]
-fn the_whole_font_renders() {
-    let mut img = capflow::output::Image::new(6 * 2 * 32 + 8, 9 * 2 * 3 + 8, [255; 3]);
-    let chars: Vec<char> = (32u8..127).map(|c| c as char).collect();
-    for (row, chunk) in chars.chunks(32).enumerate() {
-        let s: String = chunk.iter().collect();
-        img.draw_text(4, 4 + row as i64 * 18, &s, 2, [0; 3]);
+fn the_embedded_font_draws_every_character_the_figures_use() {
+    use capflow::output::chart::{render_png, text_width, Anchor, Canvas};
+    // ASCII and the symbols of the axis titles and log ticks
+    let mut text: Vec<String> = (32u8..127)
+        .map(|c| c as char)
+        .collect::<Vec<_>>()
+        .chunks(32)
+        .map(|c| c.iter().collect())
+        .collect();
+    text.push("δp = (p − p₀)/p₀   ρ u_max²   2×10⁻⁷ 10⁵".into());
+    let mut c = Canvas::new(1000, 40 * text.len() as u32 + 20);
+    for (row, s) in text.iter().enumerate() {
+        c.text([10, 30 + 40 * row as i32], s.clone(), 24.0, Anchor::Left);
     }
+    let img = render_png(&c).unwrap();
     img.save_png(&sample_dir().join("font.png")).unwrap();
+    for (row, s) in text.iter().enumerate() {
+        let (y0, y1) = (12 + 40 * row as u32, 48 + 40 * row as u32);
+        let ink = (y0..y1)
+            .flat_map(|y| (0..img.width).map(move |x| (x, y)))
+            .filter(|(x, y)| img.get(*x, *y)[0] < 128)
+            .count();
+        assert!(
+            ink > 20 * s.chars().filter(|c| !c.is_whitespace()).count(),
+            "row {row}: {ink} dark pixels"
+        );
+    }
+    assert!(text_width("u_max", 24.0) > text_width("u", 24.0) + 40);
 }

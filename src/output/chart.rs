@@ -147,6 +147,8 @@ pub enum Item {
     },
     /// A rectangle's outline, 1 pixel.
     Frame(Rect, Rgb),
+    /// A filled rectangle.
+    Fill(Rect, Rgb),
     /// A straight segment: from, to, colour, width.
     Segment([i32; 2], [i32; 2], Rgb, f64),
     /// A line chart.
@@ -330,6 +332,13 @@ fn paint<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Canvas) -> DrawR
                 ))
                 .map_err(err)?;
             }
+            Item::Fill([x, y, w, h], col) => {
+                root.draw(&Rectangle::new(
+                    [(*x, *y), (x + w - 1, y + h - 1)],
+                    rgb(*col).filled(),
+                ))
+                .map_err(err)?;
+            }
             Item::Segment(a, b, col, w) => {
                 root.draw(&PathElement::new(
                     vec![(a[0], a[1]), (b[0], b[1])],
@@ -355,7 +364,7 @@ fn linear_ticks(range: [f64; 2], max_n: usize) -> (Vec<f64>, Vec<String>) {
 fn paint_axes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Axes) -> DrawResult {
     let [x0, x1] = a.x.range;
     let [y0, y1] = a.y.range;
-    let nx = ((a.rect[2] as f64) / (4.5 * a.font)).clamp(2.0, 10.0) as usize;
+    let nx = ((a.rect[2] as f64) / (3.5 * a.font)).clamp(2.0, 10.0) as usize;
     let ny = ((a.rect[3] as f64) / (2.2 * a.font)).clamp(2.0, 10.0) as usize;
     let (xt, xl) = linear_ticks(a.x.range, nx);
     let (yt, yl) = linear_ticks(a.y.range, ny);
@@ -423,7 +432,7 @@ where
     let tick_font = font(0.85 * a.font, false);
     let xs = a.x.range[1] - a.x.range[0];
     let (xlog, ylog) = (a.x.log, a.y.log);
-    let nx = ((rw as f64) / (4.5 * a.font)).clamp(2.0, 10.0) as usize;
+    let nx = ((rw as f64) / (3.5 * a.font)).clamp(2.0, 10.0) as usize;
     let ny = ((rh as f64) / (2.2 * a.font)).clamp(2.0, 10.0) as usize;
     ch.configure_mesh()
         .x_labels(nx)

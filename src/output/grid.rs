@@ -1,8 +1,8 @@
 //! A grid of line charts that line up: every data area the same size, the margins
 //! of a column (tick labels, y titles) and of a row (x tick labels and titles) as
 //! wide as its widest panel needs, column titles above the top row, row titles
-//! (reading upwards) left of each row, and a bold letter and short title above each
-//! panel. Panels that share an axis leave its tick labels to the outer ones
+//! (reading upwards) right of each row, clear of the y-axis titles, and a bold
+//! letter and short title above each panel. Panels that share an axis leave its tick labels to the outer ones
 //! ([`Axis::tick_labels`]). Drawn into a [`Canvas`] at an origin, so figures can stack
 //! grids under one legend.
 
@@ -96,8 +96,8 @@ impl Grid {
         } else {
             0
         };
-        // room for half of the last x tick label
-        (head, col, row, (1.5 * f) as i32)
+        // room for the last x tick label and the next panel's first
+        (head, col, row, (2.0 * f) as i32)
     }
 
     /// Width and height in pixels.
@@ -124,10 +124,7 @@ impl Grid {
         let (lefts, bottoms) = (self.lefts(), self.bottoms());
         let xs: Vec<i32> = (0..self.cols)
             .map(|k| {
-                origin[0]
-                    + row
-                    + (0..k).map(|j| lefts[j] + self.cell[0] + gap).sum::<i32>()
-                    + lefts[k]
+                origin[0] + (0..k).map(|j| lefts[j] + self.cell[0] + gap).sum::<i32>() + lefts[k]
             })
             .collect();
         let ys: Vec<i32> = (0..self.rows())
@@ -150,11 +147,8 @@ impl Grid {
             );
         }
         for (k, t) in self.row_titles.iter().enumerate().take(ys.len()) {
-            c.vertical_text(
-                [origin[0] + row / 2, ys[k] + self.cell[1] / 2],
-                t.clone(),
-                f,
-            );
+            let x = xs[self.cols - 1] + self.cell[0] + (0.4 * f) as i32 + row / 2;
+            c.vertical_text([x, ys[k] + self.cell[1] / 2], t.clone(), f);
         }
         for (i, p) in self.panels.iter().enumerate() {
             let (r, k) = (i / self.cols, i % self.cols);
@@ -168,14 +162,6 @@ impl Grid {
             if !p.title.is_empty() {
                 c.text([x, top], p.title.clone(), 0.95 * f, Anchor::Left);
             }
-            if p.lines.is_empty() && !p.note.is_empty() {
-                c.text(
-                    [rect[0] + rect[2] / 2, rect[1] + rect[3] / 2],
-                    p.note.clone(),
-                    0.9 * f,
-                    Anchor::Center,
-                );
-            }
             c.items.push(Item::Axes(Box::new(Axes {
                 rect,
                 x: p.x.clone(),
@@ -183,6 +169,19 @@ impl Grid {
                 lines: p.lines.clone(),
                 font: f,
             })));
+            if p.lines.is_empty() && !p.note.is_empty() {
+                // on a white box, over the grid lines
+                let (w, h) = (
+                    super::chart::text_width(&p.note, 0.9 * f) + f as i32,
+                    (1.4 * f) as i32,
+                );
+                let (cx, cy) = (rect[0] + rect[2] / 2, rect[1] + rect[3] / 2);
+                c.items.push(Item::Fill(
+                    [cx - w / 2, cy - h / 2, w, h],
+                    super::image::WHITE,
+                ));
+                c.text([cx, cy], p.note.clone(), 0.9 * f, Anchor::Center);
+            }
         }
     }
 }
