@@ -123,6 +123,12 @@ impl Axes {
         } + if x.label.is_empty() { 0.0 } else { 1.5 * font };
         (left.round() as i32, bottom.round() as i32)
     }
+
+    /// The most ticks (x, y) the data area has room for at its text size.
+    fn max_ticks(&self) -> (usize, usize) {
+        let n = |px: i32, per: f64| ((px as f64) / (per * self.font)).clamp(2.0, 10.0) as usize;
+        (n(self.rect[2], 3.5), n(self.rect[3], 2.2))
+    }
 }
 
 /// One thing to draw.
@@ -364,8 +370,7 @@ fn linear_ticks(range: [f64; 2], max_n: usize) -> (Vec<f64>, Vec<String>) {
 fn paint_axes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Axes) -> DrawResult {
     let [x0, x1] = a.x.range;
     let [y0, y1] = a.y.range;
-    let nx = ((a.rect[2] as f64) / (3.5 * a.font)).clamp(2.0, 10.0) as usize;
-    let ny = ((a.rect[3] as f64) / (2.2 * a.font)).clamp(2.0, 10.0) as usize;
+    let (nx, ny) = a.max_ticks();
     let (xt, xl) = linear_ticks(a.x.range, nx);
     let (yt, yl) = linear_ticks(a.y.range, ny);
     let label = |ticks: &[f64], labels: &[String], v: f64| {
@@ -432,8 +437,7 @@ where
     let tick_font = font(0.85 * a.font, false);
     let xs = a.x.range[1] - a.x.range[0];
     let (xlog, ylog) = (a.x.log, a.y.log);
-    let nx = ((rw as f64) / (3.5 * a.font)).clamp(2.0, 10.0) as usize;
-    let ny = ((rh as f64) / (2.2 * a.font)).clamp(2.0, 10.0) as usize;
+    let (nx, ny) = a.max_ticks();
     ch.configure_mesh()
         .x_labels(nx)
         .y_labels(ny)
@@ -529,7 +533,11 @@ pub fn render_svg(c: &Canvas) -> Result<String, String> {
                 r#"<image x="{x}" y="{y}" width="{}" height="{}" preserveAspectRatio="none" href="data:image/png;base64,{}"/>"#,
                 img.width,
                 img.height,
-                base64(&png)
+                {
+                    let mut b = String::new();
+                    super::vtk::base64_into(&png, &mut b);
+                    b
+                }
             ));
         }
     }
@@ -558,43 +566,9 @@ pub fn write_png_svg(c: &Canvas, png: &Path) -> Result<Vec<PathBuf>> {
     Ok(vec![png.to_path_buf(), svg])
 }
 
-/// Standard base64 with padding.
-fn base64(bytes: &[u8]) -> String {
-    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16
-            | (*c.get(1).unwrap_or(&0) as u32) << 8
-            | *c.get(2).unwrap_or(&0) as u32;
-        for k in 0..4 {
-            if k <= c.len() {
-                s.push(T[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                s.push('=');
-            }
-        }
-    }
-    s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn base64_matches_the_rfc_examples() {
-        for (i, o) in [
-            ("", ""),
-            ("f", "Zg=="),
-            ("fo", "Zm8="),
-            ("foo", "Zm9v"),
-            ("foob", "Zm9vYg=="),
-            ("fooba", "Zm9vYmE="),
-            ("foobar", "Zm9vYmFy"),
-        ] {
-            assert_eq!(base64(i.as_bytes()), o);
-        }
-    }
 
     #[test]
     fn log_labels_read_as_powers_of_ten() {

@@ -52,17 +52,23 @@ pub fn iso_segments(
                 ]
             };
             let edges: Vec<usize> = (0..4).filter(|k| above[*k] != above[(k + 1) % 4]).collect();
+            // a level through a node gives zero-length pieces in the cells around it
+            let mut push = |a: [f64; 2], b: [f64; 2]| {
+                if (a[0] - b[0]).hypot(a[1] - b[1]) > 1e-12 {
+                    out.push([a, b]);
+                }
+            };
             match edges.len() {
-                2 => out.push([cross(edges[0]), cross(edges[1])]),
+                2 => push(cross(edges[0]), cross(edges[1])),
                 4 => {
                     // saddle: the mean decides which corners the level joins
                     let centre_above = c.iter().sum::<f64>() / 4.0 >= level;
                     if centre_above == above[0] {
-                        out.push([cross(0), cross(1)]);
-                        out.push([cross(2), cross(3)]);
+                        push(cross(0), cross(1));
+                        push(cross(2), cross(3));
                     } else {
-                        out.push([cross(3), cross(0)]);
-                        out.push([cross(1), cross(2)]);
+                        push(cross(3), cross(0));
+                        push(cross(1), cross(2));
                     }
                 }
                 _ => {}
@@ -165,7 +171,8 @@ mod tests {
 
     #[test]
     fn a_linear_ramps_iso_line_lies_where_the_ramp_crosses_the_level() {
-        // v = 0.5 x + 0.25 y on 9 x 5 nodes: the level 2 is the line x = 4 - y / 2
+        // v = 0.5 x + 0.25 y on 9 x 5 nodes: the level 2 is the line x = 4 - y / 2,
+        // through the nodes (4, 0), (3, 2) and (2, 4)
         let (nx, ny) = (9, 5);
         let v: Vec<f64> = (0..nx * ny)
             .map(|i| 0.5 * (i % nx) as f64 + 0.25 * (i / nx) as f64)
@@ -179,7 +186,7 @@ mod tests {
         }
         // the segments join into one line from y = 0 to y = 4
         let ys: Vec<f64> = segs.iter().flat_map(|s| [s[0][1], s[1][1]]).collect();
-        assert!(ys.iter().any(|y| *y == 0.0) && ys.iter().any(|y| *y == 4.0));
+        assert!(ys.contains(&0.0) && ys.contains(&4.0));
         // a level outside the field, and cells next to a solid, give nothing
         assert!(iso_segments(nx, ny, &v, None, 10.0).is_empty());
         let solid = vec![true; nx * ny];
