@@ -529,15 +529,11 @@ pub fn render_svg(c: &Canvas) -> Result<String, String> {
             let mut png = Vec::new();
             img.encode_png(&mut png, Path::new("(embedded raster)"))
                 .map_err(|e| e.to_string())?;
+            let mut data = String::new();
+            super::vtk::base64_into(&png, &mut data);
             under.push_str(&format!(
-                r#"<image x="{x}" y="{y}" width="{}" height="{}" preserveAspectRatio="none" href="data:image/png;base64,{}"/>"#,
-                img.width,
-                img.height,
-                {
-                    let mut b = String::new();
-                    super::vtk::base64_into(&png, &mut b);
-                    b
-                }
+                r#"<image x="{x}" y="{y}" width="{}" height="{}" preserveAspectRatio="none" href="data:image/png;base64,{data}"/>"#,
+                img.width, img.height
             ));
         }
     }
