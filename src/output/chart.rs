@@ -105,6 +105,8 @@ pub struct Axes {
     pub lines: Vec<Line>,
     /// Text size in pixels.
     pub font: f64,
+    /// Light grid lines at the ticks (false over a rendered field).
+    pub grid: bool,
 }
 
 impl Axes {
@@ -447,7 +449,11 @@ where
         .y_desc(a.y.label.clone())
         .label_style(tick_font)
         .axis_desc_style(font(a.font, false))
-        .bold_line_style(RGBColor(222, 222, 222).stroke_width(1))
+        .bold_line_style(if a.grid {
+            RGBColor(222, 222, 222).stroke_width(1)
+        } else {
+            TRANSPARENT.stroke_width(0)
+        })
         .light_line_style(TRANSPARENT)
         .axis_style(BLACK.stroke_width(1))
         .set_all_tick_mark_size((0.3 * a.font) as u32)

@@ -168,6 +168,7 @@ impl Grid {
                 y: p.y.clone(),
                 lines: p.lines.clone(),
                 font: f,
+                grid: true,
             })));
             if p.lines.is_empty() && !p.note.is_empty() {
                 // on a white box, over the grid lines

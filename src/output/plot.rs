@@ -197,6 +197,7 @@ pub fn plot_canvas(plot: &Plot) -> Canvas {
         y,
         lines,
         font,
+        grid: true,
     })));
     c
 }

@@ -12,7 +12,7 @@ use super::data::{RunData, Study};
 use super::relative::{self, baseline_frame};
 use super::render::{draw, drawn_size, u_max, Field, StudyRanges};
 use super::traces::{self, FONT, TRACES};
-use crate::output::chart::{log_label, write_png_svg, Anchor, Canvas, Item};
+use crate::output::chart::{log_label, write_png_svg, Anchor, Axes, Axis, Canvas, Item};
 use crate::output::frame::{colorbar_label_width, push_colorbar};
 use crate::output::{ColorMap, Image, OutputError, Range};
 
@@ -59,10 +59,26 @@ pub fn write_all(
     Ok(written)
 }
 
+/// A drawn field and the lattice's size in units of d (width, height), when d is
+/// known, for its x/d and y/d axes.
+type Drawn = (Image, Option<[f64; 2]>);
+
 /// A panel of a field block: the text above it and the field (or why there is none).
 struct FieldPanel {
     label: String,
-    image: Result<Image, String>,
+    image: Result<Drawn, String>,
+}
+
+/// The lattice size of `nx` x `ny` nodes in units of d.
+fn extent(nx: usize, ny: usize, d: Option<f64>) -> Option<[f64; 2]> {
+    d.filter(|d| *d > 0.0)
+        .map(|d| [nx as f64 / d, ny as f64 / d])
+}
+
+/// d (nodes) of a run, from its summary or its baseline's.
+fn d_of(run: &RunData, base: Option<&RunData>) -> Option<f64> {
+    let d = |r: &RunData| r.summary.as_ref().map(|s| s.d).filter(|d| *d > 0.0);
+    d(run).or_else(|| base.and_then(d))
 }
 
 /// A lettered block of field panels in `cols` columns with one colour bar.
@@ -97,12 +113,20 @@ fn field_figure(blocks: Vec<FieldBlock>, pw: usize, ph: usize) -> Canvas {
         .map(|b| colorbar_label_width(b.bar.1, 0.85 * f))
         .max()
         .unwrap_or(0);
+    // x/d and y/d axes on every panel, their titles on the outer ones
+    let ax_font = 0.8 * f;
+    let (lm, bm) = Axes::margins(
+        ax_font,
+        &Axis::linear([0.0, 1.0], "x / d"),
+        &Axis::linear([0.0, 1.0], "y / d"),
+    );
     let cols = blocks.iter().map(|b| b.cols).max().unwrap_or(1) as i32;
-    let grid_w = cols * pw + (cols - 1) * gap;
+    let grid_w = cols * (lm + pw) + (cols - 1) * gap;
     let width = m + grid_w + 2 * gap + bar_w + label_w + (1.6 * f) as i32 + m;
+    let cell_h = label_h + ph + bm;
     let block_h = |b: &FieldBlock| {
         let rows = b.panels.len().div_ceil(b.cols) as i32;
-        head + rows * (label_h + ph) + (rows - 1) * gap
+        head + rows * cell_h + (rows - 1) * gap
     };
     let height = m + blocks.iter().map(|b| block_h(b) + m).sum::<i32>();
     let mut c = Canvas::new(width as u32, height as u32);
@@ -119,8 +143,9 @@ fn field_figure(blocks: Vec<FieldBlock>, pw: usize, ph: usize) -> Canvas {
         let top = y + head;
         for (k, p) in b.panels.iter().enumerate() {
             let (r, col) = ((k / b.cols) as i32, (k % b.cols) as i32);
-            let x0 = m + col * (pw + gap);
-            let y0 = top + r * (label_h + ph + gap);
+            let rows = b.panels.len().div_ceil(b.cols) as i32;
+            let x0 = m + col * (lm + pw + gap) + lm;
+            let y0 = top + r * (cell_h + gap);
             c.text(
                 [x0, y0 + label_h / 2],
                 p.label.clone(),
@@ -129,19 +154,28 @@ fn field_figure(blocks: Vec<FieldBlock>, pw: usize, ph: usize) -> Canvas {
             );
             let py = y0 + label_h;
             match &p.image {
-                Ok(img) => {
+                Ok((img, ext)) => {
                     let (dx, dy) = ((pw - img.width as i32) / 2, (ph - img.height as i32) / 2);
-                    c.items
-                        .push(Item::Raster([x0 + dx.max(0), py + dy.max(0)], img.clone()));
-                    c.items.push(Item::Frame(
-                        [
-                            x0 + dx.max(0) - 1,
-                            py + dy.max(0) - 1,
-                            img.width as i32 + 2,
-                            img.height as i32 + 2,
-                        ],
-                        [60, 60, 60],
-                    ));
+                    let at = [x0 + dx.max(0), py + dy.max(0)];
+                    c.items.push(Item::Raster(at, img.clone()));
+                    let rect = [at[0], at[1], img.width as i32, img.height as i32];
+                    match ext {
+                        Some([w, h]) => {
+                            let title = |t: &'static str, outer: bool| if outer { t } else { "" };
+                            c.items.push(Item::Axes(Box::new(Axes {
+                                rect,
+                                x: Axis::linear([0.0, *w], title("x / d", r == rows - 1)),
+                                y: Axis::linear([-h / 2.0, h / 2.0], title("y / d", col == 0)),
+                                lines: Vec::new(),
+                                font: ax_font,
+                                grid: false,
+                            })));
+                        }
+                        None => c.items.push(Item::Frame(
+                            [rect[0] - 1, rect[1] - 1, rect[2] + 2, rect[3] + 2],
+                            [60, 60, 60],
+                        )),
+                    }
                 }
                 Err(msg) => {
                     c.items.push(Item::Raster(
@@ -161,7 +195,7 @@ fn field_figure(blocks: Vec<FieldBlock>, pw: usize, ph: usize) -> Canvas {
         let (cm, range, name) = b.bar;
         let rows = b.panels.len().div_ceil(b.cols) as i32;
         let bar_top = top + label_h;
-        let bar_h = rows * (label_h + ph) + (rows - 1) * gap - label_h;
+        let bar_h = rows * cell_h + (rows - 1) * gap - label_h - bm;
         let bx = m + grid_w + 2 * gap;
         let used = push_colorbar(&mut c, [bx, bar_top, bar_w, bar_h], cm, range, 0.85 * f);
         c.vertical_text(
@@ -192,7 +226,8 @@ fn field_panel(
     cm: ColorMap,
     range: Range,
     umax: f64,
-) -> Result<Image, String> {
+    d: Option<f64>,
+) -> Result<Drawn, String> {
     let (t, p) = &run.frames[k];
     let drawn = relative::read_frame(p).and_then(|(img, outl)| {
         let f = img.fields(p)?;
@@ -213,7 +248,10 @@ fn field_panel(
             // iso-lines on u_x only: the zero level of u_y and p follows noise
             contours: matches!(q, Q::Ux),
         };
-        draw(&field, cm, range, PANEL_W, None)
+        Ok((
+            draw(&field, cm, range, PANEL_W, None)?,
+            extent(img.nx, img.ny, d),
+        ))
     });
     drawn.map_err(|e| format!("t* = {t:.1}: {e}"))
 }
@@ -268,7 +306,7 @@ fn flow_figure(study: &Study, r: &StudyRanges, lds: &[f64]) -> Canvas {
                             let umax = u_max(run, None).unwrap_or(1.0);
                             FieldPanel {
                                 label: format!("l/d = {ld},  t* = {:.1}", run.frames[k].0),
-                                image: field_panel(run, k, q, cm, range, umax),
+                                image: field_panel(run, k, q, cm, range, umax, d_of(run, None)),
                             }
                         }
                         _ => FieldPanel {
@@ -314,7 +352,15 @@ fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize) -> Canvas {
         };
         a.push(FieldPanel {
             label: label.clone(),
-            image: field_panel(run, k, Q::Ux, ColorMap::Viridis, r.ux, umax),
+            image: field_panel(
+                run,
+                k,
+                Q::Ux,
+                ColorMap::Viridis,
+                r.ux,
+                umax,
+                d_of(run, base),
+            ),
         });
         let mut label = label;
         let rel = base.and_then(|bs| baseline_frame(bs, t).map(|s| (bs, s)));
@@ -337,7 +383,9 @@ fn snapshot_figure(study: &Study, r: &StudyRanges, n: usize) -> Canvas {
                         arrow_ref: aref,
                         contours: false,
                     };
-                    draw(&f, ColorMap::Diverging, r.dux, PANEL_W, None).map_err(|e| e.to_string())
+                    draw(&f, ColorMap::Diverging, r.dux, PANEL_W, None)
+                        .map(|img| (img, extent(rf.fields.nx, rf.fields.ny, d_of(run, base))))
+                        .map_err(|e| e.to_string())
                 }
                 Err(e) => Err(e.to_string()),
             },
