@@ -329,7 +329,8 @@ fn run_frames_do_not_fit_their_range_on_the_rest_field() {
 }
 
 /// A one-capsule run l/d = 5, r/d = 0.75 whose u_cm,x (units of u_max) is `u(t)`,
-/// sampled every 0.02 t* to t* = 12, x_cm/d its integral from 1.
+/// sampled every 0.02 t* to t* = 20 (its centre then past L_c + l/2, where the
+/// reservoir flow has settled), x_cm/d its integral from 1.
 fn synthetic_run(u: impl Fn(f64) -> f64) -> RunData {
     synthetic(0.75, u, |_| 0.01)
 }
@@ -339,7 +340,7 @@ fn synthetic(rd: f64, u: impl Fn(f64) -> f64, stretch: impl Fn(f64) -> f64) -> R
     use capflow::study::data::{RunState, Sample, SummaryInfo};
     let mut s = Vec::new();
     let mut x = 1.0;
-    for k in 0..=600 {
+    for k in 0..=1000 {
         let t = k as f64 * 0.02;
         s.push(Sample {
             t,
@@ -359,7 +360,7 @@ fn synthetic(rd: f64, u: impl Fn(f64) -> f64, stretch: impl Fn(f64) -> f64) -> R
         state: RunState::Finished("end_time".into()),
         summary: Some(SummaryInfo {
             steps: 1,
-            t_star: 12.0,
+            t_star: 20.0,
             wall_s: 1.0,
             mlups: 1.0,
             ending: "end_time".into(),
