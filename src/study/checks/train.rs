@@ -160,9 +160,12 @@ fn delay_growth(tr: &[Trace], x0: f64, x1: f64, ch: (f64, f64)) -> Option<Growth
     Some((one(0)?, one(1)?))
 }
 
+/// A range of positions x/d: (from, to).
+type Span = (f64, f64);
+
 /// Reservoir positions (after every capsule's ejection) and the channel positions
 /// every capsule passed, for the train `tr`; Err when too short.
-fn ranges(tr: &[Trace]) -> Result<((f64, f64), (f64, f64)), String> {
+fn ranges(tr: &[Trace]) -> Result<(Span, Span), String> {
     let lc = tr[0].lc.ok_or("no step")?;
     let refs: Vec<&Trace> = tr.iter().collect();
     let (x0, x1) = common_x(&refs);
