@@ -51,6 +51,11 @@ pub const STEP_MARGIN: f64 = 0.5;
 /// steady-state stop finds its quantities constant (`run::steady`'s default).
 pub const MIN_SPAN: f64 = 0.5;
 
+/// Smoothing half-width (t*) of a trace before its peaks or swings are read: the
+/// viscous time d^2/nu = Re t* = 0.1 t*, below which the fluid carries no feature of
+/// its own.
+pub const VISCOUS_T: f64 = 0.1;
+
 /// A difference is resolved when it exceeds this many noise sigmas (for Gaussian
 /// noise, a 0.3 % chance of a false difference).
 pub const NOISE_K: f64 = 3.0;

@@ -2,7 +2,7 @@
 
 use super::{
     at, fit, grid, line, max_of, mean, min_of, n, single_capsules, smooth, trace, Fit, Sample,
-    Trace, MIN_SPAN, NOISE_K, RDS, S, T_ADJ, U,
+    Trace, MIN_SPAN, NOISE_K, RDS, S, T_ADJ, U, VISCOUS_T,
 };
 use crate::study::data::Study;
 use crate::study::findings::Check;
@@ -11,10 +11,6 @@ use crate::study::findings::Check;
 /// steady-state tolerance a run stops at (scene key run.steady_tol, default 5e-3 per
 /// t*, relative to u_max for speeds and to the level itself for the stretch).
 const STEADY_TOL: f64 = 5e-3;
-
-/// Smoothing half-width (t*) before looking for local maxima: the viscous time
-/// d^2/nu = Re t* = 0.1 t*, below which the fluid carries no feature of its own.
-const VISCOUS_T: f64 = 0.1;
 
 /// No trend: the line's change over the window is within NOISE_K sigma of its own
 /// scatter or within the steady tolerance (scale: 1 for u/u_max, |level| for the

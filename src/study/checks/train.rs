@@ -6,7 +6,7 @@
 
 use super::{
     at, at_x, grid, line, max_of, mean, n, smooth, trace, train, Trace, MIN_SPAN, NOISE_K, RDS, S,
-    STEP_MARGIN, T_ADJ, U, X,
+    STEP_MARGIN, T_ADJ, U, VISCOUS_T, X,
 };
 use crate::study::data::{RunData, Study};
 use crate::study::findings::Check;
@@ -251,16 +251,22 @@ fn stretch_most(study: &Study) -> Check {
     )
 }
 
-/// rms of f about its moving average (+-h t*) over the samples at x0 <= x <= x1.
-fn osc(t: &Trace, f: super::Get, h: f64, x0: f64, x1: f64) -> f64 {
-    let sm = smooth(t.s, f, h);
-    let d: Vec<f64> =
-        t.s.iter()
-            .zip(&sm)
-            .filter(|(p, _)| p.x >= x0 && p.x <= x1)
-            .map(|(p, m)| (f(p) - m.1).powi(2))
-            .collect();
-    mean(&d).sqrt()
+/// Non-monotone variation of f over the samples at x0 <= x <= x1: its total variation
+/// less its net change, after a moving average over the viscous time (+-0.1 t*). A
+/// monotone trace (a plain fall) gives 0; each swing of an oscillation adds twice its
+/// amplitude.
+pub fn wobble(t: &Trace, f: super::Get, x0: f64, x1: f64) -> f64 {
+    let v: Vec<f64> = smooth(t.s, f, VISCOUS_T)
+        .into_iter()
+        .zip(t.s)
+        .filter(|(_, p)| p.x >= x0 && p.x <= x1)
+        .map(|(m, _)| m.1)
+        .collect();
+    if v.len() < 2 {
+        return 0.0;
+    }
+    let tv: f64 = v.windows(2).map(|w| (w[1] - w[0]).abs()).sum();
+    tv - (v[v.len() - 1] - v[0]).abs()
 }
 
 /// Strictly decreasing from capsule 3 to capsule 1.
@@ -278,12 +284,8 @@ fn oscillations(study: &Study) -> Check {
         Ok(r) => r,
         Err(e) => return Check::unmeasurable(claim, e),
     };
-    // the time scale of an ejection: capsule 1's, from its channel end to its ejection
-    let Some(h) = tr[0].channel_end().zip(tr[0].ejected()).map(|(a, b)| b - a) else {
-        return Check::unmeasurable(claim, "capsule 1's ejection not in the run");
-    };
-    let ou: Vec<f64> = tr.iter().map(|t| osc(t, U, h, res.0, res.1)).collect();
-    let os: Vec<f64> = tr.iter().map(|t| osc(t, S, h, res.0, res.1)).collect();
+    let ou: Vec<f64> = tr.iter().map(|t| wobble(t, U, res.0, res.1)).collect();
+    let os: Vec<f64> = tr.iter().map(|t| wobble(t, S, res.0, res.1)).collect();
     let spans: Vec<f64> = tr
         .iter()
         .map(|t| t.t_at_x(res.1).unwrap_or(t.t_end()) - t.t_at_x(res.0).unwrap_or(0.0))
@@ -300,10 +302,10 @@ fn oscillations(study: &Study) -> Check {
     Check::made(
         claim,
         format!(
-            "rms about the +-{h:.2} t* moving average (capsule 1's ejection time) over x = {:.2}-{:.2} d: u_cm,x {:.2e}, {:.2e}, {:.2e}; stretch {:.2e}, {:.2e}, {:.2e} (capsules 1, 2, 3)",
+            "non-monotone variation (total variation less net change, after a +-{VISCOUS_T} t* moving average) over x = {:.2}-{:.2} d: u_cm,x {:.2e}, {:.2e}, {:.2e}; stretch {:.2e}, {:.2e}, {:.2e} (capsules 1, 2, 3)",
             res.0, res.1, ou[0], ou[1], ou[2], os[0], os[1], os[2]
         ),
-        vec![n("osc_u1", ou[0]), n("osc_u2", ou[1]), n("osc_u3", ou[2]), n("osc_s1", os[0]), n("osc_s2", os[1]), n("osc_s3", os[2]), n("h", h)],
+        vec![n("osc_u1", ou[0]), n("osc_u2", ou[1]), n("osc_u3", ou[2]), n("osc_s1", os[0]), n("osc_s2", os[1]), n("osc_s3", os[2])],
         three_most(&ou) && three_most(&os),
     )
 }
@@ -428,7 +430,8 @@ mod tests {
     }
 
     /// A train at (ld, rd) from x = 1, 2, 3 (capsule 1 trailing), each following the
-    /// same field u(x) plus its own reservoir offset, wiggle amplitude and stretch.
+    /// same field u(x) plus its own reservoir offset, an oscillation of period 1 t*
+    /// (amplitude `wig` in u, a hundredth of it in the stretch), and a stretch peak.
     fn train_run(ld: f64, rd: f64, offset: [f64; 3], wig: [f64; 3], s_peak: [f64; 3]) -> RunData {
         let u: Vec<Box<dyn Fn(f64, f64) -> f64>> = (0..3)
             .map(|k| {
@@ -436,15 +439,18 @@ mod tests {
                 Box::new(move |t: f64, x: f64| {
                     tu::fall(x, LC, 0.2, tu::u_ch(rd), 1.0 / ld + 0.02)
                         + o * tu::fall(x, LC, 0.2, 0.0, 1.0)
-                        + tu::wiggle(t + k as f64, a)
+                        + tu::wiggle(t + k as f64, 1e-4)
+                        + a * (std::f64::consts::TAU * t).sin()
                 }) as Box<dyn Fn(f64, f64) -> f64>
             })
             .collect();
         let s: Vec<Box<dyn Fn(f64, f64) -> f64>> = (0..3)
             .map(|k| {
-                let p = s_peak[k];
+                let (p, a) = (s_peak[k], wig[k]);
                 Box::new(move |t: f64, x: f64| {
-                    1e-4 + tu::bump(x, LC + 0.4, 0.15, p) + tu::wiggle(t + 2.0 * k as f64, 1e-7)
+                    1e-4 + tu::bump(x, LC + 0.4, 0.15, p)
+                        + tu::wiggle(t + 2.0 * k as f64, 1e-7)
+                        + 0.01 * a * (std::f64::consts::TAU * t).sin()
                 }) as Box<dyn Fn(f64, f64) -> f64>
             })
             .collect();

@@ -104,9 +104,19 @@ fn okubo_weiss(f: &RelField, caps: &[([f64; 2], f64)]) -> Ow {
     Ow { w, q, ok, sigma_q }
 }
 
+/// Fewest nodes a region must hold for a core to be looked for: a 3 x 3 block, the
+/// least on which an extremum of a central-difference field is resolved.
+const MIN_NODES: usize = 9;
+
 impl Ow {
-    fn core(&self, f: &RelField, r: &CoreRegion) -> Option<VortexCore> {
-        let mut best: Option<VortexCore> = None;
+    /// Nodes of the region where Q is defined, clear of the membranes.
+    fn nodes(&self, f: &RelField, r: &CoreRegion) -> usize {
+        let mut k = 0;
+        self.scan(f, r, |_, _, _| k += 1);
+        k
+    }
+
+    fn scan(&self, f: &RelField, r: &CoreRegion, mut visit: impl FnMut(usize, usize, usize)) {
         let y0 = r.y.0.max(0.0).ceil() as usize;
         let y1 = (r.y.1.min(f.ny as f64 - 1.0)).floor().max(0.0) as usize;
         let x0 = r.x.0.max(0.0).ceil() as usize;
@@ -114,22 +124,27 @@ impl Ow {
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let i = y * f.nx + x;
-                if !self.ok[i]
-                    || !outside(&r.caps, x as f64, y as f64)
-                    || self.q[i] >= -OW_K * self.sigma_q
-                    || self.sigma_q == 0.0
-                {
-                    continue;
-                }
-                if best.is_none_or(|b| self.w[i].abs() > b.omega.abs()) {
-                    best = Some(VortexCore {
-                        at: [x as f64, y as f64],
-                        omega: self.w[i],
-                        q: self.q[i],
-                    });
+                if self.ok[i] && outside(&r.caps, x as f64, y as f64) {
+                    visit(x, y, i);
                 }
             }
         }
+    }
+
+    fn core(&self, f: &RelField, r: &CoreRegion) -> Option<VortexCore> {
+        let mut best: Option<VortexCore> = None;
+        self.scan(f, r, |x, y, i| {
+            if self.sigma_q == 0.0 || self.q[i] >= -OW_K * self.sigma_q {
+                return;
+            }
+            if best.is_none_or(|b| self.w[i].abs() > b.omega.abs()) {
+                best = Some(VortexCore {
+                    at: [x as f64, y as f64],
+                    omega: self.w[i],
+                    q: self.q[i],
+                });
+            }
+        });
         best
     }
 }
@@ -143,14 +158,15 @@ pub fn vortex_core(f: &RelField, region: &CoreRegion) -> Option<VortexCore> {
 /// Cores above and below the capsule centred at c (radius rad, nodes): beside it
 /// (within its own length, between its edge and the walls) when `beside`, else on
 /// its trailing side (from one diameter behind its rear to the rear, within d of its
-/// axis).
+/// axis). Err when a region holds fewer than [`MIN_NODES`] nodes clear of the
+/// membranes (the lattice does not resolve the gap).
 pub fn pair(
     f: &RelField,
     caps: &[([f64; 2], f64)],
     k: usize,
     d: f64,
     beside: bool,
-) -> (Option<VortexCore>, Option<VortexCore>) {
+) -> Result<(Option<VortexCore>, Option<VortexCore>), String> {
     let (c, rad) = caps[k];
     let ow = okubo_weiss(f, caps);
     let (xr, up, lo) = if beside {
@@ -171,7 +187,17 @@ pub fn pair(
         y,
         caps: caps.to_vec(),
     };
-    (ow.core(f, &reg(up)), ow.core(f, &reg(lo)))
+    let (up, lo) = (reg(up), reg(lo));
+    for r in [&up, &lo] {
+        let k = ow.nodes(f, r);
+        if k < MIN_NODES {
+            return Err(format!(
+                "{k} nodes clear of the membrane in x = {:.0}-{:.0}, y = {:.0}-{:.0} (nodes); {MIN_NODES} needed to resolve a core",
+                r.x.0, r.x.1, r.y.0, r.y.1
+            ));
+        }
+    }
+    Ok((ow.core(f, &up), ow.core(f, &lo)))
 }
 
 /// A counter-rotating pair: both cores found, with opposite vorticity.
@@ -233,9 +259,11 @@ fn snap(
         dv: &rf.dv,
         solid: &rf.solid,
     };
+    let p = pair(&f, &caps, 0, d, beside)
+        .map_err(|e| format!("{} at t* = {:.2}: {e}", run.plan.name, rf.t))?;
     Ok(Snap {
         t: rf.t,
-        pair: pair(&f, &caps, 0, d, beside),
+        pair: p,
         max_du: max_du(&f, &caps),
     })
 }
@@ -430,7 +458,7 @@ mod tests {
             let b = vortex(x, y, 60.0, 9.0, -1.0);
             (a.0 + b.0, a.1 + b.1)
         });
-        let p = pair(&rel(&f), &caps, 0, 20.0, true);
+        let p = pair(&rel(&f), &caps, 0, 20.0, true).unwrap();
         assert!(is_pair(&p), "{p:?}");
         let up = p.0.unwrap();
         assert!(up.omega > 0.0 && (up.at[1] - 31.0).abs() <= 1.0, "{up:?}");
@@ -441,7 +469,7 @@ mod tests {
                 0.0,
             )
         });
-        let p = pair(&rel(&f), &caps, 0, 20.0, true);
+        let p = pair(&rel(&f), &caps, 0, 20.0, true).unwrap();
         assert!(!is_pair(&p), "{p:?}");
         assert_eq!(p, (None, None));
     }
@@ -454,7 +482,7 @@ mod tests {
             let b = vortex(x, y, 68.0, 14.0, 1.0);
             (a.0 + b.0, a.1 + b.1)
         });
-        let p = pair(&rel(&behind), &caps, 0, 20.0, false);
+        let p = pair(&rel(&behind), &caps, 0, 20.0, false).unwrap();
         assert!(is_pair(&p), "{p:?}");
         assert!(p.0.unwrap().omega < 0.0);
         // the same pair ahead of the capsule is not at its trailing side
@@ -463,8 +491,31 @@ mod tests {
             let b = vortex(x, y, 92.0, 14.0, 1.0);
             (a.0 + b.0, a.1 + b.1)
         });
-        let p = pair(&rel(&ahead), &caps, 0, 20.0, false);
+        let p = pair(&rel(&ahead), &caps, 0, 20.0, false).unwrap();
         assert!(!is_pair(&p), "{p:?}");
+    }
+
+    #[test]
+    fn a_gap_the_lattice_does_not_resolve_is_not_measurable() {
+        // d = 8 nodes, r/d = 0.5: radius 2, walls 4 nodes from the centre, so no node
+        // between the capsule and a wall is clear of the IB kernel
+        let ny = 9;
+        let solid: Vec<bool> = (0..NX * ny)
+            .map(|i| i / NX == 0 || i / NX == ny - 1)
+            .collect();
+        let du: Vec<f64> = (0..NX * ny).map(|i| 1e-3 * (i % 7) as f64).collect();
+        let dv = vec![0.0; NX * ny];
+        let f = RelField {
+            nx: NX,
+            ny,
+            du: &du,
+            dv: &dv,
+            solid: &solid,
+        };
+        assert!(pair(&f, &[([60.0, 4.0], 2.0)], 0, 8.0, true).is_err());
+        // at d = 40 the same capsule size leaves room
+        let g = field(|x, y| vortex(x, y, 60.0, 35.0, 1.0));
+        assert!(pair(&rel(&g), &[([60.0, 20.0], 10.0)], 0, 40.0, true).is_ok());
     }
 
     #[test]
