@@ -60,6 +60,8 @@ fn base_run(name: &str, ld: f64, role: Role, t_end: f64) -> RunData {
             l_over_d: ld,
             r_over_d: None,
             capsules: 0,
+            d: 20,
+            capsule_nodes: None,
             fluid_key: format!("ld{ld}"),
             steps: 0,
             node_updates: 0.0,
@@ -92,6 +94,8 @@ pub fn study(runs: Vec<RunData>) -> Study {
         manifest: Manifest {
             cases: PathBuf::from("cases"),
             l: None,
+            d: None,
+            sets: Vec::new(),
             until: 20.0,
             frame_every: None,
             backend: "cpu".into(),
