@@ -248,7 +248,9 @@ fn report_only_writes_every_figure_and_lists_every_finding() {
     assert!(md.contains("ld2.5_rd0.75_one: missing"), "{md}");
     assert!(md.contains("ld5.0_rd0.75_one: cut short"), "{md}");
     assert!(
-        md.contains("| ld5.0_rd0.75_one | cases/paper/ld5.0_rd0.75_one.toml | 30 | - | 1.00 |"),
+        md.contains(
+            "| ld5.0_rd0.75_one | cases/paper/ld5.0_rd0.75_one.toml | 30 | 6 / 4.5 | - | 1.00 |"
+        ),
         "{md}"
     );
     assert!(md.contains("Total wall time"));

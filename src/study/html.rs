@@ -83,10 +83,10 @@ pub fn page(p: &Page) -> String {
          <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
          <title>Study report</title><style>{STYLE}</style></head><body>\n\
          <h1>Study report: Coclite &amp; Gambaruto (2019), capsules into a reservoir</h1>\n\
-         <p>Scenes from <code>{}</code>, l = {}, until t* = {}, frames every {} t*, backend {}; {} runs. \
+         <p>Scenes from <code>{}</code>, {}, until t* = {}, frames every {} t*, backend {}; {} runs. \
          Also as <a href=\"report.md\">report.md</a> and <a href=\"report.json\">report.json</a>.</p>\n",
         esc(&m.cases.display().to_string()),
-        m.l.map_or("-".into(), |l| l.to_string()),
+        esc(&m.resolution()),
         m.until,
         m.frame_every.map_or("-".into(), |f| f.to_string()),
         esc(&m.backend.to_string()),
@@ -192,16 +192,17 @@ fn runs(s: &mut String, p: &Page) {
     let _ = writeln!(
         s,
         "<h2 id=\"runs\">Runs</h2>\n<table id=\"run-table\"><thead><tr><th>run</th><th>scene</th><th>l</th>\
-         <th>steps</th><th>t*</th><th>wall (s)</th><th>MLUPs</th><th>ended</th><th>relative field</th></tr></thead><tbody>"
+         <th>d / capsule (nodes)</th><th>steps</th><th>t*</th><th>wall (s)</th><th>MLUPs</th><th>ended</th><th>relative field</th></tr></thead><tbody>"
     );
     let opt = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1}"));
     for r in p.rows {
         let _ = writeln!(
             s,
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.2}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.2}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             esc(&r.name),
             esc(&r.scene),
             r.l.map_or("-".into(), |l| l.to_string()),
+            r.nodes(),
             r.steps.map_or("-".into(), |l| l.to_string()),
             r.t_star,
             opt(r.wall_s),

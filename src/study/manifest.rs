@@ -62,6 +62,22 @@ pub struct PlannedRun {
     pub steady: bool,
 }
 
+impl Manifest {
+    /// How the runs were resolved and changed, in words: `d = 20`, `l = 100` or each
+    /// scene's own l, and the `--set` assignments.
+    pub fn resolution(&self) -> String {
+        let mut s = match (self.d, self.l) {
+            (Some(d), _) => format!("d = {d} nodes"),
+            (None, Some(l)) => format!("l = {l} nodes"),
+            (None, None) => "each scene's own l".into(),
+        };
+        if !self.sets.is_empty() {
+            s += &format!(", set {}", self.sets.join(", "));
+        }
+        s
+    }
+}
+
 /// The whole study.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {

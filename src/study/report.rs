@@ -52,6 +52,10 @@ pub struct RunRow {
     pub scene: String,
     /// Domain height l (nodes), when known.
     pub l: Option<usize>,
+    /// Channel width d (nodes), as planned.
+    pub d: usize,
+    /// Capsule diameter (nodes), as planned (None for a baseline).
+    pub capsule_nodes: Option<f64>,
     /// Steps done.
     pub steps: Option<u64>,
     /// t* reached.
@@ -64,6 +68,21 @@ pub struct RunRow {
     pub ended: String,
     /// Relative frames: how many, and where the baseline came from.
     pub relative: String,
+}
+
+impl RunRow {
+    /// "d / capsule diameter" in nodes, e.g. `20 / 10.0` (`-` for a baseline's capsule).
+    pub fn nodes(&self) -> String {
+        let d = if self.d == 0 {
+            "-".to_string()
+        } else {
+            self.d.to_string()
+        };
+        format!(
+            "{d} / {}",
+            self.capsule_nodes.map_or("-".into(), |n| format!("{n:.1}"))
+        )
+    }
 }
 
 /// `report.json`.
@@ -81,6 +100,9 @@ struct ReportJson<'a> {
 /// Build everything from the runs in `out` (see the module docs).
 pub fn build(out: &Path, manifest: &Manifest) -> Result<ReportOutcome, ReportError> {
     let study = Study::load(out, manifest);
+    // what the report shows: paths relative to the repository or the study folder
+    let shown = shown_manifest(manifest, out);
+    let manifest = &shown;
     let base_idx = study.baseline_indices();
     let ranges = render::fit_ranges(&study.runs, &base_idx);
     let mut written = Vec::new();
@@ -156,12 +178,14 @@ pub fn build(out: &Path, manifest: &Manifest) -> Result<ReportOutcome, ReportErr
         .iter()
         .map(|r| RunRow {
             name: r.plan.name.clone(),
-            scene: r.plan.scene.display().to_string(),
+            scene: shown_path(&r.plan.scene, out).display().to_string(),
             l: r.summary
                 .as_ref()
                 .map(|s| s.ny)
                 .filter(|l| *l > 0)
                 .or(manifest.l),
+            d: r.plan.d,
+            capsule_nodes: r.plan.capsule_nodes,
             steps: r.summary.as_ref().map(|s| s.steps),
             t_star: r.t_end(),
             wall_s: r.summary.as_ref().map(|s| s.wall_s),
@@ -249,6 +273,41 @@ pub fn build(out: &Path, manifest: &Manifest) -> Result<ReportOutcome, ReportErr
     })
 }
 
+/// `p` as the report shows it: relative to the current folder (the repository a study
+/// is run from) when it lies under it, else relative to the study folder `out`, so no
+/// report holds a path of the machine it was made on.
+pub fn shown_path(p: &Path, out: &Path) -> PathBuf {
+    if let Ok(cwd) = std::env::current_dir() {
+        if let Ok(rel) = p.strip_prefix(&cwd) {
+            return rel.to_path_buf();
+        }
+    }
+    let base = std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
+    let (a, b): (Vec<_>, Vec<_>) = (base.components().collect(), p.components().collect());
+    if !p.is_absolute() {
+        return p.to_path_buf();
+    }
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let mut rel = PathBuf::new();
+    for _ in common..a.len() {
+        rel.push("..");
+    }
+    for c in &b[common..] {
+        rel.push(c);
+    }
+    rel
+}
+
+/// The manifest with its paths as [`shown_path`] gives them.
+fn shown_manifest(m: &Manifest, out: &Path) -> Manifest {
+    let mut m = m.clone();
+    m.cases = shown_path(&m.cases, out);
+    for r in &mut m.runs {
+        r.scene = shown_path(&r.scene, out);
+    }
+    m
+}
+
 fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
     v.map_or("-".into(), |v| v.to_string())
 }
@@ -269,9 +328,9 @@ fn markdown(
     );
     let _ = writeln!(
         s,
-        "Scenes from `{}`, l = {}, until t* = {}, frames every {} t*, backend {}; {} runs.\n",
+        "Scenes from `{}`, {}, until t* = {}, frames every {} t*, backend {}; {} runs.\n",
         m.cases.display(),
-        opt(m.l),
+        m.resolution(),
         m.until,
         opt(m.frame_every),
         m.backend,
@@ -315,16 +374,17 @@ fn markdown(
     let _ = writeln!(s, "## Runs\n");
     let _ = writeln!(
         s,
-        "| run | scene | l | steps | t* | wall (s) | MLUPs | ended | relative field |"
+        "| run | scene | l | d / capsule (nodes) | steps | t* | wall (s) | MLUPs | ended | relative field |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.2} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} |",
             r.name,
             r.scene,
             opt(r.l),
+            r.nodes(),
             opt(r.steps),
             r.t_star,
             r.wall_s.map_or("-".into(), |w| format!("{w:.1}")),
@@ -366,4 +426,28 @@ fn markdown(
         "\nPer run: `runs/NAME/animation_ux.png` (u_x with the capsule outlines); per capsule run also `runs/NAME/animation_relative_ux.png` and `runs/NAME/relative/` (relative_NNNN.vti with `relative_velocity` = u - u_NoC and `velocity_noc`, relative.pvd, relative_ux_NNNN.png)."
     );
     s
+}
+
+#[cfg(test)]
+mod path_tests {
+    use super::*;
+
+    #[test]
+    fn shown_paths_are_never_absolute() {
+        let cwd = std::env::current_dir().unwrap();
+        let under = cwd.join("cases/paper/a.toml");
+        assert_eq!(
+            shown_path(&under, &cwd.join("out/study")),
+            Path::new("cases/paper/a.toml")
+        );
+        let out = Path::new("/nowhere-else/studies/s1");
+        let p = Path::new("/nowhere-else/cases/a.toml");
+        if !p.starts_with(&cwd) {
+            assert_eq!(shown_path(p, out), Path::new("../../cases/a.toml"));
+        }
+        assert_eq!(
+            shown_path(Path::new("rel/x.toml"), out),
+            Path::new("rel/x.toml")
+        );
+    }
 }
