@@ -184,14 +184,17 @@ fn ranges(tr: &[Trace]) -> Result<(Span, Span), String> {
     Ok(((xr, x1), (x0, xc)))
 }
 
+/// The l/d = 5, r/d = 0.75 train with its reservoir and channel position ranges.
+fn train_075(study: &Study) -> Result<(Vec<Trace<'_>>, Span, Span), String> {
+    let tr = train(study, 5.0, 0.75)?;
+    let (res, ch) = ranges(&tr)?;
+    Ok((tr, res, ch))
+}
+
 fn leader(study: &Study) -> Check {
     let claim = "l/d = 5, r/d = 0.75: capsule 3 faster at equal x in the reservoir, drawing away: the delays of capsules 1 and 2 behind it grow over the reservoir positions all three passed, beyond 3 sigmas of those delays' channel scatter";
-    let tr = match train(study, 5.0, 0.75) {
+    let (tr, res, ch) = match train_075(study) {
         Ok(t) => t,
-        Err(e) => return Check::unmeasurable(claim, e),
-    };
-    let (res, ch) = match ranges(&tr) {
-        Ok(r) => r,
         Err(e) => return Check::unmeasurable(claim, e),
     };
     let Some(((g31, s31), (g32, s32))) = delay_growth(&tr, res.0, res.1, ch) else {
@@ -220,12 +223,8 @@ fn leader(study: &Study) -> Check {
 
 fn stretch_most(study: &Study) -> Check {
     let claim = "l/d = 5, r/d = 0.75: capsule 1's largest |stretch| over the positions all three passed (channel, ejection, reservoir) above the others' by more than 3 channel-noise sigmas";
-    let tr = match train(study, 5.0, 0.75) {
+    let (tr, res, ch) = match train_075(study) {
         Ok(t) => t,
-        Err(e) => return Check::unmeasurable(claim, e),
-    };
-    let (res, ch) = match ranges(&tr) {
-        Ok(r) => r,
         Err(e) => return Check::unmeasurable(claim, e),
     };
     let (x0, x1) = (ch.0, res.1);
@@ -276,12 +275,8 @@ pub fn three_most(v: &[f64]) -> bool {
 
 fn oscillations(study: &Study) -> Check {
     let claim = "l/d = 5, r/d = 0.75: oscillations of u_cm,x and of the stretch, over the reservoir positions all three passed (each after its own ejection), largest for capsule 3 and smallest for capsule 1";
-    let tr = match train(study, 5.0, 0.75) {
+    let (tr, res, _) = match train_075(study) {
         Ok(t) => t,
-        Err(e) => return Check::unmeasurable(claim, e),
-    };
-    let (res, _) = match ranges(&tr) {
-        Ok(r) => r,
         Err(e) => return Check::unmeasurable(claim, e),
     };
     let ou: Vec<f64> = tr.iter().map(|t| wobble(t, U, res.0, res.1)).collect();
