@@ -549,3 +549,121 @@ fn report_opens_in_a_browser(out: &Path) {
     assert!(w >= 1000 && h >= 1000, "screenshot {w} x {h}");
     eprintln!("report screenshot: {}", shot.display());
 }
+
+/// The paper's own scenes (their 15 d domains at every l/d), two resolutions and two
+/// membrane loads in one study: every (resolution, variant) is a study of its own
+/// with the `--set` and its variant in every scene, the second variant runs on the
+/// first one's baselines, and the set's report gives each finding's verdict in all
+/// four with an overall verdict; `--report-only` rebuilds it.
+#[test]
+fn a_set_over_two_resolutions_and_two_models() {
+    let dir = tmp("setcases");
+    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/paper");
+    for c in ["ld1.0_rd0.50_one", "ld2.5_rd0.50_one", "ld5.0_rd0.50_three"] {
+        let f = format!("{c}.toml");
+        std::fs::copy(paper.join(&f), dir.join(&f)).unwrap();
+    }
+    let out = tmp("setout");
+    let (d, o) = (dir.to_str().unwrap(), out.to_str().unwrap());
+    let r = run(&[
+        "study",
+        d,
+        "--out",
+        o,
+        "--no-probe",
+        "--frame-every",
+        "0",
+        "--until",
+        "0.5",
+        "--jobs",
+        "2",
+        "--d",
+        "6,8",
+        "--vary",
+        "capsules.traction=jump,outside",
+        "--set",
+        "capsules.ca=1e-2",
+    ]);
+    let t = text(&r);
+    assert!(r.status.success(), "{t}");
+    // 3 baselines per resolution (run once for both variants) and 3 capsule runs each
+    assert!(t.contains("18 runs (6 baselines, 12 capsule runs)"), "{t}");
+    let members = [
+        "d6/traction=jump",
+        "d6/traction=outside",
+        "d8/traction=jump",
+        "d8/traction=outside",
+    ];
+    let json = |p: PathBuf| -> serde_json::Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+        )
+        .unwrap()
+    };
+    let set = json(out.join("set.json"));
+    let dirs: Vec<&str> = set["members"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["dir"].as_str().unwrap())
+        .collect();
+    assert_eq!(dirs, members);
+    for m in members {
+        let (res, variant) = m.split_once('/').unwrap();
+        let md = json(out.join(m).join("study.json"));
+        assert_eq!(md["d"].as_u64().unwrap().to_string(), res[1..], "{m}");
+        for run in ["ld1.0_rd0.50_one", "ld2.5_rd0.50_one", "ld5.0_rd0.50_three"] {
+            let s = json(out.join(m).join("runs").join(run).join("summary.json"));
+            let c = &s["scene"]["capsules"];
+            assert_eq!(
+                c["traction"],
+                variant.trim_start_matches("traction="),
+                "{m}/{run}"
+            );
+            assert_eq!(c["ca"], 1e-2, "{m}/{run}");
+            assert_eq!(s["ending"], "end_time", "{m}/{run}");
+            // the relative field needs the baseline, shared or not
+            assert!(
+                out.join(m).join("runs").join(run).join("relative").is_dir(),
+                "{m}/{run}"
+            );
+        }
+        for b in ["baseline_ld1.0", "baseline_ld2.5", "baseline_ld5.0"] {
+            let own = out.join(m).join("runs").join(b);
+            let entry = md["runs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|r| r["name"] == b)
+                .unwrap()
+                .clone();
+            if variant.ends_with("outside") {
+                assert!(!own.exists(), "{m}: {b} ran again");
+                assert_eq!(entry["dir"], format!("../traction=jump/runs/{b}"), "{m}");
+            } else {
+                assert!(own.join("summary.json").is_file(), "{m}: {b}");
+            }
+        }
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("| finding | d = 6, traction=jump | d = 6, traction=outside | d = 8, traction=jump | d = 8, traction=outside | overall |"),
+        "{md}"
+    );
+    for (id, _) in capflow::study::findings::FINDINGS {
+        let row = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {id} |")))
+            .unwrap_or_else(|| panic!("{id}:\n{md}"));
+        assert_eq!(row.matches(" | ").count(), 5, "{row}");
+        assert!(row.contains("**"), "{row}");
+    }
+    assert!(!md.contains(d), "absolute path in the report:\n{md}");
+    std::fs::remove_file(out.join("report.md")).unwrap();
+    let rep = run(&["study", "--report-only", "--out", o]);
+    assert!(rep.status.success(), "{}", text(&rep));
+    assert_eq!(std::fs::read_to_string(out.join("report.md")).unwrap(), md);
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    roxmltree::Document::parse(&html.replace("<!DOCTYPE html>", ""))
+        .expect("report.html is well-formed");
+}

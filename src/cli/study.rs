@@ -15,19 +15,27 @@ pub struct StudyArgs {
     /// Folder of scene files.
     #[arg(default_value = "cases/paper")]
     cases: PathBuf,
-    /// Domain height l of every run, 1 to 10^6 (keeps every dimensionless group).
-    #[arg(long, value_parser = args::height)]
-    l: Option<usize>,
+    /// Domain height l of every run, 1 to 10^6 (keeps every dimensionless group); two
+    /// or more (`--l 60,100`) make a study per resolution, reported side by side.
+    #[arg(long, value_delimiter = ',', value_parser = args::height)]
+    l: Vec<usize>,
     /// Channel width d in nodes of every run, instead of --l: every l/d gets the height
     /// whose channel is d nodes wide, so a capsule of one r/d is resolved alike in
-    /// every case.
-    #[arg(long, value_parser = args::height, conflicts_with = "l")]
-    d: Option<usize>,
+    /// every case. Two or more (`--d 12,20`) make a study per resolution.
+    #[arg(long, value_delimiter = ',', value_parser = args::height, conflicts_with = "l")]
+    d: Vec<usize>,
     /// Set a scene key in every scene, e.g. `--set capsules.traction=outside` (the
     /// paper's one-sided load) or `--set geometry.length_over_l=3` (the paper's
     /// literal 3 l domain); repeatable. VALUE is TOML (a bare word is a string).
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = crate::scene::assign::parse_assignment)]
     set: Vec<crate::scene::assign::Assignment>,
+    /// A new axis of the study: one variant per value, e.g.
+    /// `--vary capsules.traction=jump,outside` (the default model and the paper's) or
+    /// `--vary capsules.ca=1e-3,1e-2`; repeatable (every combination runs). Each
+    /// (resolution, variant) is a study in OUT/RESOLUTION/VARIANT, and OUT/report.md
+    /// gives each finding's verdict in every one with an overall verdict.
+    #[arg(long, value_name = "KEY=V1,V2", value_parser = crate::study::set::parse_vary)]
+    vary: Vec<crate::study::set::Vary>,
     /// End time t* >= 0 of every run (default: each scene's own).
     #[arg(long, value_parser = args::time)]
     until: Option<f64>,
@@ -80,17 +88,7 @@ pub struct StudyArgs {
 /// Run `capflow study`.
 pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     if a.report_only {
-        let path = a.out.join(study::MANIFEST_FILE);
-        let limit = crate::output::limited::JSON_BYTES;
-        let text = crate::output::limited::read_text_limited(&path, limit).with_context(|| {
-            format!(
-                "{}: cannot read the study's manifest (run `capflow study --plan` or `--emit-jobs` first)",
-                path.display()
-            )
-        })?;
-        let m: study::Manifest = serde_json::from_str(&text)
-            .with_context(|| format!("{}: not a study manifest", path.display()))?;
-        return report(&a.out, &m);
+        return report_only(&a.out);
     }
     for (option, path) in [
         ("--emit-jobs", &a.emit_jobs),
@@ -107,11 +105,24 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
             a.jobs
         );
     }
+    args::distinct("--l", &a.l)?;
+    args::distinct("--d", &a.d)?;
+    let keys: Vec<&str> = a
+        .vary
+        .iter()
+        .filter_map(|v| v.values.first())
+        .map(|v| v.key.as_str())
+        .collect();
+    args::distinct("--vary", &keys)?;
+    if let Some(k) = keys.iter().find(|k| a.set.iter().any(|s| s.key == **k)) {
+        usage!("--vary {k}: the key is also given to --set; give it to one of them");
+    }
+    let resolutions = study::set::Resolution::list(&a.l, &a.d);
     let cfg = StudyConfig {
         cases: a.cases.clone(),
         out: a.out.clone(),
-        l: a.l,
-        d: a.d,
+        l: a.l.first().copied(),
+        d: a.d.first().copied(),
         sets: a.set.clone(),
         until: a.until,
         backend: a.backend,
@@ -121,7 +132,13 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
         frame_every: (a.frame_every > 0.0).then_some(a.frame_every),
         exe: std::env::current_exe().context("cannot find the capflow binary")?,
     };
-    let mut plan = study::plan(&cfg)?;
+    let set = (resolutions.len() > 1 || !a.vary.is_empty())
+        .then(|| study::set::plan_set(&cfg, &resolutions, &a.vary))
+        .transpose()?;
+    let mut plan = match &set {
+        Some(s) => s.queue.clone(),
+        None => study::plan(&cfg)?,
+    };
     // Nothing is written before every run is known to be runnable and no finished run
     // of another scene would be replaced.
     crate::run::folder::missing_part(&a.out)?;
@@ -133,6 +150,23 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
             conflicts.join("\n  ")
         );
     }
+    let kind = if set.is_some() {
+        study::set::SET_FILE
+    } else {
+        study::MANIFEST_FILE
+    };
+    let other = a.out.join(if set.is_some() {
+        study::MANIFEST_FILE
+    } else {
+        study::set::SET_FILE
+    });
+    if other.is_file() && !a.force {
+        anyhow::bail!(
+            "{} holds a study of another shape ({}); this one writes {kind}: --force replaces it, or choose another --out",
+            a.out.display(),
+            other.display()
+        );
+    }
     let emitting = a.emit_jobs.is_some() || a.emit_slurm.is_some();
     if !a.no_probe && !emitting {
         study::probe::estimate(&mut plan)?;
@@ -140,10 +174,18 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     print!("{}", jobs::plan_table(&plan));
     // The manifest goes out before any run starts (also for emitted jobs, so that
     // `--report-only` finds it).
-    plan.write_scenes()?;
-    let mpath = a.out.join(study::MANIFEST_FILE);
-    let json = serde_json::to_string_pretty(&plan.manifest)?;
-    jobs::write_text(&mpath, &json)?;
+    match &set {
+        Some(s) => {
+            s.write(&a.out)?;
+            let _ = std::fs::remove_file(&other);
+        }
+        None => {
+            plan.write_scenes()?;
+            let json = serde_json::to_string_pretty(&plan.manifest)?;
+            jobs::write_text(&a.out.join(study::MANIFEST_FILE), &json)?;
+            let _ = std::fs::remove_file(&other);
+        }
+    }
     if let Some(p) = &a.emit_jobs {
         jobs::write_text(p, &jobs::jobs_file(&plan))?;
         println!(
@@ -188,7 +230,10 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
         println!("interrupted: run the same command again to resume");
         return Ok(ExitCode::from(crate::run::EXIT_INTERRUPTED));
     }
-    let code = report(&a.out, &plan.manifest)?;
+    let code = match &set {
+        Some(s) => set_report(&a.out, &s.manifest)?,
+        None => report(&a.out, &plan.manifest)?,
+    };
     Ok(if failed.is_empty() {
         code
     } else {
@@ -196,23 +241,71 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
+/// `--report-only`: the set's report when OUT holds `set.json`, else the study's.
+fn report_only(out: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let read = |name: &str| -> anyhow::Result<String> {
+        let path = out.join(name);
+        crate::output::limited::read_text_limited(&path, crate::output::limited::JSON_BYTES)
+            .with_context(|| {
+                format!(
+                    "{}: cannot read the study's manifest (run `capflow study --plan` or `--emit-jobs` first)",
+                    path.display()
+                )
+            })
+    };
+    if out.join(study::set::SET_FILE).is_file() {
+        let text = read(study::set::SET_FILE)?;
+        let m: study::set::SetManifest = serde_json::from_str(&text).with_context(|| {
+            format!(
+                "{}: not a study set's manifest",
+                out.join(study::set::SET_FILE).display()
+            )
+        })?;
+        return set_report(out, &m);
+    }
+    let text = read(study::MANIFEST_FILE)?;
+    let m: study::Manifest = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{}: not a study manifest",
+            out.join(study::MANIFEST_FILE).display()
+        )
+    })?;
+    report(out, &m)
+}
+
 /// Build the report; what it could not read goes to stderr, and an incomplete report
 /// exits with 1.
 fn report(out: &std::path::Path, m: &study::Manifest) -> anyhow::Result<ExitCode> {
     let r = study::report::build(out, m).map_err(|e| anyhow::anyhow!("report: {e}"))?;
-    for p in &r.written {
+    finish(out, &r.written, &r.problems)
+}
+
+/// Every member's report and the set's verdicts against resolution and model.
+fn set_report(out: &std::path::Path, m: &study::set::SetManifest) -> anyhow::Result<ExitCode> {
+    let (written, problems) =
+        study::robust::build(out, m).map_err(|e| anyhow::anyhow!("report: {e}"))?;
+    finish(out, &written, &problems)
+}
+
+/// Print what was written; problems go to stderr and make the exit code 1.
+fn finish(
+    out: &std::path::Path,
+    written: &[PathBuf],
+    problems: &[String],
+) -> anyhow::Result<ExitCode> {
+    for p in written {
         println!("wrote {}", p.display());
     }
-    if r.problems.is_empty() {
+    if problems.is_empty() {
         return Ok(ExitCode::SUCCESS);
     }
-    for p in &r.problems {
+    for p in problems {
         note!("report: {p}");
     }
     note!(
         "error: the report in {} is incomplete ({} problems above)",
         out.display(),
-        r.problems.len()
+        problems.len()
     );
     Ok(ExitCode::from(1))
 }

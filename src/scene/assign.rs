@@ -48,7 +48,8 @@ pub fn parse_assignment(s: &str) -> Result<Assignment, String> {
 }
 
 /// The scene of `text` (from `file`) with `sets` applied, parsed and checked for
-/// unknown keys. A set that the scene cannot take is blamed on the option.
+/// unknown keys. A set that the scene cannot take is blamed on the option. A
+/// `capsules.*` key is not applied to a scene without capsules.
 pub fn apply(text: &str, file: &Path, sets: &[Assignment]) -> Result<Scene, SceneError> {
     if sets.is_empty() {
         return parse(text, file);
@@ -63,6 +64,10 @@ pub fn apply(text: &str, file: &Path, sets: &[Assignment]) -> Result<Scene, Scen
         problem,
     };
     for a in sets {
+        // a capsule key means nothing to a scene without capsules (a study's baseline)
+        if a.key.starts_with("capsules.") && !table.contains_key("capsules") {
+            continue;
+        }
         let parts: Vec<&str> = a.key.split('.').collect();
         let (last, path) = parts.split_last().expect("a key has a part");
         let mut t = &mut table;
@@ -121,6 +126,12 @@ mod tests {
         };
         assert_eq!(e.length_over_l, 6.0);
         assert_eq!(apply(SCENE, f, &[]).unwrap(), parse(SCENE, f).unwrap());
+        // a capsule key leaves a scene without capsules as it is
+        let traction = parse_assignment("capsules.traction=outside").unwrap();
+        assert_eq!(
+            apply(SCENE, f, &[traction]).unwrap(),
+            parse(SCENE, f).unwrap()
+        );
         for bad in ["geometry.lenght=6", "geometry.l=\"x\"", "geometry.l.x=1"] {
             let e = apply(SCENE, f, &[parse_assignment(bad).unwrap()]).unwrap_err();
             assert!(matches!(e, SceneError::Override { .. }), "{bad}: {e}");

@@ -42,7 +42,7 @@ pub fn esc(s: &str) -> String {
 }
 
 /// A relative path as a URL: `/` separators, each part percent-escaped where needed.
-fn href(path: &str) -> String {
+pub(crate) fn href(path: &str) -> String {
     path.split(['/', '\\'])
         .map(|part| {
             part.bytes()
@@ -58,7 +58,7 @@ fn href(path: &str) -> String {
         .join("/")
 }
 
-fn class(v: Verdict) -> &'static str {
+pub(crate) fn class(v: Verdict) -> &'static str {
     match v {
         Verdict::Reproduced => "yes",
         Verdict::NotReproduced => "no",
@@ -66,7 +66,7 @@ fn class(v: Verdict) -> &'static str {
     }
 }
 
-const STYLE: &str = "body{font-family:'DejaVu Sans',Helvetica,Arial,sans-serif;max-width:1400px;margin:1.5em auto;padding:0 1em;color:#222;line-height:1.45}\
+pub(crate) const STYLE: &str = "body{font-family:'DejaVu Sans',Helvetica,Arial,sans-serif;max-width:1400px;margin:1.5em auto;padding:0 1em;color:#222;line-height:1.45}\
 table{border-collapse:collapse;margin:0.8em 0}th,td{border:1px solid #bbb;padding:0.3em 0.6em;text-align:left;vertical-align:top}\
 th{background:#eee}td.yes{background:#c8e6c9}td.no{background:#ffcdd2}td.na{background:#ececec}\
 td a{color:inherit}figure{margin:1.5em 0}figure img{max-width:100%;height:auto;border:1px solid #ddd}\

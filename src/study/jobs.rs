@@ -22,10 +22,10 @@ pub fn run_argv(plan: &Plan, job: &Job) -> Vec<String> {
         "--until".into(),
         format!("{}", job.until),
     ];
-    if let Some(l) = cfg.l {
+    if let Some(l) = job.l {
         a.extend(["--l".into(), l.to_string()]);
     }
-    if let Some(d) = cfg.d {
+    if let Some(d) = job.d {
         a.extend(["--d".into(), d.to_string()]);
     }
     if cfg.backend != BackendKind::Auto {
@@ -118,9 +118,14 @@ pub fn plan_table(plan: &Plan) -> String {
         cfg.jobs,
         cfg.threads_per_job()
     );
+    let w = plan
+        .jobs
+        .iter()
+        .map(|j| j.run.name.len())
+        .fold(20, usize::max);
     let _ = writeln!(
         s,
-        "{:<20} {:<15} {:>5} {:>4} {:>5} {:>10} {:>10} {:>7} {:>7} {:>9}  note",
+        "{:<w$} {:<15} {:>5} {:>4} {:>5} {:>10} {:>10} {:>7} {:>7} {:>9}  note",
         "run", "baseline", "l", "d", "caps", "steps", "updates", "inj t*", "ends t*", "estimate"
     );
     let mut total = 0.0;
@@ -135,7 +140,7 @@ pub fn plan_table(plan: &Plan) -> String {
         };
         let _ = writeln!(
             s,
-            "{:<20} {:<15} {:>5} {:>4} {:>5} {:>10} {:>10.3e} {:>7} {:>7.2} {:>9}  {}",
+            "{:<w$} {:<15} {:>5} {:>4} {:>5} {:>10} {:>10.3e} {:>7} {:>7.2} {:>9}  {}",
             r.name,
             r.baseline.as_deref().unwrap_or("-"),
             l,

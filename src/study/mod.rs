@@ -23,6 +23,8 @@ pub mod probe;
 pub mod relative;
 pub mod render;
 pub mod report;
+pub mod robust;
+pub mod set;
 pub mod traces;
 
 pub use manifest::{Manifest, PlannedRun, Role, MANIFEST_FILE};

@@ -70,6 +70,10 @@ pub struct Job {
     /// Predicted t* at which the last capsule's centre passes the channel end (its
     /// injection; None without capsules or a step).
     pub last_injection: Option<f64>,
+    /// `--l` it runs with (its study's).
+    pub l: Option<usize>,
+    /// `--d` it runs with (its study's).
+    pub d: Option<usize>,
 }
 
 impl Job {
@@ -475,6 +479,8 @@ fn job(
         expected_t,
         last_injection: last_injection(&res, l_over_d),
         resolved: res,
+        l: cfg.l,
+        d: cfg.d,
     })
 }
 

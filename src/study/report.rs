@@ -233,7 +233,7 @@ pub fn build(out: &Path, manifest: &Manifest) -> Result<ReportOutcome, ReportErr
         ] {
             if r.dir.join(file).is_file() {
                 anims.push((
-                    format!("runs/{}/{file}", r.plan.name),
+                    format!("{}/{file}", r.plan.dir.display()),
                     format!("{}: {what}", r.plan.name),
                 ));
             }
