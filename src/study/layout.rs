@@ -11,8 +11,8 @@
 
 /// Capsule r/d and its measured in-channel speed u_cm,x / u_max (dynamic coupling,
 /// MLS, Ca = 1e-3, E_b = 0.05, d = 20 nodes, l/d = 5 with an 11 d channel, t* = 1-6;
-/// the speed is constant to 3e-4 after t* = 0.05). Measured 2026-12-15 with
-/// `capflow run` (scenes in docs/CHOICES.md).
+/// the speed is constant to 3e-4 after t* = 0.05), measured with `capflow run`
+/// (scenes in docs/CHOICES.md).
 pub const CHANNEL_SPEED: [(f64, f64); 3] = [(0.25, 0.957), (0.5, 0.866), (0.75, 0.754)];
 
 /// The paper's injection time of the r/d = 0.75 capsule (its centre at the channel end).

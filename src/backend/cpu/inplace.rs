@@ -13,9 +13,9 @@
 //! plane `o` of it. Either way a node writes exactly the nine locations it read and no
 //! other node touches them, so the step runs in place, on any number of threads, and
 //! gives the two-buffer step's bits. What it saves: one buffer instead of two, and
-//! every store hits a line just loaded (no read-for-ownership). On the 2-vCPU Xeon a
-//! read-modify-write pass over 27 MB ran at 72.6 GB/s against 45.6 GB/s for a copy
-//! between two 27 MB buffers (2 threads, best of 20, 2026-12-15).
+//! every store hits a line just loaded (no read-for-ownership). On two cores a
+//! read-modify-write pass over 27 MB (the 1500 x 500 f32 lattice) ran 1.6x as fast as
+//! a copy between two 27 MB buffers; the step's own rates are in BENCHMARKS.md.
 //!
 //! What the argument needs of the plan is checked when the backend is built
 //! (`InPlace::new`; a domain that fails runs two-buffer): every pull is reversible

@@ -4,8 +4,8 @@
 //! rows start or end in solid (the expansion's step, a channel inside a larger box)
 //! then streams through memory without gaps: with a 500-node solid gap per row, the
 //! bulk ran 15-20% slower per node than on gap-free rows of the same length
-//! (1000-node rows, 500 rows, f32, one thread, 2-vCPU Xeon, 2026-12-15), the memory
-//! behind each row's end being fetched for nothing. Solids inside a row's run
+//! (1000-node rows, 500 rows, f32, one thread), the memory behind each row's end
+//! being fetched for nothing. Solids inside a row's run
 //! (obstacles) keep their storage; solid nodes are never read or written.
 //!
 //! Pull offsets stay constant along a row: node `n - e_i` of row `y - e_iy` sits at

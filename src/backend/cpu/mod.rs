@@ -34,11 +34,11 @@
 //!   padded to 64-byte boundaries; [`Backend::save_state`] and the pure kernels with
 //!   `Plan::new` use the canonical `g[i * nodes + n]`;
 //! - two-buffer steps (TRT, `CAPFLOW_INPLACE=0`) write with streaming stores when both
-//!   buffers exceed [`NT_THRESHOLD_BYTES`] (measured on the 2-vCPU machine, quiet, 2026-12-15: at
-//!   1500 x 500 they lose, f64 (108 MB) 207-233 against 241-283 MLUPs with plain
-//!   stores, f32 (54 MB) 398-414 against 554-598; under heavy load the f64 order
-//!   reversed); `CAPFLOW_NT=0|1` overrides;
-//!   `CAPFLOW_ISA=generic|avx2` caps the instruction set.
+//!   buffers exceed [`NT_THRESHOLD_BYTES`]: below it they lose (at 1500 x 500, 54 MB
+//!   in f32 and 108 MB in f64, plain stores ran 1.2-1.4x faster on a quiet machine);
+//!   `CAPFLOW_NT=0|1` overrides;
+//!   `CAPFLOW_ISA=generic|avx2` caps the instruction set (README, "Environment
+//!   variables").
 //!
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their

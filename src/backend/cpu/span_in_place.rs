@@ -13,10 +13,10 @@
 //! baseline goes through blocks of [`BLK`] nodes copied in and out. Through blocks,
 //! AVX2 made a library `memcpy` call per plane and block (variable length) and ran
 //! the in-place step at a third to a half of the two-buffer step's rate; with vectors
-//! it runs at 1.4-1.9x that rate (Zen 5, `CAPFLOW_ISA=avx2`, BENCHMARKS.md
-//! 2026-12-21). A tail through such a block costs 18 `memcpy` calls, and the
-//! 1500 x 500 channel has about 1 200 tails a step: with the masked vector the
-//! fluid step runs 4% fewer instructions (callgrind, AVX2, f32).
+//! it runs at 1.4-1.9x that rate (`CAPFLOW_ISA=avx2`; BENCHMARKS.md). A tail through
+//! such a block costs 18 `memcpy` calls, and the 1500 x 500 channel has about 1 200
+//! tails a step: with the masked vector the fluid step runs 4% fewer instructions
+//! (callgrind, AVX2, f32).
 
 use super::stream_collide::{
     isa_kernel, span_plain, unit_omega, Collision, Isa, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,

@@ -592,7 +592,7 @@ pub(super) unsafe fn vec_nodes<R: Real, V: simd::Vector<R>, const MODE: u8, cons
 /// Bulk kernel, AVX2 + FMA: the autovectorised loop (the collision's `mul_add` become
 /// FMA instructions; Rust contracts nothing else). The collision with FMA cut the
 /// instructions this function executes per step to 0.57x of the literal IEEE order
-/// (callgrind, f32, 1 thread, 2026-12-15). With 16 ymm registers the explicit vector
+/// (callgrind, f32, 1 thread). With 16 ymm registers the explicit vector
 /// loop of [`span_vec`] spills more (20.1 against 17.7 instructions per node for the
 /// literal order).
 #[cfg(target_arch = "x86_64")]
@@ -605,7 +605,7 @@ unsafe fn span_avx2<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
 /// [`span_vec`] (101 instructions per 16 nodes without force at tau = 1, no
 /// store-and-copy through a block), with plain stores the autovectorised loop (73 per
 /// 16 nodes; the explicit loop needs about 100 there, its plane pointers reloaded per
-/// vector). Counted in the disassembly, 2026-12-15.
+/// vector). Counted in the disassembly of the release binary.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
 unsafe fn span_avx512_f32<const MODE: u8>(a: &SpanArgs<f32>) {
