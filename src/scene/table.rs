@@ -4,7 +4,7 @@
 //! paper's channel, u_ref and l_ref for a box).
 
 use super::Resolved;
-use crate::domain::Side;
+use crate::domain::{EdgeBc, Profile, Side};
 use crate::lattice::units::Scale;
 use serde::Serialize;
 use std::fmt;
@@ -46,14 +46,47 @@ pub struct UnitTable {
     pub frames: usize,
     /// Membrane stretching constant k_s = rho nu u_ref / Ca, when capsules are present.
     pub k_s: Option<f64>,
-    /// Edge conditions, in words.
+    /// Edge conditions as `summary.json` writes them (`left: Velocity { .. }`, Rust's
+    /// debug form; kept so that summaries compare across versions).
     pub edges: Vec<String>,
+    /// The same in words, as `capflow check` and a run print them
+    /// (`left: velocity inlet, parabolic, u_max = 0.05`).
+    #[serde(skip)]
+    pub edges_in_words: Vec<String>,
+}
+
+/// An edge condition in words, e.g. "velocity inlet, parabolic, u_max = 0.05" (values
+/// to 6 significant digits).
+pub fn edge_in_words(e: &EdgeBc) -> String {
+    let short = |x: f64| format!("{x:.5e}").parse::<f64>().unwrap_or(x);
+    match *e {
+        EdgeBc::Wall => "wall (no slip)".into(),
+        EdgeBc::MovingWall { speed } => format!("moving wall, speed = {}", short(speed)),
+        EdgeBc::Velocity { u_max, profile } => {
+            let way = if u_max < 0.0 { "outlet" } else { "inlet" };
+            let profile = match profile {
+                Profile::Parabolic => "parabolic",
+                Profile::Uniform => "uniform",
+            };
+            format!("velocity {way}, {profile}, u_max = {}", short(u_max))
+        }
+        EdgeBc::Pressure { rho } => format!("pressure, rho = {}", short(rho)),
+        EdgeBc::Convective => "convective outflow".into(),
+        EdgeBc::ZeroGradient => "zero gradient".into(),
+        EdgeBc::Periodic => "periodic".into(),
+    }
 }
 
 impl UnitTable {
     /// Build from a resolved scene.
     pub fn new(r: &Resolved) -> Self {
         let (d, u) = (&r.domain, &r.units);
+        let edges = |words: fn(&EdgeBc) -> String| -> Vec<String> {
+            Side::ALL
+                .iter()
+                .map(|s| format!("{}: {}", super::geometry::side_name(*s), words(&d.edge(*s))))
+                .collect()
+        };
         Self {
             name: r
                 .scene
@@ -79,10 +112,8 @@ impl UnitTable {
             t_end: u.t_star(r.steps),
             frames: r.frame_steps.len(),
             k_s: r.capsules.as_ref().map(|c| c.params.k_s),
-            edges: Side::ALL
-                .iter()
-                .map(|s| format!("{}: {:?}", super::geometry::side_name(*s), d.edge(*s)))
-                .collect(),
+            edges: edges(|e| format!("{e:?}")),
+            edges_in_words: edges(edge_in_words),
         }
     }
 }
@@ -129,7 +160,7 @@ impl fmt::Display for UnitTable {
             "node updates",
             format!("{:.3e}", self.steps as f64 * self.fluid_nodes as f64),
         )?;
-        for e in &self.edges {
+        for e in &self.edges_in_words {
             row(f, "edge", e.clone())?;
         }
         Ok(())
@@ -179,5 +210,49 @@ mod tests {
             !boxed.contains("u_max") && !boxed.contains("d (nodes)"),
             "{boxed}"
         );
+    }
+
+    #[test]
+    fn edges_are_printed_in_words() {
+        let exp = table(
+            "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 5.0\n[flow]\nre = 0.1\n[run]\nuntil = 0.01\n",
+        );
+        let boxed = table(
+            "[geometry]\ntype = \"box\"\nnx = 16\nny = 8\n[flow]\ntau = 0.8\nu_ref = 0.01\n\
+             [boundaries]\nleft = { type = \"velocity\", u_max = 0.02, profile = \"uniform\" }\n\
+             right = { type = \"pressure\", rho = 1.0 }\n\
+             bottom = { type = \"wall\" }\ntop = { type = \"moving_wall\", speed = 0.01 }\n\
+             [run]\nsteps = 10\n",
+        );
+        let edge_rows = |t: &str| -> Vec<String> {
+            t.lines()
+                .filter_map(|l| l.trim().strip_prefix("edge"))
+                .map(|r| r.trim().to_string())
+                .collect()
+        };
+        let exp_edges = edge_rows(&exp);
+        assert_eq!(exp_edges.len(), 4, "{exp}");
+        // u_max = Re nu / d = 0.1 (1/6) / 8, to 6 significant digits
+        assert_eq!(
+            exp_edges[0], "left: velocity inlet, parabolic, u_max = 0.00208333",
+            "{exp}"
+        );
+        assert!(
+            exp_edges.iter().any(|e| e == "top: wall (no slip)"),
+            "{exp}"
+        );
+        assert_eq!(
+            edge_rows(&boxed),
+            [
+                "left: velocity inlet, uniform, u_max = 0.02",
+                "right: pressure, rho = 1",
+                "bottom: wall (no slip)",
+                "top: moving wall, speed = 0.01",
+            ],
+            "{boxed}"
+        );
+        for t in [&exp, &boxed] {
+            assert!(!t.contains('{') && !t.contains("Velocity"), "{t}");
+        }
     }
 }
