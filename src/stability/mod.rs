@@ -118,9 +118,6 @@ fn trial(
     let (mut b, _) = backend::create(o.kind, o.precision, &res.domain, o.threads)?;
     for _ in 0..o.steps {
         if let Err(e) = sys.step(&mut *b) {
-            if std::env::var("CAPFLOW_STABILITY_TRACE").is_ok() {
-                eprintln!("trial k_s {k_s:.3e} k_b {k_b:.3e}: {e}");
-            }
             return Ok(Some(e.to_string()));
         }
     }

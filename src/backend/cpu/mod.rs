@@ -264,10 +264,7 @@ impl<R: Real> CpuBackend<R> {
         // The second buffer starts BUFFER_SKEW bytes later modulo 4 KiB, so that a
         // load from one and the store to the same node of the other never alias in
         // the low 12 address bits (4K aliasing stalls the pull loop).
-        let skew: usize = std::env::var("CAPFLOW_SKEW")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(BUFFER_SKEW);
+        let skew = BUFFER_SKEW;
         let trt_wanted = domain.collision.kind == crate::lattice::CollisionKind::Trt;
         let inplace = (in_place && !trt_wanted)
             .then(|| InPlace::new(&st, &domain.solid).ok())
