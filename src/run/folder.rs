@@ -5,10 +5,11 @@
 //! `fields/field_0003.vti`...); anything else in the folder stays.
 //!
 //! How the lock is held, per platform:
-//! - Unix: an advisory `flock` on `capflow.lock`, held for the life of the run, so a
-//!   killed run releases it; the holder removes the file while it still holds the
-//!   lock, and a new holder checks that the file it locked is still the one at the
-//!   path (else it takes the lock again), so removing it never lets two runs in;
+//! - Unix: an advisory lock on `capflow.lock` ([`File::try_lock`], a `flock`), held
+//!   for the life of the run, so a killed run releases it; the holder removes the
+//!   file while it still holds the lock, and a new holder checks that the file it
+//!   locked is still the one at the path (else it takes the lock again), so removing
+//!   it never lets two runs in;
 //! - Windows: `capflow.lock` open for writing without write sharing: the system
 //!   refuses a second writer until the handle closes, which a killed run's does too;
 //! - elsewhere, and with `RUSTFLAGS='--cfg capflow_force_portable'` (which builds
@@ -89,7 +90,7 @@ pub struct FolderLock {
 
 impl Drop for FolderLock {
     fn drop(&mut self) {
-        // Unix: removed while the flock is held (see the module doc); elsewhere the
+        // Unix: removed while the lock is held (see the module doc); elsewhere the
         // handle is closed first, which the exclusive-create and share-mode locks need.
         #[cfg(all(unix, not(capflow_force_portable)))]
         let _ = std::fs::remove_file(&self.path);
@@ -136,7 +137,6 @@ fn pid_in(file: Option<File>) -> String {
 
 #[cfg(all(unix, not(capflow_force_portable)))]
 fn hold(path: &Path) -> Taken {
-    use std::os::fd::AsRawFd;
     use std::os::unix::fs::MetadataExt;
     loop {
         let file = OpenOptions::new()
@@ -146,17 +146,15 @@ fn hold(path: &Path) -> Taken {
             .truncate(false)
             .open(path)
             .map_err(|e| ("open the lock file", e))?;
-        // SAFETY: flock on a file descriptor we own.
-        let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-        if r != 0 {
-            let e = std::io::Error::last_os_error();
-            if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-                return Ok(Hold::Theirs(pid_in(Some(file)), ""));
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Ok(Hold::Theirs(pid_in(Some(file)), ""))
             }
-            return Err(("lock", e));
+            Err(std::fs::TryLockError::Error(e)) => return Err(("lock", e)),
         }
         // The holder before us may have removed the file between our open and our
-        // flock: then we hold a lock nobody else can see; take the new file's.
+        // lock: then we hold a lock nobody else can see; take the new file's.
         let ours = file.metadata().map_err(|e| ("lock", e))?;
         match std::fs::metadata(path) {
             Ok(m) if m.dev() == ours.dev() && m.ino() == ours.ino() => return Ok(Hold::Ours(file)),

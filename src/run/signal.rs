@@ -7,14 +7,13 @@
 //! [`super::EXIT_INTERRUPTED`]. A second SIGINT while one signal is pending exits at
 //! once (status 130) without writing anything: the user asked twice.
 //!
-//! Per platform:
-//! - Unix: `sigaction` handlers for SIGINT, SIGTERM and SIGHUP.
-//! - Windows: a console control handler (`SetConsoleCtrlHandler`, kernel32, which
-//!   every Windows program links): Ctrl-C and Ctrl-Break count as SIGINT; closing
-//!   the console, logging off and shutting down as SIGTERM, and the handler then
-//!   holds the process for [`CLOSE_GRACE`] (Windows ends it when the handler returns
-//!   or after about 5 s), so a run whose check comes sooner writes its checkpoint.
-//!   There is no SIGHUP.
+//! Per platform (handlers registered through `signal-hook`, which chains them with
+//! any others the process has):
+//! - Unix: SIGINT, SIGTERM and SIGHUP, with `SA_RESTART` (interrupted reads and
+//!   writes of the run resume).
+//! - Windows: the C runtime's signals: Ctrl-C and Ctrl-Break count as SIGINT. There
+//!   is no SIGHUP, and closing the console, logging off or shutting down end the
+//!   process (a run resumes from its last timed checkpoint).
 //! - Elsewhere, and on any platform built with `RUSTFLAGS='--cfg
 //!   capflow_force_portable'` (which checks this fallback on Linux): no handler; a
 //!   [`Watch`] never reports a signal, and a run stops only at its end, at
@@ -30,9 +29,6 @@ pub const SIGHUP: i32 = 1;
 pub const SIGINT: i32 = 2;
 /// SIGTERM's number (POSIX).
 pub const SIGTERM: i32 = 15;
-
-/// How long the Windows handler holds a closing console (see the module docs).
-pub const CLOSE_GRACE: std::time::Duration = std::time::Duration::from_secs(4);
 
 /// A signal that asked the run to stop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -83,69 +79,58 @@ pub fn install() -> Watch {
     Watch(())
 }
 
-#[cfg(all(unix, not(capflow_force_portable)))]
-mod os {
-    extern "C" fn on_signal(sig: libc::c_int) {
-        if super::record(sig) {
-            let msg = b"\ncapflow: second interrupt, exiting at once (no checkpoint)\n";
-            // SAFETY: write(2) and _exit(2) are async-signal-safe.
-            unsafe {
-                libc::write(2, msg.as_ptr().cast(), msg.len());
-                libc::_exit(130);
-            }
-        }
-    }
-
-    pub fn install() {
-        for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
-            // SAFETY: a zeroed sigaction with a plain handler, an empty mask and
-            // SA_RESTART (interrupted reads and writes of the run resume) is valid; the
-            // handler only touches an atomic and calls async-signal-safe functions.
-            unsafe {
-                let mut sa: libc::sigaction = std::mem::zeroed();
-                sa.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-                sa.sa_flags = libc::SA_RESTART;
-                libc::sigemptyset(&mut sa.sa_mask);
-                libc::sigaction(sig, &sa, std::ptr::null_mut());
-            }
-        }
-    }
-}
-
-#[cfg(all(windows, not(capflow_force_portable)))]
+#[cfg(all(any(unix, windows), not(capflow_force_portable)))]
 mod os {
     use super::{SIGINT, SIGTERM};
 
-    type Handler = unsafe extern "system" fn(u32) -> i32;
+    /// The signals that ask to stop, each with the one it is recorded as.
+    #[cfg(unix)]
+    const HANDLED: [(i32, i32); 3] = [
+        (signal_hook::consts::SIGINT, SIGINT),
+        (signal_hook::consts::SIGTERM, SIGTERM),
+        (signal_hook::consts::SIGHUP, super::SIGHUP),
+    ];
+    /// The C runtime's signals: Ctrl-C is SIGINT, Ctrl-Break SIGBREAK (21).
+    #[cfg(windows)]
+    const HANDLED: [(i32, i32); 3] = [
+        (signal_hook::consts::SIGINT, SIGINT),
+        (21, SIGINT),
+        (signal_hook::consts::SIGTERM, SIGTERM),
+    ];
 
-    #[link(name = "kernel32")]
-    extern "system" {
-        fn SetConsoleCtrlHandler(handler: Option<Handler>, add: i32) -> i32;
-    }
-
-    const CTRL_C_EVENT: u32 = 0;
-    const CTRL_BREAK_EVENT: u32 = 1;
-
-    /// Runs on a thread Windows starts for it, so std is usable here.
-    unsafe extern "system" fn on_ctrl(event: u32) -> i32 {
-        let interrupt = matches!(event, CTRL_C_EVENT | CTRL_BREAK_EVENT);
-        if super::record(if interrupt { SIGINT } else { SIGTERM }) {
-            eprintln!("\ncapflow: second interrupt, exiting at once (no checkpoint)");
-            std::process::exit(130);
+    /// The second SIGINT: say so and end the process without unwinding or flushing.
+    fn exit_now() -> ! {
+        const MSG: &[u8] = b"\ncapflow: second interrupt, exiting at once (no checkpoint)\n";
+        // SAFETY: write(2) is async-signal-safe (the handler runs inside the signal).
+        #[cfg(unix)]
+        unsafe {
+            libc::write(2, MSG.as_ptr().cast(), MSG.len());
         }
-        if !interrupt {
-            // close, logoff, shutdown: the process ends when this returns
-            std::thread::sleep(super::CLOSE_GRACE);
+        // the C runtime calls the handler on a thread of its own: std is usable
+        #[cfg(windows)]
+        {
+            use std::io::Write;
+            let _ = std::io::stderr().write_all(MSG);
         }
-        1
+        signal_hook::low_level::exit(130)
     }
 
     pub fn install() {
-        // SAFETY: registers a handler with the signature the API expects; adding the
-        // same handler twice only calls it twice, and `record` is idempotent.
+        // Registered once: a second registration would run `record` twice per signal.
         static ONCE: std::sync::Once = std::sync::Once::new();
-        ONCE.call_once(|| unsafe {
-            SetConsoleCtrlHandler(Some(on_ctrl as Handler), 1);
+        ONCE.call_once(|| {
+            for (sig, recorded) in HANDLED {
+                // SAFETY: the action only swaps an atomic and, on a second SIGINT, calls
+                // async-signal-safe functions (write, _exit). A signal that cannot be
+                // registered is left to its default action.
+                let _ = unsafe {
+                    signal_hook::low_level::register(sig, move || {
+                        if super::record(recorded) {
+                            exit_now();
+                        }
+                    })
+                };
+            }
         });
     }
 }

@@ -34,6 +34,8 @@ pub const WAYS: [&str; 10] = [
 
 /// Vector width of the explicit ways on this CPU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+// off x86_64 only `None` is ever built
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 enum Width {
     /// No explicit vectors: the explicit ways fall back to 64-byte `copy_nonoverlapping`.
     None,
@@ -168,6 +170,8 @@ fn run_way(way: usize, w: Width, a: &[Line], b: &mut [Line], p: &Planes, k: u64,
         }
         2 => nt_copy(b, a),
         _ => {
+            // `n` feeds only the x86_64 ways
+            #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
             let (s, d, n) = (a.as_ptr() as *const u8, b.as_mut_ptr() as *mut u8, a.len());
             // SAFETY: a and b hold n lines each, 64-byte aligned; the instruction set
             // is the one detected; the stream-only positions stay inside the planes
