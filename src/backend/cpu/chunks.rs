@@ -117,7 +117,7 @@ fn wall_offsets<R: Real>(b: &BNode<R>, stride: usize, off: &[usize; Q]) -> Optio
 /// forth: in place, an edge row's nodes keep some of their nine locations in the next
 /// band's first row, whose lines that band's thread writes too. The overlapped
 /// coupled step's free and gated lists take this order (its 32 bands on two threads:
-/// 4% less kernel time than in lattice order, BENCHMARKS.md); the other steps keep
+/// 4% less kernel time than in lattice order, alternated runs); the other steps keep
 /// lattice order (the plain step's 8 bands: no gain). The order of the bands within a
 /// step changes no value.
 #[inline]
