@@ -145,6 +145,11 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
     assert_eq!(dx.submits, n, "one submission per coupled step");
     assert_eq!(dx.waits, n, "one wait (the readback) per coupled step");
     assert!(dx.dispatches <= 4 * n, "spread, two per step, interpolate");
+    assert_eq!(dx.coupled, n, "every step through coupled_step_at");
+    assert_eq!(
+        dx.overlapped, n,
+        "every step's side job ran while the device stepped"
+    );
     same_bits(&a, &b);
     // bytes up per step: while the stencils reach the same nodes, 8 bytes a read
     // point (its offset) and per marker its force and weights (16 at most), nothing
@@ -152,15 +157,25 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
     let markers: usize = a.capsules.iter().map(|c| c.nv()).sum();
     let reads = 5 * markers; // vertices and the traction's four probe sets
     let bound = (8 * reads + (8 + 4 * 16) * markers) as u64;
-    let mut per: Vec<u64> = (0..n)
+    let steps: Vec<_> = (0..n)
         .map(|_| {
             let s = x.queue_stats();
             a.step(&mut x).unwrap();
             b.wrap_periodic(&r.domain);
             b.step(&mut Plain(&mut y, false)).unwrap();
-            x.queue_stats().since(&s).bytes_up
+            x.queue_stats().since(&s)
         })
         .collect();
+    // every step, those whose points reach other nodes included: one submission,
+    // one wait, the side job beside the device's step
+    for (k, q) in steps.iter().enumerate() {
+        assert!(q.submits <= 1 && q.waits <= 1, "step {k}: {q:?}");
+        assert_eq!((q.coupled, q.overlapped), (1, 1), "step {k}: {q:?}");
+    }
+    let rebuilt = steps.iter().filter(|q| q.rebuilt == 1).count();
+    eprintln!("{rebuilt} of {n} steps with points that reach other nodes");
+    assert!(rebuilt > 0, "some steps' points cross a lattice line");
+    let mut per: Vec<u64> = steps.iter().map(|q| q.bytes_up).collect();
     per.sort_unstable();
     eprintln!("bytes up per coupled step {per:?}, bound {bound} ({markers} markers)");
     assert!(

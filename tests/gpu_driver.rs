@@ -50,10 +50,19 @@ fn capsule_vertices_match_cpu_f32_after_500_steps() {
         let mut gpu = GpuBackend::new(&r.domain, &adapter).unwrap();
         let mut a = CapsuleSystem::new(c.capsules.clone(), c.params, c.kernel, c.coupling);
         let mut b = CapsuleSystem::new(c.capsules.clone(), c.params, c.kernel, c.coupling);
+        let s0 = gpu.queue_stats();
         for _ in 0..500 {
             a.step(&mut cpu).unwrap();
             b.step(&mut gpu).unwrap();
         }
+        // one submission and one wait per coupled step (the first step's read of
+        // its own stencils one more), every side job beside the device's step, the
+        // steps whose points reach other nodes (a few in ten) included
+        let q = gpu.queue_stats().since(&s0);
+        eprintln!("{traction:?}: queue over 500 coupled steps {q:?}");
+        assert!(q.submits <= 501 && q.waits <= 501, "{q:?}");
+        assert_eq!((q.coupled, q.overlapped, q.rereads), (500, 500, 0), "{q:?}");
+        assert!(q.rebuilt > 0, "{q:?}");
         let moved = (a.capsules[0].x[0][0] - c.capsules[0].x[0][0]).abs();
         assert!(
             moved > 0.05,

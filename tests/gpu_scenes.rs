@@ -152,7 +152,10 @@ fn expansion_with_markers_matches_cpu_after_2000_steps() {
 fn fused_step_matches_cpu_after_2000_steps() {
     let Some(a) = adapter("fused") else { return };
     let d = expansion(96, 40, 16, 30, 0.05, 0.8);
-    let opts = GpuOptions { fused_step: true };
+    let opts = GpuOptions {
+        fused_step: true,
+        ..Default::default()
+    };
     run_compare("expansion (fused step)", &d, true, &a, opts).unwrap();
 }
 

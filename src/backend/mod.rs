@@ -240,20 +240,27 @@ pub trait Backend {
         self.interpolate(probe)
     }
     /// [`Backend::coupled_step`] with host work that the fluid step does not need:
-    /// `side` runs once, on one host thread, given the domain, and returns the stencils to interpolate at
-    /// after the `n` steps (`None`: the marker forces are set and the steps run, nothing
-    /// is interpolated, and the result is `None`). The default runs `side` first and
-    /// then makes the calls of [`Backend::coupled_step`]; the CPU backend hands `side`
-    /// to one of its threads while the others start the fluid step (that thread joins
-    /// the step when done). Either way the same calls on the same state: same bits.
+    /// `side` runs once, given the domain and the host threads it may use, and returns
+    /// the stencils to interpolate at after the `n` steps (`None`: the marker forces
+    /// are set and the steps run, nothing is interpolated, and the result is `None`).
+    /// The default runs `side` first, on [`Backend::host_run`]'s threads, and then
+    /// makes the calls of [`Backend::coupled_step`]; the CPU backend hands `side` to
+    /// one of its threads (alone) while the others start the fluid step (that thread
+    /// joins the step when done); the GPU backend runs it on its host threads while
+    /// the device steps. Either way the same calls on the same state: same bits.
     fn coupled_step_with(
         &mut self,
         spread: &Stencils,
         forces: &[[f64; 2]],
         n: u64,
-        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+        side: &SideStencils,
     ) -> Option<(Stencils, Vec<Probe>)> {
-        match side(self.domain()) {
+        let run = |job: &(dyn Fn(usize) + Sync)| self.host_run(job);
+        let host = HostThreads {
+            threads: self.host_threads(),
+            run: &run,
+        };
+        match side(self.domain(), host) {
             Some(probe) => {
                 let q = self.coupled_step(spread, forces, n, &probe);
                 Some((probe, q))
@@ -275,9 +282,9 @@ pub trait Backend {
     }
     /// [`Backend::coupled_step_with`] whose `side` builds its stencils at the points
     /// `at` (in their order), known before the step: the GPU backend then uploads 8
-    /// bytes a point instead of the stencils and, where the points' supports reach the
-    /// same nodes as the last read's, submits the step before running `side`, which
-    /// then runs while the device steps. The default is
+    /// bytes a point instead of the stencils (and the nodes of the points whose
+    /// support changed, whose stencils it builds) and submits the step before running
+    /// `side`, which then runs while the device steps. The default is
     /// [`Backend::coupled_step_with`] (the same calls, the same bits).
     fn coupled_step_at(
         &mut self,
@@ -285,7 +292,7 @@ pub trait Backend {
         forces: &[[f64; 2]],
         n: u64,
         at: ReadAt<'_>,
-        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+        side: &SideStencils,
     ) -> Option<(Stencils, Vec<Probe>)> {
         let _ = at;
         self.coupled_step_with(spread, forces, n, side)
@@ -358,11 +365,48 @@ pub trait Backend {
 pub struct ReadAt<'a> {
     /// The points, one per stencil, in the stencils' order.
     pub xy: &'a [[f64; 2]],
+    /// The kernel the stencils are built with (`ib::build_stencils`): a backend may
+    /// build some points' stencils itself, before the caller's are ready.
+    pub kernel: crate::ib::TransferKernel,
+}
+
+impl ReadAt<'_> {
     /// Whether a whole support's weights are Peskin's 4-point function,
     /// `phi(x_k - X) phi(y_k - Y)` (the `mls` and `peskin4` kernels: see `ib`), so
     /// that a backend can compute them from the point's position.
-    pub peskin4: bool,
+    pub fn peskin4(&self) -> bool {
+        use crate::ib::TransferKernel as K;
+        matches!(self.kernel, K::Mls | K::Peskin4)
+    }
 }
+
+/// The host threads a side job may spread its work over
+/// ([`Backend::coupled_step_with`]).
+#[derive(Clone, Copy)]
+pub struct HostThreads<'a> {
+    /// Threads, the caller's included (1: serial).
+    pub threads: usize,
+    /// Calls `job(id)` for every `id` in `0..threads` and waits for all.
+    pub run: &'a dyn Fn(&(dyn Fn(usize) + Sync)),
+}
+
+impl HostThreads<'static> {
+    /// One thread: the caller's.
+    pub fn serial() -> Self {
+        fn run(job: &(dyn Fn(usize) + Sync)) {
+            job(0)
+        }
+        HostThreads {
+            threads: 1,
+            run: &run,
+        }
+    }
+}
+
+/// Host work beside a coupled step that the fluid step does not need, given the
+/// domain and the host threads it may use: the stencils to interpolate at after the
+/// steps ([`Backend::coupled_step_with`]).
+pub type SideStencils<'a> = dyn Fn(&Domain, HostThreads<'_>) -> Option<Stencils> + Sync + 'a;
 
 /// The membrane's host work in [`Backend::coupled_step_overlapped`]: from the fluid
 /// read at the points, the marker forces to spread (`None`: stop).
@@ -449,7 +493,12 @@ pub fn create(
             let sel = gpu::select(kind).map_err(|e| BackendError::Gpu(e.to_string()))?;
             match sel.choice {
                 gpu::Choice::Gpu(adapter) => {
-                    let b = gpu::GpuBackend::new(domain, &adapter)
+                    // (the host side's threads: the membrane work beside the device)
+                    let opts = gpu::GpuOptions {
+                        host_threads: threads,
+                        ..Default::default()
+                    };
+                    let b = gpu::GpuBackend::with_options(domain, &adapter, opts)
                         .map_err(|e| BackendError::Gpu(e.to_string()))?;
                     Ok((Box::new(b), sel.reason))
                 }

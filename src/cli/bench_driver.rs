@@ -50,13 +50,27 @@ impl std::fmt::Display for DriverQueue {
         )?;
         writeln!(
             f,
-            "{:<12} {:>6} {:>7} {:>11} {:>9} {:>11} {:>12} {:>12}",
-            "scene", "steps", "checks", "submits", "waits", "dispatches", "B up", "B down"
+            "{:<12} {:>6} {:>7} {:>11} {:>9} {:>11} {:>12} {:>12} {:>11}",
+            "scene",
+            "steps",
+            "checks",
+            "submits",
+            "waits",
+            "dispatches",
+            "B up",
+            "B down",
+            "overlapped"
         )?;
         for r in &self.rows {
+            // the share of coupled steps whose side job ran while the device stepped
+            let t = &r.total;
+            let overlapped = match t.coupled {
+                0 => "-".to_string(),
+                c => format!("{:.1}%", 100.0 * t.overlapped as f64 / c as f64),
+            };
             writeln!(
                 f,
-                "{:<12} {:>6} {:>7} {:>11.3} {:>9.3} {:>11.3} {:>12.1} {:>12.1}",
+                "{:<12} {:>6} {:>7} {:>11.3} {:>9.3} {:>11.3} {:>12.1} {:>12.1} {overlapped:>11}",
                 r.scene,
                 r.steps,
                 r.checks,

@@ -71,7 +71,7 @@ pub mod stream_collide_trt;
 
 // (children name it `super::plan`)
 use crate::backend::plan;
-use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
+use crate::backend::{Backend, BackendInfo, Probe, SideStencils, State, Stencils};
 use crate::domain::{Domain, Fields};
 use crate::lattice::{Real, Q};
 use boundary::Forcing;
@@ -653,7 +653,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         spread: &Stencils,
         forces: &[[f64; 2]],
         n: u64,
-        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+        side: &SideStencils,
     ) -> Option<(Stencils, Vec<Probe>)> {
         self.set_marker_forces(spread, forces);
         self.read_prep = None;
@@ -663,7 +663,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let map = std::sync::Mutex::new(std::mem::take(&mut self.node_map));
         let got: std::sync::Mutex<Option<(Stencils, Vec<u32>)>> = Default::default();
         let job = |v: &step::SideView<R>| {
-            if let Some(st) = side(v.domain) {
+            if let Some(st) = side(v.domain, crate::backend::HostThreads::serial()) {
                 let mut m = map.lock().unwrap_or_else(|e| e.into_inner());
                 let nodes = interpolate::distinct_nodes(&st, &mut m, lattice_nodes);
                 *got.lock().unwrap_or_else(|e| e.into_inner()) = Some((st, nodes));

@@ -2,15 +2,16 @@
 //! [`crate::backend::Backend::coupled_step_at`] on the GPU): the spread's and the
 //! read's marker buffers filled (only what changed goes up), spread, n steps,
 //! interpolate, one readback. With the read's points known before their stencils
-//! (`coupled_step_at`) and their supports on the nodes of the last read, the step is
-//! submitted first and the host's side job (the next stencils, the internal forces)
-//! runs while the device steps: one submission and one wait per coupled step, and
-//! nothing between the readback and the next submission but what needs the readback.
+//! (`coupled_step_at`) the read is put in place from the points (the stencils built
+//! first only for the points whose support is not the one of the last read) and the
+//! step submitted first: the host's side job (the next stencils, the internal
+//! forces) runs while the device steps, one submission and one wait per coupled
+//! step, and nothing between the readback and the next submission but what needs
+//! the readback.
 
 use super::markers::{probe_bytes, probes, Pack};
-use super::{GpuBackend, Kernel};
-use crate::backend::{Probe, ReadAt, Stencils};
-use crate::domain::Domain;
+use super::{GpuBackend, Kernel, QueueStats};
+use crate::backend::{HostThreads, Probe, ReadAt, SideStencils, Stencils};
 
 impl GpuBackend {
     /// Record spread, `n` steps and (with `np > 0` points) the interpolation of the
@@ -57,41 +58,70 @@ impl GpuBackend {
         probes(&bytes, np)
     }
 
-    /// [`crate::backend::Backend::coupled_step_at`]: where the points `at` reach the
-    /// nodes of the last read ([`GpuBackend::upload_read_points`]), submit, run `side`
-    /// while the device steps, then wait; else `side` first.
+    /// [`crate::backend::Backend::coupled_step_at`]: the read put in place from the
+    /// points ([`GpuBackend::upload_read_ahead`]: only the points whose support
+    /// changed get their stencils built, here), submit, run `side` while the device
+    /// steps, then wait: one submission and one wait. (Where the points' stencils
+    /// cannot be built the step runs without a read, and `side`, whose stencils
+    /// cannot be built either, says so.)
     pub(super) fn coupled_step_at_impl(
         &mut self,
         spread: &Stencils,
         forces: &[[f64; 2]],
         n: u64,
         at: ReadAt<'_>,
-        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+        side: &SideStencils,
     ) -> Option<(Stencils, Vec<Probe>)> {
+        let before = self.stats.get();
         let np = at.xy.len();
-        if np == 0 || !self.upload_read_points(at) {
-            let Some(probe) = side(&self.domain) else {
-                let hs = self.upload_spread(spread, forces);
-                let enc = self.record_coupled(hs.n_touched, n, 0);
-                self.submit(enc.finish());
-                return None;
-            };
-            let q = self.coupled_step_impl(spread, forces, n, &probe, Some(at));
-            return Some((probe, q));
-        }
+        let ahead = if np > 0 {
+            self.upload_read_ahead(at)
+        } else {
+            None
+        };
+        let read = ahead.is_some();
         let hs = self.upload_spread(spread, forces);
-        let enc = self.record_coupled(hs.n_touched, n, np);
-        let bytes = self.read_back_start(enc, &self.out, probe_bytes(np));
-        let next = side(&self.domain);
-        let q = probes(&self.read_back_finish(bytes), np);
+        let enc = self.record_coupled(hs.n_touched, n, if read { np } else { 0 });
+        let pending = if read {
+            Some(self.read_back_start(enc, &self.out, probe_bytes(np)))
+        } else {
+            self.submit(enc.finish());
+            None
+        };
+        let (next, beside) = self.side_job(side, &before);
+        let q = pending.map(|b| probes(&self.read_back_finish(b), np));
+        self.count(|s| {
+            s.coupled += 1;
+            s.overlapped += beside as u64;
+            s.rebuilt += (ahead == Some(false)) as u64;
+        });
         let probe = next?;
-        let r = self.read_resident.as_ref().expect("the read is resident");
-        if probe.start == r.start && probe.node == r.node {
-            return Some((probe, q));
+        let resident = self.read_resident.as_ref();
+        let same = resident.is_some_and(|r| probe.start == r.start && probe.node == r.node);
+        match q {
+            Some(q) if same => Some((probe, q)),
+            _ if probe.is_empty() => Some((probe, Vec::new())),
+            _ => {
+                // A support the points did not tell apart (an entry of weight zero
+                // at its edge dropped): read again at the stencils themselves, on
+                // the same state.
+                self.count(|s| s.rereads += 1);
+                let q = self.interpolate_impl(&probe, Some(at));
+                Some((probe, q))
+            }
         }
-        // A support the points did not tell apart (an entry of weight zero at its
-        // edge dropped): read again at the stencils themselves, on the same state.
-        let q = self.interpolate_impl(&probe, Some(at));
-        Some((probe, q))
+    }
+
+    /// Run `side` on the host threads; with it whether it ran beside the device's
+    /// step (taken when it starts: a submission since `before` in, no wait yet).
+    fn side_job(&self, side: &SideStencils, before: &QueueStats) -> (Option<Stencils>, bool) {
+        let s = self.stats.get();
+        let beside = s.submits > before.submits && s.waits == before.waits;
+        let run = |job: &(dyn Fn(usize) + Sync)| self.host.run(job);
+        let host = HostThreads {
+            threads: self.host.threads(),
+            run: &run,
+        };
+        (side(&self.domain, host), beside)
     }
 }

@@ -24,8 +24,8 @@ pub(super) enum Pack {
 /// What a marker buffer holds of the last pack uploaded to it: its stencils' nodes
 /// and its header; for the spread, whether its gather map lists only those nodes
 /// (none left to clear from an earlier spread), so that the map holds for the next
-/// spread over the same nodes; for the read, each point's support (`reads::key`;
-/// none when some point takes uploaded weights) and which points take them.
+/// spread over the same nodes; for the read, each point's support (`reads::key`)
+/// and which points take uploaded weights.
 #[derive(Debug, Clone)]
 pub(super) struct Resident {
     pub start: Vec<u32>,

@@ -24,8 +24,9 @@
 //!   what the `Newton` capsule coupling calls; `coupled`): spread, n steps and the
 //!   interpolation at the next step's points in one submission and one readback: 1
 //!   submission, 1 wait and 4 dispatches per coupled step (the separate calls take 3-4
-//!   and 2-3). Where the next points reach the nodes of the last read, the step is
-//!   submitted before the host's side job, which runs while the device steps.
+//!   and 2-3). The step is submitted before the host's side job, which runs while
+//!   the device steps: the read is put in place from the next points (only the
+//!   points whose support changed get their stencils built first).
 //! - **The stability check** ([`Backend::health`], `health`): a reduction over the
 //!   fields on the device with its own small bind group; 4 bytes come back instead of
 //!   the fields.
@@ -70,7 +71,7 @@ use params::Params;
 pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
-use crate::backend::{Backend, BackendInfo, Probe, ReadAt, State, Stencils};
+use crate::backend::{Backend, BackendInfo, Probe, ReadAt, SideStencils, State, Stencils};
 use crate::domain::{Domain, Fields};
 use crate::lattice::Q;
 use device::storage;
@@ -92,6 +93,9 @@ pub struct GpuOptions {
     /// Run a step as one dispatch (entry `fused` of stream_collide.wgsl: bulk and
     /// boundary workgroups side by side) instead of two (bulk, then boundary).
     pub fused_step: bool,
+    /// Host threads for the membrane side's work (the caller counts as one; 0: one
+    /// per core): stencils built by the backend or through [`Backend::host_run`].
+    pub host_threads: usize,
 }
 
 /// The wgpu backend.
@@ -126,6 +130,8 @@ pub struct GpuBackend {
     staging: std::cell::RefCell<Option<wgpu::Buffer>>,
     health: health::Health,
     stats: std::cell::Cell<QueueStats>,
+    /// The host side's threads ([`GpuOptions::host_threads`]).
+    host: crate::backend::cpu::pool::Pool,
 }
 
 impl GpuBackend {
@@ -175,6 +181,7 @@ impl GpuBackend {
         let bind = device::bind_groups(&device, &layout, bufs(&mk));
         let bind_read = device::bind_groups(&device, &layout, bufs(&mk_read));
         let health = health::Health::new(&device, &out);
+        let host = crate::backend::cpu::pool::Pool::new(opts.host_threads);
         Ok(Self {
             domain: domain.clone(),
             device,
@@ -203,6 +210,7 @@ impl GpuBackend {
             staging: Default::default(),
             health,
             stats: Default::default(),
+            host,
         })
     }
 
@@ -223,6 +231,17 @@ impl GpuBackend {
         };
         self.bind = device::bind_groups(&self.device, &self.layout, b(&self.mk));
         self.bind_read = device::bind_groups(&self.device, &self.layout, b(&self.mk_read));
+    }
+
+    /// [`crate::ib::build_stencils`] of `pts` on the host threads.
+    fn build_on_pool(
+        &self,
+        kernel: crate::ib::TransferKernel,
+        pts: &[[f64; 2]],
+    ) -> Result<Stencils, crate::ib::IbError> {
+        let run = |job: &(dyn Fn(usize) + Sync)| self.host.run(job);
+        let threads = self.host.threads();
+        crate::ib::build_stencils_parallel(kernel, pts, &self.domain, threads, &run)
     }
 
     /// Whether the next step runs the pipelines that read a force and add the Guo
@@ -366,9 +385,17 @@ impl Backend for GpuBackend {
         forces: &[[f64; 2]],
         n: u64,
         at: ReadAt<'_>,
-        side: &(dyn Fn(&Domain) -> Option<Stencils> + Sync),
+        side: &SideStencils,
     ) -> Option<(Stencils, Vec<Probe>)> {
         assert_eq!(spread.len(), forces.len(), "one force per stencil point");
         self.coupled_step_at_impl(spread, forces, n, at, side)
+    }
+
+    fn host_threads(&self) -> usize {
+        self.host.threads()
+    }
+
+    fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
+        self.host.run(job)
     }
 }

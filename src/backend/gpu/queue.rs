@@ -20,6 +20,18 @@ pub struct QueueStats {
     pub bytes_up: u64,
     /// Bytes read back to the host.
     pub bytes_down: u64,
+    /// Coupled steps whose read points were known first
+    /// ([`crate::backend::Backend::coupled_step_at`]).
+    pub coupled: u64,
+    /// Of those, the steps whose side job ran while the device stepped (the step's
+    /// one submission in, no wait yet).
+    pub overlapped: u64,
+    /// Of those, the steps whose read points did not all reach the nodes of the
+    /// last read: some of their stencils built before the submission.
+    pub rebuilt: u64,
+    /// Of those, the steps that read again at the side job's stencils (whose nodes
+    /// the points had not told apart): one more submission and wait each.
+    pub rereads: u64,
 }
 
 impl QueueStats {
@@ -32,6 +44,10 @@ impl QueueStats {
             dispatches: self.dispatches / n,
             bytes_up: self.bytes_up / n,
             bytes_down: self.bytes_down / n,
+            coupled: self.coupled / n,
+            overlapped: self.overlapped / n,
+            rebuilt: self.rebuilt / n,
+            rereads: self.rereads / n,
         }
     }
 
@@ -43,6 +59,10 @@ impl QueueStats {
             dispatches: self.dispatches - earlier.dispatches,
             bytes_up: self.bytes_up - earlier.bytes_up,
             bytes_down: self.bytes_down - earlier.bytes_down,
+            coupled: self.coupled - earlier.coupled,
+            overlapped: self.overlapped - earlier.overlapped,
+            rebuilt: self.rebuilt - earlier.rebuilt,
+            rereads: self.rereads - earlier.rereads,
         }
     }
 }

@@ -59,7 +59,7 @@ impl GpuBackend {
     /// weights go up; without, the stencils' own weights, all of it.
     pub(super) fn upload_read(&mut self, st: &Stencils, at: Option<ReadAt<'_>>) {
         let np = st.len();
-        let at = at.filter(|a| a.peskin4 && a.xy.len() == np);
+        let at = at.filter(|a| a.peskin4() && a.xy.len() == np);
         let Some(at) = at else {
             let (_, words) = self.pack(st, &[], false);
             self.upload_pack(Pack::Read, &words, super::markers::probe_bytes(np));
@@ -141,12 +141,7 @@ impl GpuBackend {
             self.upload_pack(Pack::Read, &data, super::markers::probe_bytes(np));
             header = Some(h);
         }
-        // (a pack that takes uploaded weights is not reused from the points alone)
-        let keys = if own.iter().any(|&o| o) {
-            Vec::new()
-        } else {
-            at.xy.iter().map(|&p| key(p)).collect()
-        };
+        let keys = at.xy.iter().map(|&p| key(p)).collect();
         let h = match (&self.read_resident, same) {
             (Some(r), true) => r.h,
             _ => header.expect("a whole pack was uploaded"),
@@ -171,7 +166,8 @@ impl GpuBackend {
             return false;
         };
         let np = r.start.len().saturating_sub(1);
-        if !at.peskin4 || at.xy.len() != np || r.keys.len() != np {
+        // (a point that takes uploaded weights needs them anew at its new position)
+        if !at.peskin4() || at.xy.len() != np || r.keys.len() != np || r.own.contains(&true) {
             return false;
         }
         if at.xy.iter().zip(&r.keys).any(|(&p, k)| key(p) != *k) {
@@ -186,6 +182,56 @@ impl GpuBackend {
             bytemuck::cast_slice(&w),
         );
         true
+    }
+
+    /// Put the read at the points `at` into the interpolation buffer before the
+    /// caller's stencils of them are ready, with what [`GpuBackend::upload_read`] of
+    /// those stencils would put there: from the points alone where that suffices
+    /// ([`GpuBackend::upload_read_points`]); else the stencils of the points whose
+    /// support is not the whole one it was at the last read (other nodes, or cut by
+    /// a wall or solid) built here (`at.kernel`, on the host pool), the others'
+    /// nodes kept. False (nothing uploaded) where some point's stencils cannot be
+    /// built. Returns whether the points alone sufficed in `.1`.
+    pub(super) fn upload_read_ahead(&mut self, at: ReadAt<'_>) -> Option<bool> {
+        if self.upload_read_points(at) {
+            return Some(true);
+        }
+        let np = at.xy.len();
+        let kept: Vec<bool> = match &self.read_resident {
+            Some(r) if at.peskin4() && r.keys.len() == np && r.own.len() == np => (0..np)
+                .map(|p| !r.own[p] && key(at.xy[p]) == r.keys[p])
+                .collect(),
+            _ => vec![false; np],
+        };
+        let fresh: Vec<[f64; 2]> = (0..np).filter(|&p| !kept[p]).map(|p| at.xy[p]).collect();
+        let built = self.build_on_pool(at.kernel, &fresh).ok()?;
+        let mut st = Stencils {
+            start: Vec::with_capacity(np + 1),
+            node: Vec::with_capacity(16 * np),
+            weight: Vec::with_capacity(16 * np),
+        };
+        st.start.push(0);
+        let mut k = 0;
+        for (p, &keep) in kept.iter().enumerate() {
+            if keep {
+                // (a whole support: the device weighs it, the host's weights unused)
+                let r = self
+                    .read_resident
+                    .as_ref()
+                    .expect("kept from the last read");
+                let (a, b) = (r.start[p] as usize, r.start[p + 1] as usize);
+                st.node.extend_from_slice(&r.node[a..b]);
+                st.weight.resize(st.node.len(), 0.0);
+            } else {
+                let (a, b) = (built.start[k] as usize, built.start[k + 1] as usize);
+                st.node.extend_from_slice(&built.node[a..b]);
+                st.weight.extend_from_slice(&built.weight[a..b]);
+                k += 1;
+            }
+            st.start.push(st.node.len() as u32);
+        }
+        self.upload_read(&st, Some(at));
+        Some(false)
     }
 
     /// Record the interpolation of `np` points from the interpolation buffer, on the

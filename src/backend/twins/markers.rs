@@ -171,7 +171,7 @@ fn interpolate_at_positions_weighs_whole_supports_on_the_device_and_matches_cpu(
         let (st, xy) = mls_points(&d, 60, 11);
         let at = crate::backend::ReadAt {
             xy: &xy,
-            peskin4: true,
+            kernel: crate::ib::TransferKernel::Mls,
         };
         let pc = cpu_interpolate(&s.plan, &d.solid, &s.g, &s.conv, &forcing, d.tau, &st);
         let pg = s.gpu.interpolate_at(&st, at);

@@ -2,9 +2,11 @@
 //! why each detail is there).
 
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
-use crate::backend::{Backend, NextStencils, Overlapped, Probe, ReadAt, Reads, Stencils};
+use crate::backend::{
+    Backend, HostThreads, NextStencils, Overlapped, Probe, ReadAt, Reads, Stencils,
+};
 use crate::domain::Domain;
-use crate::ib::{build_stencils, prefix};
+use crate::ib::{build_stencils_parallel, prefix, slice};
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
 use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;
@@ -82,7 +84,9 @@ pub fn dynamic_step(
         // the points at X(t+1) first: a backend may read at them before their
         // stencils are built (the GPU, while the side job runs)
         let (m, _, pts) = points(caps, &p, true);
-        let side = |dom: &Domain| next_stencils_at(caps, &p, kernel, dom, (&m, &pts), &extra);
+        let side = |dom: &Domain, host: HostThreads<'_>| {
+            next_stencils_at(caps, &p, kernel, dom, (&m, &pts), host, &extra)
+        };
         let at = read_at(kernel, &pts);
         let got = backend.coupled_step_at(&spread_st, &fm, 1, at, &side);
         let extra = extra.into_inner().unwrap_or_else(|e| e.into_inner());
@@ -200,32 +204,50 @@ fn next_stencils(
     extra: &Mutex<Option<SideResult>>,
 ) -> Option<Stencils> {
     let (m, _, pts) = points(caps, p, true);
-    next_stencils_at(caps, p, kernel, dom, (&m, &pts), extra)
+    let host = HostThreads::serial();
+    next_stencils_at(caps, p, kernel, dom, (&m, &pts), host, extra)
 }
 
-/// [`next_stencils`] with the marker and read points at X(t+1) given.
+/// [`next_stencils`] with the marker and read points at X(t+1) given, on the
+/// `host` threads: both stencil sets in one build split over them (each point's
+/// stencil is its own: the same bits as two serial builds), the internal forces on
+/// the last thread after its part.
+#[allow(clippy::too_many_arguments)]
 fn next_stencils_at(
     caps: &[crate::membrane::capsule::Capsule],
     p: &crate::membrane::params::MembraneParams,
     kernel: crate::ib::TransferKernel,
     dom: &Domain,
     (m, pts): (&[[f64; 2]], &[[f64; 2]]),
+    host: HostThreads<'_>,
     extra: &Mutex<Option<SideResult>>,
 ) -> Option<Stencils> {
-    let sm = build_stencils(kernel, m, dom).ok()?;
-    let st = build_stencils(kernel, pts, dom).ok()?;
-    let forces = internal_forces(caps, p);
+    let all: Vec<[f64; 2]> = pts.iter().chain(m).copied().collect();
+    let forces = Mutex::new(None);
+    let last = host.threads.max(1) - 1;
+    let run = |job: &(dyn Fn(usize) + Sync)| {
+        (host.run)(&|id| {
+            job(id);
+            if id == last {
+                *lock(&forces) = Some(internal_forces(caps, p));
+            }
+        })
+    };
+    let both = build_stencils_parallel(kernel, &all, dom, host.threads, &run);
+    // (a build too small to split runs on the caller alone)
+    let forces = lock(&forces)
+        .take()
+        .unwrap_or_else(|| internal_forces(caps, p));
+    let both = both.ok()?;
+    let n = pts.len();
+    let sm = slice(&both, n..all.len());
     *lock(extra) = Some((Arc::new(sm), forces));
-    Some(st)
+    Some(slice(&both, 0..n))
 }
 
 /// The points of a read with the kernel its stencils are built with.
 fn read_at(kernel: crate::ib::TransferKernel, xy: &[[f64; 2]]) -> ReadAt<'_> {
-    use crate::ib::TransferKernel as K;
-    ReadAt {
-        xy,
-        peskin4: matches!(kernel, K::Mls | K::Peskin4),
-    }
+    ReadAt { xy, kernel }
 }
 
 /// Steps 3-5 of the module docs and the invariant checks: from the fluid `probes` read
