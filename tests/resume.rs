@@ -260,3 +260,80 @@ fn wrong_precision_damaged_file_and_other_scene_are_refused() {
     let e = run::load(&d).unwrap_err();
     assert!(e.to_string().contains("not a capflow checkpoint"), "{e}");
 }
+
+/// A CPU backend whose first state copy (the run's first last-good state, before
+/// any output) puts a folder where the file `at` goes, so that writing it fails.
+struct Blocking {
+    b: CpuBackend<f32>,
+    at: PathBuf,
+}
+
+impl Backend for Blocking {
+    fn info(&self) -> capflow::backend::BackendInfo {
+        self.b.info()
+    }
+    fn domain(&self) -> &capflow::domain::Domain {
+        self.b.domain()
+    }
+    fn step(&mut self, n: u64) {
+        self.b.step(n)
+    }
+    fn steps_done(&self) -> u64 {
+        self.b.steps_done()
+    }
+    fn fields(&mut self) -> capflow::domain::Fields {
+        self.b.fields()
+    }
+    fn save_state(&mut self) -> State {
+        let _ = std::fs::create_dir_all(self.at.join("keep"));
+        self.b.save_state()
+    }
+    fn load_state(&mut self, s: &State) {
+        self.b.load_state(s)
+    }
+    fn set_marker_forces(&mut self, st: &capflow::backend::Stencils, f: &[[f64; 2]]) {
+        self.b.set_marker_forces(st, f)
+    }
+    fn interpolate(&mut self, st: &capflow::backend::Stencils) -> Vec<capflow::backend::Probe> {
+        self.b.interpolate(st)
+    }
+}
+
+/// Checkpoints and frames are written beside the steps: a write that fails (every
+/// checkpoint; the third frame's speed) is still reported as the run's error, and
+/// only after the run went on to its end and wrote its other files (the frames, a
+/// summary of its end).
+#[test]
+fn a_failed_checkpoint_or_frame_write_is_reported_after_the_runs_files_are_written() {
+    let res = resolve(FLUID);
+    for (name, blocked, every) in [
+        (
+            "checkpoint",
+            run::CHECKPOINT_FILE,
+            Some(std::time::Duration::ZERO),
+        ),
+        ("speed_0002", "frames/speed_0002.png", None),
+    ] {
+        let out = dir(&format!("failed-{name}"));
+        let mut b = Blocking {
+            b: CpuBackend::<f32>::new(&res.domain, 2),
+            at: out.join(blocked),
+        };
+        let opts = RunOptions {
+            out: out.clone(),
+            checkpoint_every: every,
+            ..Default::default()
+        };
+        let err = run::run(&res, &mut b, &opts).unwrap_err();
+        assert!(matches!(err, RunError::Output(_)), "{name}: {err}");
+        assert!(err.to_string().contains(name), "{name}: {err}");
+        assert_eq!(b.steps_done(), 300, "{name}: the run went on to its end");
+        let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        assert!(summary.contains("\"ending\": \"end_time\""), "{summary}");
+        let frames = outputs(&out)
+            .keys()
+            .filter(|p| p.starts_with("frames"))
+            .count();
+        assert!(frames >= 4, "{name}: {frames} frame files");
+    }
+}

@@ -5,7 +5,8 @@
 //! the backend and the last good state is a [`Snapshot`] the backend keeps (device
 //! buffers on the GPU), so a check reads back a few bytes; the fields are computed
 //! only for a frame, the steady-state watch when it samples and the summary, and the
-//! snapshot is read back only for a checkpoint. At each chunk
+//! snapshot is read back only for a checkpoint (whose file is written on a thread
+//! beside the next steps: `background`). At each chunk
 //! boundary, in this order: the series row and frame due at this step, the end test,
 //! a stop request (signal or [`RunOptions::interrupt_at`]) and the checkpoint when its
 //! interval has passed. A checkpoint at step s therefore follows everything written
@@ -13,6 +14,7 @@
 //! `check_every`, frames, rows) does not depend on where a run was cut, so a resumed
 //! run repeats the uninterrupted one bit for bit.
 
+use super::background::{CheckpointWriter, Frames};
 use super::capsules::CapsuleRun;
 use super::checkpoint::{Checkpoint, CHECKPOINT_FILE};
 use super::progress::Progress;
@@ -21,6 +23,7 @@ use crate::backend::{Backend, Precision, Snapshot};
 use crate::domain::Fields;
 use crate::membrane::{CapsuleSystem, MembraneError};
 use crate::scene::Resolved;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Run `res` on `backend` from its start or from `from`.
@@ -32,7 +35,7 @@ pub(super) fn drive(
 ) -> Result<Summary, RunError> {
     let scene_toml = crate::scene::scene_toml(&res.scene);
     let scene_hash = crate::scene::hash_hex(scene_toml.as_bytes());
-    let mut sink = Sink::new(res, &opts.out)?;
+    let mut sink = Frames::new(Sink::new(res, &opts.out)?);
     let mut caps = CapsuleRun::new(
         res,
         &opts.out,
@@ -41,7 +44,7 @@ pub(super) fn drive(
     let (mut wall0, mut step_s) = (0.0, 0.0);
     if let Some(ck) = &from {
         backend.load_state(&ck.state);
-        sink.restore(&ck.writer)?;
+        sink.sink().restore(&ck.writer)?;
         if let (Some(c), Some(st)) = (caps.as_mut(), &ck.capsules) {
             c.restore(st, backend, &opts.out)?;
         }
@@ -58,7 +61,7 @@ pub(super) fn drive(
     let start_step = backend.steps_done();
     let mut seg_step_s = 0.0;
     // The fields of the current state, computed when first needed after it changed.
-    let mut fields: Option<Fields> = None;
+    let mut fields: Option<Arc<Fields>> = None;
     let mut good = Good {
         snap: backend.snapshot(),
         caps: caps.as_ref().map(|c| c.sys.clone()),
@@ -67,6 +70,17 @@ pub(super) fn drive(
     let mut stop: Option<Stop> = None;
     let mut last_checkpoint = Instant::now();
     let mut checkpoint_s = None;
+    // checkpoints written beside the steps; the first failed write's error, reported
+    // once the run's other files are written
+    let mut writer = CheckpointWriter::default();
+    let mut write_failed: Option<crate::output::OutputError> = None;
+    let mut written = |done: Option<Result<f64, crate::output::OutputError>>| match done {
+        Some(Ok(secs)) => checkpoint_s = Some(secs),
+        Some(Err(e)) => {
+            write_failed.get_or_insert(e);
+        }
+        None => {}
+    };
     // A resumed run wrote this step's row and frame before its checkpoint.
     let mut resumed = from.is_some();
     // The steady-state watch (off unless asked for); a resumed run starts a new window.
@@ -85,7 +99,7 @@ pub(super) fn drive(
         } else {
             // A run stopped at steady state ends with a row and a frame of its last state.
             let at_steady = matches!(stop, Some(Stop::Steady(_)))
-                && sink.frames_written().last().map(|f| f.0) != Some(s);
+                && sink.sink().frames_written().last().map(|f| f.0) != Some(s);
             if let Some(c) = caps.as_mut() {
                 if s.is_multiple_of(series_every) || s >= res.steps || at_steady {
                     c.record(t)?;
@@ -96,17 +110,10 @@ pub(super) fn drive(
                     .as_ref()
                     .map(|c| c.outlines(&res.domain))
                     .unwrap_or_default();
-                let f = fields.get_or_insert_with(|| backend.fields());
-                let k = sink.frame(s, t, f, &outlines)?;
-                if caps.is_some() {
-                    let path = opts.out.join(format!("fields/capsules_{k:04}.vtp"));
-                    crate::output::write_vtp(
-                        &path,
-                        &outlines,
-                        Some(t),
-                        crate::output::VtkEncoding::Binary,
-                    )?;
-                }
+                // (written beside the next steps: `background`)
+                let f = fields.get_or_insert_with(|| Arc::new(backend.fields()));
+                let vtp = caps.is_some().then(|| opts.out.clone());
+                sink.frame(s, t, f.clone(), outlines, vtp);
                 if frames.peek() == Some(&s) {
                     frames.next();
                 }
@@ -124,9 +131,18 @@ pub(super) fn drive(
         if asked.is_some() || due {
             let t0 = Instant::now();
             let wall = wall0 + start.elapsed().as_secs_f64();
-            let ck = checkpoint(res, &scene_toml, &scene_hash, backend, &good, &caps, &sink);
-            ck?.with_times(wall, step_s).write(&opts.out)?;
-            checkpoint_s = Some(t0.elapsed().as_secs_f64());
+            let ck = checkpoint(
+                res,
+                &scene_toml,
+                &scene_hash,
+                backend,
+                &good,
+                &caps,
+                sink.sink(),
+            );
+            let ck = ck?.with_times(wall, step_s);
+            let read_s = t0.elapsed().as_secs_f64();
+            written(writer.start(ck, opts.out.clone(), read_s));
             last_checkpoint = Instant::now();
         }
         resumed = false;
@@ -198,7 +214,7 @@ pub(super) fn drive(
                 .as_ref()
                 .map(|c| c.sys.diagnostics())
                 .unwrap_or_default();
-            let f = fields.get_or_insert_with(|| backend.fields());
+            let f = fields.get_or_insert_with(|| Arc::new(backend.fields()));
             if let Some(r) = w.observe(t_now, f, &diag) {
                 stop = Some(Stop::Steady(r));
             }
@@ -210,11 +226,15 @@ pub(super) fn drive(
         );
     }
     bar.finish();
+    written(writer.wait());
     let steps = backend.steps_done();
     let failed = matches!(stop, Some(Stop::Fluid(..) | Stop::Membrane(..)));
     // The last good state's fields: the current state's, unless a failure moved past it.
     let good_fields = if !failed && good.snap.step() == steps {
-        fields.take().unwrap_or_else(|| backend.fields())
+        fields
+            .take()
+            .map(|f| Arc::try_unwrap(f).unwrap_or_else(|f| (*f).clone()))
+            .unwrap_or_else(|| backend.fields())
     } else {
         good.fields(backend)
     };
@@ -270,16 +290,19 @@ pub(super) fn drive(
             .as_ref()
             .map(|c| c.sys.diagnostics())
             .unwrap_or_default(),
-        frames: sink.frames_written(),
+        frames: sink.sink().frames_written(),
         steady: match &stop {
             Some(Stop::Steady(r)) => Some(r.clone()),
             _ => None,
         },
     };
     if let Some(Stop::Interrupted(signal)) = stop {
-        sink.write_summary(&summary)?;
+        sink.sink().write_summary(&summary)?;
         if let Some(c) = caps {
             c.suspend()?;
+        }
+        if let Some(e) = write_failed.or_else(|| sink.failed()) {
+            return Err(e.into());
         }
         return Err(RunError::Interrupted {
             signal,
@@ -295,12 +318,19 @@ pub(super) fn drive(
             crate::output::VtkEncoding::Binary,
         )?;
     }
-    let kept = sink.finish(&summary, failed.then_some(&good_fields))?;
+    let kept = match sink.sink().finish(&summary, failed.then_some(&good_fields)) {
+        Ok(k) => k,
+        // (a frame that failed to write stops the animation: report the frame)
+        Err(e) => return Err(write_failed.or_else(|| sink.failed()).unwrap_or(e).into()),
+    };
     if let Some(c) = caps {
         c.finish(&opts.out)?;
     }
     // The run is over: its checkpoint would only resume a finished run.
     let _ = std::fs::remove_file(opts.out.join(CHECKPOINT_FILE));
+    if let Some(e) = write_failed.or_else(|| sink.failed()) {
+        return Err(e.into());
+    }
     match stop {
         Some(Stop::Fluid(step, breach)) => Err(RunError::Unstable {
             step,

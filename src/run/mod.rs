@@ -9,6 +9,7 @@
 //! bits as an uninterrupted run. A finished run (any ending but
 //! [`Ending::Interrupted`]) removes its checkpoint.
 
+mod background;
 mod capsules;
 pub mod checkpoint;
 mod driver;

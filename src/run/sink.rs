@@ -251,8 +251,9 @@ impl Sink {
         output::write_summary(&self.out.join("summary.json"), summary)
     }
 
-    /// Render frames still waiting (a field uniform throughout), write the summary and,
-    /// after an instability, `last_good.vti`; returns the latter's path.
+    /// Render frames still waiting (a field uniform throughout), write the summary,
+    /// after an instability `last_good.vti`, and the u_x animation; returns the path
+    /// of `last_good.vti`.
     pub fn finish<S: serde::Serialize>(
         &mut self,
         summary: &S,
@@ -271,6 +272,24 @@ impl Sink {
                 self.flush_pending(q)?;
             }
         }
+        // (the summary and the last good fields before the animation, which a
+        // frame that failed to write would stop)
+        output::write_summary(&self.out.join("summary.json"), summary)?;
+        let kept = match last_good {
+            Some(f) => {
+                let p = self.out.join("last_good.vti");
+                output::write_vti(
+                    &p,
+                    f,
+                    Some(&self.solid),
+                    self.p0(f),
+                    None,
+                    VtkEncoding::Binary,
+                )?;
+                Some(p)
+            }
+            None => None,
+        };
         // u_x as an animated PNG, to watch the run without ParaView
         if self.quantities.contains(&Quantity::Ux) && self.written.len() > 1 {
             let frames: Vec<PathBuf> = (0..self.written.len())
@@ -282,21 +301,6 @@ impl Sink {
                 150,
             )?;
         }
-        output::write_summary(&self.out.join("summary.json"), summary)?;
-        match last_good {
-            Some(f) => {
-                let p = self.out.join("last_good.vti");
-                output::write_vti(
-                    &p,
-                    f,
-                    Some(&self.solid),
-                    self.p0(f),
-                    None,
-                    VtkEncoding::Binary,
-                )?;
-                Ok(Some(p))
-            }
-            None => Ok(None),
-        }
+        Ok(kept)
     }
 }
