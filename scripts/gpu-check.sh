@@ -40,6 +40,11 @@ run_tests() { # name, cargo test args...
 }
 if [ "${SKIP_TESTS:-0}" != 1 ]; then
 echo "== tests"
+# every test binary built in one cargo call (linked in parallel), then run one by one
+cargo test --release --no-run --lib --test gpu_kernels --test gpu_scenes --test resume \
+    --test gpu_health --test gpu_health_reduction --test coupled_step --test gpu_driver \
+    >"$OUT/test-build.log" 2>&1 || { echo "FAIL test build (see $OUT/test-build.log)"; status=1; }
+lap
 run_tests kernels --lib backend::twins
 run_tests gpu_units --lib backend::gpu
 run_tests adapters --test gpu_kernels
@@ -103,7 +108,7 @@ try:
              f"{summ['wall_s']:.1f} s wall incl. start-up and output)")
 except Exception as e:
     paper = f"not measured ({e})"
-drv = re.findall(r"^(fluid only|1 capsule|3 capsules)\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s*$", log, re.M)
+drv = re.findall(r"^(fluid only|1 capsule|3 capsules)\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(\S+)\s*$", log, re.M)
 name = b["adapter"]["name"]
 ok = lambda v, goal: "met" if v else f"NOT met (goal {goal})"
 print(f"| GPU | {name} ({b['adapter']['backend']} / {b['adapter']['device_type']}) |")
@@ -122,8 +127,9 @@ r = b.get("round_trip")
 if r:
     q = r["coupled_queue"]
     print(f"| bench round trip per coupled step ({r['points']} points) | {q['submits']} submission(s), {q['waits']} wait(s), {q['dispatches']} dispatches, {q['bytes_up']} B up, {q['bytes_down']} B down |")
-for scene, steps, checks, sub, waits, disp, up, down in drv:
-    print(f"| `capflow run` per step, {scene} ({steps} steps, {checks} checks) | {sub} submissions, {waits} waits, {disp} dispatches, {up} B up, {down} B down |")
+for scene, steps, checks, sub, waits, disp, up, down, ov in drv:
+    side = "" if ov == "-" else f", side job beside the device's step on {ov} of coupled steps"
+    print(f"| `capflow run` per step, {scene} ({steps} steps, {checks} checks) | {sub} submissions, {waits} waits, {disp} dispatches, {up} B up, {down} B down{side} |")
 print(f"| paper l/d = 5, r/d = 0.75, one capsule, l = {sys.argv[2]} | {paper} |")
 print(f"| script wall time | {sys.argv[3]} s |")
 print("| per-kernel (" + ("timestamps" if b["timestamps"] else "wall clock") + ") | "
