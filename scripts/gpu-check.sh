@@ -4,7 +4,8 @@
 # tests (backend::twins), the GPU unit tests and the whole-run tests with CI=1 (so a
 # missing adapter FAILS instead of skipping), then `capflow bench --backend gpu` at
 # 1500 x 500 (fluid-only step against the device copy roof, the coupled step with 1
-# and 3 capsules, the driver's queue counts per step) and a fixed number of steps of
+# and 3 capsules, the driver's queue counts per step and the share of coupled steps
+# whose host side job ran beside the device's step) and a fixed number of steps of
 # the paper's l/d = 5, r/d = 0.75 scene at l = 500 with its MLUPs, and prints one
 # table, headed by the card's name, to paste into BENCHMARKS.md. Each section prints
 # its wall time.
@@ -108,7 +109,7 @@ try:
              f"{summ['wall_s']:.1f} s wall incl. start-up and output)")
 except Exception as e:
     paper = f"not measured ({e})"
-drv = re.findall(r"^(fluid only|1 capsule|3 capsules)\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(\S+)\s*$", log, re.M)
+drv = re.findall(r"^(fluid only|1 capsule|3 capsules)\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(\S+)\s+(\S+)\s*$", log, re.M)
 name = b["adapter"]["name"]
 ok = lambda v, goal: "met" if v else f"NOT met (goal {goal})"
 print(f"| GPU | {name} ({b['adapter']['backend']} / {b['adapter']['device_type']}) |")
@@ -127,8 +128,8 @@ r = b.get("round_trip")
 if r:
     q = r["coupled_queue"]
     print(f"| bench round trip per coupled step ({r['points']} points) | {q['submits']} submission(s), {q['waits']} wait(s), {q['dispatches']} dispatches, {q['bytes_up']} B up, {q['bytes_down']} B down |")
-for scene, steps, checks, sub, waits, disp, up, down, ov in drv:
-    side = "" if ov == "-" else f", side job beside the device's step on {ov} of coupled steps"
+for scene, steps, checks, sub, waits, disp, up, down, ov, new in drv:
+    side = "" if ov == "-" else f", side job beside the device's step on {ov} of coupled steps ({new} with points on new nodes)"
     print(f"| `capflow run` per step, {scene} ({steps} steps, {checks} checks) | {sub} submissions, {waits} waits, {disp} dispatches, {up} B up, {down} B down{side} |")
 print(f"| paper l/d = 5, r/d = 0.75, one capsule, l = {sys.argv[2]} | {paper} |")
 print(f"| script wall time | {sys.argv[3]} s |")

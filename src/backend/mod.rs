@@ -387,6 +387,7 @@ pub struct HostThreads<'a> {
     /// Threads, the caller's included (1: serial).
     pub threads: usize,
     /// Calls `job(id)` for every `id` in `0..threads` and waits for all.
+    #[allow(clippy::type_complexity)] // the pool's job signature, spelled out
     pub run: &'a dyn Fn(&(dyn Fn(usize) + Sync)),
 }
 

@@ -50,7 +50,7 @@ impl std::fmt::Display for DriverQueue {
         )?;
         writeln!(
             f,
-            "{:<12} {:>6} {:>7} {:>11} {:>9} {:>11} {:>12} {:>12} {:>11}",
+            "{:<12} {:>6} {:>7} {:>11} {:>9} {:>11} {:>12} {:>12} {:>11} {:>10}",
             "scene",
             "steps",
             "checks",
@@ -59,18 +59,21 @@ impl std::fmt::Display for DriverQueue {
             "dispatches",
             "B up",
             "B down",
-            "overlapped"
+            "overlapped",
+            "new nodes"
         )?;
         for r in &self.rows {
-            // the share of coupled steps whose side job ran while the device stepped
+            // shares of the coupled steps: the side job ran while the device stepped;
+            // some read points reached other nodes (their stencils built first)
             let t = &r.total;
-            let overlapped = match t.coupled {
+            let share = |v: u64| match t.coupled {
                 0 => "-".to_string(),
-                c => format!("{:.1}%", 100.0 * t.overlapped as f64 / c as f64),
+                c => format!("{:.1}%", 100.0 * v as f64 / c as f64),
             };
+            let (overlapped, rebuilt) = (share(t.overlapped), share(t.rebuilt));
             writeln!(
                 f,
-                "{:<12} {:>6} {:>7} {:>11.3} {:>9.3} {:>11.3} {:>12.1} {:>12.1} {overlapped:>11}",
+                "{:<12} {:>6} {:>7} {:>11.3} {:>9.3} {:>11.3} {:>12.1} {:>12.1} {overlapped:>11} {rebuilt:>10}",
                 r.scene,
                 r.steps,
                 r.checks,
