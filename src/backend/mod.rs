@@ -494,9 +494,12 @@ pub fn create(
             let sel = gpu::select(kind).map_err(|e| BackendError::Gpu(e.to_string()))?;
             match sel.choice {
                 gpu::Choice::Gpu(adapter) => {
-                    // (the host side's threads: the membrane work beside the device)
+                    // (the host side's threads: the membrane work beside the device;
+                    // a software adapter's device is these cores, which host threads
+                    // would only take from it)
+                    let hardware = gpu::AdapterSummary::of(&adapter).hardware;
                     let opts = gpu::GpuOptions {
-                        host_threads: threads,
+                        host_threads: if hardware { threads } else { 1 },
                         ..Default::default()
                     };
                     let b = gpu::GpuBackend::with_options(domain, &adapter, opts)
