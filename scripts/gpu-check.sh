@@ -129,7 +129,7 @@ if r:
     q = r["coupled_queue"]
     print(f"| bench round trip per coupled step ({r['points']} points) | {q['submits']} submission(s), {q['waits']} wait(s), {q['dispatches']} dispatches, {q['bytes_up']} B up, {q['bytes_down']} B down |")
 for scene, steps, checks, sub, waits, disp, up, down, ov, new in drv:
-    side = "" if ov == "-" else f", side job beside the device's step on {ov} of coupled steps ({new} with points on new nodes)"
+    side = "" if ov == "-" else f", side job beside the device's step on {ov} of coupled steps ({new} with some read stencils built before the submission: points on new nodes or cut supports)"
     print(f"| `capflow run` per step, {scene} ({steps} steps, {checks} checks) | {sub} submissions, {waits} waits, {disp} dispatches, {up} B up, {down} B down{side} |")
 print(f"| paper l/d = 5, r/d = 0.75, one capsule, l = {sys.argv[2]} | {paper} |")
 print(f"| script wall time | {sys.argv[3]} s |")

@@ -50,7 +50,7 @@ impl std::fmt::Display for DriverQueue {
         )?;
         writeln!(
             f,
-            "{:<12} {:>6} {:>7} {:>11} {:>9} {:>11} {:>12} {:>12} {:>11} {:>10}",
+            "{:<12} {:>6} {:>7} {:>11} {:>9} {:>11} {:>12} {:>12} {:>11} {:>12}",
             "scene",
             "steps",
             "checks",
@@ -60,11 +60,12 @@ impl std::fmt::Display for DriverQueue {
             "B up",
             "B down",
             "overlapped",
-            "new nodes"
+            "built first"
         )?;
         for r in &self.rows {
             // shares of the coupled steps: the side job ran while the device stepped;
-            // some read points reached other nodes (their stencils built first)
+            // some read points' stencils were built before the submission (points on
+            // other nodes, supports cut by a wall)
             let t = &r.total;
             let share = |v: u64| match t.coupled {
                 0 => "-".to_string(),
@@ -73,7 +74,7 @@ impl std::fmt::Display for DriverQueue {
             let (overlapped, rebuilt) = (share(t.overlapped), share(t.rebuilt));
             writeln!(
                 f,
-                "{:<12} {:>6} {:>7} {:>11.3} {:>9.3} {:>11.3} {:>12.1} {:>12.1} {overlapped:>11} {rebuilt:>10}",
+                "{:<12} {:>6} {:>7} {:>11.3} {:>9.3} {:>11.3} {:>12.1} {:>12.1} {overlapped:>11} {rebuilt:>12}",
                 r.scene,
                 r.steps,
                 r.checks,

@@ -26,8 +26,9 @@ pub struct QueueStats {
     /// Of those, the steps whose side job ran while the device stepped (the step's
     /// one submission in, no wait yet).
     pub overlapped: u64,
-    /// Of those, the steps whose read points did not all reach the nodes of the
-    /// last read: some of their stencils built before the submission.
+    /// Of those, the steps some of whose read points' stencils were built before
+    /// the submission: points on other nodes than at the last read, or whose
+    /// support a wall or solid cuts (their weights change with the point).
     pub rebuilt: u64,
     /// Of those, the steps that read again at the side job's stencils (whose nodes
     /// the points had not told apart): one more submission and wait each.
