@@ -9,10 +9,6 @@
 //! (capsules), [`run`] (the driver), [`output`] (PNG, VTK, CSV, JSON), [`converge`]
 //! (accuracy against cost), [`cli`].
 
-// Lets the in-crate GPU kernel tests include tests/support/gpu.rs, the helper file
-// of the integration tests, which names the crate `capflow`.
-#[cfg(test)]
-extern crate self as capflow;
 #[cfg(test)]
 mod test_rng;
 

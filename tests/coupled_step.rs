@@ -51,17 +51,17 @@ impl Backend for Plain<'_> {
     fn load_state(&mut self, s: &capflow::backend::State) {
         self.0.load_state(s)
     }
-    fn set_marker_forces(&mut self, st: &capflow::backend::Stencils, f: &[[f64; 2]]) {
+    fn set_marker_forces(&mut self, st: &capflow::ib::Stencils, f: &[[f64; 2]]) {
         self.0.set_marker_forces(st, f)
     }
-    fn interpolate(&mut self, st: &capflow::backend::Stencils) -> Vec<capflow::backend::Probe> {
+    fn interpolate(&mut self, st: &capflow::ib::Stencils) -> Vec<capflow::ib::Probe> {
         self.0.interpolate(st)
     }
     fn interpolate_at(
         &mut self,
-        st: &capflow::backend::Stencils,
-        at: capflow::backend::ReadAt<'_>,
-    ) -> Vec<capflow::backend::Probe> {
+        st: &capflow::ib::Stencils,
+        at: capflow::ib::ReadAt<'_>,
+    ) -> Vec<capflow::ib::Probe> {
         self.0.interpolate_at(st, at)
     }
     fn host_threads(&self) -> usize {
@@ -191,7 +191,7 @@ fn run_wide(
 ) -> (CapsuleSystem, capflow::backend::State) {
     let f = Path::new("wide.toml");
     let r = scene::resolve(scene::parse(WIDE, f).unwrap(), f, &Overrides::default()).unwrap();
-    let lay = capflow::backend::cpu::layout::Layout::from_env(&r.domain);
+    let lay = capflow::backend::cpu::Layout::from_env(&r.domain);
     let mut b = CpuBackend::<f32>::with_storage(&r.domain, threads, lay, in_place);
     assert_eq!(b.in_place(), in_place);
     let (mut s, _) = systems(&r);
@@ -247,17 +247,14 @@ fn a_membrane_failure_in_an_overlapped_step_is_not_counted_as_a_step() {
     assert_eq!(a.steps(), 2);
 }
 
-fn probe_bits(q: &[capflow::backend::Probe]) -> Vec<[u64; 6]> {
+fn probe_bits(q: &[capflow::ib::Probe]) -> Vec<[u64; 6]> {
     q.iter().map(|p| p.values().map(f64::to_bits)).collect()
 }
 
 /// `q` with the values `reads` does not ask for at each point zeroed, as the CPU's
 /// overlapped step returns them.
-fn only(
-    reads: capflow::backend::Reads,
-    q: Vec<capflow::backend::Probe>,
-) -> Vec<capflow::backend::Probe> {
-    use capflow::backend::Reads;
+fn only(reads: capflow::ib::Reads, q: Vec<capflow::ib::Probe>) -> Vec<capflow::ib::Probe> {
+    use capflow::ib::Reads;
     q.into_iter()
         .enumerate()
         .map(|(k, mut p)| {
@@ -279,8 +276,9 @@ fn only(
 /// host that stops, which leaves the step count as it was.
 #[test]
 fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
-    use capflow::backend::{NextStencils, Overlapped, Probe, Reads};
+    use capflow::backend::{NextStencils, Overlapped};
     use capflow::ib::{build_stencils, TransferKernel};
+    use capflow::ib::{Probe, Reads};
     use std::sync::{Arc, Mutex};
     let r = resolve();
     let d = &r.domain;
@@ -293,7 +291,7 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
     for in_place in [true, false] {
         for pts in [&open[..], &bulk[..]] {
             let st = Arc::new(build_stencils(TransferKernel::Mls, pts, d).unwrap());
-            let lay = capflow::backend::cpu::layout::Layout::from_env(d);
+            let lay = capflow::backend::cpu::Layout::from_env(d);
             let mut x = CpuBackend::<f32>::with_storage(d, 2, lay.clone(), in_place);
             let mut y = CpuBackend::<f32>::with_storage(d, 2, lay, in_place);
             x.step(30);
@@ -347,8 +345,9 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
 /// their velocity, one for its stress.
 #[test]
 fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built() {
-    use capflow::backend::{NextStencils, Overlapped, Probe, Reads, Stencils};
+    use capflow::backend::{NextStencils, Overlapped};
     use capflow::ib::{build_stencils, TransferKernel};
+    use capflow::ib::{Probe, Reads, Stencils};
     use std::sync::{Arc, Mutex};
     let r = resolve();
     let d = &r.domain;
@@ -372,7 +371,7 @@ fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built(
     assert!(same(&read_at(0), &read_at(1)) && !same(&read_at(1), &read_at(2)));
     assert!(same(&spread_at(3), &spread_at(4)) && !same(&spread_at(4), &spread_at(5)));
     for in_place in [true, false] {
-        let lay = capflow::backend::cpu::layout::Layout::from_env(d);
+        let lay = capflow::backend::cpu::Layout::from_env(d);
         let mut x = CpuBackend::<f32>::with_storage(d, 2, lay.clone(), in_place);
         let mut y = CpuBackend::<f32>::with_storage(d, 2, lay, in_place);
         x.step(30);

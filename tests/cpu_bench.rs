@@ -30,10 +30,9 @@ fn cpu_mlups() {
 #[test]
 #[ignore]
 fn small_lattice_costs() {
-    use capflow::backend::cpu::boundary::boundary;
-    use capflow::backend::cpu::stream_collide::{stream_collide, Collision};
     use capflow::backend::cpu::CpuBackend;
     use capflow::backend::plan::Plan;
+    use capflow::backend::testing::{boundary, stream_collide, Collision};
     use capflow::backend::Backend;
     use std::time::Instant;
     let d = channel_domain(300, 100);

@@ -5,14 +5,14 @@
 
 mod cpu_util;
 
-use capflow::backend::cpu::boundary::{stream_node, Forcing};
-use capflow::backend::cpu::stream_collide::{
-    collide_cell, stream_collide, Collision, MODE_UNIFORM,
-};
-use capflow::backend::cpu::{spread::spread, CpuBackend};
+use capflow::backend::cpu::CpuBackend;
 use capflow::backend::plan::{resolve, Plan, Source};
-use capflow::backend::{Backend, Stencils};
+use capflow::backend::testing::{
+    collide_cell, spread, stream_collide, stream_node, Collision, Forcing, MODE_UNIFORM,
+};
+use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Profile, Side};
+use capflow::ib::Stencils;
 use capflow::lattice::{collide_shifted, equilibrium_shifted, moments_shifted, E, OPP, Q, W};
 use cpu_util::*;
 use rand::Rng;
@@ -534,7 +534,7 @@ fn thread_count_does_not_change_a_bit_and_state_round_trips() {
 
 #[test]
 fn reference_step_equals_the_backend_step() {
-    use capflow::backend::cpu::reference_step;
+    use capflow::backend::testing::reference_step;
     let mut d = Domain::new_box(
         50,
         30,

@@ -158,7 +158,7 @@ fn couette_flow_between_moving_walls_is_linear() {
         }
     }
     // the viscous stress the probes see: sigma_xy = rho nu du/dy
-    let st = capflow::backend::Stencils {
+    let st = capflow::ib::Stencils {
         start: vec![0, 1],
         node: vec![(h / 2 * nx) as u32],
         weight: vec![1.0],

@@ -6,9 +6,9 @@
 
 mod cpu_util;
 
-use capflow::backend::cpu::stream_collide_trt::Trt;
-use capflow::backend::cpu::{reference_step_trt, CpuBackend};
+use capflow::backend::cpu::CpuBackend;
 use capflow::backend::plan::Plan;
+use capflow::backend::testing::{reference_step_trt, Trt};
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Profile};
 use capflow::lattice::{collide_trt_shifted, CollisionModel, E, MAGIC_EXACT_WALL, Q};

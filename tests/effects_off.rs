@@ -10,8 +10,9 @@ mod support;
 
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::gpu::GpuBackend;
-use capflow::backend::{Backend, BackendInfo, Probe, State, Stencils};
+use capflow::backend::{Backend, BackendInfo, State};
 use capflow::domain::{Domain, Fields};
+use capflow::ib::{Probe, Stencils};
 use capflow::scene::passes::{step_passes, Path as P};
 use capflow::scene::{self, Overrides, Resolved};
 use std::path::Path;
@@ -68,7 +69,7 @@ impl<B: Backend> Backend for Counting<B> {
     }
     // Forwarded so that the GPU backend keeps its device-side check. `coupled_step`
     // is not: its default calls the counted methods above.
-    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<capflow::run::Breach> {
+    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<capflow::domain::health::Breach> {
         self.inner.health(rho_band, max_mach)
     }
 }

@@ -1,5 +1,5 @@
 //! The stability check reduced on the GPU (`shaders/health.wgsl`) against its CPU twin
-//! (`run::health::check_limits` on the same backend's fields, the default
+//! (`domain::health::check_limits` on the same backend's fields, the default
 //! `Backend::health`): the same first node and invariant, for NaN, the density band,
 //! the Mach limit, near misses of the Mach pre-test, and a clean state; and against
 //! the CPU backend on the same populations for the clear-cut breaches. Skips where no
@@ -11,17 +11,17 @@ mod support;
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::gpu::GpuBackend;
 use capflow::backend::{Backend, State};
+use capflow::domain::health::check_limits;
 use capflow::domain::Domain;
-use capflow::run::health::check_limits;
 use support::*;
 
-fn twin(gpu: &mut GpuBackend, band: f64, mach: f64) -> Option<capflow::run::Breach> {
+fn twin(gpu: &mut GpuBackend, band: f64, mach: f64) -> Option<capflow::domain::health::Breach> {
     let f = gpu.fields();
     check_limits(&gpu.domain().clone(), &f, band, mach)
 }
 
 /// Node and invariant, and the values' bits (NaN compares equal to itself here).
-fn key(b: &Option<capflow::run::Breach>) -> Option<(usize, usize, String, [u64; 3])> {
+fn key(b: &Option<capflow::domain::health::Breach>) -> Option<(usize, usize, String, [u64; 3])> {
     b.as_ref().map(|b| {
         (
             b.x,
@@ -66,7 +66,7 @@ fn gpu_health_reports_the_cpu_checks_first_node() {
         let nodes = d.nx * d.ny;
         let mut gpu = GpuBackend::new(&d, &a).unwrap();
         let conv_slots = gpu.save_state().extra.len() / 3;
-        let (g, conv) = random_state(&d, conv_slots, 7);
+        let (g, conv) = random_state(&d, conv_slots, &mut uniform(7));
         // the f32 populations as a state (exact both ways)
         let set = |gpu: &mut GpuBackend, g: &[f32]| {
             gpu.load_state(&State {

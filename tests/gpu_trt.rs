@@ -10,8 +10,9 @@ mod support;
 
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::gpu::{GpuBackend, GpuOptions};
-use capflow::backend::{Backend, Stencils};
+use capflow::backend::Backend;
 use capflow::domain::Domain;
+use capflow::ib::Stencils;
 use capflow::lattice::{CollisionModel, MAGIC_EXACT_WALL, Q};
 use support::*;
 

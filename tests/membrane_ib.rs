@@ -2,8 +2,8 @@
 //! (MLS), adjointness of interpolation and spreading, force conservation, walls,
 //! solids, periodic wrap and deterministic bits.
 
-use capflow::backend::Stencils;
 use capflow::domain::{Domain, EdgeBc};
+use capflow::ib::Stencils;
 use capflow::ib::{
     build_stencils, build_stencils_parallel, gather, spread, IbError, TransferKernel,
 };

@@ -309,7 +309,7 @@ fn taylor_deformation_of_an_ellipse_and_mass() {
 
 #[test]
 fn hydrodynamic_element_forces_have_the_right_signs_and_totals() {
-    use capflow::backend::Probe;
+    use capflow::ib::Probe;
     let c = Capsule::circle([0.0, 0.0], 20.0, Some(200), 1.0).unwrap();
     let m = c.markers();
     // uniform overpressure: compressive, no net force

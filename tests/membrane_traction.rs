@@ -5,8 +5,9 @@
 //! hydrostatic rest a neutrally buoyant capsule stays where it is under the jump.
 
 use capflow::backend::cpu::CpuBackend;
-use capflow::backend::{Backend, Probe};
+use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc};
+use capflow::ib::Probe;
 use capflow::ib::TransferKernel;
 use capflow::lattice::CS2;
 use capflow::membrane::forces::element_loads;

@@ -329,7 +329,7 @@ fn capsule_overhead(
     }
     // A one-point interpolation reads back from the device: it waits for every step
     // submitted before it (the GPU backend's `step` only submits).
-    let probe = crate::backend::Stencils {
+    let probe = crate::ib::Stencils {
         start: vec![0, 1],
         node: vec![0],
         weight: vec![1.0],

@@ -5,8 +5,10 @@
 //! (every row once per round) so that load from other work spreads over all rows;
 //! the median per row is reported.
 
-use crate::backend::{create, Backend, BackendKind, Precision, Stencils};
+use crate::backend::{create, Backend, BackendKind, Precision};
+
 use crate::domain::{Domain, EdgeBc};
+use crate::ib::Stencils;
 use crate::membrane::CapsuleSystem;
 use crate::scene::{self, Overrides, Resolved};
 use std::time::Instant;

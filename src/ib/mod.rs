@@ -1,5 +1,5 @@
 //! Immersed-boundary transfer: interpolation/spreading stencils for a set of
-//! Lagrangian points, as [`crate::backend::Stencils`] (node indices `y * nx + x` and
+//! Lagrangian points, as [`Stencils`] (node indices `y * nx + x` and
 //! weights). The same stencil gathers (interpolation) and scatters (spreading), so the
 //! two are adjoint by construction: `<I u, F> = <u, S F>`.
 //!
@@ -27,13 +27,15 @@
 //! [`gather`] and [`spread`] are the reference semantics of `Backend::interpolate`
 //! (velocity part) and `Backend::set_marker_forces` on a dense field.
 
-use crate::backend::Stencils;
 use crate::domain::{Domain, EdgeBc, Side};
 use serde::{Deserialize, Serialize};
 
 pub mod delta;
 pub mod mls;
+mod stencils;
 mod whole4;
+
+pub use stencils::{Probe, ReadAt, Reads, Stencils};
 
 /// Interpolation/spreading kernel.
 #[derive(

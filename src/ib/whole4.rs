@@ -13,7 +13,7 @@
 //! 135 a point at a time in vectors, and about 100 four points at a time (callgrind).
 
 #[cfg(target_arch = "x86_64")]
-use crate::backend::Stencils;
+use super::Stencils;
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 

@@ -21,7 +21,7 @@
 
 use super::capsule::{edge_lengths, turning_angles, v2::*, Capsule};
 use super::params::{BendingForm, MembraneParams};
-use crate::backend::Probe;
+use crate::ib::Probe;
 use crate::lattice::units::Units;
 
 /// Add the stretching forces (eq. 6) of `c` to `f`.

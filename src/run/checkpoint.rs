@@ -16,8 +16,10 @@
 //! entries, colour ranges already fixed, frames waiting for a range, the byte length
 //! of `capsules.csv.partial` and the series behind `capsules.png`).
 
-use crate::backend::{Precision, State, Stencils};
+use crate::backend::{Precision, State};
+
 use crate::domain::Fields;
+use crate::ib::Stencils;
 #[cfg(test)]
 use crate::scene::hash_hex;
 use std::path::{Path, PathBuf};

@@ -16,8 +16,9 @@
 use super::capsules::CapsuleRun;
 use super::checkpoint::{Checkpoint, CHECKPOINT_FILE};
 use super::progress::Progress;
-use super::{health, Breach, Ending, RunError, RunOptions, Sink, Summary};
+use super::{health, Ending, RunError, RunOptions, Sink, Summary};
 use crate::backend::{Backend, Precision, Snapshot};
+use crate::domain::health::Breach;
 use crate::domain::Fields;
 use crate::membrane::{CapsuleSystem, MembraneError};
 use crate::scene::Resolved;

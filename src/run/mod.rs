@@ -22,11 +22,12 @@ mod summary;
 
 pub use checkpoint::{Checkpoint, CheckpointError, CHECKPOINT_FILE};
 pub use folder::FolderError;
-pub use health::{Breach, Diagnostics, Limits};
+pub use health::{Diagnostics, Limits};
 pub use sink::Sink;
 pub use summary::{Ending, Summary};
 
 use crate::backend::{Backend, BackendError, BackendKind, Precision};
+use crate::domain::health::Breach;
 use crate::membrane::MembraneError;
 use crate::scene::{Overrides, Resolved, SceneError};
 use std::path::{Path, PathBuf};

@@ -1,7 +1,8 @@
 //! What `summary.json` holds and how a run ended.
 
-use super::health::{Breach, Diagnostics};
+use super::health::Diagnostics;
 use crate::backend::BackendInfo;
+use crate::domain::health::Breach;
 use crate::membrane::CapsuleDiagnostics;
 use crate::scene::UnitTable;
 use serde::Serialize;

@@ -654,4 +654,22 @@ mod tests {
         assert_eq!(height_for(12, 2.5), Some(30));
         assert_eq!(height_for(20, 1.0), Some(20));
     }
+
+    /// The backend's tests run `backend::test_domains::default_expansion`, built
+    /// without `scene`: it must be the built-in default scene's domain.
+    #[test]
+    fn the_backend_tests_expansion_is_the_default_scene() {
+        for l in [30, 40] {
+            let ov = crate::scene::Overrides {
+                l: Some(l),
+                ..Default::default()
+            };
+            let scene = crate::scene::default_scene(&ov).unwrap().domain;
+            assert_eq!(
+                crate::backend::test_domains::default_expansion(l),
+                scene,
+                "l = {l}"
+            );
+        }
+    }
 }

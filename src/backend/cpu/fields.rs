@@ -128,12 +128,14 @@ pub fn moments(g: &[f64; Q], f: [f64; 2]) -> (f64, [f64; 2]) {
 
 /// Macroscopic fields of the state `src` (+ `conv_prev`) on the whole lattice, buffers
 /// in the plan's own layout `g[i * plan.stride + n]`.
+#[cfg(test)]
 pub fn fields<R: Real>(plan: &Plan<R>, src: &[R], conv_prev: &[R], forcing: &Forcing<R>) -> Fields {
     in_plan_layout(plan, |st| fields_stored(st, src, conv_prev, forcing))
 }
 
 /// `f` of the [`Stored`] view of buffers in the plan's own layout (whole rows,
 /// `g[i * plan.stride + n]`), the layout of the pure kernels.
+#[cfg(test)]
 pub fn in_plan_layout<R: Real, T>(plan: &Plan<R>, f: impl FnOnce(&Stored<R>) -> T) -> T {
     let layout = Layout::whole(plan.nx, plan.ny);
     f(&Stored {

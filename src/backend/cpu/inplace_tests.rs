@@ -2,8 +2,9 @@
 
 use super::super::{CpuBackend, Layout};
 use super::Form;
-use crate::backend::{Backend, Stencils};
+use crate::backend::Backend;
 use crate::domain::{Domain, EdgeBc, Profile};
+use crate::ib::Stencils;
 use crate::lattice::{equilibrium_shifted, Real, Q, W};
 
 /// The domains the comparison runs: every edge rule, corners of two open edges,
@@ -54,12 +55,7 @@ fn domains() -> Vec<(&'static str, Domain)> {
         ],
         1.0,
     );
-    let e = crate::scene::default_scene(&crate::scene::Overrides {
-        l: Some(30),
-        ..Default::default()
-    })
-    .unwrap()
-    .domain;
+    let e = crate::backend::test_domains::default_expansion(30);
     vec![
         ("walls", a),
         ("periodic", b),

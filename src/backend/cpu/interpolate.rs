@@ -3,16 +3,16 @@
 //! non-equilibrium part, `sigma_ab = -(1 - 1/(2 tau)) sum_i (g_i - g_i^eq) e_ia e_ib`.
 //! Solid stencil nodes contribute zero. Only the stencil nodes are visited.
 
-use super::boundary::Forcing;
-use super::fields::in_plan_layout;
-use super::plan::Plan;
-pub use super::probes::node_probe;
-use super::probes::{node_values, Lanes};
+use super::probes::Lanes;
 use super::stream_collide::Isa;
-use crate::backend::{Probe, Reads, Stencils};
+#[cfg(test)]
+use super::{boundary::Forcing, fields::in_plan_layout, plan::Plan, probes::node_values};
+use crate::ib::{Probe, Reads, Stencils};
+#[cfg(test)]
 use crate::lattice::Real;
 
 /// Interpolate the state `src` (+ `conv_prev`) at every point of `stencils`.
+#[cfg(test)]
 pub fn interpolate<R: Real>(
     plan: &Plan<R>,
     is_solid: &[bool],
@@ -76,6 +76,7 @@ impl NodeMap {
 /// markers and probes share most of their nodes, so this visits ~4x fewer nodes. The
 /// per-point sums run in the same order over the same per-node values, so the result
 /// is bit-identical to evaluating every entry on its own.
+#[cfg(test)]
 #[allow(clippy::too_many_arguments)]
 pub fn interpolate_with<R: Real>(
     plan: &Plan<R>,

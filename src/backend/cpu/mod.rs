@@ -8,15 +8,15 @@
 //! hand-over to the pool is in `step.rs`; [`inplace`] (with the kernel of
 //! `span_in_place.rs`) steps on one buffer.
 //!
-//! Public entry points (all pure functions over slices, one step):
-//! - [`CpuBackend::new`]`(&domain, threads)`: the [`Backend`] (threads 0 = all cores);
-//! - [`Plan::new`]`(&domain)`: node classification, canonical layout;
-//! - [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)`: the bulk;
-//! - [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and the
-//!   per-node [`boundary::stream_node`]: everything else;
-//! - [`reference_step`]: both; [`fields::fields`], [`interpolate::interpolate`],
-//!   [`spread::spread`]; [`stream_collide::collide_cell`]: the per-node collision;
-//! - [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and `bench_default()`).
+//! Entry points: [`CpuBackend::new`]`(&domain, threads)`, the [`Backend`] (threads 0 =
+//! all cores), and [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and
+//! `bench_default()`). The kernels are pure functions over slices, one step, crate-
+//! internal: [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)` (the
+//! bulk), [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and
+//! the per-node [`boundary::stream_node`] (everything else), [`fields::fields`],
+//! [`interpolate::interpolate`], [`spread::spread`], [`stream_collide::collide_cell`]
+//! (the per-node collision), over a [`Plan::new`]`(&domain)`; the integration tests
+//! reach them through `backend::testing`, with a whole reference step.
 //!
 //! As docs/KERNELS.md states them: the inner neighbour of an open-edge node `x` is
 //! `x + n`, n the inward normal, and the convective speed is the *outflow* speed
@@ -52,39 +52,42 @@
 //! others start the step, in finer row bands, and that thread joins when done.
 
 pub mod bench;
-pub mod boundary;
+pub(crate) mod boundary;
 mod buffers;
 mod chunks;
-pub mod fields;
-pub mod inplace;
-pub mod interpolate;
-pub mod layout;
+pub(crate) mod fields;
+pub(crate) mod inplace;
+pub(crate) mod interpolate;
+pub(crate) mod layout;
 mod overlap;
-pub mod pool;
+pub(crate) mod pool;
 mod probes;
 mod reading;
 mod span_in_place;
-pub mod spread;
+pub(crate) mod spread;
 mod step;
-pub mod stream_collide;
-pub mod stream_collide_trt;
+pub(crate) mod stream_collide;
+pub(crate) mod stream_collide_trt;
 
 // (children name it `super::plan`)
 use crate::backend::plan;
-use crate::backend::{Backend, BackendInfo, Probe, State, Stencils};
+use crate::backend::{Backend, BackendInfo, State};
 use crate::domain::{Domain, Fields};
+use crate::ib::{Probe, Stencils};
 use crate::lattice::{Real, Q};
 use boundary::Forcing;
 pub use buffers::NT_THRESHOLD_BYTES;
 use buffers::{padded_stride, scatter, want_nontemporal, AlignedBuf, BUFFER_SKEW};
 use chunks::{chunks_of, Chunk, Extent, SIDE_CHUNKS_PER_THREAD};
 use fields::{Stored, View};
-use inplace::{Form, InPlace};
-use layout::Layout;
+pub use inplace::Form;
+use inplace::InPlace;
+pub use layout::Layout;
 use plan::{BNode, Plan};
 use span_in_place::{in_place_fn, InPlaceFn};
 use std::sync::atomic::{AtomicBool, Ordering::*};
-use stream_collide::{span_fn, Collision, Isa, SpanFn, MODE_FIELD};
+pub use stream_collide::Isa;
+use stream_collide::{span_fn, Collision, SpanFn, MODE_FIELD};
 use stream_collide_trt::{trt_span_fn, Trt, TrtFn};
 
 /// The TRT collision of a backend: constants and span kernels without / with the
@@ -93,39 +96,6 @@ struct TrtKernels<R> {
     t: Trt<R>,
     base: TrtFn<R>,
     field: TrtFn<R>,
-}
-
-/// One whole step on one thread, for comparisons with the GPU kernels: the bulk
-/// ([`stream_collide::stream_collide`]) and the boundary nodes ([`boundary::boundary`])
-/// of `plan`, reading `src` / `conv_src` and writing `dst` / `conv_dst` (layout
-/// `g[i * plan.stride + n]`, `conv[3 k + j]`; `Plan::new` gives the canonical
-/// `stride = nodes`). `force` is the optional per-node field `force[2 n + c]`.
-/// Solid nodes of `dst` are not written.
-pub fn reference_step<R: Real>(
-    plan: &Plan<R>,
-    src: &[R],
-    dst: &mut [R],
-    conv_src: &[R],
-    conv_dst: &mut [R],
-    cp: &Collision<R>,
-    force: Option<&[R]>,
-) {
-    stream_collide::stream_collide(plan, src, dst, cp, force);
-    boundary::boundary(plan, src, dst, conv_src, conv_dst, cp, force);
-}
-
-/// [`reference_step`] with the TRT collision.
-pub fn reference_step_trt<R: Real>(
-    plan: &Plan<R>,
-    src: &[R],
-    dst: &mut [R],
-    conv_src: &[R],
-    conv_dst: &mut [R],
-    t: &stream_collide_trt::Trt<R>,
-    force: Option<&[R]>,
-) {
-    stream_collide_trt::stream_collide_trt(plan, src, dst, t, force);
-    boundary::boundary_trt(plan, src, dst, conv_src, conv_dst, t, force);
 }
 
 /// Sets its flag when dropped during a panic.
@@ -481,7 +451,7 @@ impl<R: Real> CpuBackend<R> {
             nodes,
             map,
             Some(&self.pool),
-            crate::backend::Reads::All,
+            crate::ib::Reads::All,
         )
     }
 
@@ -546,9 +516,9 @@ impl<R: Real> Backend for CpuBackend<R> {
         )
     }
 
-    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::run::Breach> {
+    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::domain::health::Breach> {
         let f = self.fields();
-        let b = crate::run::health::check_limits(&self.domain, &f, rho_band, max_mach);
+        let b = crate::domain::health::check_limits(&self.domain, &f, rho_band, max_mach);
         self.fields_cache = Some((self.steps, f));
         b
     }
@@ -687,7 +657,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn coupled_step_overlapped(
         &mut self,
         read: &std::sync::Arc<Stencils>,
-        reads: crate::backend::Reads,
+        reads: crate::ib::Reads,
         spread: &std::sync::Arc<Stencils>,
         host: &crate::backend::HostWork,
         side: &crate::backend::SideWork,
@@ -825,12 +795,7 @@ mod tests {
 
     /// The built-in default scene's expansion at l = 40 (solid row ends, open edges).
     fn expansion_l40() -> Domain {
-        crate::scene::default_scene(&crate::scene::Overrides {
-            l: Some(40),
-            ..Default::default()
-        })
-        .unwrap()
-        .domain
+        crate::backend::test_domains::default_expansion(40)
     }
 
     /// One stencil of weight 1/4 at the nodes `c`, `c + 1` and the two above them (an

@@ -221,6 +221,7 @@ impl Barrier {
 
     /// Wait until all `n` participants arrived; all writes before the barrier are
     /// visible to everyone after it.
+    #[cfg(test)]
     pub fn wait(&self) {
         if self.n == 1 {
             return;

@@ -6,7 +6,7 @@
 use super::boundary::Forcing;
 use super::fields::{streamed, Stored};
 use super::stream_collide::Isa;
-use crate::backend::Probe;
+use crate::ib::Probe;
 #[cfg(doc)]
 use crate::lattice::{equilibrium_shifted, moments_shifted, nonequilibrium_moment};
 use crate::lattice::{Real, E, Q};
@@ -94,7 +94,7 @@ fn term(acc: &mut f64, x: f64, e: i32) {
 /// A node's probe as the gather sums it, eight independent sums in two halves of
 /// four: `[drho, ux, uy, 0]`, what a point read for its velocity needs, and
 /// `[drho, sxx, sxy, syy]`, what a point read for its traction needs
-/// ([`crate::backend::Reads`]), so that such a point sums one vector of four with
+/// ([`crate::ib::Reads`]), so that such a point sums one vector of four with
 /// AVX2.
 pub type Lanes = [f64; 8];
 

@@ -9,7 +9,7 @@ use super::interpolate::{self, NodeMap};
 use super::plan::Plan;
 use super::stream_collide::Isa;
 use super::{pool, probes, PanicFlag, SendPtr};
-use crate::backend::{Probe, Reads, Stencils};
+use crate::ib::{Probe, Reads, Stencils};
 use crate::lattice::Real;
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 

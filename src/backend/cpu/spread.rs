@@ -4,7 +4,7 @@
 
 use super::chunks::Extent;
 use super::layout::Layout;
-use crate::backend::Stencils;
+use crate::ib::Stencils;
 use crate::lattice::Real;
 use std::sync::Arc;
 

@@ -6,8 +6,9 @@
 //! `Display` is the table the CLI prints.
 
 use super::{adapter::AdapterSummary, GpuBackend, GpuError, Kernel, STEPS_PER_SUBMIT};
-use crate::backend::{Backend, BackendKind, Stencils};
+use crate::backend::{Backend, BackendKind};
 use crate::domain::{Domain, EdgeBc, Profile};
+use crate::ib::Stencils;
 use serde::Serialize;
 use std::time::Instant;
 

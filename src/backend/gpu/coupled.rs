@@ -9,8 +9,8 @@
 
 use super::markers::{probe_bytes, probes, Pack};
 use super::{GpuBackend, Kernel};
-use crate::backend::{Probe, ReadAt, Stencils};
 use crate::domain::Domain;
+use crate::ib::{Probe, ReadAt, Stencils};
 
 impl GpuBackend {
     /// Record spread, `n` steps and (with `np > 0` points) the interpolation of the

@@ -1,7 +1,7 @@
 //! The stability check on the device (`shaders/health.wgsl`): `fields` into the output
 //! buffer, a reduction to the first flagged node index, and a readback of 4 bytes (plus
 //! 12 for the flagged node's values). The CPU twin is the default `Backend::health`
-//! (`run::health::check_limits` on the fields); both report the same node:
+//! (`domain::health::check_limits` on the fields); both report the same node:
 //! - NaN/infinity and the density band are tested exactly: a f32 `drho` lies outside an
 //!   f64 band exactly when `|drho|` exceeds the largest f32 not above the band;
 //! - the Mach limit is tested in f32 against a bound 1e-5 below the limit, so every
@@ -9,7 +9,7 @@
 //!   and, if it was a near miss, asks again from the next node on.
 
 use super::GpuBackend;
-use crate::run::Breach;
+use crate::domain::health::{node_breach, Breach};
 
 /// Uniform of `health.wgsl` (WGSL `HealthParams`).
 #[repr(C)]
@@ -203,8 +203,7 @@ impl GpuBackend {
             let (d, ux, uy) = (v[0] as f64, v[1] as f64, v[2] as f64);
             let nx = self.domain.nx;
             if !self.domain.solid[n as usize] {
-                if let Some(invariant) = crate::run::health::node_breach(d, ux, uy, band, max_mach)
-                {
+                if let Some(invariant) = node_breach(d, ux, uy, band, max_mach) {
                     return Some(Breach {
                         x: n as usize % nx,
                         y: n as usize / nx,

@@ -6,7 +6,7 @@
 
 use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS, NO_SLOT, PROBE_WORDS};
 use super::GpuBackend;
-use crate::backend::{Probe, ReadAt, Stencils};
+use crate::ib::{Probe, ReadAt, Stencils};
 
 /// Words of a [`MarkerHeader`] at the start of a pack.
 pub(super) const HEADER_WORDS: usize = std::mem::size_of::<MarkerHeader>() / 4;

@@ -70,8 +70,10 @@ use params::Params;
 pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
-use crate::backend::{Backend, BackendInfo, Probe, ReadAt, State, Stencils};
+use crate::backend::{Backend, BackendInfo, State};
+
 use crate::domain::{Domain, Fields};
+use crate::ib::{Probe, ReadAt, Stencils};
 use crate::lattice::Q;
 use device::storage;
 use wgpu::util::DeviceExt;
@@ -345,7 +347,7 @@ impl Backend for GpuBackend {
         self.interpolate_impl(stencils, Some(at))
     }
 
-    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::run::Breach> {
+    fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::domain::health::Breach> {
         self.health_on_device(rho_band, max_mach)
     }
 

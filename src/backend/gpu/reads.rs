@@ -12,8 +12,8 @@
 use super::markers::{Pack, Resident, HEADER_WORDS};
 use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS, NO_SLOT};
 use super::GpuBackend;
-use crate::backend::{ReadAt, Stencils};
 use crate::domain::{EdgeBc, Side};
+use crate::ib::{ReadAt, Stencils};
 
 /// What the nodes of a point's 4-point support follow from, given the domain: per
 /// axis the first and last lattice line within 2 of the point (`ib` takes the nodes

@@ -7,8 +7,9 @@ use crate::backend::cpu::boundary::Forcing;
 use crate::backend::cpu::interpolate::interpolate as cpu_interpolate;
 use crate::backend::cpu::spread::spread as cpu_spread;
 use crate::backend::gpu::{GpuBackend, GpuOptions};
-use crate::backend::{Backend, Probe, Stencils};
+use crate::backend::Backend;
 use crate::domain::Domain;
+use crate::ib::{Probe, Stencils};
 use rand::{Rng, SeedableRng};
 
 fn random_stencils(d: &Domain, points: usize, seed: u64) -> (Stencils, Vec<[f64; 2]>) {
@@ -169,7 +170,7 @@ fn interpolate_at_positions_weighs_whole_supports_on_the_device_and_matches_cpu(
             field: s.force.as_deref(),
         };
         let (st, xy) = mls_points(&d, 60, 11);
-        let at = crate::backend::ReadAt {
+        let at = crate::ib::ReadAt {
             xy: &xy,
             peskin4: true,
         };

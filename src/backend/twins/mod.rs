@@ -6,11 +6,18 @@
 //! it needs beyond the public API (run one kernel, read any buffer, set the force
 //! field) is `gpu/test_hooks.rs`. Skips (with a reason) where no adapter exists;
 //! fails instead under CI. The shared helpers (adapter selection, domains, random
-//! states, the comparison) are `tests/support/gpu.rs`, the file the integration tests
-//! use.
+//! states, the comparison) are `backend::testing`, which the integration tests use too.
 
-#[path = "../../../tests/support/gpu.rs"]
-mod support;
+mod support {
+    pub use crate::backend::testing::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Uniform draws from `[lo, hi)` of a `StdRng` seeded with `seed`.
+    pub fn uniform(seed: u64) -> impl FnMut(f64, f64) -> f64 {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        move |lo, hi| rng.gen_range(lo..hi)
+    }
+}
 
 mod kernels;
 mod markers;
@@ -73,9 +80,9 @@ fn setup(a: &wgpu::Adapter, d: &Domain, seed: u64, with_force: bool, opts: GpuOp
     let plan = Plan::<f32>::new(d);
     assert_eq!(plan.stride, d.nx * d.ny);
     assert_eq!(plan.conv_nodes, gpu.n_conv, "convective slot count");
-    let (g, conv) = random_state(d, gpu.n_conv, seed);
+    let (g, conv) = random_state(d, gpu.n_conv, &mut uniform(seed));
     gpu.upload_raw(&g, &conv);
-    let force = with_force.then(|| random_force(d.nx * d.ny, seed + 1));
+    let force = with_force.then(|| random_force(d.nx * d.ny, &mut uniform(seed + 1)));
     if let Some(f) = &force {
         gpu.upload_force_field(f);
     }

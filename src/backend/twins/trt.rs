@@ -37,9 +37,9 @@ fn check(
 ) -> Result<f64, String> {
     let mut gpu = GpuBackend::with_options(d, a, GpuOptions::default()).expect("gpu backend");
     let plan = Plan::<f32>::new(d);
-    let (g, conv) = random_state(d, gpu.n_conv, 17);
+    let (g, conv) = random_state(d, gpu.n_conv, &mut uniform(17));
     gpu.upload_raw(&g, &conv);
-    let force = random_force(d.nx * d.ny, 18);
+    let force = random_force(d.nx * d.ny, &mut uniform(18));
     gpu.upload_force_field(&force);
     gpu.run_kernel(kernel);
     let out = gpu.buffer("next");

@@ -2,9 +2,10 @@
 //! why each detail is there).
 
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
-use crate::backend::{Backend, NextStencils, Overlapped, Probe, ReadAt, Reads, Stencils};
+use crate::backend::{Backend, NextStencils, Overlapped};
 use crate::domain::Domain;
 use crate::ib::{build_stencils, prefix};
+use crate::ib::{Probe, ReadAt, Reads, Stencils};
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
 use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;

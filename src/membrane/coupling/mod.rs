@@ -61,8 +61,9 @@ use super::diagnostics::{diagnose, CapsuleDiagnostics};
 use super::invariants::{check, check_placement};
 use super::params::MembraneParams;
 use super::MembraneError;
-use crate::backend::{Backend, Stencils};
+use crate::backend::Backend;
 use crate::domain::{Domain, EdgeBc, Side};
+use crate::ib::Stencils;
 use crate::ib::{build_stencils_parallel, TransferKernel};
 use serde::{Deserialize, Serialize};
 
@@ -186,7 +187,7 @@ pub(super) struct Prefetch {
     /// Vertex and probe stencils (interpolation).
     pub points: std::sync::Arc<Stencils>,
     /// The fluid at `points` (`None`: the overlapped step reads it).
-    pub probes: Option<Vec<crate::backend::Probe>>,
+    pub probes: Option<Vec<crate::ib::Probe>>,
     /// The internal vertex forces at the positions the stencils were built from
     /// (`None`: computed when used).
     pub forces: Option<Vec<Vec<[f64; 2]>>>,

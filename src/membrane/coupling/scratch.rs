@@ -11,7 +11,7 @@
 //! few thousand values, which stay in cache. Every slot sees the same additions in
 //! the same order as the dense node would, so the same bits.
 
-use crate::backend::Stencils;
+use crate::ib::Stencils;
 
 /// No slot: the gather reads no value at this node.
 const NONE: u32 = u32::MAX;

@@ -18,6 +18,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod health;
+
 /// Index of an edge in [`Domain::edges`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
