@@ -42,13 +42,13 @@ if [ "${SKIP_TESTS:-0}" != 1 ]; then
 echo "== tests"
 run_tests kernels --lib backend::twins
 run_tests gpu_units --lib backend::gpu
-run_tests adapters --test gpu_kernels
-run_tests scenes --test gpu_scenes
-run_tests resume --test resume
-run_tests health --test gpu_health
-run_tests health_reduction --test gpu_health_reduction
-run_tests coupled_step --test coupled_step
-run_tests driver --test gpu_driver
+run_tests adapters --test gpu adapters::
+run_tests scenes --test gpu scenes::
+run_tests resume --test run resume::
+run_tests health --test gpu health::
+run_tests health_reduction --test gpu health_reduction::
+run_tests coupled_step --test membrane coupled_step::
+run_tests driver --test gpu driver::
 lap
 fi
 

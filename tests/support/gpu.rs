@@ -2,6 +2,8 @@
 //! comparisons), with its random states drawn from `rand`'s `StdRng`.
 #![allow(dead_code)]
 
+// every binary compiles the shared helpers; those without GPU tests use none of these
+#[allow(unused_imports)]
 pub use capflow::backend::testing::*;
 use rand::{Rng, SeedableRng};
 

@@ -1,5 +1,5 @@
 //! Whole runs on the GPU with a perturbed kernel against the CPU f32 backend: the
-//! run comparisons of `tests/gpu_scenes.rs` and `tests/gpu_trt.rs` can fail. They
+//! run comparisons of `tests/gpu/scenes.rs` and `tests/gpu/no_force.rs` can fail. They
 //! need `GpuOptions::shader_patch`, which exists only in the crate's own tests.
 
 use super::support::*;
@@ -10,7 +10,7 @@ use crate::domain::Domain;
 use crate::lattice::Q;
 
 /// The fields after `steps` whole steps, GPU vs CPU f32, within `tol` (the check of
-/// `tests/gpu_scenes.rs`, without markers); the flow must have developed.
+/// `tests/gpu/scenes.rs`, without markers); the flow must have developed.
 fn run_compare(d: &Domain, a: &wgpu::Adapter, opts: GpuOptions, steps: u64) -> Result<f64, String> {
     let mut gpu = GpuBackend::with_options(d, a, opts).unwrap();
     let mut c32 = CpuBackend::<f32>::new(d, 2);
@@ -66,7 +66,7 @@ fn perturbed_kernel_is_caught_over_a_run() {
 }
 
 /// The no-force pipelines are the ones a fluid-only scene runs
-/// (`tests/gpu_trt.rs`): breaking only their NO_FORCE branch (a force appears where
+/// (`tests/gpu/no_force.rs`): breaking only their NO_FORCE branch (a force appears where
 /// none should) is caught by the populations' comparison after 40 steps.
 #[test]
 fn broken_no_force_branch_is_caught() {

@@ -1,0 +1,13 @@
+//! The CPU path: its kernels one step at a time, invariants, analytic and benchmark
+//! flows, TRT, the expansion to steady state. One binary for the concept: cargo builds
+//! and links each test binary on its own.
+
+#[path = "../support/mod.rs"]
+mod support;
+
+mod expansion;
+mod flows;
+mod invariants;
+mod kernels;
+mod poiseuille;
+mod trt;
