@@ -71,7 +71,6 @@ pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
 use crate::backend::{Backend, BackendInfo, State};
-
 use crate::domain::{Domain, Fields};
 use crate::ib::{Probe, ReadAt, Stencils};
 use crate::lattice::Q;
