@@ -11,7 +11,8 @@
 
 use super::markers::{probe_bytes, probes, Pack};
 use super::{GpuBackend, Kernel, QueueStats};
-use crate::backend::{HostThreads, Probe, ReadAt, SideStencils, Stencils};
+use crate::backend::{HostThreads, SideStencils};
+use crate::ib::{Probe, ReadAt, Stencils};
 
 impl GpuBackend {
     /// Record spread, `n` steps and (with `np > 0` points) the interpolation of the
