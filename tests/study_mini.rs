@@ -83,6 +83,7 @@ fn ending(out: &Path, run: &str) -> String {
 }
 
 #[test]
+#[cfg(unix)] // a process group and SIGINT
 fn plan_run_kill_rerun_report() {
     let dir = tmp("cases");
     cases(&dir);

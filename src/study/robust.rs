@@ -251,15 +251,26 @@ fn verdict_short(v: Verdict) -> &'static str {
     }
 }
 
+/// Four decimals, or four significant digits in exponent form below 0.01 (the
+/// stretch is 1e-7 to 1e-3).
+fn sig(x: f64, sign: bool) -> String {
+    match (x != 0.0 && x.abs() < 1e-2, sign) {
+        (true, true) => format!("{x:+.3e}"),
+        (true, false) => format!("{x:.3e}"),
+        (false, true) => format!("{x:+.4}"),
+        (false, false) => format!("{x:.4}"),
+    }
+}
+
 fn num(x: Option<f64>) -> String {
-    x.map_or("-".into(), |x| format!("{x:.4}"))
+    x.map_or("-".into(), |x| sig(x, false))
 }
 
 fn change_text(r: &NumberRow) -> String {
     match r.change() {
         None => "-".into(),
-        Some((d, Some(rel))) => format!("{d:+.4} ({:+.0} %)", rel * 100.0),
-        Some((d, None)) => format!("{d:+.4}"),
+        Some((d, Some(rel))) => format!("{} ({:+.1} %)", sig(d, true), rel * 100.0),
+        Some((d, None)) => sig(d, true),
     }
 }
 
@@ -484,6 +495,10 @@ pub fn build(
         findings.push(r.findings);
     }
     let (rows, numbers) = tables(set, &findings);
+    // what the report shows: the scenes' folder relative to the repository or `out`
+    let mut shown = set.clone();
+    shown.cases = super::report::shown_path(&set.cases, out);
+    let set = &shown;
     let md = out.join("report.md");
     output::write_bytes_atomic(
         &md,
@@ -596,6 +611,7 @@ mod tests {
             md.contains("| stretch | not reproduced | not reproduced | **not reproduced**"),
             "{md}"
         );
-        assert!(md.contains("+0.5000 (+25 %)"), "{md}");
+        assert!(md.contains("+0.5000 (+25.0 %)"), "{md}");
+        assert_eq!(sig(-2.5e-7, true), "-2.500e-7");
     }
 }

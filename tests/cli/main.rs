@@ -7,4 +7,5 @@ mod support;
 mod bad_input;
 mod errors;
 mod limits;
+#[cfg(unix)] // sends signals with libc::kill
 mod runs;
