@@ -615,6 +615,19 @@ pub fn slice(st: &Stencils, range: std::ops::Range<usize>) -> Stencils {
     }
 }
 
+/// `st` split into its first `n` points and the rest, each its own stencil set: the
+/// first part keeps `st`'s buffers (truncated), only the rest is copied.
+pub fn split_at(mut st: Stencils, n: usize) -> (Stencils, Stencils) {
+    let a = st.start[n];
+    let tail = Stencils {
+        start: st.start[n..].iter().map(|s| s - a).collect(),
+        node: st.node.split_off(a as usize),
+        weight: st.weight.split_off(a as usize),
+    };
+    st.start.truncate(n + 1);
+    (st, tail)
+}
+
 /// Reference interpolation of a dense per-node vector field: `sum_k w_k u(node_k)`.
 pub fn gather(st: &Stencils, field: &[[f64; 2]]) -> Vec<[f64; 2]> {
     gather_range(st, 0..st.len(), field)
@@ -656,6 +669,20 @@ pub fn spread(st: &Stencils, forces: &[[f64; 2]], field: &mut [[f64; 2]]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn split_at_gives_the_two_slices() {
+        let st = Stencils {
+            start: vec![0, 2, 3, 6],
+            node: vec![1, 2, 3, 4, 5, 6],
+            weight: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+        };
+        for n in 0..=3 {
+            let (a, b) = split_at(st.clone(), n);
+            assert_eq!(a, slice(&st, 0..n), "{n}");
+            assert_eq!(b, slice(&st, n..3), "{n}");
+        }
+    }
 
     /// The stencils as the general path alone builds them: every point's candidates,
     /// MLS shape functions where the support is not whole, the kernel's weights

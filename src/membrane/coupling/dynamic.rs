@@ -4,7 +4,7 @@
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
 use crate::backend::{Backend, HostThreads, NextStencils, Overlapped};
 use crate::domain::Domain;
-use crate::ib::{build_stencils_parallel, prefix, slice};
+use crate::ib::{build_stencils_parallel, prefix};
 use crate::ib::{Probe, ReadAt, Reads, Stencils};
 use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, internal_forces};
 use crate::membrane::verlet::verlet_step;
@@ -238,10 +238,9 @@ fn next_stencils_at(
         .take()
         .unwrap_or_else(|| internal_forces(caps, p));
     let both = both.ok()?;
-    let n = pts.len();
-    let sm = slice(&both, n..all.len());
+    let (st, sm) = crate::ib::split_at(both, pts.len());
     *lock(extra) = Some((Arc::new(sm), forces));
-    Some(slice(&both, 0..n))
+    Some(st)
 }
 
 /// The points of a read with the kernel its stencils are built with.
