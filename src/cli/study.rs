@@ -175,17 +175,15 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     // The manifest goes out before any run starts (also for emitted jobs, so that
     // `--report-only` finds it).
     match &set {
-        Some(s) => {
-            s.write(&a.out)?;
-            let _ = std::fs::remove_file(&other);
-        }
+        Some(s) => s.write(&a.out)?,
         None => {
             plan.write_scenes()?;
             let json = serde_json::to_string_pretty(&plan.manifest)?;
             jobs::write_text(&a.out.join(study::MANIFEST_FILE), &json)?;
-            let _ = std::fs::remove_file(&other);
         }
     }
+    // a --force'd study of the other shape leaves no manifest to mislead --report-only
+    let _ = std::fs::remove_file(&other);
     if let Some(p) = &a.emit_jobs {
         jobs::write_text(p, &jobs::jobs_file(&plan))?;
         println!(
