@@ -50,10 +50,12 @@ struct MarkerHeader {
     off_tnode: u32,
     off_tstart: u32,
     off_tent: u32,
-    // NONE: every weight at off_weight + entry; else per point a word: NONE, the
-    // weights from the point's offset (Peskin's 4-point function), or the index from
-    // off_weight of its uploaded weights.
+    // NONE: every weight at off_weight + entry; else per point a word: where its
+    // weights come from (mls.wgsl, point_row): NONE, FIT, NORM from its offset at
+    // off_d0 and its nodes, else the index from off_weight of its uploaded weights.
     off_wofs: u32,
+    // Per point MARKER_POINT_WORDS words: x(node0) - X, its first node's offset.
+    off_d0: u32,
 }
 
 struct Markers {

@@ -150,11 +150,12 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
     );
     same_bits(&a, &b);
     // bytes up per step: while the stencils reach the same nodes, 8 bytes a read
-    // point (its offset) and per marker its force and weights (16 at most), nothing
-    // else; a step whose stencils moved to other nodes uploads them too
+    // point (its offset) and per marker its force and offset, no weights (the
+    // device computes them, the supports the walls cut included); a step whose
+    // stencils moved to other nodes uploads those too
     let markers: usize = a.capsules.iter().map(|c| c.nv()).sum();
     let reads = 5 * markers; // vertices and the traction's four probe sets
-    let bound = (8 * reads + (8 + 4 * 16) * markers) as u64;
+    let bound = (8 * reads + 16 * markers) as u64;
     let steps: Vec<_> = (0..n)
         .map(|_| {
             let s = x.queue_stats();
@@ -173,6 +174,14 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
     let rebuilt = steps.iter().filter(|q| q.rebuilt == 1).count();
     eprintln!("{rebuilt} of {n} steps with points that reach other nodes");
     assert!(rebuilt > 0, "some steps' points cross a lattice line");
+    // some read points' supports are cut by the channel's walls here
+    let pts: Vec<[f64; 2]> = a.capsules.iter().flat_map(|c| c.x.clone()).collect();
+    let st = capflow::ib::build_stencils(capflow::ib::TransferKernel::Mls, &pts, &r.domain);
+    let st = st.unwrap();
+    let cut = (0..st.len()).filter(|&p| st.start[p + 1] - st.start[p] < 16);
+    let cut = cut.count();
+    eprintln!("{cut} of {} vertices with a cut support", pts.len());
+    assert!(cut > 0, "no vertex next to a wall");
     let mut per: Vec<u64> = steps.iter().map(|q| q.bytes_up).collect();
     per.sort_unstable();
     eprintln!("bytes up per coupled step {per:?}, bound {bound} ({markers} markers)");
@@ -181,6 +190,9 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
         "median {} > {bound}",
         per[per.len() / 2]
     );
+    // exactly that where no point reached other nodes: no weights, though some
+    // supports are cut every step
+    assert_eq!(per[0], bound, "the fewest bytes up in a step");
     assert!(
         dy.submits >= 3 * n,
         "separate calls: spread, step, interpolate"

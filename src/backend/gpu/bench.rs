@@ -440,7 +440,8 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
         });
         if k + 1 == opts.sizes.len() {
             // Coupling round trip on the largest lattice.
-            let (_, words) = b.pack(&st, &forces, true);
+            let dev = super::weights::spread_sources(&st, b.domain.nx, b.domain.ny);
+            let (_, words) = b.pack(&st, &forces, true, dev.as_ref());
             let upload_bytes = words.len() * 4;
             let readback_bytes = super::markers::probe_bytes(st.len()) as usize;
             let _ = b.coupled_steps(&st, &forces, 1);

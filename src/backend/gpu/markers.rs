@@ -1,10 +1,13 @@
 //! Marker transfers: the spread's packed marker buffer (a [`MarkerHeader`] and its
-//! sections: forces, weights, stencils and the spreading gather map built on the
-//! host; while the stencils reach the same nodes, only forces and weights go up) and
-//! the spread / interpolate submissions (the interpolation has its own buffer:
-//! `reads`).
+//! sections: forces, the points' offsets, the weights that go up, stencils and the
+//! spreading gather map built on the host; while the stencils reach the same nodes,
+//! only forces, offsets and those weights go up) and the spread / interpolate
+//! submissions (the interpolation has its own buffer: `reads`). Where the spread's
+//! stencils are the `mls` or `peskin4` kernel's, the device computes their weights
+//! from the points' offsets (`weights::spread_sources`): no weights go up.
 
 use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS, NO_SLOT, PROBE_WORDS};
+use super::weights::{spread_sources, SpreadWeights};
 use super::GpuBackend;
 use crate::ib::{Probe, ReadAt, Stencils};
 
@@ -24,8 +27,9 @@ pub(super) enum Pack {
 /// What a marker buffer holds of the last pack uploaded to it: its stencils' nodes
 /// and its header; for the spread, whether its gather map lists only those nodes
 /// (none left to clear from an earlier spread), so that the map holds for the next
-/// spread over the same nodes; for the read, each point's support (`reads::key`)
-/// and which points take uploaded weights.
+/// spread over the same nodes; for the read, each point's support (`reads::key`);
+/// for both, each point's weight source (`MarkerHeader::off_wofs`, empty where
+/// every weight is uploaded).
 #[derive(Debug, Clone)]
 pub(super) struct Resident {
     pub start: Vec<u32>,
@@ -33,7 +37,7 @@ pub(super) struct Resident {
     pub h: MarkerHeader,
     pub clean: bool,
     pub keys: Vec<[i64; 4]>,
-    pub own: Vec<bool>,
+    pub src: Vec<u32>,
 }
 
 /// Probes from the interpolation output ([`PROBE_WORDS`] f32 per point).
@@ -54,14 +58,21 @@ pub(super) fn probe_bytes(np: usize) -> u64 {
     4 * PROBE_WORDS as u64 * np as u64
 }
 
-/// The f32 bits of the forces, then of the weights: the section of a spread pack
-/// that changes while its stencils reach the same nodes.
-fn forces_and_weights(st: &Stencils, forces: &[[f64; 2]], out: &mut Vec<u32>) {
+/// The f32 bits of the forces, then (with `dev`) of the offsets and the weights that
+/// go up, else of every weight: the section of a spread pack that changes while its
+/// stencils reach the same nodes.
+fn dynamic(st: &Stencils, forces: &[[f64; 2]], dev: Option<&SpreadWeights>, out: &mut Vec<u32>) {
     for p in 0..st.len() {
         let f = forces.get(p).copied().unwrap_or([0.0; 2]);
         out.extend_from_slice(&[(f[0] as f32).to_bits(), (f[1] as f32).to_bits()]);
     }
-    out.extend(st.weight.iter().map(|w| (*w as f32).to_bits()));
+    match dev {
+        Some(d) => {
+            out.extend_from_slice(&d.d0);
+            out.extend_from_slice(&d.weights);
+        }
+        None => out.extend(st.weight.iter().map(|w| (*w as f32).to_bits())),
+    }
 }
 
 impl GpuBackend {
@@ -145,16 +156,18 @@ impl GpuBackend {
     }
 
     /// Pack marker data, header first (also returned): per point its force
-    /// ([`MARKER_POINT_WORDS`]), the weights, the stencils' offsets and nodes, and
-    /// with `with_inverse` the spreading gather map over them (and, for it, the
-    /// clearing of the previous stencils' nodes). The forces and the weights follow
-    /// each other, so that a spread over the same nodes as the last one uploads them
-    /// in one write ([`GpuBackend::upload_spread`]).
-    pub(crate) fn pack(
+    /// ([`MARKER_POINT_WORDS`]), with `dev` the offsets and the weights that go up
+    /// (else every weight), the stencils' offsets and nodes, with `dev` the weight
+    /// sources, and with `with_inverse` the spreading gather map over them (and, for
+    /// it, the clearing of the previous stencils' nodes). The changing sections
+    /// follow each other, so that a spread over the same nodes as the last one
+    /// uploads them in one write ([`GpuBackend::upload_spread`]).
+    pub(super) fn pack(
         &mut self,
         st: &Stencils,
         forces: &[[f64; 2]],
         with_inverse: bool,
+        dev: Option<&SpreadWeights>,
     ) -> (MarkerHeader, Vec<u32>) {
         let np = st.len();
         let mut h = MarkerHeader {
@@ -167,8 +180,10 @@ impl GpuBackend {
         data.resize(HEADER_WORDS, 0);
         let at = |d: &Vec<u32>| (d.len() - HEADER_WORDS) as u32;
         h.off_pts = 0;
-        forces_and_weights(st, forces, &mut data);
-        h.off_weight = MARKER_POINT_WORDS * np as u32;
+        dynamic(st, forces, dev, &mut data);
+        let (pts, d0) = (MARKER_POINT_WORDS * np as u32, dev.map_or(0, |_| 2 * np as u32));
+        h.off_d0 = pts;
+        h.off_weight = pts + d0;
         h.off_start = at(&data);
         data.extend_from_slice(&st.start);
         if st.start.is_empty() {
@@ -176,6 +191,10 @@ impl GpuBackend {
         }
         h.off_node = at(&data);
         data.extend_from_slice(&st.node);
+        if let Some(d) = dev {
+            h.off_wofs = at(&data);
+            data.extend_from_slice(&d.src);
+        }
         if with_inverse {
             // (node, point, entry) in marker order, stably grouped by node.
             let mut ent: Vec<(u32, u32, u32)> = Vec::with_capacity(st.node.len());
@@ -215,18 +234,20 @@ impl GpuBackend {
     }
 
     /// Put the spread of `forces` over `st` into the marker buffer: where the last
-    /// spread's stencils reach the same nodes and its gather map cleared no others,
-    /// the map on the device holds for these too and only the forces and the weights
-    /// go up (one write); else the whole pack. Returns the header of what the buffer
-    /// holds. (The weights stay the stencils' own: a checkpoint stores them, so a
-    /// resumed run spreads the same bits.)
+    /// spread's stencils reach the same nodes, with the same weight sources, and its
+    /// gather map cleared no others, the map on the device holds for these too and
+    /// only the forces, the offsets and the weights that go up are written (one
+    /// write); else the whole pack. Returns the header of what the buffer holds.
+    /// (The weights' sources follow from the stencils alone, `spread_sources`: a
+    /// checkpoint stores those, so a resumed run spreads the same bits.)
     pub(super) fn upload_spread(&mut self, st: &Stencils, forces: &[[f64; 2]]) -> MarkerHeader {
+        let dev = spread_sources(st, self.domain.nx, self.domain.ny);
+        let src = dev.as_ref().map_or(&[][..], |d| &d.src[..]);
         if let Some(r) = &self.spread_resident {
-            if r.clean && r.start == st.start && r.node == st.node {
+            if r.clean && r.start == st.start && r.node == st.node && r.src == src {
                 let h = r.h;
-                let mut w =
-                    Vec::with_capacity(MARKER_POINT_WORDS as usize * st.len() + st.node.len());
-                forces_and_weights(st, forces, &mut w);
+                let mut w = Vec::with_capacity(2 * MARKER_POINT_WORDS as usize * st.len());
+                dynamic(st, forces, dev.as_ref(), &mut w);
                 self.upload_at(
                     &self.mk,
                     (4 * HEADER_WORDS) as u64,
@@ -235,7 +256,7 @@ impl GpuBackend {
                 return h;
             }
         }
-        let (h, words) = self.pack(st, forces, true);
+        let (h, words) = self.pack(st, forces, true, dev.as_ref());
         self.upload_pack(Pack::Spread, &words, 0);
         self.spread_resident = Some(Resident {
             start: st.start.clone(),
@@ -243,7 +264,7 @@ impl GpuBackend {
             h,
             clean: h.n_touched as usize == self.prev_touched.len(),
             keys: Vec::new(),
-            own: Vec::new(),
+            src: dev.map(|d| d.src).unwrap_or_default(),
         });
         h
     }

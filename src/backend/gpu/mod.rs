@@ -60,6 +60,7 @@ pub mod params;
 mod queue;
 mod reads;
 mod snapshot;
+mod weights;
 #[cfg(test)]
 mod test_hooks;
 

@@ -131,8 +131,18 @@ pub(crate) fn owner_code(owner: Option<Side>) -> u32 {
 }
 
 /// Words per marker point at `MarkerHeader::off_pts` (`MARKER_POINT_WORDS` in WGSL):
-/// the force fx, fy (f32 bits) the point spreads.
+/// the force fx, fy (f32 bits) the point spreads; as many at `MarkerHeader::off_d0`,
+/// the point's offset from its first node.
 pub(crate) const MARKER_POINT_WORDS: u32 = 2;
+
+/// Weight source of a point whose support is cut by walls or solids and whose
+/// kernel is MLS (`FIT` in WGSL): the device fits the moving-least-squares shape
+/// functions to the listed nodes (`shape_functions` in `shaders/mls.wgsl`, the
+/// twin of `ib::mls::shape_functions`).
+pub(crate) const FIT_SLOT: u32 = u32::MAX - 1;
+/// Weight source of a cut support of the `peskin4` kernel (`NORM` in WGSL): the
+/// 4-point weights normalised to sum to one over the listed nodes, as `ib` does.
+pub(crate) const NORM_SLOT: u32 = u32::MAX - 2;
 
 /// f32 values per point of the interpolation output (`PROBE_WORDS` in WGSL), at
 /// `PROBE_WORDS p`: drho, ux, uy, sxx, sxy, syy.
@@ -163,6 +173,8 @@ pub(crate) fn wgsl_constants() -> String {
     line("OWNER_PULL", OWNER_PULL);
     line("OWNER_SIDE", OWNER_SIDE);
     line("MARKER_POINT_WORDS", MARKER_POINT_WORDS);
+    line("FIT", FIT_SLOT);
+    line("NORM", NORM_SLOT);
     line("PROBE_WORDS", PROBE_WORDS);
     s
 }
@@ -233,12 +245,17 @@ pub(crate) struct MarkerHeader {
     pub off_tstart: u32,
     /// Inverse entries, (point, stencil entry) pairs.
     pub off_tent: u32,
-    /// Per point, where its weights come from: [`NO_SLOT`] (`NONE` in WGSL) when
-    /// the point's support is whole and the kernel weighs it with Peskin's 4-point
-    /// function from the point's offset at `off_pts`, else the word index (from
-    /// `off_weight`) of its first weight. [`NO_SLOT`] itself here: every weight at
-    /// `off_weight` + entry (the stencils' own, uploaded).
+    /// Per point, where its weights come from, all but the last from its offset at
+    /// `off_d0` and its nodes: [`NO_SLOT`] (`NONE` in WGSL), a whole support weighed
+    /// with Peskin's 4-point function; [`FIT_SLOT`], MLS fitted to a cut support;
+    /// [`NORM_SLOT`], the 4-point weights normalised over a cut support; else the
+    /// word index (from `off_weight`) of its first uploaded weight. [`NO_SLOT`]
+    /// itself here: every weight at `off_weight` + entry (the stencils' own,
+    /// uploaded).
     pub off_wofs: u32,
+    /// Per point [`MARKER_POINT_WORDS`] words: the offset `x(node0) - X` of its first
+    /// node from it (f32 bits, unwrapped across a periodic edge).
+    pub off_d0: u32,
 }
 
 /// The kernels, one WGSL file each in `shaders/`.
@@ -306,6 +323,9 @@ pub const CELL_WGSL: &str = include_str!("../../../shaders/cell.wgsl");
 const STREAM_WGSL: &str = include_str!("../../../shaders/stream.wgsl");
 const OPEN_EDGES_WGSL: &str = include_str!("../../../shaders/open_edges.wgsl");
 const MARKERS_WGSL: &str = include_str!("../../../shaders/markers.wgsl");
+/// A marker point's weights on the device: Peskin's 4-point function and the MLS fit
+/// (`shaders/mls.wgsl`; the twin of `ib::mls`).
+const MLS_WGSL: &str = include_str!("../../../shaders/mls.wgsl");
 /// The line of a kernel file after which its entry points follow; another kernel may
 /// include the part above it (the fused step calls `boundary_node`).
 const ENTRY_MARKER: &str = "// ---- entry point ----";
@@ -317,6 +337,7 @@ fn includes(kernel: Kernel) -> Vec<(&'static str, &'static str)> {
     let stream = ("stream.wgsl", STREAM_WGSL);
     let open = ("open_edges.wgsl", OPEN_EDGES_WGSL);
     let markers = ("markers.wgsl", MARKERS_WGSL);
+    let mls = ("mls.wgsl", MLS_WGSL);
     match kernel {
         // the fused entry point runs the boundary nodes too
         Kernel::StreamCollide => {
@@ -325,8 +346,8 @@ fn includes(kernel: Kernel) -> Vec<(&'static str, &'static str)> {
             vec![common, cell, stream, open, ("boundary.wgsl", node_part)]
         }
         Kernel::Boundary | Kernel::Fields => vec![common, cell, stream, open],
-        Kernel::Spread => vec![common, cell, markers],
-        Kernel::Interpolate => vec![common, cell, stream, open, markers],
+        Kernel::Spread => vec![common, cell, markers, mls],
+        Kernel::Interpolate => vec![common, cell, stream, open, markers, mls],
     }
 }
 
@@ -440,6 +461,7 @@ mod tests {
             ("off_tstart", offset_of!(MarkerHeader, off_tstart)),
             ("off_tent", offset_of!(MarkerHeader, off_tent)),
             ("off_wofs", offset_of!(MarkerHeader, off_wofs)),
+            ("off_d0", offset_of!(MarkerHeader, off_d0)),
         ];
         assert_eq!(members.len(), rust.len(), "MarkerHeader member count");
         for ((wn, wo), (rn, ro)) in members.iter().zip(&rust) {
@@ -475,6 +497,7 @@ mod tests {
             STREAM_WGSL,
             OPEN_EDGES_WGSL,
             MARKERS_WGSL,
+            MLS_WGSL,
         ]
         .into_iter()
         .chain(Kernel::ALL.iter().map(|k| k.body()))
@@ -500,6 +523,8 @@ mod tests {
             "OWNER_PULL",
             "OWNER_SIDE",
             "MARKER_POINT_WORDS",
+            "FIT",
+            "NORM",
             "PROBE_WORDS",
         ] {
             assert!(files.contains(name), "no shader uses {name}");

@@ -27,8 +27,7 @@ pub struct QueueStats {
     /// one submission in, no wait yet).
     pub overlapped: u64,
     /// Of those, the steps some of whose read points' stencils were built before
-    /// the submission: points on other nodes than at the last read, or whose
-    /// support a wall or solid cuts (their weights change with the point).
+    /// the submission: points on other nodes than at the last read.
     pub rebuilt: u64,
     /// Of those, the steps that read again at the side job's stencils (whose nodes
     /// the points had not told apart): one more submission and wait each.

@@ -1,16 +1,17 @@
 //! The interpolation's marker buffer (`mk_read`): per point the offset of its
-//! position from its first node, the uploaded weights of the points that need them,
-//! the stencils' offsets and nodes, and per point where its weights come from
-//! (`MarkerHeader::off_wofs`). Where a point's support is whole and the kernel weighs
-//! it with Peskin's 4-point function (`ReadAt::peskin4`: the `mls` and `peskin4`
-//! kernels), `shaders/interpolate.wgsl` computes the weights from the offset, the
-//! same function the CPU's stencil builder evaluates there (in f32); the other
-//! points (supports cut by walls or solids, where MLS refits) take the host's
-//! weights. While the points' supports reach the same nodes, only the offsets (8
-//! bytes a point) and those weights go up, in one write.
+//! position from its first node, the stencils' offsets and nodes, and per point
+//! where its weights come from (`MarkerHeader::off_wofs`, [`read_source`]).
+//! Where the kernel is `mls` or `peskin4` (`ReadAt::peskin4`), `shaders/mls.wgsl`
+//! computes every point's weights from its offset and nodes, the formulas of the
+//! CPU's stencil builder in f32: Peskin's 4-point function on a whole support, the
+//! MLS fit (or, `peskin4`, the normalised 4-point weights) where walls or solids cut
+//! it. No weights go up then: while the points' supports reach the same nodes, only
+//! the offsets (8 bytes a point), in one write. Other kernels upload the stencils'
+//! own weights.
 
 use super::markers::{Pack, Resident, HEADER_WORDS};
-use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS, NO_SLOT};
+use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS};
+use super::weights::read_source;
 use super::GpuBackend;
 use crate::domain::{EdgeBc, Side};
 use crate::ib::{ReadAt, Stencils};
@@ -22,15 +23,6 @@ pub(super) fn key(p: [f64; 2]) -> [i64; 4] {
     let lo = |c: f64| (c - 2.0).ceil() as i64;
     let hi = |c: f64| (c + 2.0).floor() as i64;
     [lo(p[0]), hi(p[0]), lo(p[1]), hi(p[1])]
-}
-
-/// Whether point `p` of `st`, at `xy`, has its whole support: as many entries as a
-/// support without walls or solids has (four per axis, three where the point lies on
-/// a lattice line, whose outer two nodes weigh nothing).
-fn whole(st: &Stencils, p: usize, xy: [f64; 2]) -> bool {
-    let per_axis = |c: f64| if c.fract() == 0.0 { 3 } else { 4 };
-    let n = (st.start[p + 1] - st.start[p]) as usize;
-    n == per_axis(xy[0]) * per_axis(xy[1])
 }
 
 impl GpuBackend {
@@ -54,33 +46,29 @@ impl GpuBackend {
     }
 
     /// Put the read at `st` into the interpolation buffer. With `at` (the points `st`
-    /// was built at), whole supports are weighed on the device and, where the nodes
-    /// are those on the device already, only the offsets and the other points'
-    /// weights go up; without, the stencils' own weights, all of it.
+    /// was built at) of the `mls` or `peskin4` kernel, every point is weighed on the
+    /// device and, where the nodes are those on the device already, only the offsets
+    /// go up; else the stencils' own weights, all of it.
     pub(super) fn upload_read(&mut self, st: &Stencils, at: Option<ReadAt<'_>>) {
         let np = st.len();
         let at = at.filter(|a| a.peskin4() && a.xy.len() == np);
         let Some(at) = at else {
-            let (_, words) = self.pack(st, &[], false);
+            let (_, words) = self.pack(st, &[], false, None);
             self.upload_pack(Pack::Read, &words, super::markers::probe_bytes(np));
             self.read_resident = None;
             return;
         };
         let first = || st.start[..np].iter().map(|&s| st.node[s as usize]);
-        let own: Vec<bool> = (0..np).map(|p| !whole(st, p, at.xy[p])).collect();
+        let src: Vec<u32> = (0..np).map(|p| read_source(st, p, &at)).collect();
         let mut dynamic = Vec::with_capacity(MARKER_POINT_WORDS as usize * np);
         self.offsets(at.xy, first(), &mut dynamic);
-        for p in (0..np).filter(|&p| own[p]) {
-            let (a, b) = (st.start[p] as usize, st.start[p + 1] as usize);
-            dynamic.extend(st.weight[a..b].iter().map(|w| (*w as f32).to_bits()));
-        }
         // the layout on the device holds where every point has as many entries and
         // the same weights' source as there: then only the points whose nodes
         // changed send them (a point crosses a lattice line now and then)
         let same = self
             .read_resident
             .as_ref()
-            .is_some_and(|r| r.start == st.start && r.own == own);
+            .is_some_and(|r| r.start == st.start && r.src == src);
         let mut header = None;
         if same {
             let r = self.read_resident.as_ref().expect("resident");
@@ -115,9 +103,11 @@ impl GpuBackend {
             );
         } else {
             let h_words = HEADER_WORDS;
+            // (no weights go up: off_weight is that of an empty section)
             let mut h = MarkerHeader {
                 n_points: np as u32,
                 off_pts: 0,
+                off_d0: 0,
                 off_weight: MARKER_POINT_WORDS * np as u32,
                 ..Default::default()
             };
@@ -128,15 +118,7 @@ impl GpuBackend {
             h.off_node = (data.len() - h_words) as u32;
             data.extend_from_slice(&st.node);
             h.off_wofs = (data.len() - h_words) as u32;
-            let mut next = 0u32;
-            for (p, &o) in own.iter().enumerate() {
-                if o {
-                    data.push(next);
-                    next += st.start[p + 1] - st.start[p];
-                } else {
-                    data.push(NO_SLOT);
-                }
-            }
+            data.extend_from_slice(&src);
             data[..h_words].copy_from_slice(bytemuck::cast_slice(bytemuck::bytes_of(&h)));
             self.upload_pack(Pack::Read, &data, super::markers::probe_bytes(np));
             header = Some(h);
@@ -152,22 +134,21 @@ impl GpuBackend {
             h,
             clean: true,
             keys,
-            own,
+            src,
         });
     }
 
     /// Put the read at the points `at` into the interpolation buffer from the points
     /// alone, before their stencils are built, where that gives what
     /// [`GpuBackend::upload_read`] of those stencils would: each point's support
-    /// reaches the nodes of the last read's (the same [`key`]s), all of them whole.
-    /// Then only the offsets go up, and true is returned.
+    /// reaches the nodes of the last read's (the same [`key`]s), each weighed on the
+    /// device. Then only the offsets go up, and true is returned.
     pub(super) fn upload_read_points(&mut self, at: ReadAt<'_>) -> bool {
         let Some(r) = &self.read_resident else {
             return false;
         };
         let np = r.start.len().saturating_sub(1);
-        // (a point that takes uploaded weights needs them anew at its new position)
-        if !at.peskin4() || at.xy.len() != np || r.keys.len() != np || r.own.contains(&true) {
+        if !at.peskin4() || at.xy.len() != np || r.keys.len() != np || r.src.len() != np {
             return false;
         }
         if at.xy.iter().zip(&r.keys).any(|(&p, k)| key(p) != *k) {
@@ -188,9 +169,8 @@ impl GpuBackend {
     /// caller's stencils of them are ready, with what [`GpuBackend::upload_read`] of
     /// those stencils would put there: from the points alone where that suffices
     /// ([`GpuBackend::upload_read_points`]); else the stencils of the points whose
-    /// support is not the whole one it was at the last read (other nodes, or cut by
-    /// a wall or solid) built here (`at.kernel`, on the host pool), the others'
-    /// nodes kept. False (nothing uploaded) where some point's stencils cannot be
+    /// support reaches other nodes than at the last read built here (`at.kernel`,
+    /// on the host pool), the others' nodes kept. False (nothing uploaded) where some point's stencils cannot be
     /// built. Returns whether the points alone sufficed in `.1`.
     pub(super) fn upload_read_ahead(&mut self, at: ReadAt<'_>) -> Option<bool> {
         if self.upload_read_points(at) {
@@ -198,9 +178,9 @@ impl GpuBackend {
         }
         let np = at.xy.len();
         let kept: Vec<bool> = match &self.read_resident {
-            Some(r) if at.peskin4() && r.keys.len() == np && r.own.len() == np => (0..np)
-                .map(|p| !r.own[p] && key(at.xy[p]) == r.keys[p])
-                .collect(),
+            Some(r) if at.peskin4() && r.keys.len() == np && r.src.len() == np => {
+                (0..np).map(|p| key(at.xy[p]) == r.keys[p]).collect()
+            }
             _ => vec![false; np],
         };
         let fresh: Vec<[f64; 2]> = (0..np).filter(|&p| !kept[p]).map(|p| at.xy[p]).collect();
@@ -214,7 +194,7 @@ impl GpuBackend {
         let mut k = 0;
         for (p, &keep) in kept.iter().enumerate() {
             if keep {
-                // (a whole support: the device weighs it, the host's weights unused)
+                // (the device weighs it, the host's weights unused)
                 let r = self
                     .read_resident
                     .as_ref()

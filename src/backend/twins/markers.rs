@@ -6,7 +6,7 @@ use super::{domains, setup, TOL};
 use crate::backend::cpu::boundary::Forcing;
 use crate::backend::cpu::interpolate::interpolate as cpu_interpolate;
 use crate::backend::cpu::spread::spread as cpu_spread;
-use crate::backend::gpu::{GpuBackend, GpuOptions};
+use crate::backend::gpu::{GpuBackend, GpuOptions, Kernel};
 use crate::backend::Backend;
 use crate::domain::Domain;
 use crate::ib::{Probe, Stencils};
@@ -159,8 +159,8 @@ fn mls_points(d: &Domain, n: usize, seed: u64) -> (Stencils, Vec<[f64; 2]>) {
 }
 
 #[test]
-fn interpolate_at_positions_weighs_whole_supports_on_the_device_and_matches_cpu() {
-    let Some(a) = adapter("interpolate_at_positions_weighs_whole_supports_on_the_device") else {
+fn interpolate_at_positions_weighs_every_support_on_the_device_and_matches_cpu() {
+    let Some(a) = adapter("interpolate_at_positions_weighs_every_support_on_the_device") else {
         return;
     };
     for (name, d) in domains() {
@@ -183,11 +183,14 @@ fn interpolate_at_positions_weighs_whole_supports_on_the_device_and_matches_cpu(
             6,
             None,
             &|p| format!("point {p} at {:?}", xy[p % xy.len()]),
-            TOL,
+            // the cut supports' weights are the device's f32 fit (MLS_TOL), not one
+            // rounding of the host's
+            MLS_TOL,
         )
         .unwrap_or_else(|e| panic!("[{name}] {e}"));
-        // the device's own weights: with the uploaded ones zeroed, the points whose
-        // support is whole (16 or 9 entries here, no wall or solid cut) read the same
+        // the device's own weights: with the host's zeroed, every point reads the
+        // same, those whose support is whole (16 or 9 entries here) and those a wall
+        // or solid cuts (the MLS fit on the device)
         let mut zeroed = st.clone();
         zeroed.weight.iter_mut().for_each(|w| *w = 0.0);
         let pz = s.gpu.interpolate_at(&zeroed, at);
@@ -195,28 +198,171 @@ fn interpolate_at_positions_weighs_whole_supports_on_the_device_and_matches_cpu(
         for p in 0..st.len() {
             let n = st.start[p + 1] - st.start[p];
             let per = |c: f64| if c.fract() == 0.0 { 3 } else { 4 };
-            if n == per(xy[p][0]) * per(xy[p][1]) {
-                whole += 1;
-                assert_eq!(
-                    pz[p], pg[p],
-                    "[{name}] point {p}: weights from the position"
-                );
-            } else {
-                assert_eq!(
-                    pz[p],
-                    Probe::default(),
-                    "[{name}] point {p}: uploaded weights"
-                );
-            }
+            whole += (n == per(xy[p][0]) * per(xy[p][1])) as usize;
+            assert_eq!(pz[p], pg[p], "[{name}] point {p}: weights from the position");
         }
         assert!(
             whole > 0 && whole < st.len(),
             "[{name}] both kinds of points"
         );
         eprintln!(
-            "interpolate_at [{name}, MLS at {} points, {whole} weighed on the device]: max rel diff {:.3e}",
+            "interpolate_at [{name}, MLS at {} points, {whole} whole, all weighed on the device]: max rel diff {:.3e}",
             st.len(),
             m.max_rel
         );
+    }
+}
+
+/// The expansion of [`mls_cut`]: a channel 10 wide for x < 12 between solid blocks,
+/// walls at the bottom and top rows' edges of the reservoir.
+fn cut_domain() -> Domain {
+    let mut d = expansion(40, 24, 10, 12, 0.05, 0.8);
+    d.body_force = [1e-5, -2e-5];
+    d
+}
+
+/// Points whose MLS supports walls or solids cut, in three kinds: next to the
+/// reservoir's bottom and top walls, next to the channel's solid blocks and their
+/// corner, and supports with one fluid row left (a singular moment matrix: the
+/// normalised weights), and a few whole ones.
+fn mls_cut(d: &Domain) -> Vec<[f64; 2]> {
+    let pts = vec![
+        // walls (y = 0 and y = 23 are the edge rows)
+        [30.37, 0.3],
+        [21.8, 0.9],
+        [33.1, 22.6],
+        [25.45, 0.0],
+        // solids: the channel's lower and upper blocks, the step's corner
+        [6.41, 7.6],
+        [3.2, 16.35],
+        [12.3, 5.2],
+        [11.6, 18.9],
+        // one fluid row (y = 7) in the support: singular, normalised weights
+        [5.3, 5.1],
+        [8.75, 5.4],
+        // whole
+        [20.3, 11.7],
+        [6.05, 12.2],
+    ];
+    for p in &pts {
+        crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &[*p], d).unwrap();
+    }
+    pts
+}
+
+/// The f32 tolerance of the device's MLS against `ib::mls` (f64): each weight
+/// carries the rounding of the weight function (a square root and a few products:
+/// some ulp of 1), of the moment sums over at most 16 entries and of the 2 x 2
+/// solve, about 8 ulp (1e-6) for the fits here; a value sums 16 of them, so it
+/// is within 16 x 1e-6 of the f64 one relative to the field's magnitude, about
+/// 2e-5. (The uploaded weights' 1e-6 is one rounding per weight.)
+const MLS_TOL: f64 = 2e-5;
+
+/// Read and spread at [`mls_cut`]'s points with the device's weights (the host's
+/// zeroed: none go up) against the CPU's interpolation and spread with `ib`'s MLS
+/// stencils; the largest relative differences, or the first that exceeds
+/// [`MLS_TOL`]. Checks the bytes that go up on the way: none of them weights.
+fn device_mls_against_ib(a: &wgpu::Adapter, opts: GpuOptions) -> Result<(f64, f64), String> {
+    let d = cut_domain();
+    let xy = mls_cut(&d);
+    let st = crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &xy, &d).unwrap();
+    let np = xy.len();
+    let cut = (0..np).filter(|&p| st.start[p + 1] - st.start[p] != 16).count();
+    assert_eq!(cut, np - 2, "every point but the last two is cut");
+    let mut s = setup(a, &d, 43, true, opts);
+    let forcing = Forcing {
+        body: s.cp.body,
+        field: s.force.as_deref(),
+    };
+    let at = crate::ib::ReadAt {
+        xy: &xy,
+        kernel: crate::ib::TransferKernel::Mls,
+    };
+    let mut zeroed = st.clone();
+    zeroed.weight.iter_mut().for_each(|w| *w = 0.0);
+    let pc = cpu_interpolate(&s.plan, &d.solid, &s.g, &s.conv, &forcing, d.tau, &st);
+    let pg = s.gpu.interpolate_at(&zeroed, at);
+    // the same nodes again: only the offsets go up
+    let q0 = s.gpu.queue_stats();
+    let again = s.gpu.interpolate_at(&zeroed, at);
+    let up = s.gpu.queue_stats().since(&q0).bytes_up;
+    assert_eq!(up, 8 * np as u64, "read: 8 bytes a point, no weights");
+    assert_eq!(again, pg);
+    let read = compare(
+        "interpolate at cut supports",
+        &probes_cm(&pg),
+        &probes_cm(&pc),
+        6,
+        None,
+        &|p| format!("point {p} at {:?}", xy[p % np]),
+        MLS_TOL,
+    )?;
+    // the spread: the device recovers each point from the stencil's weights
+    let forces: Vec<[f64; 2]> = (0..np)
+        .map(|k| [1e-4 * (k as f64 - 5.5), 2e-4 - 3e-5 * k as f64])
+        .collect();
+    let nodes = d.nx * d.ny;
+    let mut cpu_force = vec![0f32; 2 * nodes];
+    cpu_spread(&mut cpu_force, &[], &st, &forces);
+    s.gpu.set_marker_forces(&st, &forces);
+    let q0 = s.gpu.queue_stats();
+    s.gpu.set_marker_forces(&st, &forces);
+    let up = s.gpu.queue_stats().since(&q0).bytes_up;
+    assert_eq!(up, 16 * np as u64, "spread: force and offset, no weights");
+    let fg = s.gpu.buffer("force");
+    let cm = |f: &[f32]| -> Vec<f64> {
+        (0..2)
+            .flat_map(|c| (0..nodes).map(move |n| f[2 * n + c] as f64))
+            .collect()
+    };
+    let touched: Vec<usize> = st.node.iter().map(|&n| n as usize).collect();
+    let spread = compare(
+        "spread at cut supports",
+        &cm(&fg),
+        &cm(&cpu_force),
+        2,
+        Some(&touched),
+        &node_label(d.nx),
+        MLS_TOL,
+    )?;
+    Ok((read.max_rel, spread.max_rel))
+}
+
+#[test]
+fn device_mls_at_cut_supports_matches_ib_mls() {
+    let Some(a) = adapter("device_mls_at_cut_supports_matches_ib_mls") else {
+        return;
+    };
+    let (read, spread) =
+        device_mls_against_ib(&a, GpuOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!("device MLS at cut supports: read max rel diff {read:.3e}, spread {spread:.3e}");
+}
+
+/// The comparison above can fail: the fit's constant term off by 1e-3 of its
+/// correction, or no fallback where the moment matrix is singular.
+#[test]
+fn perturbed_device_mls_is_caught() {
+    let Some(a) = adapter("perturbed_device_mls_is_caught") else {
+        return;
+    };
+    let patches = [
+        ("1.0 / s0 + dot(m, g)", "1.0 / s0 + 0.999 * dot(m, g)"),
+        ("abs(det) > 1e-10 * s0 * s0", "abs(det) > 0.0"),
+    ];
+    for (from, to) in patches {
+        let opts = GpuOptions {
+            shader_patch: Some(Box::new(move |k, src: String| {
+                if !matches!(k, Kernel::Spread | Kernel::Interpolate) {
+                    return src;
+                }
+                assert!(src.contains(from), "{from} not in the shader");
+                src.replacen(from, to, 1)
+            })),
+            ..Default::default()
+        };
+        match device_mls_against_ib(&a, opts) {
+            Ok(m) => panic!("{to}: not caught ({m:?})"),
+            Err(e) => eprintln!("{to}: caught: {e}"),
+        }
     }
 }
