@@ -206,7 +206,8 @@ pub trait Backend {
     }
     /// [`Backend::interpolate`] of stencils built at the points `at` (in their
     /// order): a backend may weigh the points itself from their positions (the GPU
-    /// backend, where a support is whole), with the same result within its precision.
+    /// backend, with the `mls` and `peskin4` kernels), with the same result within its
+    /// precision.
     /// The default is [`Backend::interpolate`].
     fn interpolate_at(&mut self, stencils: &Stencils, at: ReadAt<'_>) -> Vec<Probe> {
         let _ = at;

@@ -181,7 +181,10 @@ impl GpuBackend {
         let at = |d: &Vec<u32>| (d.len() - HEADER_WORDS) as u32;
         h.off_pts = 0;
         dynamic(st, forces, dev, &mut data);
-        let (pts, d0) = (MARKER_POINT_WORDS * np as u32, dev.map_or(0, |_| 2 * np as u32));
+        let (pts, d0) = (
+            MARKER_POINT_WORDS * np as u32,
+            dev.map_or(0, |_| 2 * np as u32),
+        );
         h.off_d0 = pts;
         h.off_weight = pts + d0;
         h.off_start = at(&data);

@@ -17,9 +17,11 @@
 //!   measures both (the ratio: BENCHMARKS.md, "The fused GPU step").
 //! - **Transfers**: nothing leaves the GPU unless asked. `fields()` and
 //!   `interpolate()` do one readback each. Marker coupling keeps two packs on the
-//!   device, the spread's (`markers`: forces, weights, stencils, gather map) and the
+//!   device, the spread's (`markers`: forces, offsets, stencils, gather map) and the
 //!   read's (`reads`: per point its offset, stencils); while their nodes stay the
-//!   same only the forces and weights, and the points' offsets, go up.
+//!   same only the forces and the points' offsets go up. The device computes the
+//!   weights of the `mls` and `peskin4` kernels itself, whole supports and those
+//!   walls or solids cut (`weights`, `shaders/mls.wgsl`); other kernels upload them.
 //! - **The coupled step** ([`Backend::coupled_step`], [`Backend::coupled_step_at`],
 //!   what the `Newton` capsule coupling calls; `coupled`): spread, n steps and the
 //!   interpolation at the next step's points in one submission and one readback: 1
@@ -34,8 +36,8 @@
 //!   way.
 //! - **Deterministic spreading** is a gather: per touched node, its contributions
 //!   summed in marker order from a CPU-built inverse map (see `shaders/spread.wgsl`
-//!   for why not fixed-point atomics). Same input, same bits; bit-identical to the
-//!   CPU's f32 accumulation order.
+//!   for why not fixed-point atomics). Same input, same bits; the CPU's f32
+//!   accumulation order.
 //! - Parameter structs (`Params`, `MarkerHeader`) are defined once in
 //!   [`params`] and mirrored in WGSL; tests check them against naga's reflection.
 //!   The constants both sides use (edge codes, node flags, buffer layouts) are
@@ -43,7 +45,8 @@
 //!
 //! Files: `device` (device, pipelines, bind groups, a step's dispatches), `geometry`
 //! (the buffers encoded from the plan), `markers` (marker packing, spread and
-//! interpolate), `reads` (the interpolation's pack, weights from positions), `queue`
+//! interpolate), `reads` (the interpolation's pack), `weights` (where each point's
+//! weights come from: computed on the device or uploaded), `queue`
 //! (transfers and their counts), `coupled` (the coupled step),
 //! `health` (the stability reduction), `test_hooks` (`cfg(test)` only: run one kernel
 //! alone, read any buffer, for the per-kernel twin tests in `backend::twins`); this
@@ -60,9 +63,9 @@ pub mod params;
 mod queue;
 mod reads;
 mod snapshot;
-mod weights;
 #[cfg(test)]
 mod test_hooks;
+mod weights;
 
 pub use adapter::{
     describe_adapters, list_adapters, select, AdapterSummary, Choice, GpuError, Selection,

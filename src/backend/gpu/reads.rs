@@ -25,6 +25,13 @@ pub(super) fn key(p: [f64; 2]) -> [i64; 4] {
     [lo(p[0]), hi(p[0]), lo(p[1]), hi(p[1])]
 }
 
+/// Whether the nodes of `p`'s support follow from its [`key`] alone: no lattice line
+/// lies within 1e-6 of 2 from it (there Peskin's function, about `2 (2 - |d|)^2`,
+/// may round to zero and `ib` drop the node; a point on a line is such a point).
+fn settled(p: [f64; 2]) -> bool {
+    p.iter().all(|c| (c - c.round()).abs() > 1e-6)
+}
+
 impl GpuBackend {
     /// The offsets `x(node0) - X` (f32 bits, unwrapped across a periodic edge) of
     /// each point at `xy` from its first node `node0[p]`, appended to `out`.
@@ -151,7 +158,12 @@ impl GpuBackend {
         if !at.peskin4() || at.xy.len() != np || r.keys.len() != np || r.src.len() != np {
             return false;
         }
-        if at.xy.iter().zip(&r.keys).any(|(&p, k)| key(p) != *k) {
+        if at
+            .xy
+            .iter()
+            .zip(&r.keys)
+            .any(|(&p, k)| key(p) != *k || !settled(p))
+        {
             return false;
         }
         let first: Vec<u32> = r.start[..np].iter().map(|&s| r.node[s as usize]).collect();
@@ -179,7 +191,8 @@ impl GpuBackend {
         let np = at.xy.len();
         let kept: Vec<bool> = match &self.read_resident {
             Some(r) if at.peskin4() && r.keys.len() == np && r.src.len() == np => {
-                (0..np).map(|p| key(at.xy[p]) == r.keys[p]).collect()
+                let keep = |p: usize| key(at.xy[p]) == r.keys[p] && settled(at.xy[p]);
+                (0..np).map(keep).collect()
             }
             _ => vec![false; np],
         };

@@ -55,6 +55,16 @@ fn axis_step(k: usize, k0: usize, len: usize) -> f64 {
     d as f64
 }
 
+/// Whether `node` is a 4 x 4 block, row by row, from its first node (`step`: a
+/// node's unwrapped offset from it).
+fn whole4(node: &[u32], step: &impl Fn(u32) -> [f64; 2]) -> bool {
+    node.len() == 16
+        && node
+            .iter()
+            .enumerate()
+            .all(|(k, &n)| step(n) == [(k % 4) as f64, (k / 4) as f64])
+}
+
 /// What a spread pack holds besides forces and stencils when the device weighs
 /// some of its points ([`spread_sources`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -98,22 +108,36 @@ pub(super) fn spread_sources(st: &Stencils, nx: usize, ny: usize) -> Option<Spre
             sy += wk * s[1];
         }
         let known = s0.is_finite() && s0 != 0.0;
-        let d0 = if known { [-sx / s0, -sy / s0] } else { [0.0; 2] };
-        cand.clear();
-        for &n in node {
-            let s = step(n);
-            let (dx, dy) = (s[0] + d0[0], s[1] + d0[1]);
-            let wk = mls::weight(dx) * mls::weight(dy);
-            cand.push(Candidate { node: n, dx, dy, w: wk });
-        }
-        let near = |v: &mut dyn Iterator<Item = f64>| {
-            v.zip(w).all(|(x, y)| (x - y).abs() <= SAME_WEIGHT)
+        let d0 = if known {
+            [-sx / s0, -sy / s0]
+        } else {
+            [0.0; 2]
         };
+        let near =
+            |v: &mut dyn Iterator<Item = f64>| v.zip(w).all(|(x, y)| (x - y).abs() <= SAME_WEIGHT);
         let src = if !known {
             None
-        } else if node.len() == 16 && near(&mut cand.iter().map(|c| c.w)) {
+        } else if whole4(node, &step) && {
+            // a 4 x 4 block from the first node, row by row: the weight function
+            // once per line
+            let wx: [f64; 4] = std::array::from_fn(|i| mls::weight(i as f64 + d0[0]));
+            let wy: [f64; 4] = std::array::from_fn(|j| mls::weight(j as f64 + d0[1]));
+            near(&mut (0..16).map(|k| wx[k % 4] * wy[k / 4]))
+        } {
             Some(NO_SLOT)
         } else {
+            cand.clear();
+            for &n in node {
+                let s = step(n);
+                let (dx, dy) = (s[0] + d0[0], s[1] + d0[1]);
+                let wk = mls::weight(dx) * mls::weight(dy);
+                cand.push(Candidate {
+                    node: n,
+                    dx,
+                    dy,
+                    w: wk,
+                });
+            }
             mls::shape_functions(&cand, &mut fit);
             near(&mut fit.iter().copied()).then_some(FIT_SLOT)
         };

@@ -199,7 +199,10 @@ fn interpolate_at_positions_weighs_every_support_on_the_device_and_matches_cpu()
             let n = st.start[p + 1] - st.start[p];
             let per = |c: f64| if c.fract() == 0.0 { 3 } else { 4 };
             whole += (n == per(xy[p][0]) * per(xy[p][1])) as usize;
-            assert_eq!(pz[p], pg[p], "[{name}] point {p}: weights from the position");
+            assert_eq!(
+                pz[p], pg[p],
+                "[{name}] point {p}: weights from the position"
+            );
         }
         assert!(
             whole > 0 && whole < st.len(),
@@ -267,7 +270,9 @@ fn device_mls_against_ib(a: &wgpu::Adapter, opts: GpuOptions) -> Result<(f64, f6
     let xy = mls_cut(&d);
     let st = crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &xy, &d).unwrap();
     let np = xy.len();
-    let cut = (0..np).filter(|&p| st.start[p + 1] - st.start[p] != 16).count();
+    let cut = (0..np)
+        .filter(|&p| st.start[p + 1] - st.start[p] != 16)
+        .count();
     assert_eq!(cut, np - 2, "every point but the last two is cut");
     let mut s = setup(a, &d, 43, true, opts);
     let forcing = Forcing {
@@ -325,6 +330,22 @@ fn device_mls_against_ib(a: &wgpu::Adapter, opts: GpuOptions) -> Result<(f64, f6
         &node_label(d.nx),
         MLS_TOL,
     )?;
+    // a coupled step at those points (read and spread, the side job's stencils the
+    // same): on the same nodes, 8 bytes a read point and 16 a marker, no weights
+    let side = |dom: &Domain, _: crate::backend::HostThreads<'_>| {
+        crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &xy, dom).ok()
+    };
+    let _ = s.gpu.coupled_step_at(&st, &forces, 1, at, &side);
+    let q0 = s.gpu.queue_stats();
+    let (next, _) = s.gpu.coupled_step_at(&st, &forces, 1, at, &side).unwrap();
+    let q = s.gpu.queue_stats().since(&q0);
+    assert_eq!(next, st);
+    assert_eq!((q.coupled, q.rebuilt, q.rereads), (1, 0, 0), "{q:?}");
+    assert_eq!(
+        q.bytes_up,
+        16 * np as u64 + 8 * np as u64,
+        "coupled step: {q:?}"
+    );
     Ok((read.max_rel, spread.max_rel))
 }
 
