@@ -340,7 +340,9 @@ fn device_mls_against_ib(a: &wgpu::Adapter, opts: GpuOptions) -> Result<(f64, f6
     let (next, _) = s.gpu.coupled_step_at(&st, &forces, 1, at, &side).unwrap();
     let q = s.gpu.queue_stats().since(&q0);
     assert_eq!(next, st);
-    assert_eq!((q.coupled, q.rebuilt, q.rereads), (1, 0, 0), "{q:?}");
+    // (the point on a lattice line has its stencil built first, `reads::settled`:
+    // the same nodes, so nothing more goes up)
+    assert_eq!((q.coupled, q.rebuilt, q.rereads), (1, 1, 0), "{q:?}");
     assert_eq!(
         q.bytes_up,
         16 * np as u64 + 8 * np as u64,
