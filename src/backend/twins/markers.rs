@@ -389,3 +389,42 @@ fn perturbed_device_mls_is_caught() {
         }
     }
 }
+
+/// The `peskin4` kernel's cut supports: the device normalises the 4-point weights
+/// over the nodes left, as `ib` does (none go up).
+#[test]
+fn device_normalised_peskin4_at_cut_supports_matches_ib() {
+    let Some(a) = adapter("device_normalised_peskin4_at_cut_supports_matches_ib") else {
+        return;
+    };
+    let d = cut_domain();
+    let xy = mls_cut(&d);
+    let k = crate::ib::TransferKernel::Peskin4;
+    let st = crate::ib::build_stencils(k, &xy, &d).unwrap();
+    let mut s = setup(&a, &d, 47, true, GpuOptions::default());
+    let forcing = Forcing {
+        body: s.cp.body,
+        field: s.force.as_deref(),
+    };
+    let mut zeroed = st.clone();
+    zeroed.weight.iter_mut().for_each(|w| *w = 0.0);
+    let pc = cpu_interpolate(&s.plan, &d.solid, &s.g, &s.conv, &forcing, d.tau, &st);
+    let pg = s
+        .gpu
+        .interpolate_at(&zeroed, crate::ib::ReadAt { xy: &xy, kernel: k });
+    let m = compare(
+        "interpolate at cut supports (peskin4)",
+        &probes_cm(&pg),
+        &probes_cm(&pc),
+        6,
+        None,
+        &|p| format!("point {p} at {:?}", xy[p % xy.len()]),
+        // one division more than a whole support's weight: within MLS_TOL's bound
+        MLS_TOL,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "device peskin4 at cut supports: max rel diff {:.3e}",
+        m.max_rel
+    );
+}
