@@ -4,7 +4,7 @@
 //! --toggle-collect='capsule_steps::measured' target/release/examples/capsule_steps
 //! CAPSULES STEPS [THREADS] [L] [WARMUP]` (CAPSULES 0: fluid only, one `step(STEPS)`
 //! call; WARMUP fluid steps first, default 20). Without valgrind it prints the wall
-//! time per step and the side job's time per step ([`Backend::side_job_time`]).
+//! time per step and the side job's time per step (`CapsuleSystem::side_job_time`).
 
 use capflow::backend::{create, Backend, BackendKind, Precision};
 use capflow::membrane::CapsuleSystem;
@@ -58,11 +58,14 @@ fn main() {
             s.step(b.as_mut()).unwrap();
         }
     }
-    let s0 = b.side_job_time().unwrap_or_default();
+    let side_time = |s: Option<&capflow::membrane::CapsuleSystem>| {
+        s.and_then(|s| s.side_job_time()).unwrap_or_default()
+    };
+    let s0 = side_time(sys.as_ref());
     let t = Instant::now();
     measured(sys.as_mut(), b.as_mut(), steps);
     let ms = t.elapsed().as_secs_f64() * 1e3 / steps as f64;
-    let side = (b.side_job_time().unwrap_or_default() - s0).as_secs_f64() * 1e3 / steps as f64;
+    let side = (side_time(sys.as_ref()) - s0).as_secs_f64() * 1e3 / steps as f64;
     println!(
         "{} x {}, {count} capsules, {steps} steps, {threads} threads: {ms:.3} ms/step, side job {side:.3} ms/step",
         res.domain.nx, res.domain.ny

@@ -4,13 +4,19 @@
 //! [`plan::Plan`]: the CPU steps it directly, the GPU encodes its buffers from it.
 //! Neither backend imports the other; `twins` (tests only) compares them kernel by
 //! kernel, with the helpers of `testing` (hidden: public for the integration tests).
+//!
+//! The trait is the fluid: step, fields, state and snapshots, spreading marker
+//! forces, reading at points, the health check, and one hook to run host work beside
+//! a step ([`Backend::step_beside`], with the host threads of [`Backend::host`]).
+//! Which exchange a membrane asks for, and when, is `membrane::coupling`'s policy.
 
 use crate::domain::health::{check_limits, Breach};
 use crate::domain::{Domain, Fields};
-use crate::ib::{Probe, ReadAt, Reads, Stencils};
+use crate::ib::{Probe, ReadAt, Stencils};
+pub use beside::{Beside, Besides, Done, Host, HostPool, Serial};
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 
+pub mod beside;
 pub mod cpu;
 pub mod gpu;
 pub mod plan;
@@ -144,6 +150,14 @@ pub trait Backend {
     fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]);
     /// Interpolate the fluid at each point of `stencils` from the current state.
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe>;
+    /// [`Backend::interpolate`] of stencils built at the points `at` (in their
+    /// order): a backend may weigh the points itself from their positions (the GPU
+    /// backend, where a support is whole), with the same result within its precision.
+    /// The default is [`Backend::interpolate`].
+    fn interpolate_at(&mut self, stencils: &Stencils, at: ReadAt<'_>) -> Vec<Probe> {
+        let _ = at;
+        self.interpolate(stencils)
+    }
     /// The stability check of the current state: the first fluid node (index order)
     /// with a NaN, `|rho - 1| > rho_band` or a Mach number above `max_mach`
     /// (infinite: none), as [`crate::domain::health::check_limits`] finds it on
@@ -154,200 +168,21 @@ pub trait Backend {
         let f = self.fields();
         check_limits(self.domain(), &f, rho_band, max_mach)
     }
-    /// One coupled step as the membrane side needs it: set the marker forces (as
-    /// [`Backend::set_marker_forces`]), advance `n` steps, then interpolate at `probe`
-    /// on the new state. The default makes exactly those three calls; the GPU backend
-    /// records all of it in one submission and one readback (the one
-    /// synchronous wait a coupled step cannot avoid: the next forces depend on these
-    /// velocities).
-    fn coupled_step(
-        &mut self,
-        spread: &Stencils,
-        forces: &[[f64; 2]],
-        n: u64,
-        probe: &Stencils,
-    ) -> Vec<Probe> {
-        self.set_marker_forces(spread, forces);
-        self.step(n);
-        self.interpolate(probe)
-    }
-    /// [`Backend::coupled_step`] with host work that the fluid step does not need:
-    /// `side` runs once, given the domain and the host threads it may use, and returns
-    /// the stencils to interpolate at after the `n` steps (`None`: the marker forces
-    /// are set and the steps run, nothing is interpolated, and the result is `None`).
-    /// The default runs `side` first, on [`Backend::host_run`]'s threads, and then
-    /// makes the calls of [`Backend::coupled_step`]; the CPU backend hands `side` to
-    /// one of its threads (alone) while the others start the fluid step (that thread
-    /// joins the step when done); the GPU backend runs it on its host threads while
-    /// the device steps. Either way the same calls on the same state: same bits.
-    fn coupled_step_with(
-        &mut self,
-        spread: &Stencils,
-        forces: &[[f64; 2]],
-        n: u64,
-        side: &SideStencils,
-    ) -> Option<(Stencils, Vec<Probe>)> {
-        let run = |job: &(dyn Fn(usize) + Sync)| self.host_run(job);
-        let host = HostThreads {
-            threads: self.host_threads(),
-            run: &run,
-        };
-        match side(self.domain(), host) {
-            Some(probe) => {
-                let q = self.coupled_step(spread, forces, n, &probe);
-                Some((probe, q))
-            }
-            None => {
-                self.set_marker_forces(spread, forces);
-                self.step(n);
-                None
-            }
+    /// The host threads this backend lends the membrane side between and beside its
+    /// steps, and what [`Backend::step_beside`] overlaps. The default: the caller's
+    /// thread, nothing overlapped.
+    fn host(&self) -> Host<'_> {
+        Host {
+            pool: &Serial,
+            overlaps_read_first: false,
         }
     }
-    /// [`Backend::interpolate`] of stencils built at the points `at` (in their
-    /// order): a backend may weigh the points itself from their positions (the GPU
-    /// backend, where a support is whole), with the same result within its precision.
-    /// The default is [`Backend::interpolate`].
-    fn interpolate_at(&mut self, stencils: &Stencils, at: ReadAt<'_>) -> Vec<Probe> {
-        let _ = at;
-        self.interpolate(stencils)
+    /// A fluid step with its marker exchange and host work beside it (see [`Beside`]
+    /// for each shape). The default makes the calls one after the other
+    /// ([`beside::serially`]); a backend that runs them otherwise gives the same bits.
+    fn step_beside(&mut self, job: Beside<'_>) -> Besides {
+        beside::serially(self, job)
     }
-    /// [`Backend::coupled_step_with`] whose `side` builds its stencils at the points
-    /// `at` (in their order), known before the step: the GPU backend then uploads 8
-    /// bytes a point instead of the stencils (and the nodes of the points whose
-    /// support changed, whose stencils it builds) and submits the step before running
-    /// `side`, which then runs while the device steps. The default is
-    /// [`Backend::coupled_step_with`] (the same calls, the same bits).
-    fn coupled_step_at(
-        &mut self,
-        spread: &Stencils,
-        forces: &[[f64; 2]],
-        n: u64,
-        at: ReadAt<'_>,
-        side: &SideStencils,
-    ) -> Option<(Stencils, Vec<Probe>)> {
-        let _ = at;
-        self.coupled_step_with(spread, forces, n, side)
-    }
-    /// Whether [`Backend::coupled_step_overlapped`] overlaps its host work with the
-    /// fluid step (the CPU backend). False (the default): it makes its calls one after
-    /// the other, and [`Backend::coupled_step_with`] serves a membrane better (on the
-    /// GPU, one round trip per step).
-    fn overlaps_host_work(&self) -> bool {
-        false
-    }
-    /// One coupled step for a membrane that reads the fluid before it knows its
-    /// forces: interpolate at `read` on the current state (`reads`: the values each
-    /// point needs; the others may come back as zeros), hand that to `host`, which
-    /// returns the marker forces to spread with `spread` (`None`: stop), set them, run
-    /// `side` (whose read stencils the result holds; the CPU backend prepares its
-    /// spread stencils for the next call, which finds them by identity) and step
-    /// once. The default makes these calls in this order. The CPU backend
-    /// makes them on one thread, the new force spread into a second field, while the
-    /// others step the row bands that neither `read`, `spread` nor the force now in
-    /// the lattice touch; the bands they touch wait for the new force. The same
-    /// calls on the same state, so the same bits. When `host` stops, the step is not
-    /// counted, but the CPU backend's free bands may have stepped: the populations are
-    /// then unspecified, and a caller that goes on restores a saved state (as
-    /// `capflow run` does after a membrane failure).
-    fn coupled_step_overlapped(
-        &mut self,
-        read: &Arc<Stencils>,
-        reads: Reads,
-        spread: &Arc<Stencils>,
-        host: &HostWork,
-        side: &SideWork,
-    ) -> Overlapped {
-        // every value at every point, whatever `reads` leaves out
-        let _ = reads;
-        let q = self.interpolate(read);
-        let Some(f) = host(q) else {
-            return Overlapped::Stopped;
-        };
-        self.set_marker_forces(spread, &f);
-        let next = side(self.domain());
-        self.step(1);
-        Overlapped::Stepped(next.map(|n| Arc::new(n.read)))
-    }
-    /// Wall time spent so far in the side jobs of coupled steps on a thread of the
-    /// backend's own, beside the fluid step: on the CPU, the membrane work of
-    /// [`Backend::coupled_step_overlapped`] (reading, forces, spreading, the next
-    /// stencils) or the next stencils of [`Backend::coupled_step_with`]. `None` where
-    /// the host runs them before the fluid step instead (the GPU). With `T` threads
-    /// and a fluid step of `F`, a side job of `S` per step and an even split of all
-    /// the work make a coupled step `1 + S / (T F)` times the fluid step.
-    fn side_job_time(&self) -> Option<std::time::Duration> {
-        None
-    }
-    /// Host threads [`Backend::host_run`] spreads work over (1: serial).
-    fn host_threads(&self) -> usize {
-        1
-    }
-    /// Run `job(id)` for every `id` in `0..host_threads()` and wait for all: lets the
-    /// membrane side use the CPU backend's thread pool between fluid steps (the pool is
-    /// idle then). The default runs `job(0)` on the caller.
-    fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
-        job(0)
-    }
-}
-
-/// The host threads a side job may spread its work over
-/// ([`Backend::coupled_step_with`]).
-#[derive(Clone, Copy)]
-pub struct HostThreads<'a> {
-    /// Threads, the caller's included (1: serial).
-    pub threads: usize,
-    /// Calls `job(id)` for every `id` in `0..threads` and waits for all.
-    #[allow(clippy::type_complexity)] // the pool's job signature, spelled out
-    pub run: &'a dyn Fn(&(dyn Fn(usize) + Sync)),
-}
-
-impl HostThreads<'static> {
-    /// One thread: the caller's.
-    pub fn serial() -> Self {
-        fn run(job: &(dyn Fn(usize) + Sync)) {
-            job(0)
-        }
-        HostThreads {
-            threads: 1,
-            run: &run,
-        }
-    }
-}
-
-/// Host work beside a coupled step that the fluid step does not need, given the
-/// domain and the host threads it may use: the stencils to interpolate at after the
-/// steps ([`Backend::coupled_step_with`]).
-pub type SideStencils<'a> = dyn Fn(&Domain, HostThreads<'_>) -> Option<Stencils> + Sync + 'a;
-
-/// The membrane's host work in [`Backend::coupled_step_overlapped`]: from the fluid
-/// read at the points, the marker forces to spread (`None`: stop).
-pub type HostWork<'a> = dyn Fn(Vec<Probe>) -> Option<Vec<[f64; 2]>> + Sync + 'a;
-
-/// Host work beside an overlapped coupled step that the fluid step does not need,
-/// given the domain: the next step's stencils, if it built them
-/// ([`Backend::coupled_step_overlapped`]).
-pub type SideWork<'a> = dyn Fn(&Domain) -> Option<NextStencils> + Sync + 'a;
-
-/// The stencils a [`SideWork`] built for the next coupled step.
-#[derive(Debug, Clone)]
-pub struct NextStencils {
-    /// The points to read at (the next step's `read`).
-    pub read: Stencils,
-    /// The markers to spread with (the next step's `spread`), if known: the CPU
-    /// backend then works out where their entries lie in its force field on the side
-    /// thread too, not before the next step's hand-over.
-    pub spread: Option<Arc<Stencils>>,
-}
-
-/// What [`Backend::coupled_step_overlapped`] did.
-#[derive(Debug)]
-pub enum Overlapped {
-    /// `host` stopped it: the step is not counted (see the method for the state).
-    Stopped,
-    /// The step ran; the stencils `side` built, if it built any (the next step's
-    /// `read`: the CPU backend then has their nodes numbered already).
-    Stepped(Option<Arc<Stencils>>),
 }
 
 /// Why a backend could not be created.

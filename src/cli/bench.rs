@@ -231,7 +231,7 @@ pub struct CapsuleOverhead {
     /// Threads of the backend.
     pub threads: usize,
     /// Per row of `rows`, where the backend runs the membrane work on a thread of its
-    /// own ([`Backend::side_job_time`](crate::backend::Backend::side_job_time)): the
+    /// own ([`CapsuleSystem::side_job_time`](crate::membrane::CapsuleSystem::side_job_time)): the
     /// median ms per coupled step of that side job, and the median over the blocks
     /// of its share of the fluid-only step ([`CapsuleOverhead::side_share`], with the
     /// block's fluid-only neighbour).
@@ -322,7 +322,7 @@ fn capsule_overhead(
     };
     let (mut b, _) = create(kind, Precision::F32, &res.domain, threads)?;
     // the last setup without the overlap, where the backend has one
-    let overlaps = b.overlaps_host_work();
+    let overlaps = b.host().overlaps_read_first;
     let mut setups = vec![spec(1)?, spec(3)?];
     if overlaps {
         setups.push(spec(3)?);
@@ -362,17 +362,17 @@ fn capsule_overhead(
             sync(&mut b);
             let f = t.elapsed().as_secs_f64() * 1e3 / steps as f64;
             fluid.push(f);
-            let s0 = b.side_job_time();
+            let s0 = sys.side_job_time();
             let t = Instant::now();
             for _ in 0..steps {
                 sys.step(b.as_mut())?;
             }
             sync(&mut b);
             let c = t.elapsed().as_secs_f64() * 1e3 / steps as f64;
-            if let (Some(s0), Some(s1)) = (s0, b.side_job_time()) {
-                let s = (s1 - s0).as_secs_f64() * 1e3 / steps as f64;
+            if let Some(s1) = sys.side_job_time() {
+                let s = (s1 - s0.unwrap_or_default()).as_secs_f64() * 1e3 / steps as f64;
                 side[k].push(s);
-                shares[k].push(CapsuleOverhead::side_share(s, f, b.host_threads()));
+                shares[k].push(CapsuleOverhead::side_share(s, f, b.host().pool.threads()));
             }
             coupled[k].push(c);
             ratios[k].push(c / f);
@@ -411,7 +411,7 @@ fn capsule_overhead(
         ny: res.domain.ny,
         fluid_ms,
         rows,
-        threads: b.host_threads(),
+        threads: b.host().pool.threads(),
         side_job,
         between,
     })

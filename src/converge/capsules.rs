@@ -10,7 +10,7 @@ use serde::Serialize;
 /// Names of the observables, in the order of [`Series::values`].
 pub const OBSERVABLES: [&str; 4] = ["x_cm/d", "u_cm,x/u_max", "stretch", "taylor"];
 
-/// Per sample (t* = samples[k]), per capsule, the four observables.
+/// Per sample (`t* = samples[k]`), per capsule, the four observables.
 #[derive(Debug, Clone, Serialize)]
 pub struct Series {
     /// The t* of each sample that was reached.

@@ -81,7 +81,7 @@ impl Probe {
 }
 
 /// The points a read's stencils were built at (`Backend::interpolate_at`,
-/// `Backend::coupled_step_at`).
+/// `Beside::ReadAfter`).
 #[derive(Debug, Clone, Copy)]
 pub struct ReadAt<'a> {
     /// The points, one per stencil, in the stencils' order.

@@ -1,6 +1,6 @@
-//! `Backend::coupled_step` (spread, step, interpolate in one call) and
-//! `Backend::coupled_step_overlapped` (read, membrane work, spread and step in one
-//! hand-over) as the `Newton` coupling uses them: the next step's stencils built
+//! `Backend::step_beside`'s two shapes, `Beside::ReadAfter` (spread, step,
+//! interpolate in one call) and `Beside::ReadFirst` (read, membrane work, spread and
+//! step in one hand-over), as the `Newton` coupling uses them: the next step's stencils built
 //! before the fluid step and the fluid read with it give the same bits as the
 //! separate calls one step later, on the CPU (the default method, overlapped) and on
 //! the GPU (one submission, one readback per step). The baseline runs the separate
@@ -21,13 +21,15 @@ const SCENE: &str = "[geometry]\ntype = \"expansion\"\nl = 40\nl_over_d = 2.5\n[
 [capsules]\nca = 1e-3\n[[capsules.list]]\nr_over_d = 0.5\ncenter = [1.0, 0.0]\ncount = 2\nspacing = 1.5\n[run]\nsteps = 60\n";
 
 /// A backend seen through the trait's default coupled steps; `.1`: whether it says
-/// it overlaps host work (then the coupling calls the default
-/// `coupled_step_overlapped`).
+/// it overlaps host work (then the coupling asks for the default `ReadFirst`).
 struct Plain<'a>(&'a mut dyn Backend, bool);
 
 impl Backend for Plain<'_> {
-    fn overlaps_host_work(&self) -> bool {
-        self.1
+    fn host(&self) -> capflow::backend::Host<'_> {
+        capflow::backend::Host {
+            pool: self.0.host().pool,
+            overlaps_read_first: self.1,
+        }
     }
     fn info(&self) -> capflow::backend::BackendInfo {
         self.0.info()
@@ -62,12 +64,6 @@ impl Backend for Plain<'_> {
         at: capflow::ib::ReadAt<'_>,
     ) -> Vec<capflow::ib::Probe> {
         self.0.interpolate_at(st, at)
-    }
-    fn host_threads(&self) -> usize {
-        self.0.host_threads()
-    }
-    fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
-        self.0.host_run(job)
     }
 }
 
@@ -143,7 +139,10 @@ fn gpu_coupled_step_is_one_submission_with_the_same_bits() {
     assert_eq!(dx.submits, n, "one submission per coupled step");
     assert_eq!(dx.waits, n, "one wait (the readback) per coupled step");
     assert!(dx.dispatches <= 4 * n, "spread, two per step, interpolate");
-    assert_eq!(dx.coupled, n, "every step through coupled_step_at");
+    assert_eq!(
+        dx.coupled, n,
+        "every step through ReadAfter with its points"
+    );
     assert_eq!(
         dx.overlapped, n,
         "every step's side job ran while the device stepped"
@@ -289,7 +288,8 @@ fn only(reads: capflow::ib::Reads, q: Vec<capflow::ib::Probe>) -> Vec<capflow::i
 /// host that stops, which leaves the step count as it was.
 #[test]
 fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
-    use capflow::backend::{NextStencils, Overlapped};
+    use capflow::backend::beside::NextStencils;
+    use capflow::backend::Done as Overlapped;
     use capflow::ib::{build_stencils, TransferKernel};
     use capflow::ib::{Probe, Reads};
     use std::sync::{Arc, Mutex};
@@ -320,7 +320,7 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
                 };
                 let reads = [Reads::All, Reads::Split(1)][s % 2];
                 let none = |_: &capflow::domain::Domain| None::<NextStencils>;
-                let done = x.coupled_step_overlapped(&st, reads, &st, &host, &none);
+                let done = read_first(&mut x, &st, reads, &st, &host, &none);
                 assert!(matches!(done, Overlapped::Stepped(None)));
                 let want = only(reads, y.interpolate(&st));
                 y.set_marker_forces(&st, &forces);
@@ -337,7 +337,8 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
                 );
             }
             let before = x.steps_done();
-            let stop = x.coupled_step_overlapped(
+            let stop = read_first(
+                &mut x,
                 &st,
                 Reads::All,
                 &st,
@@ -358,7 +359,8 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
 /// their velocity, one for its stress.
 #[test]
 fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built() {
-    use capflow::backend::{NextStencils, Overlapped};
+    use capflow::backend::beside::NextStencils;
+    use capflow::backend::Done as Overlapped;
     use capflow::ib::{build_stencils, TransferKernel};
     use capflow::ib::{Probe, Reads, Stencils};
     use std::sync::{Arc, Mutex};
@@ -409,7 +411,7 @@ fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built(
                 })
             };
             let reads = Reads::Split(2);
-            let done = x.coupled_step_overlapped(&read, reads, &spread, &host, &side);
+            let done = read_first(&mut x, &read, reads, &spread, &host, &side);
             let want = only(reads, y.interpolate(&read));
             y.set_marker_forces(&spread, &forces);
             y.step(1);
@@ -430,4 +432,77 @@ fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built(
             spread = next_spread;
         }
     }
+}
+
+/// The GPU's `ReadAfter` without the points (the side job first, then spread, steps
+/// and read in one submission) against the plain order on a twin: the same probes
+/// and populations, one submission and one wait; and a side job that builds no
+/// stencils still spreads and steps.
+#[test]
+fn gpu_read_after_without_points_is_the_plain_order_in_one_submission() {
+    use capflow::backend::beside::{serially, HostPool, ReadAfter};
+    use capflow::backend::{Beside, Done};
+    use capflow::ib::{build_stencils, Stencils, TransferKernel};
+    let Some(adapter) = support::adapter("gpu_read_after_without_points") else {
+        return;
+    };
+    let r = resolve();
+    let d = &r.domain;
+    let mut x = GpuBackend::new(d, &adapter).unwrap();
+    let mut y = GpuBackend::new(d, &adapter).unwrap();
+    let pts = [[0.3 * d.nx as f64 + 0.37, 0.5 * d.ny as f64 + 0.21]];
+    let st = build_stencils(TransferKernel::Mls, &pts, d).unwrap();
+    let forces = [[2e-4, -1e-4]];
+    let side = |_: &capflow::domain::Domain, _: &dyn HostPool| Some(st.clone());
+    let job = || {
+        Beside::ReadAfter(ReadAfter {
+            spread: &st,
+            forces: &forces,
+            n: 3,
+            at: None,
+            side: &side,
+        })
+    };
+    let s0 = x.queue_stats();
+    let got = x.step_beside(job()).done;
+    let q = x.queue_stats().since(&s0);
+    let want = serially(&mut y, job()).done;
+    let (Done::Read(Some((_, a))), Done::Read(Some((_, b)))) = (got, want) else {
+        panic!("both read")
+    };
+    assert_eq!(probe_bits(&a), probe_bits(&b));
+    assert_eq!((q.submits, q.waits), (1, 1), "{q:?}");
+    let none = |_: &capflow::domain::Domain, _: &dyn HostPool| None::<Stencils>;
+    let no_read = || {
+        Beside::ReadAfter(ReadAfter {
+            spread: &st,
+            forces: &forces,
+            n: 2,
+            at: None,
+            side: &none,
+        })
+    };
+    assert!(matches!(x.step_beside(no_read()).done, Done::Read(None)));
+    assert!(matches!(serially(&mut y, no_read()).done, Done::Read(None)));
+    assert_eq!(x.steps_done(), 5);
+    assert_eq!(x.save_state(), y.save_state());
+}
+
+/// `x`'s `Beside::ReadFirst` step and what it did.
+fn read_first(
+    x: &mut dyn Backend,
+    read: &std::sync::Arc<capflow::ib::Stencils>,
+    reads: capflow::ib::Reads,
+    spread: &std::sync::Arc<capflow::ib::Stencils>,
+    host: &capflow::backend::beside::HostWork,
+    side: &capflow::backend::beside::SideWork,
+) -> capflow::backend::Done {
+    let job = capflow::backend::beside::ReadFirst {
+        read,
+        reads,
+        spread,
+        host,
+        side,
+    };
+    x.step_beside(capflow::backend::Beside::ReadFirst(job)).done
 }

@@ -47,7 +47,7 @@
 //! nine locations; same bits, half the memory, no read-for-ownership);
 //! `CAPFLOW_INPLACE=0` keeps two buffers. `step(n)` runs all n steps in
 //! one hand-over with a spinning barrier between them. A coupled step
-//! ([`Backend::coupled_step_with`]) hands the membrane's side job (the next step's
+//! ([`Beside::ReadAfter`]) hands the membrane's side job (the next step's
 //! stencils and internal forces) to the last thread inside the same hand-over; the
 //! others start the step, in finer row bands, and that thread joins when done.
 
@@ -70,8 +70,9 @@ pub(crate) mod stream_collide;
 pub(crate) mod stream_collide_trt;
 
 // (children name it `super::plan`)
+use crate::backend::beside::SideStencils;
 use crate::backend::plan;
-use crate::backend::{Backend, BackendInfo, SideStencils, State};
+use crate::backend::{Backend, BackendInfo, Beside, Besides, Done, Host, Serial, State};
 use crate::domain::{Domain, Fields};
 use crate::ib::{Probe, Stencils};
 use crate::lattice::{Real, Q};
@@ -176,7 +177,8 @@ pub struct CpuBackend<R: Real> {
     spread_prep: Option<overlap::SpreadPrep>,
     pool: pool::Pool,
     steps: u64,
-    /// [`Backend::side_job_time`]: wall time spent in side jobs so far.
+    /// Wall time spent in side jobs so far ([`Besides::side_time`] takes the
+    /// difference).
     side_time: std::time::Duration,
     /// The fields `health` computed, kept for the `fields` call that follows it in
     /// the driver (same step, no state change since): one pass instead of two.
@@ -615,7 +617,29 @@ impl<R: Real> Backend for CpuBackend<R> {
         out
     }
 
-    fn coupled_step_with(
+    fn host(&self) -> Host<'_> {
+        Host {
+            pool: &self.pool,
+            overlaps_read_first: true,
+        }
+    }
+
+    fn step_beside(&mut self, job: Beside<'_>) -> Besides {
+        let t0 = self.side_time;
+        let done = match job {
+            Beside::ReadAfter(j) => Done::Read(self.read_after(j.spread, j.forces, j.n, j.side)),
+            Beside::ReadFirst(j) => self.overlapped(j),
+        };
+        Besides {
+            done,
+            side_time: Some(self.side_time - t0),
+        }
+    }
+}
+
+impl<R: Real> CpuBackend<R> {
+    /// [`Beside::ReadAfter`]: `side` on one pool thread while the others step.
+    fn read_after(
         &mut self,
         spread: &Stencils,
         forces: &[[f64; 2]],
@@ -630,7 +654,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let map = std::sync::Mutex::new(std::mem::take(&mut self.node_map));
         let got: std::sync::Mutex<Option<(Stencils, Vec<u32>)>> = Default::default();
         let job = |v: &step::SideView<R>| {
-            if let Some(st) = side(v.domain, crate::backend::HostThreads::serial()) {
+            if let Some(st) = side(v.domain, &Serial) {
                 let mut m = map.lock().unwrap_or_else(|e| e.into_inner());
                 let nodes = interpolate::distinct_nodes(&st, &mut m, lattice_nodes);
                 *got.lock().unwrap_or_else(|e| e.into_inner()) = Some((st, nodes));
@@ -646,53 +670,26 @@ impl<R: Real> Backend for CpuBackend<R> {
         self.node_map = map;
         out
     }
-
-    fn overlaps_host_work(&self) -> bool {
-        true
-    }
-
-    fn coupled_step_overlapped(
-        &mut self,
-        read: &std::sync::Arc<Stencils>,
-        reads: crate::ib::Reads,
-        spread: &std::sync::Arc<Stencils>,
-        host: &crate::backend::HostWork,
-        side: &crate::backend::SideWork,
-    ) -> crate::backend::Overlapped {
-        self.overlapped(read, reads, spread, host, side)
-    }
-
-    fn host_threads(&self) -> usize {
-        self.pool.threads()
-    }
-
-    fn side_job_time(&self) -> Option<std::time::Duration> {
-        Some(self.side_time)
-    }
-
-    fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
-        self.pool.run(job)
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// `side_job_time` adds up the side jobs' wall time, on one thread and on two, in
+    /// `side_time` (what `step_beside` reports) adds up the side jobs' wall time, on one thread and on two, in
     /// a step's hand-over and without one (no step).
     #[test]
     fn side_job_time_counts_the_side_jobs() {
         let d = bench::channel_domain(40, 20);
         for threads in [1, 2] {
             let mut b = CpuBackend::<f32>::new(&d, threads);
-            assert_eq!(b.side_job_time(), Some(std::time::Duration::ZERO));
+            assert_eq!(b.side_time, std::time::Duration::ZERO);
             let nap =
                 |_: &step::SideView<f32>| std::thread::sleep(std::time::Duration::from_millis(3));
             b.step_with(1, Some(&nap), None);
             b.step_with(0, Some(&nap), None);
             b.step(2);
-            let t = b.side_job_time().expect("the CPU has side jobs");
+            let t = b.side_time;
             assert!(
                 t >= std::time::Duration::from_millis(6),
                 "{threads} threads: {t:?}"

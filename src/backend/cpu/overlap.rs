@@ -1,4 +1,4 @@
-//! The overlapped coupled step ([`Backend::coupled_step_overlapped`] on the CPU): one
+//! The overlapped coupled step ([`Beside::ReadFirst`] on the CPU): one
 //! hand-over to the pool per coupled step. One thread reads the fluid at the
 //! membrane's points, runs the membrane's host work, spreads the new marker force into
 //! the spare field and runs the side job (the next step's stencils, numbered here
@@ -12,7 +12,7 @@
 //! it writes only its own nodes' populations (two buffers: the other buffer; in place:
 //! each node's own nine locations), which the reads do not look at.
 //!
-//! [`Backend::coupled_step_overlapped`]: crate::backend::Backend::coupled_step_overlapped
+//! [`Beside::ReadFirst`]: crate::backend::Beside::ReadFirst
 
 use super::chunks::{interleaved, Extent};
 use super::interpolate::{self, NodeMap};
@@ -20,8 +20,8 @@ use super::reading::{reads_open, rows_of};
 use super::spread::{self, Slots};
 use super::step::{Gate, SideView, GO, STOP, WAIT};
 use super::{CpuBackend, SendPtr};
-use crate::backend::{HostWork, Overlapped, SideWork};
-use crate::ib::{Reads, Stencils};
+use crate::backend::beside::{Done, ReadFirst};
+use crate::ib::Stencils;
 use crate::lattice::Real;
 use std::sync::atomic::{AtomicU8, Ordering::Release};
 use std::sync::{Arc, Mutex};
@@ -100,15 +100,10 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl<R: Real> CpuBackend<R> {
-    /// [`Backend::coupled_step_overlapped`](crate::backend::Backend::coupled_step_overlapped).
-    pub(super) fn overlapped(
-        &mut self,
-        read: &Arc<Stencils>,
-        reads: Reads,
-        spread: &Arc<Stencils>,
-        host: &HostWork,
-        side: &SideWork,
-    ) -> Overlapped {
+    /// [`Beside::ReadFirst`](crate::backend::Beside::ReadFirst).
+    pub(super) fn overlapped(&mut self, job: ReadFirst<'_>) -> Done {
+        let (read, reads, spread) = (job.read, job.reads, job.spread);
+        let (host, side) = (job.host, job.side);
         let mut map = std::mem::take(&mut self.node_map);
         // numbered by the last side job if it built these very stencils
         let prep = match self.read_prep.take() {
@@ -225,12 +220,12 @@ impl<R: Real> CpuBackend<R> {
                 let out = read.as_ref().map(|p| p.stencils.clone());
                 self.read_prep = read;
                 self.spread_prep = spread;
-                Overlapped::Stepped(out)
+                Done::Stepped(out)
             }
             _ => {
                 // stopped before the spread: the spare field is as it was
                 self.spare_force = Some(spare);
-                Overlapped::Stopped
+                Done::Stopped
             }
         }
     }

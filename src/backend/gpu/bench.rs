@@ -111,8 +111,8 @@ pub struct RoundTrip {
     /// Hiding the round trip by several fluid steps per coupling: (fluid steps per
     /// round trip, microseconds per fluid step).
     pub amortized: Vec<(u64, f64)>,
-    /// Queue use per coupled step through `Backend::coupled_step` (what the capsule
-    /// coupling calls): submissions, waits, bytes up and down.
+    /// Queue use per coupled step through `GpuBackend::coupled_step` (one submission,
+    /// as the capsule coupling's steps): submissions, waits, bytes up and down.
     pub coupled_queue: super::QueueStats,
     /// The same through the three separate calls (set_marker_forces, step,
     /// interpolate), for comparison.

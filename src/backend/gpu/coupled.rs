@@ -1,8 +1,8 @@
-//! The coupled step in one submission ([`crate::backend::Backend::coupled_step`] and
-//! [`crate::backend::Backend::coupled_step_at`] on the GPU): the spread's and the
+//! The coupled step in one submission ([`Beside::ReadAfter`](crate::backend::Beside::ReadAfter) on the GPU, and
+//! [`GpuBackend::coupled_step`]): the spread's and the
 //! read's marker buffers filled (only what changed goes up), spread, n steps,
 //! interpolate, one readback. With the read's points known before their stencils
-//! (`coupled_step_at`) the read is put in place from the points (the stencils built
+//! (`at` given) the read is put in place from the points (the stencils built
 //! first only for the points whose support is not the one of the last read) and the
 //! step submitted first: the host's side job (the next stencils, the internal
 //! forces) runs while the device steps, one submission and one wait per coupled
@@ -11,7 +11,7 @@
 
 use super::markers::{probe_bytes, probes, Pack};
 use super::{GpuBackend, Kernel, QueueStats};
-use crate::backend::{HostThreads, SideStencils};
+use crate::backend::beside::{Done, ReadAfter, SideStencils};
 use crate::ib::{Probe, ReadAt, Stencils};
 
 impl GpuBackend {
@@ -36,7 +36,36 @@ impl GpuBackend {
         enc
     }
 
-    /// [`crate::backend::Backend::coupled_step`] in one submission and one readback.
+    /// [`Beside::ReadAfter`](crate::backend::Beside::ReadAfter) on the GPU: with the
+    /// points `at`, the read put in place from them and `side` run while the device
+    /// steps ([`Self::coupled_step_at_impl`]); without, `side` first and then the step
+    /// in one submission and one readback.
+    pub(super) fn read_after(&mut self, j: ReadAfter<'_>) -> Done {
+        let (spread, forces, n) = (j.spread, j.forces, j.n);
+        assert_eq!(spread.len(), forces.len(), "one force per stencil point");
+        if let Some(at) = j.at {
+            return Done::Read(self.coupled_step_at_impl(spread, forces, n, at, j.side));
+        }
+        let probe = (j.side)(&self.domain, &self.host);
+        let none = Stencils::default();
+        let q = self.coupled_step_impl(spread, forces, n, probe.as_ref().unwrap_or(&none), None);
+        Done::Read(probe.map(|p| (p, q)))
+    }
+
+    /// Spread `forces` with `spread`, advance `n` steps and read at `probe`, in one
+    /// submission and one readback (the fixed-probe coupled step of the benches).
+    pub fn coupled_step(
+        &mut self,
+        spread: &Stencils,
+        forces: &[[f64; 2]],
+        n: u64,
+        probe: &Stencils,
+    ) -> Vec<Probe> {
+        assert_eq!(spread.len(), forces.len(), "one force per stencil point");
+        self.coupled_step_impl(spread, forces, n, probe, None)
+    }
+
+    /// [`GpuBackend::coupled_step`], reading with `at`'s weights where given.
     pub(super) fn coupled_step_impl(
         &mut self,
         spread: &Stencils,
@@ -59,7 +88,7 @@ impl GpuBackend {
         probes(&bytes, np)
     }
 
-    /// [`crate::backend::Backend::coupled_step_at`]: the read put in place from the
+    /// [`Beside::ReadAfter`](crate::backend::Beside::ReadAfter) with its points: the read put in place from the
     /// points ([`GpuBackend::upload_read_ahead`]: only the points whose support
     /// changed get their stencils built, here), submit, run `side` while the device
     /// steps, then wait: one submission and one wait. (Where the points' stencils
@@ -118,11 +147,6 @@ impl GpuBackend {
     fn side_job(&self, side: &SideStencils, before: &QueueStats) -> (Option<Stencils>, bool) {
         let s = self.stats.get();
         let beside = s.submits > before.submits && s.waits == before.waits;
-        let run = |job: &(dyn Fn(usize) + Sync)| self.host.run(job);
-        let host = HostThreads {
-            threads: self.host.threads(),
-            run: &run,
-        };
-        (side(&self.domain, host), beside)
+        (side(&self.domain, &self.host), beside)
     }
 }

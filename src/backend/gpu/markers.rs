@@ -67,7 +67,7 @@ fn forces_and_weights(st: &Stencils, forces: &[[f64; 2]], out: &mut Vec<u32>) {
 impl GpuBackend {
     /// For `capflow bench`, which times the coupling round trip with it: spread
     /// `forces` over `stencils`, advance `n` steps, interpolate at the same stencils,
-    /// in one upload and one readback (runs use `Backend::coupled_step`).
+    /// in one upload and one readback (runs use `Backend::step_beside`).
     pub(crate) fn coupled_steps(
         &mut self,
         stencils: &Stencils,

@@ -20,8 +20,8 @@
 //!   device, the spread's (`markers`: forces, weights, stencils, gather map) and the
 //!   read's (`reads`: per point its offset, stencils); while their nodes stay the
 //!   same only the forces and weights, and the points' offsets, go up.
-//! - **The coupled step** ([`Backend::coupled_step`], [`Backend::coupled_step_at`],
-//!   what the `Newton` capsule coupling calls; `coupled`): spread, n steps and the
+//! - **The coupled step** ([`Backend::step_beside`]'s [`Beside::ReadAfter`], what
+//!   the `Newton` capsule coupling asks for; `coupled`): spread, n steps and the
 //!   interpolation at the next step's points in one submission and one readback: 1
 //!   submission, 1 wait and 4 dispatches per coupled step (the separate calls take 3-4
 //!   and 2-3). The step is submitted before the host's side job, which runs while
@@ -71,7 +71,7 @@ use params::Params;
 pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
-use crate::backend::{Backend, BackendInfo, SideStencils, State};
+use crate::backend::{Backend, BackendInfo, Beside, Besides, Host, State};
 use crate::domain::{Domain, Fields};
 use crate::ib::{Probe, ReadAt, Stencils};
 use crate::lattice::Q;
@@ -95,7 +95,7 @@ pub struct GpuOptions {
     /// boundary workgroups side by side) instead of two (bulk, then boundary).
     pub fused_step: bool,
     /// Host threads for the membrane side's work (the caller counts as one; 0: one
-    /// per core): stencils built by the backend or through [`Backend::host_run`].
+    /// per core): stencils built by the backend or through [`Backend::host`].
     pub host_threads: usize,
 }
 
@@ -369,34 +369,21 @@ impl Backend for GpuBackend {
         self.health_on_device(rho_band, max_mach)
     }
 
-    fn coupled_step(
-        &mut self,
-        spread: &Stencils,
-        forces: &[[f64; 2]],
-        n: u64,
-        probe: &Stencils,
-    ) -> Vec<Probe> {
-        assert_eq!(spread.len(), forces.len(), "one force per stencil point");
-        self.coupled_step_impl(spread, forces, n, probe, None)
+    fn host(&self) -> Host<'_> {
+        Host {
+            pool: &self.host,
+            overlaps_read_first: false,
+        }
     }
 
-    fn coupled_step_at(
-        &mut self,
-        spread: &Stencils,
-        forces: &[[f64; 2]],
-        n: u64,
-        at: ReadAt<'_>,
-        side: &SideStencils,
-    ) -> Option<(Stencils, Vec<Probe>)> {
-        assert_eq!(spread.len(), forces.len(), "one force per stencil point");
-        self.coupled_step_at_impl(spread, forces, n, at, side)
-    }
-
-    fn host_threads(&self) -> usize {
-        self.host.threads()
-    }
-
-    fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
-        self.host.run(job)
+    fn step_beside(&mut self, job: Beside<'_>) -> Besides {
+        let done = match job {
+            Beside::ReadAfter(j) => self.read_after(j),
+            Beside::ReadFirst(_) => return crate::backend::beside::serially(self, job),
+        };
+        Besides {
+            done,
+            side_time: None,
+        }
     }
 }

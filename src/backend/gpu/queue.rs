@@ -21,7 +21,7 @@ pub struct QueueStats {
     /// Bytes read back to the host.
     pub bytes_down: u64,
     /// Coupled steps whose read points were known first
-    /// ([`crate::backend::Backend::coupled_step_at`]).
+    /// ([`crate::backend::Beside::ReadAfter`] with `at`).
     pub coupled: u64,
     /// Of those, the steps whose side job ran while the device stepped (the step's
     /// one submission in, no wait yet).

@@ -2,7 +2,8 @@
 //! why each detail is there).
 
 use super::{stencils, sum, CapsuleSystem, DirectForcing, Prefetch, StepForces, DT};
-use crate::backend::{Backend, HostThreads, NextStencils, Overlapped};
+use crate::backend::beside::{NextStencils, ReadAfter, ReadFirst};
+use crate::backend::{Backend, Beside, Done, HostPool, Serial};
 use crate::domain::Domain;
 use crate::ib::{build_stencils_parallel, prefix};
 use crate::ib::{Probe, ReadAt, Reads, Stencils};
@@ -10,6 +11,7 @@ use crate::membrane::forces::{add_element_forces_to_vertices, element_loads, int
 use crate::membrane::verlet::verlet_step;
 use crate::membrane::MembraneError;
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 /// What the side job of a Newton step leaves beside the probe stencils it returns:
 /// the marker stencils at X(t+1) and the internal forces there.
@@ -31,7 +33,7 @@ pub fn dynamic_step(
 ) -> Result<(), MembraneError> {
     let p = sys.params;
     let newton = sys.direct_forcing == DirectForcing::Newton;
-    if newton && sys.overlap && backend.overlaps_host_work() {
+    if newton && sys.overlap && backend.host().overlaps_read_first {
         return overlapped_step(sys, backend);
     }
     let caps = &sys.capsules;
@@ -83,11 +85,21 @@ pub fn dynamic_step(
         // the points at X(t+1) first: a backend may read at them before their
         // stencils are built (the GPU, while the side job runs)
         let (m, _, pts) = points(caps, &p, true);
-        let side = |dom: &Domain, host: HostThreads<'_>| {
+        let side = |dom: &Domain, host: &dyn HostPool| {
             next_stencils_at(caps, &p, kernel, dom, (&m, &pts), host, &extra)
         };
         let at = read_at(kernel, &pts);
-        let got = backend.coupled_step_at(&spread_st, &fm, 1, at, &side);
+        let done = backend.step_beside(Beside::ReadAfter(ReadAfter {
+            spread: &spread_st,
+            forces: &fm,
+            n: 1,
+            at: Some(at),
+            side: &side,
+        }));
+        sys.side_time = add_side_time(sys.side_time, done.side_time);
+        let Done::Read(got) = done.done else {
+            unreachable!("a ReadAfter step reads")
+        };
         let extra = extra.into_inner().unwrap_or_else(|e| e.into_inner());
         if let (Some((points, probes)), Some((markers, forces))) = (got, extra) {
             sys.prefetched = Some(Prefetch {
@@ -107,7 +119,7 @@ pub fn dynamic_step(
     Ok(())
 }
 
-/// A `Newton` step through [`Backend::coupled_step_overlapped`]: the fluid read at the
+/// A `Newton` step through [`Beside::ReadFirst`]: the fluid read at the
 /// prefetched stencils, [`advance`] and the next stencils all inside the fluid step's
 /// hand-over (the same calls on the same state as [`dynamic_step`]'s other path).
 fn overlapped_step(
@@ -162,14 +174,22 @@ fn overlapped_step(
         let spread = lock(&extra).as_ref().map(|(m, _)| m.clone());
         Some(NextStencils { read, spread })
     };
-    let done = backend.coupled_step_overlapped(&read, reads, &markers, &host, &side);
+    let done = backend.step_beside(Beside::ReadFirst(ReadFirst {
+        read: &read,
+        reads,
+        spread: &markers,
+        host: &host,
+        side: &side,
+    }));
     let sys = shared.into_inner().unwrap_or_else(|e| e.into_inner());
-    let next = match done {
-        Overlapped::Stopped => {
+    sys.side_time = add_side_time(sys.side_time, done.side_time);
+    let next = match done.done {
+        Done::Stopped => {
             let e = failed.into_inner().unwrap_or_else(|e| e.into_inner());
             return Err(e.expect("the host work stops only on an error"));
         }
-        Overlapped::Stepped(next) => next,
+        Done::Stepped(next) => next,
+        Done::Read(_) => unreachable!("a ReadFirst step does not read after"),
     };
     let extra = extra.into_inner().unwrap_or_else(|e| e.into_inner());
     if let (Some(points), Some((markers, forces))) = (next, extra) {
@@ -185,6 +205,12 @@ fn overlapped_step(
     sys.prev_spread = Some((markers, fm.expect("a stepped step has its forces")));
     sys.steps += 1;
     Ok(())
+}
+
+/// `total` with a step's side-job time added (`None` where the backend runs no side
+/// job on its own thread).
+fn add_side_time(total: Option<Duration>, step: Option<Duration>) -> Option<Duration> {
+    step.map(|s| total.unwrap_or_default() + s)
 }
 
 /// Lock `m`, whatever a panicking holder left (the panic is raised anyway).
@@ -203,8 +229,7 @@ fn next_stencils(
     extra: &Mutex<Option<SideResult>>,
 ) -> Option<Stencils> {
     let (m, _, pts) = points(caps, p, true);
-    let host = HostThreads::serial();
-    next_stencils_at(caps, p, kernel, dom, (&m, &pts), host, extra)
+    next_stencils_at(caps, p, kernel, dom, (&m, &pts), &Serial, extra)
 }
 
 /// [`next_stencils`] with the marker and read points at X(t+1) given, on the
@@ -218,21 +243,21 @@ fn next_stencils_at(
     kernel: crate::ib::TransferKernel,
     dom: &Domain,
     (m, pts): (&[[f64; 2]], &[[f64; 2]]),
-    host: HostThreads<'_>,
+    host: &dyn HostPool,
     extra: &Mutex<Option<SideResult>>,
 ) -> Option<Stencils> {
     let all: Vec<[f64; 2]> = pts.iter().chain(m).copied().collect();
     let forces = Mutex::new(None);
-    let last = host.threads.max(1) - 1;
+    let last = host.threads().max(1) - 1;
     let run = |job: &(dyn Fn(usize) + Sync)| {
-        (host.run)(&|id| {
+        host.run(&|id| {
             job(id);
             if id == last {
                 *lock(&forces) = Some(internal_forces(caps, p));
             }
         })
     };
-    let both = build_stencils_parallel(kernel, &all, dom, host.threads, &run);
+    let both = build_stencils_parallel(kernel, &all, dom, host.threads(), &run);
     // (a build too small to split runs on the caller alone)
     let forces = lock(&forces)
         .take()

@@ -39,7 +39,7 @@
 //! 6. invariant checks (on failure: error, the step not counted), `set_marker_forces`,
 //!    `backend.step(1)`. With [`CapsuleSystem::overlap`] (`Newton`, CPU) steps 2-6 run
 //!    on one thread inside the fluid step's hand-over, while the row bands away from
-//!    the capsules step ([`Backend::coupled_step_overlapped`]).
+//!    the capsules step ([`Beside::ReadFirst`](crate::backend::Beside::ReadFirst)).
 //!
 //! Signs: `F_e` is the force on the fluid, along `U - u` (it drags the fluid toward
 //! the membrane's velocity); the probe traction `-p n + sigma.n` is the force of the
@@ -152,9 +152,9 @@ pub struct CapsuleSystem {
     /// rho ~ 1), computed on the CPU from the stencils (no extra backend calls).
     pub forcing_iterations: u32,
     /// `Newton`, on a backend that overlaps host work with the fluid step
-    /// ([`Backend::overlaps_host_work`], the CPU's): run each step's membrane work
+    /// ([`Host::overlaps_read_first`](crate::backend::Host::overlaps_read_first), the CPU's): run each step's membrane work
     /// (reading the fluid, forces, Verlet, spreading, the next stencils) inside the
-    /// step's hand-over ([`Backend::coupled_step_overlapped`]), while the row bands
+    /// step's hand-over ([`Beside::ReadFirst`](crate::backend::Beside::ReadFirst)), while the row bands
     /// away from the capsules step (default true). False: that work runs between
     /// fluid steps, as on the GPU. The same bits either way.
     pub overlap: bool,
@@ -167,10 +167,13 @@ pub struct CapsuleSystem {
     /// The scratch of the half-force change and the multi-direct forcing (`I S F`).
     scratch: scratch::Scratch,
     steps: u64,
+    /// Wall time of this system's side jobs on a thread of the backend's own
+    /// ([`crate::backend::Besides::side_time`], summed; `None`: none ran there).
+    side_time: Option<std::time::Duration>,
     /// `Newton`: the next step's stencils and internal forces, built from X(t+1) on
     /// the side while this step's fluid step runs, and (without `overlap`) the fluid
     /// read at them right after it, in one backend call
-    /// ([`Backend::coupled_step_with`]: on the CPU the side job runs on one pool
+    /// ([`Beside::ReadAfter`](crate::backend::Beside::ReadAfter): on the CPU the side job runs on one pool
     /// thread during the fluid step; on the GPU one submission and one readback).
     /// Used by the next step while the backend is still at `Prefetch::at` steps; the
     /// same calls on the same state as building and reading them then.
@@ -219,8 +222,17 @@ impl CapsuleSystem {
             prev_spread: None,
             scratch: scratch::Scratch::default(),
             steps: 0,
+            side_time: None,
             prefetched: None,
         }
+    }
+
+    /// Wall time spent so far in this system's side jobs (the membrane work beside
+    /// the fluid step: reading, forces, spreading, the next stencils) on a thread of
+    /// the backend's own; `None` where the backend runs none there (the GPU's host
+    /// runs them on its own time).
+    pub fn side_job_time(&self) -> Option<std::time::Duration> {
+        self.side_time
     }
 
     /// Tell the system that the backend's marker forces were cleared by someone else
@@ -333,12 +345,13 @@ pub(super) fn stencils(
     pts: &[[f64; 2]],
     backend: &dyn Backend,
 ) -> Result<Stencils, MembraneError> {
-    let run = |job: &(dyn Fn(usize) + Sync)| backend.host_run(job);
+    let pool = backend.host().pool;
+    let run = |job: &(dyn Fn(usize) + Sync)| pool.run(job);
     Ok(build_stencils_parallel(
         kernel,
         pts,
         backend.domain(),
-        backend.host_threads(),
+        pool.threads(),
         &run,
     )?)
 }
