@@ -7,13 +7,13 @@
 //! Layout: [`lattice`] (tables, per-cell operators, units), [`domain`] (the resolved
 //! problem), [`scene`] (TOML scenes), [`backend`] (cpu, gpu), [`membrane`] and [`ib`]
 //! (capsules), [`run`] (the driver), [`output`] (PNG, VTK, CSV, JSON), [`converge`]
-//! (accuracy against cost), [`cli`].
+//! (accuracy against cost), [`stability`], [`study`]. The command line and the
+//! benchmark of `capflow bench` are the binary's (src/main.rs, src/cli).
 
 #[cfg(test)]
 mod test_rng;
 
 pub mod backend;
-pub mod cli;
 pub mod converge;
 pub mod domain;
 pub mod ib;

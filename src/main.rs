@@ -1,5 +1,8 @@
-//! The `capflow` command: a thin shell over [`capflow::cli`].
+//! The `capflow` command: the command line (`cli`) over the capflow library, with the
+//! benchmark of `capflow bench` (`cli::bench`), which is not part of the library.
+
+mod cli;
 
 fn main() -> std::process::ExitCode {
-    capflow::cli::main()
+    cli::main()
 }

@@ -1,7 +1,8 @@
 //! The crate's layers (docs/ARCHITECTURE.md): each top-level module of src/ uses only
 //! modules of the layers below its own, so that there is no cycle between them. Read
-//! from the `crate::` paths of every file's code (comments left out): a `use` line or
-//! a path written out in full both count.
+//! from the paths of every file's code (comments left out): a `use` line or a path
+//! written out in full both count. The library's files name its modules `crate::`;
+//! the binary's (`cli`, the command line and the benchmark) name them `capflow::`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -18,8 +19,12 @@ const LAYERS: &[&[&str]] = &[
     &["scene"],
     &["run"],
     &["converge", "stability", "study"],
+    // the binary's modules (src/main.rs declares them), over the library
     &["cli"],
 ];
+
+/// The top-level modules of the binary rather than the library.
+const BINARY: &[&str] = &["cli"];
 
 /// Every `.rs` file under `dir`.
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -35,13 +40,19 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 
 /// The top-level modules named by `crate::NAME` in the code of `text`.
 fn crate_paths(text: &str) -> BTreeSet<String> {
+    paths(text, "crate::")
+}
+
+/// The top-level modules named by `ROOT NAME` in the code of `text`, `root` a crate's
+/// root followed by `::` (`crate::`, `capflow::`).
+fn paths(text: &str, root: &str) -> BTreeSet<String> {
     let mut used = BTreeSet::new();
     for line in text.lines() {
         let code = line.split("//").next().unwrap();
         let mut rest = code;
-        while let Some(k) = rest.find("crate::") {
+        while let Some(k) = rest.find(root) {
             let before = rest[..k].chars().next_back();
-            rest = &rest[k + "crate::".len()..];
+            rest = &rest[k + root.len()..];
             if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
                 continue; // `foo_crate::`, not the crate root
             }
@@ -88,7 +99,11 @@ fn module_graph(src: &Path) -> BTreeMap<String, BTreeMap<String, String>> {
         }
         let text = std::fs::read_to_string(&f).unwrap();
         let entry = graph.entry(top.clone()).or_default();
-        for used in crate_paths(&text) {
+        let mut uses = crate_paths(&text);
+        if BINARY.contains(&top.as_str()) {
+            uses.extend(paths(&text, "capflow::"));
+        }
+        for used in uses {
             if used != top {
                 let at = format!("src/{}", rel.display());
                 entry.entry(used).or_insert(at);
@@ -119,11 +134,17 @@ fn layer_breaks(graph: &BTreeMap<String, BTreeMap<String, String>>) -> Vec<Strin
             bad.push(format!("src/{from} is in no layer of tests/layers.rs"));
             continue;
         };
+        // the root the file names the module by
+        let root = if BINARY.contains(&from.as_str()) {
+            "capflow"
+        } else {
+            "crate"
+        };
         for (to, file) in uses {
             match at.get(to.as_str()) {
-                None => bad.push(format!("{file} uses crate::{to}, which is in no layer")),
+                None => bad.push(format!("{file} uses {root}::{to}, which is in no layer")),
                 Some(&lt) if lt >= lf => bad.push(format!(
-                    "{file} uses crate::{to}: {from} (layer {lf}) may use only layers below it, \
+                    "{file} uses {root}::{to}: {from} (layer {lf}) may use only layers below it, \
                      {to} is layer {lt}"
                 )),
                 Some(_) => {}
@@ -199,6 +220,11 @@ fn crate_paths_are_read_from_code_only() {
                 use other_crate::thing;\n";
     let got: Vec<String> = crate_paths(text).into_iter().collect();
     assert_eq!(got, ["domain", "ib", "lattice"]);
+    let bin = "use capflow::backend::{self, BackendKind};\n\
+               let r = capflow::scene::load(p); // capflow::study\n\
+               use crate::cli::args;\n";
+    let got: Vec<String> = paths(bin, "capflow::").into_iter().collect();
+    assert_eq!(got, ["backend", "scene"]);
     let mut g: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
     g.entry("ib".into())
         .or_default()

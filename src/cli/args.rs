@@ -22,19 +22,19 @@ pub(crate) use usage;
 /// Exit code of an error: 2 for a bad command line (a [`Usage`] error, or a scene
 /// override that the scene cannot take), else 1.
 pub fn exit_code(e: &anyhow::Error) -> u8 {
-    use crate::scene::SceneError;
+    use capflow::scene::SceneError;
     // the errors that carry a scene error without it in their source chain
     fn scene<'a>(c: &'a (dyn std::error::Error + 'static)) -> Option<&'a SceneError> {
         if let Some(s) = c.downcast_ref::<SceneError>() {
             return Some(s);
         }
-        match c.downcast_ref::<crate::study::StudyError>() {
-            Some(crate::study::StudyError::Scene(s)) => return Some(s),
+        match c.downcast_ref::<capflow::study::StudyError>() {
+            Some(capflow::study::StudyError::Scene(s)) => return Some(s),
             Some(_) => return None,
             None => {}
         }
-        match c.downcast_ref::<crate::converge::StudyError>() {
-            Some(crate::converge::StudyError::Scene(s)) => Some(s),
+        match c.downcast_ref::<capflow::converge::StudyError>() {
+            Some(capflow::converge::StudyError::Scene(s)) => Some(s),
             _ => None,
         }
     }
@@ -58,7 +58,7 @@ fn whole<T: FromStr + PartialOrd + Display + Copy>(s: &str, lo: T, hi: T) -> Res
 /// CPU threads of one process: 1 to the cores available to it (more only slows the
 /// barrier-synchronised pool).
 pub fn threads(s: &str) -> Result<usize, String> {
-    let cores = crate::backend::available_threads();
+    let cores = capflow::backend::available_threads();
     whole(s, 1, cores)
         .map_err(|_| format!("{s}: give 1 to {cores} (the cores available to this process)"))
 }
@@ -186,7 +186,7 @@ pub fn created_file(option: &str, path: &std::path::Path) -> Result<(), Usage> {
 /// An output folder named on the command line (`--plots DIR`): created when needed,
 /// so only something in the way (a file) is refused up front.
 pub fn output_folder(option: &str, path: &std::path::Path) -> Result<(), Usage> {
-    crate::run::folder::missing_part(path)
+    capflow::run::folder::missing_part(path)
         .map(|_| ())
         .map_err(|e| Usage(format!("{option} {}: {e}", path.display())))
 }

@@ -1,8 +1,8 @@
 //! Command-line interface: `capflow run | check | info | bench`. A thin layer over the
 //! library; errors are reported with anyhow at this edge.
 
-use crate::backend::{BackendKind, Precision};
-use crate::scene::{self, Overrides, Resolved};
+use capflow::backend::{BackendKind, Precision};
+use capflow::scene::{self, Overrides, Resolved};
 use clap::{Parser, Subcommand};
 use console::{note, say, Console};
 use std::path::PathBuf;
@@ -153,13 +153,13 @@ enum Command {
         tau: Vec<f64>,
         /// Collision operators to run (default: the scene's).
         #[arg(long, value_enum, value_delimiter = ',')]
-        collision: Vec<crate::lattice::CollisionKind>,
+        collision: Vec<capflow::lattice::CollisionKind>,
         /// Capsule couplings to run (capsule scenes; default: the scene's).
         #[arg(long, value_enum, value_delimiter = ',')]
-        coupling: Vec<crate::membrane::Coupling>,
+        coupling: Vec<capflow::membrane::Coupling>,
         /// Transfer kernels to run (capsule scenes; default: the scene's).
         #[arg(long, value_enum, value_delimiter = ',')]
-        kernel: Vec<crate::ib::TransferKernel>,
+        kernel: Vec<capflow::ib::TransferKernel>,
         /// Compare at this t* > 0 (default 2).
         #[arg(long, default_value_t = 2.0, value_parser = args::positive_time)]
         until: f64,
@@ -188,8 +188,8 @@ struct StabilityArgs {
     #[arg(long, value_parser = args::height)]
     l: Option<usize>,
     /// Couplings to map.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [crate::membrane::Coupling::Dynamic, crate::membrane::Coupling::Peskin])]
-    coupling: Vec<crate::membrane::Coupling>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [capflow::membrane::Coupling::Dynamic, capflow::membrane::Coupling::Peskin])]
+    coupling: Vec<capflow::membrane::Coupling>,
     /// Steps each trial must hold (1 to 10^9).
     #[arg(long, default_value_t = 2000, value_parser = args::steps)]
     steps: u64,
@@ -214,19 +214,19 @@ fn stability(a: StabilityArgs, con: &mut Console) -> anyhow::Result<ExitCode> {
             ..Overrides::default()
         },
     )?;
-    let m = crate::stability::map(
+    let m = capflow::stability::map(
         &r,
-        &crate::stability::Options {
+        &capflow::stability::Options {
             couplings: a.coupling,
             steps: a.steps,
             rounds: a.rounds,
-            threads: crate::backend::available_threads(),
+            threads: capflow::backend::available_threads(),
             ..Default::default()
         },
     )?;
     con.out(format_args!("{m}"));
     if let Some(p) = a.json {
-        crate::output::write_summary(&p, &m)?;
+        capflow::output::write_summary(&p, &m)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -294,15 +294,16 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
                 },
             )?;
             con.out(format_args!("{}", r.unit_table()));
-            let est = crate::scene::memory::Estimate::of(&r, Precision::F32);
-            est.check(crate::scene::memory::machine_memory())
+            let est = capflow::scene::memory::Estimate::of(&r, Precision::F32);
+            est.check(capflow::scene::memory::machine_memory())
                 .map_err(|e| anyhow::anyhow!("{}: {e}", r.source.display()))?;
             say!(con, "{est}");
             let path = match backend {
                 BackendKind::Cpu => scene::passes::Path::Cpu,
                 BackendKind::Gpu => scene::passes::Path::Gpu,
-                BackendKind::Auto => match crate::backend::gpu::select(backend).map(|s| s.choice) {
-                    Ok(crate::backend::gpu::Choice::Gpu(_)) => scene::passes::Path::Gpu,
+                BackendKind::Auto => match capflow::backend::gpu::select(backend).map(|s| s.choice)
+                {
+                    Ok(capflow::backend::gpu::Choice::Gpu(_)) => scene::passes::Path::Gpu,
                     _ => scene::passes::Path::Cpu,
                 },
             };
@@ -325,9 +326,12 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             say!(
                 con,
                 "CPU: {} threads available",
-                crate::backend::available_threads()
+                capflow::backend::available_threads()
             );
-            con.out(format_args!("{}", crate::backend::gpu::describe_adapters()));
+            con.out(format_args!(
+                "{}",
+                capflow::backend::gpu::describe_adapters()
+            ));
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => bench::run(args, con),
@@ -366,7 +370,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
                 args::usage!("converge compares runs with the finest: give at least two --l values (or two --precision, --tau, ...)");
             }
             for p in &precision {
-                crate::backend::check_request(backend, *p)
+                capflow::backend::check_request(backend, *p)
                     .map_err(|e| args::Usage(format!("--backend gpu --precision f64: {e}")))?;
             }
             if let Some(p) = &json {
@@ -375,7 +379,7 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
             if let Some(p) = &plots {
                 args::output_folder("--plots", p)?;
             }
-            let s = crate::converge::sweep(&crate::converge::Sweep {
+            let s = capflow::converge::sweep(&capflow::converge::Sweep {
                 scene,
                 ls: l,
                 ds: d,
@@ -387,14 +391,14 @@ fn dispatch(cli: Cli, con: &mut Console) -> anyhow::Result<ExitCode> {
                 until,
                 samples,
                 kind: backend,
-                threads: crate::backend::available_threads(),
+                threads: capflow::backend::available_threads(),
             })?;
             con.out(format_args!("{s}"));
             if let Some(p) = json {
-                crate::output::write_summary(&p, &s)?;
+                capflow::output::write_summary(&p, &s)?;
             }
             if let Some(dir) = plots {
-                for p in crate::converge::report::write_plots(&s, &dir)? {
+                for p in capflow::converge::report::write_plots(&s, &dir)? {
                     say!(con, "wrote {}", p.display());
                 }
             }

@@ -3,10 +3,10 @@
 
 use super::args::Usage;
 use super::console::{note, say, Console};
-use crate::backend::{BackendKind, Precision};
-use crate::run::{self, RunError, RunOptions, EXIT_INTERRUPTED, EXIT_UNSTABLE};
-use crate::scene::{self, Overrides, Resolved};
 use anyhow::Context;
+use capflow::backend::{BackendKind, Precision};
+use capflow::run::{self, RunError, RunOptions, EXIT_INTERRUPTED, EXIT_UNSTABLE};
+use capflow::scene::{self, Overrides, Resolved};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -25,7 +25,7 @@ fn interval(minutes: f64) -> Option<Duration> {
 
 /// `--threads` (its range checked by [`super::args::threads`]), default all cores.
 fn threads(t: Option<usize>) -> usize {
-    t.unwrap_or_else(crate::backend::available_threads)
+    t.unwrap_or_else(capflow::backend::available_threads)
 }
 
 /// The memory the run needs, refused when the machine does not have it.
@@ -56,7 +56,7 @@ pub(super) fn run(
     c: &Common,
 ) -> anyhow::Result<ExitCode> {
     // Everything that can be refused without the disk is refused before the folder.
-    crate::backend::check_request(c.backend, precision)
+    capflow::backend::check_request(c.backend, precision)
         .map_err(|e| Usage(format!("--backend gpu --precision f64: {e}")))?;
     check_memory(r, precision)?;
     // A folder that is not one, or holds another run's files, is refused before a
@@ -69,8 +69,9 @@ pub(super) fn run(
     for w in &r.warnings {
         note!("warning: {w}");
     }
-    let (mut b, why) = crate::backend::create(c.backend, precision, &r.domain, threads(c.threads))
-        .context("cannot start the backend")?;
+    let (mut b, why) =
+        capflow::backend::create(c.backend, precision, &r.domain, threads(c.threads))
+            .context("cannot start the backend")?;
     say!(con, "backend: {why}");
     let opts = options(out, force, c, signals);
     finish(con, run::run(r, b.as_mut(), &opts), out)
@@ -113,7 +114,7 @@ pub(super) fn resume(
         (false, "gpu") => BackendKind::Gpu,
         (false, _) => BackendKind::Cpu,
     };
-    let (mut b, why) = crate::backend::create(kind, ck.precision, &r.domain, threads)
+    let (mut b, why) = capflow::backend::create(kind, ck.precision, &r.domain, threads)
         .context("cannot start the backend")?;
     say!(con, "backend: {why}");
     if let Some(note) = run::backend_fits(&ck, b.as_ref())? {

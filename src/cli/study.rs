@@ -1,10 +1,10 @@
-//! `capflow study`: plan, run and report the paper's study (see [`crate::study`]).
+//! `capflow study`: plan, run and report the paper's study (see [`capflow::study`]).
 
 use super::args::{self, usage};
 use super::console::note;
-use crate::backend::BackendKind;
-use crate::study::{self, exec, jobs, StudyConfig};
 use anyhow::Context;
+use capflow::backend::BackendKind;
+use capflow::study::{self, exec, jobs, StudyConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -27,15 +27,15 @@ pub struct StudyArgs {
     /// Set a scene key in every scene, e.g. `--set capsules.traction=outside` (the
     /// paper's one-sided load) or `--set geometry.length_over_l=3` (the paper's
     /// literal 3 l domain); repeatable. VALUE is TOML (a bare word is a string).
-    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = crate::scene::assign::parse_assignment)]
-    set: Vec<crate::scene::assign::Assignment>,
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = capflow::scene::assign::parse_assignment)]
+    set: Vec<capflow::scene::assign::Assignment>,
     /// A new axis of the study: one variant per value, e.g.
     /// `--vary capsules.traction=jump,outside` (the default model and the paper's) or
     /// `--vary capsules.ca=1e-3,1e-2`; repeatable (every combination runs). Each
     /// (resolution, variant) is a study in OUT/RESOLUTION/VARIANT, and OUT/report.md
     /// gives each finding's verdict in every one with an overall verdict.
-    #[arg(long, value_name = "KEY=V1,V2", value_parser = crate::study::set::parse_vary)]
-    vary: Vec<crate::study::set::Vary>,
+    #[arg(long, value_name = "KEY=V1,V2", value_parser = capflow::study::set::parse_vary)]
+    vary: Vec<capflow::study::set::Vary>,
     /// End time t* >= 0 of every run (default: each scene's own).
     #[arg(long, value_parser = args::time)]
     until: Option<f64>,
@@ -98,7 +98,9 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
             args::created_file(option, p)?;
         }
     }
-    let threads = a.threads.unwrap_or_else(crate::backend::available_threads);
+    let threads = a
+        .threads
+        .unwrap_or_else(capflow::backend::available_threads);
     if a.jobs > threads {
         usage!(
             "--jobs {}: give 1 to {threads} (each job needs a thread of the {threads} it shares)",
@@ -141,7 +143,7 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
     };
     // Nothing is written before every run is known to be runnable and no finished run
     // of another scene would be replaced.
-    crate::run::folder::missing_part(&a.out)?;
+    capflow::run::folder::missing_part(&a.out)?;
     let conflicts = exec::conflicts(&plan);
     if !conflicts.is_empty() && !a.force {
         anyhow::bail!(
@@ -226,7 +228,7 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
         .any(|o| matches!(o.result, exec::Result_::Interrupted))
     {
         println!("interrupted: run the same command again to resume");
-        return Ok(ExitCode::from(crate::run::EXIT_INTERRUPTED));
+        return Ok(ExitCode::from(capflow::run::EXIT_INTERRUPTED));
     }
     let code = match &set {
         Some(s) => set_report(&a.out, &s.manifest)?,
@@ -243,7 +245,7 @@ pub fn run(a: StudyArgs) -> anyhow::Result<ExitCode> {
 fn report_only(out: &std::path::Path) -> anyhow::Result<ExitCode> {
     let read = |name: &str| -> anyhow::Result<String> {
         let path = out.join(name);
-        crate::output::limited::read_text_limited(&path, crate::output::limited::JSON_BYTES)
+        capflow::output::limited::read_text_limited(&path, capflow::output::limited::JSON_BYTES)
             .with_context(|| {
                 format!(
                     "{}: cannot read the study's manifest (run `capflow study --plan` or `--emit-jobs` first)",

@@ -146,6 +146,26 @@ impl Domain {
         }
     }
 
+    /// A straight channel at rest: walls top and bottom, a parabolic velocity inlet
+    /// on the left (u_max = 0.05), a pressure outlet on the right, tau = 0.8. The CPU
+    /// benchmark's lattice and a plain case for tests.
+    pub fn channel(nx: usize, ny: usize) -> Self {
+        Self::new_box(
+            nx,
+            ny,
+            [
+                EdgeBc::Velocity {
+                    u_max: 0.05,
+                    profile: Profile::Parabolic,
+                },
+                EdgeBc::Pressure { rho: 1.0 },
+                EdgeBc::Wall,
+                EdgeBc::Wall,
+            ],
+            0.8,
+        )
+    }
+
     /// Boundary condition of one edge.
     pub fn edge(&self, side: Side) -> EdgeBc {
         self.edges[side as usize]

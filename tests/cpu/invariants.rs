@@ -3,7 +3,6 @@
 //! f32 against f64 on a short channel run.
 
 use crate::support::cpu::*;
-use capflow::backend::cpu::bench::channel_domain;
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Profile};
@@ -99,7 +98,7 @@ fn uniform_equilibrium_is_a_fixpoint() {
 
 #[test]
 fn f32_and_f64_agree_on_a_short_channel_run() {
-    let mut d = channel_domain(120, 41);
+    let mut d = Domain::channel(120, 41);
     for y in 0..12 {
         for x in 0..30 {
             d.solid[y * 120 + x] = true;
@@ -141,7 +140,7 @@ fn f32_and_f64_agree_on_a_short_channel_run() {
 /// carry the velocity to a small relative error (measured 3.8e-6 of u_max).
 #[test]
 fn f32_keeps_the_velocity_at_the_papers_mach_number() {
-    let mut d = channel_domain(100, 21);
+    let mut d = Domain::channel(100, 21);
     d.tau = 1.0;
     d.edges[0] = EdgeBc::Velocity {
         u_max: 1.7e-4,

@@ -1,6 +1,6 @@
 //! The CPU path: its kernels one step at a time, invariants, analytic and benchmark
-//! flows, TRT, the expansion to steady state. One binary for the concept: cargo builds
-//! and links each test binary on its own.
+//! flows, TRT, the expansion to steady state, timings of its parts (ignored). One
+//! binary for the concept: cargo builds and links each test binary on its own.
 
 #[path = "../support/mod.rs"]
 mod support;
@@ -10,4 +10,5 @@ mod flows;
 mod invariants;
 mod kernels;
 mod poiseuille;
+mod timings;
 mod trt;

@@ -257,7 +257,7 @@ fn cell_source() -> String {
     format!(
         "{}\n{}",
         capflow::lattice::wgsl_prelude(),
-        capflow::backend::gpu::params::CELL_WGSL
+        capflow::backend::gpu::CELL_WGSL
     )
 }
 
@@ -447,7 +447,7 @@ fn array_scratch(src: &str, entry: &str) -> Vec<String> {
 /// same check finds the arrays of the boundary kernel (it can fail).
 #[test]
 fn bulk_step_keeps_populations_out_of_function_arrays() {
-    use capflow::backend::gpu::params::shader_source;
+    use capflow::backend::gpu::shader_source;
     use capflow::backend::gpu::Kernel;
     let bulk = array_scratch(&shader_source(Kernel::StreamCollide), "main");
     assert!(bulk.is_empty(), "stream_collide main: {bulk:?}");

@@ -720,7 +720,7 @@ mod tests {
         // a channel's outlet node and the next row's inlet and bulk nodes, in a moving
         // fluid: an open rule gives what no bulk pull does (a run through the outlet
         // node reads wrong there)
-        let mut e = crate::backend::cpu::bench::channel_domain(nx, 16);
+        let mut e = Domain::channel(nx, 16);
         e.init_u = sheared_channel(nx, 16, 7, 5).init_u;
         let mut c = CpuBackend::<f32>::new(&e, 1);
         c.step(3);

@@ -4,13 +4,12 @@
 //! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`], with the storage
 //! order of [`layout`], over the neutral
 //! [`crate::backend::plan::Plan`] (the nodes classified once, shared with the GPU
-//! backend); [`pool`] holds the threads, [`bench`](mod@bench) measures MLUPs. A step's
+//! backend); [`pool`] holds the threads (`capflow bench` measures MLUPs). A step's
 //! hand-over to the pool is in `step.rs`; [`inplace`] (with the kernel of
 //! `span_in_place.rs`) steps on one buffer.
 //!
 //! Entry points: [`CpuBackend::new`]`(&domain, threads)`, the [`Backend`] (threads 0 =
-//! all cores), and [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and
-//! `bench_default()`). The kernels are pure functions over slices, one step, crate-
+//! all cores). The kernels are pure functions over slices, one step, crate-
 //! internal: [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)` (the
 //! bulk), [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and
 //! the per-node [`boundary::stream_node`] (everything else), [`fields::fields`],
@@ -51,7 +50,6 @@
 //! stencils and internal forces) to the last thread inside the same hand-over; the
 //! others start the step, in finer row bands, and that thread joins when done.
 
-pub mod bench;
 pub(crate) mod boundary;
 mod buffers;
 mod chunks;
@@ -683,7 +681,7 @@ mod tests {
     /// a step's hand-over and without one (no step).
     #[test]
     fn side_job_time_counts_the_side_jobs() {
-        let d = bench::channel_domain(40, 20);
+        let d = Domain::channel(40, 20);
         for threads in [1, 2] {
             let mut b = CpuBackend::<f32>::new(&d, threads);
             assert_eq!(b.side_job_time(), Some(std::time::Duration::ZERO));
@@ -711,7 +709,7 @@ mod tests {
     #[test]
     fn spread_slots_match_entry_by_entry() {
         let (nx, ny) = (40, 20);
-        let mut d = bench::channel_domain(nx, ny);
+        let mut d = Domain::channel(nx, ny);
         // a solid block: rows 0..8 are stored from x = 6 on (the layout shifts them)
         for y in 0..8 {
             for x in 0..6 {
@@ -762,7 +760,7 @@ mod tests {
     /// `health` hands its fields to the next `fields` call only while nothing changed.
     #[test]
     fn health_fields_cache_is_dropped_on_every_change() {
-        let d = bench::channel_domain(40, 20);
+        let d = Domain::channel(40, 20);
         let mut b = CpuBackend::<f64>::new(&d, 2);
         b.step(20);
         let fresh = b.fields();

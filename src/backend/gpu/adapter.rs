@@ -39,7 +39,7 @@ pub struct AdapterSummary {
 
 impl AdapterSummary {
     /// Summary of a wgpu adapter.
-    pub(crate) fn of(adapter: &wgpu::Adapter) -> Self {
+    pub fn of(adapter: &wgpu::Adapter) -> Self {
         let info = adapter.get_info();
         let l = adapter.limits();
         Self {

@@ -68,7 +68,7 @@ impl GpuBackend {
     /// For `capflow bench`, which times the coupling round trip with it: spread
     /// `forces` over `stencils`, advance `n` steps, interpolate at the same stencils,
     /// in one upload and one readback (runs use `Backend::coupled_step`).
-    pub(crate) fn coupled_steps(
+    pub fn coupled_steps(
         &mut self,
         stencils: &Stencils,
         forces: &[[f64; 2]],

@@ -37,37 +37,38 @@
 //!   for why not fixed-point atomics). Same input, same bits; bit-identical to the
 //!   CPU's f32 accumulation order.
 //! - Parameter structs (`Params`, `MarkerHeader`) are defined once in
-//!   [`params`] and mirrored in WGSL; tests check them against naga's reflection.
+//!   `params` and mirrored in WGSL; tests check them against naga's reflection.
 //!   The constants both sides use (edge codes, node flags, buffer layouts) are
-//!   generated from [`params`] into every kernel's source.
+//!   generated from `params` into every kernel's source.
 //!
 //! Files: `device` (device, pipelines, bind groups, a step's dispatches), `geometry`
 //! (the buffers encoded from the plan), `markers` (marker packing, spread and
 //! interpolate), `reads` (the interpolation's pack, weights from positions), `queue`
 //! (transfers and their counts), `coupled` (the coupled step),
-//! `health` (the stability reduction), `test_hooks` (`cfg(test)` only: run one kernel
+//! `health` (the stability reduction), `timing` (what `capflow bench` times on the
+//! device: a kernel alone, timestamped passes, buffer copies), `test_hooks` (`cfg(test)` only: run one kernel
 //! alone, read any buffer, for the per-kernel twin tests in `backend::twins`); this
 //! file holds the backend and its [`Backend`] implementation.
 
-pub mod adapter;
-pub mod bench;
+mod adapter;
 mod coupled;
 mod device;
 mod geometry;
 mod health;
 mod markers;
-pub mod params;
+mod params;
 mod queue;
 mod reads;
 mod snapshot;
 #[cfg(test)]
 mod test_hooks;
+mod timing;
 
 pub use adapter::{
     describe_adapters, list_adapters, select, AdapterSummary, Choice, GpuError, Selection,
 };
-pub use params::Kernel;
 use params::Params;
+pub use params::{shader_source, Kernel, CELL_WGSL};
 pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
@@ -78,8 +79,9 @@ use crate::lattice::Q;
 use device::storage;
 use wgpu::util::DeviceExt;
 
-/// Steps encoded per submit: lavapipe gets slow with encoders of hundreds of passes.
-pub(crate) const STEPS_PER_SUBMIT: u64 = 32;
+/// Steps encoded per submit of [`Backend::step`]: lavapipe gets slow with encoders of
+/// hundreds of passes.
+pub const STEPS_PER_SUBMIT: u64 = 32;
 /// Submits of `step` allowed in flight before the host waits for the oldest.
 pub(crate) const MAX_IN_FLIGHT: usize = 3;
 

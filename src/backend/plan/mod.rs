@@ -15,9 +15,9 @@
 //! whose direction an earlier open edge owns (a corner of two open edges) keeps its
 //! initial value.
 
-pub mod edges;
-pub mod open;
-pub mod resolve;
+mod edges;
+mod open;
+mod resolve;
 
 pub use edges::edge_index;
 pub use open::{Open, Rule};

@@ -108,7 +108,8 @@ pub fn box_mixed(nx: usize, ny: usize) -> Domain {
 }
 
 /// Periodic in x, a wall below and a moving wall above (Couette), with an obstacle.
-pub fn periodic_couette(nx: usize, ny: usize) -> Domain {
+#[cfg(test)]
+pub(crate) fn periodic_couette(nx: usize, ny: usize) -> Domain {
     let mut d = Domain::new_box(
         nx,
         ny,
@@ -155,7 +156,8 @@ pub fn random_state(
 }
 
 /// Random non-zero per-node force field (`uniform` as in [`random_state`]).
-pub fn random_force(nodes: usize, uniform: &mut dyn FnMut(f64, f64) -> f64) -> Vec<f32> {
+#[cfg(test)]
+pub(crate) fn random_force(nodes: usize, uniform: &mut dyn FnMut(f64, f64) -> f64) -> Vec<f32> {
     (0..2 * nodes)
         .map(|_| uniform(-1e-4, 1e-4) as f32)
         .collect()

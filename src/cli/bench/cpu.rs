@@ -9,15 +9,12 @@
 //! kernel row or peer above 100% says the roof missed a faster way and is flagged.
 //! Timings are medians of several repetitions (the machine is shared and noisy).
 
-use super::CpuBackend;
-use crate::backend::Backend;
-use crate::domain::{Domain, EdgeBc, Profile};
+use super::roof::{self, ways_bandwidth, Roof, WAYS};
+use capflow::backend::cpu::{CpuBackend, Isa, Layout};
+use capflow::backend::Backend;
+use capflow::domain::Domain;
 use serde::Serialize;
 use std::time::Instant;
-
-#[path = "roof.rs"]
-mod roof;
-pub use roof::{ways_bandwidth, Roof, WAYS};
 
 /// What to measure.
 #[derive(Debug, Clone, PartialEq)]
@@ -253,30 +250,6 @@ impl std::fmt::Display for BenchReport {
     }
 }
 
-/// The benchmark channel: walls top and bottom, parabolic velocity inlet on the left,
-/// pressure outlet on the right, tau = 0.8, u_max = 0.05.
-pub fn channel_domain(nx: usize, ny: usize) -> Domain {
-    Domain::new_box(
-        nx,
-        ny,
-        [
-            EdgeBc::Velocity {
-                u_max: 0.05,
-                profile: Profile::Parabolic,
-            },
-            EdgeBc::Pressure { rho: 1.0 },
-            EdgeBc::Wall,
-            EdgeBc::Wall,
-        ],
-        0.8,
-    )
-}
-
-/// The reference benchmark: [`channel_domain`] of 1500 x 500 with default options.
-pub fn bench_default() -> BenchReport {
-    bench(&channel_domain(1500, 500), &BenchOptions::default())
-}
-
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let n = v.len();
@@ -297,13 +270,13 @@ struct Config {
     mlups: Vec<f64>,
 }
 
-fn config<R: crate::lattice::Real>(
+fn config<R: capflow::lattice::Real>(
     d: &Domain,
     threads: usize,
     stores: Option<Stores>,
-    state: Option<&crate::backend::State>,
+    state: Option<&capflow::backend::State>,
 ) -> Config {
-    let layout = || super::Layout::from_env(d);
+    let layout = || Layout::from_env(d);
     let mut b = match stores {
         None => CpuBackend::<R>::new(d, threads),
         Some(Stores::InPlace) => CpuBackend::<R>::with_storage(d, threads, layout(), true),
@@ -318,7 +291,7 @@ fn config<R: crate::lattice::Real>(
     }
     Config {
         precision: R::NAME,
-        threads: b.pool.threads(),
+        threads: b.host_threads(),
         stores: if b.in_place() {
             Stores::InPlace
         } else if b.nontemporal() {
@@ -335,7 +308,10 @@ fn config<R: crate::lattice::Real>(
 /// Step `d` from rest on `threads` threads for at least `nx + ny` steps and until no
 /// population is subnormal (at most `4 (nx + ny)` steps, checked every 100): the state
 /// to time from ([`Warmup`]).
-fn warm_up<R: crate::lattice::Real>(d: &Domain, threads: usize) -> (crate::backend::State, Warmup) {
+fn warm_up<R: capflow::lattice::Real>(
+    d: &Domain,
+    threads: usize,
+) -> (capflow::backend::State, Warmup) {
     let mut b = CpuBackend::<R>::new(d, threads);
     let tiny = if R::NAME == "f32" {
         f32::MIN_POSITIVE as f64
@@ -513,7 +489,7 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
         nx: domain.nx,
         ny: domain.ny,
         fluid_nodes: domain.fluid_nodes(),
-        isa: format!("{:?}", super::stream_collide::Isa::detect()),
+        isa: format!("{:?}", Isa::detect()),
         copy_gbs,
         copy_threads: tmax,
         copy_gbs_large,
@@ -527,46 +503,42 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
 }
 
 #[cfg(test)]
-mod profile {
+mod tests {
     use super::*;
-    use crate::lattice::Q;
 
-    /// Where a step's time goes (bulk spans, boundary nodes, whole step), alternated.
+    /// The CPU benchmark on [`Domain::channel`], ignored by default (timings need a
+    /// quiet machine): `cargo test --release --bin capflow cpu_mlups -- --ignored
+    /// --nocapture`. `CAPFLOW_BENCH_SIZE=NXxNY` changes the lattice (default
+    /// 1500x500); `CAPFLOW_BENCH_NT=1` compares the in-place step with two buffers,
+    /// plain and streaming stores.
     #[test]
     #[ignore]
-    fn split_of_a_step() {
-        let d = channel_domain(1500, 500);
-        let mut b = CpuBackend::<f32>::new(&d, 1);
-        let n = 20;
-        for _ in 0..4 {
-            let t = Instant::now();
-            b.step(n);
-            let full = t.elapsed().as_secs_f64() / n as f64;
-            let (src, dst) = {
-                let (x, y) = b.buf.split_at_mut(1);
-                (x[0].as_slice(), y[0].as_mut_slice())
-            };
-            let t = Instant::now();
-            for _ in 0..n {
-                super::super::stream_collide::stream_collide(&b.plan, src, dst, &b.cp, None);
-            }
-            let bulk = t.elapsed().as_secs_f64() / n as f64;
-            let (c0, c1) = b.conv.split_at_mut(1);
-            let t = Instant::now();
-            for _ in 0..n {
-                super::super::boundary::boundary(
-                    &b.plan, src, dst, &c0[0], &mut c1[0], &b.cp, None,
-                );
-            }
-            let bnd = t.elapsed().as_secs_f64() / n as f64;
-            let _ = Q;
-            eprintln!(
-                "step {:.3} ms ({:.0} MLUPs)  bulk {:.3} ms  boundary {:.3} ms",
-                full * 1e3,
-                750e3 / full / 1e6,
-                bulk * 1e3,
-                bnd * 1e3
-            );
+    fn cpu_mlups() {
+        let (nx, ny) = std::env::var("CAPFLOW_BENCH_SIZE")
+            .ok()
+            .and_then(|s| {
+                let (a, b) = s.split_once('x')?;
+                Some((a.parse().ok()?, b.parse().ok()?))
+            })
+            .unwrap_or((1500, 500));
+        let mut o = BenchOptions::default();
+        if std::env::var("CAPFLOW_BENCH_NT").is_ok() {
+            o.stores = vec![Stores::InPlace, Stores::Plain, Stores::Streaming];
+        }
+        let r = bench(&Domain::channel(nx, ny), &o);
+        println!("{r}");
+        println!("{}", serde_json::to_string(&r).unwrap());
+    }
+
+    /// Copy bandwidth against buffer size (where the caches end): `cargo test
+    /// --release --bin capflow copy_sizes -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn copy_sizes() {
+        for mb in [1usize, 4, 16, 32, 64, 128, 256] {
+            let one = copy_bandwidth(1, mb << 20, 5);
+            let two = copy_bandwidth(2, mb << 20, 5);
+            println!("{mb:>4} MiB per thread: 1 thread {one:.1} GB/s, 2 threads {two:.1} GB/s");
         }
     }
 }

@@ -5,10 +5,13 @@
 //! in the same run. [`run`] returns a serde-serialisable [`GpuBenchReport`] whose
 //! `Display` is the table the CLI prints.
 
-use super::{adapter::AdapterSummary, GpuBackend, GpuError, Kernel, STEPS_PER_SUBMIT};
-use crate::backend::{Backend, BackendKind};
-use crate::domain::{Domain, EdgeBc, Profile};
-use crate::ib::Stencils;
+use capflow::backend::gpu::{
+    select, AdapterSummary, Choice, GpuBackend, GpuError, GpuOptions, Kernel, QueueStats,
+    STEPS_PER_SUBMIT,
+};
+use capflow::backend::{Backend, BackendKind};
+use capflow::domain::{Domain, EdgeBc, Profile};
+use capflow::ib::Stencils;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -113,10 +116,10 @@ pub struct RoundTrip {
     pub amortized: Vec<(u64, f64)>,
     /// Queue use per coupled step through `Backend::coupled_step` (what the capsule
     /// coupling calls): submissions, waits, bytes up and down.
-    pub coupled_queue: super::QueueStats,
+    pub coupled_queue: QueueStats,
     /// The same through the three separate calls (set_marker_forces, step,
     /// interpolate), for comparison.
-    pub separate_queue: super::QueueStats,
+    pub separate_queue: QueueStats,
 }
 
 /// Everything `capflow bench --backend gpu` reports.
@@ -143,7 +146,7 @@ pub const BYTES_PER_NODE: f64 = (9 * 4 * 2 + 4) as f64;
 
 /// A paper-like expansion (l/d = 2.5, L_c = 5 d capped at a third of the length) of
 /// the given size: velocity inlet, convective outlet, walls.
-pub(crate) fn bench_domain(nx: usize, ny: usize) -> Domain {
+fn bench_domain(nx: usize, ny: usize) -> Domain {
     let mut dom = Domain::new_box(
         nx,
         ny,
@@ -173,7 +176,7 @@ pub(crate) fn bench_domain(nx: usize, ny: usize) -> Domain {
 }
 
 /// Steps timed, seconds per step, and the queue use of those steps.
-fn time_steps(b: &mut GpuBackend, target_s: f64) -> (u64, f64, super::QueueStats) {
+fn time_steps(b: &mut GpuBackend, target_s: f64) -> (u64, f64, QueueStats) {
     b.step(4);
     b.wait();
     let t = Instant::now();
@@ -206,94 +209,29 @@ fn time_readback<T>(b: &mut GpuBackend, f: impl Fn(&mut GpuBackend) -> T) -> (f6
 }
 
 fn copy_roof(b: &GpuBackend, target_s: f64) -> f64 {
-    let size = b.g[0].size();
-    let run = |k: u32| {
-        let mut enc = b.device.create_command_encoder(&Default::default());
-        for j in 0..k {
-            let (s, d) = if j % 2 == 0 {
-                (&b.g[0], &b.g[1])
-            } else {
-                (&b.g[1], &b.g[0])
-            };
-            enc.copy_buffer_to_buffer(s, 0, d, 0, size);
-        }
-        let t = Instant::now();
-        b.submit(enc.finish());
-        b.wait();
-        t.elapsed().as_secs_f64()
-    };
-    run(2);
-    let one = run(4) / 4.0;
+    b.time_population_copies(2);
+    let one = b.time_population_copies(4) / 4.0;
     let k = ((target_s / one.max(1e-7)) as u32).clamp(4, 2000);
     // leaves the populations as they were (even number of copies of identical data is
     // not guaranteed, but the bench state is disposable)
-    let t = run(k);
-    2.0 * size as f64 * k as f64 / t / 1e9
+    let t = b.time_population_copies(k);
+    2.0 * b.population_bytes() as f64 * k as f64 / t / 1e9
 }
 
 /// Per-pass wall time: `k` dispatches of one kernel in one pass, submitted and waited.
 fn pass_wall(b: &mut GpuBackend, kernel: Kernel, count: u32, target_s: f64) -> f64 {
-    let run = |b: &GpuBackend, k: u32| {
-        let mut enc = b.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            for _ in 0..k {
-                b.record_kernel(&mut pass, kernel, count);
-            }
-        }
-        let t = Instant::now();
-        b.submit(enc.finish());
-        b.wait();
-        t.elapsed().as_secs_f64()
-    };
-    run(b, 1);
-    let one = run(b, 4) / 4.0;
+    b.time_dispatches(kernel, count, 1);
+    let one = b.time_dispatches(kernel, count, 4) / 4.0;
     let k = ((target_s / one.max(1e-7)) as u32).clamp(4, 64);
-    run(b, k) / k as f64 * 1e6
-}
-
-/// Per-pass GPU time from timestamp queries (one pass per kernel, begin/end stamps).
-fn pass_timestamps(b: &GpuBackend, kernels: &[(Kernel, u32)]) -> Vec<f64> {
-    let n = kernels.len() as u32;
-    let qs = b.device.create_query_set(&wgpu::QuerySetDescriptor {
-        label: Some("bench"),
-        ty: wgpu::QueryType::Timestamp,
-        count: 2 * n,
-    });
-    let bytes = 16 * n as u64;
-    let resolve = b.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("ts"),
-        size: bytes,
-        usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let mut enc = b.device.create_command_encoder(&Default::default());
-    for (j, (k, count)) in kernels.iter().enumerate() {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some(k.name()),
-            timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
-                query_set: &qs,
-                beginning_of_pass_write_index: Some(2 * j as u32),
-                end_of_pass_write_index: Some(2 * j as u32 + 1),
-            }),
-        });
-        b.record_kernel(&mut pass, *k, *count);
-    }
-    enc.resolve_query_set(&qs, 0..2 * n, &resolve, 0);
-    let raw = b.read_back(enc, &resolve, bytes);
-    let ticks: &[u64] = bytemuck::cast_slice(&raw);
-    let period = b.queue.get_timestamp_period() as f64;
-    (0..n as usize)
-        .map(|j| ticks[2 * j + 1].saturating_sub(ticks[2 * j]) as f64 * period / 1e3)
-        .collect()
+    b.time_dispatches(kernel, count, k) / k as f64 * 1e6
 }
 
 /// Peskin 4-point stencils over each point's whole 4 x 4 support from floor - 1, in
 /// row-major order, zero weights kept and nodes outside the lattice skipped (solids
 /// included, no renormalisation: the marker work the benchmark times, not a run's
-/// stencils, which `crate::ib::build_stencils` builds).
+/// stencils, which `capflow::ib::build_stencils` builds).
 fn peskin4_supports(nx: usize, ny: usize, points: &[[f64; 2]]) -> Stencils {
-    let phi = crate::ib::delta::peskin4;
+    let phi = capflow::ib::delta::peskin4;
     let mut s = Stencils {
         start: vec![0],
         ..Default::default()
@@ -356,12 +294,10 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
         let mut b = GpuBackend::new(&d, adapter)?;
         let (steps, t_step, q) = time_steps(&mut b, opts.target_s);
         let t_fused = {
-            // the test build's GpuOptions has one more field (shader_patch)
-            #[cfg_attr(not(test), allow(clippy::needless_update))]
             let mut f = GpuBackend::with_options(
                 &d,
                 adapter,
-                super::GpuOptions {
+                GpuOptions {
                     fused_step: true,
                     ..Default::default()
                 },
@@ -375,21 +311,21 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
         let eff = BYTES_PER_NODE * nodes / t_step / 1e9;
         let (st, forces) = ring_markers(&d, opts.markers);
         let kernels = [
-            (Kernel::StreamCollide, b.params.nodes),
-            (Kernel::Boundary, b.params.n_bnd),
-            (Kernel::Fields, b.params.nodes),
+            (Kernel::StreamCollide, (nx * ny) as u32),
+            (Kernel::Boundary, b.boundary_node_count()),
+            (Kernel::Fields, (nx * ny) as u32),
         ];
         let mut passes: Vec<PassTime> = Vec::new();
         if timestamps {
             // prime the marker buffer so spread/interpolate have real work
             b.set_marker_forces(&st, &forces);
             let _ = b.interpolate(&st);
-            let touched = b.prev_touched.len() as u32;
+            let touched = b.spread_node_count();
             let mut ks = kernels.to_vec();
             ks.push((Kernel::Interpolate, st.len() as u32));
             // the first dispatch of a pipeline may include its compilation: warm up
-            let _ = pass_timestamps(&b, &ks);
-            let times = pass_timestamps(&b, &ks);
+            let _ = b.time_passes(&ks);
+            let times = b.time_passes(&ks);
             for ((kk, c), us) in ks.iter().zip(times) {
                 passes.push(PassTime {
                     kernel: kk.name().into(),
@@ -400,8 +336,8 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
             }
             // spread needs its own upload (interpolate replaced the marker buffer)
             b.set_marker_forces(&st, &forces);
-            let _ = pass_timestamps(&b, &[(Kernel::Spread, touched)]);
-            let t = pass_timestamps(&b, &[(Kernel::Spread, touched)]);
+            let _ = b.time_passes(&[(Kernel::Spread, touched)]);
+            let t = b.time_passes(&[(Kernel::Spread, touched)]);
             passes.push(PassTime {
                 kernel: "spread".into(),
                 threads: touched,
@@ -440,9 +376,8 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
         });
         if k + 1 == opts.sizes.len() {
             // Coupling round trip on the largest lattice.
-            let (_, words) = b.pack(&st, &forces, true);
-            let upload_bytes = words.len() * 4;
-            let readback_bytes = super::markers::probe_bytes(st.len()) as usize;
+            let upload_bytes = b.marker_upload_bytes(&st, &forces);
+            let readback_bytes = GpuBackend::probe_readback_bytes(st.len()) as usize;
             let _ = b.coupled_steps(&st, &forces, 1);
             let reps = ((opts.target_s / (t_step * 3.0).max(1e-4)) as u32).clamp(5, 2000);
             let t = Instant::now();
@@ -464,7 +399,7 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
                 }
                 amortized.push((m, t.elapsed().as_secs_f64() / (r2 as u64 * m) as f64 * 1e6));
             }
-            let per = |q: super::QueueStats, n: u64| q.per(n);
+            let per = |q: QueueStats, n: u64| q.per(n);
             let s0 = b.queue_stats();
             for _ in 0..10 {
                 let _ = b.coupled_step(&st, &forces, 1, &st);
@@ -506,10 +441,10 @@ pub fn run(adapter: &wgpu::Adapter, opts: &BenchOptions) -> Result<GpuBenchRepor
 
 /// `capflow bench --backend gpu`: select the adapter as `--backend gpu` does and run.
 pub fn run_selected(opts: &BenchOptions) -> Result<GpuBenchReport, GpuError> {
-    let sel = super::select(BackendKind::Gpu)?;
+    let sel = select(BackendKind::Gpu)?;
     match sel.choice {
-        super::Choice::Gpu(a) => run(&a, opts),
-        super::Choice::Cpu => Err(GpuError::NoAdapter { found: vec![] }),
+        Choice::Gpu(a) => run(&a, opts),
+        Choice::Cpu => Err(GpuError::NoAdapter { found: vec![] }),
     }
 }
 
@@ -598,7 +533,7 @@ impl std::fmt::Display for GpuBenchReport {
                 "  hiding it by several fluid steps per coupling: {}",
                 a.join(", ")
             )?;
-            let q = |q: &super::QueueStats| {
+            let q = |q: &QueueStats| {
                 format!(
                     "{} submissions, {} waits, {} dispatches, {} B up, {} B down",
                     q.submits, q.waits, q.dispatches, q.bytes_up, q.bytes_down
@@ -612,5 +547,52 @@ impl std::fmt::Display for GpuBenchReport {
             )?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use capflow::backend::testing::adapter;
+
+    /// A quick run on a small lattice: every part measured, the readback of the
+    /// round trip 24 bytes per marker, the report serialisable.
+    #[test]
+    fn bench_smoke_small_lattice() {
+        let Some(a) = adapter("bench_smoke") else {
+            return;
+        };
+        let r = run(
+            &a,
+            &BenchOptions {
+                sizes: vec![(64, 32)],
+                target_s: 0.05,
+                markers: 30,
+            },
+        )
+        .unwrap();
+        eprintln!("{r}");
+        let s = &r.sizes[0];
+        assert!(s.mlups > 0.0 && s.copy_roof_gbps > 0.0);
+        assert!(r.round_trip.as_ref().unwrap().readback_bytes == 24 * 30);
+        serde_json::to_string(&r).unwrap();
+    }
+
+    /// The full benchmark (incl. 1500 x 500), ignored by default (timings need a quiet
+    /// machine): `cargo test --release --bin capflow bench_full -- --ignored
+    /// --nocapture`; prints the table, and writes the JSON report to
+    /// `CAPFLOW_BENCH_JSON` where set.
+    #[test]
+    #[ignore]
+    fn bench_full() {
+        let Some(a) = adapter("bench_full") else {
+            return;
+        };
+        let r = run(&a, &BenchOptions::default()).unwrap();
+        println!("{r}");
+        if let Ok(p) = std::env::var("CAPFLOW_BENCH_JSON") {
+            std::fs::write(&p, serde_json::to_string_pretty(&r).unwrap()).unwrap();
+            println!("JSON report written to {p}");
+        }
     }
 }

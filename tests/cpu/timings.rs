@@ -1,32 +1,12 @@
-//! The CPU benchmark (DESIGN.md section 3), ignored by default because timings need a
-//! quiet machine: `cargo test --release --test cpu_bench -- --ignored --nocapture`.
-//! `CAPFLOW_BENCH_SIZE=NXxNY` changes the lattice (default 1500x500);
-//! `CAPFLOW_BENCH_NT=1` compares the in-place step with two buffers, plain and streaming
-//! stores.
+//! Timings of the CPU backend's parts, ignored by default because timings need a quiet
+//! machine: `cargo test --release --test cpu timings:: -- --ignored --nocapture`. The
+//! benchmark itself is `capflow bench` (its own ignored tests: `cargo test --release
+//! --bin capflow cpu_mlups -- --ignored --nocapture`).
 
-use capflow::backend::cpu::bench::{bench, channel_domain, BenchOptions, Stores};
-
-#[test]
-#[ignore]
-fn cpu_mlups() {
-    let (nx, ny) = std::env::var("CAPFLOW_BENCH_SIZE")
-        .ok()
-        .and_then(|s| {
-            let (a, b) = s.split_once('x')?;
-            Some((a.parse().ok()?, b.parse().ok()?))
-        })
-        .unwrap_or((1500, 500));
-    let mut o = BenchOptions::default();
-    if std::env::var("CAPFLOW_BENCH_NT").is_ok() {
-        o.stores = vec![Stores::InPlace, Stores::Plain, Stores::Streaming];
-    }
-    let r = bench(&channel_domain(nx, ny), &o);
-    println!("{r}");
-    println!("{}", serde_json::to_string(&r).unwrap());
-}
+use capflow::domain::Domain;
 
 /// Cost per node of the bulk and the boundary pass, and the step overhead on a small
-/// lattice: `cargo test --release --test cpu_bench small -- --ignored --nocapture`.
+/// lattice: `cargo test --release --test cpu timings::small -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn small_lattice_costs() {
@@ -35,7 +15,7 @@ fn small_lattice_costs() {
     use capflow::backend::testing::{boundary, stream_collide, Collision};
     use capflow::backend::Backend;
     use std::time::Instant;
-    let d = channel_domain(300, 100);
+    let d = Domain::channel(300, 100);
     let plan = Plan::<f32>::new(&d);
     let cp = Collision::<f32>::new(d.tau, [0.0; 2]);
     let n = 9 * plan.nodes;
@@ -85,19 +65,6 @@ fn small_lattice_costs() {
     }
 }
 
-/// Copy bandwidth against buffer size (where the caches end):
-/// `cargo test --release --test cpu_bench copy_sizes -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn copy_sizes() {
-    use capflow::backend::cpu::bench::copy_bandwidth;
-    for mb in [1usize, 4, 16, 32, 64, 128, 256] {
-        let one = copy_bandwidth(1, mb << 20, 5);
-        let two = copy_bandwidth(2, mb << 20, 5);
-        println!("{mb:>4} MiB per thread: 1 thread {one:.1} GB/s, 2 threads {two:.1} GB/s");
-    }
-}
-
 /// Time of one `fields()` and one `step(1)` on the benchmark lattice.
 #[test]
 #[ignore]
@@ -105,7 +72,7 @@ fn fields_cost() {
     use capflow::backend::cpu::CpuBackend;
     use capflow::backend::Backend;
     use std::time::Instant;
-    let d = channel_domain(1500, 500);
+    let d = Domain::channel(1500, 500);
     let mut b = CpuBackend::<f32>::new(&d, 2);
     b.step(2);
     let t = Instant::now();
@@ -128,7 +95,7 @@ fn fields_cost() {
 fn huge_pages_in_use() {
     use capflow::backend::cpu::CpuBackend;
     use capflow::backend::Backend;
-    let mut b = CpuBackend::<f32>::new(&channel_domain(1500, 500), 1);
+    let mut b = CpuBackend::<f32>::new(&Domain::channel(1500, 500), 1);
     b.step(1);
     let s = std::fs::read_to_string("/proc/self/smaps_rollup").unwrap_or_default();
     for l in s

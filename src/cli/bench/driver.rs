@@ -2,14 +2,14 @@
 //! of the GPU queue per step (submissions, synchronous waits, dispatches, bytes each
 //! way), for the bench's fluid-only scene and the same lattice with one and three
 //! capsules. The run goes
-//! through [`crate::run::run`] with no frames and no timed checkpoints, so the rows
+//! through [`capflow::run::run`] with no frames and no timed checkpoints, so the rows
 //! count the stepping, the stability checks and the last-good-state keeping (and
 //! the coupling round trip with capsules) and nothing written for the user.
 
-use crate::backend::gpu::{select, Choice, GpuBackend, QueueStats};
-use crate::backend::{Backend, BackendKind};
-use crate::run::{self, RunError, RunOptions};
-use crate::scene::Resolved;
+use capflow::backend::gpu::{select, Choice, GpuBackend, QueueStats};
+use capflow::backend::{Backend, BackendKind};
+use capflow::run::{self, RunError, RunOptions};
+use capflow::scene::Resolved;
 
 /// One scene's queue use over a run.
 #[derive(Debug, Clone, serde::Serialize)]

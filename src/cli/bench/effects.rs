@@ -5,12 +5,12 @@
 //! (every row once per round) so that load from other work spreads over all rows;
 //! the median per row is reported.
 
-use crate::backend::{create, Backend, BackendKind, Precision};
+use capflow::backend::{create, Backend, BackendKind, Precision};
 
-use crate::domain::{Domain, EdgeBc};
-use crate::ib::Stencils;
-use crate::membrane::CapsuleSystem;
-use crate::scene::{self, Overrides, Resolved};
+use capflow::domain::{Domain, EdgeBc};
+use capflow::ib::Stencils;
+use capflow::membrane::CapsuleSystem;
+use capflow::scene::{self, Overrides, Resolved};
 use std::time::Instant;
 
 /// Steps of the warm-up round.
@@ -79,7 +79,7 @@ struct Config {
 
 fn capsules(res: &Resolved, count: usize, probes: bool, e_b: f64) -> anyhow::Result<CapsuleSystem> {
     let mut sc = res.scene.clone();
-    let mut c = super::bench_capsules(count);
+    let mut c = super::capsules::paper(count);
     c.hydrodynamic_probes = probes;
     c.e_b = e_b;
     sc.capsules = Some(c);

@@ -9,6 +9,7 @@
 //! prefetchers serve faster than one). A kernel that moves its bytes
 //! faster than all of them shows that a way is missing, and the bench says so.
 
+use capflow::lattice::E;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -100,8 +101,8 @@ struct Planes {
 impl Planes {
     fn new(lines: usize, nx: usize, elem: usize) -> Planes {
         let plane = (lines / 9) * 64;
-        let o = crate::backend::cpu::stream_collide::offsets(nx);
-        let off = o.map(|v| v as isize * elem as isize);
+        // the bulk kernel's pull offsets in nodes, `e_x + e_y nx`
+        let off = E.map(|e| (e[0] as isize + e[1] as isize * nx as isize) * elem as isize);
         let margin = ((nx + 1) * elem).div_ceil(64) * 64;
         Planes {
             plane,
