@@ -4,13 +4,12 @@
 //! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`], with the storage
 //! order of [`layout`], over the neutral
 //! [`crate::backend::plan::Plan`] (the nodes classified once, shared with the GPU
-//! backend); [`pool`] holds the threads, [`bench`](mod@bench) measures MLUPs. A step's
+//! backend); [`pool`] holds the threads (`capflow bench` measures MLUPs). A step's
 //! hand-over to the pool is in `step.rs`; [`inplace`] (with the kernel of
 //! `span_in_place.rs`) steps on one buffer.
 //!
 //! Entry points: [`CpuBackend::new`]`(&domain, threads)`, the [`Backend`] (threads 0 =
-//! all cores), and [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and
-//! `bench_default()`). The kernels are pure functions over slices, one step, crate-
+//! all cores). The kernels are pure functions over slices, one step, crate-
 //! internal: [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)` (the
 //! bulk), [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and
 //! the per-node [`boundary::stream_node`] (everything else), [`fields::fields`],
@@ -47,11 +46,10 @@
 //! nine locations; same bits, half the memory, no read-for-ownership);
 //! `CAPFLOW_INPLACE=0` keeps two buffers. `step(n)` runs all n steps in
 //! one hand-over with a spinning barrier between them. A coupled step
-//! ([`Backend::coupled_step_with`]) hands the membrane's side job (the next step's
+//! ([`Beside::ReadAfter`]) hands the membrane's side job (the next step's
 //! stencils and internal forces) to the last thread inside the same hand-over; the
 //! others start the step, in finer row bands, and that thread joins when done.
 
-pub mod bench;
 pub(crate) mod boundary;
 mod buffers;
 mod chunks;
@@ -70,8 +68,9 @@ pub(crate) mod stream_collide;
 pub(crate) mod stream_collide_trt;
 
 // (children name it `super::plan`)
+use crate::backend::beside::SideStencils;
 use crate::backend::plan;
-use crate::backend::{Backend, BackendInfo, SideStencils, State};
+use crate::backend::{Backend, BackendInfo, Beside, Besides, Done, Host, Serial, State};
 use crate::domain::{Domain, Fields};
 use crate::ib::{Probe, Stencils};
 use crate::lattice::{Real, Q};
@@ -176,7 +175,8 @@ pub struct CpuBackend<R: Real> {
     spread_prep: Option<overlap::SpreadPrep>,
     pool: pool::Pool,
     steps: u64,
-    /// [`Backend::side_job_time`]: wall time spent in side jobs so far.
+    /// Wall time spent in side jobs so far ([`Besides::side_time`] takes the
+    /// difference).
     side_time: std::time::Duration,
     /// The fields `health` computed, kept for the `fields` call that follows it in
     /// the driver (same step, no state change since): one pass instead of two.
@@ -615,7 +615,29 @@ impl<R: Real> Backend for CpuBackend<R> {
         out
     }
 
-    fn coupled_step_with(
+    fn host(&self) -> Host<'_> {
+        Host {
+            pool: &self.pool,
+            overlaps_read_first: true,
+        }
+    }
+
+    fn step_beside(&mut self, job: Beside<'_>) -> Besides {
+        let t0 = self.side_time;
+        let done = match job {
+            Beside::ReadAfter(j) => Done::Read(self.read_after(j.spread, j.forces, j.n, j.side)),
+            Beside::ReadFirst(j) => self.overlapped(j),
+        };
+        Besides {
+            done,
+            side_time: Some(self.side_time - t0),
+        }
+    }
+}
+
+impl<R: Real> CpuBackend<R> {
+    /// [`Beside::ReadAfter`]: `side` on one pool thread while the others step.
+    fn read_after(
         &mut self,
         spread: &Stencils,
         forces: &[[f64; 2]],
@@ -630,7 +652,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let map = std::sync::Mutex::new(std::mem::take(&mut self.node_map));
         let got: std::sync::Mutex<Option<(Stencils, Vec<u32>)>> = Default::default();
         let job = |v: &step::SideView<R>| {
-            if let Some(st) = side(v.domain, crate::backend::HostThreads::serial()) {
+            if let Some(st) = side(v.domain, &Serial) {
                 let mut m = map.lock().unwrap_or_else(|e| e.into_inner());
                 let nodes = interpolate::distinct_nodes(&st, &mut m, lattice_nodes);
                 *got.lock().unwrap_or_else(|e| e.into_inner()) = Some((st, nodes));
@@ -646,53 +668,26 @@ impl<R: Real> Backend for CpuBackend<R> {
         self.node_map = map;
         out
     }
-
-    fn overlaps_host_work(&self) -> bool {
-        true
-    }
-
-    fn coupled_step_overlapped(
-        &mut self,
-        read: &std::sync::Arc<Stencils>,
-        reads: crate::ib::Reads,
-        spread: &std::sync::Arc<Stencils>,
-        host: &crate::backend::HostWork,
-        side: &crate::backend::SideWork,
-    ) -> crate::backend::Overlapped {
-        self.overlapped(read, reads, spread, host, side)
-    }
-
-    fn host_threads(&self) -> usize {
-        self.pool.threads()
-    }
-
-    fn side_job_time(&self) -> Option<std::time::Duration> {
-        Some(self.side_time)
-    }
-
-    fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
-        self.pool.run(job)
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// `side_job_time` adds up the side jobs' wall time, on one thread and on two, in
+    /// `side_time` (what `step_beside` reports) adds up the side jobs' wall time, on one thread and on two, in
     /// a step's hand-over and without one (no step).
     #[test]
     fn side_job_time_counts_the_side_jobs() {
-        let d = bench::channel_domain(40, 20);
+        let d = Domain::channel(40, 20);
         for threads in [1, 2] {
             let mut b = CpuBackend::<f32>::new(&d, threads);
-            assert_eq!(b.side_job_time(), Some(std::time::Duration::ZERO));
+            assert_eq!(b.side_time, std::time::Duration::ZERO);
             let nap =
                 |_: &step::SideView<f32>| std::thread::sleep(std::time::Duration::from_millis(3));
             b.step_with(1, Some(&nap), None);
             b.step_with(0, Some(&nap), None);
             b.step(2);
-            let t = b.side_job_time().expect("the CPU has side jobs");
+            let t = b.side_time;
             assert!(
                 t >= std::time::Duration::from_millis(6),
                 "{threads} threads: {t:?}"
@@ -711,7 +706,7 @@ mod tests {
     #[test]
     fn spread_slots_match_entry_by_entry() {
         let (nx, ny) = (40, 20);
-        let mut d = bench::channel_domain(nx, ny);
+        let mut d = Domain::channel(nx, ny);
         // a solid block: rows 0..8 are stored from x = 6 on (the layout shifts them)
         for y in 0..8 {
             for x in 0..6 {
@@ -762,7 +757,7 @@ mod tests {
     /// `health` hands its fields to the next `fields` call only while nothing changed.
     #[test]
     fn health_fields_cache_is_dropped_on_every_change() {
-        let d = bench::channel_domain(40, 20);
+        let d = Domain::channel(40, 20);
         let mut b = CpuBackend::<f64>::new(&d, 2);
         b.step(20);
         let fresh = b.fields();

@@ -78,8 +78,8 @@ fn dynamic(st: &Stencils, forces: &[[f64; 2]], dev: Option<&SpreadWeights>, out:
 impl GpuBackend {
     /// For `capflow bench`, which times the coupling round trip with it: spread
     /// `forces` over `stencils`, advance `n` steps, interpolate at the same stencils,
-    /// in one upload and one readback (runs use `Backend::coupled_step`).
-    pub(crate) fn coupled_steps(
+    /// in one upload and one readback (runs use `Backend::step_beside`).
+    pub fn coupled_steps(
         &mut self,
         stencils: &Stencils,
         forces: &[[f64; 2]],

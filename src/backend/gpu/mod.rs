@@ -22,8 +22,8 @@
 //!   same only the forces and the points' offsets go up. The device computes the
 //!   weights of the `mls` and `peskin4` kernels itself, whole supports and those
 //!   walls or solids cut (`weights`, `shaders/mls.wgsl`); other kernels upload them.
-//! - **The coupled step** ([`Backend::coupled_step`], [`Backend::coupled_step_at`],
-//!   what the `Newton` capsule coupling calls; `coupled`): spread, n steps and the
+//! - **The coupled step** ([`Backend::step_beside`]'s [`Beside::ReadAfter`], what
+//!   the `Newton` capsule coupling asks for; `coupled`): spread, n steps and the
 //!   interpolation at the next step's points in one submission and one readback: 1
 //!   submission, 1 wait and 4 dispatches per coupled step (the separate calls take 3-4
 //!   and 2-3). The step is submitted before the host's side job, which runs while
@@ -39,51 +39,53 @@
 //!   for why not fixed-point atomics). Same input, same bits; the CPU's f32
 //!   accumulation order.
 //! - Parameter structs (`Params`, `MarkerHeader`) are defined once in
-//!   [`params`] and mirrored in WGSL; tests check them against naga's reflection.
+//!   `params` and mirrored in WGSL; tests check them against naga's reflection.
 //!   The constants both sides use (edge codes, node flags, buffer layouts) are
-//!   generated from [`params`] into every kernel's source.
+//!   generated from `params` into every kernel's source.
 //!
 //! Files: `device` (device, pipelines, bind groups, a step's dispatches), `geometry`
 //! (the buffers encoded from the plan), `markers` (marker packing, spread and
 //! interpolate), `reads` (the interpolation's pack), `weights` (where each point's
 //! weights come from: computed on the device or uploaded), `queue`
 //! (transfers and their counts), `coupled` (the coupled step),
-//! `health` (the stability reduction), `test_hooks` (`cfg(test)` only: run one kernel
+//! `health` (the stability reduction), `timing` (what `capflow bench` times on the
+//! device: a kernel alone, timestamped passes, buffer copies), `test_hooks` (`cfg(test)` only: run one kernel
 //! alone, read any buffer, for the per-kernel twin tests in `backend::twins`); this
 //! file holds the backend and its [`Backend`] implementation.
 
-pub mod adapter;
-pub mod bench;
+mod adapter;
 mod coupled;
 mod device;
 mod geometry;
 mod health;
 mod markers;
-pub mod params;
+mod params;
 mod queue;
 mod reads;
 mod snapshot;
 #[cfg(test)]
 mod test_hooks;
+mod timing;
 mod weights;
 
 pub use adapter::{
     describe_adapters, list_adapters, select, AdapterSummary, Choice, GpuError, Selection,
 };
-pub use params::Kernel;
 use params::Params;
+pub use params::{shader_source, Kernel, CELL_WGSL};
 pub use queue::QueueStats;
 pub use snapshot::DeviceSnapshot;
 
-use crate::backend::{Backend, BackendInfo, SideStencils, State};
+use crate::backend::{Backend, BackendInfo, Beside, Besides, Host, State};
 use crate::domain::{Domain, Fields};
 use crate::ib::{Probe, ReadAt, Stencils};
 use crate::lattice::Q;
 use device::storage;
 use wgpu::util::DeviceExt;
 
-/// Steps encoded per submit: lavapipe gets slow with encoders of hundreds of passes.
-pub(crate) const STEPS_PER_SUBMIT: u64 = 32;
+/// Steps encoded per submit of [`Backend::step`]: lavapipe gets slow with encoders of
+/// hundreds of passes.
+pub const STEPS_PER_SUBMIT: u64 = 32;
 /// Submits of `step` allowed in flight before the host waits for the oldest.
 pub(crate) const MAX_IN_FLIGHT: usize = 3;
 
@@ -99,7 +101,7 @@ pub struct GpuOptions {
     /// boundary workgroups side by side) instead of two (bulk, then boundary).
     pub fused_step: bool,
     /// Host threads for the membrane side's work (the caller counts as one; 0: one
-    /// per core): stencils built by the backend or through [`Backend::host_run`].
+    /// per core): stencils built by the backend or through [`Backend::host`].
     pub host_threads: usize,
 }
 
@@ -373,34 +375,21 @@ impl Backend for GpuBackend {
         self.health_on_device(rho_band, max_mach)
     }
 
-    fn coupled_step(
-        &mut self,
-        spread: &Stencils,
-        forces: &[[f64; 2]],
-        n: u64,
-        probe: &Stencils,
-    ) -> Vec<Probe> {
-        assert_eq!(spread.len(), forces.len(), "one force per stencil point");
-        self.coupled_step_impl(spread, forces, n, probe, None)
+    fn host(&self) -> Host<'_> {
+        Host {
+            pool: &self.host,
+            overlaps_read_first: false,
+        }
     }
 
-    fn coupled_step_at(
-        &mut self,
-        spread: &Stencils,
-        forces: &[[f64; 2]],
-        n: u64,
-        at: ReadAt<'_>,
-        side: &SideStencils,
-    ) -> Option<(Stencils, Vec<Probe>)> {
-        assert_eq!(spread.len(), forces.len(), "one force per stencil point");
-        self.coupled_step_at_impl(spread, forces, n, at, side)
-    }
-
-    fn host_threads(&self) -> usize {
-        self.host.threads()
-    }
-
-    fn host_run(&self, job: &(dyn Fn(usize) + Sync)) {
-        self.host.run(job)
+    fn step_beside(&mut self, job: Beside<'_>) -> Besides {
+        let done = match job {
+            Beside::ReadAfter(j) => self.read_after(j),
+            Beside::ReadFirst(_) => return crate::backend::beside::serially(self, job),
+        };
+        Besides {
+            done,
+            side_time: None,
+        }
     }
 }

@@ -332,12 +332,27 @@ fn device_mls_against_ib(a: &wgpu::Adapter, opts: GpuOptions) -> Result<(f64, f6
     )?;
     // a coupled step at those points (read and spread, the side job's stencils the
     // same): on the same nodes, 8 bytes a read point and 16 a marker, no weights
-    let side = |dom: &Domain, _: crate::backend::HostThreads<'_>| {
+    let side = |dom: &Domain, _: &dyn crate::backend::HostPool| {
         crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &xy, dom).ok()
     };
-    let _ = s.gpu.coupled_step_at(&st, &forces, 1, at, &side);
+    let step = |gpu: &mut GpuBackend| {
+        use crate::backend::beside::ReadAfter;
+        use crate::backend::{Beside, Done};
+        let job = ReadAfter {
+            spread: &st,
+            forces: &forces,
+            n: 1,
+            at: Some(at),
+            side: &side,
+        };
+        match gpu.step_beside(Beside::ReadAfter(job)).done {
+            Done::Read(r) => r,
+            other => panic!("a read after the step: {other:?}"),
+        }
+    };
+    let _ = step(&mut s.gpu);
     let q0 = s.gpu.queue_stats();
-    let (next, _) = s.gpu.coupled_step_at(&st, &forces, 1, at, &side).unwrap();
+    let (next, _) = step(&mut s.gpu).unwrap();
     let q = s.gpu.queue_stats().since(&q0);
     assert_eq!(next, st);
     // (the point on a lattice line has its stencil built first, `reads::settled`:
