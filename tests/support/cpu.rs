@@ -2,10 +2,10 @@
 //! domains, totals, runs to steady state and the Poiseuille profile.
 #![allow(dead_code)]
 
-use capflow::backend::cpu::CpuBackend;
+use capflow::backend::cpu::{CpuBackend, CpuReal};
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Fields};
-use capflow::lattice::{equilibrium_shifted, Real, Q};
+use capflow::lattice::{equilibrium_shifted, Q};
 use rand::{Rng, SeedableRng};
 
 /// A seeded generator, so failures reproduce.
@@ -34,7 +34,7 @@ pub fn random_state(d: &Domain, seed: u64, amp: f64) -> Vec<f64> {
 }
 
 /// A backend whose populations were replaced by `g` (f64, `g[i * nodes + n]`).
-pub fn backend_with<R: Real>(d: &Domain, threads: usize, g: &[f64]) -> CpuBackend<R> {
+pub fn backend_with<R: CpuReal>(d: &Domain, threads: usize, g: &[f64]) -> CpuBackend<R> {
     let mut b = CpuBackend::<R>::new(d, threads);
     let mut s = b.save_state();
     s.g.copy_from_slice(g);

@@ -297,7 +297,7 @@ struct Config {
     mlups: Vec<f64>,
 }
 
-fn config<R: crate::lattice::Real>(
+fn config<R: super::CpuReal>(
     d: &Domain,
     threads: usize,
     stores: Option<Stores>,
@@ -335,7 +335,7 @@ fn config<R: crate::lattice::Real>(
 /// Step `d` from rest on `threads` threads for at least `nx + ny` steps and until no
 /// population is subnormal (at most `4 (nx + ny)` steps, checked every 100): the state
 /// to time from ([`Warmup`]).
-fn warm_up<R: crate::lattice::Real>(d: &Domain, threads: usize) -> (crate::backend::State, Warmup) {
+fn warm_up<R: super::CpuReal>(d: &Domain, threads: usize) -> (crate::backend::State, Warmup) {
     let mut b = CpuBackend::<R>::new(d, threads);
     let tiny = if R::NAME == "f32" {
         f32::MIN_POSITIVE as f64
@@ -513,7 +513,7 @@ pub fn bench(domain: &Domain, opts: &BenchOptions) -> BenchReport {
         nx: domain.nx,
         ny: domain.ny,
         fluid_nodes: domain.fluid_nodes(),
-        isa: format!("{:?}", super::stream_collide::Isa::detect()),
+        isa: format!("{:?}", super::Isa::detect()),
         copy_gbs,
         copy_threads: tmax,
         copy_gbs_large,

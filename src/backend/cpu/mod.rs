@@ -55,6 +55,7 @@ pub mod bench;
 pub(crate) mod boundary;
 mod buffers;
 mod chunks;
+mod common;
 pub(crate) mod fields;
 pub(crate) mod inplace;
 pub(crate) mod interpolate;
@@ -63,6 +64,8 @@ mod overlap;
 pub(crate) mod pool;
 mod probes;
 mod reading;
+#[cfg(target_arch = "x86_64")]
+mod simd;
 mod span_in_place;
 pub(crate) mod spread;
 mod step;
@@ -74,11 +77,12 @@ use crate::backend::plan;
 use crate::backend::{Backend, BackendInfo, SideStencils, State};
 use crate::domain::{Domain, Fields};
 use crate::ib::{Probe, Stencils};
-use crate::lattice::{Real, Q};
+use crate::lattice::Q;
 use boundary::Forcing;
 pub use buffers::NT_THRESHOLD_BYTES;
 use buffers::{padded_stride, scatter, want_nontemporal, AlignedBuf, BUFFER_SKEW};
 use chunks::{chunks_of, Chunk, Extent, SIDE_CHUNKS_PER_THREAD};
+pub use common::{CpuReal, Isa};
 use fields::{Stored, View};
 pub use inplace::Form;
 use inplace::InPlace;
@@ -86,7 +90,6 @@ pub use layout::Layout;
 use plan::{BNode, Plan};
 use span_in_place::{in_place_fn, InPlaceFn};
 use std::sync::atomic::{AtomicBool, Ordering::*};
-pub use stream_collide::Isa;
 use stream_collide::{span_fn, Collision, SpanFn, MODE_FIELD};
 use stream_collide_trt::{trt_span_fn, Trt, TrtFn};
 
@@ -116,7 +119,7 @@ unsafe impl<T> Send for SendPtr<T> {}
 unsafe impl<T> Sync for SendPtr<T> {}
 
 /// The multithreaded CPU fluid solver.
-pub struct CpuBackend<R: Real> {
+pub struct CpuBackend<R: CpuReal> {
     domain: Domain,
     /// Node classification (lattice indices, canonical stride).
     plan: Plan<R>,
@@ -183,7 +186,7 @@ pub struct CpuBackend<R: Real> {
     fields_cache: Option<(u64, Fields)>,
 }
 
-impl<R: Real> CpuBackend<R> {
+impl<R: CpuReal> CpuBackend<R> {
     /// Build the backend for `domain` on `threads` threads (0: one per core), at the
     /// domain's initial state (equilibrium of `init_drho` / `init_u`, else rest).
     pub fn new(domain: &Domain, threads: usize) -> Self {
@@ -466,7 +469,7 @@ impl<R: Real> CpuBackend<R> {
     }
 }
 
-impl<R: Real> Backend for CpuBackend<R> {
+impl<R: CpuReal> Backend for CpuBackend<R> {
     fn info(&self) -> BackendInfo {
         BackendInfo {
             kind: "cpu".into(),

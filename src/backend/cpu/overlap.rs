@@ -19,7 +19,7 @@ use super::interpolate::{self, NodeMap};
 use super::reading::{reads_open, rows_of};
 use super::spread::{self, Slots};
 use super::step::{Gate, SideView, GO, STOP, WAIT};
-use super::{CpuBackend, SendPtr};
+use super::{CpuBackend, CpuReal, SendPtr};
 use crate::backend::{HostWork, Overlapped, SideWork};
 use crate::ib::{Reads, Stencils};
 use crate::lattice::Real;
@@ -99,7 +99,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-impl<R: Real> CpuBackend<R> {
+impl<R: CpuReal> CpuBackend<R> {
     /// [`Backend::coupled_step_overlapped`](crate::backend::Backend::coupled_step_overlapped).
     pub(super) fn overlapped(
         &mut self,

@@ -2,18 +2,18 @@
 //! (AVX-512), `F32x8` and `F64x4` (AVX2 + FMA, the in-place kernel). Each
 //! operator is one IEEE lane-wise instruction (`mul_add` the fused multiply-add,
 //! rounded once like the scalar `f32::mul_add`; nothing contracted or reassociated),
-//! so the collision written once over [`Lane`](super::Lane) gives the scalar path's
+//! so the collision written once over [`Lane`](super::stream_collide::Lane) gives the scalar path's
 //! bits in every lane. The methods call
 //! `std::arch` intrinsics and are `#[inline(always)]`: they are only sound, and only
 //! compile to single instructions, inside the `#[target_feature]` span functions of
 //! `stream_collide` and `span_in_place` that enable the matching instruction set.
 
-use super::Lane;
+use super::stream_collide::Lane;
 use std::arch::x86_64::*;
 use std::ops::{Add, Div, Mul, Sub};
 
 /// A vector of `LANES` populations with the loads and stores of the span loop.
-pub(crate) trait Vector<R: crate::lattice::Real>: Lane<R> {
+pub trait Vector<R: crate::lattice::Real>: Lane<R> {
     /// Lanes per vector.
     const LANES: usize;
     /// Unaligned load of `LANES` values.
@@ -59,7 +59,7 @@ macro_rules! vector {
     ($name:ident, $raw:ty, $r:ty, $lanes:expr, $add:ident, $sub:ident, $mul:ident,
      $div:ident, $fmadd:ident, $set1:ident, $loadu:ident, $storeu:ident, $stream:ident) => {
         #[derive(Clone, Copy)]
-        pub(crate) struct $name($raw);
+        pub struct $name($raw);
         impl Add for $name {
             type Output = Self;
             #[inline(always)]

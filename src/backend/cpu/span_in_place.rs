@@ -9,7 +9,7 @@
 //! ([`super::stream_collide::Io::First`]). Same collision as the two-buffer
 //! kernel ([`super::stream_collide`]): same bits.
 //!
-//! AVX-512 and AVX2 run explicit vectors ([`super::stream_collide::simd`]); the
+//! AVX-512 and AVX2 run explicit vectors ([`super::simd`]); the
 //! baseline goes through blocks of [`BLK`] nodes copied in and out. Through blocks,
 //! AVX2 made a library `memcpy` call per plane and block (variable length) and ran
 //! the in-place step at a third to a half of the two-buffer step's rate; with vectors
@@ -18,8 +18,11 @@
 //! tails a step: with the masked vector the fluid step runs 4% fewer instructions
 //! (callgrind, AVX2, f32).
 
+use super::common::{CpuReal, Isa};
+#[cfg(target_arch = "x86_64")]
+use super::simd::Vector;
 use super::stream_collide::{
-    isa_kernel, span_plain, unit_omega, Collision, Isa, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
+    by_mode, span_plain, unit_omega, Collision, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
 };
 use crate::lattice::{Real, OPP, Q};
 
@@ -114,9 +117,7 @@ fn check<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
 /// vector ([`super::stream_collide::Io::First`]).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn vectors<R: Real, V: super::stream_collide::simd::Vector<R>, const MODE: u8>(
-    a: &InPlaceSpan<R>,
-) {
+unsafe fn vectors<R: Real, V: Vector<R>, const MODE: u8>(a: &InPlaceSpan<R>) {
     check::<R, MODE>(a);
     if unit_omega(a.cp) {
         vectors_loop::<R, V, MODE, true>(a)
@@ -127,12 +128,7 @@ unsafe fn vectors<R: Real, V: super::stream_collide::simd::Vector<R>, const MODE
 
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn vectors_loop<
-    R: Real,
-    V: super::stream_collide::simd::Vector<R>,
-    const MODE: u8,
-    const UNIT: bool,
->(
+unsafe fn vectors_loop<R: Real, V: Vector<R>, const MODE: u8, const UNIT: bool>(
     a: &InPlaceSpan<R>,
 ) {
     let (s, d) = pointers(a);
@@ -173,33 +169,14 @@ unsafe fn vectors_loop<
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-unsafe fn in_place_avx512_f32<const MODE: u8>(a: &InPlaceSpan<f32>) {
-    vectors::<f32, super::stream_collide::simd::F32x16, MODE>(a)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-unsafe fn in_place_avx512_f64<const MODE: u8>(a: &InPlaceSpan<f64>) {
-    vectors::<f64, super::stream_collide::simd::F64x8, MODE>(a)
+unsafe fn in_place_avx512<R: CpuReal, const MODE: u8>(a: &InPlaceSpan<R>) {
+    vectors::<R, R::Avx512, MODE>(a)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn in_place_avx2_f32<const MODE: u8>(a: &InPlaceSpan<f32>) {
-    vectors::<f32, super::stream_collide::simd::F32x8, MODE>(a)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn in_place_avx2_f64<const MODE: u8>(a: &InPlaceSpan<f64>) {
-    vectors::<f64, super::stream_collide::simd::F64x4, MODE>(a)
-}
-
-/// Any other precision with AVX2: the blocks, compiled for it.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn in_place_avx2<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
-    blocks::<R, MODE>(a)
+unsafe fn in_place_avx2<R: CpuReal, const MODE: u8>(a: &InPlaceSpan<R>) {
+    vectors::<R, R::Avx2, MODE>(a)
 }
 
 unsafe fn in_place_generic<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
@@ -207,18 +184,14 @@ unsafe fn in_place_generic<R: Real, const MODE: u8>(a: &InPlaceSpan<R>) {
 }
 
 /// The in-place span kernel for an instruction set and forcing mode.
-pub(crate) fn in_place_fn<R: Real>(isa: Isa, mode: u8) -> InPlaceFn<R> {
-    isa_kernel!(
-        InPlaceFn,
-        isa,
-        mode,
-        in_place_avx512_f32,
-        in_place_avx512_f64,
-        in_place_avx2,
-        in_place_generic;
-        avx2: in_place_avx2_f32,
-        in_place_avx2_f64
-    )
+pub(crate) fn in_place_fn<R: CpuReal>(isa: Isa, mode: u8) -> InPlaceFn<R> {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => by_mode!(InPlaceFn, in_place_avx512, mode),
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => by_mode!(InPlaceFn, in_place_avx2, mode),
+        _ => by_mode!(InPlaceFn, in_place_generic, mode),
+    }
 }
 
 #[cfg(test)]
@@ -233,7 +206,7 @@ mod tests {
     /// `collide_cell` node by node, output `o` where input `OPP[o]` was read, and
     /// nothing outside the span. The reads are the streamed form's (each node its own
     /// nine planes), so that the expected value of every node is known up front.
-    fn kernels_equal_the_cell<R: Real>() {
+    fn kernels_equal_the_cell<R: CpuReal>() {
         let (nx, stride, orig, force) = test_state::<R>(11);
         let nodes = force.len() / 2;
         let rd: [usize; Q] = std::array::from_fn(|i| OPP[i] * stride);

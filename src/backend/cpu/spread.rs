@@ -3,9 +3,9 @@
 //! previous spread (cleared) and of the current stencils are touched.
 
 use super::chunks::Extent;
+use super::common::CpuReal;
 use super::layout::Layout;
 use crate::ib::Stencils;
-use crate::lattice::Real;
 use std::sync::Arc;
 
 /// A spread's storage slots, one per stencil entry: shared, not copied, where the
@@ -15,7 +15,7 @@ pub type Slots = Arc<Vec<u32>>;
 /// Clear the nodes of the previous spread (`prev`), then accumulate `forces[p]` with the
 /// weights of `stencils` point p into `force[2 n + c]`. Returns the nodes touched
 /// (the next call's `prev`).
-pub fn spread<R: Real>(
+pub fn spread<R: CpuReal>(
     force: &mut [R],
     prev: &[u32],
     stencils: &Stencils,
@@ -34,7 +34,7 @@ pub fn spread<R: Real>(
 /// [`spread`] into a field stored in another order: the entry `e` of `stencils` lands
 /// on slot `slots[e]` (the CPU backend's storage index); `prev` and the result (`slots`,
 /// the next call's `prev`) are slots.
-pub fn spread_slots<R: Real>(
+pub fn spread_slots<R: CpuReal>(
     force: &mut [R],
     prev: &[u32],
     slots: Slots,
@@ -67,7 +67,7 @@ pub fn spread_slots<R: Real>(
 /// [`clear_and_add`] compiled for AVX2 (a row's four cells a vector or two).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn clear_and_add_avx2<R: Real>(
+unsafe fn clear_and_add_avx2<R: CpuReal>(
     cells: &mut [[R; 2]],
     prev: &[u32],
     slots: &[u32],
@@ -83,7 +83,7 @@ unsafe fn clear_and_add_avx2<R: Real>(
 /// with `AVX`: only inlined into code compiled for AVX2); any other entry alone. Each
 /// cell sees the same additions in the same order either way, so the same bits.
 #[inline(always)]
-fn clear_and_add<R: Real, const AVX: bool>(
+fn clear_and_add<R: CpuReal, const AVX: bool>(
     cells: &mut [[R; 2]],
     prev: &[u32],
     slots: &[u32],
@@ -175,44 +175,55 @@ pub(super) fn slots_of(
 
 /// `c += R(w_i F)` on a row's four cells, both components (the operations of the
 /// entry-by-entry loop: a product in f64, rounded to `R`, added in `R`). With `AVX`
-/// (only inlined into code compiled for AVX2; `R` f32 or f64) as vectors: the four
-/// products of a component one multiply, their rounding one conversion; the same
-/// bits.
+/// (only inlined into code compiled for AVX2) as vectors ([`CpuReal::add_row_avx2`]):
+/// the four products of a component one multiply, their rounding one conversion; the
+/// same bits.
 #[inline(always)]
-fn add_row<R: Real, const AVX: bool>(row: &mut [[R; 2]; 4], w: &[f64; 4], f: &[f64; 2]) {
+fn add_row<R: CpuReal, const AVX: bool>(row: &mut [[R; 2]; 4], w: &[f64; 4], f: &[f64; 2]) {
     #[cfg(target_arch = "x86_64")]
     if AVX {
-        use std::any::TypeId;
-        use std::arch::x86_64::*;
-        // SAFETY: AVX2 code (`AVX`); `R` is the type tested, so the row is
-        // eight values of it, and the pointers cover the row and the weights
-        unsafe {
-            let wv = _mm256_loadu_pd(w.as_ptr());
-            if TypeId::of::<R>() == TypeId::of::<f32>() {
-                let c = row.as_mut_ptr().cast::<f32>();
-                let px = _mm256_cvtpd_ps(_mm256_mul_pd(wv, _mm256_set1_pd(f[0])));
-                let py = _mm256_cvtpd_ps(_mm256_mul_pd(wv, _mm256_set1_pd(f[1])));
-                // [x0 y0 x1 y1] [x2 y2 x3 y3]: the cells' order
-                let v = _mm256_set_m128(_mm_unpackhi_ps(px, py), _mm_unpacklo_ps(px, py));
-                _mm256_storeu_ps(c, _mm256_add_ps(_mm256_loadu_ps(c), v));
-                return;
-            }
-            if TypeId::of::<R>() == TypeId::of::<f64>() {
-                let c = row.as_mut_ptr().cast::<f64>();
-                let fv = _mm256_setr_pd(f[0], f[1], f[0], f[1]);
-                // [w0 w0 w1 w1] and [w2 w2 w3 w3]
-                let lo = _mm256_mul_pd(_mm256_permute4x64_pd::<0x50>(wv), fv);
-                let hi = _mm256_mul_pd(_mm256_permute4x64_pd::<0xfa>(wv), fv);
-                _mm256_storeu_pd(c, _mm256_add_pd(_mm256_loadu_pd(c), lo));
-                _mm256_storeu_pd(c.add(4), _mm256_add_pd(_mm256_loadu_pd(c.add(4)), hi));
-                return;
-            }
-        }
+        // SAFETY: AVX2 code (`AVX`)
+        return unsafe { R::add_row_avx2(row, w, f) };
     }
     for (c, &w) in row.iter_mut().zip(w) {
         c[0] += R::from_f64(w * f[0]);
         c[1] += R::from_f64(w * f[1]);
     }
+}
+
+/// [`add_row`] for f32 as vectors.
+///
+/// # Safety
+/// AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) unsafe fn add_row_f32_avx2(row: &mut [[f32; 2]; 4], w: &[f64; 4], f: &[f64; 2]) {
+    use std::arch::x86_64::*;
+    let wv = _mm256_loadu_pd(w.as_ptr());
+    let c = row.as_mut_ptr().cast::<f32>();
+    let px = _mm256_cvtpd_ps(_mm256_mul_pd(wv, _mm256_set1_pd(f[0])));
+    let py = _mm256_cvtpd_ps(_mm256_mul_pd(wv, _mm256_set1_pd(f[1])));
+    // [x0 y0 x1 y1] [x2 y2 x3 y3]: the cells' order
+    let v = _mm256_set_m128(_mm_unpackhi_ps(px, py), _mm_unpacklo_ps(px, py));
+    _mm256_storeu_ps(c, _mm256_add_ps(_mm256_loadu_ps(c), v));
+}
+
+/// [`add_row`] for f64 as vectors.
+///
+/// # Safety
+/// AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) unsafe fn add_row_f64_avx2(row: &mut [[f64; 2]; 4], w: &[f64; 4], f: &[f64; 2]) {
+    use std::arch::x86_64::*;
+    let wv = _mm256_loadu_pd(w.as_ptr());
+    let c = row.as_mut_ptr().cast::<f64>();
+    let fv = _mm256_setr_pd(f[0], f[1], f[0], f[1]);
+    // [w0 w0 w1 w1] and [w2 w2 w3 w3]
+    let lo = _mm256_mul_pd(_mm256_permute4x64_pd::<0x50>(wv), fv);
+    let hi = _mm256_mul_pd(_mm256_permute4x64_pd::<0xfa>(wv), fv);
+    _mm256_storeu_pd(c, _mm256_add_pd(_mm256_loadu_pd(c), lo));
+    _mm256_storeu_pd(c.add(4), _mm256_add_pd(_mm256_loadu_pd(c.add(4)), hi));
 }
 
 #[cfg(test)]
@@ -250,7 +261,7 @@ mod tests {
     }
 
     /// The reference: every entry on its own, in order.
-    fn by_entry<R: Real>(cells: &mut [[R; 2]], st: &Stencils, f: &[[f64; 2]]) {
+    fn by_entry<R: CpuReal>(cells: &mut [[R; 2]], st: &Stencils, f: &[[f64; 2]]) {
         for (p, fp) in f.iter().enumerate() {
             for e in st.start[p] as usize..st.start[p + 1] as usize {
                 let c = &mut cells[st.node[e] as usize];
@@ -260,7 +271,7 @@ mod tests {
         }
     }
 
-    fn rows_match_entry_by_entry<R: Real>(bits: fn(R) -> u64) {
+    fn rows_match_entry_by_entry<R: CpuReal>(bits: fn(R) -> u64) {
         let (st, slots, forces) = stencils();
         let n = 100;
         let zero = R::from_f64(0.0);

@@ -9,7 +9,7 @@ use super::reading::Reading;
 use super::span_in_place::InPlaceSpan;
 use super::stream_collide::{self, Collision, SpanArgs};
 use super::stream_collide_trt::TrtSpan;
-use super::{pool, CpuBackend, PanicFlag, SendPtr};
+use super::{pool, CpuBackend, CpuReal, PanicFlag, SendPtr};
 use crate::domain::Domain;
 use crate::lattice::{Real, OPP, Q};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, AtomicUsize, Ordering::*};
@@ -102,7 +102,7 @@ unsafe fn inplace_boundary<'a, R: Real + 'a>(
     )
 }
 
-impl<R: Real> CpuBackend<R> {
+impl<R: CpuReal> CpuBackend<R> {
     /// `step(n)`, with `side` (if any) run once on one thread of the pool while the
     /// others start the fluid step; that thread then joins the step's work (chunks go
     /// by ticket, so the split adapts). Same bits as `side(view); step(n)`: the side job

@@ -8,12 +8,13 @@
 //! ([`span_vec`]) that streams straight from registers. The kernel is picked at run
 //! time; all give the same bits.
 
+use super::common::CpuReal;
+pub use super::common::Isa;
 use super::plan::{Plan, Span};
 use crate::lattice::{Real, E, Q};
 
 #[cfg(target_arch = "x86_64")]
-#[path = "simd.rs"]
-pub(super) mod simd;
+use super::simd;
 
 /// Per-step collision constants, in the backend's precision.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,7 +60,7 @@ fn c<R: Real>(v: f64) -> R {
 
 /// What the collision is written over: a scalar `R` or a vector of `R` lanes
 /// (`simd`), with the four IEEE operations and the fused multiply-add lane by lane.
-pub(crate) trait Lane<R: Real>:
+pub trait Lane<R: Real>:
     Copy
     + std::ops::Add<Output = Self>
     + std::ops::Sub<Output = Self>
@@ -326,7 +327,7 @@ pub(super) const BLK: usize = 16;
 /// alias `dst[i * stride + span.start ..][..span.len]` for any i during the call, and
 /// the span's sources must lie inside the lattice (bulk nodes only).
 #[inline(always)]
-unsafe fn run_span<R: Real, const MODE: u8, const ISA: u8>(a: &SpanArgs<R>) {
+unsafe fn run_span<R: Real, const MODE: u8>(a: &SpanArgs<R>, isa: Isa) {
     let (st, len, stride) = (a.span.start, a.span.len, a.stride);
     let src = |k0: usize, l: usize| -> [&[R]; Q] {
         std::array::from_fn(|i| &a.src[(i * stride + k0).wrapping_sub(a.off[i])..][..l])
@@ -341,6 +342,8 @@ unsafe fn run_span<R: Real, const MODE: u8, const ISA: u8>(a: &SpanArgs<R>) {
             &a.force[..0]
         }
     };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = isa;
     #[cfg(target_arch = "x86_64")]
     if a.nt && len >= 2 * BLK {
         // head up to a block boundary (aligned in every plane: stride % 16 == 0),
@@ -361,7 +364,7 @@ unsafe fn run_span<R: Real, const MODE: u8, const ISA: u8>(a: &SpanArgs<R>) {
                 );
             }
             for (i, t) in tmp.iter().enumerate() {
-                nt_copy::<R, ISA>(a.dst.add(i * stride + k0), t);
+                nt_copy::<R>(a.dst.add(i * stride + k0), t, isa);
             }
         }
         let k0 = st + head + blocks * BLK;
@@ -381,28 +384,24 @@ unsafe fn run_span<R: Real, const MODE: u8, const ISA: u8>(a: &SpanArgs<R>) {
     span_plain::<R, MODE>(src(k0, rest), dst(k0, rest), force(k0, rest), a.cp)
 }
 
-const ISA_GENERIC: u8 = 0;
-const ISA_AVX2: u8 = 1;
-const ISA_AVX512: u8 = 2;
-
 /// Copy one block to 64-byte aligned `dst` with streaming stores.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn nt_copy<R: Real, const ISA: u8>(dst: *mut R, t: &[R; BLK]) {
+unsafe fn nt_copy<R: Real>(dst: *mut R, t: &[R; BLK], isa: Isa) {
     use std::arch::x86_64::*;
     let bytes = BLK * std::mem::size_of::<R>();
     let (d, s) = (dst as *mut u8, t.as_ptr() as *const u8);
     let mut o = 0;
     while o < bytes {
-        match ISA {
-            ISA_AVX512 => {
+        match isa {
+            Isa::Avx512 => {
                 _mm512_stream_si512(
                     d.add(o) as *mut __m512i,
                     _mm512_loadu_si512(s.add(o) as *const __m512i),
                 );
                 o += 64;
             }
-            ISA_AVX2 => {
+            Isa::Avx2 => {
                 _mm256_stream_si256(
                     d.add(o) as *mut __m256i,
                     _mm256_loadu_si256(s.add(o) as *const __m256i),
@@ -430,7 +429,7 @@ pub(crate) fn store_fence() {
 }
 
 unsafe fn span_generic<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
-    run_span::<R, MODE, ISA_GENERIC>(a)
+    run_span::<R, MODE>(a, Isa::Generic)
 }
 
 /// The explicit vector span loop: whole vectors of `V::LANES` nodes, the first and
@@ -446,7 +445,7 @@ unsafe fn span_generic<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
 #[inline(always)]
 unsafe fn span_vec<R: Real, V: simd::Vector<R>, const MODE: u8>(a: &SpanArgs<R>) {
     if a.span.len < V::LANES {
-        return run_span::<R, MODE, ISA_GENERIC>(&SpanArgs { nt: false, ..*a });
+        return run_span::<R, MODE>(&SpanArgs { nt: false, ..*a }, Isa::Generic);
     }
     if unit_omega(a.cp) {
         span_vec_loop::<R, V, MODE, true>(a)
@@ -598,145 +597,55 @@ pub(super) unsafe fn vec_nodes<R: Real, V: simd::Vector<R>, const MODE: u8, cons
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn span_avx2<R: Real, const MODE: u8>(a: &SpanArgs<R>) {
-    run_span::<R, MODE, ISA_AVX2>(a)
+    run_span::<R, MODE>(a, Isa::Avx2)
 }
 
-/// Bulk kernel, AVX-512, f32: with streaming stores the explicit vector loop of
-/// [`span_vec`] (101 instructions per 16 nodes without force at tau = 1, no
-/// store-and-copy through a block), with plain stores the autovectorised loop (73 per
-/// 16 nodes; the explicit loop needs about 100 there, its plane pointers reloaded per
-/// vector). Counted in the disassembly of the release binary.
+/// Bulk kernel, AVX-512: with streaming stores the explicit vector loop of
+/// [`span_vec`] (f32: 101 instructions per 16 nodes without force at tau = 1, no
+/// store-and-copy through a block), with plain stores the autovectorised loop (f32: 73
+/// per 16 nodes, f64: 75 per 8; the explicit loop needs about 100 there, its plane
+/// pointers reloaded per vector). Counted in the disassembly of the release binary.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-unsafe fn span_avx512_f32<const MODE: u8>(a: &SpanArgs<f32>) {
+unsafe fn span_avx512<R: CpuReal, const MODE: u8>(a: &SpanArgs<R>) {
     if a.nt {
-        span_vec::<f32, simd::F32x16, MODE>(a)
+        span_vec::<R, R::Avx512, MODE>(a)
     } else {
-        run_span::<f32, MODE, ISA_AVX512>(a)
-    }
-}
-
-/// Bulk kernel, AVX-512, f64 (as [`span_avx512_f32`]; 75 instructions per 8 nodes
-/// with plain stores).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-unsafe fn span_avx512_f64<const MODE: u8>(a: &SpanArgs<f64>) {
-    if a.nt {
-        span_vec::<f64, simd::F64x8, MODE>(a)
-    } else {
-        run_span::<f64, MODE, ISA_AVX512>(a)
-    }
-}
-
-/// Instruction set the bulk kernel was compiled for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-pub enum Isa {
-    /// Baseline (SSE2 on x86_64).
-    Generic,
-    /// AVX2 + FMA.
-    Avx2,
-    /// AVX-512F.
-    Avx512,
-}
-
-impl Isa {
-    /// The best the running CPU supports. `CAPFLOW_ISA=generic|avx2|avx512` caps it
-    /// (for benchmarks and to rule the SIMD path out when chasing a bug).
-    pub fn detect() -> Isa {
-        let cap = std::env::var("CAPFLOW_ISA").unwrap_or_default();
-        #[cfg(target_arch = "x86_64")]
-        {
-            if cap != "generic"
-                && cap != "avx2"
-                && std::is_x86_feature_detected!("avx512f")
-                && std::is_x86_feature_detected!("avx512vl")
-                && std::is_x86_feature_detected!("fma")
-            {
-                return Isa::Avx512;
-            }
-            if cap != "generic"
-                && std::is_x86_feature_detected!("avx2")
-                && std::is_x86_feature_detected!("fma")
-            {
-                return Isa::Avx2;
-            }
-        }
-        let _ = cap;
-        Isa::Generic
+        run_span::<R, MODE>(a, Isa::Avx512)
     }
 }
 
 pub(crate) type SpanFn<R> = unsafe fn(&SpanArgs<R>);
 
-/// The kernel of type `$ty<R>` for instruction set `$isa` and forcing mode `$mode`
-/// among the instantiations of one bulk kernel: AVX-512 per precision
-/// (`$f32_512::<MODE>`, `$f64_512::<MODE>`), AVX2 and baseline generic over `R`
-/// (`$avx2::<R, MODE>`, `$generic::<R, MODE>`), AVX2 per precision where given
-/// (`; avx2: $f32_2, $f64_2`, then `$avx2` serves any other `R`).
-macro_rules! isa_kernel {
-    ($ty:ident, $isa:expr, $mode:expr, $f32_512:ident, $f64_512:ident, $avx2:ident,
-     $generic:ident $(; avx2: $f32_2:ident, $f64_2:ident)?) => {{
-        macro_rules! pick {
-            ($f:ident, $r:ty) => {
-                match $mode {
-                    MODE_NONE => $f::<MODE_NONE> as $ty<$r>,
-                    MODE_UNIFORM => $f::<MODE_UNIFORM>,
-                    _ => $f::<MODE_FIELD>,
-                }
-            };
+/// The function of a kernel family `$f::<R, MODE>` for the forcing mode `$mode`, as
+/// a pointer of type `$ty<R>`.
+macro_rules! by_mode {
+    ($ty:ident, $f:ident, $mode:expr) => {
+        match $mode {
+            MODE_NONE => $f::<R, MODE_NONE> as $ty<R>,
+            MODE_UNIFORM => $f::<R, MODE_UNIFORM>,
+            _ => $f::<R, MODE_FIELD>,
         }
-        use std::any::TypeId;
-        #[cfg(target_arch = "x86_64")]
-        {
-            let f32_ = TypeId::of::<R>() == TypeId::of::<f32>();
-            let f64_ = TypeId::of::<R>() == TypeId::of::<f64>();
-            let k: Option<*const ()> = match $isa {
-                Isa::Avx512 if f32_ => Some(pick!($f32_512, f32) as *const ()),
-                Isa::Avx512 if f64_ => Some(pick!($f64_512, f64) as *const ()),
-                $(
-                    Isa::Avx2 if f32_ => Some(pick!($f32_2, f32) as *const ()),
-                    Isa::Avx2 if f64_ => Some(pick!($f64_2, f64) as *const ()),
-                )?
-                _ => None,
-            };
-            if let Some(p) = k {
-                // SAFETY: R is the precision the function was instantiated for (TypeId)
-                return unsafe { std::mem::transmute::<*const (), $ty<R>>(p) };
-            }
-        }
-        match ($isa, $mode) {
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, MODE_NONE) => $avx2::<R, MODE_NONE> as $ty<R>,
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, MODE_UNIFORM) => $avx2::<R, MODE_UNIFORM>,
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, _) => $avx2::<R, MODE_FIELD>,
-            (_, MODE_NONE) => $generic::<R, MODE_NONE> as $ty<R>,
-            (_, MODE_UNIFORM) => $generic::<R, MODE_UNIFORM>,
-            _ => $generic::<R, MODE_FIELD>,
-        }
-    }};
+    };
 }
-pub(super) use isa_kernel;
+pub(super) use by_mode;
 
 /// The span kernel for an instruction set and forcing mode.
-pub(crate) fn span_fn<R: Real>(isa: Isa, mode: u8) -> SpanFn<R> {
-    isa_kernel!(
-        SpanFn,
-        isa,
-        mode,
-        span_avx512_f32,
-        span_avx512_f64,
-        span_avx2,
-        span_generic
-    )
+pub(crate) fn span_fn<R: CpuReal>(isa: Isa, mode: u8) -> SpanFn<R> {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => by_mode!(SpanFn, span_avx512, mode),
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => by_mode!(SpanFn, span_avx2, mode),
+        _ => by_mode!(SpanFn, span_generic, mode),
+    }
 }
 
 /// One step of the bulk: for every node of `plan.spans`, pull from `src`, collide,
 /// write `dst` (both laid out `g[i * plan.stride + n]`). `force`, if given, is the
 /// per-node force `force[2 n + c]` added to `cp.body`. Nodes outside the spans are
 /// untouched.
-pub fn stream_collide<R: Real>(
+pub fn stream_collide<R: CpuReal>(
     plan: &Plan<R>,
     src: &[R],
     dst: &mut [R],
@@ -868,7 +777,7 @@ mod tests {
     /// Every span kernel (instruction set, forcing mode, plain and streaming stores)
     /// writes, on spans of every length and alignment, exactly the bits of
     /// `collide_cell` node by node, and nothing outside the span.
-    fn kernels_equal_the_cell<R: Real>() {
+    fn kernels_equal_the_cell<R: CpuReal>() {
         let (nx, stride, src, force) = test_state::<R>(7);
         let nodes = force.len() / 2;
         let off = offsets(nx);

@@ -16,8 +16,8 @@ pub use crate::backend::cpu::stream_collide::{
 };
 use crate::backend::cpu::stream_collide_trt::stream_collide_trt;
 pub use crate::backend::cpu::stream_collide_trt::Trt;
+use crate::backend::cpu::CpuReal;
 use crate::backend::plan::Plan;
-use crate::lattice::Real;
 
 /// One whole step on one thread, for comparisons with the GPU kernels: the bulk
 /// ([`stream_collide`]) and the boundary nodes ([`boundary`])
@@ -25,7 +25,7 @@ use crate::lattice::Real;
 /// `g[i * plan.stride + n]`, `conv[3 k + j]`; `Plan::new` gives the canonical
 /// `stride = nodes`). `force` is the optional per-node field `force[2 n + c]`.
 /// Solid nodes of `dst` are not written.
-pub fn reference_step<R: Real>(
+pub fn reference_step<R: CpuReal>(
     plan: &Plan<R>,
     src: &[R],
     dst: &mut [R],
@@ -39,7 +39,7 @@ pub fn reference_step<R: Real>(
 }
 
 /// [`reference_step`] with the TRT collision.
-pub fn reference_step_trt<R: Real>(
+pub fn reference_step_trt<R: CpuReal>(
     plan: &Plan<R>,
     src: &[R],
     dst: &mut [R],

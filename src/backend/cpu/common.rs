@@ -1,0 +1,88 @@
+//! `common`: what every CPU kernel shares, the CPU side of `shaders/common.wgsl`: the
+//! instruction set the kernels run ([`Isa`], picked once per backend, as the GPU's
+//! pipeline constants pick its collision) and the precisions they run in
+//! ([`CpuReal`]: f32 and f64, each with its vector types), so that every kernel is
+//! chosen by a `match` on the instruction set, generic over the precision.
+
+use crate::lattice::Real;
+
+/// Instruction set the CPU kernels run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Isa {
+    /// Baseline (SSE2 on x86_64).
+    Generic,
+    /// AVX2 + FMA.
+    Avx2,
+    /// AVX-512F.
+    Avx512,
+}
+
+impl Isa {
+    /// The best the running CPU supports. `CAPFLOW_ISA=generic|avx2|avx512` caps it
+    /// (for benchmarks and to rule the SIMD path out when chasing a bug).
+    pub fn detect() -> Isa {
+        let cap = std::env::var("CAPFLOW_ISA").unwrap_or_default();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if cap != "generic"
+                && cap != "avx2"
+                && std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512vl")
+                && std::is_x86_feature_detected!("fma")
+            {
+                return Isa::Avx512;
+            }
+            if cap != "generic"
+                && std::is_x86_feature_detected!("avx2")
+                && std::is_x86_feature_detected!("fma")
+            {
+                return Isa::Avx2;
+            }
+        }
+        let _ = cap;
+        Isa::Generic
+    }
+}
+
+/// A precision of the CPU backend (f32 or f64): its explicit vector types per
+/// instruction set ([`super::simd`]) and the few operations whose vector form depends
+/// on the element type.
+pub trait CpuReal: Real {
+    /// 512-bit vector (AVX-512).
+    #[cfg(target_arch = "x86_64")]
+    type Avx512: super::simd::Vector<Self>;
+    /// 256-bit vector (AVX2 + FMA).
+    #[cfg(target_arch = "x86_64")]
+    type Avx2: super::simd::Vector<Self>;
+    /// `c += R(w_k F)` on a row's four cells `[x, y]` of the spread, as vectors
+    /// ([`super::spread`]).
+    ///
+    /// # Safety
+    /// AVX2 enabled (only inlined into code compiled for it).
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn add_row_avx2(row: &mut [[Self; 2]; 4], w: &[f64; 4], f: &[f64; 2]);
+}
+
+impl CpuReal for f32 {
+    #[cfg(target_arch = "x86_64")]
+    type Avx512 = super::simd::F32x16;
+    #[cfg(target_arch = "x86_64")]
+    type Avx2 = super::simd::F32x8;
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn add_row_avx2(row: &mut [[f32; 2]; 4], w: &[f64; 4], f: &[f64; 2]) {
+        super::spread::add_row_f32_avx2(row, w, f)
+    }
+}
+
+impl CpuReal for f64 {
+    #[cfg(target_arch = "x86_64")]
+    type Avx512 = super::simd::F64x8;
+    #[cfg(target_arch = "x86_64")]
+    type Avx2 = super::simd::F64x4;
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn add_row_avx2(row: &mut [[f64; 2]; 4], w: &[f64; 4], f: &[f64; 2]) {
+        super::spread::add_row_f64_avx2(row, w, f)
+    }
+}
