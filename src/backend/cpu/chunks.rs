@@ -4,7 +4,7 @@
 
 use super::fields::Stored;
 use super::plan::{self, BNode, Part, Span};
-use super::stream_collide::offsets;
+use super::stream::offsets;
 use crate::lattice::{Real, OPP, Q};
 
 /// A run of nodes of one row the bulk kernel steps: storage span, per-direction pull

@@ -86,3 +86,54 @@ impl CpuReal for f64 {
         super::spread::add_row_f64_avx2(row, w, f)
     }
 }
+
+/// No force at all: the Guo term is skipped.
+pub const MODE_NONE: u8 = 0;
+/// The uniform body force only.
+pub const MODE_UNIFORM: u8 = 1;
+/// Uniform body force plus the per-node field `force[2 n + c]`.
+pub const MODE_FIELD: u8 = 2;
+
+/// The forcing mode of a node under uniform force `body` alone: [`MODE_NONE`] where
+/// it is zero.
+pub fn base_mode<R: Real>(body: [R; 2]) -> u8 {
+    if body[0].to_f64() == 0.0 && body[1].to_f64() == 0.0 {
+        MODE_NONE
+    } else {
+        MODE_UNIFORM
+    }
+}
+
+/// The force acting on a node: uniform body force plus an optional per-node field
+/// `field[2 n + c]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Forcing<'a, R> {
+    /// Uniform body force.
+    pub body: [R; 2],
+    /// Per-node force (markers), if any.
+    pub field: Option<&'a [R]>,
+}
+
+impl<R: Real> Forcing<'_, R> {
+    /// Total force at node `n`.
+    #[inline(always)]
+    pub fn at(&self, n: usize) -> [R; 2] {
+        match self.field {
+            Some(f) => [self.body[0] + f[2 * n], self.body[1] + f[2 * n + 1]],
+            None => self.body,
+        }
+    }
+}
+
+/// The function of a kernel family `$f::<R, MODE>` for the forcing mode `$mode`, as
+/// a pointer of type `$ty<R>`.
+macro_rules! by_mode {
+    ($ty:ident, $f:ident, $mode:expr) => {
+        match $mode {
+            MODE_NONE => $f::<R, MODE_NONE> as $ty<R>,
+            MODE_UNIFORM => $f::<R, MODE_UNIFORM>,
+            _ => $f::<R, MODE_FIELD>,
+        }
+    };
+}
+pub(super) use by_mode;

@@ -2,10 +2,11 @@
 //! next collision sees, at every fluid node: `drho`, `u = (j + F/2) / rho`; zeros on
 //! solids. Uses the same pulls and open rules as the step, never updates `conv_prev`.
 
-use super::boundary::{stream_node, stream_node_from, Forcing};
+use super::common::Forcing;
 use super::inplace::Staged;
 use super::layout::Layout;
 use super::plan::{BNode, Plan};
+use super::stream::{stream_node, stream_node_from};
 use crate::domain::Fields;
 use crate::lattice::{Real, OPP, Q};
 

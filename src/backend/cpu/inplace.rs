@@ -25,9 +25,9 @@
 //! they are gathered from the state before each step into a small scratch
 //! (`InPlace::gather`), since the inner node overwrites them during the step.
 
-use super::boundary::Source;
 use super::fields::Stored;
 use super::plan::{Plan, Rule, UNKNOWN};
+use super::stream::Source;
 use crate::lattice::{Real, E, OPP, Q};
 use std::collections::HashSet;
 

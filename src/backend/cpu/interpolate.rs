@@ -3,10 +3,10 @@
 //! non-equilibrium part, `sigma_ab = -(1 - 1/(2 tau)) sum_i (g_i - g_i^eq) e_ia e_ib`.
 //! Solid stencil nodes contribute zero. Only the stencil nodes are visited.
 
+use super::common::Isa;
 use super::probes::Lanes;
-use super::stream_collide::Isa;
 #[cfg(test)]
-use super::{boundary::Forcing, fields::in_plan_layout, plan::Plan, probes::node_values};
+use super::{common::Forcing, fields::in_plan_layout, plan::Plan, probes::node_values};
 use crate::ib::{Probe, Reads, Stencils};
 #[cfg(test)]
 use crate::lattice::Real;

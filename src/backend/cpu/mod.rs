@@ -54,12 +54,14 @@
 pub mod bench;
 pub(crate) mod boundary;
 mod buffers;
+pub(crate) mod cell;
 mod chunks;
-mod common;
+pub(crate) mod common;
 pub(crate) mod fields;
 pub(crate) mod inplace;
 pub(crate) mod interpolate;
 pub(crate) mod layout;
+pub(crate) mod open_edges;
 mod overlap;
 pub(crate) mod pool;
 mod probes;
@@ -69,6 +71,7 @@ mod simd;
 mod span_in_place;
 pub(crate) mod spread;
 mod step;
+pub(crate) mod stream;
 pub(crate) mod stream_collide;
 pub(crate) mod stream_collide_trt;
 
@@ -78,11 +81,12 @@ use crate::backend::{Backend, BackendInfo, SideStencils, State};
 use crate::domain::{Domain, Fields};
 use crate::ib::{Probe, Stencils};
 use crate::lattice::Q;
-use boundary::Forcing;
 pub use buffers::NT_THRESHOLD_BYTES;
 use buffers::{padded_stride, scatter, want_nontemporal, AlignedBuf, BUFFER_SKEW};
+use cell::{Collision, Trt};
 use chunks::{chunks_of, Chunk, Extent, SIDE_CHUNKS_PER_THREAD};
 pub use common::{CpuReal, Isa};
+use common::{Forcing, MODE_FIELD, MODE_NONE};
 use fields::{Stored, View};
 pub use inplace::Form;
 use inplace::InPlace;
@@ -90,8 +94,8 @@ pub use layout::Layout;
 use plan::{BNode, Plan};
 use span_in_place::{in_place_fn, InPlaceFn};
 use std::sync::atomic::{AtomicBool, Ordering::*};
-use stream_collide::{span_fn, Collision, SpanFn, MODE_FIELD};
-use stream_collide_trt::{trt_span_fn, Trt, TrtFn};
+use stream_collide::{span_fn, SpanFn};
+use stream_collide_trt::{trt_span_fn, TrtFn};
 
 /// The TRT collision of a backend: constants and span kernels without / with the
 /// per-node force field.
@@ -261,7 +265,7 @@ impl<R: CpuReal> CpuBackend<R> {
         let trt = trt_wanted.then(|| {
             let t = Trt::<R>::new(domain.tau, domain.collision.magic, domain.body_force);
             TrtKernels {
-                base: trt_span_fn::<R>(isa, stream_collide_trt::base_mode(&t)),
+                base: trt_span_fn::<R>(isa, t.base_mode()),
                 field: trt_span_fn::<R>(isa, MODE_FIELD),
                 t,
             }
@@ -416,10 +420,10 @@ impl<R: CpuReal> CpuBackend<R> {
     /// chosen from the same base mode at construction.
     pub fn step_uses_force(&self) -> bool {
         let base = match &self.trt {
-            Some(t) => stream_collide_trt::base_mode(&t.t),
+            Some(t) => t.t.base_mode(),
             None => self.cp.base_mode(),
         };
-        base != stream_collide::MODE_NONE || self.force.is_some()
+        base != MODE_NONE || self.force.is_some()
     }
 
     /// The state as it is held, for reading at nodes (`scratch` from

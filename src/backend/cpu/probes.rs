@@ -3,9 +3,9 @@
 //! over a list of nodes ([`node_values`]). Runs of consecutive bulk nodes of a row are
 //! computed a vector at a time, with the same bits as one by one.
 
-use super::boundary::Forcing;
+use super::common::Forcing;
+use super::common::Isa;
 use super::fields::{streamed, Stored};
-use super::stream_collide::Isa;
 use crate::ib::Probe;
 #[cfg(doc)]
 use crate::lattice::{equilibrium_shifted, moments_shifted, nonequilibrium_moment};

@@ -3,11 +3,11 @@
 //! distinct nodes [`interpolate::distinct_nodes`] numbered, on the caller alone or on
 //! every thread of the pool.
 
-use super::boundary::Forcing;
+use super::common::Forcing;
+use super::common::Isa;
 use super::fields::Stored;
 use super::interpolate::{self, NodeMap};
 use super::plan::Plan;
-use super::stream_collide::Isa;
 use super::{pool, probes, PanicFlag, SendPtr};
 use crate::ib::{Probe, Reads, Stencils};
 use crate::lattice::Real;

@@ -100,7 +100,7 @@ struct Planes {
 impl Planes {
     fn new(lines: usize, nx: usize, elem: usize) -> Planes {
         let plane = (lines / 9) * 64;
-        let o = crate::backend::cpu::stream_collide::offsets(nx);
+        let o = crate::backend::cpu::stream::offsets(nx);
         let off = o.map(|v| v as isize * elem as isize);
         let margin = ((nx + 1) * elem).div_ceil(64) * 64;
         Planes {

@@ -2,13 +2,13 @@
 //! (AVX-512), `F32x8` and `F64x4` (AVX2 + FMA, the in-place kernel). Each
 //! operator is one IEEE lane-wise instruction (`mul_add` the fused multiply-add,
 //! rounded once like the scalar `f32::mul_add`; nothing contracted or reassociated),
-//! so the collision written once over [`Lane`](super::stream_collide::Lane) gives the scalar path's
+//! so the collision written once over [`Lane`](super::cell::Lane) gives the scalar path's
 //! bits in every lane. The methods call
 //! `std::arch` intrinsics and are `#[inline(always)]`: they are only sound, and only
 //! compile to single instructions, inside the `#[target_feature]` span functions of
 //! `stream_collide` and `span_in_place` that enable the matching instruction set.
 
-use super::stream_collide::Lane;
+use super::cell::Lane;
 use std::arch::x86_64::*;
 use std::ops::{Add, Div, Mul, Sub};
 

@@ -18,12 +18,11 @@
 //! tails a step: with the masked vector the fluid step runs 4% fewer instructions
 //! (callgrind, AVX2, f32).
 
-use super::common::{CpuReal, Isa};
+use super::cell::{unit_omega, Collision};
+use super::common::{by_mode, CpuReal, Isa, MODE_FIELD, MODE_NONE, MODE_UNIFORM};
 #[cfg(target_arch = "x86_64")]
 use super::simd::Vector;
-use super::stream_collide::{
-    by_mode, span_plain, unit_omega, Collision, BLK, MODE_FIELD, MODE_NONE, MODE_UNIFORM,
-};
+use super::stream_collide::{span_plain, BLK};
 use crate::lattice::{Real, OPP, Q};
 
 /// One span of the in-place step.

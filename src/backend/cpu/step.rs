@@ -1,13 +1,15 @@
 //! `step`: one hand-over of `n` steps to the pool ([`CpuBackend::step_with`]), two-buffer
 //! or in place ([`super::inplace`]), with an optional side job on one thread.
 
-use super::boundary::{self, boundary_raw, Forcing};
+use super::boundary::{self, boundary_raw};
+use super::cell::Collision;
 use super::chunks::{Chunk, Extent};
+use super::common::Forcing;
 use super::inplace::{Form, Staged};
 use super::plan::BNode;
 use super::reading::Reading;
 use super::span_in_place::InPlaceSpan;
-use super::stream_collide::{self, Collision, SpanArgs};
+use super::stream_collide::{self, SpanArgs};
 use super::stream_collide_trt::TrtSpan;
 use super::{pool, CpuBackend, CpuReal, PanicFlag, SendPtr};
 use crate::domain::Domain;

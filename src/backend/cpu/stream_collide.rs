@@ -1,206 +1,21 @@
 //! `stream_collide`: the fused bulk kernel (KERNELS.md). For every node of a bulk row
 //! span: pull the nine populations (slices shifted by a constant per direction, no
 //! branch), BGK with Guo forcing, write to the other buffer. One read and one write per
-//! population. The collision is written once ([`collide_lanes`], over scalars or
+//! population. The collision is written once ([`collide_bgk`], over scalars or
 //! vectors, with fused multiply-adds and a separate omega = 1 form); the span loop is
 //! plain slice arithmetic that LLVM vectorises (generic and AVX2+FMA builds; AVX-512
 //! with plain stores) or, for AVX-512 with streaming stores, an explicit vector loop
 //! ([`span_vec`]) that streams straight from registers. The kernel is picked at run
 //! time; all give the same bits.
 
-use super::common::CpuReal;
-pub use super::common::Isa;
+use super::cell::{collide_bgk, unit_omega, Collision};
+use super::common::{by_mode, CpuReal, Isa, MODE_FIELD, MODE_NONE, MODE_UNIFORM};
 use super::plan::{Plan, Span};
-use crate::lattice::{Real, E, Q};
+use super::stream::offsets;
+use crate::lattice::{Real, Q};
 
 #[cfg(target_arch = "x86_64")]
 use super::simd;
-
-/// Per-step collision constants, in the backend's precision.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Collision<R> {
-    /// 1 / tau.
-    pub omega: R,
-    /// Guo prefactor 1 - 1/(2 tau).
-    pub guo: R,
-    /// Uniform body force (domain), added to any per-node force.
-    pub body: [R; 2],
-}
-
-impl<R: Real> Collision<R> {
-    /// Constants for relaxation time `tau` and uniform body force `body`.
-    pub fn new(tau: f64, body: [f64; 2]) -> Self {
-        Self {
-            omega: R::from_f64(1.0 / tau),
-            guo: R::from_f64(1.0 - 0.5 / tau),
-            body: [R::from_f64(body[0]), R::from_f64(body[1])],
-        }
-    }
-    /// The forcing mode a node without a per-node force uses.
-    pub fn base_mode(&self) -> u8 {
-        if self.body[0].to_f64() == 0.0 && self.body[1].to_f64() == 0.0 {
-            MODE_NONE
-        } else {
-            MODE_UNIFORM
-        }
-    }
-}
-
-/// No force at all: the Guo term is skipped.
-pub const MODE_NONE: u8 = 0;
-/// The uniform body force only.
-pub const MODE_UNIFORM: u8 = 1;
-/// Uniform body force plus the per-node field `force[2 n + c]`.
-pub const MODE_FIELD: u8 = 2;
-
-#[inline(always)]
-fn c<R: Real>(v: f64) -> R {
-    R::from_f64(v)
-}
-
-/// What the collision is written over: a scalar `R` or a vector of `R` lanes
-/// (`simd`), with the four IEEE operations and the fused multiply-add lane by lane.
-pub trait Lane<R: Real>:
-    Copy
-    + std::ops::Add<Output = Self>
-    + std::ops::Sub<Output = Self>
-    + std::ops::Mul<Output = Self>
-    + std::ops::Div<Output = Self>
-{
-    /// Every lane `r`.
-    fn splat(r: R) -> Self;
-    /// `self * a + b`, rounded once.
-    fn mul_add(self, a: Self, b: Self) -> Self;
-}
-
-impl<R: Real> Lane<R> for R {
-    #[inline(always)]
-    fn splat(r: R) -> R {
-        r
-    }
-    #[inline(always)]
-    fn mul_add(self, a: R, b: R) -> R {
-        Real::mul_add(self, a, b)
-    }
-}
-
-/// Whether `cp` relaxes at omega = 1 exactly (tau = 1, the paper's), where the
-/// collision skips the populations' own share: `f_out = f_eq + S`.
-#[inline(always)]
-pub(crate) fn unit_omega<R: Real>(cp: &Collision<R>) -> bool {
-    cp.omega.to_f64() == 1.0
-}
-
-/// BGK collision with Guo forcing of one node's shifted populations `g` under total
-/// force `f` (ignored when `MODE == MODE_NONE`). Same operator as
-/// `lattice::collide_shifted`, rearranged for speed (see [`collide_lanes`]).
-#[inline(always)]
-pub fn collide_cell<R: Real, const MODE: u8>(g: &[R; Q], cp: &Collision<R>, f: [R; 2]) -> [R; Q] {
-    if unit_omega(cp) {
-        collide_lanes::<R, R, MODE, true>(*g, cp.omega, cp.guo, f)
-    } else {
-        collide_lanes::<R, R, MODE, false>(*g, cp.omega, cp.guo, f)
-    }
-}
-
-/// [`collide_cell`] over lanes: the one place the bulk's arithmetic is written, so the
-/// scalar, the autovectorised and the explicit vector kernels give the same bits
-/// (`UNIT`: omega == 1, see [`unit_omega`]; the caller picks it from omega).
-///
-/// The relaxation is folded into the equilibrium: `out_i = (1 - omega) g_i +
-/// omega f^eq_i + S_i` with the scalar factors `omega w_i`, `omega 4.5 w_i`,
-/// `omega 3 w_i` (and `guo w_i` for `S_i`) computed once, and `rho u = j + F/2` used
-/// as it is (`rho (e.u)^2 = (e.j') (e.u)`), so that a node without force costs 49
-/// vector operations at omega = 1 and 58 otherwise (19 of them fused
-/// multiply-adds), with force 15 more.
-#[inline(always)]
-pub(crate) fn collide_lanes<R: Real, L: Lane<R>, const MODE: u8, const UNIT: bool>(
-    g: [L; Q],
-    omega: R,
-    guo: R,
-    f: [L; 2],
-) -> [L; Q] {
-    let k = |v: f64| R::from_f64(v);
-    let c = |v: f64| L::splat(R::from_f64(v));
-    let s = |v: R| L::splat(v);
-    let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = g;
-    // partial sums by the sign of e_x and e_y
-    let px = (g1 + g5) + g8;
-    let mx = (g3 + g6) + g7;
-    let py = (g2 + g5) + g6;
-    let my = (g4 + g7) + g8;
-    let drho = (px + mx) + ((g0 + g2) + g4);
-    let (jx, jy) = (px - mx, py - my);
-    let rho = c(1.0) + drho;
-    let inv = c(1.0) / rho;
-    // rho u = j + F/2
-    let (rx, ry) = if MODE == MODE_NONE {
-        (jx, jy)
-    } else {
-        (f[0].mul_add(c(0.5), jx), f[1].mul_add(c(0.5), jy))
-    };
-    let (ux, uy) = (rx * inv, ry * inv);
-    let u2 = ux.mul_add(ux, uy * uy);
-    // omega w_i [drho - 1.5 rho u.u]
-    let base = (rho * c(-1.5)).mul_add(u2, drho);
-    let (w0, w1, w5) = (k(4.0 / 9.0), k(1.0 / 9.0), k(1.0 / 36.0));
-    let mut eq0 = s(omega * w0) * base;
-    let mut b1 = s(omega * w1) * base;
-    let mut b5 = s(omega * w5) * base;
-    // per pair of opposite directions: A (even in e) and B (odd), eq = A +- B with
-    // A = b + omega 4.5 w (e.j')(e.u) and B = omega 3 w (e.j')
-    let (h1, t1) = (s(omega * k(0.5)), s(omega * k(1.0 / 3.0)));
-    let (h5, t5) = (s(omega * k(0.125)), s(omega * k(1.0 / 12.0)));
-    let (up, um) = (ux + uy, uy - ux); // e5 = -e7, e6 = -e8
-    let (rp, rm) = (rx + ry, ry - rx);
-    let (qx, qy, qp, qm, bx, by, bp, bm);
-    if MODE == MODE_NONE {
-        (qx, qy, qp, qm) = (rx * h1, ry * h1, rp * h5, rm * h5);
-        (bx, by, bp, bm) = (t1 * rx, t1 * ry, t5 * rp, t5 * rm);
-    } else {
-        // Guo: S_i = guo w_i [3 e.F - 3 u.F + 9 (e.u)(e.F)], split the same way:
-        // -3 guo w u.F into b, 9 guo w (e.u)(e.F) into A, 3 guo w e.F into B
-        let (fx, fy) = (f[0], f[1]);
-        let (fp, fm) = (fx + fy, fy - fx);
-        let uf = ux.mul_add(fx, uy * fy);
-        let (gw0, gw1, gw5) = (guo * w0, guo * w1, guo * w5);
-        eq0 = uf.mul_add(s(gw0 * k(-3.0)), eq0);
-        b1 = uf.mul_add(s(gw1 * k(-3.0)), b1);
-        b5 = uf.mul_add(s(gw5 * k(-3.0)), b5);
-        let (n1, n5) = (s(gw1 * k(9.0)), s(gw5 * k(9.0)));
-        (qx, qy) = (rx.mul_add(h1, fx * n1), ry.mul_add(h1, fy * n1));
-        (qp, qm) = (rp.mul_add(h5, fp * n5), rm.mul_add(h5, fm * n5));
-        let (s1, s5) = (s(gw1 * k(3.0)), s(gw5 * k(3.0)));
-        (bx, by) = (fx.mul_add(s1, t1 * rx), fy.mul_add(s1, t1 * ry));
-        (bp, bm) = (fp.mul_add(s5, t5 * rp), fm.mul_add(s5, t5 * rm));
-    }
-    let ax = ux.mul_add(qx, b1);
-    let ay = uy.mul_add(qy, b1);
-    let ap = up.mul_add(qp, b5);
-    let am = um.mul_add(qm, b5);
-    let eq = [
-        eq0,
-        ax + bx,
-        ay + by,
-        ax - bx,
-        ay - by,
-        ap + bp,
-        am + bm,
-        ap - bp,
-        am - bm,
-    ];
-    if UNIT {
-        eq
-    } else {
-        let keep = s(k(1.0) - omega);
-        std::array::from_fn(|i| g[i].mul_add(keep, eq[i]))
-    }
-}
-
-/// Pull offsets: the source of direction i at node n is `n - offset[i]`.
-pub fn offsets(nx: usize) -> [usize; Q] {
-    std::array::from_fn(|i| (E[i][0] as isize + E[i][1] as isize * nx as isize) as usize)
-}
 
 /// The span loop for callers outside the bulk kernels (the boundary nodes' batches):
 /// [`span_plain`] compiled with fused multiply-add where the CPU has it (without, the
@@ -284,11 +99,11 @@ fn span_loop<R: Real, const MODE: u8, const UNIT: bool>(
             s0[k], s1[k], s2[k], s3[k], s4[k], s5[k], s6[k], s7[k], s8[k],
         ];
         let force = match MODE {
-            MODE_NONE => [c::<R>(0.0); 2],
+            MODE_NONE => [R::from_f64(0.0); 2],
             MODE_UNIFORM => cp.body,
             _ => [cp.body[0] + f[2 * k], cp.body[1] + f[2 * k + 1]],
         };
-        let o = collide_lanes::<R, R, MODE, UNIT>(g, cp.omega, cp.guo, force);
+        let o = collide_bgk::<R, R, MODE, UNIT>(g, cp.omega, cp.guo, force);
         d0[k] = o[0];
         d1[k] = o[1];
         d2[k] = o[2];
@@ -578,7 +393,7 @@ pub(super) unsafe fn vec_nodes<R: Real, V: simd::Vector<R>, const MODE: u8, cons
             [body[0] + fx, body[1] + fy]
         }
     };
-    let o = collide_lanes::<R, V, MODE, UNIT>(g, omega, guo, f);
+    let o = collide_bgk::<R, V, MODE, UNIT>(g, omega, guo, f);
     for i in 0..Q {
         match io {
             Io::Plain => o[i].store(d[i].add(k)),
@@ -616,19 +431,6 @@ unsafe fn span_avx512<R: CpuReal, const MODE: u8>(a: &SpanArgs<R>) {
 }
 
 pub(crate) type SpanFn<R> = unsafe fn(&SpanArgs<R>);
-
-/// The function of a kernel family `$f::<R, MODE>` for the forcing mode `$mode`, as
-/// a pointer of type `$ty<R>`.
-macro_rules! by_mode {
-    ($ty:ident, $f:ident, $mode:expr) => {
-        match $mode {
-            MODE_NONE => $f::<R, MODE_NONE> as $ty<R>,
-            MODE_UNIFORM => $f::<R, MODE_UNIFORM>,
-            _ => $f::<R, MODE_FIELD>,
-        }
-    };
-}
-pub(super) use by_mode;
 
 /// The span kernel for an instruction set and forcing mode.
 pub(crate) fn span_fn<R: CpuReal>(isa: Isa, mode: u8) -> SpanFn<R> {
@@ -692,6 +494,7 @@ pub fn stream_collide<R: CpuReal>(
 #[cfg(test)]
 pub(crate) mod test_support {
     use super::*;
+    use crate::backend::cpu::cell::collide_cell;
 
     /// The instruction sets this machine can run (for tests that go through each).
     pub(crate) fn isas() -> Vec<Isa> {

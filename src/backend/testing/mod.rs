@@ -8,14 +8,14 @@ mod gpu;
 
 pub use gpu::*;
 
+pub use crate::backend::cpu::boundary::boundary;
 use crate::backend::cpu::boundary::boundary_trt;
-pub use crate::backend::cpu::boundary::{boundary, stream_node, Forcing};
+pub use crate::backend::cpu::cell::{collide_cell, Collision, Trt};
+pub use crate::backend::cpu::common::{Forcing, MODE_UNIFORM};
 pub use crate::backend::cpu::spread::spread;
-pub use crate::backend::cpu::stream_collide::{
-    collide_cell, stream_collide, Collision, MODE_UNIFORM,
-};
+pub use crate::backend::cpu::stream::stream_node;
+pub use crate::backend::cpu::stream_collide::stream_collide;
 use crate::backend::cpu::stream_collide_trt::stream_collide_trt;
-pub use crate::backend::cpu::stream_collide_trt::Trt;
 use crate::backend::cpu::CpuReal;
 use crate::backend::plan::Plan;
 

@@ -3,7 +3,8 @@
 
 use super::support::*;
 use super::{domains, setup, TOL};
-use crate::backend::cpu::boundary::{boundary, Forcing};
+use crate::backend::cpu::boundary::boundary;
+use crate::backend::cpu::common::Forcing;
 use crate::backend::cpu::fields::fields as cpu_fields;
 use crate::backend::cpu::stream_collide::stream_collide;
 use crate::backend::gpu::{GpuOptions, Kernel};

@@ -3,7 +3,7 @@
 
 use super::support::*;
 use super::{domains, setup, TOL};
-use crate::backend::cpu::boundary::Forcing;
+use crate::backend::cpu::common::Forcing;
 use crate::backend::cpu::interpolate::interpolate as cpu_interpolate;
 use crate::backend::cpu::spread::spread as cpu_spread;
 use crate::backend::gpu::{GpuBackend, GpuOptions};

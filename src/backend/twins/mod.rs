@@ -24,7 +24,7 @@ mod markers;
 mod perturbed;
 mod trt;
 
-use crate::backend::cpu::stream_collide::Collision;
+use crate::backend::cpu::cell::Collision;
 use crate::backend::gpu::{GpuBackend, GpuOptions};
 use crate::backend::plan::Plan;
 use crate::domain::{Domain, EdgeBc, Profile};

@@ -5,7 +5,8 @@
 use super::support::*;
 use super::TOL;
 use crate::backend::cpu::boundary::boundary_trt;
-use crate::backend::cpu::stream_collide_trt::{stream_collide_trt, Trt};
+use crate::backend::cpu::cell::Trt;
+use crate::backend::cpu::stream_collide_trt::stream_collide_trt;
 use crate::backend::gpu::{GpuBackend, GpuOptions, Kernel};
 use crate::backend::plan::Plan;
 use crate::domain::Domain;
@@ -47,7 +48,7 @@ fn check(
     let mut dst = vec![0f32; Q * nodes];
     let mut conv_dst = conv.clone();
     let t = Trt::<f32>::new(d.tau, d.collision.magic, d.body_force);
-    let cp = crate::backend::cpu::stream_collide::Collision::<f32>::new(d.tau, d.body_force);
+    let cp = crate::backend::cpu::cell::Collision::<f32>::new(d.tau, d.body_force);
     let which: Vec<usize> = match kernel {
         Kernel::StreamCollide => {
             if bgk_reference {

@@ -1,0 +1,313 @@
+//! `cell`: the per-node operators of every CPU kernel, the CPU side of
+//! `shaders/cell.wgsl`: the collision constants ([`Collision`] for BGK, [`Trt`]), the
+//! BGK collision with Guo forcing written once over lanes ([`collide_bgk`]: a scalar
+//! or a SIMD vector, [`Lane`]), so that the scalar, the autovectorised and the
+//! explicit vector kernels give the same bits, and the TRT collision
+//! ([`collide_trt`]). Each is `lattice`'s reference operator (`collide_shifted`,
+//! `collide_trt_shifted`) rearranged for speed; the kernel tests compare the kernels
+//! with these node by node, bit for bit.
+
+use super::common::{base_mode, MODE_NONE};
+use crate::lattice::{trt_rates, Real, Q};
+
+/// Per-step collision constants, in the backend's precision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Collision<R> {
+    /// 1 / tau.
+    pub omega: R,
+    /// Guo prefactor 1 - 1/(2 tau).
+    pub guo: R,
+    /// Uniform body force (domain), added to any per-node force.
+    pub body: [R; 2],
+}
+
+impl<R: Real> Collision<R> {
+    /// Constants for relaxation time `tau` and uniform body force `body`.
+    pub fn new(tau: f64, body: [f64; 2]) -> Self {
+        Self {
+            omega: R::from_f64(1.0 / tau),
+            guo: R::from_f64(1.0 - 0.5 / tau),
+            body: [R::from_f64(body[0]), R::from_f64(body[1])],
+        }
+    }
+    /// The forcing mode a node without a per-node force uses.
+    pub fn base_mode(&self) -> u8 {
+        base_mode(self.body)
+    }
+}
+
+#[inline(always)]
+fn c<R: Real>(v: f64) -> R {
+    R::from_f64(v)
+}
+
+/// What the collision is written over: a scalar `R` or a vector of `R` lanes
+/// (`simd`), with the four IEEE operations and the fused multiply-add lane by lane.
+pub trait Lane<R: Real>:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+{
+    /// Every lane `r`.
+    fn splat(r: R) -> Self;
+    /// `self * a + b`, rounded once.
+    fn mul_add(self, a: Self, b: Self) -> Self;
+}
+
+impl<R: Real> Lane<R> for R {
+    #[inline(always)]
+    fn splat(r: R) -> R {
+        r
+    }
+    #[inline(always)]
+    fn mul_add(self, a: R, b: R) -> R {
+        Real::mul_add(self, a, b)
+    }
+}
+
+/// Whether `cp` relaxes at omega = 1 exactly (tau = 1, the paper's), where the
+/// collision skips the populations' own share: `f_out = f_eq + S`.
+#[inline(always)]
+pub(crate) fn unit_omega<R: Real>(cp: &Collision<R>) -> bool {
+    cp.omega.to_f64() == 1.0
+}
+
+/// BGK collision with Guo forcing of one node's shifted populations `g` under total
+/// force `f` (ignored when `MODE == MODE_NONE`). Same operator as
+/// `lattice::collide_shifted`, rearranged for speed (see [`collide_bgk`]).
+#[inline(always)]
+pub fn collide_cell<R: Real, const MODE: u8>(g: &[R; Q], cp: &Collision<R>, f: [R; 2]) -> [R; Q] {
+    if unit_omega(cp) {
+        collide_bgk::<R, R, MODE, true>(*g, cp.omega, cp.guo, f)
+    } else {
+        collide_bgk::<R, R, MODE, false>(*g, cp.omega, cp.guo, f)
+    }
+}
+
+/// [`collide_cell`] over lanes: the one place the bulk's arithmetic is written, so the
+/// scalar, the autovectorised and the explicit vector kernels give the same bits
+/// (`UNIT`: omega == 1, see [`unit_omega`]; the caller picks it from omega).
+///
+/// The relaxation is folded into the equilibrium: `out_i = (1 - omega) g_i +
+/// omega f^eq_i + S_i` with the scalar factors `omega w_i`, `omega 4.5 w_i`,
+/// `omega 3 w_i` (and `guo w_i` for `S_i`) computed once, and `rho u = j + F/2` used
+/// as it is (`rho (e.u)^2 = (e.j') (e.u)`), so that a node without force costs 49
+/// vector operations at omega = 1 and 58 otherwise (19 of them fused
+/// multiply-adds), with force 15 more.
+#[inline(always)]
+pub(crate) fn collide_bgk<R: Real, L: Lane<R>, const MODE: u8, const UNIT: bool>(
+    g: [L; Q],
+    omega: R,
+    guo: R,
+    f: [L; 2],
+) -> [L; Q] {
+    let k = |v: f64| R::from_f64(v);
+    let c = |v: f64| L::splat(R::from_f64(v));
+    let s = |v: R| L::splat(v);
+    let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = g;
+    // partial sums by the sign of e_x and e_y
+    let px = (g1 + g5) + g8;
+    let mx = (g3 + g6) + g7;
+    let py = (g2 + g5) + g6;
+    let my = (g4 + g7) + g8;
+    let drho = (px + mx) + ((g0 + g2) + g4);
+    let (jx, jy) = (px - mx, py - my);
+    let rho = c(1.0) + drho;
+    let inv = c(1.0) / rho;
+    // rho u = j + F/2
+    let (rx, ry) = if MODE == MODE_NONE {
+        (jx, jy)
+    } else {
+        (f[0].mul_add(c(0.5), jx), f[1].mul_add(c(0.5), jy))
+    };
+    let (ux, uy) = (rx * inv, ry * inv);
+    let u2 = ux.mul_add(ux, uy * uy);
+    // omega w_i [drho - 1.5 rho u.u]
+    let base = (rho * c(-1.5)).mul_add(u2, drho);
+    let (w0, w1, w5) = (k(4.0 / 9.0), k(1.0 / 9.0), k(1.0 / 36.0));
+    let mut eq0 = s(omega * w0) * base;
+    let mut b1 = s(omega * w1) * base;
+    let mut b5 = s(omega * w5) * base;
+    // per pair of opposite directions: A (even in e) and B (odd), eq = A +- B with
+    // A = b + omega 4.5 w (e.j')(e.u) and B = omega 3 w (e.j')
+    let (h1, t1) = (s(omega * k(0.5)), s(omega * k(1.0 / 3.0)));
+    let (h5, t5) = (s(omega * k(0.125)), s(omega * k(1.0 / 12.0)));
+    let (up, um) = (ux + uy, uy - ux); // e5 = -e7, e6 = -e8
+    let (rp, rm) = (rx + ry, ry - rx);
+    let (qx, qy, qp, qm, bx, by, bp, bm);
+    if MODE == MODE_NONE {
+        (qx, qy, qp, qm) = (rx * h1, ry * h1, rp * h5, rm * h5);
+        (bx, by, bp, bm) = (t1 * rx, t1 * ry, t5 * rp, t5 * rm);
+    } else {
+        // Guo: S_i = guo w_i [3 e.F - 3 u.F + 9 (e.u)(e.F)], split the same way:
+        // -3 guo w u.F into b, 9 guo w (e.u)(e.F) into A, 3 guo w e.F into B
+        let (fx, fy) = (f[0], f[1]);
+        let (fp, fm) = (fx + fy, fy - fx);
+        let uf = ux.mul_add(fx, uy * fy);
+        let (gw0, gw1, gw5) = (guo * w0, guo * w1, guo * w5);
+        eq0 = uf.mul_add(s(gw0 * k(-3.0)), eq0);
+        b1 = uf.mul_add(s(gw1 * k(-3.0)), b1);
+        b5 = uf.mul_add(s(gw5 * k(-3.0)), b5);
+        let (n1, n5) = (s(gw1 * k(9.0)), s(gw5 * k(9.0)));
+        (qx, qy) = (rx.mul_add(h1, fx * n1), ry.mul_add(h1, fy * n1));
+        (qp, qm) = (rp.mul_add(h5, fp * n5), rm.mul_add(h5, fm * n5));
+        let (s1, s5) = (s(gw1 * k(3.0)), s(gw5 * k(3.0)));
+        (bx, by) = (fx.mul_add(s1, t1 * rx), fy.mul_add(s1, t1 * ry));
+        (bp, bm) = (fp.mul_add(s5, t5 * rp), fm.mul_add(s5, t5 * rm));
+    }
+    let ax = ux.mul_add(qx, b1);
+    let ay = uy.mul_add(qy, b1);
+    let ap = up.mul_add(qp, b5);
+    let am = um.mul_add(qm, b5);
+    let eq = [
+        eq0,
+        ax + bx,
+        ay + by,
+        ax - bx,
+        ay - by,
+        ap + bp,
+        am + bm,
+        ap - bp,
+        am - bm,
+    ];
+    if UNIT {
+        eq
+    } else {
+        let keep = s(k(1.0) - omega);
+        std::array::from_fn(|i| g[i].mul_add(keep, eq[i]))
+    }
+}
+
+/// Per-step TRT constants, in the backend's precision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trt<R> {
+    /// Even rate omega+ = 1 / tau.
+    pub op: R,
+    /// Odd rate omega- = 1 / (1/2 + magic / (tau - 1/2)).
+    pub om: R,
+    /// Even Guo prefactor 1 - omega+/2.
+    pub gp: R,
+    /// Odd Guo prefactor 1 - omega-/2.
+    pub gm: R,
+    /// Uniform body force (domain), added to any per-node force.
+    pub body: [R; 2],
+}
+
+impl<R: Real> Trt<R> {
+    /// Constants for relaxation time `tau`, magic parameter `magic` and body force.
+    pub fn new(tau: f64, magic: f64, body: [f64; 2]) -> Self {
+        let (op, om) = trt_rates(tau, magic);
+        Self {
+            op: R::from_f64(op),
+            om: R::from_f64(om),
+            gp: R::from_f64(1.0 - 0.5 * op),
+            gm: R::from_f64(1.0 - 0.5 * om),
+            body: [R::from_f64(body[0]), R::from_f64(body[1])],
+        }
+    }
+    /// The forcing mode a node without a per-node force uses.
+    pub fn base_mode(&self) -> u8 {
+        base_mode(self.body)
+    }
+}
+
+/// TRT collision with Guo forcing of one node's shifted populations `g` under total
+/// force `f` (ignored when `MODE == MODE_NONE`).
+#[inline(always)]
+pub fn collide_trt<R: Real, const MODE: u8>(g: &[R; Q], t: &Trt<R>, f: [R; 2]) -> [R; Q] {
+    let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = *g;
+    let drho = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7)) + g8;
+    let jx = (g1 - g3) + (g5 - g6) + (g8 - g7);
+    let jy = (g2 - g4) + (g5 + g6) - (g7 + g8);
+    let rho = c::<R>(1.0) + drho;
+    let inv = c::<R>(1.0) / rho;
+    let (ux, uy) = if MODE == MODE_NONE {
+        (jx * inv, jy * inv)
+    } else {
+        let h = c::<R>(0.5);
+        ((jx + h * f[0]) * inv, (jy + h * f[1]) * inv)
+    };
+    let (op, om) = (t.op, t.om);
+    let half = c::<R>(0.5);
+    let w0 = c::<R>(4.0 / 9.0);
+    let w1 = c::<R>(1.0 / 9.0);
+    let w5 = c::<R>(1.0 / 36.0);
+    let base = drho - rho * c::<R>(1.5) * (ux * ux + uy * uy);
+    let up = ux + uy; // e5, -e7
+    let um = uy - ux; // e6, -e8
+                      // Per pair (i, opp i) along e with eq = w (A +- B): the even deviation
+                      // (g_i + g_j)/2 - w A relaxes at op, the odd one (g_i - g_j)/2 - w B at om.
+    let pair = |gi: R, gj: R, w: R, eu: R| -> (R, R) {
+        let a = base + c::<R>(4.5) * rho * eu * eu;
+        let b = c::<R>(3.0) * rho * eu;
+        let ne = op * ((gi + gj) * half - w * a);
+        let no = om * ((gi - gj) * half - w * b);
+        (gi - ne - no, gj - ne + no)
+    };
+    let (o1, o3) = pair(g1, g3, w1, ux);
+    let (o2, o4) = pair(g2, g4, w1, uy);
+    let (o5, o7) = pair(g5, g7, w5, up);
+    let (o6, o8) = pair(g6, g8, w5, um);
+    let mut out = [g0 - op * (g0 - w0 * base), o1, o2, o3, o4, o5, o6, o7, o8];
+    if MODE != MODE_NONE {
+        // S+ = gp w [9 (e.u)(e.F) - 3 u.F], S- = gm w 3 e.F
+        let (fx, fy) = (f[0], f[1]);
+        let uf = c::<R>(-3.0) * (ux * fx + uy * fy);
+        let nine = c::<R>(9.0);
+        let three = c::<R>(3.0);
+        let (fp, fm) = (fx + fy, fy - fx);
+        let (ep1, ep5) = (t.gp * w1, t.gp * w5);
+        let (eo1, eo5) = (t.gm * w1 * three, t.gm * w5 * three);
+        out[0] += t.gp * w0 * uf;
+        let sx = ep1 * (uf + nine * ux * fx);
+        let sy = ep1 * (uf + nine * uy * fy);
+        let sp = ep5 * (uf + nine * up * fp);
+        let sm = ep5 * (uf + nine * um * fm);
+        out[1] += sx + eo1 * fx;
+        out[3] += sx - eo1 * fx;
+        out[2] += sy + eo1 * fy;
+        out[4] += sy - eo1 * fy;
+        out[5] += sp + eo5 * fp;
+        out[7] += sp - eo5 * fp;
+        out[6] += sm + eo5 * fm;
+        out[8] += sm - eo5 * fm;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::cpu::common::MODE_FIELD;
+    use crate::lattice::{collide_trt_shifted, MAGIC_EXACT_WALL};
+
+    #[test]
+    fn cell_matches_the_lattice_operator() {
+        let g = [
+            0.012, -0.003, 0.004, 0.0015, -0.0035, 0.0007, -0.0009, 0.0003, 0.0012,
+        ];
+        for (tau, f) in [
+            (0.51, [0.0, 0.0]),
+            (1.0, [3e-5, -2e-5]),
+            (3.0, [-1e-4, 5e-5]),
+        ] {
+            let t = Trt::<f64>::new(tau, MAGIC_EXACT_WALL, [0.0; 2]);
+            let want = collide_trt_shifted(&g, tau, MAGIC_EXACT_WALL, f);
+            let got = if f == [0.0; 2] {
+                collide_trt::<f64, MODE_NONE>(&g, &t, f)
+            } else {
+                collide_trt::<f64, MODE_FIELD>(&g, &t, f)
+            };
+            for i in 0..Q {
+                assert!(
+                    (got[i] - want[i]).abs() < 1e-16,
+                    "tau {tau} direction {i}: {} vs {}",
+                    got[i],
+                    want[i]
+                );
+            }
+        }
+    }
+}
