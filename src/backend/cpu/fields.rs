@@ -3,7 +3,7 @@
 //! solids. Uses the same pulls and open rules as the step, never updates `conv_prev`.
 
 use super::common::Forcing;
-use super::inplace::Staged;
+use super::in_place::Staged;
 use super::layout::Layout;
 use super::plan::{BNode, Plan};
 use super::stream::{stream_node, stream_node_from};
@@ -52,7 +52,7 @@ impl<R> Stored<'_, R> {
 
 /// What a population buffer holds: the post-collision state at each node's own planes
 /// (the two-buffer layout), or the in-place step's streamed form
-/// ([`super::inplace::Form::Streamed`]), with what reading it needs.
+/// ([`super::in_place::Form::Streamed`]), with what reading it needs.
 #[derive(Clone, Copy)]
 pub enum View<'a, R> {
     /// `g[i * stride + s(n)]` = post-collision population `i` of node `n`.

@@ -1,22 +1,31 @@
 //! The CPU backend: the reference implementation of docs/KERNELS.md, generic over f32
-//! and f64, multithreaded over a persistent pool, one file per kernel:
-//! [`stream_collide`] (fused bulk pull + BGK/Guo over row spans), [`boundary`] (edge and
-//! solid-adjacent nodes), [`fields`], [`spread`], [`interpolate`], with the storage
-//! order of [`layout`], over the neutral
-//! [`crate::backend::plan::Plan`] (the nodes classified once, shared with the GPU
-//! backend); [`pool`] holds the threads, [`bench`](mod@bench) measures MLUPs. A step's
-//! hand-over to the pool is in `step.rs`; [`inplace`] (with the kernel of
-//! `span_in_place.rs`) steps on one buffer.
+//! and f64 ([`CpuReal`]), multithreaded over a persistent pool ([`pool`]), over the
+//! neutral [`crate::backend::plan::Plan`] (the nodes classified once, shared with the
+//! GPU backend).
+//!
+//! One file per shader of `shaders/`, of the same name: [`cell`] (the per-node
+//! operators: collision constants, BGK over scalars or SIMD lanes, TRT),
+//! [`common`] (the instruction set, the precision, the forcing modes), [`stream`]
+//! (the pull of a boundary node), [`open_edges`] (the open rules), [`boundary`]
+//! (every node outside the bulk), [`stream_collide`] (the fused bulk pull + collision
+//! over row spans, with its TRT twin `stream_collide_trt.rs` and its in-place form
+//! `stream_collide_in_place.rs`), [`fields`], [`interpolate`], [`spread`], `health.rs`
+//! and `markers.rs` (the backend's side of the health check and of the marker force
+//! field). The steppers: `two_buffers.rs` (read one buffer, write the other),
+//! [`in_place`] (one buffer), `overlap.rs` (the overlapped coupled step), each a
+//! chunk's work in the hand-over of `step.rs`. Storage: [`layout`] (where a node's
+//! populations live), `buffers.rs`, `chunks.rs` (the row bands); `simd.rs` the vector
+//! types; [`bench`](mod@bench) measures MLUPs.
 //!
 //! Entry points: [`CpuBackend::new`]`(&domain, threads)`, the [`Backend`] (threads 0 =
 //! all cores), and [`bench::bench`]`(&domain, &BenchOptions) -> BenchReport` (and
 //! `bench_default()`). The kernels are pure functions over slices, one step, crate-
 //! internal: [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)` (the
 //! bulk), [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and
-//! the per-node [`boundary::stream_node`] (everything else), [`fields::fields`],
-//! [`interpolate::interpolate`], [`spread::spread`], [`stream_collide::collide_cell`]
-//! (the per-node collision), over a [`Plan::new`]`(&domain)`; the integration tests
-//! reach them through `backend::testing`, with a whole reference step.
+//! the per-node [`stream::stream_node`] (everything else), [`fields::fields`],
+//! [`interpolate::interpolate`], [`spread::spread`], [`cell::collide_cell`] (the
+//! per-node collision), over a [`Plan::new`]`(&domain)`; the integration tests reach
+//! them through `backend::testing`, with a whole reference step.
 //!
 //! As docs/KERNELS.md states them: the inner neighbour of an open-edge node `x` is
 //! `x + n`, n the inward normal, and the convective speed is the *outflow* speed
@@ -37,13 +46,13 @@
 //!   buffers exceed [`NT_THRESHOLD_BYTES`]: below it they lose (at 1500 x 500, 54 MB
 //!   in f32 and 108 MB in f64, plain stores ran 1.2-1.4x faster on a quiet machine);
 //!   `CAPFLOW_NT=0|1` overrides;
-//!   `CAPFLOW_ISA=generic|avx2` caps the instruction set (README, "Environment
+//!   `CAPFLOW_ISA=generic|avx2|avx512` caps the instruction set (README, "Environment
 //!   variables").
 //!
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their
 //! own nodes of the destination), then the buffers swap. With BGK the step runs in
-//! place on one buffer instead ([`inplace`]: every node reads and writes only its own
+//! place on one buffer instead ([`in_place`]: every node reads and writes only its own
 //! nine locations; same bits, half the memory, no read-for-ownership);
 //! `CAPFLOW_INPLACE=0` keeps two buffers. `step(n)` runs all n steps in
 //! one hand-over with a spinning barrier between them. A coupled step
@@ -58,9 +67,11 @@ pub(crate) mod cell;
 mod chunks;
 pub(crate) mod common;
 pub(crate) mod fields;
-pub(crate) mod inplace;
+mod health;
+pub(crate) mod in_place;
 pub(crate) mod interpolate;
 pub(crate) mod layout;
+mod markers;
 pub(crate) mod open_edges;
 mod overlap;
 pub(crate) mod pool;
@@ -68,12 +79,13 @@ mod probes;
 mod reading;
 #[cfg(target_arch = "x86_64")]
 mod simd;
-mod span_in_place;
 pub(crate) mod spread;
 mod step;
 pub(crate) mod stream;
 pub(crate) mod stream_collide;
+mod stream_collide_in_place;
 pub(crate) mod stream_collide_trt;
+mod two_buffers;
 
 // (children name it `super::plan`)
 use crate::backend::plan;
@@ -88,13 +100,13 @@ use chunks::{chunks_of, Chunk, Extent, SIDE_CHUNKS_PER_THREAD};
 pub use common::{CpuReal, Isa};
 use common::{Forcing, MODE_FIELD, MODE_NONE};
 use fields::{Stored, View};
-pub use inplace::Form;
-use inplace::InPlace;
+pub use in_place::Form;
+use in_place::InPlace;
 pub use layout::Layout;
 use plan::{BNode, Plan};
-use span_in_place::{in_place_fn, InPlaceFn};
 use std::sync::atomic::{AtomicBool, Ordering::*};
 use stream_collide::{span_fn, SpanFn};
+use stream_collide_in_place::{in_place_fn, InPlaceFn};
 use stream_collide_trt::{trt_span_fn, TrtFn};
 
 /// The TRT collision of a backend: constants and span kernels without / with the
@@ -148,7 +160,7 @@ pub struct CpuBackend<R: CpuReal> {
     /// Population buffers `g[i * stride + s(n)]` (`s`: the layout); `cur` holds the
     /// state (in-place: `buf[0]` alone, the other empty, the state in form `form`).
     buf: [AlignedBuf<R>; 2],
-    /// The in-place step's tables, when the plan allows it ([`inplace`]).
+    /// The in-place step's tables, when the plan allows it ([`in_place`]).
     inplace: Option<InPlace<R>>,
     /// What the in-place buffer holds.
     form: Form,
@@ -205,7 +217,7 @@ impl<R: CpuReal> CpuBackend<R> {
     }
 
     /// [`CpuBackend::with_layout`], stepping in place on one buffer when `in_place` and
-    /// the plan allows it ([`inplace`]; BGK only), else on two (the results are the same
+    /// the plan allows it ([`in_place`]; BGK only), else on two (the results are the same
     /// bits). `CAPFLOW_INPLACE=0` makes [`CpuBackend::new`] take two buffers.
     pub fn with_storage(domain: &Domain, threads: usize, layout: Layout, in_place: bool) -> Self {
         let nodes = domain.nx * domain.ny;
@@ -324,7 +336,7 @@ impl<R: CpuReal> CpuBackend<R> {
         self.buf[self.pop()].as_slice()
     }
 
-    /// Whether the step runs in place on one buffer ([`inplace`]).
+    /// Whether the step runs in place on one buffer ([`in_place`]).
     pub fn in_place(&self) -> bool {
         self.inplace.is_some()
     }
@@ -459,12 +471,6 @@ impl<R: CpuReal> CpuBackend<R> {
         )
     }
 
-    /// [`spread::slots_of`] on this backend's layout (before a hand-over, with the
-    /// pool waiting, unless a side job worked it out already).
-    fn spread_slots_of(&self, stencils: &Stencils, rows: &mut [Extent]) -> spread::Slots {
-        std::sync::Arc::new(spread::slots_of(&self.layout, self.plan.nx, stencils, rows))
-    }
-
     fn forcing(&self) -> Forcing<'_, R> {
         Forcing {
             body: self.cp.body,
@@ -521,10 +527,7 @@ impl<R: CpuReal> Backend for CpuBackend<R> {
     }
 
     fn health(&mut self, rho_band: f64, max_mach: f64) -> Option<crate::domain::health::Breach> {
-        let f = self.fields();
-        let b = crate::domain::health::check_limits(&self.domain, &f, rho_band, max_mach);
-        self.fields_cache = Some((self.steps, f));
-        b
+        self.check_health(rho_band, max_mach)
     }
 
     fn save_state(&mut self) -> State {
@@ -547,7 +550,7 @@ impl<R: CpuReal> Backend for CpuBackend<R> {
                             } else if solid[n] {
                                 zero
                             } else {
-                                b[inplace::streamed_post_at(&st, i, n)]
+                                b[in_place::streamed_post_at(&st, i, n)]
                             }
                             .to_f64()
                         })
@@ -599,18 +602,7 @@ impl<R: CpuReal> Backend for CpuBackend<R> {
     }
 
     fn set_marker_forces(&mut self, stencils: &Stencils, forces: &[[f64; 2]]) {
-        if self.force.is_none() && stencils.is_empty() {
-            return;
-        }
-        self.fields_cache = None;
-        let stored = self.layout.nodes();
-        let mut rows = std::mem::take(&mut self.force_rows);
-        let slots = self.spread_slots_of(stencils, &mut rows);
-        self.force_rows = rows;
-        let field = self
-            .force
-            .get_or_insert_with(|| vec![R::from_f64(0.0); 2 * stored]);
-        self.prev_spread = spread::spread_slots(field, &self.prev_spread, slots, stencils, forces);
+        self.spread_markers(stencils, forces)
     }
 
     fn interpolate(&mut self, stencils: &Stencils) -> Vec<Probe> {
@@ -709,92 +701,6 @@ mod tests {
                 "{threads} threads: {t:?}"
             );
         }
-    }
-
-    /// The spread slots, rows of four consecutive nodes taken at once, are each entry's
-    /// storage index, and each row's extent runs from its first to its last entry, as
-    /// entry by entry: on a compact layout whose rows start at different x, with runs
-    /// of four, a run across a row's end, shorter runs, repeats and lone nodes.
-    #[test]
-    fn spread_slots_match_entry_by_entry() {
-        let (nx, ny) = (40, 20);
-        let mut d = bench::channel_domain(nx, ny);
-        // a solid block: rows 0..8 are stored from x = 6 on (the layout shifts them)
-        for y in 0..8 {
-            for x in 0..6 {
-                d.solid[y * nx + x] = true;
-            }
-        }
-        let b = CpuBackend::<f32>::new(&d, 1);
-        let at = |x: usize, y: usize| (y * nx + x) as u32;
-        let mut st = Stencils {
-            start: vec![0],
-            ..Default::default()
-        };
-        let mut point = |nodes: &[u32]| {
-            st.node.extend_from_slice(nodes);
-            st.weight.extend(nodes.iter().map(|_| 0.5));
-            st.start.push(st.node.len() as u32);
-        };
-        // a whole 4 x 4 stencil in the shifted rows and across the block's corner
-        point(
-            &(0..16)
-                .map(|e| at(6 + e % 4, 5 + e / 4))
-                .collect::<Vec<_>>(),
-        );
-        // a row's last two nodes and the next row's first two, consecutive indices
-        point(&[at(38, 10), at(39, 10), at(0, 11), at(1, 11)]);
-        // three, then a repeat, a jump back and a lone node
-        point(&[
-            at(20, 3),
-            at(21, 3),
-            at(22, 3),
-            at(22, 3),
-            at(9, 3),
-            at(30, 15),
-        ]);
-        point(&[at(12, 2), at(13, 2), at(14, 2), at(15, 2), at(16, 2)]);
-        let mut rows = vec![Extent::NONE; ny];
-        let slots = b.spread_slots_of(&st, &mut rows);
-        let mut want = vec![Extent::NONE; ny];
-        for (e, &n) in st.node.iter().enumerate() {
-            let n = n as usize;
-            assert_eq!(slots[e] as usize, b.layout.at(n), "entry {e} (node {n})");
-            want[n / nx].add((n % nx) as u32);
-        }
-        assert_eq!(slots.len(), st.node.len());
-        assert_eq!(rows, want);
-    }
-
-    /// `health` hands its fields to the next `fields` call only while nothing changed.
-    #[test]
-    fn health_fields_cache_is_dropped_on_every_change() {
-        let d = bench::channel_domain(40, 20);
-        let mut b = CpuBackend::<f64>::new(&d, 2);
-        b.step(20);
-        let fresh = b.fields();
-        assert_eq!(b.health(0.1, f64::INFINITY), None);
-        assert_eq!(b.fields(), fresh, "cached fields differ from a fresh pass");
-        let _ = b.health(0.1, f64::INFINITY);
-        b.step(1);
-        let after = b.fields();
-        assert_ne!(after, fresh, "a step must drop the cache");
-        let _ = b.health(0.1, f64::INFINITY);
-        let st = Stencils {
-            start: vec![0, 1],
-            node: vec![(10 * 40 + 20) as u32],
-            weight: vec![1.0],
-        };
-        b.set_marker_forces(&st, &[[1e-3, 0.0]]);
-        assert_ne!(b.fields(), after, "new marker forces must drop the cache");
-        let mut s = b.save_state();
-        let before = b.fields();
-        b.step(3);
-        let _ = b.health(0.1, f64::INFINITY);
-        // the saved state at the cached step number: the cache must not survive
-        s.step = b.steps_done();
-        b.load_state(&s);
-        assert_eq!(b.fields(), before, "load_state must drop the cache");
     }
 
     /// The built-in default scene's expansion at l = 40 (solid row ends, open edges).

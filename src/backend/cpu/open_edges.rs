@@ -99,7 +99,7 @@ pub(crate) fn apply_open<R: Real, S: Source<R>>(
 }
 
 /// Call `put(slot_index, value)` for every conv_prev slot the node's convective edges
-/// update, with the streamed populations `g` of [`stream_node`].
+/// update, with the streamed populations `g` of [`super::stream::stream_node`].
 #[inline(always)]
 pub fn conv_update<R: Real>(b: &BNode<R>, g: &[R; Q], mut put: impl FnMut(usize, R)) {
     for o in &b.open {

@@ -6,7 +6,7 @@
 //! bits in every lane. The methods call
 //! `std::arch` intrinsics and are `#[inline(always)]`: they are only sound, and only
 //! compile to single instructions, inside the `#[target_feature]` span functions of
-//! `stream_collide` and `span_in_place` that enable the matching instruction set.
+//! `stream_collide` and `stream_collide_in_place` that enable the matching instruction set.
 
 use super::cell::Lane;
 use std::arch::x86_64::*;

@@ -1,19 +1,16 @@
-//! `step`: one hand-over of `n` steps to the pool ([`CpuBackend::step_with`]), two-buffer
-//! or in place ([`super::inplace`]), with an optional side job on one thread.
+//! `step`: one hand-over of `n` steps to the pool ([`CpuBackend::step_with`]): the
+//! chunks of each step by ticket to the threads, each stepped two-buffer
+//! ([`super::two_buffers`]) or in place ([`super::in_place`]), with an optional side
+//! job on one thread and, for the overlapped coupled step ([`super::overlap`]), a gate.
 
-use super::boundary::{self, boundary_raw};
-use super::cell::Collision;
-use super::chunks::{Chunk, Extent};
+use super::chunks::Extent;
 use super::common::Forcing;
-use super::inplace::{Form, Staged};
-use super::plan::BNode;
+use super::in_place::InPlaceStep;
 use super::reading::Reading;
-use super::span_in_place::InPlaceSpan;
-use super::stream_collide::{self, SpanArgs};
-use super::stream_collide_trt::TrtSpan;
+use super::two_buffers::TwoBuffers;
 use super::{pool, CpuBackend, CpuReal, PanicFlag, SendPtr};
 use crate::domain::Domain;
-use crate::lattice::{Real, OPP, Q};
+use crate::lattice::{Real, Q};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, AtomicUsize, Ordering::*};
 use std::time::Instant;
 
@@ -27,10 +24,10 @@ pub(super) const STOP: u8 = 2;
 /// The marker force the chunks of a step read: the field (empty: none), each row's
 /// extent of non-zero force in it, and the boundary pass's view of it.
 #[derive(Clone, Copy)]
-struct FieldView<'a, R> {
-    force: &'a [R],
-    rows: &'a [Extent],
-    forcing: Forcing<'a, R>,
+pub(super) struct FieldView<'a, R> {
+    pub(super) force: &'a [R],
+    pub(super) rows: &'a [Extent],
+    pub(super) forcing: Forcing<'a, R>,
 }
 
 /// A gated chunk's view of the marker force, once the gate says [`GO`].
@@ -74,34 +71,6 @@ pub(super) struct Gate<'a, R> {
     pub(super) field: SendPtr<R>,
     pub(super) field_len: usize,
     pub(super) rows: &'a [Extent],
-}
-
-/// The boundary nodes of `part` in an in-place step: plan index `g` read through
-/// `node(g)`, output `i` written to `write(g, i)`.
-///
-/// # Safety
-/// As [`boundary::boundary_batches`].
-#[allow(clippy::too_many_arguments)]
-#[inline]
-unsafe fn inplace_boundary<'a, R: Real + 'a>(
-    part: &Chunk<R>,
-    node: impl Fn(usize) -> (&'a BNode<R>, Staged<'a, R>),
-    write: impl Fn(usize, usize) -> *mut R,
-    csrc: &[R],
-    cdst: *mut R,
-    cp: &Collision<R>,
-    forcing: &Forcing<R>,
-) {
-    boundary::boundary_batches(
-        part.index.len(),
-        |k| node(part.index[k]),
-        |k, i| write(part.index[k], i),
-        csrc,
-        cdst,
-        cp,
-        None,
-        forcing,
-    )
 }
 
 impl<R: CpuReal> CpuBackend<R> {
@@ -173,135 +142,33 @@ impl<R: CpuReal> CpuBackend<R> {
         let done = AtomicUsize::new(0);
         // steps over (and the next one's gather done)
         let ready = AtomicUsize::new(0);
-        let run_chunk = |from: usize, part: &Chunk<R>, v: &FieldView<R>| {
-            let (force, rows, has_field) = (v.force, v.rows, v.forcing.field.is_some());
-            // SAFETY: during a step nobody writes buffer `from`; each chunk writes only
-            // its own spans and boundary nodes of buffer `1 - from` (disjoint row bands)
-            // and their conv slots; a step starts only once the previous one is done
-            // (Release on `done`, Acquire by the waiters).
-            let src = unsafe { std::slice::from_raw_parts(bufs[from].0, Q * stride) };
-            let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
-            let dst = bufs[1 - from].0;
-            for run in &part.runs {
-                for (span, field) in run.pieces(has_field.then_some(rows)) {
-                    if let Some(k) = trt {
-                        let a = TrtSpan {
-                            src,
-                            dst,
-                            stride,
-                            off: run.off,
-                            span,
-                            force,
-                        };
-                        // SAFETY: as for the BGK spans below
-                        unsafe { (if field { k.field } else { k.base })(&a, &k.t) };
-                        continue;
-                    }
-                    let a = SpanArgs {
-                        src,
-                        dst,
-                        stride,
-                        off: run.off,
-                        span,
-                        cp,
-                        force,
-                        nt,
-                    };
-                    unsafe {
-                        if field {
-                            kf(&a)
-                        } else {
-                            kb(&a)
-                        }
-                    }
-                }
-            }
-            unsafe {
-                boundary_raw(
-                    &part.bnodes,
-                    src,
-                    dst,
-                    stride,
-                    csrc,
-                    convs[1 - from].0,
-                    cp,
-                    trt.map(|k| &k.t),
-                    &v.forcing,
-                )
-            };
-            if nt {
-                // streaming stores are not ordered by the Release below
-                stream_collide::store_fence();
-            }
+        let two = TwoBuffers {
+            bufs,
+            convs,
+            conv_len,
+            stride,
+            cp,
+            base: kb,
+            field: kf,
+            trt,
+            nt,
         };
-        // The in-place step of one chunk from form `form` (conv_prev `from`).
-        let (ipb, ipf) = (self.ip_base, self.ip_field);
-        let ip = self.inplace.as_ref();
         let scratch = SendPtr(self.scratch.as_mut_ptr());
+        let one = self.inplace.as_ref().map(|tables| InPlaceStep {
+            buf: bufs[0],
+            convs,
+            conv_len,
+            stride,
+            cp,
+            base: self.ip_base,
+            field: self.ip_field,
+            tables,
+            scratch,
+            stored_bnodes: &self.stored_bnodes,
+        });
+        let ip = self.inplace.as_ref();
+        // a reference, so that the closures below capture the `Sync` wrapper
         let scratch = &scratch;
-        let stored_bnodes = &self.stored_bnodes;
-        let run_in_place = |from: usize, form: Form, part: &Chunk<R>, v: &FieldView<R>| {
-            let Some(t) = ip else { return };
-            let (force, rows, has_field) = (v.force, v.rows, v.forcing.field.is_some());
-            // SAFETY: every node of the step reads and writes only its own nine
-            // locations of buffer 0 (checked when the tables were built), the
-            // scratch is only written between steps, each chunk writes only its own
-            // conv slots; steps are ordered as for `run_chunk`.
-            let csrc = unsafe { std::slice::from_raw_parts(convs[from].0, conv_len) };
-            let buf = bufs[0].0;
-            for run in &part.runs {
-                let rd: [usize; Q] = match form {
-                    Form::Post => std::array::from_fn(|i| (i * stride).wrapping_sub(run.off[i])),
-                    Form::Streamed => std::array::from_fn(|i| OPP[i] * stride),
-                };
-                for (span, field) in run.pieces(has_field.then_some(rows)) {
-                    let a = InPlaceSpan {
-                        buf,
-                        buf_len: Q * stride,
-                        start: span.start,
-                        len: span.len,
-                        rd,
-                        cp,
-                        force,
-                    };
-                    unsafe {
-                        if field {
-                            ipf(&a)
-                        } else {
-                            ipb(&a)
-                        }
-                    }
-                }
-            }
-            let source = |g: usize| Staged {
-                buf: buf as *const R,
-                scratch: scratch.0 as *const R,
-                slots: t.slots,
-                slot: &t.open_slot[g],
-            };
-            unsafe {
-                match form {
-                    Form::Post => inplace_boundary(
-                        part,
-                        |g| (&stored_bnodes[g], source(g)),
-                        |g, i| buf.add(t.write_post[g][i]),
-                        csrc,
-                        convs[1 - from].0,
-                        cp,
-                        &v.forcing,
-                    ),
-                    Form::Streamed => inplace_boundary(
-                        part,
-                        |g| (&t.from_streamed[g], source(g)),
-                        |g, i| buf.add(i * stride + stored_bnodes[g].node),
-                        csrc,
-                        convs[1 - from].0,
-                        cp,
-                        &v.forcing,
-                    ),
-                }
-            }
-        };
         let form0 = self.form;
         let form_of = |s: usize| {
             if s.is_multiple_of(2) {
@@ -382,10 +249,13 @@ impl<R: CpuReal> CpuBackend<R> {
                             (&parts[g.order[k]], gated_view(g, body))
                         }
                     };
-                    if ip.is_some() {
-                        run_in_place(from, form_of(s), part, &view);
-                    } else {
-                        run_chunk(from, part, &view);
+                    // SAFETY: see `TwoBuffers::chunk` and `InPlaceStep::chunk`: a step's
+                    // chunks are disjoint row bands, steps ordered by `done`/`ready`
+                    unsafe {
+                        match &one {
+                            Some(one) => one.chunk(from, form_of(s), part, &view),
+                            None => two.chunk(from, part, &view),
+                        }
                     }
                     // the thread that finishes a step's last chunk gathers for the next
                     // one, then lets everyone go on (`done` carries the others' writes

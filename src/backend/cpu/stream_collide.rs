@@ -488,7 +488,7 @@ pub fn stream_collide<R: CpuReal>(
     }
 }
 
-/// What the kernel tests of this module and of `span_in_place` share: the instruction
+/// What the kernel tests of this module and of `stream_collide_in_place` share: the instruction
 /// sets, forcing modes, spans and random state they go through, and what
 /// `collide_cell` expects of each node.
 #[cfg(test)]

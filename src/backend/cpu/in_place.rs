@@ -1,5 +1,7 @@
-//! `inplace`: the CPU step on one population buffer (the AA pattern of Bailey et al.
-//! 2009, planes relabelled so that one of its two forms is the two-buffer layout).
+//! `in_place`: the in-place stepper, the CPU step on one population buffer (the AA
+//! pattern of Bailey et al. 2009, planes relabelled so that one of its two forms is
+//! the two-buffer layout): its tables ([`InPlace`]) and a chunk's work in a step
+//! ([`InPlaceStep`]; the bulk kernel is `stream_collide_in_place.rs`).
 //!
 //! Between steps the buffer holds the state in one of two [`Form`]s:
 //! - [`Form::Post`]: post-collision `f*_i(x)` at plane `i` of node `x`, exactly what the
@@ -25,9 +27,16 @@
 //! they are gathered from the state before each step into a small scratch
 //! (`InPlace::gather`), since the inner node overwrites them during the step.
 
+use super::boundary;
+use super::cell::Collision;
+use super::chunks::Chunk;
+use super::common::Forcing;
 use super::fields::Stored;
-use super::plan::{Plan, Rule, UNKNOWN};
+use super::plan::{BNode, Plan, Rule, UNKNOWN};
+use super::step::FieldView;
 use super::stream::Source;
+use super::stream_collide_in_place::{InPlaceFn, InPlaceSpan};
+use super::SendPtr;
 use crate::lattice::{Real, E, OPP, Q};
 use std::collections::HashSet;
 
@@ -285,6 +294,120 @@ impl<R: Real> Source<R> for Staged<'_, R> {
     }
 }
 
+/// What an in-place step's chunks share: the one population buffer, the two
+/// conv_prev buffers (`conv_len` each, read one, write the other), the plane stride,
+/// the collision and the in-place span kernels without / with the marker force, the
+/// tables and the scratch of the gathered inner reads.
+pub(super) struct InPlaceStep<'a, R> {
+    pub(super) buf: SendPtr<R>,
+    pub(super) convs: [SendPtr<R>; 2],
+    pub(super) conv_len: usize,
+    pub(super) stride: usize,
+    pub(super) cp: &'a Collision<R>,
+    pub(super) base: InPlaceFn<R>,
+    pub(super) field: InPlaceFn<R>,
+    pub(super) tables: &'a InPlace<R>,
+    pub(super) scratch: SendPtr<R>,
+    /// The plan's boundary nodes in the backend's storage.
+    pub(super) stored_bnodes: &'a [BNode<R>],
+}
+
+impl<R: Real> InPlaceStep<'_, R> {
+    /// One chunk of a step from form `form` (conv_prev `from`), under the marker force
+    /// of `v`.
+    ///
+    /// # Safety
+    /// Every node of the step reads and writes only its own nine locations of the
+    /// buffer (checked when the tables were built), the scratch is only written
+    /// between steps, no other chunk of the step writes the chunk's conv slots; the
+    /// step starts only once the previous one is done.
+    #[inline]
+    pub(super) unsafe fn chunk(&self, from: usize, form: Form, part: &Chunk<R>, v: &FieldView<R>) {
+        let (force, rows, has_field) = (v.force, v.rows, v.forcing.field.is_some());
+        let (t, stride, cp) = (self.tables, self.stride, self.cp);
+        let csrc = std::slice::from_raw_parts(self.convs[from].0, self.conv_len);
+        let cdst = self.convs[1 - from].0;
+        let buf = self.buf.0;
+        for run in &part.runs {
+            let rd: [usize; Q] = match form {
+                Form::Post => std::array::from_fn(|i| (i * stride).wrapping_sub(run.off[i])),
+                Form::Streamed => std::array::from_fn(|i| OPP[i] * stride),
+            };
+            for (span, field) in run.pieces(has_field.then_some(rows)) {
+                let a = InPlaceSpan {
+                    buf,
+                    buf_len: Q * stride,
+                    start: span.start,
+                    len: span.len,
+                    rd,
+                    cp,
+                    force,
+                };
+                if field {
+                    (self.field)(&a)
+                } else {
+                    (self.base)(&a)
+                }
+            }
+        }
+        let source = |g: usize| Staged {
+            buf: buf as *const R,
+            scratch: self.scratch.0 as *const R,
+            slots: t.slots,
+            slot: &t.open_slot[g],
+        };
+        let bnodes = self.stored_bnodes;
+        match form {
+            Form::Post => boundary_nodes(
+                part,
+                |g| (&bnodes[g], source(g)),
+                |g, i| buf.add(t.write_post[g][i]),
+                csrc,
+                cdst,
+                cp,
+                &v.forcing,
+            ),
+            Form::Streamed => boundary_nodes(
+                part,
+                |g| (&t.from_streamed[g], source(g)),
+                |g, i| buf.add(i * stride + bnodes[g].node),
+                csrc,
+                cdst,
+                cp,
+                &v.forcing,
+            ),
+        }
+    }
+}
+
+/// The boundary nodes of `part` in an in-place step: plan index `g` read through
+/// `node(g)`, output `i` written to `write(g, i)`.
+///
+/// # Safety
+/// As [`boundary::boundary_batches`].
+#[allow(clippy::too_many_arguments)]
+#[inline]
+unsafe fn boundary_nodes<'a, R: Real + 'a>(
+    part: &Chunk<R>,
+    node: impl Fn(usize) -> (&'a BNode<R>, Staged<'a, R>),
+    write: impl Fn(usize, usize) -> *mut R,
+    csrc: &[R],
+    cdst: *mut R,
+    cp: &Collision<R>,
+    forcing: &Forcing<R>,
+) {
+    boundary::boundary_batches(
+        part.index.len(),
+        |k| node(part.index[k]),
+        |k, i| write(part.index[k], i),
+        csrc,
+        cdst,
+        cp,
+        None,
+        forcing,
+    )
+}
+
 #[cfg(test)]
-#[path = "inplace_tests.rs"]
+#[path = "in_place_tests.rs"]
 mod tests;

@@ -1,4 +1,4 @@
-//! The bulk kernel of the in-place step ([`super::inplace`]): node `k` of a span reads
+//! The bulk kernel of the in-place step ([`super::in_place`]): node `k` of a span reads
 //! direction `i` at `buf[start + k + rd[i]]`, collides, and writes output direction
 //! `o` where it read input `OPP[o]`. Both in-place steps (from the post-collision and
 //! from the streamed form) are this one kernel with different `rd`. A node's reads and

@@ -1,0 +1,94 @@
+//! The two-buffer stepper: a chunk of a step reads buffer `from` and writes its own
+//! nodes of buffer `1 - from` (bulk spans through the stream-collide kernels, BGK or
+//! TRT, then the boundary nodes), so that any number of threads can step disjoint
+//! chunks at once; the buffers swap when the step is done. The hand-over that gives
+//! the chunks out is [`super::step`].
+
+use super::boundary::boundary_raw;
+use super::cell::Collision;
+use super::chunks::Chunk;
+use super::step::FieldView;
+use super::stream_collide::{store_fence, SpanArgs, SpanFn};
+use super::stream_collide_trt::TrtSpan;
+use super::{SendPtr, TrtKernels};
+use crate::lattice::{Real, Q};
+
+/// What a two-buffer step's chunks share: the two population buffers and the two
+/// conv_prev buffers (`conv_len` each), the plane stride, the collision and its span
+/// kernels without / with the marker force.
+pub(super) struct TwoBuffers<'a, R> {
+    pub(super) bufs: [SendPtr<R>; 2],
+    pub(super) convs: [SendPtr<R>; 2],
+    pub(super) conv_len: usize,
+    pub(super) stride: usize,
+    pub(super) cp: &'a Collision<R>,
+    pub(super) base: SpanFn<R>,
+    pub(super) field: SpanFn<R>,
+    /// The TRT constants and kernels, in place of the BGK ones.
+    pub(super) trt: Option<&'a TrtKernels<R>>,
+    /// Streaming stores in the bulk.
+    pub(super) nt: bool,
+}
+
+impl<R: Real> TwoBuffers<'_, R> {
+    /// One chunk of a step from buffer `from`, under the marker force of `v`.
+    ///
+    /// # Safety
+    /// During the step nobody writes buffer `from`; no other chunk of the step writes
+    /// the chunk's spans, boundary nodes or their conv slots (the chunks are disjoint
+    /// row bands); the step starts only once the previous one is done.
+    #[inline]
+    pub(super) unsafe fn chunk(&self, from: usize, part: &Chunk<R>, v: &FieldView<R>) {
+        let (force, rows, has_field) = (v.force, v.rows, v.forcing.field.is_some());
+        let stride = self.stride;
+        let src = std::slice::from_raw_parts(self.bufs[from].0, Q * stride);
+        let csrc = std::slice::from_raw_parts(self.convs[from].0, self.conv_len);
+        let dst = self.bufs[1 - from].0;
+        for run in &part.runs {
+            for (span, field) in run.pieces(has_field.then_some(rows)) {
+                if let Some(k) = self.trt {
+                    let a = TrtSpan {
+                        src,
+                        dst,
+                        stride,
+                        off: run.off,
+                        span,
+                        force,
+                    };
+                    (if field { k.field } else { k.base })(&a, &k.t);
+                    continue;
+                }
+                let a = SpanArgs {
+                    src,
+                    dst,
+                    stride,
+                    off: run.off,
+                    span,
+                    cp: self.cp,
+                    force,
+                    nt: self.nt,
+                };
+                if field {
+                    (self.field)(&a)
+                } else {
+                    (self.base)(&a)
+                }
+            }
+        }
+        boundary_raw(
+            &part.bnodes,
+            src,
+            dst,
+            stride,
+            csrc,
+            self.convs[1 - from].0,
+            self.cp,
+            self.trt.map(|k| &k.t),
+            &v.forcing,
+        );
+        if self.nt {
+            // streaming stores are not ordered by the Release that ends the chunk
+            store_fence();
+        }
+    }
+}
