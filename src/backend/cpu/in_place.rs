@@ -33,7 +33,7 @@ use super::chunks::Chunk;
 use super::common::Forcing;
 use super::fields::Stored;
 use super::plan::{BNode, Plan, Rule, UNKNOWN};
-use super::step::FieldView;
+use super::step::{ByForce, ChunkConv, FieldView};
 use super::stream::Source;
 use super::stream_collide_in_place::{InPlaceFn, InPlaceSpan};
 use super::SendPtr;
@@ -294,18 +294,13 @@ impl<R: Real> Source<R> for Staged<'_, R> {
     }
 }
 
-/// What an in-place step's chunks share: the one population buffer, the two
-/// conv_prev buffers (`conv_len` each, read one, write the other), the plane stride,
-/// the collision and the in-place span kernels without / with the marker force, the
-/// tables and the scratch of the gathered inner reads.
+/// What an in-place step's chunks share: the one population buffer, the conv_prev
+/// buffers, the stride and the BGK constants, the in-place span kernels, the tables
+/// and the scratch of the gathered inner reads.
 pub(super) struct InPlaceStep<'a, R> {
     pub(super) buf: SendPtr<R>,
-    pub(super) convs: [SendPtr<R>; 2],
-    pub(super) conv_len: usize,
-    pub(super) stride: usize,
-    pub(super) cp: &'a Collision<R>,
-    pub(super) base: InPlaceFn<R>,
-    pub(super) field: InPlaceFn<R>,
+    pub(super) conv: ChunkConv<'a, R>,
+    pub(super) kernels: ByForce<InPlaceFn<R>>,
     pub(super) tables: &'a InPlace<R>,
     pub(super) scratch: SendPtr<R>,
     /// The plan's boundary nodes in the backend's storage.
@@ -324,9 +319,8 @@ impl<R: Real> InPlaceStep<'_, R> {
     #[inline]
     pub(super) unsafe fn chunk(&self, from: usize, form: Form, part: &Chunk<R>, v: &FieldView<R>) {
         let (force, rows, has_field) = (v.force, v.rows, v.forcing.field.is_some());
-        let (t, stride, cp) = (self.tables, self.stride, self.cp);
-        let csrc = std::slice::from_raw_parts(self.convs[from].0, self.conv_len);
-        let cdst = self.convs[1 - from].0;
+        let (t, stride, cp) = (self.tables, self.conv.stride, self.conv.cp);
+        let (csrc, cdst) = (self.conv.read(from), self.conv.write(from));
         let buf = self.buf.0;
         for run in &part.runs {
             let rd: [usize; Q] = match form {
@@ -343,11 +337,7 @@ impl<R: Real> InPlaceStep<'_, R> {
                     cp,
                     force,
                 };
-                if field {
-                    (self.field)(&a)
-                } else {
-                    (self.base)(&a)
-                }
+                (self.kernels.pick(field))(&a)
             }
         }
         let source = |g: usize| Staged {

@@ -3,6 +3,7 @@
 //! ([`super::two_buffers`]) or in place ([`super::in_place`]), with an optional side
 //! job on one thread and, for the overlapped coupled step ([`super::overlap`]), a gate.
 
+use super::cell::Collision;
 use super::chunks::Extent;
 use super::common::Forcing;
 use super::in_place::InPlaceStep;
@@ -28,6 +29,52 @@ pub(super) struct FieldView<'a, R> {
     pub(super) force: &'a [R],
     pub(super) rows: &'a [Extent],
     pub(super) forcing: Forcing<'a, R>,
+}
+
+/// What the chunks of a step share, whatever the stepper: conv_prev double-buffered
+/// (`len` each: read one, write the other), the plane stride of the populations and
+/// the BGK constants.
+#[derive(Clone, Copy)]
+pub(super) struct ChunkConv<'a, R> {
+    pub(super) convs: [SendPtr<R>; 2],
+    pub(super) len: usize,
+    pub(super) stride: usize,
+    pub(super) cp: &'a Collision<R>,
+}
+
+impl<'a, R> ChunkConv<'a, R> {
+    /// The conv_prev a step from buffer `from` reads.
+    ///
+    /// # Safety
+    /// Nobody writes it during the step.
+    #[inline(always)]
+    pub(super) unsafe fn read(&self, from: usize) -> &'a [R] {
+        std::slice::from_raw_parts(self.convs[from].0, self.len)
+    }
+    /// The conv_prev a step from buffer `from` writes.
+    #[inline(always)]
+    pub(super) fn write(&self, from: usize) -> *mut R {
+        self.convs[1 - from].0
+    }
+}
+
+/// A stepper's span kernel without (`base`) and with (`field`) the marker force.
+#[derive(Clone, Copy)]
+pub(super) struct ByForce<F> {
+    pub(super) base: F,
+    pub(super) field: F,
+}
+
+impl<F: Copy> ByForce<F> {
+    /// The kernel of a span inside (`field`) or outside its row's force extent.
+    #[inline(always)]
+    pub(super) fn pick(&self, field: bool) -> F {
+        if field {
+            self.field
+        } else {
+            self.base
+        }
+    }
 }
 
 /// A gated chunk's view of the marker force, once the gate says [`GO`].
@@ -142,26 +189,30 @@ impl<R: CpuReal> CpuBackend<R> {
         let done = AtomicUsize::new(0);
         // steps over (and the next one's gather done)
         let ready = AtomicUsize::new(0);
-        let two = TwoBuffers {
-            bufs,
+        let conv = ChunkConv {
             convs,
-            conv_len,
+            len: conv_len,
             stride,
             cp,
-            base: kb,
-            field: kf,
+        };
+        let two = TwoBuffers {
+            bufs,
+            conv,
+            kernels: ByForce {
+                base: kb,
+                field: kf,
+            },
             trt,
             nt,
         };
         let scratch = SendPtr(self.scratch.as_mut_ptr());
         let one = self.inplace.as_ref().map(|tables| InPlaceStep {
             buf: bufs[0],
-            convs,
-            conv_len,
-            stride,
-            cp,
-            base: self.ip_base,
-            field: self.ip_field,
+            conv,
+            kernels: ByForce {
+                base: self.ip_base,
+                field: self.ip_field,
+            },
             tables,
             scratch,
             stored_bnodes: &self.stored_bnodes,

@@ -5,25 +5,19 @@
 //! the chunks out is [`super::step`].
 
 use super::boundary::boundary_raw;
-use super::cell::Collision;
 use super::chunks::Chunk;
-use super::step::FieldView;
+use super::step::{ByForce, ChunkConv, FieldView};
 use super::stream_collide::{store_fence, SpanArgs, SpanFn};
 use super::stream_collide_trt::TrtSpan;
 use super::{SendPtr, TrtKernels};
 use crate::lattice::{Real, Q};
 
-/// What a two-buffer step's chunks share: the two population buffers and the two
-/// conv_prev buffers (`conv_len` each), the plane stride, the collision and its span
-/// kernels without / with the marker force.
+/// What a two-buffer step's chunks share: the two population buffers, the conv_prev
+/// buffers, the stride and the BGK constants, the BGK span kernels.
 pub(super) struct TwoBuffers<'a, R> {
     pub(super) bufs: [SendPtr<R>; 2],
-    pub(super) convs: [SendPtr<R>; 2],
-    pub(super) conv_len: usize,
-    pub(super) stride: usize,
-    pub(super) cp: &'a Collision<R>,
-    pub(super) base: SpanFn<R>,
-    pub(super) field: SpanFn<R>,
+    pub(super) conv: ChunkConv<'a, R>,
+    pub(super) kernels: ByForce<SpanFn<R>>,
     /// The TRT constants and kernels, in place of the BGK ones.
     pub(super) trt: Option<&'a TrtKernels<R>>,
     /// Streaming stores in the bulk.
@@ -40,9 +34,9 @@ impl<R: Real> TwoBuffers<'_, R> {
     #[inline]
     pub(super) unsafe fn chunk(&self, from: usize, part: &Chunk<R>, v: &FieldView<R>) {
         let (force, rows, has_field) = (v.force, v.rows, v.forcing.field.is_some());
-        let stride = self.stride;
+        let (stride, cp) = (self.conv.stride, self.conv.cp);
         let src = std::slice::from_raw_parts(self.bufs[from].0, Q * stride);
-        let csrc = std::slice::from_raw_parts(self.convs[from].0, self.conv_len);
+        let csrc = self.conv.read(from);
         let dst = self.bufs[1 - from].0;
         for run in &part.runs {
             for (span, field) in run.pieces(has_field.then_some(rows)) {
@@ -64,15 +58,11 @@ impl<R: Real> TwoBuffers<'_, R> {
                     stride,
                     off: run.off,
                     span,
-                    cp: self.cp,
+                    cp,
                     force,
                     nt: self.nt,
                 };
-                if field {
-                    (self.field)(&a)
-                } else {
-                    (self.base)(&a)
-                }
+                (self.kernels.pick(field))(&a)
             }
         }
         boundary_raw(
@@ -81,8 +71,8 @@ impl<R: Real> TwoBuffers<'_, R> {
             dst,
             stride,
             csrc,
-            self.convs[1 - from].0,
-            self.cp,
+            self.conv.write(from),
+            cp,
             self.trt.map(|k| &k.t),
             &v.forcing,
         );
