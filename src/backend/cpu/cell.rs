@@ -36,11 +36,6 @@ impl<R: Real> Collision<R> {
     }
 }
 
-#[inline(always)]
-fn c<R: Real>(v: f64) -> R {
-    R::from_f64(v)
-}
-
 /// What the collision is written over: a scalar `R` or a vector of `R` lanes
 /// (`simd`), with the four IEEE operations and the fused multiply-add lane by lane.
 pub trait Lane<R: Real>:
@@ -214,34 +209,41 @@ impl<R: Real> Trt<R> {
 }
 
 /// TRT collision with Guo forcing of one node's shifted populations `g` under total
-/// force `f` (ignored when `MODE == MODE_NONE`).
+/// force `f` (ignored when `MODE == MODE_NONE`), over lanes as [`collide_bgk`] (the
+/// operations of the scalar form lane by lane, none fused).
 #[inline(always)]
-pub fn collide_trt<R: Real, const MODE: u8>(g: &[R; Q], t: &Trt<R>, f: [R; 2]) -> [R; Q] {
-    let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = *g;
+pub fn collide_trt<R: Real, L: Lane<R>, const MODE: u8>(
+    g: [L; Q],
+    t: &Trt<R>,
+    f: [L; 2],
+) -> [L; Q] {
+    let c = |v: f64| L::splat(R::from_f64(v));
+    let s = |v: R| L::splat(v);
+    let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = g;
     let drho = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7)) + g8;
     let jx = (g1 - g3) + (g5 - g6) + (g8 - g7);
     let jy = (g2 - g4) + (g5 + g6) - (g7 + g8);
-    let rho = c::<R>(1.0) + drho;
-    let inv = c::<R>(1.0) / rho;
+    let rho = c(1.0) + drho;
+    let inv = c(1.0) / rho;
     let (ux, uy) = if MODE == MODE_NONE {
         (jx * inv, jy * inv)
     } else {
-        let h = c::<R>(0.5);
+        let h = c(0.5);
         ((jx + h * f[0]) * inv, (jy + h * f[1]) * inv)
     };
-    let (op, om) = (t.op, t.om);
-    let half = c::<R>(0.5);
-    let w0 = c::<R>(4.0 / 9.0);
-    let w1 = c::<R>(1.0 / 9.0);
-    let w5 = c::<R>(1.0 / 36.0);
-    let base = drho - rho * c::<R>(1.5) * (ux * ux + uy * uy);
+    let (op, om) = (s(t.op), s(t.om));
+    let half = c(0.5);
+    let w0 = c(4.0 / 9.0);
+    let w1 = c(1.0 / 9.0);
+    let w5 = c(1.0 / 36.0);
+    let base = drho - rho * c(1.5) * (ux * ux + uy * uy);
     let up = ux + uy; // e5, -e7
     let um = uy - ux; // e6, -e8
                       // Per pair (i, opp i) along e with eq = w (A +- B): the even deviation
                       // (g_i + g_j)/2 - w A relaxes at op, the odd one (g_i - g_j)/2 - w B at om.
-    let pair = |gi: R, gj: R, w: R, eu: R| -> (R, R) {
-        let a = base + c::<R>(4.5) * rho * eu * eu;
-        let b = c::<R>(3.0) * rho * eu;
+    let pair = |gi: L, gj: L, w: L, eu: L| -> (L, L) {
+        let a = base + c(4.5) * rho * eu * eu;
+        let b = c(3.0) * rho * eu;
         let ne = op * ((gi + gj) * half - w * a);
         let no = om * ((gi - gj) * half - w * b);
         (gi - ne - no, gj - ne + no)
@@ -250,31 +252,34 @@ pub fn collide_trt<R: Real, const MODE: u8>(g: &[R; Q], t: &Trt<R>, f: [R; 2]) -
     let (o2, o4) = pair(g2, g4, w1, uy);
     let (o5, o7) = pair(g5, g7, w5, up);
     let (o6, o8) = pair(g6, g8, w5, um);
-    let mut out = [g0 - op * (g0 - w0 * base), o1, o2, o3, o4, o5, o6, o7, o8];
-    if MODE != MODE_NONE {
-        // S+ = gp w [9 (e.u)(e.F) - 3 u.F], S- = gm w 3 e.F
-        let (fx, fy) = (f[0], f[1]);
-        let uf = c::<R>(-3.0) * (ux * fx + uy * fy);
-        let nine = c::<R>(9.0);
-        let three = c::<R>(3.0);
-        let (fp, fm) = (fx + fy, fy - fx);
-        let (ep1, ep5) = (t.gp * w1, t.gp * w5);
-        let (eo1, eo5) = (t.gm * w1 * three, t.gm * w5 * three);
-        out[0] += t.gp * w0 * uf;
-        let sx = ep1 * (uf + nine * ux * fx);
-        let sy = ep1 * (uf + nine * uy * fy);
-        let sp = ep5 * (uf + nine * up * fp);
-        let sm = ep5 * (uf + nine * um * fm);
-        out[1] += sx + eo1 * fx;
-        out[3] += sx - eo1 * fx;
-        out[2] += sy + eo1 * fy;
-        out[4] += sy - eo1 * fy;
-        out[5] += sp + eo5 * fp;
-        out[7] += sp - eo5 * fp;
-        out[6] += sm + eo5 * fm;
-        out[8] += sm - eo5 * fm;
+    let o0 = g0 - op * (g0 - w0 * base);
+    if MODE == MODE_NONE {
+        return [o0, o1, o2, o3, o4, o5, o6, o7, o8];
     }
-    out
+    // S+ = gp w [9 (e.u)(e.F) - 3 u.F], S- = gm w 3 e.F
+    let (fx, fy) = (f[0], f[1]);
+    let uf = c(-3.0) * (ux * fx + uy * fy);
+    let nine = c(9.0);
+    let three = c(3.0);
+    let (fp, fm) = (fx + fy, fy - fx);
+    let (gp, gm) = (s(t.gp), s(t.gm));
+    let (ep1, ep5) = (gp * w1, gp * w5);
+    let (eo1, eo5) = (gm * w1 * three, gm * w5 * three);
+    let sx = ep1 * (uf + nine * ux * fx);
+    let sy = ep1 * (uf + nine * uy * fy);
+    let sp = ep5 * (uf + nine * up * fp);
+    let sm = ep5 * (uf + nine * um * fm);
+    [
+        o0 + gp * w0 * uf,
+        o1 + (sx + eo1 * fx),
+        o2 + (sy + eo1 * fy),
+        o3 + (sx - eo1 * fx),
+        o4 + (sy - eo1 * fy),
+        o5 + (sp + eo5 * fp),
+        o6 + (sm + eo5 * fm),
+        o7 + (sp - eo5 * fp),
+        o8 + (sm - eo5 * fm),
+    ]
 }
 
 #[cfg(test)]
@@ -296,9 +301,9 @@ mod tests {
             let t = Trt::<f64>::new(tau, MAGIC_EXACT_WALL, [0.0; 2]);
             let want = collide_trt_shifted(&g, tau, MAGIC_EXACT_WALL, f);
             let got = if f == [0.0; 2] {
-                collide_trt::<f64, MODE_NONE>(&g, &t, f)
+                collide_trt::<f64, f64, MODE_NONE>(g, &t, f)
             } else {
-                collide_trt::<f64, MODE_FIELD>(&g, &t, f)
+                collide_trt::<f64, f64, MODE_FIELD>(g, &t, f)
             };
             for i in 0..Q {
                 assert!(

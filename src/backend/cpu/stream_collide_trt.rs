@@ -42,7 +42,7 @@ pub(crate) fn span_body_trt<R: Real, const MODE: u8>(
             MODE_UNIFORM => t.body,
             _ => [t.body[0] + f[2 * k], t.body[1] + f[2 * k + 1]],
         };
-        let o = collide_trt::<R, MODE>(&g, t, force);
+        let o = collide_trt::<R, R, MODE>(g, t, force);
         d0[k] = o[0];
         d1[k] = o[1];
         d2[k] = o[2];
