@@ -1,11 +1,14 @@
 //! D2Q9 lattice: the one source of truth for velocities, weights and the per-cell
-//! operators (equilibrium, Guo forcing, BGK and TRT collision) shared by every backend.
+//! operators (equilibrium, Guo forcing, moments; the BGK and TRT collisions of
+//! [`cell`], which the CPU kernels run over scalars and SIMD lanes) shared by every
+//! backend.
 //!
 //! Populations are stored *shifted*: `g_i = f_i - w_i` (rho0 = 1). At the paper's Mach
 //! numbers (u ~ 1e-4) plain f32 would keep only a few digits of the velocity; the
 //! shifted form keeps them. Both precisions store shifted values so that there is one
 //! code path. The WGSL kernels get the same tables from [`wgsl_prelude`].
 
+pub mod cell;
 pub mod units;
 
 /// Number of discrete velocities.
@@ -167,19 +170,11 @@ pub fn moments_shifted(g: &[f64; Q], force: [f64; 2]) -> (f64, [f64; 2]) {
     )
 }
 
-/// One BGK collision with Guo forcing on shifted populations (the reference per-cell
-/// operator; backends fuse an equivalent of it into their stepper kernels).
+/// One BGK collision with Guo forcing on shifted populations, in f64 from `tau`: the
+/// operator of every kernel ([`cell::collide_cell`]) under total force `force`.
 #[inline(always)]
 pub fn collide_shifted(g: &[f64; Q], tau: f64, force: [f64; 2]) -> [f64; Q] {
-    let (drho, u) = moments_shifted(g, force);
-    let eq = equilibrium_shifted(drho, u);
-    let s = guo_source(tau, u, force);
-    let omega = 1.0 / tau;
-    let mut out = [0.0; Q];
-    for i in 0..Q {
-        out[i] = g[i] - omega * (g[i] - eq[i]) + s[i];
-    }
-    out
+    cell::collide_cell::<f64, { cell::MODE_FIELD }>(g, &cell::Collision::new(tau, [0.0; 2]), force)
 }
 
 /// The collision operator (docs/PHYSICS.md, collision).
@@ -244,30 +239,15 @@ pub fn trt_rates(tau: f64, magic: f64) -> (f64, f64) {
     (1.0 / tau, 1.0 / tau_m)
 }
 
-/// One TRT collision with Guo forcing on shifted populations (the reference per-cell
-/// operator of `stream_collide_trt`). The even parts of `g - g^eq` relax at omega+,
-/// the odd parts at omega-; the Guo source is split the same way, each part with its
-/// own `(1 - omega/2)` prefactor, so that `omega- = omega+` is BGK.
+/// One TRT collision with Guo forcing on shifted populations, in f64 from `tau` and
+/// `magic`: the operator of every kernel ([`cell::collide_trt`]) under total force
+/// `force`. The even parts of `g - g^eq` relax at omega+, the odd parts at omega-; the
+/// Guo source is split the same way, each part with its own `(1 - omega/2)`
+/// prefactor, so that `omega- = omega+` is BGK.
 #[inline(always)]
 pub fn collide_trt_shifted(g: &[f64; Q], tau: f64, magic: f64, force: [f64; 2]) -> [f64; Q] {
-    let (op, om) = trt_rates(tau, magic);
-    let (drho, u) = moments_shifted(g, force);
-    let eq = equilibrium_shifted(drho, u);
-    let mut out = [0.0; Q];
-    for i in 0..Q {
-        let j = OPP[i];
-        let e = [E[i][0] as f64, E[i][1] as f64];
-        let eu = e[0] * u[0] + e[1] * u[1];
-        let ef = e[0] * force[0] + e[1] * force[1];
-        let uf = u[0] * force[0] + u[1] * force[1];
-        let s_even = W[i] * (9.0 * eu * ef - 3.0 * uf);
-        let s_odd = W[i] * 3.0 * ef;
-        let neq_p = 0.5 * ((g[i] - eq[i]) + (g[j] - eq[j]));
-        let neq_m = 0.5 * ((g[i] - eq[i]) - (g[j] - eq[j]));
-        out[i] =
-            g[i] - op * neq_p - om * neq_m + (1.0 - 0.5 * op) * s_even + (1.0 - 0.5 * om) * s_odd;
-    }
-    out
+    let t = cell::Trt::new(tau, magic, [0.0; 2]);
+    cell::collide_trt::<f64, f64, { cell::MODE_FIELD }>(*g, &t, force)
 }
 
 /// WGSL source with the lattice tables, generated from the constants above so that

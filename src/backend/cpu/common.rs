@@ -4,6 +4,7 @@
 //! ([`CpuReal`]: f32 and f64, each with its vector types), so that every kernel is
 //! chosen by a `match` on the instruction set, generic over the precision.
 
+pub use crate::lattice::cell::{MODE_FIELD, MODE_NONE, MODE_UNIFORM};
 use crate::lattice::Real;
 
 /// Instruction set the CPU kernels run.
@@ -84,23 +85,6 @@ impl CpuReal for f64 {
     #[inline(always)]
     unsafe fn add_row_avx2(row: &mut [[f64; 2]; 4], w: &[f64; 4], f: &[f64; 2]) {
         super::spread::add_row_f64_avx2(row, w, f)
-    }
-}
-
-/// No force at all: the Guo term is skipped.
-pub const MODE_NONE: u8 = 0;
-/// The uniform body force only.
-pub const MODE_UNIFORM: u8 = 1;
-/// Uniform body force plus the per-node field `force[2 n + c]`.
-pub const MODE_FIELD: u8 = 2;
-
-/// The forcing mode of a node under uniform force `body` alone: [`MODE_NONE`] where
-/// it is zero.
-pub fn base_mode<R: Real>(body: [R; 2]) -> u8 {
-    if body[0].to_f64() == 0.0 && body[1].to_f64() == 0.0 {
-        MODE_NONE
-    } else {
-        MODE_UNIFORM
     }
 }
 
