@@ -3,6 +3,9 @@
 //! the BGK and TRT collisions written once over scalars and SIMD lanes), so that the
 //! kernels and the tests use one set; the lane types are this backend's `simd.rs`.
 
+/// What the vector types of `simd.rs` implement.
+#[cfg(target_arch = "x86_64")]
+pub use crate::lattice::cell::Lane;
 pub use crate::lattice::cell::{
-    collide_bgk, collide_cell, collide_trt, unit_omega, Collision, Lane, Trt,
+    collide_bgk, collide_cell, collide_trt, unit_omega, Collision, Trt,
 };

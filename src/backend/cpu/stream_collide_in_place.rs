@@ -18,7 +18,9 @@
 //! tails a step: with the masked vector the fluid step runs 4% fewer instructions
 //! (callgrind, AVX2, f32).
 
-use super::cell::{unit_omega, Collision};
+#[cfg(target_arch = "x86_64")]
+use super::cell::unit_omega;
+use super::cell::Collision;
 use super::common::{by_mode, CpuReal, Isa, MODE_FIELD, MODE_NONE, MODE_UNIFORM};
 #[cfg(target_arch = "x86_64")]
 use super::simd::Vector;
