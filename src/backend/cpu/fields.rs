@@ -2,10 +2,11 @@
 //! next collision sees, at every fluid node: `drho`, `u = (j + F/2) / rho`; zeros on
 //! solids. Uses the same pulls and open rules as the step, never updates `conv_prev`.
 
-use super::boundary::{stream_node, stream_node_from, Forcing};
-use super::inplace::Staged;
+use super::common::Forcing;
+use super::in_place::Staged;
 use super::layout::Layout;
 use super::plan::{BNode, Plan};
+use super::stream::{stream_node, stream_node_from};
 use crate::domain::Fields;
 use crate::lattice::{Real, OPP, Q};
 
@@ -51,7 +52,7 @@ impl<R> Stored<'_, R> {
 
 /// What a population buffer holds: the post-collision state at each node's own planes
 /// (the two-buffer layout), or the in-place step's streamed form
-/// ([`super::inplace::Form::Streamed`]), with what reading it needs.
+/// ([`super::in_place::Form::Streamed`]), with what reading it needs.
 #[derive(Clone, Copy)]
 pub enum View<'a, R> {
     /// `g[i * stride + s(n)]` = post-collision population `i` of node `n`.

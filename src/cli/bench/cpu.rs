@@ -270,7 +270,7 @@ struct Config {
     mlups: Vec<f64>,
 }
 
-fn config<R: capflow::lattice::Real>(
+fn config<R: capflow::backend::cpu::CpuReal>(
     d: &Domain,
     threads: usize,
     stores: Option<Stores>,
@@ -308,7 +308,7 @@ fn config<R: capflow::lattice::Real>(
 /// Step `d` from rest on `threads` threads for at least `nx + ny` steps and until no
 /// population is subnormal (at most `4 (nx + ny)` steps, checked every 100): the state
 /// to time from ([`Warmup`]).
-fn warm_up<R: capflow::lattice::Real>(
+fn warm_up<R: capflow::backend::cpu::CpuReal>(
     d: &Domain,
     threads: usize,
 ) -> (capflow::backend::State, Warmup) {
