@@ -42,8 +42,7 @@ run_tests() { # name, cargo test args...
 if [ "${SKIP_TESTS:-0}" != 1 ]; then
 echo "== tests"
 # every test binary built in one cargo call (linked in parallel), then run one by one
-cargo test --release --no-run --lib --test gpu_kernels --test gpu_scenes --test resume \
-    --test gpu_health --test gpu_health_reduction --test coupled_step --test gpu_driver \
+cargo test --release --no-run --lib --test gpu --test run --test membrane \
     >"$OUT/test-build.log" 2>&1 || { echo "FAIL test build (see $OUT/test-build.log)"; status=1; }
 lap
 run_tests kernels --lib backend::twins

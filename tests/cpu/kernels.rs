@@ -12,29 +12,44 @@ use capflow::backend::testing::{
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Profile, Side};
 use capflow::ib::Stencils;
-use capflow::lattice::{collide_shifted, equilibrium_shifted, moments_shifted, E, OPP, Q, W};
+use capflow::lattice::{
+    collide_shifted, equilibrium_shifted, guo_source, moments_shifted, E, OPP, Q, W,
+};
 use rand::Rng;
 
 fn forcing(body: [f64; 2]) -> Forcing<'static, f64> {
     Forcing { body, field: None }
 }
 
+/// The textbook BGK step with Guo forcing on shifted populations, from its parts
+/// (moments with the half-force, the second-order equilibrium, Guo's source):
+/// `g - (g - g_eq) / tau + S`, written apart from the cell operator the kernels run.
+fn bgk_guo_from_parts(g: &[f64; Q], tau: f64, force: [f64; 2]) -> [f64; Q] {
+    let (drho, u) = moments_shifted(g, force);
+    let eq = equilibrium_shifted(drho, u);
+    let s = guo_source(tau, u, force);
+    std::array::from_fn(|i| g[i] - (g[i] - eq[i]) / tau + s[i])
+}
+
 #[test]
-fn collide_cell_matches_the_reference_operator() {
+fn collide_cell_is_bgk_with_guo_forcing() {
     let mut r = rng(1);
     for case in 0..200 {
         let g: [f64; Q] = std::array::from_fn(|_| r.gen_range(-0.02..0.02));
         let f = [r.gen_range(-1e-3..1e-3), r.gen_range(-1e-3..1e-3)];
         let tau = r.gen_range(0.51..2.0);
-        let want = collide_shifted(&g, tau, f);
-        let got = collide_cell::<f64, MODE_UNIFORM>(&g, &Collision::new(tau, f), f);
+        let want = bgk_guo_from_parts(&g, tau, f);
+        let uniform = collide_cell::<f64, MODE_UNIFORM>(&g, &Collision::new(tau, f), f);
+        let field = collide_shifted(&g, tau, f);
         for i in 0..Q {
-            assert!(
-                (want[i] - got[i]).abs() < 1e-16,
-                "case {case} direction {i}: {} vs reference {}",
-                got[i],
-                want[i]
-            );
+            // the same sums in another order: a few ulp of the O(1e-2) values
+            for (form, got) in [("uniform", uniform[i]), ("field", field[i])] {
+                assert!(
+                    (want[i] - got).abs() < 1e-15,
+                    "case {case} direction {i} ({form} force): {got} vs {}",
+                    want[i]
+                );
+            }
         }
     }
 }
