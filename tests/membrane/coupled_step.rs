@@ -10,7 +10,7 @@
 
 use crate::support::gpu as support;
 
-use capflow::backend::cpu::CpuBackend;
+use capflow::backend::cpu::{CpuBackend, Storage};
 use capflow::backend::gpu::GpuBackend;
 use capflow::backend::Backend;
 use capflow::membrane::CapsuleSystem;
@@ -206,7 +206,7 @@ const WIDE: &str = "[geometry]\ntype = \"expansion\"\nl = 60\nl_over_d = 5\n[flo
 /// Run `steps` coupled steps of the `WIDE` capsules on a `threads`-thread CPU backend,
 /// with `overlap` as given; the system and the backend's state.
 fn run_wide(
-    in_place: bool,
+    storage: Storage,
     threads: usize,
     overlap: bool,
     steps: usize,
@@ -214,8 +214,8 @@ fn run_wide(
     let f = Path::new("wide.toml");
     let r = scene::resolve(scene::parse(WIDE, f).unwrap(), f, &Overrides::default()).unwrap();
     let lay = capflow::backend::cpu::Layout::from_env(&r.domain);
-    let mut b = CpuBackend::<f32>::with_storage(&r.domain, threads, lay, in_place);
-    assert_eq!(b.in_place(), in_place);
+    let mut b = CpuBackend::<f32>::with_storage(&r.domain, threads, lay, storage);
+    assert_eq!(b.storage(), storage);
     let (mut s, _) = systems(&r);
     s.overlap = overlap;
     for _ in 0..steps {
@@ -227,15 +227,15 @@ fn run_wide(
 
 #[test]
 fn overlapped_step_gives_the_bits_of_the_step_between_fluid_steps() {
-    for in_place in [true, false] {
-        let (a, sa) = run_wide(in_place, 2, true, 40);
-        let (b, sb) = run_wide(in_place, 2, false, 40);
+    for storage in [Storage::InPlace, Storage::TwoBuffers] {
+        let (a, sa) = run_wide(storage, 2, true, 40);
+        let (b, sb) = run_wide(storage, 2, false, 40);
         same_bits(&a, &b);
-        assert!(sa == sb, "populations differ (in place: {in_place})");
+        assert!(sa == sb, "populations differ ({storage:?})");
         // and on one thread, where the side job runs before every band
-        let (c, sc) = run_wide(in_place, 1, true, 40);
+        let (c, sc) = run_wide(storage, 1, true, 40);
         same_bits(&a, &c);
-        assert!(sa == sc, "one thread differs (in place: {in_place})");
+        assert!(sa == sc, "one thread differs ({storage:?})");
     }
 }
 
@@ -311,12 +311,12 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
         [0.3 * nx + 0.37, 0.5 * ny + 0.21],
         [0.3 * nx + 2.1, 0.5 * ny - 1.6],
     ];
-    for in_place in [true, false] {
+    for storage in [Storage::InPlace, Storage::TwoBuffers] {
         for pts in [&open[..], &bulk[..]] {
             let st = Arc::new(build_stencils(TransferKernel::Mls, pts, d).unwrap());
             let lay = capflow::backend::cpu::Layout::from_env(d);
-            let mut x = CpuBackend::<f32>::with_storage(d, 2, lay.clone(), in_place);
-            let mut y = CpuBackend::<f32>::with_storage(d, 2, lay, in_place);
+            let mut x = CpuBackend::<f32>::with_storage(d, 2, lay.clone(), storage);
+            let mut y = CpuBackend::<f32>::with_storage(d, 2, lay, storage);
             x.step(30);
             y.step(30);
             let forces: Vec<[f64; 2]> = (0..pts.len())
@@ -339,11 +339,11 @@ fn cpu_overlapped_step_reads_and_steps_as_the_calls_one_after_the_other() {
                 assert_eq!(
                     probe_bits(&got),
                     probe_bits(&want),
-                    "step {s}, in place {in_place}, points {pts:?}"
+                    "step {s}, {storage:?}, points {pts:?}"
                 );
                 assert!(
                     x.save_state() == y.save_state(),
-                    "step {s}, in place {in_place}, points {pts:?}"
+                    "step {s}, {storage:?}, points {pts:?}"
                 );
             }
             let before = x.steps_done();
@@ -395,10 +395,10 @@ fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built(
     let same = |a: &Stencils, b: &Stencils| a.start == b.start && a.node == b.node;
     assert!(same(&read_at(0), &read_at(1)) && !same(&read_at(1), &read_at(2)));
     assert!(same(&spread_at(3), &spread_at(4)) && !same(&spread_at(4), &spread_at(5)));
-    for in_place in [true, false] {
+    for storage in [Storage::InPlace, Storage::TwoBuffers] {
         let lay = capflow::backend::cpu::Layout::from_env(d);
-        let mut x = CpuBackend::<f32>::with_storage(d, 2, lay.clone(), in_place);
-        let mut y = CpuBackend::<f32>::with_storage(d, 2, lay, in_place);
+        let mut x = CpuBackend::<f32>::with_storage(d, 2, lay.clone(), storage);
+        let mut y = CpuBackend::<f32>::with_storage(d, 2, lay, storage);
         x.step(30);
         y.step(30);
         let (mut read, mut spread) = (Arc::new(read_at(0)), Arc::new(spread_at(0)));
@@ -428,12 +428,9 @@ fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built(
             assert_eq!(
                 probe_bits(&got.into_inner().unwrap()),
                 probe_bits(&want),
-                "step {s}, in place {in_place}"
+                "step {s}, {storage:?}"
             );
-            assert!(
-                x.save_state() == y.save_state(),
-                "step {s}, in place {in_place}"
-            );
+            assert!(x.save_state() == y.save_state(), "step {s}, {storage:?}");
             let Overlapped::Stepped(Some(next)) = done else {
                 panic!("step {s}: no next stencils")
             };

@@ -2,10 +2,21 @@
 //! instruction set the kernels run ([`Isa`], picked once per backend, as the GPU's
 //! pipeline constants pick its collision) and the precisions they run in
 //! ([`CpuReal`]: f32 and f64, each with its vector types), so that every kernel is
-//! chosen by a `match` on the instruction set, generic over the precision.
+//! chosen by a `match` on the instruction set, generic over the precision; and how
+//! the populations are stored ([`Storage`]).
 
 pub use crate::lattice::cell::{MODE_FIELD, MODE_NONE, MODE_UNIFORM};
 use crate::lattice::Real;
+
+/// How the populations are stored and stepped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Storage {
+    /// One buffer, every node reading and writing only its own nine locations
+    /// (`in_place.rs`; BGK on a plan that allows it, else two buffers).
+    InPlace,
+    /// Two buffers, read one and write the other (`two_buffers.rs`).
+    TwoBuffers,
+}
 
 /// Instruction set the CPU kernels run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]

@@ -1,6 +1,6 @@
 //! Tests of the in-place step ([`super`]): the two-buffer step's bits everywhere.
 
-use super::super::{CpuBackend, Layout};
+use super::super::{CpuBackend, Layout, Storage};
 use super::Form;
 use crate::backend::Backend;
 use crate::domain::{Domain, EdgeBc, Profile};
@@ -151,11 +151,12 @@ fn in_place_gives_the_two_buffer_bits() {
         let layout = || Layout::new(&d, true);
         let pr = probes(&d);
         for threads in [1, 2, 3] {
-            let mut two = CpuBackend::<f64>::with_storage(&d, 1, layout(), false);
-            assert!(!two.in_place());
-            let mut one = CpuBackend::<f64>::with_storage(&d, threads, layout(), true);
-            assert!(
-                one.in_place(),
+            let mut two = CpuBackend::<f64>::with_storage(&d, 1, layout(), Storage::TwoBuffers);
+            assert_eq!(two.storage(), Storage::TwoBuffers);
+            let mut one = CpuBackend::<f64>::with_storage(&d, threads, layout(), Storage::InPlace);
+            assert_eq!(
+                one.storage(),
+                Storage::InPlace,
                 "{name}: the in-place step refused the domain"
             );
             random_state(&mut one, &d, 7);
@@ -203,7 +204,7 @@ fn in_place_gives_the_two_buffer_bits() {
             one.step(1);
             two.step(1);
             let s = one.save_state();
-            let mut back = CpuBackend::<f64>::with_storage(&d, threads, layout(), true);
+            let mut back = CpuBackend::<f64>::with_storage(&d, threads, layout(), Storage::InPlace);
             back.load_state(&s);
             back.set_marker_forces(&force, &[[1e-4, -2e-5], [-3e-5, 5e-5]]);
             back.step(3);
@@ -222,9 +223,13 @@ fn in_place_gives_the_two_buffer_bits() {
 #[test]
 fn in_place_f32_matches_two_buffers() {
     for (name, d) in domains() {
-        let mut a = CpuBackend::<f32>::with_storage(&d, 2, Layout::new(&d, true), true);
-        let mut b = CpuBackend::<f32>::with_storage(&d, 2, Layout::new(&d, false), false);
-        assert!(a.in_place() && !b.in_place());
+        let mut a = CpuBackend::<f32>::with_storage(&d, 2, Layout::new(&d, true), Storage::InPlace);
+        let mut b =
+            CpuBackend::<f32>::with_storage(&d, 2, Layout::new(&d, false), Storage::TwoBuffers);
+        assert_eq!(
+            (a.storage(), b.storage()),
+            (Storage::InPlace, Storage::TwoBuffers)
+        );
         for n in [1, 4, 7] {
             a.step(n);
             b.step(n);
@@ -296,9 +301,11 @@ fn random_obstacles_give_the_two_buffer_bits() {
                 }
             }
             d.body_force = [1e-5, 0.0];
-            let mut a = CpuBackend::<f64>::with_storage(&d, 2, Layout::new(&d, true), true);
-            let mut b = CpuBackend::<f64>::with_storage(&d, 2, Layout::new(&d, true), false);
-            if !a.in_place() {
+            let mut a =
+                CpuBackend::<f64>::with_storage(&d, 2, Layout::new(&d, true), Storage::InPlace);
+            let mut b =
+                CpuBackend::<f64>::with_storage(&d, 2, Layout::new(&d, true), Storage::TwoBuffers);
+            if a.storage() != Storage::InPlace {
                 refused += 1;
                 let why = super::unsupported(&a.plan, &d.solid);
                 eprintln!("edges {k}, trial {trial}: refused: {why:?}");

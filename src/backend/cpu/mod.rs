@@ -96,7 +96,7 @@ pub use buffers::NT_THRESHOLD_BYTES;
 use buffers::{padded_stride, scatter, want_nontemporal, AlignedBuf, BUFFER_SKEW};
 use cell::{Collision, Trt};
 use chunks::{chunks_of, Chunk, Extent, SIDE_CHUNKS_PER_THREAD};
-pub use common::{CpuReal, Isa};
+pub use common::{CpuReal, Isa, Storage};
 use common::{Forcing, MODE_FIELD, MODE_NONE};
 use fields::{Stored, View};
 pub use in_place::Form;
@@ -212,14 +212,19 @@ impl<R: CpuReal> CpuBackend<R> {
     /// [`CpuBackend::new`] with populations stored in `layout` (a [`Layout`] of
     /// `domain`: compact or whole rows; the results are the same bits).
     pub fn with_layout(domain: &Domain, threads: usize, layout: Layout) -> Self {
-        let in_place = std::env::var("CAPFLOW_INPLACE").as_deref() != Ok("0");
-        Self::with_storage(domain, threads, layout, in_place)
+        let storage = match std::env::var("CAPFLOW_INPLACE").as_deref() {
+            Ok("0") => Storage::TwoBuffers,
+            _ => Storage::InPlace,
+        };
+        Self::with_storage(domain, threads, layout, storage)
     }
 
-    /// [`CpuBackend::with_layout`], stepping in place on one buffer when `in_place` and
-    /// the plan allows it ([`in_place`]; BGK only), else on two (the results are the same
-    /// bits). `CAPFLOW_INPLACE=0` makes [`CpuBackend::new`] take two buffers.
-    pub fn with_storage(domain: &Domain, threads: usize, layout: Layout, in_place: bool) -> Self {
+    /// [`CpuBackend::with_layout`], stepping in place on one buffer with
+    /// [`Storage::InPlace`] where the plan allows it ([`in_place`]; BGK only), else on
+    /// two (the results are the same bits). `CAPFLOW_INPLACE=0` makes
+    /// [`CpuBackend::new`] take two buffers.
+    pub fn with_storage(domain: &Domain, threads: usize, layout: Layout, storage: Storage) -> Self {
+        let in_place = storage == Storage::InPlace;
         let nodes = domain.nx * domain.ny;
         let plan = Plan::<R>::new(domain);
         let stride = padded_stride(layout.nodes(), std::mem::size_of::<R>());
@@ -336,9 +341,12 @@ impl<R: CpuReal> CpuBackend<R> {
         self.buf[self.pop()].as_slice()
     }
 
-    /// Whether the step runs in place on one buffer ([`in_place`]).
-    pub fn in_place(&self) -> bool {
-        self.inplace.is_some()
+    /// How the populations are stored: in place on one buffer ([`in_place`]) or two.
+    pub fn storage(&self) -> Storage {
+        match self.inplace {
+            Some(_) => Storage::InPlace,
+            None => Storage::TwoBuffers,
+        }
     }
 
     /// What the buffer holds now ([`Form::Post`] whenever the step is two-buffer).
@@ -740,9 +748,14 @@ mod tests {
             wide.start.push(wide.node.len() as u32);
         }
         let f = [1e-4, -2e-5];
-        for (in_place, threads) in [(true, 1), (true, 2), (false, 1), (false, 2)] {
+        for (storage, threads) in [
+            (Storage::InPlace, 1),
+            (Storage::InPlace, 2),
+            (Storage::TwoBuffers, 1),
+            (Storage::TwoBuffers, 2),
+        ] {
             let make =
-                || CpuBackend::<f32>::with_storage(d, threads, Layout::new(d, true), in_place);
+                || CpuBackend::<f32>::with_storage(d, threads, Layout::new(d, true), storage);
             let (mut a, mut b) = (make(), make());
             for k in [&mut a, &mut b] {
                 k.step(200);
@@ -759,7 +772,7 @@ mod tests {
             for (n, (x, w)) in sa.g.iter().zip(&sb.g).enumerate() {
                 assert!(
                     x.to_bits() == w.to_bits(),
-                    "{kind:?}, in place {in_place}, {threads} threads: saved population {n}: \
+                    "{kind:?}, {storage:?}, {threads} threads: saved population {n}: \
                      {x} vs {w}"
                 );
             }

@@ -10,7 +10,7 @@
 //! Timings are medians of several repetitions (the machine is shared and noisy).
 
 use super::roof::{self, ways_bandwidth, Roof, WAYS};
-use capflow::backend::cpu::{CpuBackend, Isa, Layout};
+use capflow::backend::cpu::{CpuBackend, Isa, Layout, Storage};
 use capflow::backend::Backend;
 use capflow::domain::Domain;
 use serde::Serialize;
@@ -279,9 +279,11 @@ fn config<R: capflow::backend::cpu::CpuReal>(
     let layout = || Layout::from_env(d);
     let mut b = match stores {
         None => CpuBackend::<R>::new(d, threads),
-        Some(Stores::InPlace) => CpuBackend::<R>::with_storage(d, threads, layout(), true),
+        Some(Stores::InPlace) => {
+            CpuBackend::<R>::with_storage(d, threads, layout(), Storage::InPlace)
+        }
         Some(k) => {
-            let mut b = CpuBackend::<R>::with_storage(d, threads, layout(), false);
+            let mut b = CpuBackend::<R>::with_storage(d, threads, layout(), Storage::TwoBuffers);
             b.set_nontemporal(k == Stores::Streaming);
             b
         }
@@ -292,7 +294,7 @@ fn config<R: capflow::backend::cpu::CpuReal>(
     Config {
         precision: R::NAME,
         threads: b.host().pool.threads(),
-        stores: if b.in_place() {
+        stores: if b.storage() == Storage::InPlace {
             Stores::InPlace
         } else if b.nontemporal() {
             Stores::Streaming
