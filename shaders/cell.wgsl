@@ -57,7 +57,7 @@ fn feq(w: f32, ex: f32, ey: f32, drho: f32, u: vec2<f32>, uu: f32) -> f32 {
     return w * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
 }
 
-// Shifted equilibrium f^eq - w (lattice::equilibrium_shifted).
+// Shifted equilibrium f^eq - w (lattice::equilibrium).
 fn equilibrium(drho: f32, u: vec2<f32>) -> Pops {
     let uu = 1.5 * (u.x * u.x + u.y * u.y);
     return Pops(
@@ -81,7 +81,7 @@ fn guo_dir(w: f32, ex: f32, ey: f32, u: vec2<f32>, f: vec2<f32>, pre: f32) -> f3
     return pre * w * (cx * f.x + cy * f.y);
 }
 
-// Guo forcing term with its prefactor pre = 1 - 1/(2 tau) (lattice::guo_source).
+// Guo forcing term with its prefactor pre = 1 - 1/(2 tau) (lattice::guo).
 fn guo(u: vec2<f32>, f: vec2<f32>, pre: f32) -> Pops {
     return Pops(
         guo_dir(WT[0], f32(EX[0]), f32(EY[0]), u, f, pre),

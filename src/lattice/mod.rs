@@ -107,9 +107,10 @@ impl Real for f64 {
 
 /// Shifted equilibrium `f_i^eq - w_i` (paper eq. 2) from the density deviation
 /// `drho = rho - 1` and the velocity `u`:
-/// `w_i [drho + rho (3 e.u + 4.5 (e.u)^2 - 1.5 u.u)]`.
+/// `w_i [drho + rho (3 e.u + 4.5 (e.u)^2 - 1.5 u.u)]` (`equilibrium` of
+/// `shaders/cell.wgsl`, in f64).
 #[inline(always)]
-pub fn equilibrium_shifted(drho: f64, u: [f64; 2]) -> [f64; Q] {
+pub fn equilibrium(drho: f64, u: [f64; 2]) -> [f64; Q] {
     let rho = 1.0 + drho;
     let uu = 1.5 * (u[0] * u[0] + u[1] * u[1]);
     let mut g = [0.0; Q];
@@ -122,8 +123,9 @@ pub fn equilibrium_shifted(drho: f64, u: [f64; 2]) -> [f64; Q] {
 
 /// The non-equilibrium second moment `sum_i (g_i - eq_i) e_ia e_ib` (xx, xy, yy) of
 /// shifted populations `g` and their equilibrium `eq`: times `-(1 - 1/(2 tau))` the
-/// viscous stress (the reference the interpolation's per-node values follow).
-pub fn nonequilibrium_moment(g: &[f64; Q], eq: &[f64; Q]) -> [f64; 3] {
+/// viscous stress (the reference the interpolation's per-node values follow;
+/// `neq_stress` of `shaders/cell.wgsl`, in f64).
+pub fn neq_stress(g: &[f64; Q], eq: &[f64; Q]) -> [f64; 3] {
     let mut s = [0.0; 3];
     for i in 0..Q {
         let (ex, ey) = (E[i][0] as f64, E[i][1] as f64);
@@ -136,9 +138,10 @@ pub fn nonequilibrium_moment(g: &[f64; Q], eq: &[f64; Q]) -> [f64; 3] {
 }
 
 /// Guo forcing term (paper eq. 5) including its (1 - 1/(2 tau)) prefactor:
-/// `(1 - 1/(2 tau)) w_i [3 (e_i - u) + 9 (e_i.u) e_i] . F`.
+/// `(1 - 1/(2 tau)) w_i [3 (e_i - u) + 9 (e_i.u) e_i] . F` (`guo` of
+/// `shaders/cell.wgsl`, in f64, from `tau` instead of the prefactor).
 #[inline(always)]
-pub fn guo_source(tau: f64, u: [f64; 2], force: [f64; 2]) -> [f64; Q] {
+pub fn guo(tau: f64, u: [f64; 2], force: [f64; 2]) -> [f64; Q] {
     let pre = 1.0 - 0.5 / tau;
     let mut s = [0.0; Q];
     for i in 0..Q {
@@ -152,7 +155,8 @@ pub fn guo_source(tau: f64, u: [f64; 2], force: [f64; 2]) -> [f64; Q] {
 }
 
 /// Density deviation and velocity of shifted populations with Guo's half-force
-/// correction: `u = (sum g_i e_i + F/2) / rho`.
+/// correction: `u = (sum g_i e_i + F/2) / rho` (`moments`, summed in its order, then
+/// `velocity` of `shaders/cell.wgsl`, in f64).
 #[inline(always)]
 pub fn moments_shifted(g: &[f64; Q], force: [f64; 2]) -> (f64, [f64; 2]) {
     let mut drho = 0.0;
@@ -297,7 +301,7 @@ mod tests {
     #[test]
     fn equilibrium_moments() {
         let (drho, u) = (0.02, [0.03, -0.05]);
-        let g = equilibrium_shifted(drho, u);
+        let g = equilibrium(drho, u);
         let (d2, u2) = moments_shifted(&g, [0.0, 0.0]);
         assert!((d2 - drho).abs() < 1e-14);
         assert!((u2[0] - u[0]).abs() < 1e-14 && (u2[1] - u[1]).abs() < 1e-14);
@@ -313,7 +317,7 @@ mod tests {
         let (d1, u1) = moments_shifted(&out, [0.0; 2]);
         assert!((d0 - d1).abs() < 1e-15);
         assert!((u0[0] - u1[0]).abs() < 1e-15 && (u0[1] - u1[1]).abs() < 1e-15);
-        let eq = equilibrium_shifted(0.01, [0.02, 0.01]);
+        let eq = equilibrium(0.01, [0.02, 0.01]);
         let out = collide_shifted(&eq, 0.7, [0.0, 0.0]);
         for i in 0..Q {
             assert!((out[i] - eq[i]).abs() < 1e-16, "direction {i}");
@@ -321,10 +325,10 @@ mod tests {
     }
 
     #[test]
-    fn guo_source_moments() {
+    fn guo_moments() {
         // sum S = 0, sum S e = (1 - 1/(2 tau)) F
         let (tau, f) = (0.9, [1e-5, -2e-5]);
-        let s = guo_source(tau, [0.01, 0.02], f);
+        let s = guo(tau, [0.01, 0.02], f);
         let m0: f64 = s.iter().sum();
         let mx: f64 = (0..Q).map(|i| s[i] * E[i][0] as f64).sum();
         let my: f64 = (0..Q).map(|i| s[i] * E[i][1] as f64).sum();

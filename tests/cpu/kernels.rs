@@ -12,9 +12,7 @@ use capflow::backend::testing::{
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Profile, Side};
 use capflow::ib::Stencils;
-use capflow::lattice::{
-    collide_shifted, equilibrium_shifted, guo_source, moments_shifted, E, OPP, Q, W,
-};
+use capflow::lattice::{collide_shifted, equilibrium, guo, moments_shifted, E, OPP, Q, W};
 use rand::Rng;
 
 fn forcing(body: [f64; 2]) -> Forcing<'static, f64> {
@@ -26,8 +24,8 @@ fn forcing(body: [f64; 2]) -> Forcing<'static, f64> {
 /// `g - (g - g_eq) / tau + S`, written apart from the cell operator the kernels run.
 fn bgk_guo_from_parts(g: &[f64; Q], tau: f64, force: [f64; 2]) -> [f64; Q] {
     let (drho, u) = moments_shifted(g, force);
-    let eq = equilibrium_shifted(drho, u);
-    let s = guo_source(tau, u, force);
+    let eq = equilibrium(drho, u);
+    let s = guo(tau, u, force);
     std::array::from_fn(|i| g[i] - (g[i] - eq[i]) / tau + s[i])
 }
 
@@ -277,7 +275,7 @@ fn zero_gradient_and_convective_rules() {
     // give the fluid an outflow so that the convective speed is non-zero
     let mut r = rng(9);
     for n in 0..nodes {
-        let eq = equilibrium_shifted(0.0, [0.1 + r.gen_range(0.0..0.05), 0.0]);
+        let eq = equilibrium(0.0, [0.1 + r.gen_range(0.0..0.05), 0.0]);
         for i in 0..Q {
             src[i * nodes + n] += eq[i];
         }

@@ -15,8 +15,8 @@
 use crate::support::gpu as support;
 
 use capflow::lattice::{
-    collide_shifted, collide_trt_shifted, equilibrium_shifted, guo_source, moments_shifted,
-    trt_rates, MAGIC_EXACT_WALL, Q, W,
+    collide_shifted, collide_trt_shifted, equilibrium, guo, moments_shifted, trt_rates,
+    MAGIC_EXACT_WALL, Q, W,
 };
 use rand::{Rng, SeedableRng};
 use support::*;
@@ -115,7 +115,7 @@ fn cases(n: usize, seed: u64) -> Vec<Case> {
         .map(|k| {
             let drho = rng.gen_range(-0.03..0.03);
             let u = [rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1)];
-            let eq = equilibrium_shifted(drho, u);
+            let eq = equilibrium(drho, u);
             let mut g = [0f32; Q];
             for i in 0..Q {
                 g[i] = (eq[i] + W[i] * rng.gen_range(-0.02..0.02)) as f32;
@@ -175,15 +175,15 @@ fn reference(c: &Case) -> Vec<f64> {
     for _ in 0..2 {
         o.extend_from_slice(&[d, v[0], v[1]]);
     }
-    let eq = equilibrium_shifted(drho, u);
+    let eq = equilibrium(drho, u);
     o.extend_from_slice(&eq);
-    o.extend_from_slice(&guo_source(c.tau, u, f));
+    o.extend_from_slice(&guo(c.tau, u, f));
     o.extend_from_slice(&collide_shifted(&g, c.tau, f));
     o.extend_from_slice(&collide_shifted(&g, c.tau, [0.0; 2]));
     o.extend_from_slice(&collide_trt_shifted(&g, c.tau, c.magic, f));
     o.extend_from_slice(&collide_trt_shifted(&g, c.tau, c.magic, [0.0; 2]));
     // the stress of backend::cpu::interpolate before -pre
-    o.extend_from_slice(&capflow::lattice::nonequilibrium_moment(&g, &eq));
+    o.extend_from_slice(&capflow::lattice::neq_stress(&g, &eq));
     o
 }
 

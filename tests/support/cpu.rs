@@ -5,7 +5,7 @@
 use capflow::backend::cpu::{CpuBackend, CpuReal};
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Fields};
-use capflow::lattice::{equilibrium_shifted, Q};
+use capflow::lattice::{equilibrium, Q};
 use rand::{Rng, SeedableRng};
 
 /// A seeded generator, so failures reproduce.
@@ -22,7 +22,7 @@ pub fn random_state(d: &Domain, seed: u64, amp: f64) -> Vec<f64> {
         if d.solid[n] {
             continue;
         }
-        let eq = equilibrium_shifted(
+        let eq = equilibrium(
             r.gen_range(-amp..amp),
             [r.gen_range(-amp..amp), r.gen_range(-amp..amp)],
         );

@@ -5,7 +5,7 @@ use super::Form;
 use crate::backend::Backend;
 use crate::domain::{Domain, EdgeBc, Profile};
 use crate::ib::Stencils;
-use crate::lattice::{equilibrium_shifted, Real, Q, W};
+use crate::lattice::{equilibrium, Real, Q, W};
 
 /// The domains the comparison runs: every edge rule, corners of two open edges,
 /// obstacles, a moving wall, periodic wraps, rows starting and ending in solid.
@@ -79,7 +79,7 @@ fn random_state(b: &mut CpuBackend<f64>, d: &Domain, seed: u64) {
     };
     let nodes = d.nx * d.ny;
     for n in (0..nodes).filter(|&n| !d.solid[n]) {
-        let eq = equilibrium_shifted(0.04 * rnd(), [0.1 * rnd(), 0.1 * rnd()]);
+        let eq = equilibrium(0.04 * rnd(), [0.1 * rnd(), 0.1 * rnd()]);
         for i in 0..Q {
             s.g[i * nodes + n] = eq[i] + 0.02 * W[i] * rnd();
         }

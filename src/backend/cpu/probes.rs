@@ -8,7 +8,7 @@ use super::common::Isa;
 use super::fields::{streamed, Stored};
 use crate::ib::Probe;
 #[cfg(doc)]
-use crate::lattice::{equilibrium_shifted, moments_shifted, nonequilibrium_moment};
+use crate::lattice::{equilibrium, moments_shifted, neq_stress};
 use crate::lattice::{Real, E, Q};
 
 /// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
@@ -25,8 +25,8 @@ pub fn node_probe(g: &[f64; Q], f: [f64; 2], tau: f64) -> Probe {
 /// [`node_probe`] of `L` nodes at once, plane-major (`g[i][k]`: population `i` of node
 /// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`. The density and velocity
 /// are [`moments_shifted`]'s (its operations in its order, less the terms with a zero
-/// velocity component, see [`term`]); the stress is [`nonequilibrium_moment`] of
-/// [`equilibrium_shifted`] with the equilibrium's second moment in closed form,
+/// velocity component, see [`term`]); the stress is [`neq_stress`] of
+/// [`equilibrium`] with the equilibrium's second moment in closed form,
 /// `sum_i e_ia e_ib g_i - drho/3 delta_ab - rho u_a u_b` (D2Q9's weights make
 /// `sum_i w_i e_a e_b [drho + rho (3 e.u + 4.5 (e.u)^2 - 1.5 u.u)]` exactly that): 16
 /// additions in place of nine equilibria, the same value to rounding. Every node goes
@@ -379,12 +379,12 @@ fn values_any<R: Real, const AVX: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lattice::{equilibrium_shifted, moments_shifted, nonequilibrium_moment};
+    use crate::lattice::{equilibrium, moments_shifted, neq_stress};
 
     /// The probe as the reference operators give it, every product written out.
     fn reference(g: &[f64; Q], f: [f64; 2], tau: f64) -> [f64; 6] {
         let (drho, u) = moments_shifted(g, f);
-        let s = nonequilibrium_moment(g, &equilibrium_shifted(drho, u));
+        let s = neq_stress(g, &equilibrium(drho, u));
         let pre = -(1.0 - 0.5 / tau);
         [drho, u[0], u[1], pre * s[0], pre * s[1], pre * s[2]]
     }
@@ -409,7 +409,7 @@ mod tests {
             .collect();
         // a fast flow: the shifted equilibrium of drho = 0.01, u = (0.1, -0.05), plus
         // a small non-equilibrium part
-        let eq = equilibrium_shifted(0.01, [0.1, -0.05]);
+        let eq = equilibrium(0.01, [0.1, -0.05]);
         cases.extend((0..100).map(|_| (eq.map(|e| e + 1e-4 * next()), [0.0; 2])));
         cases.push(([0.0; Q], [0.0; 2]));
         cases.push(([-0.0; Q], [-0.0, 0.0]));
@@ -429,7 +429,7 @@ mod tests {
             }
             let (drho, u) = (want[0], [want[1], want[2]]);
             let rho = 1.0 + drho;
-            let feq = equilibrium_shifted(drho, u);
+            let feq = equilibrium(drho, u);
             let scale = (0..Q).map(|i| g[i].abs() + feq[i].abs()).sum::<f64>()
                 + rho.abs() * (u[0] * u[0] + u[1] * u[1])
                 + drho.abs();

@@ -24,7 +24,7 @@ pub use open::{Open, Rule};
 pub use resolve::{dir_of, incoming, on_edge, resolve, Source};
 
 use crate::domain::{Domain, EdgeBc, Side};
-use crate::lattice::{equilibrium_shifted, Real, E, OPP, Q};
+use crate::lattice::{equilibrium, Real, E, OPP, Q};
 
 /// Marker for an unknown population in [`Pull::at`].
 pub const UNKNOWN: usize = usize::MAX;
@@ -205,7 +205,7 @@ impl<R: Real> Plan<R> {
             }
             let drho = d.init_drho.as_ref().map_or(0.0, |v| v[n]);
             let u = d.init_u.as_ref().map_or([0.0; 2], |v| v[n]);
-            let eq = equilibrium_shifted(drho, u);
+            let eq = equilibrium(drho, u);
             for i in 0..Q {
                 g[i * stride + n] = R::from_f64(eq[i]);
             }

@@ -6,7 +6,7 @@
 use crate::backend::gpu::{select, Choice};
 use crate::backend::BackendKind;
 use crate::domain::{Domain, EdgeBc, Fields, Profile};
-use crate::lattice::{equilibrium_shifted, Q, W};
+use crate::lattice::{equilibrium, Q, W};
 
 /// True when running under CI (env CI set to anything but "", "0", "false").
 pub fn under_ci() -> bool {
@@ -144,7 +144,7 @@ pub fn random_state(
         }
         let drho = uniform(-0.02, 0.02);
         let u = [uniform(-0.05, 0.05), uniform(-0.05, 0.05)];
-        let eq = equilibrium_shifted(drho, u);
+        let eq = equilibrium(drho, u);
         for i in 0..Q {
             g[i * nodes + n] = (eq[i] + W[i] * uniform(-0.01, 0.01)) as f32;
         }
