@@ -166,6 +166,38 @@ impl Domain {
         )
     }
 
+    /// Left-to-right channel-to-expansion without a scene: a channel `d` nodes wide
+    /// and `lc` long on the left (solid nodes above and below it, centred), then the
+    /// reservoir; walls top and bottom, a parabolic velocity inlet of `u_max`, a
+    /// convective outlet, relaxation time `tau`. The kernel tests' and the GPU
+    /// benchmark's lattice.
+    pub fn expansion(nx: usize, ny: usize, d: usize, lc: usize, u_max: f64, tau: f64) -> Self {
+        let mut dom = Self::new_box(
+            nx,
+            ny,
+            [
+                EdgeBc::Velocity {
+                    u_max,
+                    profile: Profile::Parabolic,
+                },
+                EdgeBc::Convective,
+                EdgeBc::Wall,
+                EdgeBc::Wall,
+            ],
+            tau,
+        );
+        let lo = (ny - d) / 2;
+        for y in 0..ny {
+            for x in 0..lc {
+                if y < lo || y >= lo + d {
+                    let i = dom.idx(x, y);
+                    dom.solid[i] = true;
+                }
+            }
+        }
+        dom
+    }
+
     /// Boundary condition of one edge.
     pub fn edge(&self, side: Side) -> EdgeBc {
         self.edges[side as usize]

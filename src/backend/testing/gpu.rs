@@ -5,7 +5,7 @@
 
 use crate::backend::gpu::{select, Choice};
 use crate::backend::BackendKind;
-use crate::domain::{Domain, EdgeBc, Fields, Profile};
+use crate::domain::{Domain, EdgeBc, Fields};
 use crate::lattice::{equilibrium, Q, W};
 
 /// True when running under CI (env CI set to anything but "", "0", "false").
@@ -53,34 +53,9 @@ pub fn adapter(test: &str) -> Option<wgpu::Adapter> {
     }
 }
 
-/// Left-to-right channel-to-expansion: narrow channel of solid nodes on the left
-/// (x < lc, outside |y - mid| < d/2), walls top/bottom, parabolic velocity inlet,
-/// convective outlet, small uniform body force (exercises Guo).
+/// [`Domain::expansion`] (the kernels' and scenes' common test lattice).
 pub fn expansion(nx: usize, ny: usize, d: usize, lc: usize, u_max: f64, tau: f64) -> Domain {
-    let mut dom = Domain::new_box(
-        nx,
-        ny,
-        [
-            EdgeBc::Velocity {
-                u_max,
-                profile: Profile::Parabolic,
-            },
-            EdgeBc::Convective,
-            EdgeBc::Wall,
-            EdgeBc::Wall,
-        ],
-        tau,
-    );
-    let lo = (ny - d) / 2;
-    for y in 0..ny {
-        for x in 0..lc {
-            if y < lo || y >= lo + d {
-                let i = dom.idx(x, y);
-                dom.solid[i] = true;
-            }
-        }
-    }
-    dom
+    Domain::expansion(nx, ny, d, lc, u_max, tau)
 }
 
 /// A box with every other rule: pressure left, zero gradient right, moving wall

@@ -10,7 +10,7 @@ use capflow::backend::gpu::{
     STEPS_PER_SUBMIT,
 };
 use capflow::backend::{Backend, BackendKind};
-use capflow::domain::{Domain, EdgeBc, Profile};
+use capflow::domain::Domain;
 use capflow::ib::Stencils;
 use serde::Serialize;
 use std::time::Instant;
@@ -147,32 +147,8 @@ pub const BYTES_PER_NODE: f64 = (9 * 4 * 2 + 4) as f64;
 /// A paper-like expansion (l/d = 2.5, L_c = 5 d capped at a third of the length) of
 /// the given size: velocity inlet, convective outlet, walls.
 fn bench_domain(nx: usize, ny: usize) -> Domain {
-    let mut dom = Domain::new_box(
-        nx,
-        ny,
-        [
-            EdgeBc::Velocity {
-                u_max: 0.01,
-                profile: Profile::Parabolic,
-            },
-            EdgeBc::Convective,
-            EdgeBc::Wall,
-            EdgeBc::Wall,
-        ],
-        1.0,
-    );
     let d = ((ny as f64 / 2.5).round() as usize).max(2);
-    let lo = (ny - d) / 2;
-    let lc = (5 * d).min(nx / 3);
-    for y in 0..ny {
-        for x in 0..lc {
-            if y < lo || y >= lo + d {
-                let i = dom.idx(x, y);
-                dom.solid[i] = true;
-            }
-        }
-    }
-    dom
+    Domain::expansion(nx, ny, d, (5 * d).min(nx / 3), 0.01, 1.0)
 }
 
 /// Steps timed, seconds per step, and the queue use of those steps.
