@@ -273,7 +273,7 @@ pub const MIN_DIAMETER_NODES: f64 = 20.0;
 
 impl CapsuleSetup {
     /// Lines for `capflow check`: how many nodes each capsule spans and, below
-    /// [`MIN_DIAMETER_NODES`], a warning that says why that is too few.
+    /// `MIN_DIAMETER_NODES`, a warning that says why that is too few.
     pub fn resolution_report(&self) -> Vec<String> {
         let mut sizes: Vec<f64> = self.diameters.clone();
         sizes.sort_by(f64::total_cmp);

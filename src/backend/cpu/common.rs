@@ -57,7 +57,7 @@ impl Isa {
 }
 
 /// A precision of the CPU backend (f32 or f64): its explicit vector types per
-/// instruction set ([`super::simd`]) and the few operations whose vector form depends
+/// instruction set (`super::simd`) and the few operations whose vector form depends
 /// on the element type.
 pub trait CpuReal: Real {
     /// 512-bit vector (AVX-512).
@@ -67,7 +67,7 @@ pub trait CpuReal: Real {
     #[cfg(target_arch = "x86_64")]
     type Avx2: super::simd::Vector<Self>;
     /// `c += R(w_k F)` on a row's four cells `[x, y]` of the spread, as vectors
-    /// ([`super::spread`]).
+    /// (`super::spread`).
     ///
     /// # Safety
     /// AVX2 enabled (only inlined into code compiled for it).

@@ -20,7 +20,7 @@ use crate::lattice::{Real, E, Q};
 /// The storage map of one domain.
 ///
 /// Along with it the backend keeps its boundary nodes [`remap`](Layout::remap)ped (see
-/// [`super::fields::Stored`]).
+/// `super::fields::Stored`).
 #[derive(Debug, Clone)]
 pub struct Layout {
     nx: usize,

@@ -1,19 +1,19 @@
 //! The CPU backend: the reference implementation of docs/KERNELS.md, generic over f32
-//! and f64 ([`CpuReal`]), multithreaded over a persistent pool ([`pool`]), over the
+//! and f64 ([`CpuReal`]), multithreaded over a persistent pool (`pool`), over the
 //! neutral [`crate::backend::plan::Plan`] (the nodes classified once, shared with the
 //! GPU backend).
 //!
-//! One file per shader of `shaders/`, of the same name: [`cell`] (the per-node
+//! One file per shader of `shaders/`, of the same name: `cell` (the per-node
 //! operators: collision constants, BGK over scalars or SIMD lanes, TRT),
-//! [`common`] (the instruction set, the precision, the forcing modes), [`stream`]
-//! (the pull of a boundary node), [`open_edges`] (the open rules), [`boundary`]
-//! (every node outside the bulk), [`stream_collide`] (the fused bulk pull + collision
+//! `common` (the instruction set, the precision, the forcing modes), `stream`
+//! (the pull of a boundary node), `open_edges` (the open rules), `boundary`
+//! (every node outside the bulk), `stream_collide` (the fused bulk pull + collision
 //! over row spans, with its TRT twin `stream_collide_trt.rs` and its in-place form
-//! `stream_collide_in_place.rs`), [`fields`], [`interpolate`], [`spread`], `health.rs`
+//! `stream_collide_in_place.rs`), `fields`, `interpolate`, `spread`, `health.rs`
 //! and `markers.rs` (the backend's side of the health check and of the marker force
 //! field). The steppers: `two_buffers.rs` (read one buffer, write the other),
-//! [`in_place`] (one buffer), `overlap.rs` (the overlapped coupled step), each a
-//! chunk's work in the hand-over of `step.rs`. Storage: [`layout`] (where a node's
+//! `in_place` (one buffer), `overlap.rs` (the overlapped coupled step), each a
+//! chunk's work in the hand-over of `step.rs`. Storage: `layout` (where a node's
 //! populations live), `buffers.rs`, `chunks.rs` (the row bands); `simd.rs` the vector
 //! types (`capflow bench` measures MLUPs).
 //!
@@ -21,8 +21,8 @@
 //! all cores). The kernels are pure functions over slices, one step, crate-
 //! internal: [`stream_collide::stream_collide`]`(&plan, src, dst, &cp, force)` (the
 //! bulk), [`boundary::boundary`]`(&plan, src, dst, conv_src, conv_dst, &cp, force)` and
-//! the per-node [`stream::stream_node`] (everything else), [`fields::fields`],
-//! [`interpolate::interpolate`], [`spread::spread`], [`cell::collide_cell`] (the
+//! the per-node [`stream::stream_node`] (everything else), `fields::fields`,
+//! `interpolate::interpolate`, [`spread::spread`], [`cell::collide_cell`] (the
 //! per-node collision), over a [`Plan::new`]`(&domain)`; the integration tests reach
 //! them through `backend::testing`, with a whole reference step.
 //!
@@ -38,7 +38,7 @@
 //! - an open-edge node whose inner neighbour is solid uses `src_i(x)` for the inner
 //!   pull;
 //! - buffers inside the backend keep each row from its first to its last fluid node,
-//!   rows back to back ([`layout`]; the marker force field in the same order), planes
+//!   rows back to back (`layout`; the marker force field in the same order), planes
 //!   padded to 64-byte boundaries; [`Backend::save_state`] and the pure kernels with
 //!   `Plan::new` use the canonical `g[i * nodes + n]`;
 //! - two-buffer steps (TRT, `CAPFLOW_INPLACE=0`) write with streaming stores when both
@@ -51,7 +51,7 @@
 //! A step is one hand-over to the pool: each thread owns a band of rows and runs its
 //! bulk spans and its boundary nodes (both only read the source buffer and write their
 //! own nodes of the destination), then the buffers swap. With BGK the step runs in
-//! place on one buffer instead ([`in_place`]: every node reads and writes only its own
+//! place on one buffer instead (`in_place`: every node reads and writes only its own
 //! nine locations; same bits, half the memory, no read-for-ownership);
 //! `CAPFLOW_INPLACE=0` keeps two buffers. `step(n)` runs all n steps in
 //! one hand-over with a spinning barrier between them. A coupled step
@@ -220,7 +220,7 @@ impl<R: CpuReal> CpuBackend<R> {
     }
 
     /// [`CpuBackend::with_layout`], stepping in place on one buffer with
-    /// [`Storage::InPlace`] where the plan allows it ([`in_place`]; BGK only), else on
+    /// [`Storage::InPlace`] where the plan allows it (`in_place`; BGK only), else on
     /// two (the results are the same bits). `CAPFLOW_INPLACE=0` makes
     /// [`CpuBackend::new`] take two buffers.
     pub fn with_storage(domain: &Domain, threads: usize, layout: Layout, storage: Storage) -> Self {
@@ -334,14 +334,14 @@ impl<R: CpuReal> CpuBackend<R> {
     }
 
     /// The population buffer as stored: the backend's storage order
-    /// (`g[i * stride + s(n)]`, see [`layout`]), shifted populations, post-collision
+    /// (`g[i * stride + s(n)]`, see `layout`), shifted populations, post-collision
     /// ones unless the in-place step left its streamed form ([`CpuBackend::form`]);
     /// `save_state` gives the post-collision `i * nodes + n`.
     pub fn populations(&self) -> &[R] {
         self.buf[self.pop()].as_slice()
     }
 
-    /// How the populations are stored: in place on one buffer ([`in_place`]) or two.
+    /// How the populations are stored: in place on one buffer (`in_place`) or two.
     pub fn storage(&self) -> Storage {
         match self.inplace {
             Some(_) => Storage::InPlace,

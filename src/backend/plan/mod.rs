@@ -2,8 +2,8 @@
 //! classification (bulk row spans: fluid nodes whose eight neighbours are in-lattice
 //! fluid, streamed without a branch; and the boundary nodes), every boundary pull
 //! resolved ([`resolve`]: the corner rule, periodic wrap, bounce-back, moving walls),
-//! the open edges acting at each boundary node ([`open`]), the per-edge-node tables
-//! and the convective numbering ([`edges`]) and the initial state. The CPU backend
+//! the open edges acting at each boundary node (`open`), the per-edge-node tables
+//! and the convective numbering (`edges`) and the initial state. The CPU backend
 //! runs a [`Plan`] directly; the GPU backend encodes its geometry buffer from one
 //! (`backend::gpu::geometry`). Neither re-derives any of it.
 //!

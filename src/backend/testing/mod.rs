@@ -1,6 +1,6 @@
 //! What the integration tests in tests/ reach beyond the API: the CPU kernels one at a
 //! time (the bulk, the boundary nodes, the per-cell collision, the spreading), a
-//! whole reference step on one thread, and the helpers of the GPU tests ([`gpu`],
+//! whole reference step on one thread, and the helpers of the GPU tests (`gpu`,
 //! shared with the in-crate kernel comparisons and the binary's bench tests). Hidden
 //! from the docs and not part of the API: public only because the integration tests
 //! and the binary are other crates; what only the in-crate tests use is `cfg(test)`.

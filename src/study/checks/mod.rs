@@ -11,10 +11,10 @@
 //! - ejection: from the end of the channel phase until the rear is [`STEP_MARGIN`]
 //!   past L_c;
 //! - reservoir: after the ejection; the flow there has settled once the centre is
-//!   half the reservoir width (l/2) past L_c ([`Trace::settled`]).
+//!   half the reservoir width (l/2) past L_c (`Trace::settled`).
 //!
 //! Noise is measured on each trace: the rms residual of a straight-line fit over the
-//! channel phase ([`Fit::sigma`]), where the capsule moves steadily; a difference
+//! channel phase (`Fit::sigma`), where the capsule moves steadily; a difference
 //! counts as resolved when it exceeds [`NOISE_K`] times it.
 
 mod single;
