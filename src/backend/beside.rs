@@ -54,9 +54,9 @@ pub struct Host<'a> {
 }
 
 /// Host work beside a step that the step does not need, given the domain and the
-/// threads it may use: the stencils to read at after the step
-/// ([`Beside::ReadAfter`]; `None`: nothing is read).
-pub type SideStencils<'a> = dyn Fn(&Domain, &dyn HostPool) -> Option<Stencils> + Sync + 'a;
+/// threads it may use: the stencils to read at after the step and, if known, the
+/// next step's spread stencils ([`Beside::ReadAfter`]; `None`: nothing is read).
+pub type SideStencils<'a> = dyn Fn(&Domain, &dyn HostPool) -> Option<NextStencils> + Sync + 'a;
 
 /// The membrane's host work in [`Beside::ReadFirst`]: from the fluid read at the
 /// points, the marker forces to spread (`None`: stop).
@@ -66,14 +66,16 @@ pub type HostWork<'a> = dyn Fn(Vec<Probe>) -> Option<Vec<[f64; 2]>> + Sync + 'a;
 /// the domain: the next step's stencils, if it built them.
 pub type SideWork<'a> = dyn Fn(&Domain) -> Option<NextStencils> + Sync + 'a;
 
-/// The stencils a [`SideWork`] built for the next coupled step.
+/// The stencils a side job built for the next coupled step ([`SideStencils`],
+/// [`SideWork`]).
 #[derive(Debug, Clone)]
 pub struct NextStencils {
-    /// The points to read at (the next step's `read`).
+    /// The points to read at (after this step, or the next step's `read`).
     pub read: Stencils,
-    /// The markers to spread with (the next step's `spread`), if known: the CPU
-    /// backend then works out where their entries lie in its force field on the side
-    /// thread too, not before the next step's hand-over.
+    /// The markers to spread with (the next step's `spread`), if known: a backend
+    /// then prepares what it needs of them beside this step, not before the next
+    /// (the CPU: where their entries lie in its force field; the GPU: where each
+    /// point's weights come from), and finds them next step by identity.
     pub spread: Option<Arc<Stencils>>,
 }
 
@@ -164,7 +166,7 @@ pub fn serially(b: &mut (impl Backend + ?Sized), job: Beside<'_>) -> Besides {
     let done = match job {
         // (`at` only lets a backend weigh the points itself)
         Beside::ReadAfter(j) => {
-            let probe = (j.side)(b.domain(), b.host().pool);
+            let probe = (j.side)(b.domain(), b.host().pool).map(|n| n.read);
             b.set_marker_forces(j.spread, j.forces);
             b.step(j.n);
             Done::Read(probe.map(|st| {

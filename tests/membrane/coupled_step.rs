@@ -447,9 +447,9 @@ fn cpu_overlapped_steps_read_and_spread_at_the_next_stencils_the_side_job_built(
 /// stencils still spreads and steps.
 #[test]
 fn gpu_read_after_without_points_is_the_plain_order_in_one_submission() {
-    use capflow::backend::beside::{serially, HostPool, ReadAfter};
+    use capflow::backend::beside::{serially, HostPool, NextStencils, ReadAfter};
     use capflow::backend::{Beside, Done};
-    use capflow::ib::{build_stencils, Stencils, TransferKernel};
+    use capflow::ib::{build_stencils, TransferKernel};
     let Some(adapter) = support::adapter("gpu_read_after_without_points") else {
         return;
     };
@@ -460,7 +460,12 @@ fn gpu_read_after_without_points_is_the_plain_order_in_one_submission() {
     let pts = [[0.3 * d.nx as f64 + 0.37, 0.5 * d.ny as f64 + 0.21]];
     let st = build_stencils(TransferKernel::Mls, &pts, d).unwrap();
     let forces = [[2e-4, -1e-4]];
-    let side = |_: &capflow::domain::Domain, _: &dyn HostPool| Some(st.clone());
+    let side = |_: &capflow::domain::Domain, _: &dyn HostPool| {
+        Some(NextStencils {
+            read: st.clone(),
+            spread: None,
+        })
+    };
     let job = || {
         Beside::ReadAfter(ReadAfter {
             spread: &st,
@@ -479,7 +484,7 @@ fn gpu_read_after_without_points_is_the_plain_order_in_one_submission() {
     };
     assert_eq!(probe_bits(&a), probe_bits(&b));
     assert_eq!((q.submits, q.waits), (1, 1), "{q:?}");
-    let none = |_: &capflow::domain::Domain, _: &dyn HostPool| None::<Stencils>;
+    let none = |_: &capflow::domain::Domain, _: &dyn HostPool| None::<NextStencils>;
     let no_read = || {
         Beside::ReadAfter(ReadAfter {
             spread: &st,

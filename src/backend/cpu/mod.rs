@@ -659,7 +659,7 @@ impl<R: CpuReal> CpuBackend<R> {
         let map = std::sync::Mutex::new(std::mem::take(&mut self.node_map));
         let got: std::sync::Mutex<Option<(Stencils, Vec<u32>)>> = Default::default();
         let job = |v: &step::SideView<R>| {
-            if let Some(st) = side(v.domain, &Serial) {
+            if let Some(st) = side(v.domain, &Serial).map(|n| n.read) {
                 let mut m = map.lock().unwrap_or_else(|e| e.into_inner());
                 let nodes = interpolate::distinct_nodes(&st, &mut m, lattice_nodes);
                 *got.lock().unwrap_or_else(|e| e.into_inner()) = Some((st, nodes));

@@ -10,8 +10,9 @@
 //! the readback.
 
 use super::markers::{probe_bytes, probes, Pack};
+use super::weights::spread_sources;
 use super::{GpuBackend, Kernel, QueueStats};
-use crate::backend::beside::{Done, ReadAfter, SideStencils};
+use crate::backend::beside::{Done, NextStencils, ReadAfter, SideStencils};
 use crate::ib::{Probe, ReadAt, Stencils};
 
 impl GpuBackend {
@@ -46,7 +47,7 @@ impl GpuBackend {
         if let Some(at) = j.at {
             return Done::Read(self.coupled_step_at_impl(spread, forces, n, at, j.side));
         }
-        let probe = (j.side)(&self.domain, &self.host);
+        let probe = (j.side)(&self.domain, &self.host).map(|n| n.read);
         let none = Stencils::default();
         let q = self.coupled_step_impl(spread, forces, n, probe.as_ref().unwrap_or(&none), None);
         Done::Read(probe.map(|p| (p, q)))
@@ -119,6 +120,12 @@ impl GpuBackend {
             None
         };
         let (next, beside) = self.side_job(side, &before);
+        // the next spread's weight sources while the device still steps
+        if let Some(sp) = next.as_ref().and_then(|n| n.spread.clone()) {
+            let dev = spread_sources(&sp, self.domain.nx, self.domain.ny);
+            self.next_spread = Some((sp, dev));
+        }
+        let next = next.map(|n| n.read);
         let q = pending.map(|b| probes(&self.read_back_finish(b), np));
         self.count(|s| {
             s.coupled += 1;
@@ -144,7 +151,7 @@ impl GpuBackend {
 
     /// Run `side` on the host threads; with it whether it ran beside the device's
     /// step (taken when it starts: a submission since `before` in, no wait yet).
-    fn side_job(&self, side: &SideStencils, before: &QueueStats) -> (Option<Stencils>, bool) {
+    fn side_job(&self, side: &SideStencils, before: &QueueStats) -> (Option<NextStencils>, bool) {
         let s = self.stats.get();
         let beside = s.submits > before.submits && s.waits == before.waits;
         (side(&self.domain, &self.host), beside)

@@ -10,6 +10,7 @@ use super::params::{Kernel, MarkerHeader, MARKER_POINT_WORDS, NO_SLOT, PROBE_WOR
 use super::weights::{spread_sources, SpreadWeights};
 use super::GpuBackend;
 use crate::ib::{Probe, ReadAt, Stencils};
+use std::sync::Arc;
 
 /// Words of a [`MarkerHeader`] at the start of a pack.
 pub(super) const HEADER_WORDS: usize = std::mem::size_of::<MarkerHeader>() / 4;
@@ -244,7 +245,11 @@ impl GpuBackend {
     /// (The weights' sources follow from the stencils alone, `spread_sources`: a
     /// checkpoint stores those, so a resumed run spreads the same bits.)
     pub(super) fn upload_spread(&mut self, st: &Stencils, forces: &[[f64; 2]]) -> MarkerHeader {
-        let dev = spread_sources(st, self.domain.nx, self.domain.ny);
+        // worked out beside the last step if it built these very stencils
+        let dev = match self.next_spread.take() {
+            Some((sp, dev)) if std::ptr::eq(Arc::as_ptr(&sp), st) => dev,
+            _ => spread_sources(st, self.domain.nx, self.domain.ny),
+        };
         let src = dev.as_ref().map_or(&[][..], |d| &d.src[..]);
         if let Some(r) = &self.spread_resident {
             if r.clean && r.start == st.start && r.node == st.node && r.src == src {

@@ -131,6 +131,9 @@ pub struct GpuBackend {
     pub(crate) prev_touched: Vec<u32>,
     /// What `mk` holds of the last spread (`markers::Resident`).
     spread_resident: Option<markers::Resident>,
+    /// The weight sources of the next spread's stencils, worked out beside the step
+    /// whose side job built them (held, so that their address is theirs until used).
+    next_spread: Option<(std::sync::Arc<Stencils>, Option<weights::SpreadWeights>)>,
     /// What `mk_read` holds of the last read.
     read_resident: Option<markers::Resident>,
     in_flight: std::collections::VecDeque<wgpu::SubmissionIndex>,
@@ -212,6 +215,7 @@ impl GpuBackend {
             n_conv: geo.n_conv,
             prev_touched: Vec::new(),
             spread_resident: None,
+            next_spread: None,
             read_resident: None,
             in_flight: Default::default(),
             staging: Default::default(),

@@ -333,7 +333,8 @@ fn device_mls_against_ib(a: &wgpu::Adapter, opts: GpuOptions) -> Result<(f64, f6
     // a coupled step at those points (read and spread, the side job's stencils the
     // same): on the same nodes, 8 bytes a read point and 16 a marker, no weights
     let side = |dom: &Domain, _: &dyn crate::backend::HostPool| {
-        crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &xy, dom).ok()
+        let read = crate::ib::build_stencils(crate::ib::TransferKernel::Mls, &xy, dom).ok()?;
+        Some(crate::backend::beside::NextStencils { read, spread: None })
     };
     let step = |gpu: &mut GpuBackend| {
         use crate::backend::beside::ReadAfter;

@@ -86,7 +86,9 @@ pub fn dynamic_step(
         // stencils are built (the GPU, while the side job runs)
         let (m, _, pts) = points(caps, &p, true);
         let side = |dom: &Domain, host: &dyn HostPool| {
-            next_stencils_at(caps, &p, kernel, dom, (&m, &pts), host, &extra)
+            let read = next_stencils_at(caps, &p, kernel, dom, (&m, &pts), host, &extra)?;
+            let spread = lock(&extra).as_ref().map(|(m, _)| m.clone());
+            Some(NextStencils { read, spread })
         };
         let at = read_at(kernel, &pts);
         let done = backend.step_beside(Beside::ReadAfter(ReadAfter {
