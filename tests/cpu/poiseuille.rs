@@ -7,16 +7,19 @@ use crate::support::cpu::*;
 use capflow::backend::cpu::CpuBackend;
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Profile};
+use capflow::lattice::CollisionModel;
 
-/// Max relative error of body-force Poiseuille of width h at relaxation time tau.
-fn body_force_poiseuille(h: usize, tau: f64) -> f64 {
-    let nx = 6;
+/// Max relative error of body-force Poiseuille of width h (walls half a spacing beyond
+/// the first and last fluid rows) on `nx` periodic columns, at relaxation time tau
+/// with `collision`, started from the analytic profile and run 4 h^2/nu steps: the
+/// scheme's error decays like exp(-nu pi^2 t / h^2), so 1e-17 of it is left and what
+/// remains is the scheme's own steady error.
+pub(crate) fn poiseuille(nx: usize, h: usize, tau: f64, collision: CollisionModel) -> f64 {
     let nu = (tau - 0.5) / 3.0;
     let u_max = 0.01;
     let mut d = channel_x_periodic(nx, h, EdgeBc::Wall, EdgeBc::Wall, tau);
+    d.collision = collision;
     d.body_force = [8.0 * nu * u_max / (h * h) as f64, 0.0];
-    // start from the analytic profile; what remains is the scheme's own error, which
-    // decays like exp(-nu pi^2 t / h^2): 4 h^2 / nu steps leave 1e-17 of it
     d.init_u = Some(
         (0..nx * h)
             .map(|n| [parabola(u_max, h, n / nx), 0.0])
@@ -34,6 +37,11 @@ fn body_force_poiseuille(h: usize, tau: f64) -> f64 {
         }
     }
     err
+}
+
+/// [`poiseuille`] with BGK on six columns.
+fn body_force_poiseuille(h: usize, tau: f64) -> f64 {
+    poiseuille(6, h, tau, CollisionModel::default())
 }
 
 #[test]

@@ -5,40 +5,15 @@
 //! the per-cell operator of `lattice`.
 
 use crate::support::cpu::*;
-use capflow::backend::cpu::CpuBackend;
 use capflow::backend::plan::Plan;
 use capflow::backend::testing::{reference_step_trt, Trt};
 use capflow::backend::Backend;
 use capflow::domain::{Domain, EdgeBc, Profile};
 use capflow::lattice::{collide_trt_shifted, CollisionModel, E, MAGIC_EXACT_WALL, Q};
 
-/// Max relative error of body-force Poiseuille of width h (walls half a spacing beyond
-/// the first and last fluid rows), started from the analytic profile and run 4 h^2/nu
-/// steps, so that what remains is the scheme's own steady error.
+/// [`crate::poiseuille::poiseuille`] on four columns.
 fn poiseuille(h: usize, tau: f64, collision: CollisionModel) -> f64 {
-    let nx = 4;
-    let nu = (tau - 0.5) / 3.0;
-    let u_max = 0.01;
-    let mut d = channel_x_periodic(nx, h, EdgeBc::Wall, EdgeBc::Wall, tau);
-    d.collision = collision;
-    d.body_force = [8.0 * nu * u_max / (h * h) as f64, 0.0];
-    d.init_u = Some(
-        (0..nx * h)
-            .map(|n| [parabola(u_max, h, n / nx), 0.0])
-            .collect(),
-    );
-    let mut b = CpuBackend::<f64>::new(&d, 1);
-    b.step((4.0 * (h * h) as f64 / nu) as u64);
-    let f = b.fields();
-    let mut err: f64 = 0.0;
-    for y in 0..h {
-        for x in 0..nx {
-            let n = y * nx + x;
-            assert!(f.uy[n].abs() < 1e-15, "uy at ({x},{y}) = {}", f.uy[n]);
-            err = err.max((f.ux[n] - parabola(u_max, h, y)).abs() / u_max);
-        }
-    }
-    err
+    crate::poiseuille::poiseuille(4, h, tau, collision)
 }
 
 #[test]
