@@ -10,8 +10,10 @@ use std::path::{Path, PathBuf};
 /// The layers, bottom first. A module uses only modules of lower layers (not those
 /// of its own): the modules of one layer are independent of each other.
 const LAYERS: &[&[&str]] = &[
-    // `test_rng` is compiled for the crate's own tests only.
-    &["lattice", "test_rng"],
+    // `test_rng` is compiled for the crate's own tests only, which every layer's
+    // tests may use.
+    &["test_rng"],
+    &["lattice"],
     &["domain"],
     &["ib", "output"],
     &["backend"],

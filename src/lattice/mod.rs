@@ -1,7 +1,7 @@
 //! D2Q9 lattice: the one source of truth for velocities, weights and the per-cell
-//! operators (equilibrium, Guo forcing, moments; the BGK and TRT collisions of
-//! [`cell`], which the CPU kernels run over scalars and SIMD lanes) shared by every
-//! backend.
+//! operators of [`cell`] (moments, equilibrium, Guo forcing, stress, the BGK and TRT
+//! collisions, which the CPU kernels run over scalars and SIMD lanes), with their f64
+//! forms here for the setup and the tests, shared by every backend.
 //!
 //! Populations are stored *shifted*: `g_i = f_i - w_i` (rho0 = 1). At the paper's Mach
 //! numbers (u ~ 1e-4) plain f32 would keep only a few digits of the velocity; the
@@ -105,73 +105,31 @@ impl Real for f64 {
     }
 }
 
-/// Shifted equilibrium `f_i^eq - w_i` (paper eq. 2) from the density deviation
-/// `drho = rho - 1` and the velocity `u`:
-/// `w_i [drho + rho (3 e.u + 4.5 (e.u)^2 - 1.5 u.u)]` (`equilibrium` of
-/// `shaders/cell.wgsl`, in f64).
+/// Shifted equilibrium `f_i^eq - w_i` (paper eq. 2) in f64: [`cell::equilibrium`].
 #[inline(always)]
 pub fn equilibrium(drho: f64, u: [f64; 2]) -> [f64; Q] {
-    let rho = 1.0 + drho;
-    let uu = 1.5 * (u[0] * u[0] + u[1] * u[1]);
-    let mut g = [0.0; Q];
-    for i in 0..Q {
-        let eu = E[i][0] as f64 * u[0] + E[i][1] as f64 * u[1];
-        g[i] = W[i] * (drho + rho * (3.0 * eu + 4.5 * eu * eu - uu));
-    }
-    g
+    cell::equilibrium::<f64, f64>(drho, u)
 }
 
-/// The non-equilibrium second moment `sum_i (g_i - eq_i) e_ia e_ib` (xx, xy, yy) of
-/// shifted populations `g` and their equilibrium `eq`: times `-(1 - 1/(2 tau))` the
-/// viscous stress (the reference the interpolation's per-node values follow;
-/// `neq_stress` of `shaders/cell.wgsl`, in f64).
+/// The non-equilibrium second moment of `g` and its equilibrium `eq` in f64:
+/// [`cell::neq_stress`].
 pub fn neq_stress(g: &[f64; Q], eq: &[f64; Q]) -> [f64; 3] {
-    let mut s = [0.0; 3];
-    for i in 0..Q {
-        let (ex, ey) = (E[i][0] as f64, E[i][1] as f64);
-        let ne = g[i] - eq[i];
-        s[0] += ne * ex * ex;
-        s[1] += ne * ex * ey;
-        s[2] += ne * ey * ey;
-    }
-    s
+    cell::neq_stress::<f64, f64>(g, eq)
 }
 
-/// Guo forcing term (paper eq. 5) including its (1 - 1/(2 tau)) prefactor:
-/// `(1 - 1/(2 tau)) w_i [3 (e_i - u) + 9 (e_i.u) e_i] . F` (`guo` of
-/// `shaders/cell.wgsl`, in f64, from `tau` instead of the prefactor).
+/// Guo forcing term (paper eq. 5) in f64 from `tau`: [`cell::guo`] with prefactor
+/// `1 - 1/(2 tau)`.
 #[inline(always)]
 pub fn guo(tau: f64, u: [f64; 2], force: [f64; 2]) -> [f64; Q] {
-    let pre = 1.0 - 0.5 / tau;
-    let mut s = [0.0; Q];
-    for i in 0..Q {
-        let e = [E[i][0] as f64, E[i][1] as f64];
-        let eu = e[0] * u[0] + e[1] * u[1];
-        let cx = 3.0 * (e[0] - u[0]) + 9.0 * eu * e[0];
-        let cy = 3.0 * (e[1] - u[1]) + 9.0 * eu * e[1];
-        s[i] = pre * W[i] * (cx * force[0] + cy * force[1]);
-    }
-    s
+    cell::guo::<f64, f64>(u, force, 1.0 - 0.5 / tau)
 }
 
 /// Density deviation and velocity of shifted populations with Guo's half-force
-/// correction: `u = (sum g_i e_i + F/2) / rho` (`moments`, summed in its order, then
-/// `velocity` of `shaders/cell.wgsl`, in f64).
+/// correction, in f64: [`cell::moments`], then [`cell::velocity`].
 #[inline(always)]
 pub fn moments_shifted(g: &[f64; Q], force: [f64; 2]) -> (f64, [f64; 2]) {
-    let mut drho = 0.0;
-    let mut jx = 0.0;
-    let mut jy = 0.0;
-    for i in 0..Q {
-        drho += g[i];
-        jx += g[i] * E[i][0] as f64;
-        jy += g[i] * E[i][1] as f64;
-    }
-    let rho = 1.0 + drho;
-    (
-        drho,
-        [(jx + 0.5 * force[0]) / rho, (jy + 0.5 * force[1]) / rho],
-    )
+    let m = cell::moments::<f64, f64>(g);
+    (m.drho, cell::velocity(m, force))
 }
 
 /// One BGK collision with Guo forcing on shifted populations, in f64 from `tau`: the

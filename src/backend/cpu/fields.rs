@@ -2,6 +2,7 @@
 //! next collision sees, at every fluid node: `drho`, `u = (j + F/2) / rho`; zeros on
 //! solids. Uses the same pulls and open rules as the step, never updates `conv_prev`.
 
+use super::cell::{moments, velocity};
 use super::common::Forcing;
 use super::in_place::Staged;
 use super::layout::Layout;
@@ -121,12 +122,6 @@ pub(crate) fn boundary_streamed<R: Real>(
     }
 }
 
-/// Density deviation and Guo-corrected velocity of streamed populations under force f.
-#[inline]
-pub fn moments(g: &[f64; Q], f: [f64; 2]) -> (f64, [f64; 2]) {
-    crate::lattice::moments_shifted(g, f)
-}
-
 /// Macroscopic fields of the state `src` (+ `conv_prev`) on the whole lattice, buffers
 /// in the plan's own layout `g[i * plan.stride + n]`.
 #[cfg(test)]
@@ -158,8 +153,9 @@ pub fn fields_stored<R: Real>(
     let plan = st.plan;
     let mut out = Fields::zeros(plan.nx, plan.ny);
     let mut put = |n: usize, s: usize, g: &[f64; Q]| {
-        let (d, u) = moments(g, forcing.at(s).map(|v| v.to_f64()));
-        out.drho[n] = d;
+        let m = moments::<f64, f64>(g);
+        let u = velocity(m, forcing.at(s).map(|v| v.to_f64()));
+        out.drho[n] = m.drho;
         out.ux[n] = u[0];
         out.uy[n] = u[1];
     };

@@ -8,10 +8,11 @@
 //! speed; the convective speed is the *outflow* speed `U = clamp(-u . n, 0, 1)` at
 //! the inner neighbour, so that fluid leaving the domain is advected out.
 
+use super::cell::{moments, velocity};
 use super::common::Forcing;
 use super::plan::{BNode, Rule};
 use super::stream::Source;
-use crate::lattice::{Real, E, OPP, Q};
+use crate::lattice::{Real, OPP, Q};
 
 #[inline(always)]
 fn r<R: Real>(v: f64) -> R {
@@ -66,19 +67,11 @@ pub(crate) fn apply_open<R: Real, S: Source<R>>(
             }
             Rule::Convective { k: kc } => {
                 // outflow speed at the inner node from its post-collision moments
+                // (post-collision momentum j' = j + F: u = (j' - F/2) / rho)
                 let m = o.inner;
-                let mut drho = zero;
-                let mut j = [zero; 2];
-                for (i, e) in E.iter().enumerate() {
-                    let v = src.inner_post(oi, i, m);
-                    drho += v;
-                    j[0] += r::<R>(e[0] as f64) * v;
-                    j[1] += r::<R>(e[1] as f64) * v;
-                }
+                let post: [R; Q] = std::array::from_fn(|i| src.inner_post(oi, i, m));
                 let f = forcing.at(m);
-                let rho = r::<R>(1.0) + drho;
-                let ux = (j[0] - r::<R>(0.5) * f[0]) / rho;
-                let uy = (j[1] - r::<R>(0.5) * f[1]) / rho;
+                let [ux, uy] = velocity(moments::<R, R>(&post), [-f[0], -f[1]]);
                 let out = -(ux * r::<R>(o.n[0] as f64) + uy * r::<R>(o.n[1] as f64));
                 let u = if out < zero {
                     zero

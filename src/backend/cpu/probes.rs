@@ -3,13 +3,12 @@
 //! over a list of nodes ([`node_values`]). Runs of consecutive bulk nodes of a row are
 //! computed a vector at a time, with the same bits as one by one.
 
+use super::cell::{moments, neq_stress_closed, velocity};
 use super::common::Forcing;
 use super::common::Isa;
 use super::fields::{streamed, Stored};
 use crate::ib::Probe;
-#[cfg(doc)]
-use crate::lattice::{equilibrium, moments_shifted, neq_stress};
-use crate::lattice::{Real, E, Q};
+use crate::lattice::{Real, Q};
 
 /// Density deviation, velocity and viscous stress (xx, xy, yy) at one fluid node from
 /// its streamed populations `g` under total force `f`.
@@ -23,15 +22,11 @@ pub fn node_probe(g: &[f64; Q], f: [f64; 2], tau: f64) -> Probe {
 }
 
 /// [`node_probe`] of `L` nodes at once, plane-major (`g[i][k]`: population `i` of node
-/// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`. The density and velocity
-/// are [`moments_shifted`]'s (its operations in its order, less the terms with a zero
-/// velocity component, see [`term`]); the stress is [`neq_stress`] of
-/// [`equilibrium`] with the equilibrium's second moment in closed form,
-/// `sum_i e_ia e_ib g_i - drho/3 delta_ab - rho u_a u_b` (D2Q9's weights make
-/// `sum_i w_i e_a e_b [drho + rho (3 e.u + 4.5 (e.u)^2 - 1.5 u.u)]` exactly that): 16
-/// additions in place of nine equilibria, the same value to rounding. Every node goes
-/// through the same operations in the same order, so a lane's bits do not depend on
-/// `L`; the loop over nodes is what the compiler turns into vector instructions.
+/// `k`), as the six lanes `[drho, ux, uy, sxx, sxy, syy]`: the cell's [`moments`],
+/// [`velocity`] and [`neq_stress_closed`] (times `-(1 - 1/(2 tau))`) of each node.
+/// Every node goes through the same operations in the same order, so a lane's bits do
+/// not depend on `L`; the loop over nodes is what the compiler turns into vector
+/// instructions.
 #[inline(always)]
 pub fn node_probes<const L: usize>(
     g: &[[f64; L]; Q],
@@ -41,31 +36,11 @@ pub fn node_probes<const L: usize>(
     let pre = -(1.0 - 0.5 / tau);
     let mut out = [[0.0; L]; 6];
     for k in 0..L {
-        // moments_shifted
-        let (mut drho, mut jx, mut jy) = (0.0, 0.0, 0.0);
-        for i in 0..Q {
-            drho += g[i][k];
-            term(&mut jx, g[i][k], E[i][0]);
-            term(&mut jy, g[i][k], E[i][1]);
-        }
-        let rho = 1.0 + drho;
-        let u = [(jx + 0.5 * f[0][k]) / rho, (jy + 0.5 * f[1][k]) / rho];
-        // the second moments, less the equilibrium's in closed form:
-        // sum_i w_i e_a e_b g_i^eq = drho / 3 delta_ab + rho u_a u_b
-        let mut m = [0.0; 3];
-        for i in 0..Q {
-            let (ex, ey) = (E[i][0], E[i][1]);
-            term(&mut m[0], g[i][k], ex * ex);
-            term(&mut m[1], g[i][k], ex * ey);
-            term(&mut m[2], g[i][k], ey * ey);
-        }
-        let third = drho * (1.0 / 3.0);
-        let s = [
-            m[0] - third - rho * u[0] * u[0],
-            m[1] - rho * u[0] * u[1],
-            m[2] - third - rho * u[1] * u[1],
-        ];
-        out[0][k] = drho;
+        let gk: [f64; Q] = std::array::from_fn(|i| g[i][k]);
+        let m = moments::<f64, f64>(&gk);
+        let u = velocity(m, [f[0][k], f[1][k]]);
+        let s = neq_stress_closed(&gk, m, u);
+        out[0][k] = m.drho;
         out[1][k] = u[0];
         out[2][k] = u[1];
         for c in 0..3 {
@@ -73,22 +48,6 @@ pub fn node_probes<const L: usize>(
         }
     }
     out
-}
-
-/// `acc += x e` for a lattice velocity component (or product of two) `e` in
-/// {-1, 0, 1}, without the product: `x` or `-x` is the product's exact value, and
-/// where `e` is 0 the term is a zero, which leaves a sum started at +0 as it is (a
-/// round-to-nearest sum that starts at +0 is never -0, and `a + (±0) = a` for every
-/// other `a`). So the bits of the products written out, for finite `x`; with `e` a
-/// constant the branch goes at compile time.
-#[inline(always)]
-fn term(acc: &mut f64, x: f64, e: i32) {
-    match e {
-        0 => {}
-        1 => *acc += x,
-        -1 => *acc -= x,
-        _ => *acc += x * e as f64,
-    }
 }
 
 /// A node's probe as the gather sums it, eight independent sums in two halves of
@@ -379,69 +338,36 @@ fn values_any<R: Real, const AVX: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lattice::{equilibrium, moments_shifted, neq_stress};
 
-    /// The probe as the reference operators give it, every product written out.
-    fn reference(g: &[f64; Q], f: [f64; 2], tau: f64) -> [f64; 6] {
-        let (drho, u) = moments_shifted(g, f);
-        let s = neq_stress(g, &equilibrium(drho, u));
-        let pre = -(1.0 - 0.5 / tau);
-        [drho, u[0], u[1], pre * s[0], pre * s[1], pre * s[2]]
-    }
-
-    /// The density and velocity with the bits of the reference operators (without
-    /// the zero terms and the products by one), the stress within rounding of theirs:
-    /// populations of both signs, zeros of both signs, a fluid at rest (every velocity
-    /// a zero, whose sign is where skipping a term could show), and flows far from
-    /// rest, where the closed form's `rho u u` is most of the second moment. The
-    /// bound is four roundings of the sum of the terms' sizes (the largest difference
-    /// here is about 6% of it), far below the equilibrium terms the closed form stands
-    /// for (one off by a relative 1e-9 fails it).
+    /// Eight nodes computed at once give each node the bits of it computed alone
+    /// (the vector loop does not change the operations), packed as the six values:
+    /// random populations and forces, and a node at rest with zeros of both signs.
     #[test]
-    fn node_probes_match_the_reference_operators() {
-        let mut u = crate::test_rng::uniform(0x2545_f491_4f6c_dd1du64);
+    fn node_probes_of_eight_lanes_are_each_nodes_own() {
+        let mut u = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15u64);
         let mut next = || u() - 0.5;
-        let mut cases: Vec<([f64; Q], [f64; 2])> = (0..500)
-            .map(|_| {
-                let g = std::array::from_fn(|_| 0.02 * next());
-                (g, [1e-4 * next(), 1e-4 * next()])
-            })
-            .collect();
-        // a fast flow: the shifted equilibrium of drho = 0.01, u = (0.1, -0.05), plus
-        // a small non-equilibrium part
-        let eq = equilibrium(0.01, [0.1, -0.05]);
-        cases.extend((0..100).map(|_| (eq.map(|e| e + 1e-4 * next()), [0.0; 2])));
-        cases.push(([0.0; Q], [0.0; 2]));
-        cases.push(([-0.0; Q], [-0.0, 0.0]));
-        // opposite directions equal: no momentum, velocities zero
-        let mut g = [0.01; Q];
-        g[0] = -0.03;
-        cases.push((g, [0.0, -0.0]));
-        for (n, (g, f)) in cases.iter().enumerate() {
-            let got = node_probes::<1>(&g.map(|v| [v]), &f.map(|v| [v]), 0.8);
-            let want = reference(g, *f, 0.8);
-            for c in 0..3 {
-                assert_eq!(
-                    got[c][0].to_bits(),
-                    want[c].to_bits(),
-                    "case {n}, value {c}"
-                );
+        for case in 0..50 {
+            let mut g: [[f64; 8]; Q] =
+                std::array::from_fn(|_| std::array::from_fn(|_| 0.02 * next()));
+            let mut f: [[f64; 8]; 2] =
+                std::array::from_fn(|_| std::array::from_fn(|_| 1e-4 * next()));
+            if case == 0 {
+                for (i, p) in g.iter_mut().enumerate() {
+                    p[3] = if i % 2 == 0 { 0.0 } else { -0.0 };
+                }
+                f[0][3] = -0.0;
             }
-            let (drho, u) = (want[0], [want[1], want[2]]);
-            let rho = 1.0 + drho;
-            let feq = equilibrium(drho, u);
-            let scale = (0..Q).map(|i| g[i].abs() + feq[i].abs()).sum::<f64>()
-                + rho.abs() * (u[0] * u[0] + u[1] * u[1])
-                + drho.abs();
-            let tol = 4.0 * f64::EPSILON * scale;
-            for c in 3..6 {
-                let d = (got[c][0] - want[c]).abs();
-                assert!(
-                    d <= tol,
-                    "case {n}, value {c}: {} against {} (tolerance {tol:e})",
-                    got[c][0],
-                    want[c]
-                );
+            let v = node_probes::<8>(&g, &f, 0.8);
+            for k in 0..8 {
+                let one = node_probe(&std::array::from_fn(|i| g[i][k]), [f[0][k], f[1][k]], 0.8);
+                let want = one.values();
+                for c in 0..6 {
+                    assert_eq!(
+                        v[c][k].to_bits(),
+                        want[c].to_bits(),
+                        "case {case}, node {k}, value {c}"
+                    );
+                }
             }
         }
     }

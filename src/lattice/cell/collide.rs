@@ -1,15 +1,10 @@
-//! `cell`: the per-node operators, the Rust side of `shaders/cell.wgsl`, the ones the
-//! CPU kernels run and the tests check: the collision constants ([`Collision`] for
-//! BGK, [`Trt`]) and the BGK and TRT collisions with Guo forcing ([`collide_bgk`],
-//! [`collide_trt`]), written once over lanes ([`Lane`]: a scalar or a SIMD vector of
-//! the CPU backend), so that the scalar, the autovectorised and the explicit vector
-//! kernels give the same bits. The arithmetic is the textbook operator
-//! (docs/PHYSICS.md) rearranged for speed, in a fixed order: changing it changes the
-//! last bits of a run. Forcing modes ([`MODE_NONE`], [`MODE_UNIFORM`],
-//! [`MODE_FIELD`]) are const parameters, so that a node without force skips the
-//! Guo terms at compile time.
+//! The BGK and TRT collisions with Guo forcing over lanes ([`collide_bgk`],
+//! [`collide_trt`], and [`collide_cell`] for one node), their per-step constants
+//! ([`Collision`], [`Trt`]) and the forcing modes, the operators `collide_bgk` and
+//! `collide_trt` of `shaders/cell.wgsl`.
 
-use super::{trt_rates, Real, Q};
+use super::{moments_paired, Lane, Moments};
+use crate::lattice::{trt_rates, Real, Q};
 
 /// No force at all: the Guo term is skipped.
 pub const MODE_NONE: u8 = 0;
@@ -51,32 +46,6 @@ impl<R: Real> Collision<R> {
     /// The forcing mode a node without a per-node force uses.
     pub fn base_mode(&self) -> u8 {
         base_mode(self.body)
-    }
-}
-
-/// What the collision is written over: a scalar `R` or a vector of `R` lanes
-/// (`backend::cpu`'s `simd`), with the four IEEE operations and the fused multiply-add lane by lane.
-pub trait Lane<R: Real>:
-    Copy
-    + std::ops::Add<Output = Self>
-    + std::ops::Sub<Output = Self>
-    + std::ops::Mul<Output = Self>
-    + std::ops::Div<Output = Self>
-{
-    /// Every lane `r`.
-    fn splat(r: R) -> Self;
-    /// `self * a + b`, rounded once.
-    fn mul_add(self, a: Self, b: Self) -> Self;
-}
-
-impl<R: Real> Lane<R> for R {
-    #[inline(always)]
-    fn splat(r: R) -> R {
-        r
-    }
-    #[inline(always)]
-    fn mul_add(self, a: R, b: R) -> R {
-        Real::mul_add(self, a, b)
     }
 }
 
@@ -237,10 +206,8 @@ pub fn collide_trt<R: Real, L: Lane<R>, const MODE: u8>(
 ) -> [L; Q] {
     let c = |v: f64| L::splat(R::from_f64(v));
     let s = |v: R| L::splat(v);
+    let Moments { drho, jx, jy } = moments_paired::<R, L>(&g);
     let [g0, g1, g2, g3, g4, g5, g6, g7, g8] = g;
-    let drho = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7)) + g8;
-    let jx = (g1 - g3) + (g5 - g6) + (g8 - g7);
-    let jy = (g2 - g4) + (g5 + g6) - (g7 + g8);
     let rho = c(1.0) + drho;
     let inv = c(1.0) / rho;
     let (ux, uy) = if MODE == MODE_NONE {
