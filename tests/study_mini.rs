@@ -8,6 +8,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+#[cfg(unix)]
 use std::time::{Duration, Instant};
 
 #[path = "support/cli.rs"]
@@ -76,6 +77,7 @@ fn finished(out: &Path) -> Vec<&'static str> {
         .collect()
 }
 
+#[cfg(unix)] // used by plan_run_kill_rerun_report only
 fn ending(out: &Path, run: &str) -> String {
     let t = std::fs::read_to_string(out.join("runs").join(run).join("summary.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&t).unwrap();
@@ -391,6 +393,7 @@ fn d_and_set_apply_to_every_run() {
 }
 
 /// Every SVG under `dir/figures` and `dir/runs/*/` parses as XML with an `<svg>` root.
+#[cfg(unix)] // used by plan_run_kill_rerun_report only
 fn svgs_parse(dir: &Path) -> usize {
     let mut files: Vec<PathBuf> = Vec::new();
     let mut look = |d: &Path| {
@@ -419,6 +422,7 @@ fn svgs_parse(dir: &Path) -> usize {
 }
 
 /// The Chromium binary, or None (then the browser test is skipped, except in CI).
+#[cfg(unix)] // used by plan_run_kill_rerun_report only
 fn chromium() -> Option<PathBuf> {
     let p = std::env::var_os("CHROMIUM")
         .map(PathBuf::from)
@@ -436,6 +440,7 @@ fn chromium() -> Option<PathBuf> {
 
 /// Run headless Chromium on `url` with `extra` arguments; its stdout. Killed after
 /// two minutes (a browser that hangs fails the test rather than the CI job).
+#[cfg(unix)] // used by plan_run_kill_rerun_report only
 fn headless(bin: &Path, profile: &Path, extra: &[&str], url: &str) -> String {
     let mut child = Command::new(bin)
         .args([
@@ -478,6 +483,7 @@ fn headless(bin: &Path, profile: &Path, extra: &[&str], url: &str) -> String {
 
 /// The script appended to a probe copy of report.html: once every image has loaded
 /// (or failed), it writes what it saw into the page as JSON.
+#[cfg(unix)] // used by plan_run_kill_rerun_report only
 const PROBE: &str = r#"<script>
 window.addEventListener('load', function () {
   var imgs = Array.prototype.map.call(document.images, function (i) {
@@ -493,6 +499,7 @@ window.addEventListener('load', function () {
 
 /// Open the report in headless Chromium: every image (figures and animations) loads,
 /// the verdict table has one row per finding; a screenshot is kept under target/.
+#[cfg(unix)] // used by plan_run_kill_rerun_report only
 fn report_opens_in_a_browser(out: &Path) {
     let Some(bin) = chromium() else {
         return;

@@ -388,7 +388,7 @@ unsafe fn block_sums(
             }
         };
     }
-    let _ = isa;
+    let _ = (isa, rows);
     let mut acc = [[0.0f64; 8]; BLOCK];
     for e in 0..BLOCK_ENTRIES {
         for (j, a) in acc.iter_mut().enumerate() {

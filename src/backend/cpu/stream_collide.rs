@@ -128,7 +128,8 @@ pub(crate) struct SpanArgs<'a, R> {
     pub force: &'a [R],
     /// Write with non-temporal (streaming) stores: no read-for-ownership of the
     /// destination, which is then not kept in cache. Needs `dst` 64-byte aligned and
-    /// `stride` a multiple of 16.
+    /// `stride` a multiple of 16. (x86 only: elsewhere plain stores.)
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     pub nt: bool,
 }
 
@@ -498,6 +499,7 @@ pub(crate) mod test_support {
 
     /// The instruction sets this machine can run (for tests that go through each).
     pub(crate) fn isas() -> Vec<Isa> {
+        #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
         let mut v = vec![Isa::Generic];
         #[cfg(target_arch = "x86_64")]
         {
