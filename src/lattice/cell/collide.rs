@@ -58,7 +58,7 @@ pub fn unit_omega<R: Real>(cp: &Collision<R>) -> bool {
 
 /// BGK collision with Guo forcing of one node's shifted populations `g` under total
 /// force `f` (ignored when `MODE == MODE_NONE`). Same operator as
-/// [`super::collide_shifted`] (see [`collide_bgk`]).
+/// [`crate::lattice::collide_shifted`] (see [`collide_bgk`]).
 #[inline(always)]
 pub fn collide_cell<R: Real, const MODE: u8>(g: &[R; Q], cp: &Collision<R>, f: [R; 2]) -> [R; Q] {
     if unit_omega(cp) {

@@ -75,7 +75,7 @@ fn term<R: Real, L: Lane<R>>(acc: L, x: L, e: i32) -> L {
 }
 
 /// Moments as a running sum over `i = 0..8` from +0, the terms of `e_i = 0` left out
-/// (see [`term`]: the bits of `sum_i g_i e_i` written out): the boundary nodes, the
+/// (see `term`: the bits of `sum_i g_i e_i` written out): the boundary nodes, the
 /// fields, the interpolation and the open edges' convective rule.
 #[inline(always)]
 pub fn moments<R: Real, L: Lane<R>>(g: &[L; Q]) -> Moments<L> {
